@@ -1,0 +1,34 @@
+"""The secondary-cost interface used by gradient projection and the QP resolvers."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import ClassVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from redqp.robots.model import RobotModel
+
+FloatArray = NDArray[np.float64]
+
+
+class Cost(ABC):
+    """A scalar secondary objective ``H(q)`` and its exact gradient ``∇H(q)`` (n,).
+
+    The sign convention is the paper's: the resolvers add ``α ∇H``, so ``α > 0`` increases
+    ``H`` and ``α < 0`` decreases it. Costs never change the robot's state beyond its own
+    scratch ``MjData``.
+    """
+
+    name: ClassVar[str]
+    #: Unit of the value, for reports (e.g. ``"J"``, ``"m²"``, ``"1"``).
+    unit: ClassVar[str] = "1"
+
+    @abstractmethod
+    def value(self, robot: RobotModel, q: FloatArray) -> float:
+        """``H(q)``."""
+
+    @abstractmethod
+    def gradient(self, robot: RobotModel, q: FloatArray) -> FloatArray:
+        """``∇H(q)``, shape (n,)."""

@@ -1,0 +1,285 @@
+"""A serial arm described by MJCF: kinematics and dynamics queried from MuJoCo.
+
+A :class:`RobotModel` owns its own ``MjData`` and is never the simulated plant: the
+controller's model and the plant may differ (see :mod:`redqp.simulation.plant`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from redqp.errors import InputError, ModelError
+from redqp.robots.taskspace import TaskSpace
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class KinematicState:
+    """Kinematic quantities at one configuration.
+
+    Attributes:
+        q: Joint positions [rad], shape (n,).
+        x: Task coordinates, shape (coord_dim,).
+        jacobian: Task Jacobian ``J = ∂x/∂q``, shape (m, n).
+    """
+
+    q: FloatArray
+    x: FloatArray
+    jacobian: FloatArray
+
+
+class RobotModel:
+    """A fixed-base serial arm of hinge joints, its end-effector site and a task space.
+
+    Every degree of freedom of the MJCF model must be one of the named hinge joints, so that
+    ``q`` (n,) is the whole configuration. Joint limits are read from the MJCF ``range``
+    attributes (whether or not the plant enforces them), torque limits from the ``ctrlrange`` of
+    the motor driving each joint (infinite when a joint has no limited motor).
+
+    Args:
+        model: Compiled MuJoCo model.
+        site: Name of the end-effector site.
+        task: Task space (which coordinates of the site are controlled).
+        joints: Names of the joints in the order of ``q``; default: all joints of the model.
+        name: Label used in reports.
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        site: str,
+        task: TaskSpace,
+        joints: Sequence[str] | None = None,
+        name: str = "robot",
+    ) -> None:
+        self.mj_model = model
+        self.data = mujoco.MjData(model)
+        self.task = task
+        self.name = name
+        all_joints = [model.joint(i).name for i in range(model.njnt)]
+        self.site_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, site)
+        if self.site_id < 0:
+            sites = [model.site(i).name for i in range(model.nsite)]
+            raise ModelError(f"site {site!r} not found in the MJCF model; available sites: {sites}")
+        self.site = site
+        names = list(joints) if joints is not None else all_joints
+        if not names:
+            raise ModelError("the MJCF model has no joints; a robot needs at least one hinge joint")
+        ids = []
+        for jname in names:
+            jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, jname)
+            if jid < 0:
+                raise ModelError(f"joint {jname!r} not found in the MJCF model; available joints: {all_joints}")
+            if model.jnt_type[jid] != mujoco.mjtJoint.mjJNT_HINGE:
+                kind = mujoco.mjtJoint(model.jnt_type[jid]).name.removeprefix("mjJNT_").lower()
+                raise ModelError(f"joint {jname!r} is of type {kind!r}; only hinge joints are supported")
+            ids.append(jid)
+        if len(set(ids)) != len(ids):
+            raise ModelError(f"joint names repeat: {names}")
+        if model.nv != len(ids):
+            missing = [j for j in all_joints if j not in names]
+            raise ModelError(
+                f"the model has {model.nv} degrees of freedom but {len(ids)} joints were named; "
+                f"every degree of freedom must be a named hinge joint (unnamed: {missing})"
+            )
+        self.joint_names = tuple(names)
+        self.joint_ids = np.array(ids)
+        self.qpos_adr = model.jnt_qposadr[self.joint_ids].copy()
+        self.dof_adr = model.jnt_dofadr[self.joint_ids].copy()
+        self.n = len(ids)
+        self.m = task.dim
+        if self.m > self.n:
+            raise ModelError(f"task {task.describe()} has {self.m} rows but the robot has only {self.n} joints")
+        rng = model.jnt_range[self.joint_ids]
+        has_range = rng[:, 1] > rng[:, 0]
+        self.lower = np.where(has_range, rng[:, 0], -np.inf)
+        self.upper = np.where(has_range, rng[:, 1], np.inf)
+        self.torque_limits = self._torque_limits()
+        self._identity_order = bool(np.all(self.qpos_adr == np.arange(self.n)) and np.all(self.dof_adr == np.arange(self.n)))
+        self._jac_p = np.zeros((3, model.nv))
+        self._jac_r = np.zeros((3, model.nv))
+        self._mass = np.zeros((model.nv, model.nv))
+        # dof ancestry for ∂J/∂q: ancestor[k, i] is True when dof k lies on the path from the root to dof i
+        self._ancestor = np.zeros((model.nv, model.nv), dtype=bool)
+        for i in range(model.nv):
+            k = i
+            while k >= 0:
+                self._ancestor[k, i] = True
+                k = model.dof_parentid[k]
+
+    @classmethod
+    def from_xml(
+        cls,
+        xml: str | Path,
+        site: str,
+        task: TaskSpace,
+        joints: Sequence[str] | None = None,
+        name: str | None = None,
+    ) -> RobotModel:
+        """Build a robot from an MJCF file path or an MJCF string (anything starting with ``<``)."""
+        text = str(xml)
+        try:
+            if text.lstrip().startswith("<"):
+                model = mujoco.MjModel.from_xml_string(text)
+                label = name or "robot"
+            else:
+                path = Path(text)
+                if not path.is_file():
+                    raise ModelError(f"MJCF file {str(path)!r} does not exist")
+                model = mujoco.MjModel.from_xml_path(str(path))
+                label = name or path.stem
+        except ValueError as exc:  # MuJoCo's parse/compile errors
+            raise ModelError(f"MJCF could not be compiled: {str(exc).strip()}") from exc
+        return cls(model, site, task, joints, label)
+
+    def _torque_limits(self) -> FloatArray:
+        limits = np.full(self.n, np.inf)
+        m = self.mj_model
+        for a in range(m.nu):
+            if m.actuator_trntype[a] != mujoco.mjtTrn.mjTRN_JOINT:
+                continue
+            jid = m.actuator_trnid[a, 0]
+            idx = np.flatnonzero(self.joint_ids == jid)
+            if idx.size and m.actuator_ctrllimited[a]:
+                gear = abs(m.actuator_gear[a, 0])
+                lo, hi = m.actuator_ctrlrange[a]
+                limits[idx[0]] = gear * max(abs(lo), abs(hi))
+        return limits
+
+    def copy(self) -> RobotModel:
+        """An independent model (own ``MjData``) sharing the same ``MjModel``."""
+        return RobotModel(self.mj_model, self.site, self.task, self.joint_names, self.name)
+
+    # -- state ------------------------------------------------------------------------------------
+    def check_q(self, q: FloatArray, what: str = "q") -> FloatArray:
+        """Return ``q`` as a float array of shape (n,), or raise :class:`InputError`."""
+        arr = np.asarray(q, dtype=float)
+        if arr.shape != (self.n,):
+            raise InputError(f"{what} must have shape ({self.n},) for robot {self.name!r}, got {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise InputError(f"{what} must be finite, got {arr}")
+        return arr
+
+    def _set(self, q: FloatArray, qd: FloatArray | None = None) -> None:
+        d = self.data
+        if self._identity_order:
+            d.qpos[:] = q
+            d.qvel[:] = 0.0 if qd is None else qd
+        else:
+            d.qpos[self.qpos_adr] = q
+            d.qvel[self.dof_adr] = 0.0 if qd is None else qd
+
+    def _site_jacobians(self) -> tuple[FloatArray, FloatArray]:
+        mujoco.mj_jacSite(self.mj_model, self.data, self._jac_p, self._jac_r, self.site_id)
+        if self._identity_order:
+            return self._jac_p, self._jac_r
+        return self._jac_p[:, self.dof_adr], self._jac_r[:, self.dof_adr]
+
+    def kinematics(self, q: FloatArray) -> KinematicState:
+        """Task coordinates and task Jacobian at ``q`` [rad] (one ``mj_kinematics`` + ``mj_comPos``)."""
+        self._set(q)
+        mujoco.mj_kinematics(self.mj_model, self.data)
+        mujoco.mj_comPos(self.mj_model, self.data)
+        return self._read_kinematics(q)
+
+    def _read_kinematics(self, q: FloatArray) -> KinematicState:
+        d = self.data
+        p = d.site_xpos[self.site_id]
+        rot = d.site_xmat[self.site_id].reshape(3, 3)
+        jp, jr = self._site_jacobians()
+        return KinematicState(
+            q=np.array(q, dtype=float),
+            x=self.task.coordinates(p, rot),
+            jacobian=np.array(self.task.jacobian(jp, jr)),
+        )
+
+    def position(self, q: FloatArray) -> FloatArray:
+        """Forward kinematics ``x = f(q)``."""
+        return self.kinematics(q).x
+
+    def jacobian(self, q: FloatArray) -> FloatArray:
+        """Task Jacobian ``J(q)`` (m, n)."""
+        return self.kinematics(q).jacobian
+
+    def mass_matrix(self, q: FloatArray) -> FloatArray:
+        """Joint-space inertia ``M(q)`` [kg m²] (n, n), from ``mj_fullM``."""
+        self._set(q)
+        mujoco.mj_kinematics(self.mj_model, self.data)
+        mujoco.mj_comPos(self.mj_model, self.data)
+        mujoco.mj_crb(self.mj_model, self.data)
+        return self._read_mass()
+
+    def _read_mass(self) -> FloatArray:
+        mujoco.mj_fullM(self.mj_model, self._mass, self.data.qM)
+        if self._identity_order:
+            return self._mass.copy()
+        return self._mass[np.ix_(self.dof_adr, self.dof_adr)]
+
+    def bias(self, q: FloatArray, qd: FloatArray) -> FloatArray:
+        """Bias torques ``C(q, q̇) q̇ + g(q)`` [N m] (n,), MuJoCo's ``qfrc_bias``."""
+        self._set(q, qd)
+        mujoco.mj_kinematics(self.mj_model, self.data)
+        mujoco.mj_comPos(self.mj_model, self.data)
+        mujoco.mj_comVel(self.mj_model, self.data)
+        mujoco.mj_rne(self.mj_model, 0, self.data.qfrc_bias)
+        return self._read_dofs(self.data.qfrc_bias)
+
+    def _read_dofs(self, vec: FloatArray) -> FloatArray:
+        return vec.copy() if self._identity_order else vec[self.dof_adr]
+
+    def gravity(self, q: FloatArray) -> FloatArray:
+        """Gravity torques ``g(q) = ∇U(q)`` [N m] (n,): the bias at zero velocity."""
+        return self.bias(q, np.zeros(self.n))
+
+    def potential_energy(self, q: FloatArray) -> float:
+        """Gravitational potential energy ``U(q) = −Σ mᵢ gᵀ cᵢ`` [J], zero at the world origin."""
+        self._set(q)
+        mujoco.mj_kinematics(self.mj_model, self.data)
+        m = self.mj_model
+        return float(-np.sum(m.body_mass[:, None] * self.data.xipos * m.opt.gravity))
+
+    def jacobian_derivatives(self, q: FloatArray) -> FloatArray:
+        """Exact partial derivatives ``∂J/∂q_k`` of the task Jacobian, shape (n, m, n).
+
+        For hinge joints with world axes ``z_i`` through anchors ``a_i`` and site position ``p``,
+        the positional column is ``z_i × (p − a_i)``; its derivative with respect to ``q_k`` is
+        ``z_k × (z_i × (p − a_i))`` when joint k precedes (or is) joint i on the chain, and
+        ``z_i × (z_k × (p − a_k))`` when it follows. The rotational column ``z_i`` has derivative
+        ``z_k × z_i`` when k strictly precedes i, else 0. Pose tasks are not supported (their
+        coordinates are not a vector space).
+        """
+        self.kinematics(q)
+        d = self.data
+        z = d.xaxis[self.joint_ids]
+        a = d.xanchor[self.joint_ids]
+        p = d.site_xpos[self.site_id]
+        col = np.cross(z, p - a)  # (n, 3): positional Jacobian columns
+        anc = self._ancestor[np.ix_(self.dof_adr, self.dof_adr)]
+        dj_p = np.empty((self.n, 3, self.n))
+        dj_r = np.zeros((self.n, 3, self.n))
+        for k in range(self.n):
+            before = anc[k]  # joints i that k precedes or equals
+            d_col = np.where(before[:, None], np.cross(z[k], col), np.cross(z, np.cross(z[k], p - a[k])))
+            dj_p[k] = d_col.T
+            strictly = before.copy()
+            strictly[k] = False
+            dj_r[k] = np.where(strictly[:, None], np.cross(z[k], z), 0.0).T
+        return np.stack([self.task.jacobian(dj_p[k], dj_r[k]) for k in range(self.n)])
+
+    def within_limits(self, q: FloatArray) -> bool:
+        """True when every joint is inside its MJCF range."""
+        return bool(np.all(q >= self.lower) and np.all(q <= self.upper))
+
+    def limit_violation(self, q: FloatArray) -> float:
+        """Largest distance [rad] by which ``q`` lies outside the joint ranges (0 inside)."""
+        return float(max(0.0, np.max(self.lower - q), np.max(q - self.upper)))
+
+    def __repr__(self) -> str:
+        return f"RobotModel(name={self.name!r}, n={self.n}, task={self.task.describe()}, site={self.site!r})"

@@ -1,0 +1,135 @@
+"""Task spaces: which end-effector coordinates the outer loop controls.
+
+A task space maps the site's world position ``p`` (3,) and rotation ``R`` (3, 3), and the
+site Jacobians ``Jp``, ``Jr`` (3, n), to the task coordinates ``x`` and the task Jacobian
+``J`` (m, n), and defines the task error ``x̃ = x_d ⊖ x`` (m,).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import ClassVar
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from redqp.errors import InputError
+
+FloatArray = NDArray[np.float64]
+
+_AXES = {"x": 0, "y": 1, "z": 2}
+
+
+class TaskSpace(ABC):
+    """A choice of end-effector coordinates.
+
+    Attributes:
+        dim: Number of task rows ``m`` (rows of the task Jacobian).
+        coord_dim: Length of the coordinate vector ``x`` (7 for a pose: position + quaternion).
+    """
+
+    dim: int
+    coord_dim: int
+    name: ClassVar[str]
+
+    @abstractmethod
+    def coordinates(self, p: FloatArray, rot: FloatArray) -> FloatArray:
+        """Task coordinates ``x`` (coord_dim,) from site position [m] and rotation matrix."""
+
+    @abstractmethod
+    def jacobian(self, jac_p: FloatArray, jac_r: FloatArray) -> FloatArray:
+        """Task Jacobian ``J`` (m, n) from the site's positional and rotational Jacobians."""
+
+    def error(self, x_d: FloatArray, x: FloatArray) -> FloatArray:
+        """Task error ``x̃ = x_d − x`` (m,); overridden where coordinates are not a vector space."""
+        return x_d - x
+
+    def describe(self) -> str:
+        """Short human-readable name, e.g. ``planar(xy)``."""
+        return self.name
+
+
+class PlanarPosition(TaskSpace):
+    """Position of the site in a coordinate plane: two rows, e.g. ``(x, y)`` for plane ``"xy"``."""
+
+    name = "planar"
+
+    def __init__(self, plane: str = "xy") -> None:
+        if len(plane) != 2 or any(c not in _AXES for c in plane) or plane[0] == plane[1]:
+            raise InputError(
+                f"planar task plane {plane!r} is invalid; allowed: two distinct letters of 'xyz', "
+                "e.g. 'xy', 'xz', 'yz'"
+            )
+        self.plane = plane
+        self.rows = np.array([_AXES[c] for c in plane])
+        self.dim = 2
+        self.coord_dim = 2
+
+    def coordinates(self, p: FloatArray, rot: FloatArray) -> FloatArray:
+        return p[self.rows].copy()
+
+    def jacobian(self, jac_p: FloatArray, jac_r: FloatArray) -> FloatArray:
+        return jac_p[self.rows]
+
+    def describe(self) -> str:
+        return f"planar({self.plane})"
+
+
+class Position3D(TaskSpace):
+    """3-D position of the site: three rows ``(x, y, z)`` [m]."""
+
+    name = "position"
+
+    def __init__(self) -> None:
+        self.dim = 3
+        self.coord_dim = 3
+
+    def coordinates(self, p: FloatArray, rot: FloatArray) -> FloatArray:
+        return p.copy()
+
+    def jacobian(self, jac_p: FloatArray, jac_r: FloatArray) -> FloatArray:
+        return jac_p
+
+
+class Pose(TaskSpace):
+    """Full pose: position [m] and orientation, six task rows.
+
+    Coordinates are ``x = (p, quat)`` with the unit quaternion ``(w, x, y, z)`` of the site frame
+    in the world. The error is ``x̃ = (p_d − p, ω)`` where ``ω`` [rad] is the rotation vector of
+    ``R_d Rᵀ`` expressed in the world frame, so that ``J = [Jp; Jr]`` maps joint velocities to
+    ``(ṗ, angular velocity)``. A pose reference's velocity is ``(ṗ_d, ω_d)`` (6,).
+    """
+
+    name = "pose"
+
+    def __init__(self) -> None:
+        self.dim = 6
+        self.coord_dim = 7
+
+    def coordinates(self, p: FloatArray, rot: FloatArray) -> FloatArray:
+        quat = np.empty(4)
+        mujoco.mju_mat2Quat(quat, np.ascontiguousarray(rot).reshape(9))
+        return np.concatenate([p, quat])
+
+    def jacobian(self, jac_p: FloatArray, jac_r: FloatArray) -> FloatArray:
+        return np.vstack([jac_p, jac_r])
+
+    def error(self, x_d: FloatArray, x: FloatArray) -> FloatArray:
+        # mju_subQuat gives the rotation vector of qb⁻¹ qa in qb's frame; rotate it to the world.
+        omega_local = np.empty(3)
+        mujoco.mju_subQuat(omega_local, x_d[3:], x[3:])
+        omega = np.empty(3)
+        mujoco.mju_rotVecQuat(omega, omega_local, x[3:])
+        return np.concatenate([x_d[:3] - x[:3], omega])
+
+
+def task_space_from_name(name: str, plane: str = "xy") -> TaskSpace:
+    """Build a task space from its config name: ``planar``, ``position`` or ``pose``."""
+    if name == "planar":
+        return PlanarPosition(plane)
+    if name == "position":
+        return Position3D()
+    if name == "pose":
+        return Pose()
+    raise InputError(f"unknown task space {name!r}; allowed: 'planar', 'position', 'pose'")

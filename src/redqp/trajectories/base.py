@@ -1,0 +1,44 @@
+"""The reference-trajectory interface: ``x_d(t)`` and ``ẋ_d(t)``."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class TrajectorySample:
+    """The reference at one instant.
+
+    Attributes:
+        t: Time [s].
+        x_d: Desired task coordinates (coord_dim,).
+        xd_dot: Desired task velocity (m,) [m/s, rad/s].
+    """
+
+    t: float
+    x_d: FloatArray
+    xd_dot: FloatArray
+
+
+class Trajectory(ABC):
+    """A reference for the task coordinates, defined for all ``t``.
+
+    Before ``start_time`` the reference holds its initial value with zero velocity.
+    """
+
+    start_time: float = 0.0
+
+    @abstractmethod
+    def sample(self, t: float) -> TrajectorySample:
+        """Reference position and velocity at time ``t`` [s]."""
+
+    @property
+    @abstractmethod
+    def dim(self) -> int:
+        """Length of ``x_d``."""
