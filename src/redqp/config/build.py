@@ -1,0 +1,236 @@
+"""Turn a validated :class:`RunConfig` into components, and run it."""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from redqp.config.schema import LimitConfig, LineConfig, RunConfig
+from redqp.controllers.dynamics import DynamicsSource, perturbed_model
+from redqp.controllers.velocity import ModelBasedVelocityController
+from redqp.costs import Cost, cost_from_name
+from redqp.errors import InputError, ModelError
+from redqp.resolvers.base import Resolver
+from redqp.resolvers.pseudoinverse import DampedPseudoinverseResolver, PseudoinverseResolver
+from redqp.robots.inverse_kinematics import damped_least_squares_ik
+from redqp.robots.model import RobotModel
+from redqp.robots.paper_arm import AnalyticPaperArm, PaperArmParameters
+from redqp.robots.registry import builtin_robot
+from redqp.robots.taskspace import task_space_from_name
+from redqp.simulation.plant import Plant, joint_actuators
+from redqp.simulation.runner import ApproachPhase, simulate
+from redqp.simulation.trace import Trace
+from redqp.trajectories import Circle, FixedPoint, Line, Trajectory
+
+FloatArray = NDArray[np.float64]
+
+#: Where the paper's arm hangs at rest before the approach phase [deg].
+PAPER_ARM_HANGING_DEG = (270.0, 0.0, 0.0)
+
+
+@dataclass
+class RunSetup:
+    """The components of one run, ready for :func:`redqp.simulation.simulate`."""
+
+    config: RunConfig
+    plant: Plant
+    robot: RobotModel
+    resolver: Resolver
+    inner: ModelBasedVelocityController
+    trajectory: Trajectory
+    q0: FloatArray
+    approach: ApproachPhase | None
+    cost: Cost | None
+
+
+def _robot(config: RunConfig, base_dir: Path | None) -> RobotModel:
+    rc = config.robot
+    task = None if rc.task is None else task_space_from_name(rc.task, rc.plane)
+    if rc.mjcf is not None:
+        path = rc.mjcf if rc.mjcf.is_absolute() or base_dir is None else base_dir / rc.mjcf
+        if task is None:
+            raise InputError("robot.task is required with robot.mjcf: one of 'planar', 'position', 'pose'")
+        robot = RobotModel.from_xml(path, rc.site, task, rc.joints)
+    else:
+        robot = builtin_robot(rc.builtin or "paper_arm", task)
+    for name, (lo, hi) in (rc.limits_deg or {}).items():
+        if name not in robot.joint_names:
+            raise ModelError(f"robot.limits_deg names joint {name!r}; the robot's joints are {list(robot.joint_names)}")
+        robot.mj_model.jnt_range[robot.joint_ids[robot.joint_names.index(name)]] = np.radians([lo, hi])
+    if rc.limits_deg:
+        robot = RobotModel(robot.mj_model, robot.site, robot.task, robot.joint_names, robot.name)
+    return robot
+
+
+def _plant_model(config: RunConfig, robot: RobotModel) -> RobotModel:
+    """A separate copy of the model for the plant, with friction and torque limits applied."""
+    model = copy.deepcopy(robot.mj_model)
+    pc = config.plant
+    dofs = robot.dof_adr
+    model.dof_damping[dofs] = np.broadcast_to(np.asarray(pc.friction.viscous, dtype=float), (robot.n,))
+    model.dof_frictionloss[dofs] = np.broadcast_to(np.asarray(pc.friction.coulomb, dtype=float), (robot.n,))
+    if pc.torque_limits is not None:
+        if len(pc.torque_limits) != robot.n:
+            raise InputError(f"plant.torque_limits must have {robot.n} entries, got {len(pc.torque_limits)}")
+        limits = np.asarray(pc.torque_limits)
+        model.actuator_ctrlrange[joint_actuators(robot)] = np.column_stack([-limits, limits])
+        model.actuator_ctrllimited[joint_actuators(robot)] = 1
+    return RobotModel(model, robot.site, robot.task, robot.joint_names, robot.name)
+
+
+def _dynamics(config: RunConfig, robot: RobotModel) -> DynamicsSource:
+    ic = config.inner
+    if ic.model == "analytic":
+        if robot.name != "paper_arm":
+            raise InputError(f"inner.model 'analytic' exists only for the paper_arm, not {robot.name!r}")
+        return AnalyticPaperArm(PaperArmParameters())
+    if ic.model == "perturbed":
+        p = ic.perturbation
+        model = perturbed_model(robot.mj_model, 1.0 + p.mass, 1.0 + p.inertia, 1.0 + p.com)
+        return RobotModel(model, robot.site, robot.task, robot.joint_names, robot.name)
+    return robot.copy()
+
+
+def _trajectory(config: RunConfig, robot: RobotModel, q_given: FloatArray | None) -> Trajectory:
+    tc = config.trajectory
+    if isinstance(tc, LineConfig):
+        if tc.start == "initial":
+            if q_given is None:
+                raise InputError("trajectory.start 'initial' needs initial.q_deg (the start is f(q0))")
+            start = robot.position(q_given)
+        else:
+            start = np.asarray(tc.start)
+        return Line(start, tc.end, tc.duration, time_law=tc.time_law)
+    if tc.type == "circle":
+        axes = None if tc.axes is None else (np.asarray(tc.axes[0]), np.asarray(tc.axes[1]))
+        return Circle(tc.center, tc.radius, tc.period, np.radians(tc.start_angle_deg), axes=axes)
+    return FixedPoint(tc.point, robot.m)
+
+
+def _initial(config: RunConfig, robot: RobotModel, trajectory: Trajectory) -> FloatArray:
+    init = config.initial
+    if init.q_deg is not None:
+        return robot.check_q(np.radians(init.q_deg), "initial.q_deg")
+    assert init.ik is not None  # guaranteed by InitialConfig's validator
+    target = trajectory.sample(0.0).x_d
+    if init.ik.phi_deg is not None:
+        if robot.name != "paper_arm":
+            raise InputError("initial.ik.phi_deg (closed-form IK (15)) exists only for the paper_arm")
+        arm = AnalyticPaperArm(PaperArmParameters())
+        return arm.inverse_kinematics(target[0], target[1], np.radians(init.ik.phi_deg), init.ik.elbow)
+    seed = np.zeros(robot.n) if init.ik.seed_deg is None else np.radians(init.ik.seed_deg)
+    return damped_least_squares_ik(robot, target, seed)
+
+
+def _limits(limits: list[LimitConfig], period: float) -> list[object]:
+    from redqp.resolvers.qp import AccelerationLimit, PositionLimit, VelocityDamper, VelocityLimit
+
+    out: list[object] = []
+    for lc in limits:
+        if lc.type == "position":
+            out.append(PositionLimit(gain=lc.gain or 1.0, horizon=lc.horizon or period))
+        elif lc.type == "velocity_damper":
+            out.append(
+                VelocityDamper(
+                    influence=np.radians(lc.influence_deg or 20.0),
+                    safety=np.radians(lc.safety_deg or 2.0),
+                    gain=lc.gain or 1.0,
+                )
+            )
+        elif lc.type == "velocity":
+            if lc.max is None:
+                raise InputError("a velocity limit needs 'max' [rad/s]")
+            out.append(VelocityLimit(lc.max))
+        else:
+            if lc.max is None:
+                raise InputError("an acceleration limit needs 'max' [rad/s²]")
+            out.append(AccelerationLimit(lc.max, period))
+    return out
+
+
+def _resolver(config: RunConfig, robot: RobotModel, cost: Cost | None) -> Resolver:
+    oc = config.outer
+    if oc.method == "pseudoinverse":
+        return PseudoinverseResolver(robot, oc.K, oc.alpha, cost)
+    if oc.method == "damped_pseudoinverse":
+        return DampedPseudoinverseResolver(robot, oc.K, oc.alpha, cost, oc.damping_epsilon, oc.damping_max)
+    if oc.method == "mink":
+        from redqp.resolvers.mink_peer import MinkResolver
+
+        return MinkResolver(robot, gain=oc.K, alpha=oc.alpha, cost=cost, dt=config.control_period, solver=oc.solver)
+    from redqp.resolvers.qp import QPResolver
+
+    return QPResolver(
+        robot,
+        formulation=oc.method,
+        gain=oc.K,
+        alpha=oc.alpha,
+        cost=cost,
+        limits=_limits(oc.limits, config.control_period),
+        dt=config.control_period,
+        solver=oc.solver,
+        solver_settings=oc.solver_settings,
+        weights=oc.weights,
+    )
+
+
+def build(config: RunConfig, base_dir: Path | None = None) -> RunSetup:
+    """Assemble plant, controller model, resolver, inner loop, trajectory and start state.
+
+    Args:
+        config: A validated run configuration.
+        base_dir: Directory relative MJCF paths are resolved against (the config file's).
+    """
+    robot = _robot(config, base_dir)
+    plant = Plant(_plant_model(config, robot), config.plant.timestep, config.plant.saturate)
+    q_given = None if config.initial.q_deg is None else np.radians(config.initial.q_deg)
+    trajectory = _trajectory(config, robot, q_given)
+    q0 = _initial(config, robot, trajectory)
+    cost = None if config.outer.cost is None else cost_from_name(config.outer.cost, robot)
+    resolver = _resolver(config, robot, cost)
+    inner = ModelBasedVelocityController(_dynamics(config, robot), robot.n, config.inner.kv, config.control_period)
+    approach = None
+    if config.approach.enabled:
+        ac = config.approach
+        if ac.start_deg is not None:
+            start = np.radians(ac.start_deg)
+        elif robot.name == "paper_arm":
+            start = np.radians(PAPER_ARM_HANGING_DEG)
+        else:
+            start = np.zeros(robot.n)
+        approach = ApproachPhase(start, ac.duration, ac.kp, ac.kd)
+    return RunSetup(config, plant, robot, resolver, inner, trajectory, q0, approach, cost)
+
+
+def run(config: RunConfig, base_dir: Path | None = None) -> Trace:
+    """Build and simulate one run; the trace's metadata records the config."""
+    setup = build(config, base_dir)
+    trace = simulate(
+        setup.plant,
+        setup.robot,
+        setup.resolver,
+        setup.inner,
+        setup.trajectory,
+        setup.q0,
+        config.duration,
+        config.control_period,
+        setup.approach,
+        setup.cost,
+    )
+    trace.meta.update(
+        {
+            "config": config.model_dump(mode="json"),
+            "lower": setup.robot.lower.tolist(),
+            "upper": setup.robot.upper.tolist(),
+            "torque_limits": setup.plant.robot.torque_limits.tolist(),
+            "joint_names": list(setup.robot.joint_names),
+            "cost_unit": "" if setup.cost is None else setup.cost.unit,
+        }
+    )
+    return trace
+
+

@@ -1,0 +1,94 @@
+"""Inner loops: the model-based velocity controller of eq. (11) and PD + gravity compensation."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from redqp.controllers.dynamics import DynamicsSource
+from redqp.errors import InputError
+from redqp.resolvers.gains import positive_gain
+
+FloatArray = NDArray[np.float64]
+
+
+class InnerLoop(ABC):
+    """A joint-torque controller called once per control period, built on a dynamics source."""
+
+    def __init__(self, dynamics: DynamicsSource) -> None:
+        self.dynamics = dynamics
+
+    @abstractmethod
+    def torque(self, q: FloatArray, qd: FloatArray, v_d: FloatArray) -> FloatArray:
+        """Commanded joint torque [N m] (n,) from the measured ``q``, ``q̇`` and the outer command."""
+
+    def reset(self) -> None:  # noqa: B027 - optional hook
+        """Forget state kept between calls."""
+
+
+class ModelBasedVelocityController(InnerLoop):
+    r"""Eq. (11): computed-torque velocity tracking.
+
+    .. math::
+        \tau = M(q)\,[\dot v_d + K_v (v_d - \dot q)] + C(q, \dot q)\,\dot q + g(q)
+
+    ``v̇_d`` is the backward difference of the outer loop's output over the control period ``T``:
+    ``v̇_d,k = (v_d,k − v_d,k−1)/T``, taken as 0 at the first call after :meth:`reset` (no
+    previous command). With an exact model this gives ``d/dt ṽ = −K_v ṽ`` between samples.
+
+    Args:
+        dynamics: Source of ``M(q)`` and ``C q̇ + g`` (analytic, MuJoCo, or perturbed MuJoCo).
+        n: Number of joints.
+        kv: ``K_v``, scalar or (n,) [1/s].
+        period: Control period ``T`` [s].
+    """
+
+    def __init__(self, dynamics: DynamicsSource, n: int, kv: ArrayLike, period: float = 1e-3) -> None:
+        super().__init__(dynamics)
+        self.kv = positive_gain(kv, n, "inner-loop gain Kv")
+        self.period = float(positive_gain(period, 1, "control period")[0])
+        self._previous: FloatArray | None = None
+
+    def reset(self) -> None:
+        self._previous = None
+
+    def desired_acceleration(self, v_d: FloatArray) -> FloatArray:
+        """``v̇_d`` [rad/s²] by backward difference; updates the stored previous command."""
+        acc = np.zeros_like(v_d) if self._previous is None else (v_d - self._previous) / self.period
+        self._previous = np.array(v_d, dtype=float)
+        return acc
+
+    def torque(self, q: FloatArray, qd: FloatArray, v_d: FloatArray) -> FloatArray:
+        """``τ`` of eq. (11) [N m]."""
+        acc = self.desired_acceleration(v_d) + self.kv * (v_d - qd)
+        return self.dynamics.mass_matrix(q) @ acc + self.dynamics.bias(q, qd)
+
+
+class PDGravityController(InnerLoop):
+    r"""Joint-space regulation for the approach phase: PD plus gravity compensation.
+
+    .. math:: \tau = K_p (q_d - q) - K_d \dot q + g(q)
+
+    The outer command ``v_d`` is ignored; the set point ``q_d`` [rad] is fixed at construction.
+
+    Args:
+        dynamics: Source of ``g(q)``.
+        target: Set point ``q_d`` [rad] (n,).
+        kp: Proportional gain [N m/rad], scalar or (n,).
+        kd: Derivative gain [N m s/rad], scalar or (n,).
+    """
+
+    def __init__(self, dynamics: DynamicsSource, target: ArrayLike, kp: ArrayLike, kd: ArrayLike) -> None:
+        super().__init__(dynamics)
+        self.target = np.asarray(target, dtype=float)
+        if not np.all(np.isfinite(self.target)):
+            raise InputError(f"approach target must be finite, got {self.target.tolist()}")
+        n = self.target.size
+        self.kp = positive_gain(kp, n, "approach gain kp")
+        self.kd = positive_gain(kd, n, "approach gain kd")
+
+    def torque(self, q: FloatArray, qd: FloatArray, v_d: FloatArray) -> FloatArray:
+        """``τ`` [N m] of the PD + gravity law."""
+        return self.kp * (self.target - q) - self.kd * qd + self.dynamics.gravity(q)

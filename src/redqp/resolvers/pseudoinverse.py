@@ -1,0 +1,127 @@
+"""Closed-form outer loops: eq. (10) and its singularity-robust (damped) variant."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from redqp.costs.base import Cost
+from redqp.errors import InputError
+from redqp.resolvers.base import OuterStep, Resolver
+from redqp.resolvers.gains import finite_scalar, positive_gain
+from redqp.robots.model import KinematicState, RobotModel
+from redqp.trajectories.base import TrajectorySample
+
+FloatArray = NDArray[np.float64]
+
+
+def task_velocity(robot: RobotModel, state: KinematicState, ref: TrajectorySample, gain: FloatArray) -> FloatArray:
+    """CLIK task-space command ``u = ẋ_d + K x̃`` [m/s], with ``x̃ = x_d ⊖ f(q)`` (m,)."""
+    return ref.xd_dot + gain * robot.task.error(ref.x_d, state.x)
+
+
+def null_space_projector(jacobian: FloatArray, j_pinv: FloatArray) -> FloatArray:
+    """``N = I − J†J`` (n, n): the orthogonal projector onto the null space of ``J``."""
+    n = jacobian.shape[1]
+    return np.eye(n) - j_pinv @ jacobian
+
+
+def right_pseudoinverse(jacobian: FloatArray) -> FloatArray:
+    """``J† = Jᵀ (J Jᵀ)⁻¹`` (n, m) for a full-row-rank ``J``, via a Cholesky-free solve."""
+    return np.linalg.solve(jacobian @ jacobian.T, jacobian).T
+
+
+class PseudoinverseResolver(Resolver):
+    r"""Eq. (10): CLIK with gradient projection, closed on the measured joints.
+
+    .. math::
+        v_d = J^\dagger(q)\,[\dot x_d + K \tilde x] + \alpha\,(I - J^\dagger J)\,\nabla H(q),
+        \qquad J^\dagger = J^T (J J^T)^{-1}
+
+    with ``x̃ = x_d − f(q)`` [m], ``K`` diagonal [1/s], ``α`` the gradient-projection gain (units of
+    ``H`` per rad² per second: ``α ∇H`` is a joint velocity [rad/s]). ``α > 0`` increases ``H``.
+    Near a singularity ``J Jᵀ`` becomes ill-conditioned; use :class:`DampedPseudoinverseResolver`.
+
+    Args:
+        robot: Model used for the kinematics and the cost.
+        gain: ``K``, scalar or (m,) [1/s].
+        alpha: Gradient-projection gain ``α``.
+        cost: Secondary cost ``H``; ``None`` (or ``α = 0``) for no secondary task.
+    """
+
+    method = "pseudoinverse"
+
+    def __init__(self, robot: RobotModel, gain: ArrayLike = 35.0, alpha: float = 0.0, cost: Cost | None = None) -> None:
+        super().__init__(robot)
+        self.gain = positive_gain(gain, robot.m, "outer-loop gain K")
+        self.alpha = finite_scalar(alpha, "alpha")
+        if self.alpha != 0.0 and cost is None:
+            raise InputError(f"alpha = {self.alpha} needs a secondary cost; give cost=... or alpha=0")
+        self.cost = cost
+
+    def secondary_velocity(self, q: FloatArray) -> FloatArray:
+        """``q̇₀ = α ∇H(q)`` [rad/s] (n,), zero without a cost."""
+        if self.cost is None or self.alpha == 0.0:
+            return np.zeros(self.robot.n)
+        return self.alpha * self.cost.gradient(self.robot, q)
+
+    def _pinv(self, jacobian: FloatArray) -> FloatArray:
+        return right_pseudoinverse(jacobian)
+
+    def resolve(self, state: KinematicState, ref: TrajectorySample, qd: FloatArray) -> OuterStep:
+        """``v_d`` of eq. (10) from the measured state."""
+        t0 = time.perf_counter()
+        jac = state.jacobian
+        j_pinv = self._pinv(jac)
+        u = task_velocity(self.robot, state, ref, self.gain)
+        q0 = self.secondary_velocity(state.q)
+        v = j_pinv @ u + (q0 - j_pinv @ (jac @ q0))
+        return OuterStep(v=v, solve_time=time.perf_counter() - t0)
+
+
+class DampedPseudoinverseResolver(PseudoinverseResolver):
+    r"""Singularity-robust variant of eq. (10): damped least squares with adaptive damping.
+
+    .. math::
+        J^\# = J^T (J J^T + \lambda^2 I)^{-1}, \qquad
+        \lambda^2 = \begin{cases} 0 & \sigma_{min} \ge \varepsilon \\
+        \lambda_{max}^2 \,(1 - (\sigma_{min}/\varepsilon)^2) & \sigma_{min} < \varepsilon \end{cases}
+
+    where ``σ_min`` is the smallest singular value of ``J`` (Nakamura & Hanafusa's law as modified by
+    Chiaverini). Away from singularities (``σ_min ≥ ε``) it equals eq. (10) exactly; near them the
+    damping grows smoothly to ``λ_max²``, bounding ``‖v_d‖`` at the price of a task error. The
+    null-space term uses ``I − J^# J``.
+
+    Args:
+        epsilon: Singular-value threshold ``ε`` below which damping starts [m/rad].
+        max_damping: ``λ_max`` [m/rad].
+    """
+
+    method = "damped_pseudoinverse"
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        gain: ArrayLike = 35.0,
+        alpha: float = 0.0,
+        cost: Cost | None = None,
+        epsilon: float = 0.02,
+        max_damping: float = 0.05,
+    ) -> None:
+        super().__init__(robot, gain, alpha, cost)
+        self.epsilon = float(positive_gain(epsilon, 1, "damping threshold epsilon")[0])
+        self.max_damping = float(positive_gain(max_damping, 1, "max_damping")[0])
+
+    def damping(self, jacobian: FloatArray) -> float:
+        """The damping ``λ²`` [m²/rad²] for this Jacobian, per the law above."""
+        sigma_min = float(np.linalg.svd(jacobian, compute_uv=False)[-1])
+        if sigma_min >= self.epsilon:
+            return 0.0
+        return self.max_damping**2 * (1.0 - (sigma_min / self.epsilon) ** 2)
+
+    def _pinv(self, jacobian: FloatArray) -> FloatArray:
+        lam2 = self.damping(jacobian)
+        gram = jacobian @ jacobian.T + lam2 * np.eye(jacobian.shape[0])
+        return np.linalg.solve(gram, jacobian).T
