@@ -16,6 +16,14 @@ from redqp.costs import Cost, cost_from_name
 from redqp.errors import InputError, ModelError
 from redqp.resolvers.base import Resolver
 from redqp.resolvers.pseudoinverse import DampedPseudoinverseResolver, PseudoinverseResolver
+from redqp.resolvers.qp import (
+    AccelerationLimit,
+    Limit,
+    PositionLimit,
+    QPResolver,
+    VelocityDamper,
+    VelocityLimit,
+)
 from redqp.robots.inverse_kinematics import damped_least_squares_ik
 from redqp.robots.model import RobotModel
 from redqp.robots.paper_arm import AnalyticPaperArm, PaperArmParameters
@@ -126,10 +134,8 @@ def _initial(config: RunConfig, robot: RobotModel, trajectory: Trajectory) -> Fl
     return damped_least_squares_ik(robot, target, seed)
 
 
-def _limits(limits: list[LimitConfig], period: float) -> list[object]:
-    from redqp.resolvers.qp import AccelerationLimit, PositionLimit, VelocityDamper, VelocityLimit
-
-    out: list[object] = []
+def _limits(limits: list[LimitConfig], period: float) -> list[Limit]:
+    out: list[Limit] = []
     for lc in limits:
         if lc.type == "position":
             out.append(PositionLimit(gain=lc.gain or 1.0, horizon=lc.horizon or period))
@@ -162,8 +168,6 @@ def _resolver(config: RunConfig, robot: RobotModel, cost: Cost | None) -> Resolv
         from redqp.resolvers.mink_peer import MinkResolver
 
         return MinkResolver(robot, gain=oc.K, alpha=oc.alpha, cost=cost, dt=config.control_period, solver=oc.solver)
-    from redqp.resolvers.qp import QPResolver
-
     return QPResolver(
         robot,
         formulation=oc.method,
@@ -232,5 +236,3 @@ def run(config: RunConfig, base_dir: Path | None = None) -> Trace:
         }
     )
     return trace
-
-

@@ -140,7 +140,9 @@ class LimitConfig(_Strict):
     horizon: PositiveFloat | None = Field(None, description="position: horizon [s] (default: control period)")
     influence_deg: PositiveFloat | None = Field(None, description="velocity_damper: influence distance [deg]")
     safety_deg: float | None = Field(None, ge=0, description="velocity_damper: safety distance [deg]")
-    max: PositiveFloat | list[PositiveFloat] | None = Field(None, description="velocity [rad/s] or acceleration [rad/s²]")
+    max: PositiveFloat | list[PositiveFloat] | None = Field(
+        None, description="velocity [rad/s] or acceleration [rad/s²]"
+    )
 
 
 class OuterConfig(_Strict):

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -21,9 +20,9 @@ class Cost(ABC):
     scratch ``MjData``.
     """
 
-    name: ClassVar[str]
+    name: str
     #: Unit of the value, for reports (e.g. ``"J"``, ``"m²"``, ``"1"``).
-    unit: ClassVar[str] = "1"
+    unit: str = "1"
 
     @abstractmethod
     def value(self, robot: RobotModel, q: FloatArray) -> float:

@@ -30,7 +30,7 @@ def null_space_projector(jacobian: FloatArray, j_pinv: FloatArray) -> FloatArray
 
 def right_pseudoinverse(jacobian: FloatArray) -> FloatArray:
     """``J† = Jᵀ (J Jᵀ)⁻¹`` (n, m) for a full-row-rank ``J``, via a Cholesky-free solve."""
-    return np.linalg.solve(jacobian @ jacobian.T, jacobian).T
+    return np.asarray(np.linalg.solve(jacobian @ jacobian.T, jacobian).T, dtype=np.float64)
 
 
 class PseudoinverseResolver(Resolver):
@@ -124,4 +124,4 @@ class DampedPseudoinverseResolver(PseudoinverseResolver):
     def _pinv(self, jacobian: FloatArray) -> FloatArray:
         lam2 = self.damping(jacobian)
         gram = jacobian @ jacobian.T + lam2 * np.eye(jacobian.shape[0])
-        return np.linalg.solve(gram, jacobian).T
+        return np.asarray(np.linalg.solve(gram, jacobian).T, dtype=np.float64)

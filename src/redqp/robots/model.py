@@ -102,7 +102,9 @@ class RobotModel:
         self.lower = np.where(has_range, rng[:, 0], -np.inf)
         self.upper = np.where(has_range, rng[:, 1], np.inf)
         self.torque_limits = self._torque_limits()
-        self._identity_order = bool(np.all(self.qpos_adr == np.arange(self.n)) and np.all(self.dof_adr == np.arange(self.n)))
+        self._identity_order = bool(
+            np.all(self.qpos_adr == np.arange(self.n)) and np.all(self.dof_adr == np.arange(self.n))
+        )
         self._jac_p = np.zeros((3, model.nv))
         self._jac_r = np.zeros((3, model.nv))
         self._mass = np.zeros((model.nv, model.nv))
@@ -113,6 +115,13 @@ class RobotModel:
             while k >= 0:
                 self._ancestor[k, i] = True
                 k = model.dof_parentid[k]
+        # dofs on the path from the root to the site's body: only they move the site
+        self._site_chain = np.zeros(model.nv, dtype=bool)
+        body = model.site_bodyid[self.site_id]
+        while body > 0:
+            start, count = model.body_dofadr[body], model.body_dofnum[body]
+            self._site_chain[start : start + count] = True
+            body = model.body_parentid[body]
 
     @classmethod
     def from_xml(
@@ -217,7 +226,7 @@ class RobotModel:
         return self._read_mass()
 
     def _read_mass(self) -> FloatArray:
-        mujoco.mj_fullM(self.mj_model, self._mass, self.data.qM)
+        mujoco.mj_fullM(self.mj_model, self.data, self._mass)
         if self._identity_order:
             return self._mass.copy()
         return self._mass[np.ix_(self.dof_adr, self.dof_adr)]
@@ -228,7 +237,7 @@ class RobotModel:
         mujoco.mj_kinematics(self.mj_model, self.data)
         mujoco.mj_comPos(self.mj_model, self.data)
         mujoco.mj_comVel(self.mj_model, self.data)
-        mujoco.mj_rne(self.mj_model, 0, self.data.qfrc_bias)
+        mujoco.mj_rne(self.mj_model, self.data, 0, self.data.qfrc_bias)
         return self._read_dofs(self.data.qfrc_bias)
 
     def _read_dofs(self, vec: FloatArray) -> FloatArray:
@@ -240,9 +249,11 @@ class RobotModel:
 
     def potential_energy(self, q: FloatArray) -> float:
         """Gravitational potential energy ``U(q) = −Σ mᵢ gᵀ cᵢ`` [J], zero at the world origin."""
+        m = self.mj_model
+        if m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_GRAVITY:
+            return 0.0
         self._set(q)
         mujoco.mj_kinematics(self.mj_model, self.data)
-        m = self.mj_model
         return float(-np.sum(m.body_mass[:, None] * self.data.xipos * m.opt.gravity))
 
     def jacobian_derivatives(self, q: FloatArray) -> FloatArray:
@@ -252,25 +263,26 @@ class RobotModel:
         the positional column is ``z_i × (p − a_i)``; its derivative with respect to ``q_k`` is
         ``z_k × (z_i × (p − a_i))`` when joint k precedes (or is) joint i on the chain, and
         ``z_i × (z_k × (p − a_k))`` when it follows. The rotational column ``z_i`` has derivative
-        ``z_k × z_i`` when k strictly precedes i, else 0. Pose tasks are not supported (their
-        coordinates are not a vector space).
+        ``z_k × z_i`` when k strictly precedes i, else 0. For a pose task the rows are
+        ``(∂Jp/∂q_k; ∂Jr/∂q_k)``: derivatives of the Jacobian, well defined although the pose
+        coordinates are not a vector space.
         """
         self.kinematics(q)
         d = self.data
         z = d.xaxis[self.joint_ids]
         a = d.xanchor[self.joint_ids]
         p = d.site_xpos[self.site_id]
-        col = np.cross(z, p - a)  # (n, 3): positional Jacobian columns
+        chain = self._site_chain[self.dof_adr]
+        col = np.where(chain[:, None], np.cross(z, p - a), 0.0)  # (n, 3): positional Jacobian columns
         anc = self._ancestor[np.ix_(self.dof_adr, self.dof_adr)]
-        dj_p = np.empty((self.n, 3, self.n))
-        dj_r = np.zeros((self.n, 3, self.n))
-        for k in range(self.n):
-            before = anc[k]  # joints i that k precedes or equals
-            d_col = np.where(before[:, None], np.cross(z[k], col), np.cross(z, np.cross(z[k], p - a[k])))
-            dj_p[k] = d_col.T
-            strictly = before.copy()
-            strictly[k] = False
-            dj_r[k] = np.where(strictly[:, None], np.cross(z[k], z), 0.0).T
+        moves = (chain[:, None] & chain[None, :])[:, :, None]  # both joints move the site
+        anc = anc[:, :, None]  # (k, i, 1)
+        # element [k, i] of each array below is a 3-vector: the derivative of column i w.r.t. q_k
+        before = np.cross(z[:, None, :], col[None, :, :])  # z_k × col_i
+        after = np.cross(z[None, :, :], col[:, None, :])  # z_i × (z_k × (p − a_k)) = z_i × col_k
+        dj_p = np.where(moves, np.where(anc, before, after), 0.0).transpose(0, 2, 1)  # (k, 3, i)
+        strictly = anc & moves & ~np.eye(self.n, dtype=bool)[:, :, None]
+        dj_r = np.where(strictly, np.cross(z[:, None, :], z[None, :, :]), 0.0).transpose(0, 2, 1)
         return np.stack([self.task.jacobian(dj_p[k], dj_r[k]) for k in range(self.n)])
 
     def within_limits(self, q: FloatArray) -> bool:

@@ -58,8 +58,7 @@ class PlanarPosition(TaskSpace):
     def __init__(self, plane: str = "xy") -> None:
         if len(plane) != 2 or any(c not in _AXES for c in plane) or plane[0] == plane[1]:
             raise InputError(
-                f"planar task plane {plane!r} is invalid; allowed: two distinct letters of 'xyz', "
-                "e.g. 'xy', 'xz', 'yz'"
+                f"planar task plane {plane!r} is invalid; allowed: two distinct letters of 'xyz', e.g. 'xy', 'xz', 'yz'"
             )
         self.plane = plane
         self.rows = np.array([_AXES[c] for c in plane])

@@ -81,7 +81,11 @@ def joint_actuators(robot: RobotModel) -> NDArray[np.intp]:
     m = robot.mj_model
     mapping = []
     for jid, jname in zip(robot.joint_ids, robot.joint_names, strict=True):
-        acts = [a for a in range(m.nu) if m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT and m.actuator_trnid[a, 0] == jid]
+        acts = [
+            a
+            for a in range(m.nu)
+            if m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT and m.actuator_trnid[a, 0] == jid
+        ]
         if len(acts) != 1:
             raise ModelError(f"joint {jname!r} must be driven by exactly one motor, found {len(acts)}")
         if m.actuator_gear[acts[0], 0] != 1.0 or m.actuator_biastype[acts[0]] != 0:

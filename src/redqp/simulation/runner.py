@@ -148,4 +148,3 @@ def simulate(
         if progress is not None and k % 100 == 0:
             progress(k, total)
     return trace
-

@@ -69,13 +69,14 @@ class Trace:
 
     def save(self, path: Path) -> None:
         """Write atomically (temporary file + rename) to ``path`` (``.npz``)."""
-        arrays = {name: self[name] for name in self.data}
         header = {"tracking_start": self.tracking_start, "status": self.status, "meta": self.meta}
+        arrays: dict[str, np.ndarray] = {name: self[name] for name in self.data}
+        arrays["__header__"] = np.array(json.dumps(header))
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
         try:
             with os.fdopen(fd, "wb") as fh:
-                np.savez_compressed(fh, __header__=np.array(json.dumps(header)), **arrays)
+                np.savez_compressed(fh, allow_pickle=False, **arrays)
             os.replace(tmp, path)
         except BaseException:
             Path(tmp).unlink(missing_ok=True)

@@ -1,0 +1,105 @@
+"""Distance from the joint limits, the paper's secondary cost (4)."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from redqp.costs.base import Cost, FloatArray
+from redqp.errors import InputError
+from redqp.robots.model import RobotModel
+
+
+class JointLimitDistance(Cost):
+    r"""Normalised squared distance of the joints from the middle of their ranges.
+
+    .. math::
+
+        H(q) = \frac{1}{2n} \sum_{i=1}^{n} \left(\frac{q_i - \bar q_i}{q_{i,\max} - q_{i,\min}}\right)^2,
+        \qquad \bar q_i = \frac{q_{i,\max} + q_{i,\min}}{2},
+
+        \frac{\partial H}{\partial q_i} = \frac{q_i - \bar q_i}{n\,(q_{i,\max} - q_{i,\min})^2}.
+
+    ``H`` is dimensionless, zero with every joint at mid-range and ``1/8`` with every joint at a
+    limit; it is minimised (``α < 0``) to keep the joints away from their limits. The gradient has
+    unit rad⁻¹. The limits are checked against a robot the first time it is evaluated and then
+    reused, so later in-place changes to ``robot.lower`` / ``robot.upper`` are not seen.
+
+    Args:
+        lower: Lower joint limits ``q_min`` [rad], shape (n,). Give both limits or neither; when
+            neither is given, the robot's MJCF ranges (``robot.lower``, ``robot.upper``) are used,
+            and every joint must then have a finite range.
+        upper: Upper joint limits ``q_max`` [rad], shape (n,).
+
+    Raises:
+        InputError: Only one of the limits is given, or they are not finite 1-D arrays of the same
+            length with ``lower < upper`` everywhere.
+    """
+
+    name = "joint_limits"
+    unit = "1"
+
+    def __init__(self, lower: ArrayLike | None = None, upper: ArrayLike | None = None) -> None:
+        if (lower is None) != (upper is None):
+            raise InputError("joint_limits: give both 'lower' and 'upper', or neither to use the robot's joint ranges")
+        self._limits: tuple[FloatArray, FloatArray] | None = None
+        if lower is not None and upper is not None:
+            self._limits = _validated_limits(np.asarray(lower, dtype=float), np.asarray(upper, dtype=float), "given")
+        # (robot, q̄, 1/(q_max − q_min)) for the last robot evaluated: limits are checked once per robot
+        self._scaling: tuple[RobotModel, FloatArray, FloatArray] | None = None
+
+    def limits(self, robot: RobotModel) -> tuple[FloatArray, FloatArray]:
+        """The limits ``(q_min, q_max)`` [rad], each (n,), used for ``robot``.
+
+        Raises:
+            InputError: The explicit limits do not have one entry per joint of ``robot``, or (robot
+                limits) some joint of ``robot`` has no finite range.
+        """
+        if self._limits is None:
+            return _validated_limits(robot.lower, robot.upper, f"robot {robot.name!r}", robot.joint_names)
+        lower, upper = self._limits
+        if lower.shape != (robot.n,):
+            raise InputError(
+                f"joint_limits: {lower.shape[0]} limits were given but robot {robot.name!r} has {robot.n} joints"
+            )
+        return lower, upper
+
+    def _centre_and_inverse_span(self, robot: RobotModel) -> tuple[FloatArray, FloatArray]:
+        if self._scaling is None or self._scaling[0] is not robot:
+            lower, upper = self.limits(robot)
+            self._scaling = (robot, 0.5 * (lower + upper), 1.0 / (upper - lower))
+        return self._scaling[1], self._scaling[2]
+
+    def value(self, robot: RobotModel, q: FloatArray) -> float:
+        centre, inv_span = self._centre_and_inverse_span(robot)
+        r = (robot.check_q(q) - centre) * inv_span
+        return float(r @ r) / (2 * robot.n)
+
+    def gradient(self, robot: RobotModel, q: FloatArray) -> FloatArray:
+        centre, inv_span = self._centre_and_inverse_span(robot)
+        return (robot.check_q(q) - centre) * (inv_span * inv_span / robot.n)
+
+    def __repr__(self) -> str:
+        if self._limits is None:
+            return "JointLimitDistance()"
+        lower, upper = self._limits
+        return f"JointLimitDistance(lower={lower.tolist()}, upper={upper.tolist()})"
+
+
+def _validated_limits(
+    lower: FloatArray, upper: FloatArray, source: str, joint_names: tuple[str, ...] | None = None
+) -> tuple[FloatArray, FloatArray]:
+    """Check that ``lower`` and ``upper`` are finite (n,) arrays with ``lower < upper``."""
+    if lower.ndim != 1 or lower.shape != upper.shape:
+        raise InputError(
+            f"joint_limits: {source} limits must be 1-D arrays of equal length, "
+            f"got lower {lower.shape} and upper {upper.shape}"
+        )
+    bad = ~(np.isfinite(lower) & np.isfinite(upper))
+    if np.any(bad):
+        which = [joint_names[i] for i in np.flatnonzero(bad)] if joint_names else np.flatnonzero(bad).tolist()
+        raise InputError(f"joint_limits: {source} limits must be finite; joints without a finite range: {which}")
+    if np.any(lower >= upper):
+        which = np.flatnonzero(lower >= upper).tolist()
+        raise InputError(f"joint_limits: {source} limits need lower < upper; violated at joint indices {which}")
+    return lower.copy(), upper.copy()
