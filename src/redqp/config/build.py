@@ -31,6 +31,7 @@ from redqp.robots.registry import builtin_robot
 from redqp.robots.taskspace import task_space_from_name
 from redqp.simulation.plant import Plant, joint_actuators
 from redqp.simulation.runner import ApproachPhase, simulate
+from redqp.simulation.sensors import JointSensor
 from redqp.simulation.trace import Trace
 from redqp.trajectories import Circle, FixedPoint, Line, Trajectory
 
@@ -53,6 +54,7 @@ class RunSetup:
     q0: FloatArray
     approach: ApproachPhase | None
     cost: Cost | None
+    sensor: JointSensor
 
 
 def _robot(config: RunConfig, base_dir: Path | None) -> RobotModel:
@@ -207,7 +209,15 @@ def build(config: RunConfig, base_dir: Path | None = None) -> RunSetup:
         else:
             start = np.zeros(robot.n)
         approach = ApproachPhase(start, ac.duration, ac.kp, ac.kd)
-    return RunSetup(config, plant, robot, resolver, inner, trajectory, q0, approach, cost)
+    sc = config.plant.sensor
+    sensor = JointSensor(
+        np.radians(sc.resolution_deg),
+        np.radians(sc.position_noise_deg),
+        np.radians(sc.velocity_noise_deg),
+        sc.delay_steps,
+        config.seed,
+    )
+    return RunSetup(config, plant, robot, resolver, inner, trajectory, q0, approach, cost, sensor)
 
 
 def run(config: RunConfig, base_dir: Path | None = None) -> Trace:
@@ -224,6 +234,7 @@ def run(config: RunConfig, base_dir: Path | None = None) -> Trace:
         config.control_period,
         setup.approach,
         setup.cost,
+        sensor=setup.sensor,
     )
     trace.meta.update(
         {

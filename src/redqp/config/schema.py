@@ -57,6 +57,15 @@ class FrictionConfig(_Strict):
     coulomb: FloatOrList = Field(0.0, description="Coulomb (dry) friction torque [N m]")
 
 
+class SensorConfig(_Strict):
+    """What the controllers measure of the plant (defaults: the exact state)."""
+
+    resolution_deg: float = Field(0.0, ge=0, description="encoder quantisation step [deg]")
+    position_noise_deg: float = Field(0.0, ge=0, description="standard deviation of position noise [deg]")
+    velocity_noise_deg: float = Field(0.0, ge=0, description="standard deviation of velocity noise [deg/s]")
+    delay_steps: int = Field(0, ge=0, le=100, description="transport delay [control periods]")
+
+
 class PlantConfig(_Strict):
     """The simulated arm."""
 
@@ -64,6 +73,7 @@ class PlantConfig(_Strict):
     saturate: bool = Field(True, description="clip torques to the motors' ranges")
     torque_limits: list[PositiveFloat] | None = Field(None, description="override [N m] per joint")
     friction: FrictionConfig = FrictionConfig()
+    sensor: SensorConfig = SensorConfig()
 
 
 class CircleConfig(_Strict):
@@ -197,3 +207,4 @@ class RunConfig(_Strict):
     duration: PositiveFloat = Field(20.0, description="tracking time [s]")
     control_period: PositiveFloat = Field(1e-3, description="period of both loops [s]")
     transient: float = Field(1.0, ge=0, description="metrics skip this much tracking time [s]")
+    seed: int = Field(0, ge=0, description="seed of every random draw of the run (sensor noise)")

@@ -15,6 +15,7 @@ from redqp.errors import InputError
 from redqp.resolvers.base import Resolver
 from redqp.robots.model import RobotModel
 from redqp.simulation.plant import Plant
+from redqp.simulation.sensors import JointSensor
 from redqp.simulation.trace import Trace
 from redqp.trajectories.base import Trajectory
 
@@ -57,6 +58,7 @@ def simulate(
     approach: ApproachPhase | None = None,
     cost: Cost | None = None,
     progress: Callable[[int, int], None] | None = None,
+    sensor: JointSensor | None = None,
 ) -> Trace:
     """Run the two-loop controller on the plant and record a :class:`Trace`.
 
@@ -79,6 +81,8 @@ def simulate(
         approach: Optional approach phase run before tracking.
         cost: Secondary cost recorded in the trace (``H(q)`` each step).
         progress: Called as ``progress(step, total)`` every 100 steps.
+        sensor: What the controllers measure (default: the exact plant state). The trace
+            records the true state, and errors and limit violations are those of the plant.
     """
     q0 = robot.check_q(np.asarray(q0, dtype=float), "initial configuration q0")
     ratio = control_period / plant.timestep
@@ -98,21 +102,24 @@ def simulate(
     else:
         plant.reset(robot.check_q(np.asarray(approach.start, dtype=float), "approach start"))
         pd = PDGravityController(inner.dynamics, q0, approach.kp, approach.kd)
+    sensor = sensor or JointSensor()
     resolver.reset()
     inner.reset()
+    sensor.reset()
     rec = trace.data
     zero_v = np.zeros(robot.n)
     bad_qacc = int(mujoco.mjtWarning.mjWARN_BADQACC)
     for k in range(total):
         t = k * control_period
-        q, qd = plant.measure()
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
+        q_true, qd_true = plant.measure()
+        if not (np.all(np.isfinite(q_true)) and np.all(np.isfinite(qd_true))):
             trace.status = f"diverged: non-finite state at t = {t:.3f} s"
             break
-        if np.max(np.abs(qd)) > DIVERGENCE_SPEED:
+        if np.max(np.abs(qd_true)) > DIVERGENCE_SPEED:
             trace.status = f"diverged: joint speed above {DIVERGENCE_SPEED:g} rad/s at t = {t:.3f} s"
             break
         ref = trajectory.sample(t - trace.tracking_start)
+        q, qd = sensor.measure(q_true, qd_true)
         state = robot.kinematics(q)
         if k < n_approach:
             v_d, tau = zero_v, pd.torque(q, qd, zero_v)
@@ -124,15 +131,16 @@ def simulate(
             rec["solve_time"][k] = step.solve_time
             rec["failed"][k] = step.failed
             rec["slack"][k] = step.slack
+        x_true = state.x if sensor.ideal else robot.position(q_true)
         rec["t"][k] = t
-        rec["q"][k] = q
-        rec["qd"][k] = qd
-        rec["x"][k] = state.x
+        rec["q"][k] = q_true
+        rec["qd"][k] = qd_true
+        rec["x"][k] = x_true
         rec["x_d"][k] = ref.x_d
-        rec["error_norm"][k] = np.linalg.norm(robot.task.error(ref.x_d, state.x))
-        rec["cost"][k] = np.nan if cost is None else cost.value(robot, q)
+        rec["error_norm"][k] = np.linalg.norm(robot.task.error(ref.x_d, x_true))
+        rec["cost"][k] = np.nan if cost is None else cost.value(robot, q_true)
         rec["v_d"][k] = v_d
-        rec["limit_violation"][k] = robot.limit_violation(q)
+        rec["limit_violation"][k] = robot.limit_violation(q_true)
         rec["tau_cmd"][k] = tau
         if not np.all(np.isfinite(tau)):
             trace.length = k + 1
