@@ -100,7 +100,10 @@ def _dynamics(config: RunConfig, robot: RobotModel) -> DynamicsSource:
         return AnalyticPaperArm(PaperArmParameters())
     if ic.model == "perturbed":
         p = ic.perturbation
-        model = perturbed_model(robot.mj_model, 1.0 + p.mass, 1.0 + p.inertia, 1.0 + p.com)
+        errors = np.array([p.mass, p.inertia, p.com])[:, None] * np.ones((3, robot.mj_model.nbody - 1))
+        if p.random:
+            errors *= np.random.default_rng(config.seed).uniform(-1.0, 1.0, errors.shape)
+        model = perturbed_model(robot.mj_model, *(1.0 + errors))
         return RobotModel(model, robot.site, robot.task, robot.joint_names, robot.name)
     return robot.copy()
 

@@ -177,11 +177,17 @@ class OuterConfig(_Strict):
 
 
 class PerturbationConfig(_Strict):
-    """Relative errors of the inner loop's model: each parameter scaled by (1 + e)."""
+    """Relative errors of the inner loop's model (``inner.model: perturbed``).
 
-    mass: float = Field(0.0, gt=-1.0)
-    inertia: float = Field(0.0, gt=-1.0)
-    com: float = Field(0.0, gt=-1.0)
+    Each body's mass, principal inertia and centre-of-mass offset is scaled by ``1 + e``; with
+    ``random: true`` by ``1 + e·u`` instead, ``u`` uniform in [−1, 1], drawn per body and parameter
+    from the run's seed (Monte Carlo over seeds).
+    """
+
+    mass: float = Field(0.0, gt=-1.0, lt=1.0)
+    inertia: float = Field(0.0, gt=-1.0, lt=1.0)
+    com: float = Field(0.0, gt=-1.0, lt=1.0)
+    random: bool = False
 
 
 class InnerConfig(_Strict):
