@@ -105,7 +105,8 @@ def _dynamics(config: RunConfig, robot: RobotModel) -> DynamicsSource:
             errors *= np.random.default_rng(config.seed).uniform(-1.0, 1.0, errors.shape)
         model = perturbed_model(robot.mj_model, *(1.0 + errors))
         return RobotModel(model, robot.site, robot.task, robot.joint_names, robot.name)
-    return robot.copy()
+    # the controller's own MuJoCo model, shared with the outer loop: one kinematics pass per step
+    return robot
 
 
 def _trajectory(config: RunConfig, robot: RobotModel, q_given: FloatArray | None) -> Trajectory:

@@ -108,6 +108,8 @@ class RobotModel:
         self._jac_p = np.zeros((3, model.nv))
         self._jac_r = np.zeros((3, model.nv))
         self._mass = np.zeros((model.nv, model.nv))
+        self._q_key: bytes | None = None
+        self._crb_done = False
         # dof ancestry for ∂J/∂q: ancestor[k, i] is True when dof k lies on the path from the root to dof i
         self._ancestor = np.zeros((model.nv, model.nv), dtype=bool)
         for i in range(model.nv):
@@ -176,14 +178,23 @@ class RobotModel:
             raise InputError(f"{what} must be finite, got {arr}")
         return arr
 
-    def _set(self, q: FloatArray, qd: FloatArray | None = None) -> None:
-        d = self.data
+    def _at(self, q: FloatArray) -> None:
+        """Bring the scratch ``MjData`` to configuration ``q``: position stage computed once per q.
+
+        ``mj_kinematics`` and ``mj_comPos`` run only when ``q`` differs from the last one seen, so
+        the outer loop's kinematics and the inner loop's ``M`` and bias share one pass.
+        """
+        key = q.tobytes()
+        if key == self._q_key:
+            return
         if self._identity_order:
-            d.qpos[:] = q
-            d.qvel[:] = 0.0 if qd is None else qd
+            self.data.qpos[:] = q
         else:
-            d.qpos[self.qpos_adr] = q
-            d.qvel[self.dof_adr] = 0.0 if qd is None else qd
+            self.data.qpos[self.qpos_adr] = q
+        mujoco.mj_kinematics(self.mj_model, self.data)
+        mujoco.mj_comPos(self.mj_model, self.data)
+        self._q_key = key
+        self._crb_done = False
 
     def _site_jacobians(self) -> tuple[FloatArray, FloatArray]:
         mujoco.mj_jacSite(self.mj_model, self.data, self._jac_p, self._jac_r, self.site_id)
@@ -192,10 +203,9 @@ class RobotModel:
         return self._jac_p[:, self.dof_adr], self._jac_r[:, self.dof_adr]
 
     def kinematics(self, q: FloatArray) -> KinematicState:
-        """Task coordinates and task Jacobian at ``q`` [rad] (one ``mj_kinematics`` + ``mj_comPos``)."""
-        self._set(q)
-        mujoco.mj_kinematics(self.mj_model, self.data)
-        mujoco.mj_comPos(self.mj_model, self.data)
+        """Task coordinates and task Jacobian at ``q`` [rad]."""
+        q = np.asarray(q, dtype=float)
+        self._at(q)
         return self._read_kinematics(q)
 
     def _read_kinematics(self, q: FloatArray) -> KinematicState:
@@ -218,11 +228,11 @@ class RobotModel:
         return self.kinematics(q).jacobian
 
     def mass_matrix(self, q: FloatArray) -> FloatArray:
-        """Joint-space inertia ``M(q)`` [kg m²] (n, n), from ``mj_fullM``."""
-        self._set(q)
-        mujoco.mj_kinematics(self.mj_model, self.data)
-        mujoco.mj_comPos(self.mj_model, self.data)
-        mujoco.mj_crb(self.mj_model, self.data)
+        """Joint-space inertia ``M(q)`` [kg m²] (n, n), from ``mj_crb`` and ``mj_fullM``."""
+        self._at(np.asarray(q, dtype=float))
+        if not self._crb_done:
+            mujoco.mj_crb(self.mj_model, self.data)
+            self._crb_done = True
         return self._read_mass()
 
     def _read_mass(self) -> FloatArray:
@@ -233,9 +243,11 @@ class RobotModel:
 
     def bias(self, q: FloatArray, qd: FloatArray) -> FloatArray:
         """Bias torques ``C(q, q̇) q̇ + g(q)`` [N m] (n,), MuJoCo's ``qfrc_bias``."""
-        self._set(q, qd)
-        mujoco.mj_kinematics(self.mj_model, self.data)
-        mujoco.mj_comPos(self.mj_model, self.data)
+        self._at(np.asarray(q, dtype=float))
+        if self._identity_order:
+            self.data.qvel[:] = qd
+        else:
+            self.data.qvel[self.dof_adr] = qd
         mujoco.mj_comVel(self.mj_model, self.data)
         mujoco.mj_rne(self.mj_model, self.data, 0, self.data.qfrc_bias)
         return self._read_dofs(self.data.qfrc_bias)
@@ -252,8 +264,7 @@ class RobotModel:
         m = self.mj_model
         if m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_GRAVITY:
             return 0.0
-        self._set(q)
-        mujoco.mj_kinematics(self.mj_model, self.data)
+        self._at(np.asarray(q, dtype=float))
         return float(-np.sum(m.body_mass[:, None] * self.data.xipos * m.opt.gravity))
 
     def jacobian_derivatives(self, q: FloatArray) -> FloatArray:
@@ -267,7 +278,7 @@ class RobotModel:
         ``(∂Jp/∂q_k; ∂Jr/∂q_k)``: derivatives of the Jacobian, well defined although the pose
         coordinates are not a vector space.
         """
-        self.kinematics(q)
+        self._at(np.asarray(q, dtype=float))
         d = self.data
         z = d.xaxis[self.joint_ids]
         a = d.xanchor[self.joint_ids]
