@@ -140,26 +140,25 @@ def _initial(config: RunConfig, robot: RobotModel, trajectory: Trajectory) -> Fl
     return damped_least_squares_ik(robot, target, seed)
 
 
+def _given(**values: float | None) -> dict[str, float]:
+    """The keyword arguments that were set (``None`` means: the class's documented default)."""
+    return {key: value for key, value in values.items() if value is not None}
+
+
 def _limits(limits: list[LimitConfig], period: float) -> list[Limit]:
     out: list[Limit] = []
     for lc in limits:
         if lc.type == "position":
-            out.append(PositionLimit(gain=lc.gain or 1.0, horizon=lc.horizon or period))
+            out.append(PositionLimit(**_given(gain=lc.gain, horizon=lc.horizon)))
         elif lc.type == "velocity_damper":
-            out.append(
-                VelocityDamper(
-                    influence=np.radians(lc.influence_deg or 20.0),
-                    safety=np.radians(lc.safety_deg or 2.0),
-                    gain=lc.gain or 1.0,
-                )
-            )
+            influence = None if lc.influence_deg is None else np.radians(lc.influence_deg)
+            safety = None if lc.safety_deg is None else np.radians(lc.safety_deg)
+            out.append(VelocityDamper(**_given(influence=influence, safety=safety, gain=lc.gain)))
+        elif lc.max is None:
+            raise InputError(f"a {lc.type} limit needs 'max' ([rad/s] or [rad/s²])")
         elif lc.type == "velocity":
-            if lc.max is None:
-                raise InputError("a velocity limit needs 'max' [rad/s]")
             out.append(VelocityLimit(lc.max))
         else:
-            if lc.max is None:
-                raise InputError("an acceleration limit needs 'max' [rad/s²]")
             out.append(AccelerationLimit(lc.max, period))
     return out
 
@@ -173,7 +172,18 @@ def _resolver(config: RunConfig, robot: RobotModel, cost: Cost | None) -> Resolv
     if oc.method == "mink":
         from redqp.resolvers.mink_peer import MinkResolver
 
-        return MinkResolver(robot, gain=oc.K, alpha=oc.alpha, cost=cost, dt=config.control_period, solver=oc.solver)
+        position = [lc for lc in oc.limits if lc.type == "position"]
+        velocity = [lc for lc in oc.limits if lc.type == "velocity"]
+        return MinkResolver(
+            robot,
+            gain=oc.K,
+            alpha=oc.alpha,
+            cost=cost,
+            dt=config.control_period,
+            solver=oc.solver,
+            configuration_limit_gain=(position[0].gain or 0.95) if position else None,
+            velocity_limit=velocity[0].max if velocity else None,
+        )
     return QPResolver(
         robot,
         formulation=oc.method,

@@ -77,6 +77,7 @@ class Trace:
         try:
             with os.fdopen(fd, "wb") as fh:
                 np.savez_compressed(fh, allow_pickle=False, **arrays)
+            os.chmod(tmp, 0o644)  # mkstemp creates 0600; traces are ordinary result files
             os.replace(tmp, path)
         except BaseException:
             Path(tmp).unlink(missing_ok=True)

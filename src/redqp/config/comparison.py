@@ -1,0 +1,505 @@
+"""A comparison: named experiments, grids over any settings, expanded into named runs.
+
+A comparison file looks like this (every key but ``experiments``/``runs`` is optional)::
+
+    name: paper
+    description: The paper's three experiments, four outer loops.
+    base:                              # settings applied to every run
+      duration: 20.0
+    experiments:
+      joint_limits: ../../configs/paper_joint_limits.yaml     # a run config file, or
+      joint_limits_tight:
+        config: ../../configs/paper_joint_limits.yaml         # ... a file plus settings
+        set: {robot.limits_deg: {q3: [-150, 140]}}
+        grid: {outer.alpha: [0, -20]}                         # swept in this experiment only
+      inline:
+        set: {trajectory: {type: fixed, point: [0.3, 0.3]}, initial: {q_deg: [300, 60, 60]}}
+    grid:                              # swept in every experiment
+      outer.method: [pseudoinverse, qp]
+    overrides:                         # settings applied when every `when` key matches
+      - when: {outer.method: [qp, qp_soft]}                   # a list: any of these values
+        set: {outer.limits: [{type: position}]}
+    runs:                              # single runs, outside every grid
+      - name: extra/damped
+        config: ../../configs/paper_joint_limits.yaml
+        set: {outer.method: damped_pseudoinverse}
+
+Settings are nested mappings or dotted key paths (``outer.alpha``); they are merged in this order,
+later ones winning, mappings merged key by key: the experiment's ``config`` file, ``base``, the
+experiment's ``set``, the grid values (global grid, then the experiment's), then each matching
+``overrides`` entry in order. A grid value list can instead be a mapping from a label to a value
+(``outer.limits: {none: [], position: [{type: position}]}``); labels name the runs.
+
+Runs are named ``<experiment>/<label>/...``, one label per grid key in order (global keys first):
+the value for ``outer.method``, ``<key>=<value>`` otherwise (``joint_limits/qp/alpha=-20``);
+:attr:`PlannedRun.file_stem` is the name made safe for a file name (``/`` → ``__``). A plain run
+config file is a comparison of one run.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import os
+import re
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from redqp.config.loader import (
+    Loc,
+    Problem,
+    dotted,
+    field_default,
+    key_path_problem,
+    read_yaml,
+    resolve_paths,
+    schema_problem,
+    validate_run,
+)
+from redqp.config.schema import RunConfig
+from redqp.errors import ConfigError
+
+#: Top-level keys that make a YAML file a comparison rather than a run config.
+COMPARISON_KEYS = ("experiments", "runs", "grid", "base", "overrides")
+#: Names of experiments and runs: letters, digits and ``_ . = + , -`` (runs also ``/``).
+_NAME = re.compile(r"[A-Za-z0-9_.=+,-]+")
+_UNSAFE = re.compile(r"[^A-Za-z0-9_.=+,-]")
+
+GridValues = list[Any] | dict[str, Any]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class ExperimentSpec(_Strict):
+    """One experiment: a run config file and/or inline settings, and its own grid."""
+
+    config: str | None = Field(None, description="run config file, relative to the comparison file")
+    set: dict[str, Any] = Field(default_factory=dict, description="settings (nested or dotted keys)")
+    grid: dict[str, GridValues] = Field(default_factory=dict, description="key path → values swept")
+
+
+class RunSpec(_Strict):
+    """A single named run outside every grid."""
+
+    name: str
+    experiment: str | None = Field(None, description="default: the run name up to its first '/'")
+    config: str | None = None
+    set: dict[str, Any] = Field(default_factory=dict)
+
+
+class OverrideSpec(_Strict):
+    """Settings applied to the runs whose settings match every ``when`` entry."""
+
+    when: dict[str, Any]
+    set: dict[str, Any]
+
+
+class ComparisonConfig(_Strict):
+    """The schema of a comparison file."""
+
+    name: str | None = Field(None, description="default: the file's directory name")
+    description: str = ""
+    base: dict[str, Any] = Field(default_factory=dict)
+    experiments: dict[str, str | ExperimentSpec] = Field(default_factory=dict)
+    grid: dict[str, GridValues] = Field(default_factory=dict)
+    overrides: list[OverrideSpec] = Field(default_factory=list)
+    runs: list[RunSpec] = Field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class PlannedRun:
+    """One run of a comparison, validated.
+
+    Attributes:
+        name: Unique run name, e.g. ``joint_limits/qp/alpha=-20``.
+        experiment: The experiment it belongs to.
+        config: Its run configuration (``config.name == name``).
+        params: Value of every swept key of the comparison for this run (dotted key → value).
+    """
+
+    name: str
+    experiment: str
+    config: RunConfig
+    params: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def file_stem(self) -> str:
+        """The name as a safe file name: ``/`` → ``__``, other odd characters → ``_``."""
+        return _UNSAFE.sub("_", self.name.replace("/", "__"))
+
+    @property
+    def config_hash(self) -> str:
+        """First 16 hex digits of the SHA-256 of the canonical JSON of the config."""
+        return config_hash(self.config)
+
+
+@dataclass(frozen=True)
+class Plan:
+    """Every run of a comparison (or of a single run config), in a deterministic order."""
+
+    source: Path
+    name: str
+    description: str
+    runs: tuple[PlannedRun, ...]
+    swept: tuple[str, ...] = ()
+    is_comparison: bool = True
+
+    def names(self) -> list[str]:
+        return [r.name for r in self.runs]
+
+
+def config_hash(config: RunConfig) -> str:
+    """First 16 hex digits of the SHA-256 of the config's canonical JSON."""
+    text = json.dumps(config.model_dump(mode="json"), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+# ---------------------------------------------------------------------------------------------
+# Settings: dotted keys, merging, provenance
+
+
+def _nest(settings: dict[str, Any]) -> dict[str, Any]:
+    """Expand dotted keys (``outer.alpha: 1`` → ``outer: {alpha: 1}``), recursively."""
+    out: dict[str, Any] = {}
+    for key, value in settings.items():
+        parts = str(key).split(".")
+        nested = _nest(value) if isinstance(value, dict) else value
+        for part in reversed(parts[1:]):
+            nested = {part: nested}
+        out = _merge(out, {parts[0]: nested})
+    return out
+
+
+def _merge(a: dict[str, Any], b: dict[str, Any]) -> dict[str, Any]:
+    out = dict(a)
+    for key, value in b.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _merge(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+def _leaves(nested: dict[str, Any], prefix: Loc = ()) -> list[Loc]:
+    out: list[Loc] = []
+    for key, value in nested.items():
+        path = (*prefix, key)
+        if isinstance(value, dict) and value:
+            out.extend(_leaves(value, path))
+        else:
+            out.append(path)
+    return out
+
+
+def _get(nested: dict[str, Any], parts: Iterable[str]) -> tuple[bool, Any]:
+    node: Any = nested
+    for part in parts:
+        if not isinstance(node, dict) or part not in node:
+            return False, None
+        node = node[part]
+    return True, node
+
+
+@dataclass(frozen=True)
+class _Layer:
+    """Settings from one place of one file, with what they set."""
+
+    source: str  # file
+    label: str  # key path of these settings in that file ('' for a run config file)
+    settings: dict[str, Any]  # nested
+    item: str = ""  # for one value of a grid: '[i]' or '.<label>', placed after the grid key
+
+    def locate(self, loc: Loc) -> str:
+        if self.item:  # a grid value: grid.<key>[i] then the rest of the path inside the value
+            key = next(leaf for leaf in _leaves(self.settings) if tuple(loc[: len(leaf)]) == leaf)
+            rest = dotted(("", *loc[len(key) :]))
+            return f"{self.label}.{dotted(key)}{self.item}{rest}"
+        return f"{self.label}.{dotted(loc)}" if self.label else dotted(loc)
+
+
+def _check_keys(settings: dict[str, Any], source: str, label: str) -> None:
+    """Refuse settings whose key paths are not settings of a run."""
+    for leaf in _leaves(settings):
+        problem = key_path_problem([str(p) for p in leaf])
+        if problem is not None:
+            raise ConfigError(problem.message(source, f"{label}.{dotted(leaf)}" if label else dotted(leaf)))
+
+
+def _locator(layers: list[_Layer], comparison: str, run: str) -> Any:
+    file_layers = [layer for layer in layers if not layer.label]
+
+    def locate(loc: Loc) -> tuple[str, str]:
+        for layer in reversed(layers):
+            for leaf in _leaves(layer.settings):
+                if tuple(loc[: len(leaf)]) == leaf:
+                    return layer.source, layer.locate(loc)
+        related = any(
+            tuple(loc[: len(leaf)]) == leaf or tuple(leaf[: len(loc)]) == tuple(loc)
+            for layer in layers
+            if layer.label
+            for leaf in _leaves(layer.settings)
+        )
+        if file_layers and not related:
+            return file_layers[-1].source, dotted(loc)
+        return comparison, f"run {run!r}: {dotted(loc)}" if loc else f"run {run!r}"
+
+    return locate
+
+
+# ---------------------------------------------------------------------------------------------
+# Expansion
+
+
+def _value_label(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return format(value, "g")
+    if isinstance(value, (list, tuple)):
+        return ",".join(_value_label(v) for v in value) or "none"
+    if isinstance(value, dict):
+        return "+".join(f"{k}={_value_label(v)}" for k, v in value.items()) or "none"
+    return "null" if value is None else str(value)
+
+
+def _grid_items(grid: dict[str, GridValues], source: str, label: str) -> list[tuple[str, list[tuple[str, Any, str]]]]:
+    """``[(key, [(value label, value, position), ...]), ...]`` after checking keys and values."""
+    items = []
+    for key, values in grid.items():
+        where = f"{label}.{key}"
+        problem = key_path_problem(key.split("."))
+        if problem is not None:
+            raise ConfigError(problem.message(source, where))
+        if key in ("name", "experiment"):
+            raise ConfigError(f"{source}: {where}: {key!r} cannot be swept; allowed: any other key path")
+        if isinstance(values, dict):
+            pairs = [(str(k), v, f".{k}") for k, v in values.items()]
+        else:
+            pairs = [(_value_label(v), v, f"[{i}]") for i, v in enumerate(values)]
+        if not pairs:
+            raise ConfigError(f"{source}: {where}: no values; allowed: a non-empty list, or a mapping label → value")
+        labels = [p[0] for p in pairs]
+        if len(set(labels)) != len(labels):
+            raise ConfigError(f"{source}: {where}: values repeat ({', '.join(labels)}); allowed: distinct values")
+        items.append((key, pairs))
+    return items
+
+
+def _part_label(key: str, value_label: str, keys: list[str]) -> str:
+    if key == "outer.method":
+        return value_label
+    leaf = key.rsplit(".", 1)[-1]
+    same_leaf = [k for k in keys if k.rsplit(".", 1)[-1] == leaf]
+    return f"{key if len(same_leaf) > 1 else leaf}={value_label}"
+
+
+def _matches(settings: dict[str, Any], when: dict[str, Any]) -> bool:
+    """Whether every ``when`` entry matches (a list: any of its values; a missing key: its default)."""
+    nested = _nest(when)
+    for leaf in _leaves(nested):
+        parts = [str(p) for p in leaf]
+        expected = _get(nested, parts)[1]
+        found, value = _get(settings, parts)
+        if not found:
+            value = field_default(parts)
+        if isinstance(expected, list):
+            if value not in expected:
+                return False
+        elif value != expected:
+            return False
+    return True
+
+
+def _read_run_file(path: Path, source: str, where: str) -> dict[str, Any]:
+    if not path.is_file():
+        raise ConfigError(
+            f"{source}: {where}: file {str(path)!r} does not exist; "
+            "allowed: a run config file (relative paths are relative to the comparison file)"
+        )
+    data = read_yaml(path)
+    present = [k for k in COMPARISON_KEYS if k in data]
+    if present:
+        raise ConfigError(
+            f"{source}: {where}: {str(path)!r} is a comparison (it has {present[0]!r}); allowed: a run config file"
+        )
+    return _nest(resolve_paths(_nest(data), path.parent))
+
+
+def _file_layer(spec_config: str | None, base_dir: Path, source: str, where: str) -> list[_Layer]:
+    if spec_config is None:
+        return []
+    path = Path(os.path.normpath(base_dir / spec_config)) if not Path(spec_config).is_absolute() else Path(spec_config)
+    return [_Layer(str(path), "", _read_run_file(path, source, where))]
+
+
+def _layer(source: str, label: str, settings: dict[str, Any], base_dir: Path, item: str = "") -> _Layer:
+    nested = resolve_paths(_nest(settings), base_dir)
+    _check_keys(nested, source, label)
+    return _Layer(source, label, nested, item)
+
+
+def _build_run(
+    name: str, experiment: str, layers: list[_Layer], overrides: list[_Layer], source: str, when: list[dict[str, Any]]
+) -> RunConfig:
+    settings: dict[str, Any] = {}
+    for layer in layers:
+        settings = _merge(settings, layer.settings)
+    applied = list(layers)
+    settings = {**settings, "name": name, "experiment": experiment}  # overrides may match on them
+    for condition, layer in zip(when, overrides, strict=True):
+        if _matches(settings, condition):
+            settings = _merge(settings, layer.settings)
+            applied.append(layer)
+    settings = {**settings, "name": name, "experiment": experiment}
+    return validate_run(settings, _locator(applied, source, name))
+
+
+def _comparison_model(data: dict[str, Any], source: str) -> ComparisonConfig:
+    try:
+        model = ComparisonConfig.model_validate(data)
+    except ValidationError as exc:
+        problem: Problem = schema_problem(ComparisonConfig, exc)
+        raise ConfigError(problem.message(source, dotted(problem.loc))) from None
+    if not model.experiments and not model.runs:
+        raise ConfigError(f"{source}: no runs; allowed: an 'experiments' mapping and/or a 'runs' list")
+    return model
+
+
+def expand(data: dict[str, Any], path: Path) -> Plan:
+    """Expand a parsed comparison file into its runs, validating each one.
+
+    Raises:
+        ConfigError: A bad key, value or file anywhere; the message names the file and key path.
+    """
+    source = str(path)
+    base_dir = path.parent
+    model = _comparison_model(data, source)
+    base = [_layer(source, "base", model.base, base_dir)] if model.base else []
+    global_grid = _grid_items(model.grid, source, "grid")
+    when = []
+    overrides = []
+    for i, override in enumerate(model.overrides):
+        _check_keys(_nest(override.when), source, f"overrides[{i}].when")
+        when.append(override.when)
+        overrides.append(_layer(source, f"overrides[{i}].set", override.set, base_dir))
+
+    planned: list[tuple[str, str, list[_Layer], dict[str, str], str]] = []
+    for exp_name, raw in model.experiments.items():
+        where = f"experiments.{exp_name}"
+        if not _NAME.fullmatch(exp_name):
+            raise ConfigError(
+                f"{source}: {where}: experiment name {exp_name!r} has odd characters; "
+                "allowed: letters, digits and _ . = + , -"
+            )
+        spec = ExperimentSpec(config=raw) if isinstance(raw, str) else raw
+        layers = _file_layer(spec.config, base_dir, source, f"{where}.config" if not isinstance(raw, str) else where)
+        layers += base
+        if spec.set:
+            layers.append(_layer(source, f"{where}.set", spec.set, base_dir))
+        if not layers:
+            raise ConfigError(f"{source}: {where}: no settings; allowed: a run config file (config) and/or set")
+        local_grid = _grid_items(spec.grid, source, f"{where}.grid")
+        both = sorted({k for k, _ in global_grid} & {k for k, _ in local_grid})
+        if both:
+            raise ConfigError(
+                f"{source}: {where}.grid.{both[0]}: also in the global grid; allowed: each key in one grid only"
+            )
+        grid = [(k, v, "grid") for k, v in global_grid] + [(k, v, f"{where}.grid") for k, v in local_grid]
+        keys = [k for k, _, _ in grid]
+        for combo in itertools.product(*[values for _, values, _ in grid]):
+            parts = [exp_name]
+            run_layers = list(layers)
+            labels = {}
+            for (key, _, label), (value_label, value, position) in zip(grid, combo, strict=True):
+                parts.append(_part_label(key, value_label, keys))
+                run_layers.append(_layer(source, label, {key: value}, base_dir, position))
+                labels[key] = value_label
+            planned.append(("/".join(parts), exp_name, run_layers, labels, where))
+
+    for i, run_spec in enumerate(model.runs):
+        where = f"runs[{i}]"
+        layers = _file_layer(run_spec.config, base_dir, source, f"{where}.config") + base
+        if run_spec.set:
+            layers.append(_layer(source, f"{where}.set", run_spec.set, base_dir))
+        experiment = run_spec.experiment or run_spec.name.split("/", 1)[0]
+        planned.append((run_spec.name, experiment, layers, {}, f"{where}.name"))
+
+    runs = []
+    seen: dict[str, str] = {}
+    swept = list(
+        dict.fromkeys(
+            [k for k, _ in global_grid]
+            + [k for s in model.experiments.values() if not isinstance(s, str) for k in s.grid]
+        )
+    )
+    for name, experiment, layers, labels, where in planned:
+        if not name or any(not _NAME.fullmatch(p) for p in name.split("/")):
+            raise ConfigError(
+                f"{source}: {where}: run name {name!r} is not allowed; "
+                "allowed: parts of letters, digits and _ . = + , - joined by /"
+            )
+        config = _build_run(name, experiment, layers, overrides, source, when)
+        run = PlannedRun(name, experiment, config, _params(config, swept, labels))
+        for other_name, stem in seen.items():
+            if other_name == name or stem == run.file_stem:
+                raise ConfigError(f"{source}: {where}: run name {name!r} is used twice; allowed: unique run names")
+        seen[name] = run.file_stem
+        runs.append(run)
+    title = model.name or path.resolve().parent.name
+    return Plan(path, title, model.description, tuple(runs), tuple(swept))
+
+
+def _params(config: RunConfig, swept: list[str], labels: dict[str, str]) -> dict[str, Any]:
+    dumped = config.model_dump(mode="json")
+    out: dict[str, Any] = {}
+    for key in swept:
+        if key in labels and not _is_scalar(_get(dumped, key.split("."))[1]):
+            out[key] = labels[key]
+        else:
+            found, value = _get(dumped, key.split("."))
+            out[key] = value if found and _is_scalar(value) else _value_label(value) if found else None
+    return out
+
+
+def _is_scalar(value: Any) -> bool:
+    return value is None or isinstance(value, (bool, int, float, str))
+
+
+def load_plan(path: str | Path) -> Plan:
+    """Load a comparison file, or a run config file as a comparison of one run.
+
+    Raises:
+        ConfigError: Any problem with the file or the files it names (one line: file, key path,
+            what is wrong, what is allowed).
+    """
+    path = Path(path)
+    data = read_yaml(path)
+    if any(key in data for key in COMPARISON_KEYS):
+        return expand(data, path)
+    settings = resolve_paths(_nest(data), path.parent)
+    layer = _Layer(str(path), "", settings)
+    if "name" not in settings:
+        settings = {**settings, "name": _UNSAFE.sub("_", path.stem)}
+    config = validate_run(settings, _locator([layer], str(path), path.stem))
+    return Plan(path, config.name, "", (PlannedRun(config.name, config.experiment, config),), is_comparison=False)
+
+
+__all__ = [
+    "COMPARISON_KEYS",
+    "ComparisonConfig",
+    "ExperimentSpec",
+    "OverrideSpec",
+    "Plan",
+    "PlannedRun",
+    "RunSpec",
+    "config_hash",
+    "expand",
+    "load_plan",
+]

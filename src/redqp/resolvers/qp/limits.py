@@ -1,0 +1,311 @@
+r"""Joint limits as constraints on the commanded joint velocity ``v`` [rad/s].
+
+Every limit maps the measured state ``(q, q̇)`` and the control period ``dt`` [s] to
+:class:`Bounds`: a box ``lb ≤ v ≤ ub`` (n,) and optional rows ``G v ≤ h``. Any formulation of
+:mod:`redqp.resolvers.qp.formulations` accepts the result, so limits and formulations combine
+freely. A :class:`LimitSet` intersects several limits into one :class:`Bounds`:
+
+.. math::
+    lb = \max_k lb_k, \qquad ub = \min_k ub_k, \qquad G = [G_1; G_2; \dots],\ h = [h_1; h_2; \dots]
+
+Conflict rule (documented, deterministic): limits are intersected in the order given, and the
+earlier ones have priority. When limit ``k``'s interval for joint ``i`` does not meet the interval
+accumulated so far, joint ``i`` is pinned (``lb_i = ub_i``) to the point of the accumulated
+interval nearest to limit ``k``'s: the earlier limits hold exactly and the later one is met as
+closely as they allow. A limit whose own interval is empty for a joint (``lb_i > ub_i``, e.g. a
+:class:`VelocityDamper` on a joint range narrower than twice its safety distance) contributes the
+midpoint ``(lb_i + ub_i)/2`` there. Hence a :class:`LimitSet` never emits ``lb > ub``; list the
+limits that must never be violated first (e.g. ``[AccelerationLimit, PositionLimit]`` keeps the
+acceleration bound and returns from beyond a position limit as fast as it allows;
+``[PositionLimit, AccelerationLimit]`` returns in one horizon whatever the acceleration).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from redqp.errors import InputError
+from redqp.robots.model import RobotModel
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Bounds:
+    """Velocity constraints ``lb ≤ v ≤ ub`` and ``G v ≤ h``.
+
+    Attributes:
+        lb: Lower velocity bounds [rad/s], shape (n,); ``-inf`` where unbounded.
+        ub: Upper velocity bounds [rad/s], shape (n,); ``+inf`` where unbounded.
+        G: Inequality rows, shape (k, n), or ``None``.
+        h: Right-hand side of the rows, shape (k,), or ``None``.
+    """
+
+    lb: FloatArray
+    ub: FloatArray
+    G: FloatArray | None = None
+    h: FloatArray | None = None
+
+    @classmethod
+    def unbounded(cls, n: int) -> Bounds:
+        """No constraint at all on ``n`` joint velocities."""
+        return cls(np.full(n, -np.inf), np.full(n, np.inf))
+
+    @property
+    def n(self) -> int:
+        """Number of joint velocities bounded."""
+        return int(self.lb.shape[0])
+
+    @property
+    def has_box(self) -> bool:
+        """True when at least one box bound is finite."""
+        return bool(np.any(np.isfinite(self.lb)) or np.any(np.isfinite(self.ub)))
+
+    @property
+    def has_rows(self) -> bool:
+        """True when there is at least one inequality row."""
+        return self.G is not None and self.G.shape[0] > 0
+
+
+def _positive_scalar(value: float, what: str, allow_zero: bool = False) -> float:
+    try:
+        out = float(value)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{what} must be a number, got {value!r}") from exc
+    if not np.isfinite(out) or out < 0.0 or (out == 0.0 and not allow_zero):
+        bound = "≥ 0" if allow_zero else "> 0"
+        raise InputError(f"{what} must be finite and {bound}, got {out}")
+    return out
+
+
+def _positive_vector(value: ArrayLike, what: str) -> FloatArray:
+    arr = np.array(value, dtype=float)
+    if arr.ndim > 1:
+        raise InputError(f"{what} must be a scalar or a vector, got shape {arr.shape}")
+    if arr.size == 0 or not np.all(np.isfinite(arr)) or np.any(arr <= 0.0):
+        raise InputError(f"{what} must be finite and > 0, got {arr.tolist()}")
+    arr.setflags(write=False)
+    return arr
+
+
+def _broadcast(arr: FloatArray, n: int, what: str) -> FloatArray:
+    if arr.ndim == 0:
+        return np.full(n, float(arr))
+    if arr.shape != (n,):
+        raise InputError(f"{what} has {arr.shape[0]} entries but the robot has {n} joints")
+    return arr
+
+
+def _fmt(arr: FloatArray) -> str:
+    return str(float(arr)) if arr.ndim == 0 else str(arr.tolist())
+
+
+class Limit(ABC):
+    """A constraint on the joint velocity command, evaluated at each control step."""
+
+    @abstractmethod
+    def evaluate(self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float) -> Bounds:
+        """Bounds on ``v`` at the measured ``q`` [rad], ``q̇`` [rad/s], for control period ``dt`` [s]."""
+
+
+class PositionLimit(Limit):
+    r"""Joint position limits ``q_min ≤ q ≤ q_max`` (the MJCF ranges) as a velocity box.
+
+    .. math::
+        \frac{\gamma}{T}\,(q_{min} - q) \;\le\; v \;\le\; \frac{\gamma}{T}\,(q_{max} - q)
+
+    so that one explicit Euler step ``q + v T`` covers at most the fraction ``γ`` of the distance
+    to either limit: from inside the range it never leaves it, from outside it returns toward it.
+    Joints without a range are unbounded.
+
+    Args:
+        gain: ``γ`` in (0, 1] (dimensionless).
+        horizon: ``T`` [s]; ``None`` uses the control period ``dt``.
+    """
+
+    def __init__(self, gain: float = 0.95, horizon: float | None = None) -> None:
+        self.gain = _positive_scalar(gain, "PositionLimit gain")
+        if self.gain > 1.0:
+            raise InputError(f"PositionLimit gain must be in (0, 1], got {self.gain}")
+        self.horizon = None if horizon is None else _positive_scalar(horizon, "PositionLimit horizon")
+
+    def evaluate(self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float) -> Bounds:
+        rate = self.gain / (self.horizon if self.horizon is not None else dt)
+        with np.errstate(invalid="ignore"):  # inf − q stays inf; NaN q propagates to the checks
+            return Bounds(rate * (robot.lower - q), rate * (robot.upper - q))
+
+    def __repr__(self) -> str:
+        return f"PositionLimit(gain={self.gain}, horizon={self.horizon})"
+
+
+class VelocityDamper(Limit):
+    r"""Faverjon–Tournassoud velocity damper on the joint position limits.
+
+    With ``d = q − q_min`` (resp. ``q_max − q``) the distance [rad] to a limit, a joint closer than
+    the influence distance ``d_i`` may approach that limit no faster than
+
+    .. math::
+        v \ge -\xi\,\frac{d - d_s}{d_i - d_s} \quad (\text{lower}),\qquad
+        v \le \xi\,\frac{d - d_s}{d_i - d_s} \quad (\text{upper})
+
+    so the approach speed decays to zero at the safety distance ``d_s``, and a joint inside
+    ``d_s`` is pushed back out. Joints farther than ``d_i``, or without a range, are unbounded.
+
+    Args:
+        influence: ``d_i`` [rad], > ``safety``.
+        safety: ``d_s`` [rad], ≥ 0.
+        gain: ``ξ`` [rad/s], > 0.
+    """
+
+    def __init__(self, influence: float = 0.3, safety: float = 0.05, gain: float = 0.5) -> None:
+        self.influence = _positive_scalar(influence, "VelocityDamper influence distance")
+        self.safety = _positive_scalar(safety, "VelocityDamper safety distance", allow_zero=True)
+        self.gain = _positive_scalar(gain, "VelocityDamper gain")
+        if self.safety >= self.influence:
+            raise InputError(
+                f"VelocityDamper safety distance ({self.safety}) must be smaller than the influence "
+                f"distance ({self.influence})"
+            )
+
+    def evaluate(self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float) -> Bounds:
+        scale = self.gain / (self.influence - self.safety)
+        with np.errstate(invalid="ignore"):
+            d_low = q - robot.lower
+            d_up = robot.upper - q
+            lb = np.where(d_low < self.influence, -scale * (d_low - self.safety), -np.inf)
+            ub = np.where(d_up < self.influence, scale * (d_up - self.safety), np.inf)
+        return Bounds(lb, ub)
+
+    def __repr__(self) -> str:
+        return f"VelocityDamper(influence={self.influence}, safety={self.safety}, gain={self.gain})"
+
+
+class VelocityLimit(Limit):
+    r"""Joint speed limits ``|v| ≤ v_max``.
+
+    .. math::
+        -v_{max} \le v \le v_{max}
+
+    Args:
+        vmax: ``v_max`` [rad/s], scalar or (n,), finite and > 0.
+    """
+
+    def __init__(self, vmax: ArrayLike) -> None:
+        self.vmax = _positive_vector(vmax, "VelocityLimit vmax")
+
+    def evaluate(self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float) -> Bounds:
+        vmax = _broadcast(self.vmax, robot.n, "VelocityLimit vmax")
+        return Bounds(-vmax, vmax.copy())
+
+    def __repr__(self) -> str:
+        return f"VelocityLimit(vmax={_fmt(self.vmax)})"
+
+
+class AccelerationLimit(Limit):
+    r"""Joint acceleration limits, relative to the *measured* joint velocity ``q̇``.
+
+    .. math::
+        \dot q - a_{max} T \;\le\; v \;\le\; \dot q + a_{max} T
+
+    Args:
+        amax: ``a_max`` [rad/s²], scalar or (n,), finite and > 0.
+        period: ``T`` [s]; ``None`` uses the control period ``dt``.
+    """
+
+    def __init__(self, amax: ArrayLike, period: float | None = None) -> None:
+        self.amax = _positive_vector(amax, "AccelerationLimit amax")
+        self.period = None if period is None else _positive_scalar(period, "AccelerationLimit period")
+
+    def evaluate(self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float) -> Bounds:
+        step = _broadcast(self.amax, robot.n, "AccelerationLimit amax") * (
+            self.period if self.period is not None else dt
+        )
+        return Bounds(qd - step, qd + step)
+
+    def __repr__(self) -> str:
+        return f"AccelerationLimit(amax={_fmt(self.amax)}, period={self.period})"
+
+
+class LimitSet:
+    """An ordered collection of limits, intersected into one :class:`Bounds` (module docstring).
+
+    Args:
+        limits: The limits, highest priority first; empty for no constraint.
+    """
+
+    def __init__(self, limits: Iterable[Limit] = ()) -> None:
+        self.limits: tuple[Limit, ...] = tuple(limits)
+        for limit in self.limits:
+            if not isinstance(limit, Limit):
+                raise InputError(f"LimitSet entries must be Limit instances, got {type(limit).__name__}")
+
+    def __iter__(self) -> Iterator[Limit]:
+        return iter(self.limits)
+
+    def __len__(self) -> int:
+        return len(self.limits)
+
+    def evaluate(self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float) -> Bounds:
+        """Intersect every limit at ``(q, q̇)`` for control period ``dt`` [s].
+
+        Non-finite ``q`` or ``q̇`` propagate as NaN bounds (which the solver layer rejects); wrong
+        shapes and a non-positive ``dt`` raise :class:`InputError`.
+        """
+        n = robot.n
+        q = np.asarray(q, dtype=float)
+        qd = np.asarray(qd, dtype=float)
+        if q.shape != (n,) or qd.shape != (n,):
+            raise InputError(f"q and qd must have shape ({n},), got {q.shape} and {qd.shape}")
+        if not (isinstance(dt, float) and 0.0 < dt < np.inf):
+            dt = _positive_scalar(dt, "control period dt")
+        lb = np.full(n, -np.inf)
+        ub = np.full(n, np.inf)
+        rows: list[FloatArray] = []
+        rhs: list[FloatArray] = []
+        for limit in self.limits:
+            part = limit.evaluate(robot, q, qd, dt)
+            if part.lb.shape != (n,) or part.ub.shape != (n,):
+                raise InputError(
+                    f"{limit!r} returned bounds of shapes {part.lb.shape}, {part.ub.shape}; expected ({n},)"
+                )
+            lo, hi = part.lb, part.ub
+            empty = lo > hi
+            if empty.any():
+                mid = 0.5 * (lo + hi)
+                lo = np.where(empty, mid, lo)
+                hi = np.where(empty, mid, hi)
+            new_lb = np.maximum(lb, lo)
+            new_ub = np.minimum(ub, hi)
+            conflict = new_lb > new_ub
+            if conflict.any():
+                pinned = np.where(hi < lb, lb, ub)
+                new_lb = np.where(conflict, pinned, new_lb)
+                new_ub = np.where(conflict, pinned, new_ub)
+            lb, ub = new_lb, new_ub
+            if part.G is not None:
+                if part.h is None or part.G.ndim != 2 or part.G.shape[1] != n or part.h.shape != (part.G.shape[0],):
+                    raise InputError(f"{limit!r} returned inconsistent rows G, h")
+                rows.append(part.G)
+                rhs.append(part.h)
+        if rows:
+            return Bounds(lb, ub, np.vstack(rows), np.concatenate(rhs))
+        return Bounds(lb, ub)
+
+    def __repr__(self) -> str:
+        return f"LimitSet([{', '.join(repr(limit) for limit in self.limits)}])"
+
+
+def as_limit_set(limits: LimitSet | Limit | Iterable[Limit] | None) -> LimitSet:
+    """A :class:`LimitSet` from a set, one limit, a list of limits, or ``None`` (no limits)."""
+    if limits is None:
+        return LimitSet()
+    if isinstance(limits, LimitSet):
+        return limits
+    if isinstance(limits, Limit):
+        return LimitSet([limits])
+    return LimitSet(limits)

@@ -1,0 +1,463 @@
+"""The solver layer: validate a QP, solve it with a pluggable backend, check the answer.
+
+The backends are not trusted (``PEERS.md``, backend hazards): piqp crashes on wrong shapes, daqp
+and quadprog return NaN for NaN input, interior-point and ADMM backends return constraint-
+violating iterates on infeasible problems, and :mod:`qpsolvers` checks none of this. Hence
+:func:`validate_problem` runs before every solve and :func:`check_solution` after, both raising
+:class:`redqp.errors.SolverError` with a message naming the field and the defect.
+
+A solver is anything satisfying :class:`QPSolver` (``name`` and ``solve(problem, initvals)``
+returning ``x`` or ``None``), or a plain callable ``f(problem, initvals) -> x | None``
+(:func:`as_solver` wraps it). :class:`QpsolversSolver` drives any installed :mod:`qpsolvers`
+backend by name. Persistent per-backend workspaces (warm-started OSQP / ProxQP objects) fit the
+same protocol as further classes; :meth:`QPSolver.solve` receives the whole problem each step.
+"""
+
+# ruff: noqa: N806  (P, G, A: the QP's conventional matrix names)
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+import qpsolvers
+import scipy.sparse as spa
+from numpy.typing import NDArray
+
+from redqp.errors import InputError, SolverError
+
+FloatArray = NDArray[np.float64]
+
+#: Settings applied by :class:`QpsolversSolver` unless overridden, chosen so that a ``qp``
+#: equality solve agrees with the closed-form pseudoinverse of eq. (10) to 1e-7 [rad/s]:
+#:
+#: - ``osqp``: ``eps_abs = eps_rel = 1e-10``, up to 1e5 ADMM iterations, no polishing (OSQP 1.1
+#:   prints a notice to stdout, whatever ``verbose``, each time polishing finds no active
+#:   constraint: once per control step); ``raise_error=False`` so failure is reported through
+#:   the status, not an exception.
+#: - ``proxqp``: ``eps_abs = 1e-10``, ``eps_rel = 0`` (ProxQP's recommended absolute-only stop).
+#: - ``piqp``: ``eps_abs = 1e-10``, ``eps_rel = 1e-12`` and the same on the duality gap
+#:   (``eps_duality_gap_abs/rel``): residuals alone left ~3e-5 rad/s in ``v`` on active bounds.
+#: - ``clarabel``: ``tol_gap_abs = tol_gap_rel = 1e-13``, ``tol_feas = 1e-11``,
+#:   ``tol_ktratio = 1e-9``: the error in ``v`` scales as the square root of the gap, so 1e-10
+#:   left ~2e-6 rad/s on active bounds.
+#: - ``highs``: ``qp_regularization_value = 1e-12`` (its default 1e-7 Hessian regularisation
+#:   biases ``v`` by ~1e-7), ``output_flag = False``, and ``time_limit = 1`` s as a guard:
+#:   tightening its feasibility tolerances to 1e-10 made HiGHS loop for minutes.
+#: - ``daqp``: ``primal_tol = 1e-10`` (its default 1e-6 accepts bound violations of 1e-6).
+#: - ``quadprog``: none (a dual active-set method exact to round-off).
+DEFAULT_SETTINGS: dict[str, dict[str, Any]] = {
+    "osqp": {"eps_abs": 1e-10, "eps_rel": 1e-10, "polishing": False, "max_iter": 100_000, "raise_error": False},
+    "proxqp": {"eps_abs": 1e-10, "eps_rel": 0.0},
+    "piqp": {"eps_abs": 1e-10, "eps_rel": 1e-12, "eps_duality_gap_abs": 1e-10, "eps_duality_gap_rel": 1e-12},
+    "clarabel": {"tol_gap_abs": 1e-13, "tol_gap_rel": 1e-13, "tol_feas": 1e-11, "tol_ktratio": 1e-9},
+    "highs": {"qp_regularization_value": 1e-12, "output_flag": False, "time_limit": 1.0},
+    "daqp": {"primal_tol": 1e-10},
+    "quadprog": {},
+}
+
+#: Backends whose :mod:`qpsolvers` wrapper uses ``initvals`` (others ignore or warn about it).
+WARM_START_BACKENDS = frozenset({"osqp", "proxqp", "daqp"})
+
+#: Order in which :func:`default_backend` picks an installed backend (fastest first, PEERS.md).
+BACKEND_PREFERENCE = ("daqp", "quadprog", "piqp", "proxqp", "osqp", "clarabel", "highs")
+
+
+def default_backend() -> str:
+    """The first installed backend of :data:`BACKEND_PREFERENCE`."""
+    for name in BACKEND_PREFERENCE:
+        if name in qpsolvers.available_solvers:
+            return name
+    if qpsolvers.available_solvers:
+        return str(qpsolvers.available_solvers[0])
+    raise SolverError("no QP backend is installed; install e.g. daqp or quadprog")
+
+
+# -- validation ---------------------------------------------------------------------------------
+
+
+def _first(indices: NDArray[np.intp], limit: int = 5) -> list[Any]:
+    if indices.ndim == 2 and indices.shape[1] > 1:
+        return [tuple(int(i) for i in row) for row in indices[:limit]]
+    return [int(i) for i in indices.reshape(-1)[:limit]]
+
+
+def _entries(value: Any) -> tuple[FloatArray, bool]:
+    """The stored entries of a dense or sparse array, and whether it is sparse."""
+    if spa.issparse(value):
+        return np.asarray(value.data, dtype=float), True
+    return np.asarray(value, dtype=float), False
+
+
+def _check_finite(name: str, value: Any, allow: float | None = None) -> None:
+    """Raise unless every entry is finite (``allow`` = +inf or -inf is also accepted)."""
+    data, sparse = _entries(value)
+    # fast path, one comparison: NaN compares False, so these also reject NaN
+    if allow is None:
+        if np.isfinite(data).all():
+            return
+    elif (data < np.inf).all() if allow < 0 else (data > -np.inf).all():
+        return
+    bad = ~np.isfinite(data)
+    if allow is not None:
+        bad &= data != allow
+    if sparse:
+        coo = spa.coo_matrix(value)
+        sel = ~np.isfinite(coo.data) if allow is None else ~np.isfinite(coo.data) & (coo.data != allow)
+        where = [(int(r), int(c)) for r, c in zip(coo.row[sel][:5], coo.col[sel][:5], strict=True)]
+    else:
+        where = _first(np.argwhere(bad))
+    extra = "" if allow is None else f" (only {allow} is allowed besides finite values)"
+    raise SolverError(f"QP field {name!r} has invalid (NaN or infinite) entries at {where}{extra}")
+
+
+def validate_problem(problem: qpsolvers.Problem) -> None:
+    """Check a problem before it reaches a backend.
+
+    Checks: ``P`` square (nx, nx) with ``nx = len(q)`` and symmetric; ``G``/``h`` and ``A``/``b``
+    given in pairs with matching row counts and ``nx`` columns; ``lb``, ``ub`` of shape (nx,);
+    every entry finite except ``+inf`` in ``h`` and ``ub`` and ``-inf`` in ``lb``; ``lb ≤ ub``.
+
+    Raises:
+        SolverError: The first defect found, naming the field.
+    """
+    P, q, G, h, A, b, lb, ub = problem.unpack()
+    q_arr = np.asarray(q)
+    if q_arr.ndim != 1:
+        raise SolverError(f"QP field 'q' must be a vector, got shape {q_arr.shape}")
+    nx = q_arr.shape[0]
+    if P is None or P.shape != (nx, nx):
+        shape = None if P is None else P.shape
+        raise SolverError(f"QP field 'P' has shape {shape}, expected ({nx}, {nx}) to match 'q'")
+    for mat, vec, mname, vname in ((G, h, "G", "h"), (A, b, "A", "b")):
+        if (mat is None) != (vec is None):
+            given, missing = (mname, vname) if vec is None else (vname, mname)
+            raise SolverError(f"QP field {given!r} is given without {missing!r}")
+        if mat is None:
+            continue
+        rows = np.asarray(vec).shape
+        if len(rows) != 1:
+            raise SolverError(f"QP field {vname!r} must be a vector, got shape {rows}")
+        if mat.shape != (rows[0], nx):
+            raise SolverError(
+                f"QP field {mname!r} has shape {mat.shape}, expected ({rows[0]}, {nx}) to match {vname!r}, 'q'"
+            )
+    for vec, vname in ((lb, "lb"), (ub, "ub")):
+        if vec is not None and np.asarray(vec).shape != (nx,):
+            raise SolverError(f"QP field {vname!r} has shape {np.asarray(vec).shape}, expected ({nx},)")
+    _check_finite("P", P)
+    _check_finite("q", q)
+    if G is not None:
+        _check_finite("G", G)
+        _check_finite("h", h, allow=np.inf)
+    if A is not None:
+        _check_finite("A", A)
+        _check_finite("b", b)
+    if lb is not None:
+        _check_finite("lb", lb, allow=-np.inf)
+    if ub is not None:
+        _check_finite("ub", ub, allow=np.inf)
+    if lb is not None and ub is not None and not (lb <= ub).all():
+        crossed = np.flatnonzero(~(np.asarray(lb) <= np.asarray(ub)))
+        idx = crossed[:5]
+        raise SolverError(
+            f"QP bounds are inconsistent: lb > ub at indices {idx.tolist()} "
+            f"(lb = {np.asarray(lb)[idx].tolist()}, ub = {np.asarray(ub)[idx].tolist()})"
+        )
+    dense_p = spa.csc_matrix(P).toarray() if spa.issparse(P) else np.asarray(P)
+    if not np.array_equal(dense_p, dense_p.T):
+        asym = float(np.max(np.abs(dense_p - dense_p.T)))
+        if asym > 1e-9 * max(1.0, float(np.max(np.abs(dense_p)))):
+            raise SolverError(f"QP field 'P' is not symmetric: max |P − Pᵀ| = {asym:.3e}")
+
+
+# -- checking a solution ------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class PrimalResiduals:
+    """Constraint violations of a candidate solution (0 where a constraint is absent or met).
+
+    Attributes:
+        equality: ``max |A x − b|``.
+        inequality: ``max(G x − h, 0)``.
+        bounds: ``max(lb − x, x − ub, 0)``.
+    """
+
+    equality: float
+    inequality: float
+    bounds: float
+
+    @property
+    def worst(self) -> float:
+        """The largest of the three."""
+        return max(self.equality, self.inequality, self.bounds)
+
+
+def primal_residuals(problem: qpsolvers.Problem, x: FloatArray) -> PrimalResiduals:
+    """The constraint violations of ``x`` for ``problem`` (``x`` of the right shape)."""
+    _, _, G, h, A, b, lb, ub = problem.unpack()
+    eq = float(np.abs(A @ x - b).max()) if A is not None and b is not None and b.size else 0.0
+    ineq = max(0.0, float((G @ x - h).max())) if G is not None and h is not None and h.size else 0.0
+    box = 0.0
+    if lb is not None and x.size:
+        box = max(box, float((lb - x).max()))
+    if ub is not None and x.size:
+        box = max(box, float((x - ub).max()))
+    return PrimalResiduals(eq, ineq, box)
+
+
+def check_solution(problem: qpsolvers.Problem, x: Any, tol: float = 1e-6) -> FloatArray:
+    """Return ``x`` as a float vector if it is a finite, feasible (within ``tol``) point.
+
+    Raises:
+        SolverError: ``x`` missing, of the wrong shape, non-finite, or violating an equality,
+            inequality or bound by more than ``tol`` (absolute).
+    """
+    if x is None:
+        raise SolverError("the solver returned no solution")
+    arr = np.asarray(x, dtype=float)
+    nx = np.asarray(problem.q).shape[0]
+    if arr.shape != (nx,):
+        raise SolverError(f"the solution has shape {arr.shape}, expected ({nx},)")
+    if not np.all(np.isfinite(arr)):
+        raise SolverError(f"the solution is not finite at indices {_first(np.flatnonzero(~np.isfinite(arr)))}")
+    res = primal_residuals(problem, arr)
+    for what, value, expr in (
+        ("equality constraints", res.equality, "max |A x − b|"),
+        ("inequality constraints", res.inequality, "max(G x − h)"),
+        ("bounds", res.bounds, "max(lb − x, x − ub)"),
+    ):
+        if value > tol:
+            raise SolverError(f"the solution violates the {what}: {expr} = {value:.3e} > tolerance {tol:.1e}")
+    return arr
+
+
+# -- solvers ------------------------------------------------------------------------------------
+
+
+@runtime_checkable
+class QPSolver(Protocol):
+    """A QP backend: ``solve`` returns the primal solution ``x``, or ``None`` when none was found.
+
+    ``initvals`` is a warm-start guess (the previous step's solution), or ``None``. Raising
+    :class:`SolverError` is also allowed; the resolver treats it like ``None``.
+    """
+
+    name: str
+
+    def solve(self, problem: qpsolvers.Problem, initvals: FloatArray | None) -> FloatArray | None:
+        """Solve ``problem``."""
+        ...
+
+
+class QpsolversSolver:
+    """Any installed :mod:`qpsolvers` backend, by name, with tight default tolerances.
+
+    A problem without any constraint (``qp_soft`` without limits) is a linear system ``P x = −q``;
+    by default it is solved by Cholesky rather than by the backend, because the backends only add
+    failure modes there: qpsolvers hands it to SciPy's LSQR for clarabel (and mosek, scs), whose
+    "unbounded below" check rejects stiff well-posed problems (``W_t = 1e8``), and ProxQP stops
+    short of 1e-10 on them. ``None`` is returned when ``P`` is not positive definite.
+
+    Variables pinned by their bounds (``lb_i = ub_i``, which :class:`~.limits.LimitSet` produces
+    when two limits conflict) are substituted out before the backend sees the problem
+    (:func:`eliminate_fixed_variables`): a zero-width box is degenerate for every backend, and
+    quadprog reports such problems infeasible.
+
+    Args:
+        name: A name in ``qpsolvers.available_solvers``.
+        closed_form_unconstrained: Solve unconstrained problems by Cholesky (see above).
+        eliminate_fixed: Substitute pinned variables out (see above).
+        **settings: Backend settings passed through to ``qpsolvers.solve_problem``; they
+            override :data:`DEFAULT_SETTINGS` for this backend.
+
+    Raises:
+        InputError: The backend is unknown or not installed (the message lists those that are).
+    """
+
+    def __init__(
+        self, name: str, closed_form_unconstrained: bool = True, eliminate_fixed: bool = True, **settings: Any
+    ) -> None:
+        if name not in qpsolvers.available_solvers:
+            raise InputError(
+                f"QP backend {name!r} is not available; installed backends: {sorted(qpsolvers.available_solvers)}"
+            )
+        self.name = name
+        self.settings: dict[str, Any] = {**DEFAULT_SETTINGS.get(name, {}), **settings}
+        self.warm_start = name in WARM_START_BACKENDS
+        self.closed_form_unconstrained = bool(closed_form_unconstrained)
+        self.eliminate_fixed = bool(eliminate_fixed)
+
+    def solve(self, problem: qpsolvers.Problem, initvals: FloatArray | None = None) -> FloatArray | None:
+        """Solve with the backend; ``None`` when it reports no solution.
+
+        Raises:
+            SolverError: The backend raised (wrapped, with the original as ``__cause__``).
+        """
+        guess = initvals if self.warm_start else None
+        if (
+            self.eliminate_fixed
+            and problem.lb is not None
+            and problem.ub is not None
+            and (problem.lb == problem.ub).any()
+        ):
+            reduced = eliminate_fixed_variables(problem)
+            if reduced.problem is None:  # every variable pinned, or a constraint on pinned ones only
+                return reduced.expand(np.zeros(0)) if reduced.feasible else None
+            x_free = self._solve(reduced.problem, None if guess is None else guess[reduced.free])
+            return None if x_free is None else reduced.expand(x_free)
+        return self._solve(problem, guess)
+
+    def _solve(self, problem: qpsolvers.Problem, guess: FloatArray | None) -> FloatArray | None:
+        if self.closed_form_unconstrained and _unconstrained(problem):
+            return _cholesky_solve(problem)
+        try:
+            with warnings.catch_warnings():
+                # backends warn on failure and on dense→sparse conversion; failure is read from `found`
+                warnings.simplefilter("ignore")
+                solution = qpsolvers.solve_problem(problem, self.name, initvals=guess, **self.settings)
+        except Exception as exc:
+            raise SolverError(f"QP backend {self.name!r} raised {type(exc).__name__}: {exc}") from exc
+        if not solution.found or solution.x is None:
+            return None
+        return np.asarray(solution.x, dtype=float)
+
+    def __repr__(self) -> str:
+        return f"QpsolversSolver({self.name!r})"
+
+
+@dataclass(frozen=True)
+class ReducedProblem:
+    """A problem with its pinned variables substituted out (:func:`eliminate_fixed_variables`).
+
+    Attributes:
+        problem: The problem in the free variables, or ``None`` when nothing is left to solve.
+        free: Mask of the free variables (nx,).
+        values: The pinned variables' values (their common bound), shape (nx,), 0 where free.
+        feasible: False when a constraint on pinned variables only is violated.
+    """
+
+    problem: qpsolvers.Problem | None
+    free: NDArray[np.bool_]
+    values: FloatArray
+    feasible: bool = True
+
+    def expand(self, x_free: FloatArray) -> FloatArray:
+        """The full solution from the free variables' values."""
+        x = self.values.copy()
+        x[self.free] = x_free
+        return x
+
+
+def eliminate_fixed_variables(problem: qpsolvers.Problem, tol: float = 1e-12) -> ReducedProblem:
+    r"""Substitute the variables with ``lb_i = ub_i`` by their value ``c``.
+
+    With ``F`` the pinned and ``R`` the free variables:
+    ``P_RR x_R + (q_R + P_RF c)``, ``G_R x_R ≤ h − G_F c``, ``A_R x_R = b − A_F c``, and the free
+    variables keep their bounds. Rows left without any free coefficient are dropped when met
+    (within ``tol``) and make the problem infeasible otherwise.
+    """
+    P, q, G, h, A, b, lb, ub = problem.unpack()
+    if lb is None or ub is None:
+        raise SolverError("eliminate_fixed_variables needs both lb and ub")
+    dense_p = spa.csc_matrix(P).toarray() if spa.issparse(P) else np.asarray(P, dtype=float)
+    fixed = lb == ub
+    free = ~fixed
+    values = np.where(fixed, lb, 0.0)
+    c = values[fixed]
+    feasible = True
+
+    def reduce_rows(mat: Any, rhs: FloatArray, equality: bool) -> tuple[FloatArray | None, FloatArray | None]:
+        nonlocal feasible
+        dense = spa.csc_matrix(mat).toarray() if spa.issparse(mat) else np.asarray(mat, dtype=float)
+        rhs_r = rhs - dense[:, fixed] @ c
+        mat_r = dense[:, free]
+        empty = ~np.any(mat_r != 0.0, axis=1)
+        if empty.any():
+            met = np.abs(rhs_r[empty]) <= tol if equality else rhs_r[empty] >= -tol
+            feasible = feasible and bool(met.all())
+            mat_r, rhs_r = mat_r[~empty], rhs_r[~empty]
+        return (mat_r, rhs_r) if rhs_r.size else (None, None)
+
+    G_r, h_r = reduce_rows(G, h, equality=False) if G is not None and h is not None else (None, None)
+    A_r, b_r = reduce_rows(A, b, equality=True) if A is not None and b is not None else (None, None)
+    if not free.any() or not feasible:
+        return ReducedProblem(None, free, values, feasible)
+    lb_r, ub_r = lb[free], ub[free]
+    box = bool(np.isfinite(lb_r).any() or np.isfinite(ub_r).any())
+    reduced = qpsolvers.Problem(
+        dense_p[np.ix_(free, free)],
+        q[free] + dense_p[np.ix_(free, fixed)] @ c,
+        G_r,
+        h_r,
+        A_r,
+        b_r,
+        lb_r if box else None,
+        ub_r if box else None,
+    )
+    return ReducedProblem(reduced, free, values, feasible)
+
+
+def _unconstrained(problem: qpsolvers.Problem) -> bool:
+    return all(getattr(problem, f) is None for f in ("G", "A", "lb", "ub"))
+
+
+def _cholesky_solve(problem: qpsolvers.Problem) -> FloatArray | None:
+    """``x = −P⁻¹ q`` for a positive-definite ``P``; ``None`` when ``P`` is not."""
+    P = spa.csc_matrix(problem.P).toarray() if spa.issparse(problem.P) else np.asarray(problem.P, dtype=float)
+    try:
+        low = np.linalg.cholesky(P)
+    except np.linalg.LinAlgError:
+        return None
+    y = np.linalg.solve(low, -np.asarray(problem.q, dtype=float))
+    return np.asarray(np.linalg.solve(low.T, y), dtype=float)
+
+
+class CallableSolver:
+    """A plain function ``f(problem, initvals) -> x | None`` as a :class:`QPSolver`.
+
+    Args:
+        func: The function.
+        name: Label; default the function's ``__name__``.
+    """
+
+    def __init__(
+        self, func: Callable[[qpsolvers.Problem, FloatArray | None], FloatArray | None], name: str | None = None
+    ):
+        if not callable(func):
+            raise InputError(f"a solver function must be callable, got {type(func).__name__}")
+        self.func = func
+        self.name: str = name or str(getattr(func, "__name__", "custom"))
+
+    def solve(self, problem: qpsolvers.Problem, initvals: FloatArray | None = None) -> FloatArray | None:
+        x = self.func(problem, initvals)
+        return None if x is None else np.asarray(x, dtype=float)
+
+    def __repr__(self) -> str:
+        return f"CallableSolver({self.name!r})"
+
+
+SolverSpec = str | QPSolver | Callable[[qpsolvers.Problem, "FloatArray | None"], "FloatArray | None"] | None
+
+
+def as_solver(spec: SolverSpec = None, settings: dict[str, Any] | None = None) -> QPSolver:
+    """A :class:`QPSolver` from a backend name, a protocol object, or a plain callable.
+
+    ``None`` selects :func:`default_backend`.
+
+    Raises:
+        InputError: Unknown backend, or ``settings`` given with something other than a name.
+    """
+    if spec is None or isinstance(spec, str):
+        return QpsolversSolver(spec or default_backend(), **(settings or {}))
+    if settings:
+        raise InputError("solver_settings only apply to a backend given by name; configure your solver object directly")
+    if isinstance(spec, QPSolver):
+        return spec
+    if callable(spec):
+        return CallableSolver(spec)
+    raise InputError(f"solver must be a backend name, a QPSolver or a callable, got {type(spec).__name__}")

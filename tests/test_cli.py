@@ -1,0 +1,250 @@
+"""End to end: `redqp run` on a tiny comparison, the report, resume, --rerun, the lock, failures."""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import os
+import shutil
+import signal
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+import redqp.results.execute as execute
+from redqp.cli import main
+from redqp.config.comparison import PlannedRun
+from redqp.config.schema import RunConfig
+from redqp.results.store import COLUMNS, ResultsStore
+from redqp.simulation.trace import Trace
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+REQUIRED = [
+    *("run", "experiment", "method", "solver", "alpha", "status", "rms_error", "max_error", "final_error"),
+    *("cost_initial", "cost_final", "max_limit_violation", "saturation_fraction", "solver_failures"),
+    *("solve_time_median_us", "wall_s"),
+]
+
+
+def _tiny(tmp_path: Path, alphas: str = "[0, -20]") -> Path:
+    path = tmp_path / "tiny.yaml"
+    path.write_text(
+        "name: tiny\n"
+        "experiments:\n"
+        "  joint_limits:\n"
+        f"    config: {CONFIGS / 'paper_joint_limits.yaml'}\n"
+        "    set: {duration: 0.3, transient: 0.1}\n"
+        f"    grid: {{outer.alpha: {alphas}}}\n"
+        "grid:\n"
+        "  plant.friction.viscous: [0.0]\n"
+    )
+    return path
+
+
+def _rows(out: Path) -> list[dict[str, str]]:
+    with (out / "results.csv").open(newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def _digests(out: Path) -> dict[str, str]:
+    files = [out / "report.md", out / "report.html", *sorted((out / "figures").glob("*.png"))]
+    return {f.name: hashlib.sha256(f.read_bytes()).hexdigest() for f in files}
+
+
+def _mtimes(out: Path) -> dict[str, int]:
+    return {p.name: p.stat().st_mtime_ns for p in sorted((out / "traces").glob("*.npz"))}
+
+
+@pytest.fixture(scope="module")
+def done(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    """A tiny comparison (2 runs, 0.3 s each) run once with two worker processes."""
+    tmp = tmp_path_factory.mktemp("tiny")
+    config = _tiny(tmp)
+    out = tmp / "out"
+    assert main(["run", str(config), "--out", str(out), "--jobs", "2"]) == 0
+    return config, out
+
+
+def test_results_csv(done: tuple[Path, Path]) -> None:
+    """One row per run with every documented column, the swept key, and a trace per run."""
+    _, out = done
+    rows = _rows(out)
+    assert [r["run"] for r in rows] == [
+        "joint_limits/viscous=0/alpha=0",
+        "joint_limits/viscous=0/alpha=-20",
+    ]
+    header = next(csv.reader((out / "results.csv").open()))
+    assert header == [*COLUMNS, "plant.friction.viscous"]
+    assert set(REQUIRED) <= set(header)
+    for row in rows:
+        assert row["status"] == "ok"
+        assert row["method"] == "pseudoinverse"
+        assert row["solver"] == ""
+        assert float(row["max_error"]) < 1e-3
+        assert float(row["max_limit_violation"]) == 0.0
+        assert (out / row["trace"]).is_file()
+    assert float(rows[1]["cost_final"]) < float(rows[0]["cost_final"])  # α = −20 lowers H
+    assert (out / "metadata.json").is_file()
+    assert not list(out.rglob("*.tmp"))
+    assert not (out / ".redqp.lock").exists()
+
+
+def test_report_contents(done: tuple[Path, Path]) -> None:
+    """The report opens with the metadata table and has the metrics and all five figures, embedded in HTML."""
+    _, out = done
+    md = (out / "report.md").read_text()
+    assert md.index("## Metadata") < md.index("## Metrics")
+    for item in ("redqp version", "git commit", "date of the runs", "CPU", "mujoco", "qpsolvers"):
+        assert f"| {item}" in md
+    assert "The paper's claims (on reconstructed parameters)" in md
+    kinds = ("error", "cost", "joints", "torques", "strobe")
+    assert sorted(p.name for p in (out / "figures").glob("*.png")) == sorted(f"joint_limits_{k}.png" for k in kinds)
+    page = (out / "report.html").read_text()
+    assert page.count("data:image/png;base64,") == 5
+    assert 'src="figures/' not in page
+
+
+def test_report_regenerates_identically(done: tuple[Path, Path], tmp_path: Path) -> None:
+    """`redqp report` from results.csv, metadata.json and traces alone writes the bytes the run wrote."""
+    _, out = done
+    before = _digests(out)
+    assert main(["report", str(out)]) == 0
+    assert _digests(out) == before
+    copy = tmp_path / "elsewhere"
+    shutil.copytree(out / "traces", copy / "traces")
+    for name in ("results.csv", "metadata.json"):
+        shutil.copy(out / name, copy / name)
+    assert main(["report", str(copy)]) == 0
+    assert _digests(copy) == before
+
+
+def test_resume_skips_complete_runs(done: tuple[Path, Path], capsys: pytest.CaptureFixture[str]) -> None:
+    """A second run recomputes nothing; --rerun recomputes everything; the report stays the same file set."""
+    config, out = done
+    before = _mtimes(out)
+    capsys.readouterr()
+    assert main(["run", str(config), "--out", str(out), "--no-report"]) == 0
+    assert "0 ran, 2 already complete" in capsys.readouterr().out
+    assert _mtimes(out) == before
+    assert main(["run", str(config), "--out", str(out), "--rerun", "--only", "joint_limits/*/alpha=0"]) == 0
+    assert "1 ran, 0 already complete" in capsys.readouterr().out
+    after = _mtimes(out)
+    assert after["joint_limits__viscous=0__alpha=0.npz"] != before["joint_limits__viscous=0__alpha=0.npz"]
+    assert after["joint_limits__viscous=0__alpha=-20.npz"] == before["joint_limits__viscous=0__alpha=-20.npz"]
+    assert len(_rows(out)) == 2
+
+
+def test_changed_config_recomputes_only_changed_runs(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A run whose config changed is recomputed; a run no longer in the config leaves results.csv."""
+    out = tmp_path / "out"
+    assert main(["run", str(_tiny(tmp_path, "[0]")), "--out", str(out), "--no-report"]) == 0
+    before = _mtimes(out)
+    capsys.readouterr()
+    assert main(["run", str(_tiny(tmp_path, "[0, -5]")), "--out", str(out), "--no-report"]) == 0
+    assert "1 ran, 1 already complete" in capsys.readouterr().out
+    assert _mtimes(out)["joint_limits__viscous=0__alpha=0.npz"] == before["joint_limits__viscous=0__alpha=0.npz"]
+    assert main(["run", str(_tiny(tmp_path, "[-5]")), "--out", str(out), "--no-report"]) == 0
+    assert [r["run"] for r in _rows(out)] == ["joint_limits/viscous=0/alpha=-5"]
+
+
+def test_second_writer_is_refused(done: tuple[Path, Path], capsys: pytest.CaptureFixture[str]) -> None:
+    """While one process holds the output folder, another `redqp run` into it exits 2 with a clear message."""
+    config, out = done
+    store = ResultsStore(out)
+    with store.lock():
+        code = main(["run", str(config), "--out", str(out)])
+        err = capsys.readouterr().err
+        assert code == 2
+        assert err == (
+            f"error: {out}: another redqp process (pid {os.getpid()}) is writing into this folder; "
+            f"wait for it to finish or choose another --out (lock file {out / '.redqp.lock'})\n"
+        )
+        assert main(["report", str(out)]) == 2
+    assert not (out / ".redqp.lock").exists()
+
+
+def test_failed_run_is_a_row(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """An exception inside one run becomes an `error: ...` row, the others run, and the exit code is 1."""
+    import redqp.config.build as build_module
+
+    real = build_module.run
+
+    def flaky(config: RunConfig, base_dir: Path | None = None) -> Trace:
+        if config.outer.alpha == 0.0:
+            raise RuntimeError("boom")
+        return real(config, base_dir)
+
+    monkeypatch.setattr(build_module, "run", flaky)
+    out = tmp_path / "out"
+    assert main(["run", str(_tiny(tmp_path)), "--out", str(out), "--no-report"]) == 1
+    rows = {r["run"]: r for r in _rows(out)}
+    assert rows["joint_limits/viscous=0/alpha=0"]["status"] == "error: RuntimeError: boom"
+    assert rows["joint_limits/viscous=0/alpha=0"]["trace"] == ""
+    assert rows["joint_limits/viscous=0/alpha=-20"]["status"] == "ok"
+    assert "failed: joint_limits/viscous=0/alpha=0: error: RuntimeError: boom" in capsys.readouterr().err
+    monkeypatch.setattr(build_module, "run", real)
+    assert main(["run", str(_tiny(tmp_path)), "--out", str(out), "--no-report"]) == 0  # the failed run is retried
+    assert all(r["status"] == "ok" for r in _rows(out))
+
+
+def test_interrupt_keeps_finished_runs(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """SIGTERM after the first run: exit 143, its row and trace kept, nothing torn, the rest resumes."""
+    real = execute.execute_run
+    calls: list[str] = []
+
+    def interrupted_after_one(run: PlannedRun, trace_path: Path, trace_ref: str) -> dict[str, Any]:
+        if calls:
+            raise execute.Interrupted(signal.SIGTERM)
+        calls.append(run.name)
+        return real(run, trace_path, trace_ref)
+
+    monkeypatch.setattr(execute, "execute_run", interrupted_after_one)
+    out = tmp_path / "out"
+    assert main(["run", str(_tiny(tmp_path)), "--out", str(out)]) == 143
+    assert [r["run"] for r in _rows(out)] == calls
+    assert not list(out.rglob("*.tmp"))
+    assert not (out / ".redqp.lock").exists()
+    assert not (out / "report.md").exists()
+    monkeypatch.setattr(execute, "execute_run", real)
+    capsys.readouterr()
+    assert main(["run", str(_tiny(tmp_path)), "--out", str(out), "--no-report"]) == 0
+    assert "1 ran, 1 already complete" in capsys.readouterr().out
+
+
+def test_single_run_config(tmp_path: Path) -> None:
+    """A plain run config file is a comparison of one run named after it."""
+    config = tmp_path / "one.yaml"
+    text = (CONFIGS / "paper_manipulability.yaml").read_text()
+    config.write_text(text.replace("\nduration: 20.0", "\nduration: 0.2") + "transient: 0.05\n")
+    out = tmp_path / "out"
+    assert main(["run", str(config), "--out", str(out), "--no-report"]) == 0
+    assert [r["run"] for r in _rows(out)] == ["manipulability"]
+
+
+def test_validate_and_list(capsys: pytest.CaptureFixture[str]) -> None:
+    """`redqp validate` lists the runs of the paper comparison; `redqp list` the choices."""
+    paper = Path(__file__).resolve().parents[1] / "comparisons" / "paper" / "comparison.yaml"
+    assert main(["validate", str(paper)]) == 0
+    out = capsys.readouterr().out
+    assert "ok, 36 runs" in out
+    assert "joint_limits_tight/qp/alpha=-20" in out
+    assert main(["list", "--defaults"]) == 0
+    assert "| `outer.alpha` |" in capsys.readouterr().out
+
+
+def test_python_m_redqp_list() -> None:
+    """`python -m redqp list` is the same program."""
+    done = subprocess.run([sys.executable, "-m", "redqp", "list"], capture_output=True, text=True, check=False)
+    assert done.returncode == 0, done.stderr
+    lines = dict(line.split(": ", 1) for line in done.stdout.strip().splitlines())
+    assert set(lines) == {"robots", "methods", "costs", "solvers"}
+    assert "paper_arm" in lines["robots"]
+    assert lines["methods"].startswith("pseudoinverse, damped_pseudoinverse, qp")
+    assert "joint_limits" in lines["costs"]

@@ -1,0 +1,258 @@
+"""Bad configs give one exact line naming the file, the key path and what is allowed; exit code 2."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from redqp.cli import main
+from redqp.config.comparison import load_plan
+from redqp.config.loader import installed_solvers
+from redqp.config.schema import OuterConfig, PlantConfig
+from redqp.errors import ConfigError
+
+RUN = """\
+trajectory: {type: circle, center: [0.3, 0.25], radius: 0.1, period: 10}
+initial: {q_deg: [350, 20, 120]}
+duration: 2
+"""
+OUTER_KEYS = ", ".join(OuterConfig.model_fields)  # the schema may grow; the message lists what it has
+PLANT_KEYS = ", ".join(PlantConfig.model_fields)
+METHODS = "pseudoinverse, damped_pseudoinverse, qp, qp_soft, qp_slack, qp_hierarchy, mink"
+COSTS = "['joint_limits', 'potential_energy', 'manipulability']"
+
+#: name -> (file contents, expected message; {f} is the file, {d} its folder)
+RUN_CASES: dict[str, tuple[str, str]] = {
+    "yaml_syntax": (
+        "outer:\n  method: [qp\n",
+        "{f}: line 3, column 1: YAML syntax error: expected ',' or ']', but got '<stream end>'",
+    ),
+    "duplicate_key": (
+        RUN + "duration: 3\n",
+        "{f}: line 4, column 1: duplicate key 'duration'; each key may appear once",
+    ),
+    "top_level_list": (
+        "- a\n- b\n",
+        "{f}: the top level is a list; allowed: a run config or a comparison (a mapping of keys)",
+    ),
+    "empty_file": ("", "{f}: the file is empty; allowed: a run config or a comparison (a mapping of keys)"),
+    "unknown_nested_key": (
+        RUN + "outer: {alpah: -20}\n",
+        "{f}: outer.alpah: unknown key 'alpah' (did you mean 'alpha'?); allowed keys: " + OUTER_KEYS,
+    ),
+    "unknown_method": (
+        RUN + "outer: {method: foo}\n",
+        "{f}: outer.method: 'foo' is not allowed; allowed: " + METHODS,
+    ),
+    "gain_out_of_range": (
+        RUN + "outer: {K: -1}\n",
+        "{f}: outer.K: -1 is out of range; allowed: a number > 0 or a list of numbers > 0",
+    ),
+    "gain_list_item": (
+        RUN + "outer: {K: [35, -2, 35]}\n",
+        "{f}: outer.K[1]: -2 is out of range; allowed: a number > 0",
+    ),
+    "wrong_type_bool": (
+        RUN + "plant: {saturate: maybe}\n",
+        "{f}: plant.saturate: 'maybe' is not allowed; allowed: true or false",
+    ),
+    "trajectory_type": (
+        RUN.replace("type: circle", "type: spiral"),
+        "{f}: trajectory.type: 'spiral' is not allowed; allowed: circle, line, fixed",
+    ),
+    "trajectory_missing_key": (
+        RUN.replace("radius: 0.1, ", ""),
+        "{f}: trajectory.radius: required key is missing; allowed: a number > 0",
+    ),
+    "initial_both": (
+        RUN.replace("initial: {q_deg: [350, 20, 120]}", "initial: {q_deg: [350, 20, 120], ik: {phi_deg: 135}}"),
+        "{f}: initial: give exactly one of initial.q_deg or initial.ik",
+    ),
+    "alpha_without_cost": (
+        RUN + "outer: {alpha: -20}\n",
+        "{f}: outer: outer.alpha = -20.0 needs outer.cost (one of " + COSTS + ")",
+    ),
+    "mjcf_missing": (
+        RUN + "robot: {mjcf: arm.xml, task: planar}\n",
+        "{f}: robot.mjcf: file '{d}/arm.xml' does not exist; "
+        "allowed: an MJCF file (relative paths are relative to the config file)",
+    ),
+    "transient_too_long": (
+        RUN + "transient: 2.5\n",
+        "{f}: transient: 2.5 s is not shorter than duration (2 s); allowed: 0 <= transient < duration",
+    ),
+    "limits_without_qp": (
+        RUN + "outer: {limits: [{type: position}]}\n",
+        "{f}: outer.limits: method 'pseudoinverse' does not use limits; "
+        "allowed: limits only with the QP methods qp, qp_soft, qp_slack, qp_hierarchy and mink",
+    ),
+    "mink_limit_type": (
+        RUN + "outer: {method: mink, limits: [{type: acceleration, max: 10}]}\n",
+        "{f}: outer.limits[0].type: mink has no 'acceleration' limit; allowed: with mink: position, velocity",
+    ),
+    "limit_type": (
+        RUN + "outer: {method: qp, limits: [{type: pos}]}\n",
+        "{f}: outer.limits[0].type: 'pos' is not allowed; allowed: position, velocity_damper, velocity, acceleration",
+    ),
+    "not_finite": (
+        RUN + "outer: {alpha: .inf, cost: joint_limits}\n",
+        "{f}: outer.alpha: .inf is not finite; allowed: a finite number",
+    ),
+    "control_period": (
+        RUN + "control_period: 0.0015\n",
+        "{f}: control_period: 0.0015 s is not a whole multiple of plant.timestep (0.001 s); "
+        "allowed: a whole multiple of plant.timestep",
+    ),
+    "limits_order": (
+        RUN + "robot: {limits_deg: {q3: [10, -10]}}\n",
+        "{f}: robot.limits_deg: limits of joint 'q3' must satisfy lower < upper, got [10.0, -10.0]",
+    ),
+    "unknown_joint_at_build": (
+        RUN + "robot: {limits_deg: {q9: [-10, 10]}}\n",
+        "{f}: robot.limits_deg names joint 'q9'; the robot's joints are ['q1', 'q2', 'q3']",
+    ),
+}
+
+#: Comparisons next to exp.yaml (a valid run) and badexp.yaml (a run with a bad gain).
+COMPARISON_CASES: dict[str, tuple[str, str]] = {
+    "grid_key": (
+        "experiments: {a: exp.yaml}\ngrid: {outer.alpah: [0, 1]}\n",
+        "{f}: grid.outer.alpah: unknown key 'alpah' in outer (did you mean 'alpha'?); allowed keys: " + OUTER_KEYS,
+    ),
+    "grid_empty": (
+        "experiments: {a: exp.yaml}\ngrid: {outer.method: []}\n",
+        "{f}: grid.outer.method: no values; allowed: a non-empty list, or a mapping label → value",
+    ),
+    "grid_value": (
+        "experiments:\n  a:\n    config: exp.yaml\n    set: {outer.cost: joint_limits}\n"
+        "    grid: {outer.alpha: [0, abc]}\n",
+        "{f}: experiments.a.grid.outer.alpha[1]: 'abc' is not allowed; allowed: a number",
+    ),
+    "experiment_file_missing": (
+        "experiments: {a: nothere.yaml}\n",
+        "{f}: experiments.a: file '{d}/nothere.yaml' does not exist; "
+        "allowed: a run config file (relative paths are relative to the comparison file)",
+    ),
+    "error_inside_experiment_file": (
+        "experiments: {a: badexp.yaml}\n",
+        "{d}/badexp.yaml: outer.K: 'zero' is not allowed; allowed: a number > 0 or a list of numbers > 0",
+    ),
+    "base_unknown_key": (
+        "base: {plant.timestpe: 0.001}\nexperiments: {a: exp.yaml}\n",
+        "{f}: base.plant.timestpe: unknown key 'timestpe' in plant (did you mean 'timestep'?); "
+        "allowed keys: " + PLANT_KEYS,
+    ),
+    "override_when_unknown_key": (
+        "experiments: {a: exp.yaml}\noverrides:\n  - when: {outer.methd: qp}\n    set: {outer.solver: osqp}\n",
+        "{f}: overrides[0].when.outer.methd: unknown key 'methd' in outer (did you mean 'method'?); "
+        "allowed keys: " + OUTER_KEYS,
+    ),
+    "duplicate_run_names": (
+        "runs:\n  - {name: x, config: exp.yaml}\n  - {name: x, config: exp.yaml}\n",
+        "{f}: runs[1].name: run name 'x' is used twice; allowed: unique run names",
+    ),
+    "no_runs": (
+        "name: empty\ngrid: {outer.alpha: [0]}\n",
+        "{f}: no runs; allowed: an 'experiments' mapping and/or a 'runs' list",
+    ),
+    "comparison_unknown_key": (
+        "experiment: {a: exp.yaml}\ngrid: {outer.alpha: [0]}\n",
+        "{f}: experiment: unknown key 'experiment' (did you mean 'experiments'?); "
+        "allowed keys: name, description, base, experiments, grid, overrides, runs",
+    ),
+    "key_in_both_grids": (
+        "experiments:\n  a: {config: exp.yaml, grid: {outer.method: [qp]}}\ngrid: {outer.method: [pseudoinverse]}\n",
+        "{f}: experiments.a.grid.outer.method: also in the global grid; allowed: each key in one grid only",
+    ),
+    "grid_makes_run_invalid": (
+        "experiments: {a: exp.yaml}\ngrid: {outer.alpha: [0, -20]}\n",
+        "{f}: run 'a/alpha=-20': outer: outer.alpha = -20.0 needs outer.cost (one of " + COSTS + ")",
+    ),
+    "limits_set_for_every_method": (
+        "experiments: {a: exp.yaml}\ngrid: {outer.method: [pseudoinverse, qp]}\n"
+        "base: {outer.limits: [{type: position}]}\n",
+        "{f}: base.outer.limits: method 'pseudoinverse' does not use limits; "
+        "allowed: limits only with the QP methods qp, qp_soft, qp_slack, qp_hierarchy and mink",
+    ),
+    "sweep_name": (
+        "experiments: {a: exp.yaml}\ngrid: {name: [x, y]}\n",
+        "{f}: grid.name: 'name' cannot be swept; allowed: any other key path",
+    ),
+    "build_error_in_run": (
+        "experiments: {a: exp.yaml}\nbase: {robot.limits_deg: {q9: [-10, 10]}}\n",
+        "{f}: run 'a': robot.limits_deg names joint 'q9'; the robot's joints are ['q1', 'q2', 'q3']",
+    ),
+}
+
+
+def _validate(path: Path, capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:
+    code = main(["validate", str(path)])
+    return code, capsys.readouterr().err
+
+
+@pytest.mark.parametrize("case", sorted(RUN_CASES))
+def test_bad_run_config(case: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Each bad run config gives exactly its one-line message and exit code 2."""
+    text, expected = RUN_CASES[case]
+    path = tmp_path / f"{case}.yaml"
+    path.write_text(text)
+    code, err = _validate(path, capsys)
+    assert code == 2
+    assert err == "error: " + expected.format(f=path, d=tmp_path) + "\n"
+
+
+@pytest.mark.parametrize("case", sorted(COMPARISON_CASES))
+def test_bad_comparison(case: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Each bad comparison names the file and the key path where the problem is written."""
+    (tmp_path / "exp.yaml").write_text(RUN)
+    (tmp_path / "badexp.yaml").write_text(RUN + "outer: {K: zero}\n")
+    text, expected = COMPARISON_CASES[case]
+    path = tmp_path / f"{case}.yaml"
+    path.write_text(text)
+    code, err = _validate(path, capsys)
+    assert code == 2
+    assert err == "error: " + expected.format(f=path, d=tmp_path) + "\n"
+
+
+def test_missing_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A config file that does not exist is named as such."""
+    path = tmp_path / "nope.yaml"
+    assert _validate(path, capsys) == (2, f"error: {path}: file not found\n")
+
+
+def test_solver_not_installed(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A QP method naming a backend that is not installed lists the installed ones."""
+    path = tmp_path / "solver.yaml"
+    path.write_text(RUN + "outer: {method: qp, solver: nosuch}\n")
+    expected = f"{path}: outer.solver: 'nosuch' is not installed; allowed: {', '.join(installed_solvers())}"
+    assert _validate(path, capsys) == (2, f"error: {expected}\n")
+
+
+def test_only_matching_nothing(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``redqp run --only`` with a pattern that matches no run exits 2 before running anything."""
+    (tmp_path / "exp.yaml").write_text(RUN)
+    path = tmp_path / "c.yaml"
+    path.write_text("experiments: {a: exp.yaml}\ngrid: {outer.method: [pseudoinverse, damped_pseudoinverse]}\n")
+    code = main(["run", str(path), "--only", "b/*", "--out", str(tmp_path / "out")])
+    expected = (
+        f"{path}: --only 'b/*' matches no run; allowed: run names, glob patterns or experiment names, "
+        "e.g. a/pseudoinverse, a/damped_pseudoinverse"
+    )
+    assert (code, capsys.readouterr().err) == (2, f"error: {expected}\n")
+    assert not (tmp_path / "out").exists()
+
+
+def test_bad_command_line_exits_2(capsys: pytest.CaptureFixture[str]) -> None:
+    """An unknown option is a usage error with exit code 2, like every bad input."""
+    assert main(["run"]) == 2
+    assert "usage: redqp run" in capsys.readouterr().err
+
+
+def test_loader_raises_config_error(tmp_path: Path) -> None:
+    """The library entry point raises the same one-line ConfigError the CLI prints."""
+    path = tmp_path / "bad.yaml"
+    path.write_text(RUN + "outer: {method: foo}\n")
+    with pytest.raises(ConfigError, match=r"^.*bad\.yaml: outer\.method: 'foo' is not allowed; allowed: ") as info:
+        load_plan(path)
+    assert "\n" not in str(info.value)

@@ -1,0 +1,51 @@
+"""Run metrics of a trace: the transient, the tracking phase, and units."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from redqp.results.metrics import compute_metrics
+from redqp.simulation.trace import Trace
+
+
+def _trace() -> Trace:
+    """1 s of approach then 2 s of tracking at 10 ms, with known signals."""
+    steps = 300
+    trace = Trace.allocate(steps, 3, 2, 2)
+    trace.length = steps
+    trace.tracking_start = 1.0
+    trace.meta = {"control_period": 0.01}
+    t = np.arange(steps) * 0.01
+    d = trace.data
+    d["t"][:] = t
+    d["error_norm"][:] = np.where(t < 1.5, 1.0, 1e-3)  # big during the first 0.5 s of tracking
+    d["error_norm"][-1] = 2e-3
+    d["cost"][:] = t
+    d["limit_violation"][:] = np.where(t < 1.0, 5.0, 0.0)  # only during the approach
+    d["limit_violation"][250] = 0.02
+    d["saturated"][150:200] = True
+    d["failed"][[120, 130, 10]] = True
+    d["solve_time"][100:] = 20e-6
+    return trace
+
+
+def test_metrics_skip_transient_and_approach() -> None:
+    """Errors skip the transient; every other metric covers tracking only, in documented units."""
+    m = compute_metrics(_trace(), transient=0.5)
+    assert m.max_error == pytest.approx(2e-3)
+    assert m.rms_error == pytest.approx(math.sqrt((149 * 1e-6 + 4e-6) / 150))
+    assert m.final_error == pytest.approx(2e-3)
+    assert (m.cost_initial, m.cost_final) == pytest.approx((1.0, 2.99))
+    assert m.max_limit_violation == pytest.approx(0.02)
+    assert m.saturation_fraction == pytest.approx(0.25)
+    assert m.solver_failures == 2
+    assert m.solve_time_median_us == pytest.approx(20.0)
+    assert m.tracked_s == pytest.approx(2.0)
+
+
+def test_zero_transient_counts_the_start() -> None:
+    """With no transient the start-up error is in the metrics."""
+    assert compute_metrics(_trace(), transient=0.0).max_error == pytest.approx(1.0)
