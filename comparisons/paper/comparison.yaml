@@ -1,0 +1,34 @@
+# The paper comparison (issue 4): Soto & Campa's three experiments, plus a tightened joint limit,
+# under four outer loops and the paper's α values, all on the reconstructed parameters of
+# shared/paper/RECONSTRUCTION.md. Regenerate with `make demo`:
+#   redqp run comparisons/paper/comparison.yaml --out comparisons/paper --jobs 2
+name: paper
+description: >-
+  Soto & Campa's three experiments (joint-limit distance, potential energy, manipulability) and a
+  tightened-limit variant, each under the paper's pseudoinverse outer loop, two QP outer loops and
+  mink, for the paper's α values. Parameters the paper does not give are reconstructed.
+experiments:
+  joint_limits:
+    config: ../../configs/paper_joint_limits.yaml
+    grid: {outer.alpha: [0, -20]}
+  potential_energy:
+    config: ../../configs/paper_potential_energy.yaml
+    grid: {outer.alpha: [0, -0.32, 0.32]}
+  manipulability:
+    config: ../../configs/paper_manipulability.yaml
+    grid: {outer.alpha: [0, 45]}
+  joint_limits_tight:
+    # The joint-limit experiment with joint 3's upper limit lowered from 150° to 140°: with α = 0
+    # the pseudoinverse drives q3 to about 153° on the plant, beyond the new limit.
+    config: ../../configs/paper_joint_limits.yaml
+    set: {robot.limits_deg: {q3: [-150, 140]}}
+    grid: {outer.alpha: [0, -20]}
+grid:
+  outer.method: [pseudoinverse, qp, qp_soft, mink]
+overrides:
+  # The reconstructed joint ranges belong to the joint-limit cost (4): in the two joint-limit
+  # experiments the QP outer loops take the position limit as a constraint and mink its
+  # configuration limit. In the potential-energy and manipulability experiments nothing binds
+  # (the paper gives no ranges there), so the QP must reproduce the pseudoinverse.
+  - when: {experiment: [joint_limits, joint_limits_tight], outer.method: [qp, qp_soft, mink]}
+    set: {outer.limits: [{type: position}]}

@@ -1,0 +1,24 @@
+"""The README's Python examples run as written."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+BLOCKS = re.findall(r"```python\n(.*?)```", README.read_text(encoding="utf-8"), flags=re.S)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("index", range(len(BLOCKS)))
+def test_readme_example_runs(index, capsys):
+    """Each ```python block of the README executes without error and prints its result."""
+    exec(compile(BLOCKS[index], f"README.md[{index}]", "exec"), {})
+    assert capsys.readouterr().out.strip()
+
+
+def test_readme_has_examples():
+    """The README shows the library API."""
+    assert len(BLOCKS) >= 2
