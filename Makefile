@@ -1,11 +1,12 @@
-# The two set-up commands: `make demo` (the paper comparison) and `make test` (the test suite).
+# The set-up commands: `make demo` (the paper comparison), `make robustness` (the robustness comparison)
+# and `make test` (the test suite).
 # Each creates or reuses .venv.
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint bench clean
+.PHONY: demo robustness test lint bench clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -17,6 +18,9 @@ $(STAMP): pyproject.toml | $(BIN)/python
 
 demo: $(STAMP)
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/redqp run comparisons/paper/comparison.yaml --out comparisons/paper --jobs 2
+
+robustness: $(STAMP)
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/redqp run comparisons/robustness/comparison.yaml --out comparisons/robustness --jobs 2
 
 test: $(STAMP)
 	$(BIN)/python -m pytest

@@ -15,6 +15,7 @@ from redqp.controllers.velocity import ModelBasedVelocityController
 from redqp.costs import Cost, cost_from_name
 from redqp.errors import InputError, ModelError
 from redqp.resolvers.base import Resolver
+from redqp.resolvers.gains import positive_gain
 from redqp.resolvers.pseudoinverse import DampedPseudoinverseResolver, PseudoinverseResolver
 from redqp.resolvers.qp import (
     AccelerationLimit,
@@ -66,7 +67,12 @@ def _robot(config: RunConfig, base_dir: Path | None) -> RobotModel:
             raise InputError("robot.task is required with robot.mjcf: one of 'planar', 'position', 'pose'")
         robot = RobotModel.from_xml(path, rc.site, task, rc.joints)
     else:
-        robot = builtin_robot(rc.builtin or "paper_arm", task)
+        try:
+            robot = builtin_robot(rc.builtin or "paper_arm", task)
+        except ModelError as exc:
+            if task is None:
+                raise
+            raise ModelError(f"robot.task {rc.task!r}: {exc}") from None
     for name, (lo, hi) in (rc.limits_deg or {}).items():
         if name not in robot.joint_names:
             raise ModelError(f"robot.limits_deg names joint {name!r}; the robot's joints are {list(robot.joint_names)}")
@@ -76,13 +82,25 @@ def _robot(config: RunConfig, base_dir: Path | None) -> RobotModel:
     return robot
 
 
+def _per_joint(value: float | list[float], robot: RobotModel, key: str) -> FloatArray:
+    """A setting given once or once per joint, as an (n,) array."""
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        return np.full(robot.n, float(arr))
+    if arr.shape != (robot.n,):
+        raise InputError(
+            f"{key} must be one number or one per joint ({robot.n} for robot {robot.name!r}), got {arr.size}"
+        )
+    return arr
+
+
 def _plant_model(config: RunConfig, robot: RobotModel) -> RobotModel:
     """A separate copy of the model for the plant, with friction and torque limits applied."""
     model = copy.deepcopy(robot.mj_model)
     pc = config.plant
     dofs = robot.dof_adr
-    model.dof_damping[dofs] = np.broadcast_to(np.asarray(pc.friction.viscous, dtype=float), (robot.n,))
-    model.dof_frictionloss[dofs] = np.broadcast_to(np.asarray(pc.friction.coulomb, dtype=float), (robot.n,))
+    model.dof_damping[dofs] = _per_joint(pc.friction.viscous, robot, "plant.friction.viscous")
+    model.dof_frictionloss[dofs] = _per_joint(pc.friction.coulomb, robot, "plant.friction.coulomb")
     if pc.torque_limits is not None:
         if len(pc.torque_limits) != robot.n:
             raise InputError(f"plant.torque_limits must have {robot.n} entries, got {len(pc.torque_limits)}")
@@ -114,7 +132,7 @@ def _trajectory(config: RunConfig, robot: RobotModel, q_given: FloatArray | None
     if isinstance(tc, LineConfig):
         if tc.start == "initial":
             if q_given is None:
-                raise InputError("trajectory.start 'initial' needs initial.q_deg (the start is f(q0))")
+                raise InputError("start 'initial' needs initial.q_deg (the start is f(q0))")
             start = robot.position(q_given)
         else:
             start = np.asarray(tc.start)
@@ -123,6 +141,17 @@ def _trajectory(config: RunConfig, robot: RobotModel, q_given: FloatArray | None
         axes = None if tc.axes is None else (np.asarray(tc.axes[0]), np.asarray(tc.axes[1]))
         return Circle(tc.center, tc.radius, tc.period, np.radians(tc.start_angle_deg), axes=axes)
     return FixedPoint(tc.point, robot.m)
+
+
+def _check_trajectory(config: RunConfig, robot: RobotModel, trajectory: Trajectory) -> None:
+    """The reference must have the task's coordinates (e.g. 2 for a planar task)."""
+    want = robot.task.coord_dim
+    if trajectory.dim != want:
+        key = {"circle": "center", "line": "end", "fixed": "point"}[config.trajectory.type]
+        raise InputError(
+            f"trajectory.{key} has {trajectory.dim} coordinates but the task {robot.task.describe()} of robot "
+            f"{robot.name!r} has {want}"
+        )
 
 
 def _initial(config: RunConfig, robot: RobotModel, trajectory: Trajectory) -> FloatArray:
@@ -135,9 +164,16 @@ def _initial(config: RunConfig, robot: RobotModel, trajectory: Trajectory) -> Fl
         if robot.name != "paper_arm":
             raise InputError("initial.ik.phi_deg (closed-form IK (15)) exists only for the paper_arm")
         arm = AnalyticPaperArm(PaperArmParameters())
-        return arm.inverse_kinematics(target[0], target[1], np.radians(init.ik.phi_deg), init.ik.elbow)
+        try:
+            return arm.inverse_kinematics(target[0], target[1], np.radians(init.ik.phi_deg), init.ik.elbow)
+        except InputError as exc:
+            raise InputError(f"initial.ik: {exc}") from None
     seed = np.zeros(robot.n) if init.ik.seed_deg is None else np.radians(init.ik.seed_deg)
-    return damped_least_squares_ik(robot, target, seed)
+    seed = robot.check_q(seed, "initial.ik.seed_deg")
+    try:
+        return damped_least_squares_ik(robot, target, seed)
+    except InputError as exc:
+        raise InputError(f"initial.ik: {exc}") from None
 
 
 def _given(**values: float | None) -> dict[str, float]:
@@ -147,7 +183,7 @@ def _given(**values: float | None) -> dict[str, float]:
 
 def _limits(limits: list[LimitConfig], period: float) -> list[Limit]:
     out: list[Limit] = []
-    for lc in limits:
+    for index, lc in enumerate(limits):
         if lc.type == "position":
             out.append(PositionLimit(**_given(gain=lc.gain, horizon=lc.horizon)))
         elif lc.type == "velocity_damper":
@@ -155,7 +191,8 @@ def _limits(limits: list[LimitConfig], period: float) -> list[Limit]:
             safety = None if lc.safety_deg is None else np.radians(lc.safety_deg)
             out.append(VelocityDamper(**_given(influence=influence, safety=safety, gain=lc.gain)))
         elif lc.max is None:
-            raise InputError(f"a {lc.type} limit needs 'max' ([rad/s] or [rad/s²])")
+            unit = "[rad/s]" if lc.type == "velocity" else "[rad/s²]"
+            raise InputError(f"outer.limits[{index}].max: the {lc.type} limit needs 'max' {unit}")
         elif lc.type == "velocity":
             out.append(VelocityLimit(lc.max))
         else:
@@ -165,6 +202,7 @@ def _limits(limits: list[LimitConfig], period: float) -> list[Limit]:
 
 def _resolver(config: RunConfig, robot: RobotModel, cost: Cost | None) -> Resolver:
     oc = config.outer
+    positive_gain(oc.K, robot.m, "outer.K")  # named by its key; the resolvers check it again
     if oc.method == "pseudoinverse":
         return PseudoinverseResolver(robot, oc.K, oc.alpha, cost)
     if oc.method == "damped_pseudoinverse":
@@ -207,17 +245,22 @@ def build(config: RunConfig, base_dir: Path | None = None) -> RunSetup:
     """
     robot = _robot(config, base_dir)
     plant = Plant(_plant_model(config, robot), config.plant.timestep, config.plant.saturate)
-    q_given = None if config.initial.q_deg is None else np.radians(config.initial.q_deg)
-    trajectory = _trajectory(config, robot, q_given)
+    q_given = None if config.initial.q_deg is None else robot.check_q(np.radians(config.initial.q_deg), "initial.q_deg")
+    try:
+        trajectory = _trajectory(config, robot, q_given)
+    except InputError as exc:
+        raise InputError(f"trajectory: {exc}") from None
+    _check_trajectory(config, robot, trajectory)
     q0 = _initial(config, robot, trajectory)
     cost = None if config.outer.cost is None else cost_from_name(config.outer.cost, robot)
     resolver = _resolver(config, robot, cost)
-    inner = ModelBasedVelocityController(_dynamics(config, robot), robot.n, config.inner.kv, config.control_period)
+    kv = positive_gain(config.inner.kv, robot.n, "inner.kv")
+    inner = ModelBasedVelocityController(_dynamics(config, robot), robot.n, kv, config.control_period)
     approach = None
     if config.approach.enabled:
         ac = config.approach
         if ac.start_deg is not None:
-            start = np.radians(ac.start_deg)
+            start = robot.check_q(np.radians(ac.start_deg), "approach.start_deg")
         elif robot.name == "paper_arm":
             start = np.radians(PAPER_ARM_HANGING_DEG)
         else:

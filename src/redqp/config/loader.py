@@ -46,11 +46,17 @@ Locator = Callable[[Loc], tuple[str, str]]
 
 
 def dotted(loc: Sequence[str | int]) -> str:
-    """``("outer", "limits", 0, "type")`` → ``"outer.limits[0].type"``."""
+    r"""``("outer", "limits", 0, "type")`` → ``"outer.limits[0].type"``.
+
+    A key with a line break or another unprintable character is quoted (``outer['a\nb']``), so
+    a message stays one line.
+    """
     out = ""
     for part in loc:
         if isinstance(part, int):
             out += f"[{part}]"
+        elif not str(part).isprintable():
+            out += f"[{str(part)!r}]"
         else:
             out += f".{part}" if out else str(part)
     return out
@@ -116,8 +122,11 @@ def read_yaml(path: Path) -> dict[str, Any]:
         problem = exc.problem or exc.context or "invalid YAML"
         kind = "" if "duplicate key" in problem else "YAML syntax error: "
         raise ConfigError(f"{source}: {where}{kind}{problem}") from None
+    except yaml.reader.ReaderError as exc:  # a character YAML does not allow (NUL, other controls)
+        what = str(exc).splitlines()[0]
+        raise ConfigError(f"{source}: character {exc.position + 1}: YAML syntax error: {what}") from None
     except yaml.YAMLError as exc:
-        raise ConfigError(f"{source}: YAML syntax error: {exc}") from None
+        raise ConfigError(f"{source}: YAML syntax error: {' '.join(str(exc).split())}") from None
     if data is None:
         raise ConfigError(f"{source}: the file is empty; allowed: a run config or a comparison (a mapping of keys)")
     if not isinstance(data, dict):
@@ -153,10 +162,15 @@ def _show(value: Any, limit: int = 40) -> str:
     elif isinstance(value, (list, tuple)):
         text = "[" + ", ".join(_show(v, limit) for v in value) + "]"
     elif isinstance(value, dict):
-        text = "{" + ", ".join(f"{k}: {_show(v, limit)}" for k, v in value.items()) + "}"
+        text = "{" + ", ".join(f"{_key(k)}: {_show(v, limit)}" for k, v in value.items()) + "}"
     else:
-        text = str(value)
+        text = str(value) if str(value).isprintable() else repr(value)
     return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _key(key: Any) -> str:
+    """A mapping key for messages: as written, quoted when it holds a line break or control character."""
+    return key if isinstance(key, str) and key.isprintable() else repr(key)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -489,6 +503,19 @@ def check_run(config: RunConfig) -> Problem | None:
             f"file {str(config.robot.mjcf)!r} does not exist",
             "an MJCF file (relative paths are relative to the config file)",
         )
+    if config.robot.mjcf is None:
+        if config.robot.site != "ee":
+            return Problem(
+                ("robot", "site"),
+                f"{config.robot.site!r} is set but the built-in robots have the fixed site 'ee'",
+                "robot.site only with robot.mjcf",
+            )
+        if config.robot.joints is not None:
+            return Problem(
+                ("robot", "joints"),
+                "is set but the built-in robots have fixed joints",
+                "robot.joints only with robot.mjcf",
+            )
     if config.transient >= config.duration:
         return Problem(
             ("transient",),

@@ -10,16 +10,17 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, NonNegativeFloat, PositiveFloat, field_validator, model_validator
 
 METHODS = ("pseudoinverse", "damped_pseudoinverse", "qp", "qp_soft", "qp_slack", "qp_hierarchy", "mink")
 COSTS = ("joint_limits", "potential_energy", "manipulability")
 
-FloatOrList = float | list[float]
+NonNegativeOrList = NonNegativeFloat | list[NonNegativeFloat]
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # allow_inf_nan=False: every number of a config is finite (.inf or .nan is a typo, never a setting)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class RobotConfig(_Strict):
@@ -53,8 +54,8 @@ class RobotConfig(_Strict):
 class FrictionConfig(_Strict):
     """Joint friction in the plant only (the controller's model never has it)."""
 
-    viscous: FloatOrList = Field(0.0, description="viscous coefficient [N m s/rad]")
-    coulomb: FloatOrList = Field(0.0, description="Coulomb (dry) friction torque [N m]")
+    viscous: NonNegativeOrList = Field(0.0, description="viscous coefficient [N m s/rad], one or one per joint")
+    coulomb: NonNegativeOrList = Field(0.0, description="Coulomb (dry) friction torque [N m], one or one per joint")
 
 
 class SensorConfig(_Strict):
@@ -149,7 +150,7 @@ class LimitConfig(_Strict):
     gain: PositiveFloat | None = Field(None, description="position: fraction of the gap closed per horizon")
     horizon: PositiveFloat | None = Field(None, description="position: horizon [s] (default: control period)")
     influence_deg: PositiveFloat | None = Field(None, description="velocity_damper: influence distance [deg]")
-    safety_deg: float | None = Field(None, ge=0, description="velocity_damper: safety distance [deg]")
+    safety_deg: NonNegativeFloat | None = Field(None, description="velocity_damper: safety distance [deg]")
     max: PositiveFloat | list[PositiveFloat] | None = Field(
         None, description="velocity [rad/s] or acceleration [rad/s²]"
     )

@@ -51,11 +51,15 @@ def perturbed_model(
     """
     perturbed = copy.deepcopy(model)
     nb = model.nbody - 1
+    scales = []
     for scale, what in ((mass_scale, "mass_scale"), (inertia_scale, "inertia_scale"), (com_scale, "com_scale")):
-        arr = np.broadcast_to(np.asarray(scale, dtype=float), (nb,))
+        arr = np.asarray(scale, dtype=float)
+        if arr.ndim > 1 or (arr.ndim == 1 and arr.shape != (nb,)):
+            raise InputError(f"{what} must be a scalar or have one entry per body ({nb}), got shape {arr.shape}")
+        arr = np.broadcast_to(arr, (nb,))
         if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
             raise InputError(f"{what} must be finite and > 0 for each of the {nb} bodies, got {arr.tolist()}")
-    scales = [np.broadcast_to(np.asarray(s, dtype=float), (nb,)) for s in (mass_scale, inertia_scale, com_scale)]
+        scales.append(arr)
     perturbed.body_mass[1:] *= scales[0]
     perturbed.body_inertia[1:] *= scales[1][:, None]
     perturbed.body_ipos[1:] *= scales[2][:, None]

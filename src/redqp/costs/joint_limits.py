@@ -45,8 +45,9 @@ class JointLimitDistance(Cost):
         self._limits: tuple[FloatArray, FloatArray] | None = None
         if lower is not None and upper is not None:
             self._limits = _validated_limits(np.asarray(lower, dtype=float), np.asarray(upper, dtype=float), "given")
-        # (robot, q̄, 1/(q_max − q_min)) for the last robot evaluated: limits are checked once per robot
-        self._scaling: tuple[RobotModel, FloatArray, FloatArray] | None = None
+        # (robot, q̄, 1/(q_max − q_min), its square over n) for the last robot evaluated: limits
+        # are checked once per robot
+        self._scaling: tuple[RobotModel, FloatArray, FloatArray, FloatArray] | None = None
 
     def limits(self, robot: RobotModel) -> tuple[FloatArray, FloatArray]:
         """The limits ``(q_min, q_max)`` [rad], each (n,), used for ``robot``.
@@ -64,20 +65,22 @@ class JointLimitDistance(Cost):
             )
         return lower, upper
 
-    def _centre_and_inverse_span(self, robot: RobotModel) -> tuple[FloatArray, FloatArray]:
-        if self._scaling is None or self._scaling[0] is not robot:
+    def _scales(self, robot: RobotModel) -> tuple[RobotModel, FloatArray, FloatArray, FloatArray]:
+        scaling = self._scaling
+        if scaling is None or scaling[0] is not robot:
             lower, upper = self.limits(robot)
-            self._scaling = (robot, 0.5 * (lower + upper), 1.0 / (upper - lower))
-        return self._scaling[1], self._scaling[2]
+            inv_span = 1.0 / (upper - lower)
+            scaling = self._scaling = (robot, 0.5 * (lower + upper), inv_span, inv_span * inv_span / robot.n)
+        return scaling
 
     def value(self, robot: RobotModel, q: FloatArray) -> float:
-        centre, inv_span = self._centre_and_inverse_span(robot)
+        _, centre, inv_span, _ = self._scales(robot)
         r = (robot.check_q(q) - centre) * inv_span
         return float(r @ r) / (2 * robot.n)
 
     def gradient(self, robot: RobotModel, q: FloatArray) -> FloatArray:
-        centre, inv_span = self._centre_and_inverse_span(robot)
-        return (robot.check_q(q) - centre) * (inv_span * inv_span / robot.n)
+        _, centre, _, weight = self._scales(robot)
+        return (robot.check_q(q) - centre) * weight
 
     def __repr__(self) -> str:
         if self._limits is None:

@@ -84,6 +84,11 @@ def _new_figure(width: float, height: float) -> Figure:
     return fig
 
 
+def new_figure(width: float, height: float) -> Figure:
+    """An empty figure of ``width`` × ``height`` inches on its own Agg canvas (constrained layout)."""
+    return _new_figure(width, height)
+
+
 def png_bytes(fig: Figure) -> bytes:
     """``fig`` as PNG bytes, without the software chunk (so equal figures give equal bytes)."""
     buffer = io.BytesIO()

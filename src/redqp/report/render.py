@@ -14,7 +14,7 @@ import html
 import math
 import re
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from pydantic import ValidationError
@@ -22,8 +22,10 @@ from pydantic import ValidationError
 from redqp.config.schema import RunConfig
 from redqp.errors import RedqpError, ResultsError
 from redqp.report import figures
+from redqp.report.blocks import Block, FigureBlock, Heading, Paragraph, Table
 from redqp.report.claims import PAPER_COSTS, PAPER_METHOD, paper_claims
 from redqp.report.figures import RunView
+from redqp.report.montecarlo import SEED, group_runs, has_seed_axis, monte_carlo_section, read_notes, robustness_section
 from redqp.results.store import COLUMNS, ResultsStore, atomic_write, parse_float
 from redqp.simulation.trace import Trace
 
@@ -45,43 +47,7 @@ RECONSTRUCTED = (
 
 
 # ---------------------------------------------------------------------------------------------
-# Document blocks
-
-
-@dataclass(frozen=True)
-class Heading:
-    """A section title."""
-
-    level: int
-    text: str
-
-
-@dataclass(frozen=True)
-class Paragraph:
-    """A paragraph; inline ``code`` and ``**bold**`` are rendered in both formats."""
-
-    text: str
-
-
-@dataclass(frozen=True)
-class Table:
-    """A table and the one-line caption under it."""
-
-    headers: tuple[str, ...]
-    rows: tuple[tuple[str, ...], ...]
-    caption: str
-
-
-@dataclass(frozen=True)
-class FigureBlock:
-    """A figure file and the one-line caption under it."""
-
-    path: str  # relative to the results folder
-    alt: str
-    caption: str
-
-
-Block = Heading | Paragraph | Table | FigureBlock
+# Document blocks (defined in redqp.report.blocks)
 
 
 def _md_cell(text: str) -> str:
@@ -175,6 +141,7 @@ class ResultsData:
     columns: list[str]
     metadata: dict[str, object]
     runs: list[RunView]
+    notes: dict[str, str] = field(default_factory=dict)
 
     def experiments(self) -> list[str]:
         return list(dict.fromkeys(r.experiment for r in self.runs))
@@ -193,6 +160,11 @@ def load_results(root: str | Path) -> ResultsData:
     if not store.results_csv.is_file():
         raise ResultsError(f"{store.root}: no results.csv; run `redqp run CONFIG --out {store.root}` first")
     rows = store.read_rows()
+    missing = [c for c in COLUMNS if c not in store.columns()]
+    if missing:
+        raise ResultsError(
+            f"{store.results_csv}: columns {missing} are missing; allowed: a results.csv written by `redqp run`"
+        )
     runs = []
     for row in rows:
         trace = None
@@ -206,7 +178,7 @@ def load_results(root: str | Path) -> ResultsData:
         runs.append(
             RunView(row["run"], row["experiment"], row["method"], parse_float(row["alpha"]), row, trace, config)
         )
-    return ResultsData(store.root, rows, store.columns(), store.read_metadata(), runs)
+    return ResultsData(store.root, rows, store.columns(), store.read_metadata(), runs, read_notes(store.root))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -371,15 +343,24 @@ def _comparison_section(data: ResultsData) -> list[Block]:
     better_error = 0
     fixed_violation = 0
     violated = 0
+    swept = _seeds_swept(data)
     for experiment in data.experiments():
         runs = [r for r in data.of(experiment) if r.row.get("status") == "ok"]
-        reference = {r.alpha: r for r in runs if r.method == PAPER_METHOD}
-        others = [r for r in runs if r.method != PAPER_METHOD and r.alpha in reference]
+        seeds = {r.row.get(SEED) for r in runs}
+        if swept and len(seeds) > 1:
+            runs = [r for r in runs if r.row.get(SEED) == min(seeds, key=_seed_order)]
+        extra = [c for c in data.columns if c not in _STORE_COLUMNS]
+
+        def key(r: RunView, extra: list[str] = extra) -> tuple[object, ...]:  # same α and swept settings
+            return (r.alpha, *(r.row.get(c, "") for c in extra))
+
+        reference = {key(r): r for r in runs if r.method == PAPER_METHOD}
+        others = [r for r in runs if r.method != PAPER_METHOD and key(r) in reference]
         if not others:
             continue
         rows = []
         for r in others:
-            ref = reference[r.alpha]
+            ref = reference[key(r)]
             e, e0 = parse_float(r.row["max_error"]), parse_float(ref.row["max_error"])
             h, h0 = parse_float(r.row["cost_final"]), parse_float(ref.row["cost_final"])
             v, v0 = parse_float(r.row["max_limit_violation"]), parse_float(ref.row["max_limit_violation"])
@@ -422,10 +403,13 @@ def _comparison_section(data: ResultsData) -> list[Block]:
         ]
     if not blocks:
         return []
+    seeds_note = ""
+    if swept:
+        seeds_note = f" Where an experiment sweeps `{SEED}`, only its smallest seed is shown."
     intro = [
         Paragraph(
             "Every other outer loop against the paper's pseudoinverse, run for run (same experiment, same α); "
-            "QP outer loops take the joint-position limit as a constraint when their config says so."
+            "QP outer loops take the joint-position limit as a constraint when their config says so." + seeds_note
         )
     ]
     if pairs:
@@ -507,9 +491,20 @@ def _tight_section(data: ResultsData) -> list[Block]:
 
 def _figures_section(data: ResultsData, written: list[Path]) -> list[Block]:
     blocks: list[Block] = [Heading(2, "Figures")]
+    swept = _seeds_swept(data)
+    if swept:
+        blocks.append(
+            Paragraph(
+                f"Where an experiment sweeps `{SEED}`, its figures show the runs of its smallest seed only; the Monte "
+                "Carlo tables cover every seed."
+            )
+        )
     with figures.style():
         for experiment in data.experiments():
             runs = [r for r in data.of(experiment) if r.trace is not None]
+            seeds = {r.row.get(SEED) for r in runs}
+            if swept and len(seeds) > 1:
+                runs = [r for r in runs if r.row.get(SEED) == min(seeds, key=_seed_order)]
             if not runs:
                 continue
             cost = _cost_of(runs)
@@ -567,6 +562,24 @@ def _figures_section(data: ResultsData, written: list[Path]) -> list[Block]:
     return blocks
 
 
+def _seed_order(value: str | None) -> float:
+    return parse_float(value) if value not in (None, "") else math.inf
+
+
+def _seeds_swept(data: ResultsData) -> bool:
+    """Whether some experiment sweeps ``seed`` (its figures and pairings then use its smallest seed)."""
+    return has_seed_axis(data.runs, data.columns)
+
+
+def _monte_carlo_sections(data: ResultsData, written: list[Path]) -> list[Block]:
+    groups = group_runs(data.runs, data.columns, _STORE_COLUMNS)
+    blocks: list[Block] = []
+    if has_seed_axis(data.runs, data.columns):
+        seeds = len({r.row.get(SEED) for r in data.runs})
+        blocks += monte_carlo_section(groups, seeds)
+    return blocks + robustness_section(groups, data.notes, data.root, written)
+
+
 def build_blocks(data: ResultsData, written: list[Path]) -> list[Block]:
     """The whole report; figures are written into ``data.root / "figures"`` on the way."""
     meta = data.metadata
@@ -582,13 +595,15 @@ def build_blocks(data: ResultsData, written: list[Path]) -> list[Block]:
             f"experiment{'s' * (len(data.experiments()) != 1)}: {ok} ok, "
             f"{sum(s.startswith('diverged') for s in statuses)} diverged, "
             f"{sum(s.startswith('error') for s in statuses)} failed. Generated by `redqp report` from "
-            "`results.csv`, `metadata.json` and `traces/` alone."
+            "`results.csv`, `metadata.json` and `traces/` alone"
+            + (" (and the hand-written `notes.md`)." if data.notes else ".")
         )
     )
     if any(e in PAPER_COSTS or e.startswith(tuple(PAPER_COSTS)) for e in data.experiments()):
         blocks.append(Paragraph(RECONSTRUCTED))
     blocks += _metadata_section(data)
     blocks += _metrics_section(data)
+    blocks += _monte_carlo_sections(data, written)
     blocks += _claims_section(data)
     blocks += _comparison_section(data)
     blocks += _tight_section(data)

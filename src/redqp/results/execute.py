@@ -19,13 +19,18 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from dataclasses import dataclass
 from pathlib import Path
 from types import FrameType
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
 
 from redqp.config.comparison import Plan, PlannedRun
 from redqp.config.loader import SOLVER_METHODS
 from redqp.errors import ConfigError, RedqpError
 from redqp.results.metrics import RunMetrics, compute_metrics
 from redqp.results.store import COVERED_KEYS, ResultsStore
+
+if TYPE_CHECKING:
+    from redqp.config.build import RunSetup
 
 
 class Interrupted(Exception):  # noqa: N818 (a signal, not an error)
@@ -133,13 +138,44 @@ def preflight(plan: Plan, runs: Sequence[PlannedRun]) -> None:
     from redqp.config.build import build
 
     for run in runs:
+        where = f"run {run.name!r}: " if plan.is_comparison else ""
         try:
-            build(run.config)
+            setup = build(run.config)
+            problem = probe_outer_loop(setup)
         except RedqpError as exc:
-            where = f"run {run.name!r}: " if plan.is_comparison else ""
             raise ConfigError(f"{plan.source}: {where}{exc}") from None
         except Exception:  # reported by the run itself, as an error row
             continue
+        if problem is not None:
+            raise ConfigError(f"{plan.source}: {where}{problem}")
+
+
+def probe_outer_loop(setup: RunSetup) -> str | None:
+    """Solve the first QP step once; a backend that raises means its settings are wrong.
+
+    Backends reject unknown or ill-typed settings only when called, and the QP outer loop then
+    falls back at every step; one solve at the initial configuration finds that before any run.
+
+    Returns:
+        The problem in words, or ``None`` when the step did not fail that way (including methods
+        without a backend, and QPs that are merely infeasible at the start: those are results).
+    """
+    from redqp.resolvers.qp import QPResolver
+
+    resolver = setup.resolver
+    if not isinstance(resolver, QPResolver):
+        return None
+    state = setup.robot.kinematics(setup.q0)
+    step = resolver.resolve(state, setup.trajectory.sample(0.0), np.zeros(setup.robot.n))
+    error = resolver.last_error
+    resolver.reset()
+    if step.status != "fallback:solver_error":
+        return None
+    key = "outer.solver_settings" if setup.config.outer.solver_settings else "outer.solver"
+    return (
+        f"{key}: the first outer-loop step failed: {error}; "
+        f"allowed: settings that backend {setup.config.outer.solver!r} accepts"
+    )
 
 
 @dataclass
@@ -151,9 +187,15 @@ class Outcome:
     failed: list[str]
 
 
-def _ignore_sigint() -> None:
-    """Worker initializer: the parent handles Ctrl-C and stops the workers itself."""
+def _ignore_stop_signals() -> None:
+    """Worker initializer: the parent handles SIGINT and SIGTERM and stops the workers itself.
+
+    Ctrl-C, or a SIGTERM sent to the whole process group, then reaches the parent alone, which
+    records every finished run before it kills the workers; a worker killed on its own would
+    turn its run into an error row instead.
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
 
 
 @contextlib.contextmanager
@@ -171,6 +213,24 @@ def _signals_raise() -> Iterator[None]:
 
 def _worker(run: PlannedRun, trace_path: str, trace_ref: str) -> dict[str, Any]:
     return execute_run(run, Path(trace_path), trace_ref)
+
+
+def _stop(
+    pool: ProcessPoolExecutor,
+    futures: dict[Future[dict[str, Any]], PlannedRun],
+    recorded: set[str],
+    record: Callable[[dict[str, Any]], None],
+) -> None:
+    """Kill the workers, keep the rows of runs they finished, and wait for them to exit."""
+    processes = list(getattr(pool, "_processes", {}).values())
+    for process in processes:
+        process.kill()  # they ignore SIGINT and SIGTERM (see _ignore_stop_signals)
+    for future, run in futures.items():  # finished in a worker, not yet recorded here
+        if run.name not in recorded and future.done() and not future.cancelled() and future.exception() is None:
+            record(future.result())
+    for process in processes:
+        process.join(timeout=10.0)
+    pool.shutdown(wait=False, cancel_futures=True)
 
 
 def run_plan(
@@ -232,9 +292,12 @@ def run_plan(
                 record(execute_run(run, Path(path), ref))
             return outcome
         context = multiprocessing.get_context("spawn")
-        pool = ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=context, initializer=_ignore_sigint)
+        pool = ProcessPoolExecutor(
+            max_workers=min(jobs, len(todo)), mp_context=context, initializer=_ignore_stop_signals
+        )
+        futures: dict[Future[dict[str, Any]], PlannedRun] = {}
         try:
-            futures: dict[Future[dict[str, Any]], PlannedRun] = {pool.submit(_worker, *a): a[0] for a in args}
+            futures.update({pool.submit(_worker, *a): a[0] for a in args})
             pending = set(futures)
             while pending:
                 done, pending = wait(pending, return_when=FIRST_COMPLETED)
@@ -245,9 +308,8 @@ def run_plan(
                         row = error_row(futures[future], exc)
                     record(row)
         except BaseException:
-            for process in list(getattr(pool, "_processes", {}).values()):
-                process.terminate()
-            pool.shutdown(wait=False, cancel_futures=True)
+            _stop(pool, futures, set(outcome.ran), record)
+            store.remove_temporaries()  # files a terminated worker was writing
             raise
         pool.shutdown(wait=True)
     return outcome

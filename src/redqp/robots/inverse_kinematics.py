@@ -30,6 +30,11 @@ def damped_least_squares_ik(
     """
     q = robot.check_q(seed, "IK seed").copy()
     target = np.asarray(target, dtype=float)
+    if target.shape != (robot.task.coord_dim,) or not np.all(np.isfinite(target)):
+        raise InputError(
+            f"IK target must be {robot.task.coord_dim} finite task coordinates ({robot.task.describe()}), "
+            f"got {target.tolist()}"
+        )
     err = np.inf
     for _ in range(max_iterations):
         state = robot.kinematics(q)

@@ -205,6 +205,8 @@ class AnalyticPaperArm:
         """
         if elbow not in (1, -1):
             raise InputError(f"elbow must be +1 or -1, got {elbow!r}")
+        if not all(math.isfinite(v) for v in (x, y, phi)):
+            raise InputError(f"pose (x={x} m, y={y} m, φ={phi} rad) must be finite")
         p = self.params
         pwx, pwy = x - p.l3 * math.cos(phi), y - p.l3 * math.sin(phi)
         c2 = (pwx**2 + pwy**2 - p.l1**2 - p.l2**2) / (2.0 * p.l1 * p.l2)

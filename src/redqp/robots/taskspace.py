@@ -64,11 +64,18 @@ class PlanarPosition(TaskSpace):
         self.rows = np.array([_AXES[c] for c in plane])
         self.dim = 2
         self.coord_dim = 2
+        # consecutive ascending axes ("xy", "yz") are a slice: cheaper than fancy indexing
+        first = int(self.rows[0])
+        self._slice = slice(first, first + 2) if self.rows[1] == first + 1 else None
 
     def coordinates(self, p: FloatArray, rot: FloatArray) -> FloatArray:
-        return p[self.rows].copy()
+        if self._slice is not None:
+            return p[self._slice].copy()
+        return p[self.rows]
 
     def jacobian(self, jac_p: FloatArray, jac_r: FloatArray) -> FloatArray:
+        if self._slice is not None:
+            return jac_p[self._slice].copy()
         return jac_p[self.rows]
 
     def describe(self) -> str:

@@ -11,6 +11,8 @@ from redqp.robots.model import RobotModel
 
 FloatArray = NDArray[np.float64]
 
+_BAD_CTRL = int(mujoco.mjtWarning.mjWARN_BADCTRL)
+
 
 class Plant:
     """A MuJoCo arm driven by torque motors whose control range saturates.
@@ -41,6 +43,17 @@ class Plant:
             self.model.actuator_ctrllimited[self.actuator_of_joint] = 0
         self._qpos = robot.qpos_adr
         self._dof = robot.dof_adr
+        # views of the MjData arrays, taken once (each attribute access builds a new view); the
+        # joints' own slices when they are the leading, ordered coordinates (the usual case)
+        n = robot.n
+        leading = bool(np.all(self._qpos == np.arange(n)) and np.all(self._dof == np.arange(n)))
+        self._qpos_view = self.data.qpos[:n] if leading else None
+        self._qvel_view = self.data.qvel[:n] if leading else None
+        ordered = bool(np.all(self.actuator_of_joint == np.arange(n)))
+        self._ctrl_view = self.data.ctrl[:n] if ordered else None
+        self._bad_ctrl = self.data.warning[_BAD_CTRL]  # a live view of MjData's warning counter
+        #: Why the last :meth:`step` did not apply its torque, or ``None`` (see :meth:`step`).
+        self.fault: str | None = None
 
     @property
     def time(self) -> float:
@@ -50,25 +63,49 @@ class Plant:
     def reset(self, q: FloatArray, qd: FloatArray | None = None) -> None:
         """Place the arm at ``q`` [rad] with velocity ``q̇`` [rad/s] (default rest), time 0."""
         mujoco.mj_resetData(self.model, self.data)
+        self.fault = None
         self.data.qpos[self._qpos] = q
         self.data.qvel[self._dof] = 0.0 if qd is None else qd
         mujoco.mj_forward(self.model, self.data)
 
     def measure(self) -> tuple[FloatArray, FloatArray]:
         """The measured joint positions [rad] and velocities [rad/s] (copies)."""
-        return self.data.qpos[self._qpos].copy(), self.data.qvel[self._dof].copy()
+        if self._qpos_view is not None and self._qvel_view is not None:
+            return self._qpos_view.copy(), self._qvel_view.copy()
+        return self.data.qpos[self._qpos], self.data.qvel[self._dof]  # fancy indexing copies
 
     def applied_torque(self, tau: FloatArray) -> FloatArray:
         """The torque the motors deliver for command ``τ`` [N m]: clipped when saturating."""
         if not self.saturate:
             return tau
-        return np.clip(tau, self.lower_torque, self.upper_torque)
+        # = np.clip(tau, lower, upper), without its 1.5 µs of argument handling
+        return np.minimum(np.maximum(tau, self.lower_torque), self.upper_torque)
 
     def step(self, tau: FloatArray, substeps: int) -> FloatArray:
-        """Hold command ``τ`` for ``substeps`` integration steps; return the applied torque."""
+        """Hold command ``τ`` for ``substeps`` integration steps; return the applied torque.
+
+        MuJoCo refuses a control that is non-finite or above ``mjMAXVAL`` (1e10) in magnitude: it
+        warns and applies no actuator force at all for that step. The returned torque is then
+        zero (what the arm received) and :attr:`fault` says why; a saturating plant never gets
+        there unless its torque limits exceed 1e10 N m.
+        """
         applied = self.applied_torque(tau)
-        self.data.ctrl[self.actuator_of_joint] = applied
-        mujoco.mj_step(self.model, self.data, nstep=substeps)
+        if self._ctrl_view is not None:
+            self._ctrl_view[:] = applied
+        else:
+            self.data.ctrl[self.actuator_of_joint] = applied
+        warning = self._bad_ctrl
+        rejected = warning.number
+        if substeps == 1:
+            mujoco.mj_step(self.model, self.data)
+        else:
+            mujoco.mj_step(self.model, self.data, nstep=substeps)
+        if warning.number != rejected:
+            self.fault = (
+                f"MuJoCo rejected the torque command (non-finite or above 1e10 N m in magnitude) at "
+                f"t = {self.data.time:.3f} s and applied none"
+            )
+            return np.zeros_like(applied)
         return applied
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -11,7 +12,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from redqp.controllers.velocity import InnerLoop, PDGravityController
 from redqp.costs.base import Cost
-from redqp.errors import InputError
+from redqp.errors import InputError, RedqpError
 from redqp.resolvers.base import Resolver
 from redqp.robots.model import RobotModel
 from redqp.simulation.plant import Plant
@@ -85,6 +86,11 @@ def simulate(
             records the true state, and errors and limit violations are those of the plant.
     """
     q0 = robot.check_q(np.asarray(q0, dtype=float), "initial configuration q0")
+    if trajectory.dim != robot.task.coord_dim:
+        raise InputError(
+            f"the trajectory has {trajectory.dim} coordinates but the task {robot.task.describe()} "
+            f"has {robot.task.coord_dim}"
+        )
     ratio = control_period / plant.timestep
     substeps = round(ratio)
     if substeps < 1 or abs(ratio - substeps) > 1e-9:
@@ -107,50 +113,72 @@ def simulate(
     inner.reset()
     sensor.reset()
     rec = trace.data
+    # the per-step fields, bound once: one row of each is written per step
+    rec_t, rec_q, rec_qd, rec_x, rec_xd = rec["t"], rec["q"], rec["qd"], rec["x"], rec["x_d"]
+    rec_err, rec_cost, rec_v, rec_viol = rec["error_norm"], rec["cost"], rec["v_d"], rec["limit_violation"]
+    rec_cmd, rec_applied, rec_sat = rec["tau_cmd"], rec["tau_applied"], rec["saturated"]
+    rec_solve, rec_failed, rec_slack = rec["solve_time"], rec["failed"], rec["slack"]
     zero_v = np.zeros(robot.n)
-    bad_qacc = int(mujoco.mjtWarning.mjWARN_BADQACC)
+    bad_qacc = plant.data.warning[int(mujoco.mjtWarning.mjWARN_BADQACC)]
+    lower, upper = robot.lower, robot.upper
+    task = robot.task
+    ideal = sensor.ideal
+    speed_limit_sq = DIVERGENCE_SPEED * DIVERGENCE_SPEED
     for k in range(total):
         t = k * control_period
         q_true, qd_true = plant.measure()
-        if not (np.all(np.isfinite(q_true)) and np.all(np.isfinite(qd_true))):
+        # finite sums of squares prove the state finite; only then is the (rarer) exact test needed
+        speed_sq = qd_true.dot(qd_true)
+        if not (math.isfinite(q_true.dot(q_true)) and math.isfinite(speed_sq)) and not (
+            np.isfinite(q_true).all() and np.isfinite(qd_true).all()
+        ):
             trace.status = f"diverged: non-finite state at t = {t:.3f} s"
             break
-        if np.max(np.abs(qd_true)) > DIVERGENCE_SPEED:
+        if speed_sq > speed_limit_sq and np.abs(qd_true).max() > DIVERGENCE_SPEED:  # ‖q̇‖∞ ≤ ‖q̇‖₂
             trace.status = f"diverged: joint speed above {DIVERGENCE_SPEED:g} rad/s at t = {t:.3f} s"
             break
         ref = trajectory.sample(t - trace.tracking_start)
         q, qd = sensor.measure(q_true, qd_true)
-        state = robot.kinematics(q)
-        if k < n_approach:
-            v_d, tau = zero_v, pd.torque(q, qd, zero_v)
-            rec["solve_time"][k] = 0.0
-        else:
-            step = resolver.resolve(state, ref, qd)
-            v_d = step.v
-            tau = inner.torque(q, qd, v_d)
-            rec["solve_time"][k] = step.solve_time
-            rec["failed"][k] = step.failed
-            rec["slack"][k] = step.slack
-        x_true = state.x if sensor.ideal else robot.position(q_true)
-        rec["t"][k] = t
-        rec["q"][k] = q_true
-        rec["qd"][k] = qd_true
-        rec["x"][k] = x_true
-        rec["x_d"][k] = ref.x_d
-        rec["error_norm"][k] = np.linalg.norm(robot.task.error(ref.x_d, x_true))
-        rec["cost"][k] = np.nan if cost is None else cost.value(robot, q_true)
-        rec["v_d"][k] = v_d
-        rec["limit_violation"][k] = robot.limit_violation(q_true)
-        rec["tau_cmd"][k] = tau
-        if not np.all(np.isfinite(tau)):
+        try:
+            state = robot.kinematics(q)
+            if k < n_approach:
+                v_d, tau = zero_v, pd.torque(q, qd, zero_v)
+                rec_solve[k] = 0.0
+            else:
+                step = resolver.resolve(state, ref, qd)
+                v_d = step.v
+                tau = inner.torque(q, qd, v_d)
+                rec_solve[k] = step.solve_time
+                rec_failed[k] = step.failed
+                rec_slack[k] = step.slack
+        except (RedqpError, np.linalg.LinAlgError) as exc:
+            # the controller could not produce a command: stop here, keeping every recorded row
+            trace.status = f"error: {type(exc).__name__} at t = {t:.3f} s: {' '.join(str(exc).split())}"
+            break
+        x_true = state.x if ideal else robot.position(q_true)
+        rec_t[k] = t
+        rec_q[k] = q_true
+        rec_qd[k] = qd_true
+        rec_x[k] = x_true
+        rec_xd[k] = ref.x_d
+        err = task.error(ref.x_d, x_true)
+        rec_err[k] = math.sqrt(err.dot(err))  # = np.linalg.norm(err), which computes sqrt(err·err)
+        rec_cost[k] = np.nan if cost is None else cost.value(robot, q_true)
+        rec_v[k] = v_d
+        rec_viol[k] = max(0.0, (lower - q_true).max(), (q_true - upper).max())  # robot.limit_violation
+        rec_cmd[k] = tau
+        if not (math.isfinite(tau.dot(tau)) or np.isfinite(tau).all()):
             trace.length = k + 1
             trace.status = f"diverged: non-finite torque command at t = {t:.3f} s"
             break
         applied = plant.step(tau, substeps)
-        rec["tau_applied"][k] = applied
-        rec["saturated"][k] = bool(np.any(applied != tau))
+        rec_applied[k] = applied
+        rec_sat[k] = (applied != tau).any()
         trace.length = k + 1
-        if plant.data.warning[bad_qacc].number > 0:
+        if plant.fault is not None:
+            trace.status = f"diverged: {plant.fault} at t = {t:.3f} s"
+            break
+        if bad_qacc.number > 0:
             trace.status = f"diverged: MuJoCo reported unstable accelerations at t = {t:.3f} s"
             break
         if progress is not None and k % 100 == 0:

@@ -40,10 +40,14 @@ class JointSensor:
             (position_noise, "position noise"),
             (velocity_noise, "velocity noise"),
         ):
+            if not isinstance(value, (int, float, np.integer, np.floating)):
+                raise InputError(f"{what} must be a number, got {value!r}")
             if not np.isfinite(value) or value < 0:
-                raise InputError(f"{what} must be finite and >= 0, got {value}")
-        if delay_steps < 0:
-            raise InputError(f"sensor delay must be >= 0 control periods, got {delay_steps}")
+                raise InputError(f"{what} must be finite and >= 0, got {float(value)}")
+        if isinstance(delay_steps, bool) or not isinstance(delay_steps, (int, np.integer)) or delay_steps < 0:
+            raise InputError(f"sensor delay must be a whole number >= 0 of control periods, got {delay_steps!r}")
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise InputError(f"sensor seed must be an integer >= 0, got {seed!r}")
         self.resolution = float(resolution)
         self.position_noise = float(position_noise)
         self.velocity_noise = float(velocity_noise)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -10,7 +12,10 @@ from redqp.trajectories.base import FloatArray, Trajectory, TrajectorySample
 
 
 def _vector(value: ArrayLike, what: str, size: int | None = None) -> FloatArray:
-    arr = np.asarray(value, dtype=float).reshape(-1)
+    try:
+        arr = np.asarray(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{what} must be a vector of numbers, got {value!r}") from exc
     if size is not None and arr.shape != (size,):
         raise InputError(f"{what} must have {size} entries, got {arr.size}")
     if not np.all(np.isfinite(arr)):
@@ -18,9 +23,19 @@ def _vector(value: ArrayLike, what: str, size: int | None = None) -> FloatArray:
     return arr
 
 
+def _finite(value: float, what: str) -> float:
+    try:
+        out = float(value)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{what} must be a number, got {value!r}") from exc
+    if not np.isfinite(out):
+        raise InputError(f"{what} must be finite, got {value}")
+    return out
+
+
 def _positive(value: float, what: str) -> float:
-    out = float(value)
-    if not np.isfinite(out) or out <= 0:
+    out = _finite(value, what)
+    if out <= 0:
         raise InputError(f"{what} must be finite and > 0, got {value}")
     return out
 
@@ -64,8 +79,8 @@ class Circle(Trajectory):
         self.center = _vector(center, "circle centre")
         self.radius = _positive(radius, "circle radius")
         self.period = _positive(period, "circle period")
-        self.start_angle = float(start_angle)
-        self.start_time = float(start_time)
+        self.start_angle = _finite(start_angle, "circle start angle")
+        self.start_time = _finite(start_time, "circle start time")
         d = self.center.size
         if axes is None:
             if d < 2:
@@ -73,6 +88,8 @@ class Circle(Trajectory):
             e1, e2 = np.eye(d)[0], np.eye(d)[1]
         else:
             e1, e2 = _vector(axes[0], "circle axis 1", d), _vector(axes[1], "circle axis 2", d)
+            if np.linalg.norm(e1) < 1e-9:
+                raise InputError("circle axis 1 must not be zero")
             e1 = e1 / np.linalg.norm(e1)
             e2 = e2 - e1 * (e1 @ e2)
             if np.linalg.norm(e2) < 1e-9:
@@ -88,7 +105,7 @@ class Circle(Trajectory):
         omega = 2.0 * np.pi / self.period
         tau = max(t - self.start_time, 0.0)
         theta = self.start_angle + omega * tau
-        c, s = np.cos(theta), np.sin(theta)
+        c, s = math.cos(theta), math.sin(theta)  # numpy's scalar cos/sin cost ~1 µs each
         x = self.center + self.radius * (c * self.e1 + s * self.e2)
         rate = omega if t >= self.start_time else 0.0
         xd = self.radius * rate * (-s * self.e1 + c * self.e2)
@@ -117,7 +134,7 @@ class Line(Trajectory):
         self.start = _vector(start, "line start")
         self.end = _vector(end, "line end", self.start.size)
         self.duration = _positive(duration, "line duration")
-        self.start_time = float(start_time)
+        self.start_time = _finite(start_time, "line start time")
         if time_law not in self.TIME_LAWS:
             raise InputError(f"unknown time law {time_law!r}; allowed: {list(self.TIME_LAWS)}")
         self.time_law = time_law

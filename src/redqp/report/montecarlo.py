@@ -1,0 +1,509 @@
+r"""Monte Carlo over seeds, and robustness against a nominal experiment, from ``results.csv`` alone.
+
+**Monte Carlo.** Runs that differ only in their ``seed`` (a ``seed`` grid axis: model errors drawn
+per body, sensor noise) form a group per experiment, method, α and other swept settings. For each
+metric ``y`` of the ``n`` runs of a group that ended ``ok`` the report gives the mean and the 95 %
+Student-t confidence interval of the mean:
+
+.. math::
+    \bar y \pm t_{0.975,\,n-1}\,\frac{s}{\sqrt n}, \qquad
+    s^2 = \frac{1}{n-1}\sum_i (y_i - \bar y)^2
+
+(no interval when ``n = 1``: a deterministic scenario runs once). Runs that diverged or failed are
+counted, not averaged.
+
+**Robustness.** When the comparison has an experiment named :data:`NOMINAL`, every other
+experiment is a scenario (a disturbance or a model error) and each of its groups is set against
+the nominal group of the same method and α: the RMS-error ratio, the limit violations on the
+plant, the torque saturation and the secondary cost. The analysis sentences are computed from
+these numbers; the explanations of *why* are not computed and come from a hand-written
+``notes.md`` in the results folder (one ``## <experiment>`` section per scenario), shown apart.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from redqp.report.blocks import Block, FigureBlock, Heading, Paragraph, Table
+from redqp.report.figures import RunView, method_color, new_figure, png_bytes, style
+from redqp.results.store import atomic_write, parse_float
+
+#: The swept key whose values are Monte Carlo samples.
+SEED = "seed"
+#: The experiment the others are compared with in the robustness section.
+NOMINAL = "nominal"
+#: Below this ratio between the largest and the smallest method ratio, methods "degrade alike".
+ALIKE = 1.05
+#: A plant within this much of its joint range [deg] counts as respecting it.
+LIMIT_TOLERANCE_DEG = 0.1
+#: The metrics aggregated: column → (label, unit, scale for display, format).
+METRICS: dict[str, tuple[str, str, float, str]] = {
+    "rms_error": ("RMS error", "m", 1.0, ".3g"),
+    "max_error": ("max error", "m", 1.0, ".3g"),
+    "cost_final": ("H final", "", 1.0, ".4g"),
+    "max_limit_violation": ("max limit violation", "deg", 180.0 / math.pi, ".3g"),
+    "saturation_fraction": ("saturated", "%", 100.0, ".3g"),
+}
+
+# Two-sided 95 % quantiles of Student's t for 1..30 degrees of freedom.
+_T975 = (
+    *(12.7062, 4.3027, 3.1824, 2.7764, 2.5706, 2.4469, 2.3646, 2.3060, 2.2622, 2.2281),
+    *(2.2010, 2.1788, 2.1604, 2.1448, 2.1314, 2.1199, 2.1098, 2.1009, 2.0930, 2.0860),
+    *(2.0796, 2.0739, 2.0687, 2.0639, 2.0595, 2.0555, 2.0518, 2.0484, 2.0452, 2.0423),
+)
+_Z975 = 1.959964
+
+
+def t_quantile_975(df: int) -> float:
+    """``t_{0.975, df}``: tabulated up to 30 degrees of freedom, Cornish–Fisher beyond (error < 1e-4)."""
+    if df < 1:
+        raise ValueError(f"degrees of freedom must be >= 1, got {df}")
+    if df <= len(_T975):
+        return _T975[df - 1]
+    z = _Z975
+    return z + (z**3 + z) / (4 * df) + (5 * z**5 + 16 * z**3 + 3 * z) / (96 * df**2)
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """Mean and 95 % confidence half-width of one metric over ``n`` runs (half-width NaN if n < 2)."""
+
+    n: int
+    mean: float
+    half_width: float
+
+    @classmethod
+    def of(cls, values: Sequence[float]) -> Estimate:
+        finite = np.array([v for v in values if math.isfinite(v)], dtype=float)
+        n = int(finite.size)
+        if n == 0:
+            return cls(0, math.nan, math.nan)
+        if n == 1:
+            return cls(1, float(finite[0]), math.nan)
+        half = t_quantile_975(n - 1) * float(np.std(finite, ddof=1)) / math.sqrt(n)
+        return cls(n, float(np.mean(finite)), half)
+
+    @property
+    def low(self) -> float:
+        return self.mean - (0.0 if math.isnan(self.half_width) else self.half_width)
+
+    @property
+    def high(self) -> float:
+        return self.mean + (0.0 if math.isnan(self.half_width) else self.half_width)
+
+
+@dataclass(frozen=True)
+class Group:
+    """The runs of one experiment, method, α and other settings, over seeds."""
+
+    experiment: str
+    method: str
+    alpha: float
+    settings: tuple[tuple[str, str], ...]  # swept settings other than method, α and seed
+    runs: tuple[RunView, ...]
+
+    @property
+    def ok(self) -> list[RunView]:
+        return [r for r in self.runs if r.row.get("status") == "ok"]
+
+    def estimate(self, column: str) -> Estimate:
+        scale = METRICS[column][2] if column in METRICS else 1.0
+        return Estimate.of([scale * parse_float(r.row.get(column)) for r in self.ok])
+
+    @property
+    def label(self) -> str:
+        extra = "".join(f", {k} = {v}" for k, v in self.settings)
+        return f"{self.method}, α = {self.alpha:g}{extra}"
+
+
+def _settings_columns(columns: Sequence[str], store_columns: set[str]) -> list[str]:
+    return [c for c in columns if c not in store_columns and c != SEED]
+
+
+def group_runs(runs: Sequence[RunView], columns: Sequence[str], store_columns: set[str]) -> list[Group]:
+    """The groups of runs that differ only in ``seed``, in the order of their first run."""
+    keys = _settings_columns(columns, store_columns)
+    order: dict[tuple[str, str, float, tuple[tuple[str, str], ...]], list[RunView]] = {}
+    for run in runs:
+        settings = tuple((k, run.row.get(k, "")) for k in keys)
+        order.setdefault((run.experiment, run.method, run.alpha, settings), []).append(run)
+    return [Group(e, m, a, s, tuple(rs)) for (e, m, a, s), rs in order.items()]
+
+
+def has_seed_axis(runs: Sequence[RunView], columns: Sequence[str]) -> bool:
+    """Whether ``seed`` is swept: a column of results.csv with more than one value."""
+    return SEED in columns and len({r.row.get(SEED) for r in runs}) > 1
+
+
+def _fmt(value: float, spec: str) -> str:
+    if math.isnan(value):
+        return "—"
+    return "0" if value == 0 else format(value, spec)
+
+
+def _cell(estimate: Estimate, spec: str) -> str:
+    if estimate.n == 0:
+        return "—"
+    if math.isnan(estimate.half_width) or estimate.half_width == 0:  # one run, or every seed the same
+        return _fmt(estimate.mean, spec)
+    return f"{_fmt(estimate.mean, spec)} ± {_fmt(estimate.half_width, '.2g')}"
+
+
+def _status_cell(group: Group) -> str:
+    ok = len(group.ok)
+    bad = [r.row.get("status", "") for r in group.runs if r.row.get("status") != "ok"]
+    text = f"{ok}/{len(group.runs)}"
+    diverged = sum(s.startswith("diverged") for s in bad)
+    failed = sum(s.startswith("error") for s in bad)
+    if diverged or failed:
+        text += f" ({diverged} diverged, {failed} failed)"
+    return text
+
+
+def monte_carlo_section(groups: Sequence[Group], seeds: int) -> list[Block]:
+    """One table per experiment: per group, runs ok and each metric's mean ± 95 % half-width."""
+    headers = (
+        "method",
+        "α",
+        "runs ok",
+        *(f"{label} [{unit}]" if unit else label for label, unit, _, _ in METRICS.values()),
+    )
+    blocks: list[Block] = [
+        Heading(2, "Monte Carlo over seeds"),
+        Paragraph(
+            f"Runs that differ only in `seed` ({seeds} seeds in this comparison) are grouped per experiment, method "
+            "and α. Each cell is the mean over the group's runs that ended `ok` ± the half-width of the 95 % "
+            "confidence interval of that mean (Student t, n − 1 degrees of freedom). A value without an interval "
+            "comes from one run: the experiment has no seed sweep because nothing in it is random. The seed draws "
+            "the random model errors (`inner.perturbation.random`) and the sensor noise; the same seed gives the "
+            "same run."
+        ),
+    ]
+    for experiment in dict.fromkeys(g.experiment for g in groups):
+        rows: list[tuple[str, ...]] = []
+        for g in (g for g in groups if g.experiment == experiment):
+            cells = [_cell(g.estimate(c), spec) for c, (_, _, _, spec) in METRICS.items()]
+            name = g.method + "".join(f", {k} = {v}" for k, v in g.settings)
+            rows.append((name, f"{g.alpha:g}", _status_cell(g), *cells))
+        blocks += [
+            Heading(3, experiment),
+            Table(
+                headers,
+                tuple(rows),
+                "Mean ± 95 % half-width over seeds; lower is better for errors, limit violation (0: the plant stayed "
+                "in its joint ranges) and saturation; H is the secondary cost (lower is farther from the limits).",
+            ),
+        ]
+    return blocks
+
+
+# ---------------------------------------------------------------------------------------------
+# Robustness against the nominal experiment
+
+
+def read_notes(root: Path) -> dict[str, str]:
+    """``notes.md`` of a results folder: ``{experiment: text}``; text before any ``##`` heading is ``""``.
+
+    Each ``## name`` heading starts the notes of experiment ``name``; paragraphs are joined with a space.
+    """
+    path = root / "notes.md"
+    if not path.is_file():
+        return {}
+    notes: dict[str, list[str]] = {}
+    current = ""
+    for line in path.read_text(encoding="utf-8").splitlines():
+        match = re.fullmatch(r"##\s+(\S+)\s*", line)
+        if match:
+            current = match.group(1)
+            continue
+        if line.startswith("#"):
+            continue
+        notes.setdefault(current, []).append(line.strip())
+    return {k: " ".join(" ".join(v).split()) for k, v in notes.items() if " ".join(v).strip()}
+
+
+@dataclass(frozen=True)
+class _Pair:
+    """A scenario group against its nominal counterpart."""
+
+    group: Group
+    nominal: Group
+
+    def ratio(self) -> float:
+        e, e0 = self.group.estimate("rms_error").mean, self.nominal.estimate("rms_error").mean
+        return e / e0 if e0 > 0 else math.nan
+
+
+def _pairs(groups: Sequence[Group], experiment: str) -> list[_Pair]:
+    nominal = {(g.method, g.alpha, g.settings): g for g in groups if g.experiment == NOMINAL}
+    out = []
+    for g in groups:
+        ref = nominal.get((g.method, g.alpha, g.settings))
+        if g.experiment == experiment and ref is not None:
+            out.append(_Pair(g, ref))
+    return out
+
+
+def _m(value: float) -> str:
+    """A length in the unit that keeps it readable: µm below 1 mm, mm below 1 m."""
+    if math.isnan(value):
+        return "—"
+    size = abs(value)
+    if 0 < size < 1e-3:
+        return f"{value * 1e6:.3g} µm"
+    if 0 < size < 1.0:
+        return f"{value * 1e3:.3g} mm"
+    return f"{value:.3g} m"
+
+
+def _ratio_text(ratio: float) -> str:
+    if math.isnan(ratio):
+        return "×—"
+    return f"×{ratio:,.0f}" if ratio >= 100 else "×" + _fmt(ratio, ".3g")
+
+
+def _signed_m(value: float) -> str:
+    return ("+" if value >= 0 else "−") + _m(abs(value))
+
+
+def _error_sentence(pairs: Sequence[_Pair]) -> str:
+    """Which method's RMS error grows most and least over its own nominal run, in metres."""
+    items = []
+    for p in pairs:
+        e, e0 = p.group.estimate("rms_error"), p.nominal.estimate("rms_error")
+        if e.n and e0.n and math.isfinite(e.mean) and math.isfinite(e0.mean):
+            items.append((p, e, e0.mean))
+    if not items:
+        return "No RMS error can be set against the nominal runs."
+    means = [e.mean for _, e, _ in items]
+    ratios = [r for r in (p.ratio() for p, _, _ in items) if math.isfinite(r)]
+    ratio_text = f"{_ratio_text(min(ratios))} to {_ratio_text(max(ratios))}" if ratios else "×—"
+    if ratios and len(ratios) == len(items) and min(ratios) > 1 / ALIKE and max(ratios) < ALIKE:
+        return f"No method's RMS error changes by more than {100 * (ALIKE - 1):.0f} % ({ratio_text} against nominal)."
+    if min(means) > 0 and max(means) / min(means) < ALIKE:
+        low, high = min(e0 for _, _, e0 in items), max(e0 for _, _, e0 in items)
+        nominal = _m(low) if _m(low) == _m(high) else f"{_m(low)} to {_m(high)}"
+        return (
+            f"Every method ends at about the same RMS error, {_m(float(np.mean(means)))} (nominal {nominal}; "
+            f"{ratio_text})."
+        )
+    worst = max(items, key=lambda item: item[1].mean - item[2])
+    best = min(items, key=lambda item: item[1].mean - item[2])
+    text = (
+        f"The RMS error grows most for {worst[0].group.method}: {_m(worst[2])} → {_m(worst[1].mean)} "
+        f"({_signed_m(worst[1].mean - worst[2])}), and least for {best[0].group.method}: {_m(best[2])} → "
+        f"{_m(best[1].mean)} ({_signed_m(best[1].mean - best[2])}); against nominal {ratio_text}"
+    )
+    if worst[1].n > 1 and best[1].n > 1:
+        overlap = max(worst[1].low, best[1].low) <= min(worst[1].high, best[1].high)
+        text += (
+            "; the two 95 % intervals overlap, so the difference is within the seed-to-seed spread"
+            if overlap
+            else "; their 95 % intervals do not overlap"
+        )
+    return text + "."
+
+
+def _limit_sentence(pairs: Sequence[_Pair]) -> str:
+    leaving = []
+    for p in pairs:
+        v = p.group.estimate("max_limit_violation")
+        v0 = p.nominal.estimate("max_limit_violation").mean
+        if v.mean > LIMIT_TOLERANCE_DEG or v0 > LIMIT_TOLERANCE_DEG:
+            leaving.append(f"{p.group.method} {_fmt(v0, '.3g')}° → {_fmt(v.mean, '.3g')}°")
+    if not leaving:
+        return f"No method's plant leaves a joint range by more than {LIMIT_TOLERANCE_DEG:g}°, as in the nominal runs."
+    return "Largest joint-range violation on the plant (nominal → here, mean over seeds): " + ", ".join(leaving) + "."
+
+
+def _saturation_sentence(pairs: Sequence[_Pair]) -> str:
+    values = [
+        (p.group.method, p.nominal.estimate("saturation_fraction").mean, p.group.estimate("saturation_fraction").mean)
+        for p in pairs
+    ]
+    values = [(m, s0, s) for m, s0, s in values if s > 0 or s0 > 0]
+    if not values:
+        return "No motor saturates."
+    shown = {(_fmt(s0, ".3g"), _fmt(s, ".3g")) for _, s0, s in values}
+    if len(shown) == 1 and len(values) == len(pairs):
+        s0_text, s_text = shown.pop()
+        return f"Steps with a saturated motor, for every method: {s0_text} % nominal → {s_text} % here."
+    items = [f"{m} {_fmt(s0, '.3g')} % → {_fmt(s, '.3g')} %" for m, s0, s in values]
+    return "Steps with a saturated motor (nominal → here): " + ", ".join(items) + "."
+
+
+def _cost_sentence(pairs: Sequence[_Pair]) -> str:
+    changes = []
+    for p in pairs:
+        h, h0 = p.group.estimate("cost_final").mean, p.nominal.estimate("cost_final").mean
+        if math.isfinite(h) and math.isfinite(h0) and h0 != 0:
+            changes.append((100.0 * (h - h0) / abs(h0), p.group.method))
+    if not changes:
+        return ""
+    low, high = min(changes), max(changes)
+    if max(abs(low[0]), abs(high[0])) < 1.0:
+        return "The final secondary cost H stays within 1 % of nominal for every method."
+    if high[0] - low[0] < 0.5:
+        return (
+            f"The final secondary cost H changes by {_fmt(low[0], '+.3g')} % for every method against nominal "
+            "(lower H: farther from the joint limits)."
+        )
+    return (
+        f"The final secondary cost H changes by {_fmt(low[0], '+.3g')} % ({low[1]}) to {_fmt(high[0], '+.3g')} % "
+        f"({high[1]}) against nominal (lower H: farther from the joint limits)."
+    )
+
+
+def _failure_sentence(pairs: Sequence[_Pair]) -> str:
+    bad = [(p.group.method, _status_cell(p.group)) for p in pairs if len(p.group.ok) < len(p.group.runs)]
+    return "Runs not ok: " + "; ".join(f"{m}: {s}" for m, s in bad) + "." if bad else ""
+
+
+def scenario_paragraph(pairs: Sequence[_Pair]) -> str:
+    """The computed facts of one scenario at one α: error growth, limits, saturation, cost, failures."""
+    parts = [_error_sentence(pairs), _limit_sentence(pairs), _saturation_sentence(pairs), _cost_sentence(pairs)]
+    parts.append(_failure_sentence(pairs))
+    return " ".join(p for p in parts if p)
+
+
+def robustness_figure(groups: Sequence[Group], experiments: Sequence[str]) -> Figure:
+    """Mean RMS error per scenario and method (log scale), 95 % intervals as whiskers; one panel per α."""
+    alphas = list(dict.fromkeys(g.alpha for g in groups))
+    methods = list(dict.fromkeys(g.method for g in groups))
+    fig = new_figure(9.5, 2.9 * len(alphas) + 0.4)
+    axes = np.atleast_1d(fig.subplots(len(alphas), 1, sharex=True, squeeze=False)[:, 0])
+    width = 0.8 / max(len(methods), 1)
+    for ax, alpha in zip(axes, alphas, strict=True):
+        for k, method in enumerate(methods):
+            xs, ys, lo, hi = [], [], [], []
+            for i, experiment in enumerate(experiments):
+                g = next((g for g in groups if (g.experiment, g.method, g.alpha) == (experiment, method, alpha)), None)
+                est = g.estimate("rms_error") if g is not None else Estimate(0, math.nan, math.nan)
+                if est.n == 0 or not est.mean > 0:
+                    continue
+                xs.append(i + (k - (len(methods) - 1) / 2) * width)
+                ys.append(est.mean)
+                half = 0.0 if math.isnan(est.half_width) else est.half_width
+                lo.append(min(half, 0.999 * est.mean))
+                hi.append(half)
+            if xs:
+                ax.bar(xs, ys, width=width, color=method_color(method), label=method)
+                ax.errorbar(xs, ys, yerr=[lo, hi], fmt="none", ecolor="0.15", elinewidth=0.8, capsize=1.5)
+        ax.set_yscale("log")
+        ax.set_ylabel("RMS error [m]")
+        ax.set_title(f"α = {alpha:g}")
+    axes[-1].set_xticks(range(len(experiments)), experiments, rotation=20, ha="right")
+    axes[0].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    return fig
+
+
+def _matrix(
+    groups: Sequence[Group], experiments: Sequence[str], column: str, spec: str, with_ratio: bool
+) -> tuple[tuple[str, ...], ...]:
+    """Rows ``(experiment, α, one cell per method)``: the metric's mean, nominal first, then each scenario."""
+    methods = list(dict.fromkeys(g.method for g in groups))
+    alphas = list(dict.fromkeys(g.alpha for g in groups))
+    nominal = {(g.method, g.alpha): g for g in groups if g.experiment == NOMINAL}
+    rows = []
+    for experiment in [NOMINAL, *(e for e in experiments if e != NOMINAL)]:
+        for alpha in alphas:
+            found = {g.method: g for g in groups if (g.experiment, g.alpha) == (experiment, alpha)}
+            if not found:
+                continue
+            cells = []
+            for method in methods:
+                g = found.get(method)
+                if g is None:
+                    cells.append("—")
+                    continue
+                text = _fmt(g.estimate(column).mean, spec)
+                ref = nominal.get((method, alpha))
+                if with_ratio and experiment != NOMINAL and ref is not None:
+                    text += f" ({_ratio_text(_Pair(g, ref).ratio())})"
+                cells.append(text)
+            rows.append((experiment, f"{alpha:g}", *cells))
+    return tuple(rows)
+
+
+def robustness_section(groups: Sequence[Group], notes: dict[str, str], root: Path, written: list[Path]) -> list[Block]:
+    """The scenarios against the nominal experiment: a ratio matrix, a figure, and per scenario computed facts."""
+    experiments = list(dict.fromkeys(g.experiment for g in groups))
+    if NOMINAL not in experiments:
+        return []
+    scenarios = [e for e in experiments if e != NOMINAL]
+    methods = list(dict.fromkeys(g.method for g in groups))
+    alphas = list(dict.fromkeys(g.alpha for g in groups))
+    blocks: list[Block] = [
+        Heading(2, "Robustness against the nominal runs"),
+        Paragraph(
+            f"Every experiment but `{NOMINAL}` adds one disturbance or model error to it. Each method is set against "
+            "its own nominal run at the same α (means over seeds where seeds are swept). The sentences under each "
+            "scenario are computed from `results.csv`; the paragraphs marked **Why** are hand-written explanations "
+            "(`notes.md` in this folder), not measurements."
+        ),
+    ]
+    if notes.get(""):
+        blocks.append(Paragraph(f"**Why** (hand-written, `notes.md`): {notes['']}"))
+    blocks.append(
+        Table(
+            ("scenario", "α", *methods),
+            _matrix(groups, experiments, "rms_error", ".2e", with_ratio=True),
+            "Mean RMS error [m] per scenario and method, with its ratio to the same method's nominal run; lower is "
+            "better, a ratio near 1 means the method is insensitive to that disturbance.",
+        )
+    )
+    blocks.append(
+        Table(
+            ("scenario", "α", *methods),
+            _matrix(groups, experiments, "max_limit_violation", ".3g", with_ratio=False),
+            "Mean over seeds of the largest joint-range violation on the plant [deg]; 0 is best (the plant stayed "
+            "inside every joint range).",
+        )
+    )
+    with style():
+        fig = robustness_figure(groups, experiments)
+        rel = "figures/robustness_rms.png"
+        atomic_write(root / rel, png_bytes(fig))
+    written.append(root / rel)
+    blocks.append(
+        FigureBlock(
+            rel,
+            "robustness: RMS error per scenario",
+            "Mean RMS task error per scenario and method (log scale), whiskers the 95 % interval over seeds; lower "
+            "is better.",
+        )
+    )
+    for experiment in scenarios:
+        blocks.append(Heading(3, experiment))
+        for alpha in alphas:
+            pairs = [p for p in _pairs(groups, experiment) if p.group.alpha == alpha]
+            if pairs:
+                prefix = f"**α = {alpha:g}.** " if len(alphas) > 1 else ""
+                blocks.append(Paragraph(prefix + scenario_paragraph(pairs)))
+        if notes.get(experiment):
+            blocks.append(Paragraph(f"**Why** (hand-written, `notes.md`): {notes[experiment]}"))
+    return blocks
+
+
+__all__ = [
+    "ALIKE",
+    "METRICS",
+    "NOMINAL",
+    "SEED",
+    "Estimate",
+    "Group",
+    "group_runs",
+    "has_seed_axis",
+    "monte_carlo_section",
+    "read_notes",
+    "robustness_section",
+    "scenario_paragraph",
+    "t_quantile_975",
+]

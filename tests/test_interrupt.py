@@ -1,0 +1,142 @@
+"""Interrupting a real `redqp run --jobs 2` process loses nothing finished, and the rerun resumes.
+
+Each test starts ``python -m redqp run`` on a comparison of eight 3-second runs with two worker
+processes, waits until at least one run is recorded in ``results.csv``, and sends a signal: to the
+``redqp`` process alone (``kill PID``) or to its whole process group (Ctrl-C in a terminal, or a
+SIGTERM to the group). It checks the exit code (128 + signal), that every row of ``results.csv``
+is a complete run whose trace loads in full, that no temporary file or lock is left, and that
+rerunning the same command computes exactly the runs that were missing and leaves the finished
+traces untouched. A second `redqp run` into a folder another one is writing is refused.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from redqp.cli import main
+from redqp.simulation.trace import Trace
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+ALPHAS = (0, -3, -6, -9, -12, -15, -18, -21)
+DURATION = 3.0
+STEPS = round(DURATION / 1e-3)
+
+pytestmark = pytest.mark.slow
+
+
+def _comparison(tmp_path: Path) -> Path:
+    path = tmp_path / "interrupt.yaml"
+    path.write_text(
+        "name: interrupt\n"
+        "experiments:\n"
+        "  joint_limits:\n"
+        f"    config: {CONFIGS / 'paper_joint_limits.yaml'}\n"
+        f"    set: {{duration: {DURATION}, transient: 0.1}}\n"
+        f"    grid: {{outer.alpha: [{', '.join(map(str, ALPHAS))}]}}\n"
+    )
+    return path
+
+
+def _rows(out: Path) -> list[dict[str, str]]:
+    if not (out / "results.csv").is_file():
+        return []
+    with (out / "results.csv").open(newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def _start(config: Path, out: Path) -> subprocess.Popen[str]:
+    """`python -m redqp run CONFIG --out OUT --jobs 2` in its own session (its own process group)."""
+    return subprocess.Popen(
+        [sys.executable, "-m", "redqp", "run", str(config), "--out", str(out), "--jobs", "2", "--no-report"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+
+
+def _wait_for(condition: object, what: str, process: subprocess.Popen[str], timeout: float = 120.0) -> None:
+    deadline = time.monotonic() + timeout
+    while not condition():  # type: ignore[operator]
+        if process.poll() is not None:
+            raise AssertionError(f"redqp exited ({process.returncode}) before {what}: {process.stderr.read()}")  # type: ignore[union-attr]
+        if time.monotonic() > deadline:
+            process.kill()
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(0.02)
+
+
+@pytest.mark.parametrize(
+    ("signum", "group"),
+    [(signal.SIGINT, True), (signal.SIGTERM, False), (signal.SIGTERM, True)],
+    ids=["ctrl-c", "kill-pid", "kill-group"],
+)
+def test_interrupt_keeps_finished_runs_and_rerun_resumes(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], signum: signal.Signals, group: bool
+) -> None:
+    """Signal during the runs: exit 128 + signum, complete rows only, no temporaries; the rerun runs the rest."""
+    config, out = _comparison(tmp_path), tmp_path / "out"
+    process = _start(config, out)
+    _wait_for(lambda: len(_rows(out)) >= 1, "the first recorded run", process)
+    if group:
+        os.killpg(process.pid, signum)
+    else:
+        process.send_signal(signum)
+    _, err = process.communicate(timeout=60)
+
+    assert process.returncode == 128 + signum
+    assert err.rstrip().endswith(
+        f"interrupted by {signum.name}: finished runs are kept in {out / 'results.csv'}; "
+        "run the same command again to resume"
+    )
+    rows = _rows(out)
+    assert 1 <= len(rows) < len(ALPHAS), "the signal must arrive while runs are still pending"
+    for row in rows:  # every recorded run is complete: ok, full length, trace readable
+        assert row["status"] == "ok"
+        assert float(row["tracked_s"]) == pytest.approx(DURATION)
+        trace = Trace.load(out / row["trace"])
+        assert (trace.status, trace.length) == ("ok", STEPS)
+    assert not list(out.rglob("*.tmp"))
+    assert not (out / ".redqp.lock").exists()
+    kept = {row["trace"]: (out / row["trace"]).stat().st_mtime_ns for row in rows}
+
+    capsys.readouterr()
+    assert main(["run", str(config), "--out", str(out), "--jobs", "2", "--no-report"]) == 0
+    missing = len(ALPHAS) - len(rows)
+    assert f"{len(ALPHAS)} runs: {missing} ran, {len(rows)} already complete, 0 failed" in capsys.readouterr().out
+    final = _rows(out)
+    assert [r["run"] for r in final] == [f"joint_limits/alpha={a}" for a in ALPHAS]
+    assert all(r["status"] == "ok" for r in final)
+    assert {t: (out / t).stat().st_mtime_ns for t in kept} == kept  # the finished runs were not recomputed
+
+
+def test_second_writer_is_refused_while_the_first_runs(tmp_path: Path) -> None:
+    """Two `redqp run` into one folder: the second exits 2 naming the first one's pid; the first is unharmed."""
+    config, out = _comparison(tmp_path), tmp_path / "out"
+    first = _start(config, out)
+    _wait_for(lambda: (out / ".redqp.lock").is_file() and (out / "results.csv").is_file(), "the lock", first)
+    second = subprocess.run(
+        [sys.executable, "-m", "redqp", "run", str(config), "--out", str(out), "--jobs", "2"],
+        capture_output=True,
+        text=True,
+        check=False,
+        timeout=120,
+    )
+    assert second.returncode == 2
+    assert second.stderr == (
+        f"error: {out}: another redqp process (pid {first.pid}) is writing into this folder; "
+        f"wait for it to finish or choose another --out (lock file {out / '.redqp.lock'})\n"
+    )
+    first.send_signal(signal.SIGINT)
+    first.communicate(timeout=60)
+    assert first.returncode in (0, 130)
+    assert all(row["status"] == "ok" for row in _rows(out))
+    assert not (out / ".redqp.lock").exists()
