@@ -6,6 +6,7 @@ Usage::
     redqp report DIR
     redqp validate CONFIG.yaml
     redqp list [--defaults]
+    redqp bench [--json FILE] [--quick] [--report DIR]
 
 ``python -m redqp`` is the same program. Exit codes: 0 success; 1 some run failed (its row has
 status ``error: ...``; a diverged run is a result, not a failure); 2 bad input (an invalid config,
@@ -202,9 +203,57 @@ def _list(args: argparse.Namespace) -> int:
 
 
 # ---------------------------------------------------------------------------------------------
+# bench
+
+
+def _add_bench(sub: SubParsers) -> None:
+    p = sub.add_parser(
+        "bench",
+        help="time the control step, its parts and the peers side by side",
+        description="Time, in this process: the bare mj_step of each model, every outer loop with every "
+        "installed backend, the inner loop, the full two-loop step, mink.solve_ik on the same IK problem, "
+        "and the paper comparison's real-time factor. Prints the ratios; --json writes every measurement, "
+        "--report writes README.md and a plot into DIR (`make bench`).",
+    )
+    p.add_argument("--json", type=Path, metavar="FILE", help="write the measurements and ratios (JSON)")
+    p.add_argument("--quick", action="store_true", help="a smoke run under 30 s (fewer models, backends, samples)")
+    p.add_argument("--report", type=Path, metavar="DIR", help="write DIR/README.md and DIR/step_time.png")
+    p.add_argument(
+        "--comparison",
+        type=Path,
+        default=None,
+        help="the paper comparison's plan (default: comparisons/paper/comparison.yaml)",
+    )
+    p.set_defaults(handler=_bench)
+
+
+def _bench(args: argparse.Namespace) -> int:
+    import json
+
+    from redqp.bench import options, run_benchmark
+    from redqp.bench.report import write_report
+
+    opts = options(quick=args.quick, comparison=args.comparison)
+    if not opts.comparison.is_file():
+        raise _ArgumentError(f"{opts.comparison}: no such comparison file; give --comparison PATH")
+    document = run_benchmark(opts)
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(document, indent=1, sort_keys=False) + "\n", encoding="utf-8")
+    if args.report is not None:
+        write_report(document, args.report)
+    width = max(len(name) for name in document["ratios"])
+    for target in document["targets"]:
+        sign = ">=" if target["at_least"] else "<="
+        verdict = "met" if target["met"] else "NOT met"
+        print(f"{target['name']:<{width}}  {target['value']:8.2f}  (target {sign} {target['bound']:g}: {verdict})")
+    return EXIT_OK
+
+
+# ---------------------------------------------------------------------------------------------
 
 #: Functions that each register one subcommand (parser + ``handler``); add one to add a command.
-COMMANDS: list[Callable[[SubParsers], None]] = [_add_run, _add_report, _add_validate, _add_list]
+COMMANDS: list[Callable[[SubParsers], None]] = [_add_run, _add_report, _add_validate, _add_list, _add_bench]
 
 
 class _ArgumentError(RedqpError):

@@ -61,8 +61,17 @@ class ModelBasedVelocityController(InnerLoop):
         return acc
 
     def torque(self, q: FloatArray, qd: FloatArray, v_d: FloatArray) -> FloatArray:
-        """``τ`` of eq. (11) [N m]."""
+        """``τ`` of eq. (11) [N m].
+
+        A dynamics source with ``inverse_dynamics(q, q̇, q̈)`` (a MuJoCo
+        :class:`~redqp.robots.model.RobotModel`: one Newton-Euler pass) computes
+        ``M(q) q̈ + C(q, q̇) q̇ + g(q)`` with ``q̈`` the bracket of eq. (11) directly; any other
+        source through ``mass_matrix`` and ``bias``.
+        """
         acc = self.desired_acceleration(v_d) + self.kv * (v_d - qd)
+        inverse_dynamics = getattr(self.dynamics, "inverse_dynamics", None)
+        if inverse_dynamics is not None:
+            return inverse_dynamics(q, qd, acc)
         return self.dynamics.mass_matrix(q) @ acc + self.dynamics.bias(q, qd)
 
 

@@ -28,6 +28,7 @@ from numpy.typing import ArrayLike, NDArray
 from redqp.costs.base import Cost
 from redqp.costs.joint_limits import JointLimitDistance
 from redqp.errors import InputError
+from redqp.numerics import all_finite
 from redqp.resolvers.base import OuterStep, Resolver
 from redqp.resolvers.gains import finite_scalar, positive_gain
 from redqp.resolvers.pseudoinverse import task_velocity
@@ -285,7 +286,7 @@ class MinkResolver(Resolver):
         if q.shape != (robot.n,):
             raise InputError(f"state.q must have shape ({robot.n},) for robot {robot.name!r}, got {q.shape}")
         u = task_velocity(robot, state, ref, self.gain)
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(u))):
+        if not (all_finite(q) and all_finite(u)):
             return self._fallback("nonfinite_input", 0.0)
         self._qpos[robot.qpos_adr] = q
         self.configuration.update(self._qpos)
@@ -294,7 +295,7 @@ class MinkResolver(Resolver):
             step = np.zeros(self.configuration.nv)
             grad = self.cost.gradient(robot, q)  # type: ignore[union-attr]
             step[robot.dof_adr] = self._step_scale * self.alpha * self.dt * grad
-            if not np.all(np.isfinite(step)):
+            if not all_finite(step):
                 return self._fallback("nonfinite_gradient", 0.0)
             self._gradient_task.set_step(step)
         t0 = time.perf_counter()
@@ -314,7 +315,7 @@ class MinkResolver(Resolver):
             return self._fallback(type(exc).__name__, time.perf_counter() - t0)
         solve_time = time.perf_counter() - t0
         v = np.asarray(v_full, dtype=float)[robot.dof_adr]
-        if not np.all(np.isfinite(v)):
+        if not all_finite(v):
             return self._fallback("nonfinite_solution", solve_time)
         self._last_v = v.copy()
         return OuterStep(v=v, solve_time=solve_time)

@@ -6,9 +6,10 @@ import time
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.linalg.lapack import dgesv
 
 from redqp.costs.base import Cost
-from redqp.errors import InputError
+from redqp.errors import InputError, SolverError
 from redqp.resolvers.base import OuterStep, Resolver
 from redqp.resolvers.gains import finite_scalar, positive_gain
 from redqp.robots.model import KinematicState, RobotModel
@@ -28,9 +29,38 @@ def null_space_projector(jacobian: FloatArray, j_pinv: FloatArray) -> FloatArray
     return np.eye(n) - j_pinv @ jacobian
 
 
+def solve_linear(a: FloatArray, b: FloatArray) -> FloatArray:
+    """``a⁻¹ b`` by LU with partial pivoting (LAPACK ``dgesv``), for a square ``a`` and a matrix ``b``.
+
+    The factorisation of :func:`numpy.linalg.solve`, called directly: numpy's wrapper spends
+    about 3 µs per call setting up its floating-point error state, more than the solve itself
+    for the small systems of a control step. Equal to numpy's result up to round-off.
+
+    Raises:
+        numpy.linalg.LinAlgError: ``a`` is singular (as :func:`numpy.linalg.solve`).
+    """
+    _, _, x, info = dgesv(a, b)
+    if info > 0:
+        raise np.linalg.LinAlgError("Singular matrix")
+    if info < 0:  # an argument LAPACK rejects (e.g. a non-finite entry on some builds): let numpy decide
+        return np.asarray(np.linalg.solve(a, b), dtype=np.float64)
+    return np.asarray(x, dtype=np.float64)
+
+
 def right_pseudoinverse(jacobian: FloatArray) -> FloatArray:
-    """``J† = Jᵀ (J Jᵀ)⁻¹`` (n, m) for a full-row-rank ``J``, via a Cholesky-free solve."""
-    return np.asarray(np.linalg.solve(jacobian @ jacobian.T, jacobian).T, dtype=np.float64)
+    """``J† = Jᵀ (J Jᵀ)⁻¹`` (n, m) for a full-row-rank ``J``, via an LU solve.
+
+    Raises:
+        SolverError: ``J Jᵀ`` is exactly singular (``J`` lost rank: a singular configuration),
+            where eq. (10) is undefined.
+    """
+    try:
+        return solve_linear(jacobian @ jacobian.T, jacobian).T
+    except np.linalg.LinAlgError as exc:
+        raise SolverError(
+            "J Jᵀ is singular (the Jacobian lost rank at a singular configuration); eq. (10) is undefined "
+            "there: use damped_pseudoinverse"
+        ) from exc
 
 
 class PseudoinverseResolver(Resolver):
@@ -124,4 +154,4 @@ class DampedPseudoinverseResolver(PseudoinverseResolver):
     def _pinv(self, jacobian: FloatArray) -> FloatArray:
         lam2 = self.damping(jacobian)
         gram = jacobian @ jacobian.T + lam2 * np.eye(jacobian.shape[0])
-        return np.asarray(np.linalg.solve(gram, jacobian).T, dtype=np.float64)
+        return solve_linear(gram, jacobian).T

@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from redqp.errors import InputError, ModelError
+from redqp.numerics import all_finite
 from redqp.robots.taskspace import TaskSpace
 
 FloatArray = NDArray[np.float64]
@@ -110,6 +111,19 @@ class RobotModel:
         self._mass = np.zeros((model.nv, model.nv))
         self._q_key: bytes | None = None
         self._crb_done = False
+        # views of the scratch MjData's arrays, taken once (each attribute access builds a new view)
+        self._qpos = self.data.qpos
+        self._qvel = self.data.qvel
+        self._qacc = self.data.qacc
+        self._site_xpos = self.data.site_xpos[self.site_id]
+        self._site_xmat = self.data.site_xmat[self.site_id].reshape(3, 3)
+        self._rne_out = np.zeros(model.nv)
+        self._armature = model.dof_armature.copy()
+        self._has_armature = bool(np.any(self._armature))
+        # M q̈ by recursive Newton-Euler leaves out only the dofs' armature (added back below); a
+        # tendon's armature would also enter M, so such models take the M(q) q̈ + bias route
+        tendon_armature = getattr(model, "tendon_armature", np.zeros(0))
+        self._rne_exact = model.ntendon == 0 or not np.any(tendon_armature)
         # dof ancestry for ∂J/∂q: ancestor[k, i] is True when dof k lies on the path from the root to dof i
         self._ancestor = np.zeros((model.nv, model.nv), dtype=bool)
         for i in range(model.nv):
@@ -171,10 +185,10 @@ class RobotModel:
     # -- state ------------------------------------------------------------------------------------
     def check_q(self, q: FloatArray, what: str = "q") -> FloatArray:
         """Return ``q`` as a float array of shape (n,), or raise :class:`InputError`."""
-        arr = np.asarray(q, dtype=float)
+        arr = q if type(q) is np.ndarray and q.dtype == np.float64 else np.asarray(q, dtype=float)
         if arr.shape != (self.n,):
             raise InputError(f"{what} must have shape ({self.n},) for robot {self.name!r}, got {arr.shape}")
-        if not np.all(np.isfinite(arr)):
+        if not all_finite(arr):
             raise InputError(f"{what} must be finite, got {arr}")
         return arr
 
@@ -187,10 +201,12 @@ class RobotModel:
         key = q.tobytes()
         if key == self._q_key:
             return
+        if q.shape != (self.n,) or not np.isfinite(q).all():
+            self.check_q(q)  # raises InputError with the shape or the non-finite values
         if self._identity_order:
-            self.data.qpos[:] = q
+            self._qpos[:] = q
         else:
-            self.data.qpos[self.qpos_adr] = q
+            self._qpos[self.qpos_adr] = q
         mujoco.mj_kinematics(self.mj_model, self.data)
         mujoco.mj_comPos(self.mj_model, self.data)
         self._q_key = key
@@ -209,13 +225,10 @@ class RobotModel:
         return self._read_kinematics(q)
 
     def _read_kinematics(self, q: FloatArray) -> KinematicState:
-        d = self.data
-        p = d.site_xpos[self.site_id]
-        rot = d.site_xmat[self.site_id].reshape(3, 3)
         jp, jr = self._site_jacobians()
         return KinematicState(
             q=np.array(q, dtype=float),
-            x=self.task.coordinates(p, rot),
+            x=self.task.coordinates(self._site_xpos, self._site_xmat),
             jacobian=np.array(self.task.jacobian(jp, jr)),
         )
 
@@ -245,12 +258,36 @@ class RobotModel:
         """Bias torques ``C(q, q̇) q̇ + g(q)`` [N m] (n,), MuJoCo's ``qfrc_bias``."""
         self._at(np.asarray(q, dtype=float))
         if self._identity_order:
-            self.data.qvel[:] = qd
+            self._qvel[:] = qd
         else:
-            self.data.qvel[self.dof_adr] = qd
+            self._qvel[self.dof_adr] = qd
         mujoco.mj_comVel(self.mj_model, self.data)
         mujoco.mj_rne(self.mj_model, self.data, 0, self.data.qfrc_bias)
         return self._read_dofs(self.data.qfrc_bias)
+
+    def inverse_dynamics(self, q: FloatArray, qd: FloatArray, qdd: FloatArray) -> FloatArray:
+        r"""Joint torques ``τ = M(q) q̈ + C(q, q̇) q̇ + g(q)`` [N m] (n,) for accelerations ``q̈`` [rad/s²].
+
+        One recursive Newton-Euler pass (``mj_rne`` with the acceleration term) instead of
+        building ``M`` (``mj_crb``, ``mj_fullM``) and multiplying: the same torque up to round-off
+        (``M``'s armature, absent from the recursion, is added as ``diag(armature) q̈``). Models
+        whose tendons carry armature use ``mass_matrix(q) @ q̈ + bias(q, q̇)``.
+        """
+        if not self._rne_exact:
+            return self.mass_matrix(q) @ qdd + self.bias(q, qd)
+        self._at(np.asarray(q, dtype=float))
+        if self._identity_order:
+            self._qvel[:] = qd
+            self._qacc[:] = qdd
+        else:
+            self._qvel[self.dof_adr] = qd
+            self._qacc[self.dof_adr] = qdd
+        mujoco.mj_comVel(self.mj_model, self.data)
+        out = self._rne_out
+        mujoco.mj_rne(self.mj_model, self.data, 1, out)
+        if self._has_armature:
+            out += self._armature * self._qacc
+        return out.copy() if self._identity_order else out[self.dof_adr]
 
     def _read_dofs(self, vec: FloatArray) -> FloatArray:
         return vec.copy() if self._identity_order else vec[self.dof_adr]

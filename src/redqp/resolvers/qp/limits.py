@@ -22,9 +22,11 @@ acceleration bound and returns from beyond a position limit as fast as it allows
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -64,7 +66,7 @@ class Bounds:
     @property
     def has_box(self) -> bool:
         """True when at least one box bound is finite."""
-        return bool(np.any(np.isfinite(self.lb)) or np.any(np.isfinite(self.ub)))
+        return bool(np.isfinite(self.lb).any() or np.isfinite(self.ub).any())
 
     @property
     def has_rows(self) -> bool:
@@ -106,11 +108,41 @@ def _fmt(arr: FloatArray) -> str:
 
 
 class Limit(ABC):
-    """A constraint on the joint velocity command, evaluated at each control step."""
+    """A constraint on the joint velocity command, evaluated at each control step.
+
+    Attributes:
+        never_empty: True when :meth:`evaluate` provably returns ``lb ≤ ub`` wherever neither is
+            NaN (a :class:`LimitSet` then skips its empty-interval repair for this limit).
+    """
+
+    never_empty: ClassVar[bool] = False
 
     @abstractmethod
     def evaluate(self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float) -> Bounds:
         """Bounds on ``v`` at the measured ``q`` [rad], ``q̇`` [rad/s], for control period ``dt`` [s]."""
+
+    def evaluate_into(
+        self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float, lb: FloatArray, ub: FloatArray
+    ) -> bool:
+        """:meth:`evaluate`'s box written into ``lb``, ``ub`` (n,), or ``False`` when it has rows.
+
+        ``False`` (nothing written) when the limit returns rows ``G v ≤ h``, which only
+        :meth:`evaluate` can. Limits override it to compute in place, without allocating.
+
+        Raises:
+            InputError: The limit's bounds do not have shape (n,).
+        """
+        part = self.evaluate(robot, q, qd, dt)
+        if part.G is not None:
+            return False
+        n = lb.shape[0]
+        if np.shape(part.lb) != (n,) or np.shape(part.ub) != (n,):
+            raise InputError(
+                f"{self!r} returned bounds of shapes {np.shape(part.lb)}, {np.shape(part.ub)}; expected ({n},)"
+            )
+        lb[:] = part.lb
+        ub[:] = part.ub
+        return True
 
 
 class PositionLimit(Limit):
@@ -133,11 +165,40 @@ class PositionLimit(Limit):
         if self.gain > 1.0:
             raise InputError(f"PositionLimit gain must be in (0, 1], got {self.gain}")
         self.horizon = None if horizon is None else _positive_scalar(horizon, "PositionLimit horizon")
+        self._ranged: tuple[RobotModel, bool] | None = None
+
+    #: ``q_min ≤ q_max`` and rounding is monotonic, so ``fl(r fl(q_min − q)) ≤ fl(r fl(q_max − q))``.
+    never_empty = True
 
     def evaluate(self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float) -> Bounds:
         rate = self.gain / (self.horizon if self.horizon is not None else dt)
+        if math.isfinite(np.dot(q, q)):  # the common case: no inf − inf, no need for errstate (3 µs)
+            return Bounds(rate * (robot.lower - q), rate * (robot.upper - q))
         with np.errstate(invalid="ignore"):  # inf − q stays inf; NaN q propagates to the checks
             return Bounds(rate * (robot.lower - q), rate * (robot.upper - q))
+
+    def evaluate_into(
+        self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float, lb: FloatArray, ub: FloatArray
+    ) -> bool:
+        rate = self.gain / (self.horizon if self.horizon is not None else dt)
+        # inf − inf (an infinite q on a joint without range) is the one operation that warns
+        if self._all_ranged(robot) or math.isfinite(np.dot(q, q)):
+            np.subtract(robot.lower, q, out=lb)
+            np.subtract(robot.upper, q, out=ub)
+        else:
+            with np.errstate(invalid="ignore"):
+                np.subtract(robot.lower, q, out=lb)
+                np.subtract(robot.upper, q, out=ub)
+        lb *= rate
+        ub *= rate
+        return True
+
+    def _all_ranged(self, robot: RobotModel) -> bool:
+        """Whether every joint of ``robot`` has a finite range (cached for the last robot seen)."""
+        cached = self._ranged
+        if cached is None or cached[0] is not robot:
+            cached = self._ranged = (robot, bool(np.isfinite(robot.lower).all() and np.isfinite(robot.upper).all()))
+        return cached[1]
 
     def __repr__(self) -> str:
         return f"PositionLimit(gain={self.gain}, horizon={self.horizon})"
@@ -195,6 +256,9 @@ class VelocityLimit(Limit):
         vmax: ``v_max`` [rad/s], scalar or (n,), finite and > 0.
     """
 
+    #: ``v_max > 0``.
+    never_empty = True
+
     def __init__(self, vmax: ArrayLike) -> None:
         self.vmax = _positive_vector(vmax, "VelocityLimit vmax")
 
@@ -216,6 +280,9 @@ class AccelerationLimit(Limit):
         amax: ``a_max`` [rad/s²], scalar or (n,), finite and > 0.
         period: ``T`` [s]; ``None`` uses the control period ``dt``.
     """
+
+    #: ``a_max T ≥ 0`` and rounding is monotonic.
+    never_empty = True
 
     def __init__(self, amax: ArrayLike, period: float | None = None) -> None:
         self.amax = _positive_vector(amax, "AccelerationLimit amax")
@@ -257,28 +324,93 @@ class LimitSet:
         shapes and a non-positive ``dt`` raise :class:`InputError`.
         """
         n = robot.n
-        q = np.asarray(q, dtype=float)
-        qd = np.asarray(qd, dtype=float)
+        if type(q) is not np.ndarray or q.dtype != np.float64:
+            q = np.asarray(q, dtype=float)
+        if type(qd) is not np.ndarray or qd.dtype != np.float64:
+            qd = np.asarray(qd, dtype=float)
         if q.shape != (n,) or qd.shape != (n,):
             raise InputError(f"q and qd must have shape ({n},), got {q.shape} and {qd.shape}")
-        if not (isinstance(dt, float) and 0.0 < dt < np.inf):
+        if not (type(dt) is float and 0.0 < dt < math.inf):
             dt = _positive_scalar(dt, "control period dt")
-        lb = np.full(n, -np.inf)
-        ub = np.full(n, np.inf)
+        lb: FloatArray | None = None
+        ub: FloatArray | None = None
         rows: list[FloatArray] = []
         rhs: list[FloatArray] = []
         for limit in self.limits:
             part = limit.evaluate(robot, q, qd, dt)
-            if part.lb.shape != (n,) or part.ub.shape != (n,):
-                raise InputError(
-                    f"{limit!r} returned bounds of shapes {part.lb.shape}, {part.ub.shape}; expected ({n},)"
-                )
             lo, hi = part.lb, part.ub
-            empty = lo > hi
-            if empty.any():
-                mid = 0.5 * (lo + hi)
-                lo = np.where(empty, mid, lo)
-                hi = np.where(empty, mid, hi)
+            if lo.shape != (n,) or hi.shape != (n,):
+                raise InputError(f"{limit!r} returned bounds of shapes {lo.shape}, {hi.shape}; expected ({n},)")
+            if not limit.never_empty:
+                empty = lo > hi
+                if empty.any():
+                    mid = 0.5 * (lo + hi)
+                    lo = np.where(empty, mid, lo)
+                    hi = np.where(empty, mid, hi)
+            if lb is None or ub is None:  # the first limit: its interval is the intersection so far
+                lb, ub = lo, hi
+            else:
+                new_lb = np.maximum(lb, lo)
+                new_ub = np.minimum(ub, hi)
+                conflict = new_lb > new_ub
+                if conflict.any():
+                    pinned = np.where(hi < lb, lb, ub)
+                    new_lb = np.where(conflict, pinned, new_lb)
+                    new_ub = np.where(conflict, pinned, new_ub)
+                lb, ub = new_lb, new_ub
+            if part.G is not None:
+                if part.h is None or part.G.ndim != 2 or part.G.shape[1] != n or part.h.shape != (part.G.shape[0],):
+                    raise InputError(f"{limit!r} returned inconsistent rows G, h")
+                rows.append(part.G)
+                rhs.append(part.h)
+        if lb is None or ub is None:
+            return Bounds.unbounded(n)
+        if rows:
+            return Bounds(lb, ub, np.vstack(rows), np.concatenate(rhs))
+        if len(self.limits) == 1 and lb is part.lb and ub is part.ub:
+            return part  # the one limit's own bounds, unchanged
+        return Bounds(lb, ub)
+
+    def evaluate_into(
+        self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float, lb: FloatArray, ub: FloatArray
+    ) -> bool:
+        """:meth:`evaluate` written into ``lb``, ``ub`` (n,), without allocating in the usual case.
+
+        The same intersection and conflict rule, the same checks and errors. Returns ``False``
+        (and ``lb``, ``ub`` are then undefined) when some limit has rows ``G v ≤ h``: call
+        :meth:`evaluate` instead.
+        """
+        n = robot.n
+        if type(q) is not np.ndarray or q.dtype != np.float64:
+            q = np.asarray(q, dtype=float)
+        if type(qd) is not np.ndarray or qd.dtype != np.float64:
+            qd = np.asarray(qd, dtype=float)
+        if q.shape != (n,) or qd.shape != (n,):
+            raise InputError(f"q and qd must have shape ({n},), got {q.shape} and {qd.shape}")
+        if not (type(dt) is float and 0.0 < dt < math.inf):
+            dt = _positive_scalar(dt, "control period dt")
+        limits = self.limits
+        if not limits:
+            lb[:] = -np.inf
+            ub[:] = np.inf
+            return True
+        first = True
+        for limit in limits:
+            if first:
+                lo, hi = lb, ub
+            else:
+                lo, hi = np.empty(n), np.empty(n)
+            if not limit.evaluate_into(robot, q, qd, dt, lo, hi):
+                return False
+            if not limit.never_empty:
+                empty = lo > hi
+                if empty.any():
+                    mid = 0.5 * (lo + hi)
+                    lo[empty] = mid[empty]
+                    hi[empty] = mid[empty]
+            if first:
+                first = False
+                continue
             new_lb = np.maximum(lb, lo)
             new_ub = np.minimum(ub, hi)
             conflict = new_lb > new_ub
@@ -286,15 +418,9 @@ class LimitSet:
                 pinned = np.where(hi < lb, lb, ub)
                 new_lb = np.where(conflict, pinned, new_lb)
                 new_ub = np.where(conflict, pinned, new_ub)
-            lb, ub = new_lb, new_ub
-            if part.G is not None:
-                if part.h is None or part.G.ndim != 2 or part.G.shape[1] != n or part.h.shape != (part.G.shape[0],):
-                    raise InputError(f"{limit!r} returned inconsistent rows G, h")
-                rows.append(part.G)
-                rhs.append(part.h)
-        if rows:
-            return Bounds(lb, ub, np.vstack(rows), np.concatenate(rhs))
-        return Bounds(lb, ub)
+            lb[:] = new_lb
+            ub[:] = new_ub
+        return True
 
     def __repr__(self) -> str:
         return f"LimitSet([{', '.join(repr(limit) for limit in self.limits)}])"

@@ -15,6 +15,7 @@ from redqp.errors import InputError, SolverError
 from redqp.resolvers.base import OuterStep, Resolver
 from redqp.resolvers.gains import finite_scalar, positive_gain
 from redqp.resolvers.pseudoinverse import task_velocity
+from redqp.resolvers.qp.assembly import Assembler, assembler_for
 from redqp.resolvers.qp.formulations import (
     FloatArray,
     Formulation,
@@ -25,6 +26,7 @@ from redqp.resolvers.qp.formulations import (
 )
 from redqp.resolvers.qp.limits import Bounds, Limit, LimitSet, as_limit_set
 from redqp.resolvers.qp.solvers import QPSolver, SolverSpec, as_solver, check_solution, validate_problem
+from redqp.resolvers.qp.workspace import QPWorkspace
 from redqp.robots.model import KinematicState, RobotModel
 from redqp.trajectories.base import TrajectorySample
 
@@ -108,6 +110,15 @@ class QPResolver(Resolver):
 
     With ``formulation="qp"``, ``W = I`` and no active limit, ``v`` equals eq. (10).
 
+    In place: for the built-in formulations (``qp``, ``qp_soft``, ``qp_slack``, ``qp_hierarchy``)
+    step 3 writes the problem into preallocated workspaces (:mod:`.assembly`, one per stage and
+    constraint structure) instead of building a new :class:`qpsolvers.Problem`; the checks are
+    the same (:meth:`~.workspace.QPWorkspace.validate` and
+    :meth:`~.workspace.QPWorkspace.residual`, with the full functions run for the message when
+    they fail), and a solver with ``solve_workspace`` (:class:`~.solvers.QpsolversSolver`) solves
+    the workspace with a persistent backend workspace. Other formulations and solvers take the
+    general path (a solver then receives a :class:`qpsolvers.Problem` of copies).
+
     Fallback (``failed=True``, status ``"fallback:<reason>"``, reason one of ``invalid_problem``,
     ``solver_error``, ``no_solution``, ``bad_solution``): when the first stage's problem fails
     validation, the backend raises or finds nothing, or its answer fails the check, ``v`` is
@@ -181,6 +192,8 @@ class QPResolver(Resolver):
         self.warm_start = bool(warm_start)
         self.last_error: str | None = None
         self._previous: dict[int, FloatArray] = {}
+        self._plan: tuple[Formulation, QPWeights, Assembler | None] | None = None
+        self._workspaces: dict[tuple[int, bool, int], QPWorkspace] = {}
 
     def reset(self) -> None:
         """Forget the warm-start solutions and the last error."""
@@ -189,6 +202,15 @@ class QPResolver(Resolver):
         reset = getattr(self.solver, "reset", None)
         if callable(reset):
             reset()
+
+    def _assembler(self) -> Assembler | None:
+        """The in-place assembler of the current formulation and weights (``None``: general path)."""
+        plan = self._plan
+        if plan is None or plan[0] is not self.formulation or plan[1] is not self.weights:
+            assembler = assembler_for(self.formulation, self.robot.n, self.robot.m, self.weights)
+            plan = self._plan = (self.formulation, self.weights, assembler)
+            self._workspaces.clear()
+        return plan[2]
 
     def secondary_velocity(self, q: FloatArray) -> FloatArray:
         """``s = α ∇H(q)`` [rad/s] (n,), zero without a cost."""
@@ -243,6 +265,172 @@ class QPResolver(Resolver):
     def resolve(self, state: KinematicState, ref: TrajectorySample, qd: FloatArray) -> OuterStep:
         """``v_d`` from the measured state: the QP solution, or the documented fallback."""
         t0 = time.perf_counter()
+        assembler = self._assembler()
+        if assembler is not None:
+            robot = self.robot
+            jac = state.jacobian
+            bounds: Bounds | None = None
+            if self.limits.limits:
+                ws = self._workspaces.get((0, True, 0)) or self._workspace(assembler, 0, True, 0)
+                lb, ub = ws.head_lb, ws.head_ub  # the limits are written straight into the box
+                if self.limits.evaluate_into(robot, state.q, qd, self.dt, lb, ub):
+                    bounds = Bounds(lb, ub)
+                else:  # limits with rows G v ≤ h
+                    bounds = self.limits.evaluate(robot, state.q, qd, self.dt)
+            u = task_velocity(robot, state, ref, self.gain)
+            s = self.secondary_velocity(state.q)
+            n, m = robot.n, robot.m
+            if (
+                jac.shape == (m, n)
+                and u.shape == (m,)
+                and s.shape == (n,)
+                and (bounds is None or (bounds.lb.shape == (n,) and bounds.ub.shape == (n,)))
+            ):
+                return self._resolve_in_place(assembler, jac, u, s, bounds, t0)
+        return self._resolve_general(state, ref, qd, t0)
+
+    def _resolve_in_place(
+        self, assembler: Assembler, jac: FloatArray, u: FloatArray, s: FloatArray, bounds: Bounds | None, t0: float
+    ) -> OuterStep:
+        box = bounds is not None and bounds.has_box
+        n_in = bounds.G.shape[0] if bounds is not None and bounds.has_rows else 0  # type: ignore[union-attr]
+        x, reason = self._stage_in_place(assembler, 0, jac, u, s, bounds, box, n_in, None)
+        if x is None:
+            self._previous.clear()
+            v = fallback_velocity(QPInputs(jac, u, s, bounds, self.weights), self.fallback_damping)
+            return OuterStep(v=v, status=f"fallback:{reason}", solve_time=time.perf_counter() - t0, failed=True)
+        v, slack = assembler.extract(x)
+        status = "ok"
+        for stage in range(1, assembler.stages):
+            x_next, reason = self._stage_in_place(assembler, stage, jac, u, s, bounds, box, n_in, x)
+            if x_next is None:
+                status = f"partial:{reason}"
+                break
+            x = x_next
+            v, slack = assembler.extract(x)
+        return OuterStep(v=v, status=status, solve_time=time.perf_counter() - t0, slack=slack)
+
+    def _workspace(self, assembler: Assembler, stage: int, box: bool, n_in: int) -> QPWorkspace:
+        key = (stage, box, n_in)
+        ws = self._workspaces.get(key)
+        if ws is None:
+            ws = self._workspaces[key] = assembler.workspace(stage, box, n_in)
+        return ws
+
+    def _stage_in_place(
+        self,
+        assembler: Assembler,
+        stage: int,
+        jac: FloatArray,
+        u: FloatArray,
+        s: FloatArray,
+        bounds: Bounds | None,
+        box: bool,
+        n_in: int,
+        previous: FloatArray | None,
+    ) -> tuple[FloatArray | None, str]:
+        """Assemble, validate, solve and check one stage in its workspace: ``(x, "")`` or ``(None, reason)``.
+
+        The warm start of ``stage`` is updated (kept on success, dropped on failure).
+        """
+        ws = self._workspaces.get((stage, box, n_in)) or self._workspace(assembler, stage, box, n_in)
+        try:
+            assembler.assemble(ws, stage, jac, u, s, bounds, previous)
+        except _BUILD_ERRORS as exc:
+            what = f"the {self.method!r} problem" if stage == 0 else f"stage {stage} of {self.method!r}"
+            self.last_error = f"building {what} failed: {exc}"
+            return self._failed(stage, "invalid_problem")
+        verdict = ws.validate()
+        if verdict == "invalid":
+            try:
+                validate_problem(ws.problem())
+            except SolverError as exc:
+                self.last_error = str(exc)
+                return self._failed(stage, "invalid_problem")
+            # a false alarm (a sum of squares overflowing): valid after all
+            verdict = "pinned" if ws.box and bool(np.any(ws.lb == ws.ub)) else ""
+        prev = self._previous.get(stage) if self.warm_start else None
+        if prev is not None and prev.shape[0] != ws.nx:
+            prev = None
+        solver = self.solver
+        try:
+            if verdict or (solve_ws := getattr(solver, "solve_workspace", None)) is None:
+                x = solver.solve(ws.problem(copy=True), prev)  # pinned variables, or a general solver
+            else:
+                x = solve_ws(ws, prev)
+        except SolverError as exc:
+            self.last_error = str(exc)
+            return self._failed(stage, "solver_error")
+        if x is None:
+            self.last_error = f"backend {solver.name!r} found no solution"
+            return self._failed(stage, "no_solution")
+        if type(x) is not np.ndarray or x.dtype != np.float64 or x.shape != (ws.nx,):
+            x = np.asarray(x, dtype=float)
+            if x.shape != (ws.nx,):
+                return self._rejected(ws, x, stage)
+        if not ws.residual(x) <= self.feasibility_tol:  # NaN fails too
+            return self._rejected(ws, x, stage)
+        self._previous[stage] = x
+        return x, ""
+
+    def _failed(self, stage: int, reason: str) -> tuple[None, str]:
+        self._previous.pop(stage, None)
+        return None, reason
+
+    def _rejected(self, ws: QPWorkspace, x: FloatArray, stage: int) -> tuple[FloatArray | None, str]:
+        """The full :func:`~.solvers.check_solution` of an answer the cheap check rejected."""
+        try:
+            x = check_solution(ws.problem(), x, self.feasibility_tol)
+        except SolverError as exc:
+            self.last_error = f"backend {self.solver.name!r}: {exc}"
+            return self._failed(stage, "bad_solution")
+        self._previous[stage] = x
+        return x, ""
+
+    #: The stages :meth:`profile_stages` times.
+    PROFILE_STAGES = ("limits", "task and secondary", "assembly", "validation", "solve", "check and result")
+
+    def profile_stages(self, state: KinematicState, ref: TrajectorySample, qd: FloatArray, stamps: list[int]) -> None:
+        """One in-place step of the first stage, appending a clock reading after each of :data:`PROFILE_STAGES`.
+
+        For the benchmark's breakdown only: it follows :meth:`resolve`'s path for a valid
+        problem that solves (no fallback handling) and updates the warm start like it.
+        """
+        clock = time.perf_counter_ns
+        stamps.append(clock())
+        assembler = self._assembler()
+        if assembler is None:
+            raise InputError(f"formulation {self.method!r} has no in-place assembly to profile")
+        robot = self.robot
+        bounds = None
+        if self.limits.limits:
+            ws = self._workspace(assembler, 0, True, 0)
+            self.limits.evaluate_into(robot, state.q, qd, self.dt, ws.head_lb, ws.head_ub)
+            bounds = Bounds(ws.head_lb, ws.head_ub)
+        box = bounds is not None and bounds.has_box
+        n_in = bounds.G.shape[0] if bounds is not None and bounds.has_rows else 0  # type: ignore[union-attr]
+        stamps.append(clock())
+        u = task_velocity(robot, state, ref, self.gain)
+        s = self.secondary_velocity(state.q)
+        stamps.append(clock())
+        ws = self._workspace(assembler, 0, box, n_in)
+        assembler.assemble(ws, 0, state.jacobian, u, s, bounds, None)
+        stamps.append(clock())
+        ws.validate()
+        stamps.append(clock())
+        prev = self._previous.get(0) if self.warm_start else None
+        solve_ws = getattr(self.solver, "solve_workspace", None)
+        x = solve_ws(ws, prev) if solve_ws is not None else self.solver.solve(ws.problem(copy=True), prev)
+        stamps.append(clock())
+        x = np.asarray(x, dtype=float)
+        ok = ws.residual(x) <= self.feasibility_tol
+        self._previous[0] = x
+        v, slack = assembler.extract(x)
+        OuterStep(v=v, status="ok" if ok else "bad", solve_time=0.0, slack=slack)
+        stamps.append(clock())
+
+    def _resolve_general(self, state: KinematicState, ref: TrajectorySample, qd: FloatArray, t0: float) -> OuterStep:
+        """The general path: build the formulation's problem, validate, solve, check."""
         inputs = self.inputs(state, ref, qd)
         try:
             problem: qpsolvers.Problem | None = self.formulation.build(inputs)

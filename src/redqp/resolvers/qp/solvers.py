@@ -9,8 +9,10 @@ violating iterates on infeasible problems, and :mod:`qpsolvers` checks none of t
 A solver is anything satisfying :class:`QPSolver` (``name`` and ``solve(problem, initvals)``
 returning ``x`` or ``None``), or a plain callable ``f(problem, initvals) -> x | None``
 (:func:`as_solver` wraps it). :class:`QpsolversSolver` drives any installed :mod:`qpsolvers`
-backend by name. Persistent per-backend workspaces (warm-started OSQP / ProxQP objects) fit the
-same protocol as further classes; :meth:`QPSolver.solve` receives the whole problem each step.
+backend by name; for DAQP, OSQP and ProxQP it also solves a preallocated
+:class:`~.workspace.QPWorkspace` through a persistent, warm-started backend workspace
+(:mod:`.backends`, :meth:`QpsolversSolver.solve_workspace`), which is what
+:class:`~redqp.resolvers.qp.QPResolver` uses for its built-in formulations.
 """
 
 # ruff: noqa: N806  (P, G, A: the QP's conventional matrix names)
@@ -26,8 +28,12 @@ import numpy as np
 import qpsolvers
 import scipy.sparse as spa
 from numpy.typing import NDArray
+from scipy.linalg.lapack import dposv
 
 from redqp.errors import InputError, SolverError
+from redqp.numerics import all_finite
+from redqp.resolvers.qp.backends import PERSISTENT, STATEFUL, UnsupportedSettingsError
+from redqp.resolvers.qp.workspace import QPWorkspace
 
 FloatArray = NDArray[np.float64]
 
@@ -268,10 +274,17 @@ class QpsolversSolver:
     (:func:`eliminate_fixed_variables`): a zero-width box is degenerate for every backend, and
     quadprog reports such problems infeasible.
 
+    Persistent workspaces (:meth:`solve_workspace`): for ``daqp``, ``osqp`` and ``proxqp`` a
+    :class:`~.workspace.QPWorkspace` is solved by a backend workspace kept from step to step
+    (:mod:`.backends`): set up once with the same settings, updated in place, warm-started. Other
+    backends, settings the persistent workspace cannot take, and ``persistent=False`` solve the
+    workspace's problem through :meth:`solve` instead.
+
     Args:
         name: A name in ``qpsolvers.available_solvers``.
         closed_form_unconstrained: Solve unconstrained problems by Cholesky (see above).
         eliminate_fixed: Substitute pinned variables out (see above).
+        persistent: Keep persistent backend workspaces where available (see above).
         **settings: Backend settings passed through to ``qpsolvers.solve_problem``; they
             override :data:`DEFAULT_SETTINGS` for this backend.
 
@@ -280,7 +293,12 @@ class QpsolversSolver:
     """
 
     def __init__(
-        self, name: str, closed_form_unconstrained: bool = True, eliminate_fixed: bool = True, **settings: Any
+        self,
+        name: str,
+        closed_form_unconstrained: bool = True,
+        eliminate_fixed: bool = True,
+        persistent: bool = True,
+        **settings: Any,
     ) -> None:
         if name not in qpsolvers.available_solvers:
             raise InputError(
@@ -291,6 +309,53 @@ class QpsolversSolver:
         self.warm_start = name in WARM_START_BACKENDS
         self.closed_form_unconstrained = bool(closed_form_unconstrained)
         self.eliminate_fixed = bool(eliminate_fixed)
+        self.persistent = bool(persistent) and name in PERSISTENT
+        # identifies this solver's backend workspaces (kept on each QPWorkspace); a new token
+        # after reset() orphans them all
+        self._token = object()
+
+    def reset(self) -> None:
+        """Drop the persistent backend workspaces (the next solves set up new ones, cold)."""
+        self._token = object()
+
+    def solve_workspace(self, ws: QPWorkspace, initvals: FloatArray | None = None) -> FloatArray | None:
+        """Solve the problem held by ``ws``; ``None`` when the backend finds no solution.
+
+        ``ws`` must have passed :meth:`QPWorkspace.validate` without pinned variables (the
+        resolver sends those to :meth:`solve`, which substitutes them out). Unconstrained
+        problems are solved by Cholesky as in :meth:`solve`.
+
+        Raises:
+            SolverError: The backend raised (wrapped, with the original as ``__cause__``).
+        """
+        if self.closed_form_unconstrained and ws.unconstrained:
+            return _cholesky(ws.P, ws.q)
+        if not self.persistent:
+            return self.solve(ws.problem(copy=True), initvals)
+        guess = initvals if self.warm_start else None
+        cached = ws.backend
+        if cached is not None and cached[0] is self._token:
+            backend = cached[1]
+        else:
+            try:
+                backend = PERSISTENT[self.name](ws, self.settings)
+            except UnsupportedSettingsError:
+                self.persistent = False
+                return self.solve(ws.problem(copy=True), initvals)
+            except Exception as exc:
+                raise SolverError(f"QP backend {self.name!r} raised {type(exc).__name__}: {exc}") from exc
+            ws.backend = (self._token, backend)
+        try:
+            x = backend.solve(ws, guess)
+            if x is None and self.name in STATEFUL and cached is not None:
+                # what the workspace kept from earlier problems may be what failed: a fresh one
+                backend = PERSISTENT[self.name](ws, self.settings)
+                ws.backend = (self._token, backend)
+                x = backend.solve(ws, None)
+        except Exception as exc:
+            ws.backend = None  # a backend that raised may be in any state
+            raise SolverError(f"QP backend {self.name!r} raised {type(exc).__name__}: {exc}") from exc
+        return x
 
     def solve(self, problem: qpsolvers.Problem, initvals: FloatArray | None = None) -> FloatArray | None:
         """Solve with the backend; ``None`` when it reports no solution.
@@ -409,12 +474,18 @@ def _unconstrained(problem: qpsolvers.Problem) -> bool:
 def _cholesky_solve(problem: qpsolvers.Problem) -> FloatArray | None:
     """``x = −P⁻¹ q`` for a positive-definite ``P``; ``None`` when ``P`` is not."""
     P = spa.csc_matrix(problem.P).toarray() if spa.issparse(problem.P) else np.asarray(problem.P, dtype=float)
-    try:
-        low = np.linalg.cholesky(P)
-    except np.linalg.LinAlgError:
+    return _cholesky(P, np.asarray(problem.q, dtype=float))
+
+
+def _cholesky(P: FloatArray, q: FloatArray) -> FloatArray | None:  # noqa: N803 - the QP's P
+    """``−P⁻¹ q`` by LAPACK's Cholesky solve ``dposv``; ``None`` unless ``P`` is positive definite.
+
+    (``numpy.linalg``'s cholesky and two triangular solves cost ~10 µs in error-state set-up alone.)
+    """
+    _, x, info = dposv(P, -q, lower=True)
+    if info != 0 or not all_finite(x):
         return None
-    y = np.linalg.solve(low, -np.asarray(problem.q, dtype=float))
-    return np.asarray(np.linalg.solve(low.T, y), dtype=float)
+    return np.asarray(x, dtype=float)
 
 
 class CallableSolver:

@@ -1,0 +1,579 @@
+"""The benchmark itself: every measurement of ``redqp bench``, gathered into one JSON document.
+
+All timings of one model are taken in one process and, where they are compared, interleaved
+(:func:`~redqp.bench.timing.interleaved`): the bare ``mj_step`` with the full control steps, the
+pseudoinverse with every QP outer loop and backend and with mink. The document holds tidy rows
+(one per measured quantity) and the ``ratios`` and ``targets`` derived from them.
+
+What each quantity times:
+
+- ``mj_step``: one ``mujoco.mj_step`` of the plant model, from the state the full step starts in;
+- ``outer``: one ``resolve`` of an outer loop on a recorded closed-loop state (the states of a
+  run of the model under ``qp``, replayed in order, so warm starts see consecutive states);
+- ``inner``: one torque of the model-based inner loop (11) at such a state;
+- ``full_step``: one control period as :func:`redqp.simulation.simulate` runs it, without the
+  trace recording: read ``q, q̇`` from the plant's ``MjData``, sample the reference, kinematics,
+  outer step, inner-loop torque, saturation and ``mj_step``;
+- ``runner_step``: a whole :func:`~redqp.simulation.simulate` run divided by its steps (the full
+  step plus its checks, the cost evaluation and the trace recording);
+- ``mink_solve_ik``: ``mink.solve_ik`` alone on mink's IK problem (position task and
+  configuration limit) with mink's configuration already updated; ``mink_outer`` the whole
+  :class:`~redqp.resolvers.mink_peer.MinkResolver` step; ``mink_problem`` redqp's ``qp`` outer
+  loop on the same problem (same limit, no secondary task) and backend;
+- ``stage``: the parts of one full step (and of one QP outer step), measured inside it.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+import qpsolvers
+
+from redqp.bench.cases import (
+    CLOSED_FORM,
+    GAIN,
+    MODELS,
+    PERIOD,
+    PERSISTENT_BACKENDS,
+    QP_METHODS,
+    mink_problem_resolvers,
+    outer_cases,
+    run_config,
+)
+from redqp.bench.timing import Stats, Timed, interleaved, staged
+from redqp.config.build import RunSetup, build
+from redqp.controllers.velocity import ModelBasedVelocityController
+from redqp.resolvers.pseudoinverse import task_velocity
+from redqp.simulation.runner import simulate
+
+#: Where the paper comparison's plan lives, relative to the repository root.
+PAPER_COMPARISON = Path("comparisons") / "paper" / "comparison.yaml"
+
+
+@dataclass(frozen=True)
+class BenchOptions:
+    """How much to measure.
+
+    Attributes:
+        quick: The CI smoke setting (under 30 s): fewer models, backends and samples.
+        models: Models measured.
+        backends: QP backends measured with every QP method.
+        rounds: Interleaved rounds (see :func:`~redqp.bench.timing.interleaved`).
+        block: Consecutive timed calls of one function per round; ``rounds × block`` samples.
+        record_steps: Closed-loop states recorded per model for the outer-loop replay.
+        runner_steps: Steps of each timed :func:`simulate` run.
+        paper_duration: Tracking time per paper run for the real-time factor; ``None``: as
+            configured (the whole comparison).
+        paper_runs: At most this many paper runs (``None``: all).
+        comparison: The paper comparison's plan file.
+    """
+
+    quick: bool = False
+    models: tuple[str, ...] = MODELS
+    backends: tuple[str, ...] = ()
+    rounds: int = 40
+    block: int = 25
+    record_steps: int = 600
+    runner_steps: int = 2000
+    paper_duration: float | None = None
+    paper_runs: int | None = None
+    comparison: Path = PAPER_COMPARISON
+    breakdown_models: tuple[str, ...] = ("paper_arm", "planar_30")
+
+
+def default_comparison() -> Path:
+    """:data:`PAPER_COMPARISON` from the working directory, else from redqp's source checkout."""
+    if PAPER_COMPARISON.is_file():
+        return PAPER_COMPARISON
+    checkout = Path(__file__).resolve().parents[3] / PAPER_COMPARISON
+    return checkout if checkout.is_file() else PAPER_COMPARISON
+
+
+def options(quick: bool = False, comparison: Path | None = None) -> BenchOptions:
+    """The full benchmark, or the ``--quick`` one."""
+    installed = tuple(b for b in qpsolvers.available_solvers)
+    comparison = comparison or default_comparison()
+    if quick:
+        return BenchOptions(
+            quick=True,
+            models=("paper_arm", "planar_30"),
+            backends=tuple(b for b in PERSISTENT_BACKENDS if b in installed),
+            rounds=8,
+            block=20,
+            record_steps=160,
+            runner_steps=300,
+            paper_duration=0.5,
+            paper_runs=4,
+            comparison=comparison,
+            breakdown_models=("paper_arm",),
+        )
+    preferred = [b for b in PERSISTENT_BACKENDS if b in installed]
+    return BenchOptions(backends=(*preferred, *sorted(set(installed) - set(preferred))), comparison=comparison)
+
+
+@dataclass
+class Rows:
+    """The tidy result rows, one per measured quantity."""
+
+    rows: list[dict[str, Any]] = field(default_factory=list)
+
+    def add(self, model: str, n: int, kind: str, label: str, stats: Stats, **extra: Any) -> None:
+        method, _, backend = label.partition("/")
+        self.rows.append(
+            {
+                "model": model,
+                "n": n,
+                "kind": kind,
+                "method": method,
+                "backend": backend or None,
+                **stats.as_dict(),
+                **extra,
+            }
+        )
+
+    def get(self, model: str, kind: str, label: str) -> dict[str, Any] | None:
+        method, _, backend = label.partition("/")
+        for row in self.rows:
+            same = row["model"] == model and row["kind"] == kind and row["method"] == method
+            if same and (row["backend"] or "") == backend:
+                return row
+        return None
+
+    def median(self, model: str, kind: str, label: str) -> float:
+        row = self.get(model, kind, label)
+        return float("nan") if row is None else float(row["median_us"])
+
+
+def _log(message: str) -> None:
+    print(f"[bench] {message}", file=sys.stderr, flush=True)
+
+
+# -- closed-loop states ---------------------------------------------------------------------------
+
+
+@dataclass
+class _States:
+    q: np.ndarray
+    qd: np.ndarray
+    t: np.ndarray
+    v: np.ndarray
+
+
+def _record(setup: RunSetup, steps: int) -> _States:
+    cp = setup.config.control_period
+    trace = simulate(
+        setup.plant,
+        setup.robot,
+        setup.resolver,
+        setup.inner,
+        setup.trajectory,
+        setup.q0,
+        steps * cp,
+        cp,
+        None,
+        setup.cost,
+        sensor=setup.sensor,
+    )
+    if trace.status != "ok":
+        raise RuntimeError(f"the recording run of the benchmark failed: {trace.status}")
+    return _States(trace["q"].copy(), trace["qd"].copy(), trace["t"].copy(), trace["v_d"].copy())
+
+
+class _Replay:
+    """Cycles through recorded states; :meth:`advance` (untimed) moves to the next one.
+
+    The robot's kinematics are evaluated at the new state, as the control loop does before its
+    outer step (so the robot's position-stage cache is where the step finds it).
+    """
+
+    def __init__(self, robot: Any, trajectory: Any, states: _States) -> None:
+        self.robot = robot
+        self.trajectory = trajectory
+        self.states = states
+        self.k = -1
+        self.advance()
+
+    def advance(self) -> None:
+        self.k = (self.k + 1) % len(self.states.t)
+        s = self.states
+        self.q, self.qd, self.v = s.q[self.k], s.qd[self.k], s.v[self.k]
+        self.ref = self.trajectory.sample(float(s.t[self.k]))
+        self.state = self.robot.kinematics(self.q)
+
+
+# -- the full step --------------------------------------------------------------------------------
+
+
+class _Loop:
+    """One closed loop driven step by step, exactly the calls :func:`simulate` makes per period."""
+
+    def __init__(self, setup: RunSetup) -> None:
+        self.s = setup
+        cp = setup.config.control_period
+        self.period = cp
+        self.substeps = round(cp / setup.plant.timestep)
+        self.k = 0
+        setup.plant.reset(setup.q0)
+        setup.resolver.reset()
+        setup.inner.reset()
+        setup.sensor.reset()
+
+    def step(self) -> None:
+        s = self.s
+        t = self.k * self.period
+        self.k += 1
+        q, qd = s.plant.measure()
+        ref = s.trajectory.sample(t)
+        q, qd = s.sensor.measure(q, qd)
+        state = s.robot.kinematics(q)
+        v = s.resolver.resolve(state, ref, qd).v
+        tau = s.inner.torque(q, qd, v)
+        s.plant.step(tau, self.substeps)
+
+    def staged_step(self, stamps: list[int]) -> None:
+        clock = time.perf_counter_ns
+        s = self.s
+        t = self.k * self.period
+        self.k += 1
+        stamps.append(clock())
+        q, qd = s.plant.measure()
+        q, qd = s.sensor.measure(q, qd)
+        stamps.append(clock())
+        ref = s.trajectory.sample(t)
+        stamps.append(clock())
+        state = s.robot.kinematics(q)
+        stamps.append(clock())
+        v = s.resolver.resolve(state, ref, qd).v
+        stamps.append(clock())
+        tau = s.inner.torque(q, qd, v)
+        stamps.append(clock())
+        s.plant.step(tau, self.substeps)
+        stamps.append(clock())
+
+
+#: The stages of :meth:`_Loop.staged_step`.
+STEP_STAGES = ("measure", "reference", "kinematics", "outer", "inner", "plant (saturation + mj_step)")
+
+
+def _full_step_labels(backends: Sequence[str]) -> list[tuple[str, str, str]]:
+    labels = [("pseudoinverse", "pseudoinverse", "daqp")]
+    labels += [(f"qp/{b}", "qp", b) for b in backends if b in PERSISTENT_BACKENDS]
+    labels.append(("mink/daqp", "mink", "daqp"))
+    return labels
+
+
+def _measure_full_steps(model: str, opts: BenchOptions, rows: Rows) -> None:
+    loops: dict[str, _Loop] = {}
+    for label, method, backend in _full_step_labels(opts.backends):
+        loops[label] = _Loop(build(run_config(model, method, backend, duration=100.0)))
+    first = next(iter(loops.values()))
+    plant = first.s.plant
+    n = first.s.robot.n
+    scratch = mujoco.MjData(plant.model)
+
+    def restore() -> None:  # the bare step starts from the state the closed loop is in
+        mujoco.mj_copyData(scratch, plant.model, plant.data)
+
+    funcs: dict[str, Timed] = {"mj_step": (restore, lambda: mujoco.mj_step(plant.model, scratch))}
+    funcs.update({label: (None, loop.step) for label, loop in loops.items()})
+    stats = interleaved(funcs, opts.rounds, opts.block)
+    rows.add(model, n, "mj_step", "mj_step", stats.pop("mj_step"))
+    for label, st in stats.items():
+        rows.add(model, n, "full_step", label, st)
+
+
+def _measure_runner(model: str, opts: BenchOptions, rows: Rows, labels: Sequence[tuple[str, str, str]]) -> None:
+    cp = PERIOD
+    for label, method, backend in labels:
+        per_step = []
+        for _ in range(3):
+            setup = build(run_config(model, method, backend, duration=opts.runner_steps * cp))
+            t0 = time.perf_counter()
+            simulate(
+                setup.plant,
+                setup.robot,
+                setup.resolver,
+                setup.inner,
+                setup.trajectory,
+                setup.q0,
+                opts.runner_steps * cp,
+                cp,
+                None,
+                setup.cost,
+                sensor=setup.sensor,
+            )
+            per_step.append((time.perf_counter() - t0) / opts.runner_steps * 1e9)
+        rows.add(model, setup.robot.n, "runner_step", label, Stats.of(np.array(per_step)))
+
+
+def _measure_breakdown(model: str, opts: BenchOptions, rows: Rows, states: _States) -> None:
+    backend = "daqp" if "daqp" in opts.backends else opts.backends[0]
+    for label, method in ((f"qp/{backend}", "qp"), ("pseudoinverse", "pseudoinverse")):
+        loop = _Loop(build(run_config(model, method, backend, duration=100.0)))
+        stats = staged(len(STEP_STAGES), loop.staged_step, opts.rounds * opts.block, warmup=100)
+        for stage, st in zip(STEP_STAGES, stats, strict=True):
+            rows.add(model, loop.s.robot.n, "stage", label, st, stage=stage)
+    _measure_qp_stages(model, opts, rows, backend, states)
+
+
+def _measure_qp_stages(model: str, opts: BenchOptions, rows: Rows, backend: str, states: _States) -> None:
+    """The stages of one QP outer step (``QPResolver.profile_stages``) on the recorded states."""
+    setup = build(run_config(model, "qp", backend, duration=1.0))
+    resolver = setup.resolver
+    stages = getattr(resolver, "PROFILE_STAGES", None)
+    if stages is None:  # a resolver without the hook (an older redqp)
+        return
+    replay = _Replay(setup.robot, setup.trajectory, states)
+
+    def body(stamps: list[int]) -> None:
+        replay.advance()
+        resolver.profile_stages(replay.state, replay.ref, replay.qd, stamps)  # type: ignore[attr-defined]
+
+    stats = staged(len(stages), body, opts.rounds * opts.block, warmup=100)
+    for stage, st in zip(stages, stats, strict=True):
+        rows.add(model, setup.robot.n, "qp_stage", f"qp/{backend}", st, stage=stage)
+
+
+# -- the outer and inner loops --------------------------------------------------------------------
+
+
+def _measure_outer(model: str, opts: BenchOptions, rows: Rows) -> _States:
+    rec_backend = "daqp" if "daqp" in opts.backends else opts.backends[0]
+    states = _record(build(run_config(model, "qp", rec_backend, duration=1.0)), opts.record_steps)
+    setup = build(run_config(model, "qp", rec_backend, duration=1.0))  # a fresh robot, same model
+    robot, trajectory = setup.robot, setup.trajectory
+    cases, _ = outer_cases(robot, opts.backends, CLOSED_FORM + QP_METHODS)
+    inner = ModelBasedVelocityController(robot, robot.n, setup.config.inner.kv, PERIOD)
+    mink_backend = "daqp" if "daqp" in qpsolvers.available_solvers else rec_backend
+    qp_mink, peer = mink_problem_resolvers(robot, mink_backend)
+    _, bare = mink_problem_resolvers(robot, mink_backend)
+    import mink
+
+    funcs: dict[str, Timed] = {}
+
+    def replayed(resolver: Any) -> Timed:
+        replay = _Replay(robot, trajectory, states)
+        return replay.advance, lambda: resolver.resolve(replay.state, replay.ref, replay.qd)
+
+    for case in cases:
+        funcs[f"outer:{case.label}"] = replayed(case.resolver)
+    funcs[f"mink_problem:qp/{mink_backend}"] = replayed(qp_mink)
+    funcs[f"mink_outer:mink/{mink_backend}"] = replayed(peer)
+
+    bare_replay = _Replay(robot, trajectory, states)
+    qpos = robot.mj_model.qpos0.copy()
+
+    def prepare_bare() -> None:  # what MinkResolver.resolve does before mink.solve_ik
+        bare_replay.advance()
+        qpos[robot.qpos_adr] = bare_replay.q
+        bare.configuration.update(qpos)
+        u = task_velocity(robot, bare_replay.state, bare_replay.ref, bare.gain)
+        bare.frame_task.set_target(bare.frame_target(u))
+
+    funcs[f"mink_solve_ik:mink/{mink_backend}"] = (
+        prepare_bare,
+        lambda: mink.solve_ik(
+            bare.configuration, bare.tasks, bare.dt, bare.solver, damping=bare.damping, limits=bare.limits
+        ),
+    )
+    inner_replay = _Replay(robot, trajectory, states)
+
+    def prepare_inner() -> None:
+        inner_replay.advance()
+        inner.reset()  # v̇_d by backward difference: keep it from differencing replayed commands
+
+    funcs["inner:inner"] = (prepare_inner, lambda: inner.torque(inner_replay.q, inner_replay.qd, inner_replay.v))
+    stats = interleaved(funcs, opts.rounds, opts.block)
+    for key, st in stats.items():
+        kind, _, label = key.partition(":")
+        rows.add(model, robot.n, kind, label, st)
+    # a resolver falling back would time its fallback: count its fallbacks over the recorded states
+    for case in cases:
+        replay = _Replay(robot, trajectory, states)
+        case.resolver.reset()
+        failed = 0
+        for _ in range(len(states.t)):
+            failed += bool(case.resolver.resolve(replay.state, replay.ref, replay.qd).failed)
+            replay.advance()
+        row = rows.get(model, "outer", case.label)
+        assert row is not None
+        row["fallbacks"] = failed
+        row["states"] = len(states.t)
+    return states
+
+
+# -- the paper comparison ---------------------------------------------------------------------------
+
+
+def _realtime(opts: BenchOptions) -> dict[str, Any]:
+    from redqp.config.build import run as run_config_trace
+    from redqp.config.comparison import load_plan
+
+    plan = load_plan(opts.comparison)
+    runs = list(plan.runs)
+    if opts.paper_runs is not None:  # one run per method first: a representative subset
+        by_method: dict[str, Any] = {}
+        for r in runs:
+            by_method.setdefault(r.config.outer.method, r)
+        runs = list(by_method.values())[: opts.paper_runs]
+    simulated = 0.0
+    wall = 0.0
+    per_run = []
+    for r in runs:
+        config = r.config
+        if opts.paper_duration is not None:
+            config = config.model_copy(update={"duration": opts.paper_duration})
+        t0 = time.perf_counter()
+        trace = run_config_trace(config)
+        elapsed = time.perf_counter() - t0
+        sim = trace.length * config.control_period
+        simulated += sim
+        wall += elapsed
+        per_run.append({"run": r.name, "method": config.outer.method, "simulated_s": sim, "wall_s": elapsed})
+    return {
+        "comparison": str(opts.comparison),
+        "runs": len(runs),
+        "subset": opts.paper_runs is not None or opts.paper_duration is not None,
+        "simulated_s": simulated,
+        "wall_s": wall,
+        "processes": 1,
+        "factor": simulated / wall if wall > 0 else float("nan"),
+        "per_run": per_run,
+    }
+
+
+# -- ratios and targets -----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Target:
+    """One target of issue 5: ``ratio`` must be ``≤ bound`` (or ``≥`` when ``at_least``)."""
+
+    name: str
+    description: str
+    bound: float
+    at_least: bool = False
+
+    def met(self, value: float) -> bool:
+        return bool(value >= self.bound) if self.at_least else bool(value <= self.bound)
+
+
+TARGETS = (
+    Target("full_step_over_mj_step_3dof", "full step (qp, joint limits, fastest backend) / mj_step, paper arm", 10.0),
+    Target("qp_over_pinv_outer", "qp outer loop (joint limits, fastest backend) / pseudoinverse outer loop", 1.2),
+    Target("mink_over_redqp_outer", "mink.solve_ik / redqp qp outer loop, mink's problem, same backend", 3.0, True),
+    Target("osqp_over_daqp_outer", "qp outer loop, osqp (persistent) / daqp", 3.0),
+    Target("proxsuite_over_daqp_outer", "qp outer loop, proxqp (persistent) / daqp", 3.0),
+    Target("full_step_over_mj_step_n30", "full step (qp, joint limits, fastest backend) / mj_step, planar_30", 10.0),
+    Target("realtime_factor_paper", "paper comparison: simulated s per wall s per core", 30.0, True),
+)
+
+
+def _fastest_qp(rows: Rows, model: str, kind: str) -> str:
+    best, best_t = "", float("inf")
+    for row in rows.rows:
+        qp_row = row["model"] == model and row["kind"] == kind and row["method"] == "qp" and row["backend"]
+        if qp_row and row["median_us"] < best_t:
+            best, best_t = f"qp/{row['backend']}", row["median_us"]
+    return best
+
+
+def ratios(rows: Rows, realtime: dict[str, Any]) -> tuple[dict[str, float], dict[str, str]]:
+    """The ratios of :data:`TARGETS` (and a few more), and what each compares."""
+    out: dict[str, float] = {}
+    what: dict[str, str] = {}
+    for model, key in (("paper_arm", "full_step_over_mj_step_3dof"), ("planar_30", "full_step_over_mj_step_n30")):
+        label = _fastest_qp(rows, model, "full_step")
+        out[key] = rows.median(model, "full_step", label) / rows.median(model, "mj_step", "mj_step")
+        what[key] = f"{model}: full_step[{label}] / mj_step"
+    fastest = _fastest_qp(rows, "paper_arm", "outer")
+    out["qp_over_pinv_outer"] = rows.median("paper_arm", "outer", fastest) / rows.median(
+        "paper_arm", "outer", "pseudoinverse"
+    )
+    what["qp_over_pinv_outer"] = f"paper_arm: outer[{fastest}] / outer[pseudoinverse]"
+    out["mink_over_redqp_outer"] = rows.median("paper_arm", "mink_solve_ik", "mink/daqp") / rows.median(
+        "paper_arm", "mink_problem", "qp/daqp"
+    )
+    what["mink_over_redqp_outer"] = "paper_arm: mink_solve_ik[daqp] / mink_problem[qp/daqp]"
+    out["mink_outer_over_redqp_outer"] = rows.median("paper_arm", "mink_outer", "mink/daqp") / rows.median(
+        "paper_arm", "mink_problem", "qp/daqp"
+    )
+    what["mink_outer_over_redqp_outer"] = (
+        "paper_arm: mink_outer[daqp] (whole MinkResolver step) / mink_problem[qp/daqp]"
+    )
+    for backend, key in (("osqp", "osqp_over_daqp_outer"), ("proxqp", "proxsuite_over_daqp_outer")):
+        out[key] = rows.median("paper_arm", "outer", f"qp/{backend}") / rows.median("paper_arm", "outer", "qp/daqp")
+        what[key] = f"paper_arm: outer[qp/{backend}] / outer[qp/daqp]"
+    out["realtime_factor_paper"] = float(realtime["factor"])
+    what["realtime_factor_paper"] = (
+        f"{realtime['simulated_s']:.1f} simulated s / {realtime['wall_s']:.1f} wall s, "
+        f"{realtime['runs']} runs, one process" + (" (subset)" if realtime["subset"] else "")
+    )
+    return out, what
+
+
+def _machine() -> dict[str, Any]:
+    from redqp.report.metadata import collect_metadata
+
+    meta = collect_metadata()
+    meta["cpus"] = os.cpu_count()
+    meta["load_average"] = list(os.getloadavg()) if hasattr(os, "getloadavg") else None
+    meta["machine"] = platform.machine()
+    return meta
+
+
+def run_benchmark(opts: BenchOptions) -> dict[str, Any]:
+    """Run every measurement and return the benchmark document (see the module docstring)."""
+    start = time.perf_counter()
+    meta = _machine()
+    rows = Rows()
+    for model in opts.models:
+        _log(f"{model}: outer and inner loops")
+        states = _measure_outer(model, opts, rows)
+        _log(f"{model}: full steps and mj_step")
+        _measure_full_steps(model, opts, rows)
+        labels = [lab for lab in _full_step_labels(opts.backends) if lab[0] in ("pseudoinverse", "qp/daqp")]
+        _measure_runner(model, opts, rows, labels)
+        if model in opts.breakdown_models:
+            _measure_breakdown(model, opts, rows, states)
+    _log("paper comparison (real-time factor)")
+    realtime = _realtime(opts)
+    values, what = ratios(rows, realtime)
+    targets = [
+        {
+            "name": t.name,
+            "description": t.description,
+            "bound": t.bound,
+            "at_least": t.at_least,
+            "value": values[t.name],
+            "compares": what[t.name],
+            "met": t.met(values[t.name]),
+        }
+        for t in TARGETS
+    ]
+    meta["load_average_end"] = list(os.getloadavg()) if hasattr(os, "getloadavg") else None
+    meta["bench_wall_s"] = time.perf_counter() - start
+    meta["quick"] = opts.quick
+    meta["backends_measured"] = list(opts.backends)
+    meta["models"] = list(opts.models)
+    meta["samples_per_quantity"] = opts.rounds * opts.block
+    meta["rounds"] = opts.rounds
+    meta["block"] = opts.block
+    return {
+        "meta": meta,
+        "ratios": values,
+        "ratio_definitions": what,
+        "targets": targets,
+        "realtime": realtime,
+        "results": rows.rows,
+        "gain": GAIN,
+    }

@@ -1,0 +1,160 @@
+r"""A preallocated QP of fixed structure, refilled in place at every control step.
+
+A :class:`QPWorkspace` holds the arrays of
+
+.. math::
+    \min_x \tfrac12 x^T P x + q^T x \quad \text{s.t.}\quad A x = b,\ G x \le h,\ lb \le x \le ub
+
+for fixed sizes (``nx`` variables, ``n_eq`` equality rows, ``n_in`` inequality rows, a box or
+not). Shapes are therefore checked once, at construction; what can change from step to step are
+the values, and :meth:`QPWorkspace.validate` and :meth:`QPWorkspace.residual` check exactly
+those with a few vectorised operations on the preassembled buffers. Whenever a cheap check
+fails, the full :func:`~redqp.resolvers.qp.solvers.validate_problem` /
+:func:`~redqp.resolvers.qp.solvers.check_solution` runs on :meth:`QPWorkspace.problem` to
+produce the same error message as the general path.
+
+The arrays are the workspace's own: a :class:`qpsolvers.Problem` from :meth:`problem` holds
+views of them, valid until the next step overwrites them.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import qpsolvers
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+class QPWorkspace:
+    r"""The arrays of one QP structure, and cheap checks of their values.
+
+    Layout: every constraint is a two-sided row ``lo ≤ C x ≤ hi`` of
+
+    .. math::
+        C = \begin{bmatrix} I \\ G \\ A \end{bmatrix}, \quad
+        lo = \begin{bmatrix} lb \\ -\infty \\ b \end{bmatrix}, \quad
+        hi = \begin{bmatrix} ub \\ h \\ b \end{bmatrix}
+
+    (the identity block only with a box). One buffer holds ``[P | q | C]``, all of which must be
+    finite, so one dot product checks it; ``lb``, ``ub``, ``h`` and ``b`` are views of ``lo``
+    and ``hi``. DAQP takes ``C`` without its identity block, ``hi`` and ``lo`` as they are, and
+    the feasibility check is ``max(C x − hi, lo − C x) ≤ tol``.
+
+    Args:
+        nx: Number of variables.
+        n_eq: Number of equality rows (0 for none).
+        n_in: Number of inequality rows (0 for none).
+        box: Whether the problem has bounds ``lb ≤ x ≤ ub``.
+    """
+
+    def __init__(self, nx: int, n_eq: int = 0, n_in: int = 0, box: bool = False) -> None:
+        self.nx, self.n_eq, self.n_in, self.box = nx, n_eq, n_in, box
+        nb = self.n_box = nx if box else 0
+        rows = nb + n_in + n_eq
+        p_end = nx * nx
+        self._finite = np.zeros(p_end + nx + rows * nx)
+        self.P: FloatArray = self._finite[:p_end].reshape(nx, nx)
+        self.q: FloatArray = self._finite[p_end : p_end + nx]
+        #: All constraint rows ``[I; G; A]`` (rows, nx).
+        self.C: FloatArray = self._finite[p_end + nx :].reshape(rows, nx)
+        #: ``C`` without its identity block: ``[G; A]`` (what DAQP takes besides the bounds).
+        self.rows: FloatArray = self.C[nb:]
+        self.lo = np.full(rows, -np.inf)
+        self.hi = np.full(rows, np.inf)
+        eq = nb + n_in
+        self.G: FloatArray | None = self.C[nb:eq] if n_in else None
+        self.h: FloatArray | None = self.hi[nb:eq] if n_in else None
+        self.A: FloatArray | None = self.C[eq:] if n_eq else None
+        self.b: FloatArray | None = self.hi[eq:] if n_eq else None
+        self._b_low = self.lo[eq:]
+        self._b_high = self.hi[eq:]  # = b, typed as always present
+        self.lb: FloatArray | None = self.lo[:nb] if box else None
+        self.ub: FloatArray | None = self.hi[:nb] if box else None
+        if box:
+            self.C[:nb] = np.eye(nx)
+        self.unconstrained = rows == 0
+        #: Views of the first entries of ``lb`` and ``ub`` set by an assembler (the joint
+        #: velocities' bounds when ``x`` has more variables than joints), else empty.
+        self.head_lb: FloatArray = self.lo[:0]
+        self.head_ub: FloatArray = self.hi[:0]
+        #: True when ``P`` is written once and never changes (backends then skip refactoring it).
+        self.constant_P = False
+        #: ``(owner token, backend workspace)`` of the solver that last solved this workspace.
+        self.backend: tuple[object, Any] | None = None
+        # differences hi − lo of the box and inequality rows (equality rows: b checked by a dot)
+        self._gap = np.zeros(nb + n_in)
+        self._hi_checked = self.hi[: nb + n_in]
+        self._lo_checked = self.lo[: nb + n_in]
+        self._gap_box = self._gap[:nb]
+        self._gap_rest = self._gap[nb:]
+        self._r = np.zeros(rows)
+        self._t = np.zeros(2 * rows)  # [C x − hi; lo − C x]
+        self._t_above = self._t[:rows]
+        self._t_below = self._t[rows:]
+
+    @property
+    def key(self) -> tuple[int, int, int, bool]:
+        """``(nx, n_eq, n_in, box)``: workspaces with equal keys are interchangeable."""
+        return (self.nx, self.n_eq, self.n_in, self.box)
+
+
+    def problem(self, copy: bool = False) -> qpsolvers.Problem:
+        """The current problem as a :class:`qpsolvers.Problem`: views of the buffers, or copies."""
+        fields = (self.P, self.q, self.G, self.h, self.A, self.b, self.lb, self.ub)
+        if copy:
+            fields = tuple(None if f is None else f.copy() for f in fields)  # type: ignore[assignment]
+        return qpsolvers.Problem(*fields)
+
+    def validate(self) -> str:
+        """Cheap check of the values: ``""`` when valid, ``"pinned"`` or ``"invalid"`` otherwise.
+
+        Valid: ``P``, ``q``, ``A``, ``G``, ``b`` finite (finite sums of squares), and
+        ``hi − lo ≥ 0`` on the other rows, which alone rules out NaN or ``−inf`` in ``h`` and NaN
+        bounds, ``lb = +inf``, ``ub = −inf`` or ``lb > ub`` (their differences are NaN or
+        negative). ``"pinned"``: valid, but some ``lb_i = ub_i`` (the
+        general solver path substitutes them out). ``P`` is symmetric by construction of the
+        assemblers. ``"invalid"`` may be a false alarm (a sum of squares overflowing); run
+        :func:`~redqp.resolvers.qp.solvers.validate_problem` for the verdict and its message.
+        Also refreshes ``lo``'s copy of ``b``.
+        """
+        f = self._finite
+        if self.n_eq:
+            b = self._b_high
+            if not math.isfinite(f.dot(f) + b.dot(b)):
+                return "invalid"
+            np.copyto(self._b_low, b)
+        elif not math.isfinite(f.dot(f)):
+            return "invalid"
+        if not self._gap.size:
+            return ""
+        np.subtract(self._hi_checked, self._lo_checked, out=self._gap)
+        if self._gap_rest.size and not self._gap_rest.min() >= 0.0:
+            return "invalid"
+        if self._gap_box.size:
+            low = self._gap_box.min()
+            if not low > 0.0:
+                return "pinned" if low == 0.0 else "invalid"
+        return ""
+
+    def residual(self, x: FloatArray) -> float:
+        """The worst primal violation of ``x`` (nx,): ``max(|A x − b|, G x − h, lb − x, x − ub)``.
+
+        NaN or ``+inf`` when ``x`` is not finite: every row of ``C`` is dense or a row of ``I`` that
+        covers every variable, so a NaN entry of ``x`` makes some row NaN, and an infinite one
+        makes some row ``±inf``, hence one of the two differences ``+inf`` or NaN. ``-inf``
+        (feasible) for a finite ``x`` of a problem without constraints. Compare with
+        ``not residual <= tol``. Call after :meth:`validate` (which refreshes ``lo``).
+        """
+        if not self._r.size:
+            return -math.inf if math.isfinite(x.dot(x)) else math.nan
+        r = np.dot(self.C, x, out=self._r)
+        np.subtract(r, self.hi, out=self._t_above)
+        np.subtract(self.lo, r, out=self._t_below)
+        return float(self._t.max())  # NaN propagates
+
+    def __repr__(self) -> str:
+        return f"QPWorkspace(nx={self.nx}, n_eq={self.n_eq}, n_in={self.n_in}, box={self.box})"
