@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+import qpsolvers
 
 from redqp.config.build import build
 from redqp.config.schema import RunConfig
@@ -57,7 +58,7 @@ from redqp.trajectories import Circle, FixedPoint, Line
 
 ARM = paper_arm()
 Q0 = np.radians([355.7, 13.8, 125.5])  # the joint-limit experiment's start, inside every range
-SOLVERS = "['clarabel', 'daqp', 'highs', 'osqp', 'piqp', 'proxqp', 'quadprog']"
+SOLVERS = str(sorted(qpsolvers.available_solvers))
 
 
 def _mjcf(joints: str, actuators: str = "") -> str:
