@@ -148,7 +148,7 @@ def _breakdown(doc: dict[str, Any]) -> list[str]:
         body.append(["full step, timed whole", *[_cell(_find(rows, model, "full_step", lab)) for lab in labels]])
         body.append(
             [
-                "runner step (+ checks, cost, trace recording)",
+                "runner step: a whole run / its steps, a mean (+ checks, cost, trace recording)",
                 *[_cell(_find(rows, model, "runner_step", lab)) for lab in labels],
             ]
         )
@@ -520,7 +520,11 @@ def render(doc: dict[str, Any], baseline: dict[str, Any] | None = None) -> str:
             "## Before and after",
             "",
             "`baseline.json` is this benchmark run on the code before the fast path (same machine, same "
-            f"benchmark, run just before `bench.json`; its date: {baseline['meta'].get('date', '?')}).",
+            f"benchmark, run just before `bench.json`; its date: {baseline['meta'].get('date', '?')}, its "
+            f"commit: {baseline['meta'].get('git_commit', '?')}): that commit's `src/` with this "
+            "benchmark's `src/redqp/bench/` and `cli.py` copied in, run as "
+            "`PYTHONPATH=<that src> python -m redqp bench --json baseline.json`. `make bench` leaves it as "
+            "it is.",
             "",
             *_before_after(doc, baseline),
             "",

@@ -45,6 +45,10 @@ class TaskSpace(ABC):
         """Task error ``x̃ = x_d − x`` (m,); overridden where coordinates are not a vector space."""
         return x_d - x
 
+    def jacobians(self, jac_p: FloatArray, jac_r: FloatArray) -> FloatArray:
+        """:meth:`jacobian` of a stack: ``(k, 3, n)`` site Jacobians to ``(k, m, n)`` task Jacobians."""
+        return np.stack([self.jacobian(jac_p[k], jac_r[k]) for k in range(jac_p.shape[0])])
+
     def describe(self) -> str:
         """Short human-readable name, e.g. ``planar(xy)``."""
         return self.name
@@ -78,6 +82,9 @@ class PlanarPosition(TaskSpace):
             return jac_p[self._slice].copy()
         return jac_p[self.rows]
 
+    def jacobians(self, jac_p: FloatArray, jac_r: FloatArray) -> FloatArray:
+        return jac_p[:, self.rows]
+
     def describe(self) -> str:
         return f"planar({self.plane})"
 
@@ -96,6 +103,9 @@ class Position3D(TaskSpace):
 
     def jacobian(self, jac_p: FloatArray, jac_r: FloatArray) -> FloatArray:
         return jac_p
+
+    def jacobians(self, jac_p: FloatArray, jac_r: FloatArray) -> FloatArray:
+        return jac_p.copy()
 
 
 class Pose(TaskSpace):
@@ -120,6 +130,9 @@ class Pose(TaskSpace):
 
     def jacobian(self, jac_p: FloatArray, jac_r: FloatArray) -> FloatArray:
         return np.vstack([jac_p, jac_r])
+
+    def jacobians(self, jac_p: FloatArray, jac_r: FloatArray) -> FloatArray:
+        return np.concatenate([jac_p, jac_r], axis=1)
 
     def error(self, x_d: FloatArray, x: FloatArray) -> FloatArray:
         # mju_subQuat gives the rotation vector of qb⁻¹ qa in qb's frame; rotate it to the world.

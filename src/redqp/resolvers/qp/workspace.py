@@ -101,7 +101,6 @@ class QPWorkspace:
         """``(nx, n_eq, n_in, box)``: workspaces with equal keys are interchangeable."""
         return (self.nx, self.n_eq, self.n_in, self.box)
 
-
     def problem(self, copy: bool = False) -> qpsolvers.Problem:
         """The current problem as a :class:`qpsolvers.Problem`: views of the buffers, or copies."""
         fields = (self.P, self.q, self.G, self.h, self.A, self.b, self.lb, self.ub)
