@@ -22,3 +22,14 @@ def test_readme_example_runs(index, capsys):
 def test_readme_has_examples():
     """The README shows the library API."""
     assert len(BLOCKS) >= 2
+
+
+def test_readme_defaults_table_matches_the_schema(capsys):
+    """Every row of `redqp list --defaults` appears verbatim in the README (the docs stay true)."""
+    from redqp.cli import main
+
+    assert main(["list", "--defaults"]) == 0
+    rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("|")]
+    text = README.read_text(encoding="utf-8")
+    assert rows
+    assert [row for row in rows if row not in text] == []
