@@ -443,7 +443,8 @@ def test_alternative_solver_callable_and_protocol_object():
     as_obj = QPResolver(rob, "qp", alpha=1.0, cost=constant_cost(s), solver=recorder)
     assert as_func.solver.name == "kkt_solve"
     assert isinstance(as_func.solver, CallableSolver)
-    assert as_obj.solver is recorder
+    assert isinstance(as_obj.solver, CallableSolver)
+    assert as_obj.solver.func == recorder.solve  # the object is used through a guard
     previous = None
     for q, _, u, _ in random_states("arm7", 5, seed=14):
         state = rob.kinematics(q)
@@ -772,3 +773,18 @@ def test_pinned_joints_are_substituted_out(backend):
     p_all = _small_problem(A=None, b=None, lb=np.full(3, 0.2), ub=np.full(3, 0.2))
     np.testing.assert_array_equal(solver.solve(p_all, None), np.full(3, 0.2))
     assert solver.solve(_small_problem(lb=np.full(3, 0.2), ub=np.full(3, 0.2)), None) is None  # 0.6 ≠ 1
+
+
+def test_a_user_solver_that_raises_takes_the_fallback():
+    """Whatever a user's solver raises (here RuntimeError) reaches the documented fallback, never the caller."""
+    robot = paper_arm()
+
+    def broken(problem, initvals):
+        raise RuntimeError("license expired")
+
+    resolver = QPResolver(robot, solver=broken)
+    state = robot.kinematics(np.radians([300.0, 40.0, 60.0]))
+    step = resolver.resolve(state, TrajectorySample(0.0, state.x, np.zeros(2)), np.zeros(3))
+    assert step.failed
+    assert step.status.startswith("fallback:")
+    assert np.all(np.isfinite(step.v))

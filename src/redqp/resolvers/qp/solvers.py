@@ -505,7 +505,13 @@ class CallableSolver:
         self.name: str = name or str(getattr(func, "__name__", "custom"))
 
     def solve(self, problem: qpsolvers.Problem, initvals: FloatArray | None = None) -> FloatArray | None:
-        x = self.func(problem, initvals)
+        """Call the function; any exception it raises becomes a :class:`SolverError` (the fallback)."""
+        try:
+            x = self.func(problem, initvals)
+        except SolverError:
+            raise
+        except Exception as exc:  # a user's solver: whatever it raises must reach the documented fallback
+            raise SolverError(f"solver {self.name!r} raised {type(exc).__name__}: {exc}") from exc
         return None if x is None else np.asarray(x, dtype=float)
 
     def __repr__(self) -> str:
@@ -527,8 +533,10 @@ def as_solver(spec: SolverSpec = None, settings: dict[str, Any] | None = None) -
         return QpsolversSolver(spec or default_backend(), **(settings or {}))
     if settings:
         raise InputError("solver_settings only apply to a backend given by name; configure your solver object directly")
-    if isinstance(spec, QPSolver):
+    if isinstance(spec, QpsolversSolver):
         return spec
+    if isinstance(spec, QPSolver):  # a user's solver object: guarded like a plain function
+        return CallableSolver(spec.solve, name=spec.name)
     if callable(spec):
         return CallableSolver(spec)
     raise InputError(f"solver must be a backend name, a QPSolver or a callable, got {type(spec).__name__}")
