@@ -53,7 +53,6 @@ from redqp.bench.timing import Stats, Timed, interleaved, staged
 from redqp.config.build import RunSetup, build
 from redqp.controllers.velocity import ModelBasedVelocityController
 from redqp.resolvers.pseudoinverse import task_velocity
-from redqp.simulation.runner import simulate
 
 #: Where the paper comparison's plan lives, relative to the repository root.
 PAPER_COMPARISON = Path("comparisons") / "paper" / "comparison.yaml"
@@ -169,20 +168,7 @@ class _States:
 
 
 def _record(setup: RunSetup, steps: int) -> _States:
-    cp = setup.config.control_period
-    trace = simulate(
-        setup.plant,
-        setup.robot,
-        setup.resolver,
-        setup.inner,
-        setup.trajectory,
-        setup.q0,
-        steps * cp,
-        cp,
-        None,
-        setup.cost,
-        sensor=setup.sensor,
-    )
+    trace = setup.simulate(steps * setup.config.control_period, with_approach=False)
     if trace.status != "ok":
         raise RuntimeError(f"the recording run of the benchmark failed: {trace.status}")
     return _States(trace["q"].copy(), trace["qd"].copy(), trace["t"].copy(), trace["v_d"].copy())
@@ -298,19 +284,7 @@ def _measure_runner(model: str, opts: BenchOptions, rows: Rows, labels: Sequence
         for _ in range(3):
             setup = build(run_config(model, method, backend, duration=opts.runner_steps * cp))
             t0 = time.perf_counter()
-            simulate(
-                setup.plant,
-                setup.robot,
-                setup.resolver,
-                setup.inner,
-                setup.trajectory,
-                setup.q0,
-                opts.runner_steps * cp,
-                cp,
-                None,
-                setup.cost,
-                sensor=setup.sensor,
-            )
+            setup.simulate(opts.runner_steps * cp, with_approach=False)
             per_step.append((time.perf_counter() - t0) / opts.runner_steps * 1e9)
         rows.add(model, setup.robot.n, "runner_step", label, Stats.of(np.array(per_step)))
 

@@ -57,6 +57,22 @@ class RunSetup:
     cost: Cost | None
     sensor: JointSensor
 
+    def simulate(self, duration: float | None = None, with_approach: bool = True) -> Trace:
+        """Run the closed loop on these components for ``duration`` [s] (default: the config's)."""
+        return simulate(
+            self.plant,
+            self.robot,
+            self.resolver,
+            self.inner,
+            self.trajectory,
+            self.q0,
+            self.config.duration if duration is None else duration,
+            self.config.control_period,
+            self.approach if with_approach else None,
+            self.cost,
+            sensor=self.sensor,
+        )
+
 
 def _robot(config: RunConfig, base_dir: Path | None) -> RobotModel:
     rc = config.robot
@@ -280,19 +296,7 @@ def build(config: RunConfig, base_dir: Path | None = None) -> RunSetup:
 def run(config: RunConfig, base_dir: Path | None = None) -> Trace:
     """Build and simulate one run; the trace's metadata records the config."""
     setup = build(config, base_dir)
-    trace = simulate(
-        setup.plant,
-        setup.robot,
-        setup.resolver,
-        setup.inner,
-        setup.trajectory,
-        setup.q0,
-        config.duration,
-        config.control_period,
-        setup.approach,
-        setup.cost,
-        sensor=setup.sensor,
-    )
+    trace = setup.simulate()
     trace.meta.update(
         {
             "config": config.model_dump(mode="json"),
