@@ -23,14 +23,3 @@ def positive_gain(value: ArrayLike, size: int, what: str) -> FloatArray:
     if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
         raise InputError(f"{what} must be finite and > 0, got {arr.tolist()}")
     return arr
-
-
-def finite_scalar(value: float, what: str) -> float:
-    """Return ``value`` as a float, raising :class:`InputError` when it is not finite."""
-    try:
-        out = float(value)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"{what} must be a number, got {value!r}") from exc
-    if not np.isfinite(out):
-        raise InputError(f"{what} must be finite, got {out}")
-    return out

@@ -28,9 +28,9 @@ from numpy.typing import ArrayLike, NDArray
 from redqp.costs.base import Cost
 from redqp.costs.joint_limits import JointLimitDistance
 from redqp.errors import InputError
-from redqp.numerics import all_finite
+from redqp.numerics import all_finite, finite_scalar
 from redqp.resolvers.base import OuterStep, Resolver
-from redqp.resolvers.gains import finite_scalar, positive_gain
+from redqp.resolvers.gains import positive_gain
 from redqp.resolvers.pseudoinverse import task_velocity
 from redqp.robots.model import KinematicState, RobotModel
 from redqp.robots.taskspace import PlanarPosition, Pose
@@ -183,11 +183,7 @@ class MinkResolver(Resolver):
         solver_options: Mapping[str, Any] | None = None,
     ) -> None:
         super().__init__(robot)
-        self.gain = positive_gain(gain, robot.m, "outer-loop gain K")
-        self.alpha = finite_scalar(alpha, "alpha")
-        if self.alpha != 0.0 and cost is None:
-            raise InputError(f"alpha = {self.alpha} needs a secondary cost; give cost=... or alpha=0")
-        self.cost = cost
+        self._set_task_law(gain, alpha, cost)
         self.dt = float(positive_gain(dt, 1, "control period dt")[0])
         if solver not in qpsolvers.available_solvers:
             raise InputError(f"QP solver {solver!r} is not available; available: {qpsolvers.available_solvers}")

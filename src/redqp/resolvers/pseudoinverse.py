@@ -9,9 +9,9 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.linalg.lapack import dgesv
 
 from redqp.costs.base import Cost
-from redqp.errors import InputError, SolverError
+from redqp.errors import SolverError
 from redqp.resolvers.base import OuterStep, Resolver
-from redqp.resolvers.gains import finite_scalar, positive_gain
+from redqp.resolvers.gains import positive_gain
 from redqp.robots.model import KinematicState, RobotModel
 from redqp.trajectories.base import TrajectorySample
 
@@ -85,17 +85,7 @@ class PseudoinverseResolver(Resolver):
 
     def __init__(self, robot: RobotModel, gain: ArrayLike = 35.0, alpha: float = 0.0, cost: Cost | None = None) -> None:
         super().__init__(robot)
-        self.gain = positive_gain(gain, robot.m, "outer-loop gain K")
-        self.alpha = finite_scalar(alpha, "alpha")
-        if self.alpha != 0.0 and cost is None:
-            raise InputError(f"alpha = {self.alpha} needs a secondary cost; give cost=... or alpha=0")
-        self.cost = cost
-
-    def secondary_velocity(self, q: FloatArray) -> FloatArray:
-        """``q̇₀ = α ∇H(q)`` [rad/s] (n,), zero without a cost."""
-        if self.cost is None or self.alpha == 0.0:
-            return np.zeros(self.robot.n)
-        return self.alpha * self.cost.gradient(self.robot, q)
+        self._set_task_law(gain, alpha, cost)
 
     def _pinv(self, jacobian: FloatArray) -> FloatArray:
         return right_pseudoinverse(jacobian)

@@ -8,6 +8,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from redqp.errors import InputError
+from redqp.numerics import finite_scalar
 from redqp.trajectories.base import FloatArray, Trajectory, TrajectorySample
 
 
@@ -23,18 +24,8 @@ def _vector(value: ArrayLike, what: str, size: int | None = None) -> FloatArray:
     return arr
 
 
-def _finite(value: float, what: str) -> float:
-    try:
-        out = float(value)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"{what} must be a number, got {value!r}") from exc
-    if not np.isfinite(out):
-        raise InputError(f"{what} must be finite, got {value}")
-    return out
-
-
 def _positive(value: float, what: str) -> float:
-    out = _finite(value, what)
+    out = finite_scalar(value, what)
     if out <= 0:
         raise InputError(f"{what} must be finite and > 0, got {value}")
     return out
@@ -79,8 +70,8 @@ class Circle(Trajectory):
         self.center = _vector(center, "circle centre")
         self.radius = _positive(radius, "circle radius")
         self.period = _positive(period, "circle period")
-        self.start_angle = _finite(start_angle, "circle start angle")
-        self.start_time = _finite(start_time, "circle start time")
+        self.start_angle = finite_scalar(start_angle, "circle start angle")
+        self.start_time = finite_scalar(start_time, "circle start time")
         d = self.center.size
         if axes is None:
             if d < 2:
@@ -134,7 +125,7 @@ class Line(Trajectory):
         self.start = _vector(start, "line start")
         self.end = _vector(end, "line end", self.start.size)
         self.duration = _positive(duration, "line duration")
-        self.start_time = _finite(start_time, "line start time")
+        self.start_time = finite_scalar(start_time, "line start time")
         if time_law not in self.TIME_LAWS:
             raise InputError(f"unknown time law {time_law!r}; allowed: {list(self.TIME_LAWS)}")
         self.time_law = time_law

@@ -298,6 +298,22 @@ class AccelerationLimit(Limit):
         return f"AccelerationLimit(amax={_fmt(self.amax)}, period={self.period})"
 
 
+def _checked_state(n: int, q: ArrayLike, qd: ArrayLike, dt: float) -> tuple[FloatArray, FloatArray, float]:
+    """``q``, ``q̇`` as float arrays of shape (n,) and a positive finite ``dt``, or InputError.
+
+    The common case (float64 arrays, a float period) costs three type tests.
+    """
+    if type(q) is not np.ndarray or q.dtype != np.float64:
+        q = np.asarray(q, dtype=float)
+    if type(qd) is not np.ndarray or qd.dtype != np.float64:
+        qd = np.asarray(qd, dtype=float)
+    if q.shape != (n,) or qd.shape != (n,):
+        raise InputError(f"q and qd must have shape ({n},), got {q.shape} and {qd.shape}")
+    if not (type(dt) is float and 0.0 < dt < math.inf):
+        dt = _positive_scalar(dt, "control period dt")
+    return q, qd, dt
+
+
 class LimitSet:
     """An ordered collection of limits, intersected into one :class:`Bounds` (module docstring).
 
@@ -324,14 +340,7 @@ class LimitSet:
         shapes and a non-positive ``dt`` raise :class:`InputError`.
         """
         n = robot.n
-        if type(q) is not np.ndarray or q.dtype != np.float64:
-            q = np.asarray(q, dtype=float)
-        if type(qd) is not np.ndarray or qd.dtype != np.float64:
-            qd = np.asarray(qd, dtype=float)
-        if q.shape != (n,) or qd.shape != (n,):
-            raise InputError(f"q and qd must have shape ({n},), got {q.shape} and {qd.shape}")
-        if not (type(dt) is float and 0.0 < dt < math.inf):
-            dt = _positive_scalar(dt, "control period dt")
+        q, qd, dt = _checked_state(n, q, qd, dt)
         lb: FloatArray | None = None
         ub: FloatArray | None = None
         rows: list[FloatArray] = []
@@ -381,14 +390,7 @@ class LimitSet:
         :meth:`evaluate` instead.
         """
         n = robot.n
-        if type(q) is not np.ndarray or q.dtype != np.float64:
-            q = np.asarray(q, dtype=float)
-        if type(qd) is not np.ndarray or qd.dtype != np.float64:
-            qd = np.asarray(qd, dtype=float)
-        if q.shape != (n,) or qd.shape != (n,):
-            raise InputError(f"q and qd must have shape ({n},), got {q.shape} and {qd.shape}")
-        if not (type(dt) is float and 0.0 < dt < math.inf):
-            dt = _positive_scalar(dt, "control period dt")
+        q, qd, dt = _checked_state(n, q, qd, dt)
         limits = self.limits
         if not limits:
             lb[:] = -np.inf

@@ -13,7 +13,7 @@ from numpy.typing import ArrayLike
 from redqp.costs.base import Cost
 from redqp.errors import InputError, SolverError
 from redqp.resolvers.base import OuterStep, Resolver
-from redqp.resolvers.gains import finite_scalar, positive_gain
+from redqp.resolvers.gains import positive_gain
 from redqp.resolvers.pseudoinverse import task_velocity
 from redqp.resolvers.qp.assembly import Assembler, assembler_for
 from redqp.resolvers.qp.formulations import (
@@ -173,11 +173,7 @@ class QPResolver(Resolver):
         # isinstance against a runtime-checkable Protocol costs ~10 µs: decide once
         self._staged = isinstance(self.formulation, StagedFormulation)
         self.method = self.formulation.name  # type: ignore[misc]  # per-instance method name
-        self.gain = positive_gain(gain, robot.m, "outer-loop gain K")
-        self.alpha = finite_scalar(alpha, "alpha")
-        if self.alpha != 0.0 and cost is None:
-            raise InputError(f"alpha = {self.alpha} needs a secondary cost; give cost=... or alpha=0")
-        self.cost = cost
+        self._set_task_law(gain, alpha, cost)
         self.limits = as_limit_set(limits)
         self.dt = float(positive_gain(dt, 1, "control period dt")[0])
         self.solver: QPSolver = as_solver(solver, dict(solver_settings) if solver_settings else None)
@@ -211,12 +207,6 @@ class QPResolver(Resolver):
             plan = self._plan = (self.formulation, self.weights, assembler)
             self._workspaces.clear()
         return plan[2]
-
-    def secondary_velocity(self, q: FloatArray) -> FloatArray:
-        """``s = α ∇H(q)`` [rad/s] (n,), zero without a cost."""
-        if self.cost is None or self.alpha == 0.0:
-            return np.zeros(self.robot.n)
-        return self.alpha * self.cost.gradient(self.robot, q)
 
     def inputs(self, state: KinematicState, ref: TrajectorySample, qd: FloatArray) -> QPInputs:
         """The formulation inputs at this step (task command, secondary velocity, limits)."""
