@@ -1,6 +1,6 @@
 """The two-loop controller on the MuJoCo plant: tracking and the paper's four claims.
 
-Runs use the reconstructed parameters of the paper's arm (RECONSTRUCTION.md §3–4). Claims are
+Runs use the reconstructed parameters of the paper's arm (docs/reconstruction.md). Claims are
 asserted as inequalities with stated margins, not as copied numbers.
 """
 

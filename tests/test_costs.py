@@ -32,7 +32,7 @@ from redqp.robots import (
 
 # -- robots -------------------------------------------------------------------------------------
 
-PAPER = PaperArmParameters()  # the reconstructed parameters, RECONSTRUCTION.md §3
+PAPER = PaperArmParameters()  # the reconstructed parameters, docs/reconstruction.md
 L_PAPER = PAPER.l1
 
 # A 7-dof chain with offset joints, a tilted axis and rotated body frames: geometry the regular
@@ -152,7 +152,7 @@ def test_gradient_matches_central_differences(make_cost: Callable[[], Cost], rob
 
 
 def test_closed_form_manipulability_gradient_matches_central_differences() -> None:
-    """The Cauchy–Binet closed form of §1 has the right derivatives."""
+    """The Cauchy–Binet closed form of docs/reconstruction.md §1 has the right derivatives."""
     robot = paper_arm()
     cost = PlanarManipulability3([L_PAPER] * 3)
     for q in random_states(robot, seed=1):
@@ -253,7 +253,7 @@ def test_joint_limit_distance_needs_finite_robot_ranges() -> None:
 
 
 def test_potential_energy_matches_reconstructed_formula() -> None:
-    """U(q) = g0 (β1 s1 + β2 s12 + β3 s123) and g = ∇U as printed in RECONSTRUCTION.md §3."""
+    """U(q) = g0 (β1 s1 + β2 s12 + β3 s123) and g = ∇U as printed in docs/reconstruction.md."""
     robot = paper_arm()
     p = PAPER
     b1, b2, b3 = p.m1 * p.lc1 + (p.m2 + p.m3) * p.l1, p.m2 * p.lc2 + p.m3 * p.l2, p.m3 * p.lc3
@@ -327,7 +327,7 @@ def test_manipulability_gradient_is_the_trace_formula(robot: RobotModel) -> None
 
 
 def test_closed_form_manipulability_equals_general() -> None:
-    """The Cauchy–Binet formulas of §1 agree with the SVD/∂J evaluation on the paper's arm."""
+    """The Cauchy–Binet formulas of docs/reconstruction.md §1 agree with the SVD/∂J evaluation (paper arm)."""
     robot = paper_arm()
     general, closed = Manipulability(), PlanarManipulability3([L_PAPER] * 3)
     for q in random_states(robot, seed=9):

@@ -1,6 +1,6 @@
-# The paper comparison (issue 4): Soto & Campa's three experiments, plus a tightened joint limit,
-# under four outer loops and the paper's α values, all on the reconstructed parameters of
-# shared/paper/RECONSTRUCTION.md. Regenerate with `make demo`:
+# The paper comparison: Soto & Campa's three experiments, plus a tightened joint limit, under
+# four outer loops and the paper's α values, all on the reconstructed parameters of
+# docs/reconstruction.md. Regenerate with `make demo`:
 #   redqp run comparisons/paper/comparison.yaml --out comparisons/paper --jobs 2
 name: paper
 description: >-

@@ -1,4 +1,4 @@
-# The robustness comparison (issue 6): the paper's joint-limit experiment under model errors and
+# The robustness comparison: the paper's joint-limit experiment under model errors and
 # disturbances, five outer loops, Monte Carlo over seeds where something is random. Regenerate with
 # `make robustness`:
 #   redqp run comparisons/robustness/comparison.yaml --out comparisons/robustness --jobs 2

@@ -206,7 +206,7 @@ def _obstacles(doc: dict[str, Any]) -> list[str]:
             f"`mj_step`. Measured inside the step [µs]: {parts}. Every stage but `mj_step` is Python driving "
             "numpy, MuJoCo and the QP backend through a handful of calls of 0.3–1 µs each; the outer loop "
             f"alone is over that budget (its stages [µs]: {qp_parts}). What is left is interpreter "
-            "overhead, not arithmetic: PEERS.md's lean numpy step (no validation, no limits object, no "
+            "overhead, not arithmetic: docs/peers.md's lean numpy step (no validation, no limits object, no "
             "trace) is ~18 µs on the paper arm, a compiled step 4–8 µs; 10 × `mj_step` needs the latter."
         )
     if not met.get("qp_over_pinv_outer", True):

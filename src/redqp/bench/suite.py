@@ -430,7 +430,7 @@ def _realtime(opts: BenchOptions) -> dict[str, Any]:
 
 @dataclass(frozen=True)
 class Target:
-    """One target of issue 5: ``ratio`` must be ``≤ bound`` (or ``≥`` when ``at_least``)."""
+    """One performance target: ``ratio`` must be ``≤ bound`` (or ``≥`` when ``at_least``)."""
 
     name: str
     description: str

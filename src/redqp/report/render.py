@@ -39,7 +39,7 @@ COST_DIRECTION: dict[str, str] = {
 LIMIT_TOLERANCE_DEG = 0.1
 _STORE_COLUMNS = set(COLUMNS)
 RECONSTRUCTED = (
-    "The paper's experiments run on reconstructed parameters (`shared/paper/RECONSTRUCTION.md`): the "
+    "The paper's experiments run on reconstructed parameters (`docs/reconstruction.md`): the "
     "arm's dynamic parameters, joint ranges and torque limits, the circles and the initial configurations are "
     "reconstructions; the gains and α values are the paper's. Every number below is measured on the MuJoCo plant "
     "on those parameters."

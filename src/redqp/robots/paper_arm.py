@@ -3,7 +3,7 @@
 The arm moves in the vertical xy plane (y up, gravity along −y), joint 1 at the world origin,
 angles measured from +x counter-clockwise, so ``q = [270°, 0, 0]`` hangs it straight down.
 The closed-form model (:class:`AnalyticPaperArm`) implements eqs. (14)–(16) and the dynamics of
-``RECONSTRUCTION.md`` §3; the MJCF (:func:`paper_arm_xml`) is built from the same parameters, so
+``docs/reconstruction.md``; the MJCF (:func:`paper_arm_xml`) is built from the same parameters, so
 the two agree to round-off.
 """
 
@@ -27,7 +27,7 @@ _REACH_TOLERANCE = 1e-12
 class PaperArmParameters:
     """Dynamic parameters of the paper's arm. RECONSTRUCTED: Table 1 of the paper is lost.
 
-    The defaults are the reconstruction of ``RECONSTRUCTION.md`` §3, not the paper's values:
+    The defaults are the reconstruction of ``docs/reconstruction.md``, not the paper's values:
     equal links of 0.3134 m reproduce the paper's start point ``f([270°, 175°, 0°]) =
     (0.0546, 0.3110)`` m; masses, centres of mass and inertias are estimates for aluminium links
     carrying the next motor; torque limits are the rated peaks of the DM1200A, DM1030B and

@@ -1,6 +1,6 @@
 """The solver layer: validate a QP, solve it with a pluggable backend, check the answer.
 
-The backends are not trusted (``PEERS.md``, backend hazards): piqp crashes on wrong shapes, daqp
+The backends are not trusted (``docs/peers.md``, backend hazards): piqp crashes on wrong shapes, daqp
 and quadprog return NaN for NaN input, interior-point and ADMM backends return constraint-
 violating iterates on infeasible problems, and :mod:`qpsolvers` checks none of this. Hence
 :func:`validate_problem` runs before every solve and :func:`check_solution` after, both raising
@@ -68,7 +68,7 @@ DEFAULT_SETTINGS: dict[str, dict[str, Any]] = {
 #: Backends whose :mod:`qpsolvers` wrapper uses ``initvals`` (others ignore or warn about it).
 WARM_START_BACKENDS = frozenset({"osqp", "proxqp", "daqp"})
 
-#: Order in which :func:`default_backend` picks an installed backend (fastest first, PEERS.md).
+#: Order in which :func:`default_backend` picks an installed backend (fastest first, docs/peers.md).
 BACKEND_PREFERENCE = ("daqp", "quadprog", "piqp", "proxqp", "osqp", "clarabel", "highs")
 
 
