@@ -21,7 +21,7 @@ from redqp.config.schema import RunConfig
 from redqp.results.store import COLUMNS, ResultsStore
 from redqp.simulation.trace import Trace
 
-CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+CONFIGS = Path(__file__).resolve().parents[1] / "src" / "redqp" / "experiments"
 REQUIRED = [
     *("run", "experiment", "method", "solver", "alpha", "status", "rms_error", "max_error", "final_error"),
     *("cost_initial", "cost_final", "max_limit_violation", "saturation_fraction", "solver_failures"),

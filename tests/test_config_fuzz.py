@@ -32,7 +32,7 @@ from redqp.config.schema import RunConfig
 from redqp.errors import ConfigError
 from redqp.results.execute import preflight
 
-CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+CONFIGS = Path(__file__).resolve().parents[1] / "src" / "redqp" / "experiments"
 VALID = yaml.safe_load((CONFIGS / "paper_joint_limits.yaml").read_text()) | {"duration": 2.0}
 FUZZ = settings(
     max_examples=int(os.environ.get("REDQP_FUZZ_EXAMPLES", "150")),

@@ -33,7 +33,7 @@ from redqp.simulation.runner import simulate
 from redqp.simulation.trace import Trace
 from redqp.trajectories import Circle, Line, TrajectorySample
 
-CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+CONFIGS = Path(__file__).resolve().parents[1] / "src" / "redqp" / "experiments"
 JOINT_LIMITS = yaml.safe_load((CONFIGS / "paper_joint_limits.yaml").read_text())
 Q0 = np.radians([355.7, 13.8, 125.5])
 CIRCLE = Circle([0.30, 0.25], 0.10, 10.0)

@@ -24,7 +24,7 @@ import pytest
 from redqp.cli import main
 from redqp.simulation.trace import Trace
 
-CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+CONFIGS = Path(__file__).resolve().parents[1] / "src" / "redqp" / "experiments"
 ALPHAS = (0, -3, -6, -9, -12, -15, -18, -21)
 DURATION = 3.0
 STEPS = round(DURATION / 1e-3)

@@ -22,7 +22,7 @@ from redqp.report.montecarlo import (
 from redqp.report.montecarlo import _pairs as pairs_of
 from redqp.results.store import COLUMNS
 
-CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+CONFIGS = Path(__file__).resolve().parents[1] / "src" / "redqp" / "experiments"
 
 
 def test_t_quantiles_match_scipy() -> None:

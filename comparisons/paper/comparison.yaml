@@ -1,6 +1,7 @@
 # The paper comparison: Soto & Campa's three experiments, plus a tightened joint limit, under
 # four outer loops and the paper's α values, all on the reconstructed parameters of
-# docs/reconstruction.md. Regenerate with `make demo`:
+# docs/reconstruction.md. The experiments are the run configs packaged with redqp (the files
+# redqp.experiments.paper_run loads). Regenerate with `make demo`:
 #   redqp run comparisons/paper/comparison.yaml --out comparisons/paper --jobs 2
 name: paper
 description: >-
@@ -9,18 +10,18 @@ description: >-
   mink, for the paper's α values. Parameters the paper does not give are reconstructed.
 experiments:
   joint_limits:
-    config: ../../configs/paper_joint_limits.yaml
+    config: ../../src/redqp/experiments/paper_joint_limits.yaml
     grid: {outer.alpha: [0, -20]}
   potential_energy:
-    config: ../../configs/paper_potential_energy.yaml
+    config: ../../src/redqp/experiments/paper_potential_energy.yaml
     grid: {outer.alpha: [0, -0.32, 0.32]}
   manipulability:
-    config: ../../configs/paper_manipulability.yaml
+    config: ../../src/redqp/experiments/paper_manipulability.yaml
     grid: {outer.alpha: [0, 45]}
   joint_limits_tight:
     # The joint-limit experiment with joint 3's upper limit lowered from 150° to 140°: with α = 0
     # the pseudoinverse drives q3 to about 153° on the plant, beyond the new limit.
-    config: ../../configs/paper_joint_limits.yaml
+    config: ../../src/redqp/experiments/paper_joint_limits.yaml
     set: {robot.limits_deg: {q3: [-150, 140]}}
     grid: {outer.alpha: [0, -20]}
 grid:

@@ -19,44 +19,44 @@ base:
   duration: 10.0
 experiments:
   nominal:
-    config: ../../configs/paper_joint_limits.yaml
+    config: ../../src/redqp/experiments/paper_joint_limits.yaml
   # The inner loop's model with each body's mass, principal inertia and centre-of-mass offset
   # scaled by 1 + e·u, u ~ U(−1, 1) drawn per body and parameter from the seed.
   model_10:
-    config: ../../configs/paper_joint_limits.yaml
+    config: ../../src/redqp/experiments/paper_joint_limits.yaml
     set: {inner.model: perturbed, inner.perturbation: {mass: 0.1, inertia: 0.1, com: 0.1, random: true}}
     grid: {seed: [0, 1, 2, 3, 4, 5, 6, 7]}
   model_20:
-    config: ../../configs/paper_joint_limits.yaml
+    config: ../../src/redqp/experiments/paper_joint_limits.yaml
     set: {inner.model: perturbed, inner.perturbation: {mass: 0.2, inertia: 0.2, com: 0.2, random: true}}
     grid: {seed: [0, 1, 2, 3, 4, 5, 6, 7]}
   # Friction in the plant only (the inner loop's model has none): about 1 % (viscous, per rad/s)
   # and 2 % (Coulomb) of each motor's rated torque (200, 30, 4 N m).
   viscous:
-    config: ../../configs/paper_joint_limits.yaml
+    config: ../../src/redqp/experiments/paper_joint_limits.yaml
     set: {plant.friction.viscous: [2.0, 0.3, 0.04]}
   coulomb:
-    config: ../../configs/paper_joint_limits.yaml
+    config: ../../src/redqp/experiments/paper_joint_limits.yaml
     set: {plant.friction.coulomb: [4.0, 0.6, 0.08]}
   # What the controllers measure: a 12-bit encoder (4096 counts per turn); white noise of 0.01°
   # on positions and 0.5 °/s on velocities; the measurement one control period (1 ms) late.
   quantisation:
-    config: ../../configs/paper_joint_limits.yaml
+    config: ../../src/redqp/experiments/paper_joint_limits.yaml
     set: {plant.sensor.resolution_deg: 0.088}
   noise:
-    config: ../../configs/paper_joint_limits.yaml
+    config: ../../src/redqp/experiments/paper_joint_limits.yaml
     set: {plant.sensor.position_noise_deg: 0.01, plant.sensor.velocity_noise_deg: 0.5}
     grid: {seed: [0, 1, 2, 3, 4, 5, 6, 7]}
   delay:
-    config: ../../configs/paper_joint_limits.yaml
+    config: ../../src/redqp/experiments/paper_joint_limits.yaml
     set: {plant.sensor.delay_steps: 1}
   # Motor torque limits below the nominal runs' peaks (40.4, 9.5, 0.59 N m at α = 0): mild, the
   # peaks are clipped; tight, joints 1 and 2 cannot follow the circle's demand.
   torque_limits:
-    config: ../../configs/paper_joint_limits.yaml
+    config: ../../src/redqp/experiments/paper_joint_limits.yaml
     set: {plant.torque_limits: [34.0, 7.5, 0.6]}
   torque_limits_tight:
-    config: ../../configs/paper_joint_limits.yaml
+    config: ../../src/redqp/experiments/paper_joint_limits.yaml
     set: {plant.torque_limits: [33.0, 7.0, 0.6]}
 grid:
   outer.method: [pseudoinverse, damped_pseudoinverse, qp, qp_soft, mink]

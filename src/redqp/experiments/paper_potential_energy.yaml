@@ -1,11 +1,12 @@
 # Soto & Campa, §5, cost (5): move the arm's potential energy with the sign of α.
-# [PAPER] values are the paper's; [RECON] values are reconstructed (shared/paper/RECONSTRUCTION.md §4),
-# the paper's circle and Table 1 being lost. Mirrors redqp.experiments.paper.PAPER_EXPERIMENTS.
+# The one definition of this experiment: redqp.experiments.paper_run loads this file, and the
+# comparisons in comparisons/ refer to it. [PAPER] marks the paper's values, [RECON] the
+# reconstructed ones (the paper's circle and Table 1 are lost): see docs/reconstruction.md.
 name: potential_energy
 experiment: potential_energy
 robot:
-  builtin: paper_arm              # 3-dof direct-drive planar arm; parameters [RECON] (§3)
-trajectory:                       # [RECON] centre, radius and start angle; the period is the paper's
+  builtin: paper_arm              # 3-dof direct-drive planar arm; parameters [RECON]
+trajectory:                       # [RECON] the whole circle: the paper's definition is lost
   type: circle
   center: [0.35, -0.30]           # [m]
   radius: 0.10                    # [m]
@@ -21,4 +22,4 @@ outer:
 inner:
   kv: [16.0, 16.0, 20.0]          # [PAPER] inner-loop gains Kv [1/s]
 control_period: 0.001             # [PAPER] both loops at 1 ms
-duration: 20.0                    # [PAPER] two periods of the circle [s]
+duration: 20.0                    # [RECON] two turns of the circle [s]

@@ -1,14 +1,15 @@
 # Soto & Campa, §5, cost (6): raise the manipulability along a straight line.
-# [PAPER] values are the paper's; [RECON] values are reconstructed (shared/paper/RECONSTRUCTION.md §4).
-# Mirrors redqp.experiments.paper.PAPER_EXPERIMENTS.
+# The one definition of this experiment: redqp.experiments.paper_run loads this file, and the
+# comparisons in comparisons/ refer to it. [PAPER] marks the paper's values, [RECON] the
+# reconstructed ones (the arm's parameters; Table 1 is lost): see docs/reconstruction.md.
 name: manipulability
 experiment: manipulability
 robot:
-  builtin: paper_arm              # 3-dof direct-drive planar arm; parameters [RECON] (§3)
+  builtin: paper_arm              # 3-dof direct-drive planar arm; parameters [RECON]
 trajectory:
   type: line
   start: initial                  # starts at f(q0) = (0.0546, 0.3110) m [PAPER, transposed to our axes]
-  end: [-0.2, 0.311]              # [PAPER] the paper's (0.311, −0.2), transposed as in RECONSTRUCTION.md §4
+  end: [-0.2, 0.311]              # [PAPER] the paper's (0.311, −0.2), transposed (docs/reconstruction.md)
   duration: 20.0                  # [PAPER] constant speed over 20 s
   time_law: constant
 initial:
