@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from redqp.config.build import run
 from redqp.config.comparison import load_plan
 from redqp.config.loader import load_run_config
 from redqp.config.schema import RunConfig
@@ -20,7 +21,7 @@ from redqp.robots import PaperArmParameters
 ROOT = Path(__file__).resolve().parents[1]
 
 #: The tightened range of the comparison's `joint_limits_tight` experiment [deg].
-TIGHT = {"q3": (-150.0, 140.0)}
+TIGHT = {"q3": (-150.0, 130.0)}
 
 
 def _unnamed(config: RunConfig) -> RunConfig:
@@ -103,3 +104,20 @@ def test_paper_comparison_covers_the_paper() -> None:
         assert run_.config.robot.limits_deg == tight
         same = run_.config.model_copy(update={"name": base.name, "experiment": base.experiment, "robot": base.robot})
         assert same.model_copy(update={"outer": base.outer}) == base
+
+
+@pytest.mark.slow
+def test_the_tightened_joint_binds_under_the_qp() -> None:
+    """joint_limits_tight, α = 0: eq. (10) takes q3 past 130°; under `qp` q3 sits at 130° in both turns."""
+    data = paper_run("joint_limits", 0.0, "qp", limits=[{"type": "position"}]).model_dump()
+    data["robot"]["limits_deg"] = TIGHT
+    trace = run(RunConfig.model_validate(data))
+    q3 = np.degrees(trace["q"][:, 2])
+    at_bound = np.abs(q3 - TIGHT["q3"][1]) < 0.01
+    assert q3.max() <= TIGHT["q3"][1] + 1e-3
+    for first, last in ((0.0, 10.0), (10.0, 20.0)):  # each turn of the circle
+        turn = (trace["t"] >= first) & (trace["t"] < last)
+        assert at_bound[turn].sum() > 500  # more than 0.5 s at the bound
+    pinv_data = {**data, "outer": {**data["outer"], "method": "pseudoinverse", "limits": []}}
+    pinv = run(RunConfig.model_validate(pinv_data))
+    assert np.degrees(pinv["q"][:, 2]).max() > TIGHT["q3"][1] + 20.0

@@ -12,7 +12,7 @@ from redqp.experiments.paper import paper_run
 pytestmark = pytest.mark.slow
 
 #: Joint 3's tightened range in the paper comparison's tightened-limit case [deg].
-TIGHT_Q3_DEG = (-150.0, 140.0)
+TIGHT_Q3_DEG = (-150.0, 130.0)
 
 
 def _tight(method: str, limits_deg: dict, duration: float = 20.0, **outer) -> RunConfig:

@@ -19,10 +19,14 @@ experiments:
     config: ../../src/redqp/experiments/paper_manipulability.yaml
     grid: {outer.alpha: [0, 45]}
   joint_limits_tight:
-    # The joint-limit experiment with joint 3's upper limit lowered from 150° to 140°: with α = 0
-    # the pseudoinverse drives q3 to about 153° on the plant, beyond the new limit.
+    # The joint-limit experiment with joint 3's upper limit lowered from 150° to 130°. With α = 0
+    # the pseudoinverse drives q3 to 153.1° (and q1 to 375.8°) on the plant. Under `qp`, `qp_soft`
+    # and mink the tightened joint binds: q3 sits at 130° from 5.6 s to 6.8 s and from 16.0 s to
+    # 16.8 s of tracking (once per turn of the circle); before that q1 sits at its 360° bound
+    # from 0.7 s to 3.8 s. With α = −20 q3 falls from its start, 125.5°, and nothing binds.
+    # (At 140°, the old value, q1's bound held the arm and q3 never exceeded 134.2°.)
     config: ../../src/redqp/experiments/paper_joint_limits.yaml
-    set: {robot.limits_deg: {q3: [-150, 140]}}
+    set: {robot.limits_deg: {q3: [-150, 130]}}
     grid: {outer.alpha: [0, -20]}
 grid:
   outer.method: [pseudoinverse, qp, qp_soft, mink]
