@@ -7,9 +7,9 @@ A comparison file looks like this (every key but ``experiments``/``runs`` is opt
     base:                              # settings applied to every run
       duration: 20.0
     experiments:
-      joint_limits: ../../configs/paper_joint_limits.yaml     # a run config file, or
+      joint_limits: ../../src/redqp/experiments/paper_joint_limits.yaml  # a run config file, or
       joint_limits_tight:
-        config: ../../configs/paper_joint_limits.yaml         # ... a file plus settings
+        config: ../../src/redqp/experiments/paper_joint_limits.yaml  # ... a file plus settings
         set: {robot.limits_deg: {q3: [-150, 140]}}
         grid: {outer.alpha: [0, -20]}                         # swept in this experiment only
       inline:
@@ -21,7 +21,7 @@ A comparison file looks like this (every key but ``experiments``/``runs`` is opt
         set: {outer.limits: [{type: position}]}
     runs:                              # single runs, outside every grid
       - name: extra/damped
-        config: ../../configs/paper_joint_limits.yaml
+        config: ../../src/redqp/experiments/paper_joint_limits.yaml
         set: {outer.method: damped_pseudoinverse}
 
 Settings are nested mappings or dotted key paths (``outer.alpha``); they are merged in this order,
