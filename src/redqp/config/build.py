@@ -30,7 +30,7 @@ from redqp.robots.model import RobotModel
 from redqp.robots.paper_arm import AnalyticPaperArm, PaperArmParameters
 from redqp.robots.registry import builtin_robot
 from redqp.robots.taskspace import task_space_from_name
-from redqp.simulation.plant import Plant, joint_actuators
+from redqp.simulation.plant import Plant
 from redqp.simulation.runner import ApproachPhase, simulate
 from redqp.simulation.sensors import JointSensor
 from redqp.simulation.trace import Trace
@@ -110,20 +110,31 @@ def _per_joint(value: float | list[float], robot: RobotModel, key: str) -> Float
     return arr
 
 
-def _plant_model(config: RunConfig, robot: RobotModel) -> RobotModel:
-    """A separate copy of the model for the plant, with friction and torque limits applied."""
+def _plant(config: RunConfig, robot: RobotModel) -> Plant:
+    """The plant on a separate copy of the model: the file's physics plus ``plant.friction``.
+
+    ``plant.friction`` adds to the file's joint ``damping`` and ``frictionloss``; the timestep is
+    the file's unless ``plant.timestep`` is given, and ``control_period`` must be a whole multiple
+    of it.
+    """
     model = copy.deepcopy(robot.mj_model)
     pc = config.plant
     dofs = robot.dof_adr
-    model.dof_damping[dofs] = _per_joint(pc.friction.viscous, robot, "plant.friction.viscous")
-    model.dof_frictionloss[dofs] = _per_joint(pc.friction.coulomb, robot, "plant.friction.coulomb")
-    if pc.torque_limits is not None:
-        if len(pc.torque_limits) != robot.n:
-            raise InputError(f"plant.torque_limits must have {robot.n} entries, got {len(pc.torque_limits)}")
-        limits = np.asarray(pc.torque_limits)
-        model.actuator_ctrlrange[joint_actuators(robot)] = np.column_stack([-limits, limits])
-        model.actuator_ctrllimited[joint_actuators(robot)] = 1
-    return RobotModel(model, robot.site, robot.task, robot.joint_names, robot.name)
+    model.dof_damping[dofs] += _per_joint(pc.friction.viscous, robot, "plant.friction.viscous")
+    model.dof_frictionloss[dofs] += _per_joint(pc.friction.coulomb, robot, "plant.friction.coulomb")
+    if pc.torque_limits is not None and len(pc.torque_limits) != robot.n:
+        raise InputError(f"plant.torque_limits must have {robot.n} entries, got {len(pc.torque_limits)}")
+    plant_robot = RobotModel(model, robot.site, robot.task, robot.joint_names, robot.name)
+    plant = Plant(plant_robot, pc.timestep, pc.saturate, pc.torque_limits)
+    ratio = config.control_period / plant.timestep
+    if pc.timestep is None and (abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1):
+        # (a given plant.timestep is checked with the config, before anything is built)
+        raise InputError(
+            f"control_period: {config.control_period:g} s is not a whole multiple of the plant timestep "
+            f"({plant.timestep:g} s, the MJCF's <option timestep>, since plant.timestep is not set); "
+            "allowed: a whole multiple of it, or set plant.timestep"
+        )
+    return plant
 
 
 def _dynamics(config: RunConfig, robot: RobotModel) -> DynamicsSource:
@@ -260,7 +271,7 @@ def build(config: RunConfig, base_dir: Path | None = None) -> RunSetup:
         base_dir: Directory relative MJCF paths are resolved against (the config file's).
     """
     robot = _robot(config, base_dir)
-    plant = Plant(_plant_model(config, robot), config.plant.timestep, config.plant.saturate)
+    plant = _plant(config, robot)
     q_given = None if config.initial.q_deg is None else robot.check_q(np.radians(config.initial.q_deg), "initial.q_deg")
     try:
         trajectory = _trajectory(config, robot, q_given)
@@ -271,7 +282,9 @@ def build(config: RunConfig, base_dir: Path | None = None) -> RunSetup:
     cost = None if config.outer.cost is None else cost_from_name(config.outer.cost, robot)
     resolver = _resolver(config, robot, cost)
     kv = positive_gain(config.inner.kv, robot.n, "inner.kv")
-    inner = ModelBasedVelocityController(_dynamics(config, robot), robot.n, kv, config.control_period)
+    inner = ModelBasedVelocityController(
+        _dynamics(config, robot), robot.n, kv, config.control_period, passive=config.inner.passive
+    )
     approach = None
     if config.approach.enabled:
         ac = config.approach
@@ -302,7 +315,8 @@ def run(config: RunConfig, base_dir: Path | None = None) -> Trace:
             "config": config.model_dump(mode="json"),
             "lower": setup.robot.lower.tolist(),
             "upper": setup.robot.upper.tolist(),
-            "torque_limits": setup.plant.robot.torque_limits.tolist(),
+            "torque_limits": setup.plant.torque_limits.tolist(),
+            "drive": [drive.as_record() for drive in setup.plant.drive],
             "joint_names": list(setup.robot.joint_names),
             "cost_unit": "" if setup.cost is None else setup.cost.unit,
         }

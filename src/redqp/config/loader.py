@@ -522,8 +522,8 @@ def check_run(config: RunConfig) -> Problem | None:
             f"{config.transient:g} s is not shorter than duration ({config.duration:g} s)",
             "0 <= transient < duration",
         )
-    ratio = config.control_period / config.plant.timestep
-    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+    ratio = 1.0 if config.plant.timestep is None else config.control_period / config.plant.timestep
+    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:  # the MJCF's timestep is checked at build
         return Problem(
             ("control_period",),
             f"{config.control_period:g} s is not a whole multiple of plant.timestep ({config.plant.timestep:g} s)",

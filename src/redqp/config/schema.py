@@ -52,10 +52,14 @@ class RobotConfig(_Strict):
 
 
 class FrictionConfig(_Strict):
-    """Joint friction in the plant only (the controller's model never has it)."""
+    """Joint friction added in the plant only, on top of the MJCF's (the controller's model never has it)."""
 
-    viscous: NonNegativeOrList = Field(0.0, description="viscous coefficient [N m s/rad], one or one per joint")
-    coulomb: NonNegativeOrList = Field(0.0, description="Coulomb (dry) friction torque [N m], one or one per joint")
+    viscous: NonNegativeOrList = Field(
+        0.0, description="viscous coefficient [N m s/rad] added to the MJCF's damping, one or one per joint"
+    )
+    coulomb: NonNegativeOrList = Field(
+        0.0, description="Coulomb (dry) friction torque [N m] added to the MJCF's frictionloss, one or one per joint"
+    )
 
 
 class SensorConfig(_Strict):
@@ -70,8 +74,8 @@ class SensorConfig(_Strict):
 class PlantConfig(_Strict):
     """The simulated arm."""
 
-    timestep: PositiveFloat = Field(1e-3, description="integration step [s]")
-    saturate: bool = Field(True, description="clip torques to the motors' ranges")
+    timestep: PositiveFloat | None = Field(None, description="integration step [s]; default: the MJCF's")
+    saturate: bool = Field(True, description="clip torques to the joints' torque ranges")
     torque_limits: list[PositiveFloat] | None = Field(None, description="override [N m] per joint")
     friction: FrictionConfig = FrictionConfig()
     sensor: SensorConfig = SensorConfig()
@@ -196,6 +200,9 @@ class InnerConfig(_Strict):
 
     kv: PositiveFloat | list[PositiveFloat] = Field(20.0, description="velocity gain [1/s]")
     model: Literal["analytic", "mujoco", "perturbed"] = Field("mujoco", description="source of M, C q̇ + g")
+    passive: bool = Field(
+        True, description="compensate the model's passive joint torques (damping, springs); false leaves them out"
+    )
     perturbation: PerturbationConfig = PerturbationConfig()
 
 

@@ -3,7 +3,8 @@
 A dynamics source is anything with ``mass_matrix(q)`` and ``bias(q, qd)``: the closed-form
 model of the paper's arm (:class:`redqp.robots.paper_arm.AnalyticPaperArm`), a MuJoCo model of
 the plant (:class:`redqp.robots.model.RobotModel`), or a MuJoCo model with perturbed parameters
-(:func:`perturbed_model`).
+(:func:`perturbed_model`). A source may also have ``passive_torque(q, qd)`` (the MuJoCo models:
+joint damping and springs), which the inner loop compensates.
 """
 
 from __future__ import annotations
@@ -47,7 +48,9 @@ def perturbed_model(
 
     For every body b ≥ 1: ``m_b ← s_m,b m_b``, ``I_b ← s_I,b I_b`` (principal inertia) and
     ``c_b ← s_c,b c_b`` (centre of mass in the body frame). Scales are scalars or arrays of one
-    entry per body (world excluded) and must be > 0. The plant is never modified.
+    entry per body (world excluded) and must be > 0. Everything else is the model's own, its
+    joints' damping and springs included (the passive torques the inner loop compensates). The
+    plant is never modified.
     """
     perturbed = copy.deepcopy(model)
     nb = model.nbody - 1

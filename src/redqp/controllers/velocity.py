@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -29,26 +30,43 @@ class InnerLoop(ABC):
 
 
 class ModelBasedVelocityController(InnerLoop):
-    r"""Eq. (11): computed-torque velocity tracking.
+    r"""Eq. (11): computed-torque velocity tracking, with the model's passive torques compensated.
 
     .. math::
-        \tau = M(q)\,[\dot v_d + K_v (v_d - \dot q)] + C(q, \dot q)\,\dot q + g(q)
+        \tau = M(q)\,[\dot v_d + K_v (v_d - \dot q)] + C(q, \dot q)\,\dot q + g(q) - \tau_p(q, \dot q)
+
+    ``τ_p`` are the passive joint torques of the dynamics source (``passive_torque(q, q̇)``,
+    MuJoCo's ``qfrc_passive``: ``−D q̇ − K (q − q_ref)`` for joint damping and springs, plus any
+    gravity compensation or fluid forces), so that the closed loop is the rigid-body one of
+    eq. (11) on an arm with damping and springs. Dry friction (``frictionloss``, a constraint in
+    MuJoCo) is not compensated. A source without passive terms (the analytic paper arm, a
+    MuJoCo model without damping or springs) costs nothing extra; ``passive=False`` leaves
+    ``τ_p`` out, for model-mismatch studies.
 
     ``v̇_d`` is the backward difference of the outer loop's output over the control period ``T``:
     ``v̇_d,k = (v_d,k − v_d,k−1)/T``, taken as 0 at the first call after :meth:`reset` (no
     previous command). With an exact model this gives ``d/dt ṽ = −K_v ṽ`` between samples.
 
     Args:
-        dynamics: Source of ``M(q)`` and ``C q̇ + g`` (analytic, MuJoCo, or perturbed MuJoCo).
+        dynamics: Source of ``M(q)``, ``C q̇ + g`` and, optionally, ``τ_p`` (analytic, MuJoCo,
+            or perturbed MuJoCo).
         n: Number of joints.
         kv: ``K_v``, scalar or (n,) [1/s].
         period: Control period ``T`` [s].
+        passive: Compensate the source's passive torques ``τ_p`` (read once, here: whether the
+            source has any).
     """
 
-    def __init__(self, dynamics: DynamicsSource, n: int, kv: ArrayLike, period: float = 1e-3) -> None:
+    def __init__(
+        self, dynamics: DynamicsSource, n: int, kv: ArrayLike, period: float = 1e-3, passive: bool = True
+    ) -> None:
         super().__init__(dynamics)
         self.kv = positive_gain(kv, n, "inner-loop gain Kv")
         self.period = float(positive_gain(period, 1, "control period")[0])
+        self.passive = passive
+        source_passive = getattr(dynamics, "passive_torque", None)
+        active = passive and source_passive is not None and getattr(dynamics, "has_passive_torque", True)
+        self._passive_torque: Callable[[FloatArray, FloatArray], FloatArray] | None = source_passive if active else None
         self._previous: FloatArray | None = None
 
     def reset(self) -> None:
@@ -66,13 +84,17 @@ class ModelBasedVelocityController(InnerLoop):
         A dynamics source with ``inverse_dynamics(q, q̇, q̈)`` (a MuJoCo
         :class:`~redqp.robots.model.RobotModel`: one Newton-Euler pass) computes
         ``M(q) q̈ + C(q, q̇) q̇ + g(q)`` with ``q̈`` the bracket of eq. (11) directly; any other
-        source through ``mass_matrix`` and ``bias``.
+        source through ``mass_matrix`` and ``bias``. ``τ_p(q, q̇)`` is then subtracted.
         """
         acc = self.desired_acceleration(v_d) + self.kv * (v_d - qd)
         inverse_dynamics = getattr(self.dynamics, "inverse_dynamics", None)
         if inverse_dynamics is not None:
-            return inverse_dynamics(q, qd, acc)
-        return self.dynamics.mass_matrix(q) @ acc + self.dynamics.bias(q, qd)
+            tau: FloatArray = inverse_dynamics(q, qd, acc)
+        else:
+            tau = self.dynamics.mass_matrix(q) @ acc + self.dynamics.bias(q, qd)
+        if self._passive_torque is not None:
+            tau -= self._passive_torque(q, qd)
+        return tau
 
 
 class PDGravityController(InnerLoop):

@@ -6,6 +6,7 @@ controller's model and the plant may differ (see :mod:`redqp.simulation.plant`).
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,9 +17,22 @@ from numpy.typing import NDArray
 
 from redqp.errors import InputError, ModelError
 from redqp.numerics import all_finite
+from redqp.robots.drive import joint_drives
 from redqp.robots.taskspace import TaskSpace
 
 FloatArray = NDArray[np.float64]
+
+#: Model arrays whose nonzero entries make passive springs (``_SPRING_FIELDS``) or dampers act.
+_SPRING_FIELDS = ("jnt_stiffness", "jnt_stiffnesspoly", "tendon_stiffness", "tendon_stiffnesspoly", "flex_stiffness")
+_DAMPER_FIELDS = (
+    "dof_damping",
+    "dof_dampingpoly",
+    "tendon_damping",
+    "tendon_dampingpoly",
+    "actuator_damping",
+    "actuator_dampingpoly",
+    "flex_damping",
+)
 
 
 @dataclass(frozen=True)
@@ -41,8 +55,8 @@ class RobotModel:
 
     Every degree of freedom of the MJCF model must be one of the named hinge joints, so that
     ``q`` (n,) is the whole configuration. Joint limits are read from the MJCF ``range``
-    attributes (whether or not the plant enforces them), torque limits from the ``ctrlrange`` of
-    the motor driving each joint (infinite when a joint has no limited motor).
+    attributes (whether or not the plant enforces them), torque limits from the joints' actuators
+    by the rules of :mod:`redqp.robots.drive` (infinite when a joint's input is unbounded).
 
     Args:
         model: Compiled MuJoCo model.
@@ -166,18 +180,9 @@ class RobotModel:
         return cls(model, site, task, joints, label)
 
     def _torque_limits(self) -> FloatArray:
-        limits = np.full(self.n, np.inf)
-        m = self.mj_model
-        for a in range(m.nu):
-            if m.actuator_trntype[a] != mujoco.mjtTrn.mjTRN_JOINT:
-                continue
-            jid = m.actuator_trnid[a, 0]
-            idx = np.flatnonzero(self.joint_ids == jid)
-            if idx.size and m.actuator_ctrllimited[a]:
-                gear = abs(m.actuator_gear[a, 0])
-                lo, hi = m.actuator_ctrlrange[a]
-                limits[idx[0]] = gear * max(abs(lo), abs(hi))
-        return limits
+        """``max(|τ_lo|, |τ_hi|)`` [N m] of each joint's torque input (see :mod:`redqp.robots.drive`)."""
+        drives = joint_drives(self.mj_model, self.joint_ids, self.joint_names)
+        return np.array([drive.limit for drive in drives])
 
     def copy(self) -> RobotModel:
         """An independent model (own ``MjData``) sharing the same ``MjModel``."""
@@ -296,6 +301,50 @@ class RobotModel:
     def gravity(self, q: FloatArray) -> FloatArray:
         """Gravity torques ``g(q) = ∇U(q)`` [N m] (n,): the bias at zero velocity."""
         return self.bias(q, np.zeros(self.n))
+
+    @functools.cached_property
+    def has_passive_torque(self) -> bool:
+        """Whether MuJoCo's passive forces can be nonzero on this model (read once, at first use).
+
+        True when the model has joint or tendon damping or stiffness (linear or polynomial),
+        actuator damping, flex elasticity, gravity compensation or a fluid (density or viscosity),
+        unless springs and dampers are disabled and nothing else remains.
+        """
+        m = self.mj_model
+        flags = m.opt.disableflags
+        springs = () if flags & mujoco.mjtDisableBit.mjDSBL_SPRING else _SPRING_FIELDS
+        dampers = () if flags & mujoco.mjtDisableBit.mjDSBL_DAMPER else _DAMPER_FIELDS
+        fields = (*springs, *dampers, "body_gravcomp")
+        arrays = [np.asarray(getattr(m, name)) for name in fields if hasattr(m, name)]
+        return bool(m.opt.density or m.opt.viscosity or any(arr.size and np.any(arr) for arr in arrays))
+
+    def passive_torque(self, q: FloatArray, qd: FloatArray) -> FloatArray:
+        r"""Passive joint torques ``τ_p(q, q̇)`` [N m] (n,), MuJoCo's ``qfrc_passive``.
+
+        For joint springs and dampers ``τ_p = −D q̇ − K (q − q_ref)`` (``D`` the joints'
+        ``damping``, ``K`` their ``stiffness``, ``q_ref`` their ``springref``); tendon and flex
+        spring-dampers, gravity compensation and fluid forces are included when the model has them.
+        Dry friction (``frictionloss``) is not a passive force in MuJoCo but a constraint, and is
+        not part of ``τ_p``. Returns zeros without calling MuJoCo when :attr:`has_passive_torque`
+        is False; otherwise ``mj_passive`` runs after the position stage (shared with the other
+        queries at this ``q``) and ``mj_comVel`` (``mj_fwdPosition`` and ``mj_fwdVelocity``
+        instead when the model has tendons, whose lengths and velocities the passive forces read).
+        """
+        if not self.has_passive_torque:
+            return np.zeros(self.n)
+        self._at(np.asarray(q, dtype=float))
+        if self._identity_order:
+            self._qvel[:] = qd
+        else:
+            self._qvel[self.dof_adr] = qd
+        m, d = self.mj_model, self.data
+        if m.ntendon:
+            mujoco.mj_fwdPosition(m, d)
+            mujoco.mj_fwdVelocity(m, d)  # computes qfrc_passive (mj_passive) and the bias
+        else:
+            mujoco.mj_comVel(m, d)
+            mujoco.mj_passive(m, d)
+        return self._read_dofs(d.qfrc_passive)
 
     def potential_energy(self, q: FloatArray) -> float:
         """Gravitational potential energy ``U(q) = −Σ mᵢ gᵀ cᵢ`` [J], zero at the world origin."""

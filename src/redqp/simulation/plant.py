@@ -2,45 +2,78 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import mujoco
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
-from redqp.errors import InputError, ModelError
+from redqp.errors import InputError
+from redqp.robots.drive import JointDrive, joint_drives
 from redqp.robots.model import RobotModel
 
 FloatArray = NDArray[np.float64]
 
-_BAD_CTRL = int(mujoco.mjtWarning.mjWARN_BADCTRL)
+#: MuJoCo's ``mjMAXVAL``: the largest force magnitude [N m] it accepts as a control or applied force.
+MAX_TORQUE = 1e10
 
 
 class Plant:
-    """A MuJoCo arm driven by torque motors whose control range saturates.
+    """A MuJoCo arm driven by one joint torque per joint, saturated to each joint's range.
 
-    The plant is built from its own ``MjModel`` (possibly different from the controller's). Each
-    joint of ``robot`` must be driven by exactly one joint-transmission motor; the commanded
-    torque is clipped to the motors' ``ctrlrange`` (the applied torque is what MuJoCo receives).
+    The plant simulates ``robot.mj_model`` (its own model, possibly different from the
+    controller's; the plant modifies it) with the file's physics: damping, armature, friction
+    loss, springs, integrator and, unless ``timestep`` is given, timestep. Whatever actuators the
+    file declares, the arm is driven by joint torques: MuJoCo's actuation is disabled and the
+    applied torque ``τ`` is written to ``qfrc_applied``. A gear-1 torque motor gives the same
+    motion as before (its force is its clamped control); position, velocity and other servos are
+    not simulated, and their torque input keeps the actuator's force range. :attr:`drive` records
+    per joint what was kept, replaced or added and the torque range (see
+    :mod:`redqp.robots.drive`, which also refuses what cannot be driven joint by joint).
 
     Args:
         robot: Robot whose ``mj_model`` is simulated; its joints define ``q``.
-        timestep: Integration step [s]; overrides the model's ``opt.timestep``.
-        saturate: Clip commands to the torque limits (``False`` lifts them, for ideal studies).
+        timestep: Integration step [s]; ``None`` keeps the model's ``opt.timestep``.
+        saturate: Clip commands to the torque ranges (``False`` lifts them, for ideal studies).
+        torque_limits: Symmetric bounds ``|τ_i| ≤ τ_max,i`` [N m] (n,) replacing the file's ranges.
+
+    Raises:
+        ModelError: When a joint cannot be torque-driven (see :func:`~redqp.robots.drive.joint_drives`).
+        InputError: For a timestep that is not finite and > 0, or torque limits of the wrong shape.
     """
 
-    def __init__(self, robot: RobotModel, timestep: float = 1e-3, saturate: bool = True) -> None:
-        if not np.isfinite(timestep) or timestep <= 0:
-            raise InputError(f"plant timestep must be finite and > 0 [s], got {timestep}")
+    def __init__(
+        self,
+        robot: RobotModel,
+        timestep: float | None = None,
+        saturate: bool = True,
+        torque_limits: ArrayLike | None = None,
+    ) -> None:
         self.model = robot.mj_model
-        self.model.opt.timestep = timestep
+        if timestep is not None:
+            if not np.isfinite(timestep) or timestep <= 0:
+                raise InputError(f"plant timestep must be finite and > 0 [s], got {timestep}")
+            self.model.opt.timestep = timestep
+        drive = joint_drives(self.model, robot.joint_ids, robot.joint_names)
+        if torque_limits is not None:
+            limits = np.asarray(torque_limits, dtype=float)
+            if limits.shape != (robot.n,) or not np.all(limits > 0) or not np.all(np.isfinite(limits)):
+                raise InputError(
+                    f"plant torque limits must be {robot.n} finite numbers > 0 [N m], got {limits.tolist()}"
+                )
+            drive = tuple(
+                dataclasses.replace(d, lower=-float(lim), upper=float(lim), source="override")
+                for d, lim in zip(drive, limits, strict=True)
+            )
+        #: How each joint is driven, in joint order.
+        self.drive: tuple[JointDrive, ...] = drive
+        self.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_ACTUATION)
         self.data = mujoco.MjData(self.model)
         self.robot = robot
-        self.timestep = timestep
+        self.timestep = float(self.model.opt.timestep)
         self.saturate = saturate
-        self.actuator_of_joint = joint_actuators(robot)
-        self.lower_torque = -robot.torque_limits
-        self.upper_torque = robot.torque_limits
-        if not saturate:
-            self.model.actuator_ctrllimited[self.actuator_of_joint] = 0
+        self.lower_torque = np.array([d.lower for d in drive])
+        self.upper_torque = np.array([d.upper for d in drive])
         self._qpos = robot.qpos_adr
         self._dof = robot.dof_adr
         # views of the MjData arrays, taken once (each attribute access builds a new view); the
@@ -49,11 +82,14 @@ class Plant:
         leading = bool(np.all(self._qpos == np.arange(n)) and np.all(self._dof == np.arange(n)))
         self._qpos_view = self.data.qpos[:n] if leading else None
         self._qvel_view = self.data.qvel[:n] if leading else None
-        ordered = bool(np.all(self.actuator_of_joint == np.arange(n)))
-        self._ctrl_view = self.data.ctrl[:n] if ordered else None
-        self._bad_ctrl = self.data.warning[_BAD_CTRL]  # a live view of MjData's warning counter
+        self._force_view = self.data.qfrc_applied[:n] if leading else None
         #: Why the last :meth:`step` did not apply its torque, or ``None`` (see :meth:`step`).
         self.fault: str | None = None
+
+    @property
+    def torque_limits(self) -> FloatArray:
+        """``max(|τ_lo|, |τ_hi|)`` [N m] of each joint's torque range (``inf``: unbounded)."""
+        return np.maximum(-self.lower_torque, self.upper_torque)
 
     @property
     def time(self) -> float:
@@ -84,48 +120,29 @@ class Plant:
     def step(self, tau: FloatArray, substeps: int) -> FloatArray:
         """Hold command ``τ`` for ``substeps`` integration steps; return the applied torque.
 
-        MuJoCo refuses a control that is non-finite or above ``mjMAXVAL`` (1e10) in magnitude: it
-        warns and applies no actuator force at all for that step. The returned torque is then
-        zero (what the arm received) and :attr:`fault` says why; a saturating plant never gets
-        there unless its torque limits exceed 1e10 N m.
+        Like MuJoCo with a control, the plant refuses a torque that is non-finite or above
+        :data:`MAX_TORQUE` in magnitude: it applies none for that period (the integration goes
+        on with zero torque), returns zero (what the arm received) and :attr:`fault` says why. A
+        saturating plant never gets there unless its torque limits exceed 1e10 N m.
         """
         applied = self.applied_torque(tau)
-        if self._ctrl_view is not None:
-            self._ctrl_view[:] = applied
+        # a sum of squares ≤ MAX_TORQUE² proves every entry finite and within range; only a larger
+        # (or NaN) sum needs the exact test
+        rejected = not applied.dot(applied) <= MAX_TORQUE * MAX_TORQUE and not bool(
+            np.all(np.abs(applied) <= MAX_TORQUE)
+        )
+        force = np.zeros_like(applied) if rejected else applied
+        if self._force_view is not None:
+            self._force_view[:] = force
         else:
-            self.data.ctrl[self.actuator_of_joint] = applied
-        warning = self._bad_ctrl
-        rejected = warning.number
+            self.data.qfrc_applied[self._dof] = force
         if substeps == 1:
             mujoco.mj_step(self.model, self.data)
         else:
             mujoco.mj_step(self.model, self.data, nstep=substeps)
-        if warning.number != rejected:
+        if rejected:
             self.fault = (
-                f"MuJoCo rejected the torque command (non-finite or above 1e10 N m in magnitude) at "
+                f"the plant rejected the torque command (non-finite or above 1e10 N m in magnitude) at "
                 f"t = {self.data.time:.3f} s and applied none"
             )
-            return np.zeros_like(applied)
-        return applied
-
-
-def joint_actuators(robot: RobotModel) -> NDArray[np.intp]:
-    """Index of the torque motor driving each joint of ``robot``, in joint order.
-
-    Raises:
-        ModelError: when a joint has no motor, several, or one that is not a gear-1 torque motor.
-    """
-    m = robot.mj_model
-    mapping = []
-    for jid, jname in zip(robot.joint_ids, robot.joint_names, strict=True):
-        acts = [
-            a
-            for a in range(m.nu)
-            if m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT and m.actuator_trnid[a, 0] == jid
-        ]
-        if len(acts) != 1:
-            raise ModelError(f"joint {jname!r} must be driven by exactly one motor, found {len(acts)}")
-        if m.actuator_gear[acts[0], 0] != 1.0 or m.actuator_biastype[acts[0]] != 0:
-            raise ModelError(f"the actuator of joint {jname!r} must be a torque motor with gear 1")
-        mapping.append(acts[0])
-    return np.array(mapping, dtype=np.intp)
+        return force
