@@ -100,9 +100,14 @@ RUN_CASES: dict[str, tuple[str, str]] = {
         "{f}: outer.alpha: .inf is not finite; allowed: a finite number",
     ),
     "control_period": (
-        RUN + "control_period: 0.0015\n",
+        RUN + "control_period: 0.0015\nplant: {timestep: 0.001}\n",
         "{f}: control_period: 0.0015 s is not a whole multiple of plant.timestep (0.001 s); "
         "allowed: a whole multiple of plant.timestep",
+    ),
+    "control_period_file_timestep": (
+        RUN + "control_period: 0.0015\n",
+        "{f}: control_period: 0.0015 s is not a whole multiple of the plant timestep (0.001 s, the MJCF's "
+        "<option timestep>, since plant.timestep is not set); allowed: a whole multiple of it, or set plant.timestep",
     ),
     "limits_order": (
         RUN + "robot: {limits_deg: {q3: [10, -10]}}\n",

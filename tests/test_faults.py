@@ -120,7 +120,7 @@ def test_non_finite_state_stops_the_run() -> None:
 
 
 def test_rejected_torque_is_reported_by_the_plant() -> None:
-    """A command MuJoCo refuses (|τ| > 1e10 N m, no saturation) is applied as zero and named in ``plant.fault``."""
+    """A command MuJoCo would refuse (|τ| > 1e10 N m, no saturation) is applied as zero and named in ``plant.fault``."""
     plant = Plant(paper_arm(), saturate=False)
     plant.reset(Q0)
     assert np.array_equal(plant.step(np.array([1.0, 0.5, 0.1]), 1), [1.0, 0.5, 0.1])
@@ -128,7 +128,8 @@ def test_rejected_torque_is_reported_by_the_plant() -> None:
     applied = plant.step(np.array([1e12, 0.5, 0.1]), 1)
     assert np.array_equal(applied, np.zeros(3))
     assert plant.fault == (
-        "MuJoCo rejected the torque command (non-finite or above 1e10 N m in magnitude) at t = 0.002 s and applied none"
+        "the plant rejected the torque command (non-finite or above 1e10 N m in magnitude) at t = 0.002 s "
+        "and applied none"
     )
     plant.reset(Q0)
     assert plant.fault is None

@@ -76,6 +76,13 @@ HINGES = "<joint name='a' type='hinge'/>|<joint name='b' type='hinge'/>"
 MOTORS = "<motor joint='a'/><motor joint='b'/>"
 
 
+#: A motor pulling on a fixed tendon that couples both joints (closes the ``<actuator>`` of :func:`_mjcf`).
+TENDON_MOTOR = (
+    "<motor name='pull' tendon='both'/></actuator>"
+    "<tendon><fixed name='both'><joint joint='a' coef='1'/><joint joint='b' coef='1'/></fixed></tendon><actuator>"
+)
+
+
 def _chain(actuators: str = MOTORS) -> RobotModel:
     return RobotModel.from_xml(_mjcf(HINGES, actuators), "ee", PlanarPosition())
 
@@ -183,25 +190,23 @@ CASES: dict[str, tuple[Callable[[], object], type[RedqpError], str]] = {
         ModelError,
         "MJCF file '/nonexistent/arm.xml' does not exist",
     ),
-    "plant_joint_without_motor": (
-        lambda: Plant(_chain("<motor joint='a'/>")),
+    "drive_two_actuators": (
+        lambda: _chain(MOTORS + "<motor joint='b'/>"),
         ModelError,
-        "joint 'b' must be driven by exactly one motor, found 0",
+        "joint 'b' is driven by 2 actuators ('actuator 1', 'actuator 2'); accepted: at most one actuator per joint, "
+        "with a joint transmission (motor, position, velocity or general on that joint)",
     ),
-    "plant_two_motors": (
-        lambda: Plant(_chain(MOTORS + "<motor joint='b'/>")),
+    "drive_tendon_actuator": (
+        lambda: _chain(TENDON_MOTOR),
         ModelError,
-        "joint 'b' must be driven by exactly one motor, found 2",
+        "actuator 'pull' has a tendon transmission (on tendon 'both'), which cannot be torque-driven joint by "
+        "joint; accepted: at most one actuator per joint, with a joint transmission (motor, position, velocity "
+        "or general on that joint)",
     ),
-    "plant_geared_motor": (
-        lambda: Plant(_chain("<motor joint='a' gear='2'/><motor joint='b'/>")),
-        ModelError,
-        "the actuator of joint 'a' must be a torque motor with gear 1",
-    ),
-    "plant_position_servo": (
-        lambda: Plant(_chain("<position joint='a' kp='10'/><motor joint='b'/>")),
-        ModelError,
-        "the actuator of joint 'a' must be a torque motor with gear 1",
+    "plant_torque_limits": (
+        lambda: Plant(_chain(), torque_limits=[1.0, -1.0]),
+        InputError,
+        "plant torque limits must be 2 finite numbers > 0 [N m], got [1.0, -1.0]",
     ),
     "builtin_unknown": (
         lambda: builtin_robot("planar_1"),

@@ -114,8 +114,8 @@ def _plant(config: RunConfig, robot: RobotModel) -> Plant:
     """The plant on a separate copy of the model: the file's physics plus ``plant.friction``.
 
     ``plant.friction`` adds to the file's joint ``damping`` and ``frictionloss``; the timestep is
-    the file's unless ``plant.timestep`` is given, and ``control_period`` must be a whole multiple
-    of it.
+    the file's unless ``plant.timestep`` is given (the controller's model then takes it too), and
+    ``control_period`` must be a whole multiple of it.
     """
     model = copy.deepcopy(robot.mj_model)
     pc = config.plant
@@ -126,6 +126,9 @@ def _plant(config: RunConfig, robot: RobotModel) -> Plant:
         raise InputError(f"plant.torque_limits must have {robot.n} entries, got {len(pc.torque_limits)}")
     plant_robot = RobotModel(model, robot.site, robot.task, robot.joint_names, robot.name)
     plant = Plant(plant_robot, pc.timestep, pc.saturate, pc.torque_limits)
+    # the controller's model integrates like the plant: its implicit damping term h D (see
+    # RobotModel.implicit_damping) uses the plant's step
+    robot.mj_model.opt.timestep = plant.timestep
     ratio = config.control_period / plant.timestep
     if pc.timestep is None and (abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1):
         # (a given plant.timestep is checked with the config, before anything is built)

@@ -33,15 +33,20 @@ class ModelBasedVelocityController(InnerLoop):
     r"""Eq. (11): computed-torque velocity tracking, with the model's passive torques compensated.
 
     .. math::
-        \tau = M(q)\,[\dot v_d + K_v (v_d - \dot q)] + C(q, \dot q)\,\dot q + g(q) - \tau_p(q, \dot q)
+        a = \dot v_d + K_v (v_d - \dot q), \qquad
+        \tau = M(q)\,a + C(q, \dot q)\,\dot q + g(q) - \tau_p(q, \dot q) + h D\,a
 
     ``τ_p`` are the passive joint torques of the dynamics source (``passive_torque(q, q̇)``,
     MuJoCo's ``qfrc_passive``: ``−D q̇ − K (q − q_ref)`` for joint damping and springs, plus any
     gravity compensation or fluid forces), so that the closed loop is the rigid-body one of
-    eq. (11) on an arm with damping and springs. Dry friction (``frictionloss``, a constraint in
-    MuJoCo) is not compensated. A source without passive terms (the analytic paper arm, a
-    MuJoCo model without damping or springs) costs nothing extra; ``passive=False`` leaves
-    ``τ_p`` out, for model-mismatch studies.
+    eq. (11) on an arm with damping and springs. ``h D a`` (``implicit_damping()`` of the source)
+    is the damping the integrator applies implicitly: MuJoCo's Euler and implicit integrators
+    solve ``(M + h D) q̈ = …``, so the arm's damping torque is ``−D (q̇ + h q̈)``; without this term
+    a joint of damping ``D`` and inertia ``M`` reaches only ``M/(M + h D)`` of the commanded
+    acceleration. Dry friction (``frictionloss``, a constraint in MuJoCo) is not compensated. A
+    source without passive terms (the analytic paper arm, a MuJoCo model without damping or
+    springs) costs nothing extra; ``passive=False`` leaves ``τ_p`` and ``h D a`` out, for
+    model-mismatch studies.
 
     ``v̇_d`` is the backward difference of the outer loop's output over the control period ``T``:
     ``v̇_d,k = (v_d,k − v_d,k−1)/T``, taken as 0 at the first call after :meth:`reset` (no
@@ -67,6 +72,8 @@ class ModelBasedVelocityController(InnerLoop):
         source_passive = getattr(dynamics, "passive_torque", None)
         active = passive and source_passive is not None and getattr(dynamics, "has_passive_torque", True)
         self._passive_torque: Callable[[FloatArray, FloatArray], FloatArray] | None = source_passive if active else None
+        implicit = getattr(dynamics, "implicit_damping", None)
+        self._implicit_damping: FloatArray | None = implicit() if passive and implicit is not None else None
         self._previous: FloatArray | None = None
 
     def reset(self) -> None:
@@ -84,7 +91,8 @@ class ModelBasedVelocityController(InnerLoop):
         A dynamics source with ``inverse_dynamics(q, q̇, q̈)`` (a MuJoCo
         :class:`~redqp.robots.model.RobotModel`: one Newton-Euler pass) computes
         ``M(q) q̈ + C(q, q̇) q̇ + g(q)`` with ``q̈`` the bracket of eq. (11) directly; any other
-        source through ``mass_matrix`` and ``bias``. ``τ_p(q, q̇)`` is then subtracted.
+        source through ``mass_matrix`` and ``bias``. ``τ_p(q, q̇)`` is then subtracted and
+        ``h D a`` added.
         """
         acc = self.desired_acceleration(v_d) + self.kv * (v_d - qd)
         inverse_dynamics = getattr(self.dynamics, "inverse_dynamics", None)
@@ -94,6 +102,8 @@ class ModelBasedVelocityController(InnerLoop):
             tau = self.dynamics.mass_matrix(q) @ acc + self.dynamics.bias(q, qd)
         if self._passive_torque is not None:
             tau -= self._passive_torque(q, qd)
+        if self._implicit_damping is not None:
+            tau += self._implicit_damping * acc
         return tau
 
 

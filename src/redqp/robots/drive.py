@@ -126,8 +126,8 @@ def joint_drives(
             kind, obj = _TRANSMISSION_NAMES.get(trn, (mujoco.mjtTrn(trn).name, None))
             target = "" if obj is None else f" {mujoco.mj_id2name(model, obj, model.actuator_trnid[a, 0])!r}"
             raise ModelError(
-                f"actuator {_name(model, a)!r} drives {kind}{target} through a {kind} transmission, which cannot "
-                f"be torque-driven joint by joint; {_ACCEPTED}"
+                f"actuator {_name(model, a)!r} has a {kind} transmission (on {kind}{target}), which cannot be "
+                f"torque-driven joint by joint; {_ACCEPTED}"
             )
         on_joint.setdefault(int(model.actuator_trnid[a, 0]), []).append(a)
     drives = []

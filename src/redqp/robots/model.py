@@ -346,6 +346,27 @@ class RobotModel:
             mujoco.mj_passive(m, d)
         return self._read_dofs(d.qfrc_passive)
 
+    def implicit_damping(self) -> FloatArray | None:
+        r"""``h D`` [kg m²] (n,): the inertia MuJoCo's integrator adds to the joints through their damping.
+
+        MuJoCo's ``Euler`` (unless ``eulerdamp`` is disabled), ``implicit`` and ``implicitfast``
+        integrators treat the joints' damping ``D`` implicitly, solving ``(M + h D) q̈ = τ + …`` with
+        the step ``h`` = ``opt.timestep``: the damping torque the arm receives over a step is
+        ``−D (q̇ + h q̈)``, not ``−D q̇``. ``None`` when that term is absent (no damping, dampers
+        disabled, ``RK4``, or ``Euler`` with ``eulerdamp`` disabled). Tendon damping, which the
+        implicit integrators also treat implicitly, is not included.
+        """
+        m = self.mj_model
+        damping = m.dof_damping[self.dof_adr]
+        flags = m.opt.disableflags
+        euler = m.opt.integrator == mujoco.mjtIntegrator.mjINT_EULER
+        implicit = m.opt.integrator in (mujoco.mjtIntegrator.mjINT_IMPLICIT, mujoco.mjtIntegrator.mjINT_IMPLICITFAST)
+        if not np.any(damping) or flags & mujoco.mjtDisableBit.mjDSBL_DAMPER:
+            return None
+        if implicit or (euler and not flags & mujoco.mjtDisableBit.mjDSBL_EULERDAMP):
+            return m.opt.timestep * damping
+        return None
+
     def potential_energy(self, q: FloatArray) -> float:
         """Gravitational potential energy ``U(q) = −Σ mᵢ gᵀ cᵢ`` [J], zero at the world origin."""
         m = self.mj_model
