@@ -176,7 +176,7 @@ def _drive(model: mujoco.MjModel, jid: int, jname: str, a: int | None) -> JointD
     elif motor_like:
         action, detail = "replaced geared motor", f"gear={gear:g}" + ("" if gain == 1.0 else f" gain={gain:g}")
     elif affine_servo and bias[0] == 0.0 and bias[1] == -gain:
-        action, detail = "replaced position servo", f"kp={gain:g} kv={-bias[2]:g}{gear_text}"
+        action, detail = "replaced position servo", f"kp={gain:g} kv={0.0 - bias[2]:g}{gear_text}"
     elif affine_servo and bias[0] == 0.0 and bias[1] == 0.0 and bias[2] == -gain:
         action, detail = "replaced velocity servo", f"kv={gain:g}{gear_text}"
     elif affine_servo:
