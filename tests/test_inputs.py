@@ -203,6 +203,13 @@ CASES: dict[str, tuple[Callable[[], object], type[RedqpError], str]] = {
         "joint; accepted: at most one actuator per joint, with a joint transmission (motor, position, velocity "
         "or general on that joint)",
     ),
+    "drive_site_actuator": (
+        lambda: _chain(MOTORS + "<motor name='push' site='ee' gear='1 0 0 0 0 0'/>"),
+        ModelError,
+        "actuator 'push' has a site transmission (on site 'ee'), which cannot be torque-driven joint by joint; "
+        "accepted: at most one actuator per joint, with a joint transmission (motor, position, velocity or general "
+        "on that joint)",
+    ),
     "plant_torque_limits": (
         lambda: Plant(_chain(), torque_limits=[1.0, -1.0]),
         InputError,

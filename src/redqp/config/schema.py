@@ -201,7 +201,9 @@ class InnerConfig(_Strict):
     kv: PositiveFloat | list[PositiveFloat] = Field(20.0, description="velocity gain [1/s]")
     model: Literal["analytic", "mujoco", "perturbed"] = Field("mujoco", description="source of M, C q̇ + g")
     passive: bool = Field(
-        True, description="compensate the model's passive joint torques (damping, springs); false leaves them out"
+        True,
+        description="compensate the model's passive joint torques (springs; damping, with the integrator's "
+        "implicit part); false leaves them out",
     )
     perturbation: PerturbationConfig = PerturbationConfig()
 

@@ -25,9 +25,9 @@ class Plant:
     controller's; the plant modifies it) with the file's physics: damping, armature, friction
     loss, springs, integrator and, unless ``timestep`` is given, timestep. Whatever actuators the
     file declares, the arm is driven by joint torques: MuJoCo's actuation is disabled and the
-    applied torque ``τ`` is written to ``qfrc_applied``. A gear-1 torque motor gives the same
-    motion as before (its force is its clamped control); position, velocity and other servos are
-    not simulated, and their torque input keeps the actuator's force range. :attr:`drive` records
+    applied torque ``τ`` is written to ``qfrc_applied``. A gear-1 torque motor moves the arm as
+    MuJoCo's motor would (its force is its clamped control); position, velocity and other servos
+    are not simulated, and their torque input keeps the actuator's force range. :attr:`drive` records
     per joint what was kept, replaced or added and the torque range (see
     :mod:`redqp.robots.drive`, which also refuses what cannot be driven joint by joint).
 
