@@ -3,8 +3,9 @@
 A dynamics source is anything with ``mass_matrix(q)`` and ``bias(q, qd)``: the closed-form
 model of the paper's arm (:class:`redqp.robots.paper_arm.AnalyticPaperArm`), a MuJoCo model of
 the plant (:class:`redqp.robots.model.RobotModel`), or a MuJoCo model with perturbed parameters
-(:func:`perturbed_model`). A source may also have ``passive_torque(q, qd)`` (the MuJoCo models:
-joint damping and springs), which the inner loop compensates.
+(:func:`perturbed_model`). A source may also have ``passive_torque(q, qd)`` and
+``implicit_damping()`` (the MuJoCo models: joint damping and springs, and the damping their
+integrator treats implicitly), which the inner loop compensates.
 """
 
 from __future__ import annotations
