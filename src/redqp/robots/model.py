@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 from redqp.errors import InputError, ModelError
 from redqp.numerics import all_finite
 from redqp.robots.taskspace import TaskSpace
+from redqp.robots.toolframe import ToolFrame, compile_model
 
 FloatArray = NDArray[np.float64]
 
@@ -41,7 +42,8 @@ class RobotModel:
 
     Every degree of freedom of the MJCF model must be one of the named hinge joints, so that
     ``q`` (n,) is the whole configuration. Joint limits are read from the MJCF ``range``
-    attributes (whether or not the plant enforces them), torque limits from the ``ctrlrange`` of
+    attributes (whether or not the plant enforces them; a joint without a range, such as a
+    continuous joint, has the limits ``∓inf``), torque limits from the ``ctrlrange`` of
     the motor driving each joint (infinite when a joint has no limited motor).
 
     Args:
@@ -98,6 +100,9 @@ class RobotModel:
         self.m = task.dim
         if self.m > self.n:
             raise ModelError(f"task {task.describe()} has {self.m} rows but the robot has only {self.n} joints")
+        # a joint has a limit when its range is an interval (lower < upper), whether or not the
+        # plant enforces it (jnt_limited: the built-in arms carry ranges with limited="false");
+        # a joint without a range (a continuous joint: jnt_range [0, 0]) has no limit at all
         rng = model.jnt_range[self.joint_ids]
         has_range = rng[:, 1] > rng[:, 0]
         self.lower = np.where(has_range, rng[:, 0], -np.inf)
@@ -144,26 +149,23 @@ class RobotModel:
     def from_xml(
         cls,
         xml: str | Path,
-        site: str,
+        site: str | ToolFrame,
         task: TaskSpace,
         joints: Sequence[str] | None = None,
         name: str | None = None,
     ) -> RobotModel:
-        """Build a robot from an MJCF file path or an MJCF string (anything starting with ``<``)."""
-        text = str(xml)
-        try:
-            if text.lstrip().startswith("<"):
-                model = mujoco.MjModel.from_xml_string(text)
-                label = name or "robot"
-            else:
-                path = Path(text)
-                if not path.is_file():
-                    raise ModelError(f"MJCF file {str(path)!r} does not exist")
-                model = mujoco.MjModel.from_xml_path(str(path))
-                label = name or path.stem
-        except ValueError as exc:  # MuJoCo's parse/compile errors
-            raise ModelError(f"MJCF could not be compiled: {str(exc).strip()}") from exc
-        return cls(model, site, task, joints, label)
+        """Build a robot from an MJCF or URDF file path, or an MJCF string (anything starting with ``<``).
+
+        Args:
+            xml: The file (``.urdf``: URDF, else MJCF) or MJCF text.
+            site: The tool frame: a site name, or a :class:`~redqp.robots.toolframe.ToolFrame`
+                (a site or a body's origin with an optional fixed offset, compiled in as a site).
+            task: Task space of the tool frame.
+            joints: Names of the joints in the order of ``q``; default: all joints of the model.
+            name: Label used in reports; default: the file's stem (``robot`` for text).
+        """
+        model, site_name, label = compile_model(xml, ToolFrame.of(site))
+        return cls(model, site_name, task, joints, name or label)
 
     def _torque_limits(self) -> FloatArray:
         limits = np.full(self.n, np.inf)
@@ -182,6 +184,18 @@ class RobotModel:
     def copy(self) -> RobotModel:
         """An independent model (own ``MjData``) sharing the same ``MjModel``."""
         return RobotModel(self.mj_model, self.site, self.task, self.joint_names, self.name)
+
+    def keyframe(self, name: str) -> FloatArray:
+        """The joint angles [rad] (n,) of the model's keyframe ``name`` (its ``qpos``).
+
+        Raises:
+            ModelError: The model has no keyframe of that name; the message lists the available ones.
+        """
+        model = self.mj_model
+        names = [model.key(k).name for k in range(model.nkey)]
+        if name not in names:
+            raise ModelError(f"robot {self.name!r} has no keyframe {name!r}; available keyframes: {names}")
+        return model.key_qpos[names.index(name)][self.qpos_adr].copy()
 
     # -- state ------------------------------------------------------------------------------------
     def check_q(self, q: FloatArray, what: str = "q") -> FloatArray:
