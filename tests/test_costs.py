@@ -209,7 +209,8 @@ def test_joint_limit_distance_uses_the_robot_ranges() -> None:
         (
             [0.0, -np.inf],
             [1.0, 1.0],
-            "joint_limits: given limits must be finite; joints without a finite range: [1]",
+            "joint_limits: given limits must be finite, or (-inf, inf) for a joint without a range; "
+            "violated at joints [1]",
         ),
         (
             [0.0, 1.0, 2.0],
@@ -245,7 +246,8 @@ def test_joint_limit_distance_needs_finite_robot_ranges() -> None:
     with pytest.raises(InputError) as info:
         JointLimitDistance().gradient(robot, np.zeros(3))
     assert str(info.value) == (
-        "joint_limits: robot 'free' limits must be finite; joints without a finite range: ['j1', 'j2', 'j3']"
+        "joint_limits: robot 'free' has no joint with a finite range (joints without one: ['j1', 'j2', 'j3']); "
+        "the cost needs at least one"
     )
 
 
