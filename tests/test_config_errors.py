@@ -67,7 +67,7 @@ RUN_CASES: dict[str, tuple[str, str]] = {
     ),
     "initial_both": (
         RUN.replace("initial: {q_deg: [350, 20, 120]}", "initial: {q_deg: [350, 20, 120], ik: {phi_deg: 135}}"),
-        "{f}: initial: give exactly one of initial.q_deg or initial.ik",
+        "{f}: initial: give exactly one of initial.q_deg, initial.keyframe or initial.ik",
     ),
     "alpha_without_cost": (
         RUN + "outer: {alpha: -20}\n",

@@ -263,7 +263,7 @@ CASES: dict[str, tuple[Callable[[], object], type[RedqpError], str]] = {
     "joint_limits_not_finite": (
         lambda: JointLimitDistance([0.0, 0.0, -math.inf], [1.0, 1.0, 1.0]),
         InputError,
-        "joint_limits: given limits must be finite; joints without a finite range: [2]",
+        "joint_limits: given limits must be finite, or (-inf, inf) for a joint without a range; violated at joints [2]",
     ),
     "joint_limits_count": (
         lambda: JointLimitDistance([0.0, 0.0], [1.0, 1.0]).value(ARM, Q0),
@@ -273,7 +273,8 @@ CASES: dict[str, tuple[Callable[[], object], type[RedqpError], str]] = {
     "joint_limits_unlimited_robot": (
         lambda: cost_from_name("joint_limits", _chain()),
         InputError,
-        "joint_limits: robot 'robot' limits must be finite; joints without a finite range: ['a', 'b']",
+        "joint_limits: robot 'robot' has no joint with a finite range (joints without one: ['a', 'b']); "
+        "the cost needs at least one",
     ),
     "cost_unknown": (
         lambda: cost_from_name("effort"),
@@ -560,8 +561,8 @@ CASES: dict[str, tuple[Callable[[], object], type[RedqpError], str]] = {
     "dls_ik_out_of_reach": (
         lambda: damped_least_squares_ik(ARM, np.array([1.5, 0.0]), Q0),
         InputError,
-        "inverse kinematics did not reach the start point [1.5, 0.0] (residual 0.91 m after 500 iterations); "
-        "is it within the arm's reach?",
+        "inverse kinematics did not reach the start point [1.5, 0.0] (residual 0.572 m after 500 iterations, "
+        "inside the joint ranges); is it within the arm's reach?",
     ),
     "dls_ik_target_size": (
         lambda: damped_least_squares_ik(ARM, np.array([0.3, 0.25, 0.0]), Q0),
@@ -620,7 +621,7 @@ CASES: dict[str, tuple[Callable[[], object], type[RedqpError], str]] = {
             )
         ),
         InputError,
-        "inner.model 'analytic' exists only for the paper_arm, not 'planar_4'",
+        "inner.model 'analytic' exists only for the built-in paper_arm (robot.builtin), not 'planar_4'",
     ),
 }
 

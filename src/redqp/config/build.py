@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from redqp.config.schema import LimitConfig, LineConfig, RunConfig
+from redqp.config.schema import ConstantOrientationConfig, LimitConfig, LineConfig, RunConfig
 from redqp.controllers.dynamics import DynamicsSource, perturbed_model
 from redqp.controllers.velocity import ModelBasedVelocityController
 from redqp.costs import Cost, cost_from_name
@@ -27,14 +27,16 @@ from redqp.resolvers.qp import (
 )
 from redqp.robots.inverse_kinematics import damped_least_squares_ik
 from redqp.robots.model import RobotModel
-from redqp.robots.paper_arm import AnalyticPaperArm, PaperArmParameters
+from redqp.robots.paper_arm import AnalyticPaperArm, PaperArmParameters, paper_arm
 from redqp.robots.registry import builtin_robot
-from redqp.robots.taskspace import task_space_from_name
+from redqp.robots.taskspace import Pose, task_space_from_name
+from redqp.robots.toolframe import ToolFrame, quat_from_rpy
 from redqp.simulation.plant import Plant, joint_actuators
 from redqp.simulation.runner import ApproachPhase, simulate
 from redqp.simulation.sensors import JointSensor
 from redqp.simulation.trace import Trace
 from redqp.trajectories import Circle, FixedPoint, Line, Trajectory
+from redqp.trajectories.pose import ConstantOrientation, Orientation, PoseTrajectory, SlerpOrientation
 
 FloatArray = NDArray[np.float64]
 
@@ -74,15 +76,45 @@ class RunSetup:
         )
 
 
+def _paper_params(config: RunConfig) -> PaperArmParameters | None:
+    """The built-in paper arm's parameters when the config names that arm, else ``None``.
+
+    Only ``robot.builtin: paper_arm`` (and no ``robot.mjcf``) is the built-in arm: a file is never
+    taken for it, whatever its name.
+    """
+    rc = config.robot
+    if rc.mjcf is not None or (rc.builtin or "paper_arm") != "paper_arm":
+        return None
+    return PaperArmParameters() if rc.params is None else rc.params.parameters()
+
+
+def _tool(config: RunConfig) -> ToolFrame:
+    """The tool frame of ``robot.site`` / ``robot.body`` with ``robot.offset`` / ``robot.offset_quat``."""
+    rc = config.robot
+    offset = (0.0, 0.0, 0.0) if rc.offset is None else tuple(rc.offset)
+    quat = (1.0, 0.0, 0.0, 0.0) if rc.offset_quat is None else tuple(rc.offset_quat)
+    if rc.body is not None:
+        return ToolFrame(body=rc.body, offset=offset, offset_quat=quat)  # type: ignore[arg-type]
+    return ToolFrame(site=rc.site or "ee", offset=offset, offset_quat=quat)  # type: ignore[arg-type]
+
+
 def _robot(config: RunConfig, base_dir: Path | None) -> RobotModel:
     rc = config.robot
     task = None if rc.task is None else task_space_from_name(rc.task, rc.plane)
+    params = _paper_params(config)
     if rc.mjcf is not None:
         path = rc.mjcf if rc.mjcf.is_absolute() or base_dir is None else base_dir / rc.mjcf
         if task is None:
             raise InputError("robot.task is required with robot.mjcf: one of 'planar', 'position', 'pose'")
-        robot = RobotModel.from_xml(path, rc.site, task, rc.joints)
+        robot = RobotModel.from_xml(path, _tool(config), task, rc.joints)
+    elif params is not None:
+        try:
+            robot = paper_arm(params, task)
+        except InputError as exc:
+            raise InputError(f"robot.params: {exc}") from None
     else:
+        if rc.params is not None:
+            raise InputError(f"robot.params is only for the built-in paper_arm, not {rc.builtin!r}")
         try:
             robot = builtin_robot(rc.builtin or "paper_arm", task)
         except ModelError as exc:
@@ -129,9 +161,12 @@ def _plant_model(config: RunConfig, robot: RobotModel) -> RobotModel:
 def _dynamics(config: RunConfig, robot: RobotModel) -> DynamicsSource:
     ic = config.inner
     if ic.model == "analytic":
-        if robot.name != "paper_arm":
-            raise InputError(f"inner.model 'analytic' exists only for the paper_arm, not {robot.name!r}")
-        return AnalyticPaperArm(PaperArmParameters())
+        params = _paper_params(config)
+        if params is None:
+            raise InputError(
+                f"inner.model 'analytic' exists only for the built-in paper_arm (robot.builtin), not {robot.name!r}"
+            )
+        return AnalyticPaperArm(params)
     if ic.model == "perturbed":
         p = ic.perturbation
         errors = np.array([p.mass, p.inertia, p.com])[:, None] * np.ones((3, robot.mj_model.nbody - 1))
@@ -143,51 +178,130 @@ def _dynamics(config: RunConfig, robot: RobotModel) -> DynamicsSource:
     return robot
 
 
-def _trajectory(config: RunConfig, robot: RobotModel, q_given: FloatArray | None) -> Trajectory:
+def _keyframe(robot: RobotModel, name: str, key: str) -> FloatArray:
+    """The joint angles [rad] of the robot file's keyframe ``name``, or an error naming ``key``."""
+    try:
+        return robot.keyframe(name)
+    except ModelError as exc:
+        raise InputError(f"{key}: {exc}") from None
+
+
+def _given_start(config: RunConfig, robot: RobotModel) -> FloatArray | None:
+    """``q0`` when the config gives it (``initial.q_deg`` or ``initial.keyframe``), else ``None`` (IK)."""
+    init = config.initial
+    if init.q_deg is not None:
+        return robot.check_q(np.radians(init.q_deg), "initial.q_deg")
+    if init.keyframe is not None:
+        return _keyframe(robot, init.keyframe, "initial.keyframe")
+    return None
+
+
+def _ik_seed(config: RunConfig, robot: RobotModel) -> FloatArray:
+    """The IK seed [rad]: ``initial.ik.seed_deg``, ``initial.ik.seed_keyframe`` or zeros."""
+    ik = config.initial.ik
+    if ik is not None and ik.seed_keyframe is not None:
+        return _keyframe(robot, ik.seed_keyframe, "initial.ik.seed_keyframe")
+    if ik is None or ik.seed_deg is None:
+        return np.zeros(robot.n)
+    return robot.check_q(np.radians(ik.seed_deg), "initial.ik.seed_deg")
+
+
+def _quat(quat: list[float] | None, rpy_deg: list[float] | None, at_start: FloatArray) -> FloatArray:
+    """A quaternion given as such, as roll-pitch-yaw [deg], or (neither) the start orientation."""
+    if quat is not None:
+        return np.asarray(quat, dtype=float)
+    if rpy_deg is not None:
+        return quat_from_rpy(np.radians(rpy_deg))
+    return at_start
+
+
+def _orientation(config: RunConfig, robot: RobotModel, q_start: FloatArray) -> Orientation:
+    """The orientation reference of a pose task; default: constant, the orientation at ``q_start``."""
+    oc = config.trajectory.orientation
+    at_start = robot.position(q_start)[3:]
+    if oc is None or isinstance(oc, ConstantOrientationConfig):
+        return ConstantOrientation(at_start if oc is None else _quat(oc.quat, oc.rpy_deg, at_start))
+    start = _quat(oc.start_quat, oc.start_rpy_deg, at_start)
+    end = _quat(oc.end_quat, oc.end_rpy_deg, at_start)
+    return SlerpOrientation(start, end, oc.duration, law=oc.time_law)
+
+
+def _trajectory(config: RunConfig, robot: RobotModel, q_start: FloatArray) -> Trajectory:
+    """The reference; for a pose task a 3-D position path with the orientation reference.
+
+    ``q_start`` is where the tool starts: ``q0`` when the config gives it, else the IK seed (the
+    IK then reaches the path's start with the seed's orientation).
+    """
+    tc = config.trajectory
+    pose = isinstance(robot.task, Pose)
+    try:
+        path = _path(config, robot, q_start, 3 if pose else robot.m)
+    except InputError as exc:
+        raise InputError(f"trajectory: {exc}") from None
+    _check_trajectory(config, robot, path)
+    if not pose:
+        if tc.orientation is not None:
+            raise InputError(
+                f"trajectory.orientation is set but the task {robot.task.describe()} has no orientation; "
+                "it is only for robot.task: pose"
+            )
+        return path
+    try:
+        return PoseTrajectory(path, _orientation(config, robot, q_start))
+    except InputError as exc:
+        raise InputError(f"trajectory.orientation: {exc}") from None
+
+
+def _path(config: RunConfig, robot: RobotModel, q_start: FloatArray, dim: int) -> Trajectory:
+    """The position path of ``trajectory`` (``dim`` coordinates: the task's, 3 for a pose)."""
     tc = config.trajectory
     if isinstance(tc, LineConfig):
         if tc.start == "initial":
-            if q_given is None:
-                raise InputError("start 'initial' needs initial.q_deg (the start is f(q0))")
-            start = robot.position(q_given)
+            if config.initial.ik is not None:
+                raise InputError("start 'initial' needs initial.q_deg or initial.keyframe (the start is f(q0))")
+            start = robot.position(q_start)[:dim]
         else:
             start = np.asarray(tc.start)
         return Line(start, tc.end, tc.duration, time_law=tc.time_law)
     if tc.type == "circle":
         axes = None if tc.axes is None else (np.asarray(tc.axes[0]), np.asarray(tc.axes[1]))
         return Circle(tc.center, tc.radius, tc.period, np.radians(tc.start_angle_deg), axes=axes)
-    return FixedPoint(tc.point, robot.m)
+    return FixedPoint(tc.point)
 
 
-def _check_trajectory(config: RunConfig, robot: RobotModel, trajectory: Trajectory) -> None:
-    """The reference must have the task's coordinates (e.g. 2 for a planar task)."""
-    want = robot.task.coord_dim
-    if trajectory.dim != want:
+def _check_trajectory(config: RunConfig, robot: RobotModel, path: Trajectory) -> None:
+    """The path must have the task's coordinates (2 for a planar task, 3 for the position of a pose)."""
+    want = 3 if isinstance(robot.task, Pose) else robot.task.coord_dim
+    if path.dim != want:
         key = {"circle": "center", "line": "end", "fixed": "point"}[config.trajectory.type]
+        what = "the position of the task" if isinstance(robot.task, Pose) else "the task"
         raise InputError(
-            f"trajectory.{key} has {trajectory.dim} coordinates but the task {robot.task.describe()} of robot "
+            f"trajectory.{key} has {path.dim} coordinates but {what} {robot.task.describe()} of robot "
             f"{robot.name!r} has {want}"
         )
 
 
 def _initial(config: RunConfig, robot: RobotModel, trajectory: Trajectory) -> FloatArray:
     init = config.initial
-    if init.q_deg is not None:
-        return robot.check_q(np.radians(init.q_deg), "initial.q_deg")
+    given = _given_start(config, robot)
+    if given is not None:
+        return given
     assert init.ik is not None  # guaranteed by InitialConfig's validator
     target = trajectory.sample(0.0).x_d
     if init.ik.phi_deg is not None:
-        if robot.name != "paper_arm":
-            raise InputError("initial.ik.phi_deg (closed-form IK (15)) exists only for the paper_arm")
-        arm = AnalyticPaperArm(PaperArmParameters())
+        params = _paper_params(config)
+        if params is None:
+            raise InputError(
+                "initial.ik.phi_deg (closed-form IK (15)) exists only for the built-in paper_arm (robot.builtin)"
+            )
         try:
-            return arm.inverse_kinematics(target[0], target[1], np.radians(init.ik.phi_deg), init.ik.elbow)
+            return AnalyticPaperArm(params).inverse_kinematics(
+                target[0], target[1], np.radians(init.ik.phi_deg), init.ik.elbow
+            )
         except InputError as exc:
             raise InputError(f"initial.ik: {exc}") from None
-    seed = np.zeros(robot.n) if init.ik.seed_deg is None else np.radians(init.ik.seed_deg)
-    seed = robot.check_q(seed, "initial.ik.seed_deg")
     try:
-        return damped_least_squares_ik(robot, target, seed)
+        return damped_least_squares_ik(robot, target, _ik_seed(config, robot))
     except InputError as exc:
         raise InputError(f"initial.ik: {exc}") from None
 
@@ -261,12 +375,9 @@ def build(config: RunConfig, base_dir: Path | None = None) -> RunSetup:
     """
     robot = _robot(config, base_dir)
     plant = Plant(_plant_model(config, robot), config.plant.timestep, config.plant.saturate)
-    q_given = None if config.initial.q_deg is None else robot.check_q(np.radians(config.initial.q_deg), "initial.q_deg")
-    try:
-        trajectory = _trajectory(config, robot, q_given)
-    except InputError as exc:
-        raise InputError(f"trajectory: {exc}") from None
-    _check_trajectory(config, robot, trajectory)
+    q_given = _given_start(config, robot)
+    q_start = _ik_seed(config, robot) if q_given is None else q_given
+    trajectory = _trajectory(config, robot, q_start)
     q0 = _initial(config, robot, trajectory)
     cost = None if config.outer.cost is None else cost_from_name(config.outer.cost, robot)
     resolver = _resolver(config, robot, cost)
@@ -277,7 +388,7 @@ def build(config: RunConfig, base_dir: Path | None = None) -> RunSetup:
         ac = config.approach
         if ac.start_deg is not None:
             start = robot.check_q(np.radians(ac.start_deg), "approach.start_deg")
-        elif robot.name == "paper_arm":
+        elif _paper_params(config) is not None:
             start = np.radians(PAPER_ARM_HANGING_DEG)
         else:
             start = np.zeros(robot.n)

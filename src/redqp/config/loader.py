@@ -504,18 +504,31 @@ def check_run(config: RunConfig) -> Problem | None:
             "an MJCF file (relative paths are relative to the config file)",
         )
     if config.robot.mjcf is None:
-        if config.robot.site != "ee":
+        if config.robot.site not in (None, "ee"):
             return Problem(
                 ("robot", "site"),
                 f"{config.robot.site!r} is set but the built-in robots have the fixed site 'ee'",
                 "robot.site only with robot.mjcf",
             )
+        for key in ("body", "offset", "offset_quat"):
+            if getattr(config.robot, key) is not None:
+                return Problem(
+                    ("robot", key),
+                    "is set but the built-in robots have the fixed tool frame, site 'ee'",
+                    f"robot.{key} only with robot.mjcf",
+                )
         if config.robot.joints is not None:
             return Problem(
                 ("robot", "joints"),
                 "is set but the built-in robots have fixed joints",
                 "robot.joints only with robot.mjcf",
             )
+    if config.robot.params is not None and (config.robot.mjcf is not None or config.robot.builtin != "paper_arm"):
+        return Problem(
+            ("robot", "params"),
+            "is set but the robot is not the built-in paper_arm",
+            "robot.params only with robot.builtin: paper_arm (and no robot.mjcf)",
+        )
     if config.transient >= config.duration:
         return Problem(
             ("transient",),

@@ -12,6 +12,8 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, NonNegativeFloat, PositiveFloat, field_validator, model_validator
 
+from redqp.robots.paper_arm import PaperArmParameters
+
 METHODS = ("pseudoinverse", "damped_pseudoinverse", "qp", "qp_soft", "qp_slack", "qp_hierarchy", "mink")
 COSTS = ("joint_limits", "potential_energy", "manipulability")
 
@@ -23,12 +25,70 @@ class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
+Vector3 = Annotated[list[float], Field(min_length=3, max_length=3)]
+Quaternion = Annotated[list[float], Field(min_length=4, max_length=4)]
+Positive3 = tuple[PositiveFloat, PositiveFloat, PositiveFloat]
+_PAPER = PaperArmParameters()
+
+
+def _unit_quaternion(value: list[float] | None, key: str) -> list[float] | None:
+    """A quaternion [w, x, y, z] normalised, or an error when it is zero."""
+    if value is None:
+        return None
+    norm = sum(v * v for v in value) ** 0.5
+    if norm < 1e-9:
+        raise ValueError(f"{key} must be a nonzero quaternion [w, x, y, z], got {value}")
+    return [v / norm for v in value]
+
+
+class PaperArmParamsConfig(_Strict):
+    """Parameters of the built-in paper arm (``robot.builtin: paper_arm``); defaults: the reconstruction."""
+
+    lengths: Positive3 = Field((_PAPER.l1, _PAPER.l2, _PAPER.l3), description="link lengths l1, l2, l3 [m]")
+    masses: Positive3 = Field((_PAPER.m1, _PAPER.m2, _PAPER.m3), description="link masses m1, m2, m3 [kg]")
+    coms: Positive3 = Field(
+        (_PAPER.lc1, _PAPER.lc2, _PAPER.lc3),
+        description="distances lc1, lc2, lc3 of the centres of mass from their joints [m]",
+    )
+    inertias: Positive3 = Field(
+        (_PAPER.I1, _PAPER.I2, _PAPER.I3), description="moments of inertia I1, I2, I3 about the centres of mass [kg m²]"
+    )
+    torque_limits: Positive3 = Field(_PAPER.torque_limits, description="motor torque bounds [N m]")
+
+    def parameters(self) -> PaperArmParameters:
+        """These values as :class:`~redqp.robots.paper_arm.PaperArmParameters` (other fields: defaults)."""
+        (l1, l2, l3), (m1, m2, m3), (c1, c2, c3), (i1, i2, i3) = self.lengths, self.masses, self.coms, self.inertias
+        return PaperArmParameters(
+            l1=l1,
+            l2=l2,
+            l3=l3,
+            m1=m1,
+            m2=m2,
+            m3=m3,
+            lc1=c1,
+            lc2=c2,
+            lc3=c3,
+            I1=i1,
+            I2=i2,
+            I3=i3,
+            torque_limits=self.torque_limits,
+        )
+
+
 class RobotConfig(_Strict):
-    """Which arm: a built-in name, or an MJCF file with its site, joints and task space."""
+    """Which arm: a built-in name, or an MJCF/URDF file with its tool frame, joints and task space."""
 
     builtin: str | None = Field("paper_arm", description="built-in robot: paper_arm, arm7, planar_N")
-    mjcf: Path | None = Field(None, description="MJCF file (relative paths: to the config file)")
-    site: str = "ee"
+    mjcf: Path | None = Field(
+        None, description="MJCF or URDF (.urdf) file (relative paths: to the config file); overrides builtin"
+    )
+    site: str | None = Field(None, description="tool frame: a site (default 'ee'); exclusive with body")
+    body: str | None = Field(None, description="tool frame: a body's origin (robot.mjcf only)")
+    offset: Vector3 | None = Field(None, description="fixed tool offset [m] in the site or body frame")
+    offset_quat: Quaternion | None = Field(
+        None, description="fixed tool rotation [w, x, y, z] in the site or body frame (normalised)"
+    )
+    params: PaperArmParamsConfig | None = Field(None, description="parameters of the built-in paper_arm")
     joints: list[str] | None = None
     task: Literal["planar", "position", "pose"] | None = Field(None, description="default: the robot's own")
     plane: str = "xy"
@@ -40,7 +100,14 @@ class RobotConfig(_Strict):
     def _one_source(self) -> RobotConfig:
         if self.mjcf is not None and self.builtin not in (None, "paper_arm"):
             raise ValueError("give either robot.builtin or robot.mjcf, not both")
+        if self.site is not None and self.body is not None:
+            raise ValueError("give either robot.site or robot.body as the tool frame, not both")
         return self
+
+    @field_validator("offset_quat")
+    @classmethod
+    def _unit(cls, value: list[float] | None) -> list[float] | None:
+        return _unit_quaternion(value, "robot.offset_quat")
 
     @field_validator("limits_deg")
     @classmethod
@@ -77,6 +144,57 @@ class PlantConfig(_Strict):
     sensor: SensorConfig = SensorConfig()
 
 
+class ConstantOrientationConfig(_Strict):
+    """A constant tool orientation (pose tasks): a quaternion or roll-pitch-yaw; neither: the one at q0.
+
+    ``rpy_deg`` are angles about the fixed world axes, ``R = R_z(yaw) R_y(pitch) R_x(roll)``.
+    """
+
+    type: Literal["constant"]
+    quat: Quaternion | None = Field(None, description="unit quaternion [w, x, y, z] (normalised)")
+    rpy_deg: Vector3 | None = Field(None, description="roll, pitch, yaw about the world x, y, z axes [deg]")
+
+    @field_validator("quat")
+    @classmethod
+    def _unit(cls, value: list[float] | None) -> list[float] | None:
+        return _unit_quaternion(value, "quat")
+
+    @model_validator(mode="after")
+    def _at_most_one(self) -> ConstantOrientationConfig:
+        if self.quat is not None and self.rpy_deg is not None:
+            raise ValueError("give either quat or rpy_deg, not both")
+        return self
+
+
+class SlerpOrientationConfig(_Strict):
+    """A rotation from a start to an end orientation (slerp) over ``duration``, then rest; start default: at q0."""
+
+    type: Literal["slerp"]
+    start_quat: Quaternion | None = Field(None, description="start [w, x, y, z]; neither start key: the one at q0")
+    start_rpy_deg: Vector3 | None = Field(None, description="start roll, pitch, yaw [deg]")
+    end_quat: Quaternion | None = Field(None, description="end [w, x, y, z] (this or end_rpy_deg)")
+    end_rpy_deg: Vector3 | None = Field(None, description="end roll, pitch, yaw [deg]")
+    duration: PositiveFloat = Field(description="time of the rotation [s]")
+    time_law: Literal["constant", "smooth"] = "smooth"
+
+    @field_validator("start_quat", "end_quat")
+    @classmethod
+    def _unit(cls, value: list[float] | None) -> list[float] | None:
+        return _unit_quaternion(value, "quat")
+
+    @model_validator(mode="after")
+    def _ends(self) -> SlerpOrientationConfig:
+        if self.start_quat is not None and self.start_rpy_deg is not None:
+            raise ValueError("give either start_quat or start_rpy_deg, not both")
+        if (self.end_quat is None) == (self.end_rpy_deg is None):
+            raise ValueError("give exactly one of end_quat or end_rpy_deg")
+        return self
+
+
+OrientationConfig = Annotated[ConstantOrientationConfig | SlerpOrientationConfig, Field(discriminator="type")]
+_ORIENTATION_HELP = "pose tasks: the tool orientation along the path (default: constant, the one at q0)"
+
+
 class CircleConfig(_Strict):
     """A circle in the first two task coordinates (planar) or in a plane given by two axes."""
 
@@ -86,6 +204,7 @@ class CircleConfig(_Strict):
     period: PositiveFloat
     start_angle_deg: float = 0.0
     axes: tuple[list[float], list[float]] | None = None
+    orientation: OrientationConfig | None = Field(None, description=_ORIENTATION_HELP)
 
 
 class LineConfig(_Strict):
@@ -96,13 +215,15 @@ class LineConfig(_Strict):
     end: list[float]
     duration: PositiveFloat
     time_law: Literal["constant", "smooth"] = "constant"
+    orientation: OrientationConfig | None = Field(None, description=_ORIENTATION_HELP)
 
 
 class FixedConfig(_Strict):
-    """Regulation to a point."""
+    """Regulation to a point (pose tasks: a position and ``orientation``)."""
 
     type: Literal["fixed"]
     point: list[float]
+    orientation: OrientationConfig | None = Field(None, description=_ORIENTATION_HELP)
 
 
 TrajectoryConfig = Annotated[CircleConfig | LineConfig | FixedConfig, Field(discriminator="type")]
@@ -111,25 +232,34 @@ TrajectoryConfig = Annotated[CircleConfig | LineConfig | FixedConfig, Field(disc
 class IKConfig(_Strict):
     """Initial configuration by inverse kinematics at the trajectory's start point.
 
-    For the paper's arm this is the closed form (15) with end-effector angle ``phi_deg`` and the
-    elbow sign; for other arms a damped least-squares iteration from ``seed_deg``.
+    For the paper's arm with ``phi_deg`` this is the closed form (15) with end-effector angle
+    ``phi_deg`` and the elbow sign; otherwise a damped least-squares iteration inside the joint
+    ranges from ``seed_deg`` or the keyframe ``seed_keyframe`` (default: all joints at 0).
     """
 
     phi_deg: float | None = None
     elbow: Literal[1, -1] = 1
     seed_deg: list[float] | None = None
+    seed_keyframe: str | None = Field(None, description="a keyframe of the robot's file as the IK seed")
+
+    @model_validator(mode="after")
+    def _one_seed(self) -> IKConfig:
+        if self.seed_deg is not None and self.seed_keyframe is not None:
+            raise ValueError("give either initial.ik.seed_deg or initial.ik.seed_keyframe, not both")
+        return self
 
 
 class InitialConfig(_Strict):
-    """Where tracking starts: joint angles, or IK from the trajectory's start point."""
+    """Where tracking starts: joint angles, a keyframe of the robot's file, or IK from the trajectory's start."""
 
     q_deg: list[float] | None = None
+    keyframe: str | None = Field(None, description="a keyframe of the robot's file (its qpos)")
     ik: IKConfig | None = None
 
     @model_validator(mode="after")
     def _exactly_one(self) -> InitialConfig:
-        if (self.q_deg is None) == (self.ik is None):
-            raise ValueError("give exactly one of initial.q_deg or initial.ik")
+        if sum(value is not None for value in (self.q_deg, self.keyframe, self.ik)) != 1:
+            raise ValueError("give exactly one of initial.q_deg, initial.keyframe or initial.ik")
         return self
 
 

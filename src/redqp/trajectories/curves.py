@@ -11,6 +11,22 @@ from redqp.errors import InputError
 from redqp.numerics import finite_scalar
 from redqp.trajectories.base import FloatArray, Trajectory, TrajectorySample
 
+#: Time laws ``σ(τ)`` of a segment: constant speed, or the quintic with zero end velocity and acceleration.
+TIME_LAWS = ("constant", "smooth")
+
+
+def _check_time_law(law: str) -> None:
+    if law not in TIME_LAWS:
+        raise InputError(f"unknown time law {law!r}; allowed: {list(TIME_LAWS)}")
+
+
+def time_law(law: str, tau: float) -> tuple[float, float]:
+    """``σ(τ)`` and ``dσ/dτ`` for ``τ`` in [0, 1]: ``τ`` (``"constant"``) or ``10τ³ − 15τ⁴ + 6τ⁵`` (``"smooth"``)."""
+    _check_time_law(law)
+    if law == "constant":
+        return tau, 1.0
+    return 10 * tau**3 - 15 * tau**4 + 6 * tau**5, 30 * tau**2 - 60 * tau**3 + 30 * tau**4
+
 
 def _vector(value: ArrayLike, what: str, size: int | None = None) -> FloatArray:
     try:
@@ -112,7 +128,7 @@ class Line(Trajectory):
     ends).
     """
 
-    TIME_LAWS = ("constant", "smooth")
+    TIME_LAWS = TIME_LAWS
 
     def __init__(
         self,
@@ -126,24 +142,17 @@ class Line(Trajectory):
         self.end = _vector(end, "line end", self.start.size)
         self.duration = _positive(duration, "line duration")
         self.start_time = finite_scalar(start_time, "line start time")
-        if time_law not in self.TIME_LAWS:
-            raise InputError(f"unknown time law {time_law!r}; allowed: {list(self.TIME_LAWS)}")
+        _check_time_law(time_law)
         self.time_law = time_law
 
     @property
     def dim(self) -> int:
         return self.start.size
 
-    def _law(self, tau: float) -> tuple[float, float]:
-        """``σ(τ)`` and ``dσ/dτ``."""
-        if self.time_law == "constant":
-            return tau, 1.0
-        return 10 * tau**3 - 15 * tau**4 + 6 * tau**5, 30 * tau**2 - 60 * tau**3 + 30 * tau**4
-
     def sample(self, t: float) -> TrajectorySample:
         raw = (t - self.start_time) / self.duration
         tau = min(max(raw, 0.0), 1.0)
-        sigma, dsigma = self._law(tau)
+        sigma, dsigma = time_law(self.time_law, tau)
         moving = 0.0 <= raw < 1.0
         delta = self.end - self.start
         xd = delta * (dsigma / self.duration) if moving else np.zeros_like(delta)
