@@ -561,7 +561,7 @@ CASES: dict[str, tuple[Callable[[], object], type[RedqpError], str]] = {
     "dls_ik_out_of_reach": (
         lambda: damped_least_squares_ik(ARM, np.array([1.5, 0.0]), Q0),
         InputError,
-        "inverse kinematics did not reach the start point [1.5, 0.0] (residual 0.572 m after 500 iterations, "
+        "inverse kinematics did not reach the start point [1.5, 0.0] (residual 0.56 m within 500 iterations, "
         "inside the joint ranges); is it within the arm's reach?",
     ),
     "dls_ik_target_size": (
