@@ -86,10 +86,10 @@ def simulate(
             records the true state, and errors and limit violations are those of the plant.
     """
     q0 = robot.check_q(np.asarray(q0, dtype=float), "initial configuration q0")
-    if trajectory.dim != robot.task.coord_dim:
+    if trajectory.dim != robot.task.coord_dim or trajectory.velocity_dim != robot.m:
         raise InputError(
-            f"the trajectory has {trajectory.dim} coordinates but the task {robot.task.describe()} "
-            f"has {robot.task.coord_dim}"
+            f"the trajectory has {trajectory.dim} coordinates and {trajectory.velocity_dim} velocities but the task "
+            f"{robot.task.describe()} has {robot.task.coord_dim} and {robot.m}"
         )
     ratio = control_period / plant.timestep
     substeps = round(ratio)

@@ -29,6 +29,9 @@ class TrajectorySample:
 class Trajectory(ABC):
     """A reference for the task coordinates, defined for all ``t``.
 
+    ``x_d`` has the task's coordinates (``dim``, e.g. 7 for a pose: position and quaternion) and
+    ``ẋ_d`` the task's rows (``velocity_dim``, 6 for a pose: linear and angular velocity).
+
     Before ``start_time`` the reference holds its initial value with zero velocity.
     """
 
@@ -41,4 +44,9 @@ class Trajectory(ABC):
     @property
     @abstractmethod
     def dim(self) -> int:
-        """Length of ``x_d``."""
+        """Length of ``x_d`` (the task's ``coord_dim``)."""
+
+    @property
+    def velocity_dim(self) -> int:
+        """Length of ``ẋ_d`` (the task's ``m``): ``dim`` where the coordinates are a vector space."""
+        return self.dim

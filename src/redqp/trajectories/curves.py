@@ -58,6 +58,10 @@ class FixedPoint(Trajectory):
     def dim(self) -> int:
         return self.point.size
 
+    @property
+    def velocity_dim(self) -> int:
+        return self._vdim
+
     def sample(self, t: float) -> TrajectorySample:
         return TrajectorySample(t, self.point.copy(), np.zeros(self._vdim))
 

@@ -108,6 +108,10 @@ class PoseTrajectory(Trajectory):
     def dim(self) -> int:
         return 7
 
+    @property
+    def velocity_dim(self) -> int:
+        return 6
+
     def sample(self, t: float) -> TrajectorySample:
         ref = self.position.sample(t)
         quat, omega = self.orientation.sample(t)
