@@ -69,6 +69,46 @@ RUN_CASES: dict[str, tuple[str, str]] = {
         RUN.replace("initial: {q_deg: [350, 20, 120]}", "initial: {q_deg: [350, 20, 120], ik: {phi_deg: 135}}"),
         "{f}: initial: give exactly one of initial.q_deg, initial.keyframe or initial.ik",
     ),
+    "tool_body_builtin": (
+        RUN + "robot: {body: link3}\n",
+        "{f}: robot.body: is set but the built-in robots have the fixed tool frame, site 'ee'; "
+        "allowed: robot.body only with robot.mjcf",
+    ),
+    "tool_site_and_body": (
+        RUN + "robot: {mjcf: arm.xml, site: ee, body: link3, task: planar}\n",
+        "{f}: robot: give either robot.site or robot.body as the tool frame, not both",
+    ),
+    "tool_offset_quat_zero": (
+        RUN + "robot: {offset_quat: [0, 0, 0, 0]}\n",
+        "{f}: robot.offset_quat: must be a nonzero quaternion [w, x, y, z], got [0.0, 0.0, 0.0, 0.0]",
+    ),
+    "params_other_robot": (
+        RUN + "robot: {builtin: arm7, params: {masses: [1, 1, 1]}}\n",
+        "{f}: robot.params: is set but the robot is not the built-in paper_arm; "
+        "allowed: robot.params only with robot.builtin: paper_arm (and no robot.mjcf)",
+    ),
+    "params_negative_length": (
+        RUN + "robot: {params: {lengths: [0.3, -0.3, 0.3]}}\n",
+        "{f}: robot.params.lengths[1]: -0.3 is out of range; allowed: a number > 0",
+    ),
+    "orientation_quat_and_rpy": (
+        RUN.replace(
+            "period: 10}", "period: 10, orientation: {type: constant, quat: [1, 0, 0, 0], rpy_deg: [0, 0, 0]}}"
+        ),
+        "{f}: trajectory.orientation: give either quat or rpy_deg, not both",
+    ),
+    "slerp_without_end": (
+        RUN.replace("period: 10}", "period: 10, orientation: {type: slerp, duration: 1}}"),
+        "{f}: trajectory.orientation: give exactly one of end_quat or end_rpy_deg",
+    ),
+    "orientation_type": (
+        RUN.replace("period: 10}", "period: 10, orientation: {type: spin}}"),
+        "{f}: trajectory.orientation.type: 'spin' is not allowed; allowed: constant, slerp",
+    ),
+    "ik_two_seeds": (
+        RUN.replace("initial: {q_deg: [350, 20, 120]}", "initial: {ik: {seed_deg: [0, 0, 0], seed_keyframe: home}}"),
+        "{f}: initial.ik: give either initial.ik.seed_deg or initial.ik.seed_keyframe, not both",
+    ),
     "alpha_without_cost": (
         RUN + "outer: {alpha: -20}\n",
         "{f}: outer: outer.alpha = -20.0 needs outer.cost (one of " + COSTS + ")",

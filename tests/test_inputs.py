@@ -49,12 +49,15 @@ from redqp.robots import (
     planar_chain,
     task_space_from_name,
 )
+from redqp.robots.arm7 import ARM7_HOME
 from redqp.robots.inverse_kinematics import damped_least_squares_ik
+from redqp.robots.toolframe import ToolFrame
 from redqp.simulation.plant import Plant
 from redqp.simulation.runner import ApproachPhase, simulate
 from redqp.simulation.sensors import JointSensor
 from redqp.simulation.trace import Trace
 from redqp.trajectories import Circle, FixedPoint, Line
+from redqp.trajectories.pose import ConstantOrientation, PoseTrajectory, SlerpOrientation
 
 ARM = paper_arm()
 Q0 = np.radians([355.7, 13.8, 125.5])  # the joint-limit experiment's start, inside every range
@@ -182,6 +185,45 @@ CASES: dict[str, tuple[Callable[[], object], type[RedqpError], str]] = {
         lambda: RobotModel.from_xml("/nonexistent/arm.xml", "ee", PlanarPosition()),
         ModelError,
         "MJCF file '/nonexistent/arm.xml' does not exist",
+    ),
+    "tool_frame_site_and_body": (
+        lambda: ToolFrame(site="ee", body="link"),
+        InputError,
+        "a tool frame needs exactly one of 'site' or 'body'",
+    ),
+    "tool_frame_missing_body": (
+        lambda: RobotModel.from_xml(_mjcf(HINGES), ToolFrame(body="hand"), PlanarPosition()),
+        ModelError,
+        "body 'hand' not found in the model; available bodies: []",
+    ),
+    "tool_frame_offset_size": (
+        lambda: ToolFrame(site="ee", offset=(0.0, 0.1)),  # type: ignore[arg-type]
+        InputError,
+        "tool frame offset must be 3 finite numbers [m], got [0.0, 0.1]",
+    ),
+    "tool_frame_offset_quat": (
+        lambda: ToolFrame(body="link", offset_quat=(1.0, 1.0, 0.0, 0.0)),
+        InputError,
+        "tool frame offset_quat must be a unit quaternion (w, x, y, z), got [1.0, 1.0, 0.0, 0.0]",
+    ),
+    "tool_frame_reserved_site": (
+        lambda: RobotModel.from_xml(
+            _mjcf(HINGES).replace("<site name='ee'/>", "<site name='ee'/><site name='redqp_tool'/>"),
+            ToolFrame(site="ee", offset=(0.0, 0.0, 0.1)),
+            PlanarPosition(),
+        ),
+        ModelError,
+        "the model already has a site named 'redqp_tool', the name reserved for the tool frame",
+    ),
+    "urdf_file_missing": (
+        lambda: RobotModel.from_xml("/nonexistent/arm.urdf", "ee", PlanarPosition()),
+        ModelError,
+        "URDF file '/nonexistent/arm.urdf' does not exist",
+    ),
+    "keyframe_unknown": (
+        lambda: arm7().keyframe("home"),
+        ModelError,
+        "robot 'arm7' has no keyframe 'home'; available keyframes: []",
     ),
     "plant_joint_without_motor": (
         lambda: Plant(_chain("<motor joint='a'/>")),
@@ -574,7 +616,92 @@ CASES: dict[str, tuple[Callable[[], object], type[RedqpError], str]] = {
         InputError,
         "IK seed must have shape (3,) for robot 'paper_arm', got (7,)",
     ),
+    "pose_reference_dimension": (
+        lambda: _simulate(
+            robot=arm7(Pose()),
+            resolver=PseudoinverseResolver(arm7(Pose())),
+            inner=ModelBasedVelocityController(arm7(Pose()), 7, 20.0),
+            plant=Plant(arm7(Pose())),
+            q0=ARM7_HOME,
+            trajectory=Circle([0.5, 0.0, 0.4, 1.0, 0.0, 0.0, 0.0], 0.1, 5.0),
+        ),
+        InputError,
+        "the trajectory has 7 coordinates and 7 velocities but the task pose has 7 and 6",
+    ),
+    "pose_reference_path": (
+        lambda: PoseTrajectory(Circle([0.3, 0.25], 0.1, 5.0), ConstantOrientation([1.0, 0.0, 0.0, 0.0])),
+        InputError,
+        "a pose reference needs a 3-D position path, got 2 coordinates",
+    ),
+    "orientation_zero_quaternion": (
+        lambda: ConstantOrientation([0.0, 0.0, 0.0, 0.0]),
+        InputError,
+        "constant orientation must be a quaternion (w, x, y, z) of 4 finite numbers, not all zero, "
+        "got [0.0, 0.0, 0.0, 0.0]",
+    ),
+    "slerp_duration": (
+        lambda: SlerpOrientation([1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], 0.0),
+        InputError,
+        "slerp duration must be finite and > 0, got 0.0",
+    ),
+    "slerp_time_law": (
+        lambda: SlerpOrientation([1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], 1.0, law="cubic"),
+        InputError,
+        "unknown time law 'cubic'; allowed: ['constant', 'smooth']",
+    ),
     # -- building a run (the library behind `redqp run`) -------------------------------------------
+    "build_orientation_without_pose": (
+        lambda: build(_config(trajectory__orientation={"type": "constant", "rpy_deg": [0.0, 0.0, 90.0]})),
+        InputError,
+        "trajectory.orientation is set but the task planar(xy) has no orientation; it is only for robot.task: pose",
+    ),
+    "build_pose_out_of_reach": (
+        lambda: build(
+            _config(robot={"builtin": "arm7", "task": "pose"}, initial={"ik": {}}, trajectory__center=[1.5, 0.25, 0.4])
+        ),
+        InputError,
+        "initial.ik: inverse kinematics did not reach the start point [1.6, 0.25, 0.4, 1.0, 0.0, 0.0, 0.0] "
+        "(residual 0.883 (m, rad) within 500 iterations, inside the joint ranges); is it within the arm's reach?",
+    ),
+    "build_pose_circle_of_seven": (
+        lambda: build(
+            _config(
+                robot={"builtin": "arm7", "task": "pose"},
+                initial={"q_deg": np.degrees(ARM7_HOME).tolist()},
+                trajectory__center=[0.5, 0.0, 0.4, 1.0, 0.0, 0.0, 0.0],
+            )
+        ),
+        InputError,
+        "trajectory.center has 7 coordinates but the position of the task pose of robot 'arm7' has 3",
+    ),
+    "build_params_other_robot": (
+        lambda: build(_config(robot={"builtin": "arm7", "params": {}})),
+        InputError,
+        "robot.params is only for the built-in paper_arm, not 'arm7'",
+    ),
+    "build_line_from_initial_with_ik": (
+        lambda: build(
+            _config(initial={"ik": {"phi_deg": 135.0}}, trajectory={"type": "line", "end": [0.3, 0.3], "duration": 1.0})
+        ),
+        InputError,
+        "trajectory: start 'initial' needs initial.q_deg or initial.keyframe (the start is f(q0))",
+    ),
+    "build_keyframe_unknown": (
+        lambda: build(_config(initial={"keyframe": "home"})),
+        InputError,
+        "initial.keyframe: robot 'paper_arm' has no keyframe 'home'; available keyframes: []",
+    ),
+    "build_seed_keyframe_unknown": (
+        lambda: build(
+            _config(
+                robot={"builtin": "arm7"},
+                initial={"ik": {"seed_keyframe": "home"}},
+                trajectory__center=[0.5, 0.0, 0.45],
+            )
+        ),
+        InputError,
+        "initial.ik.seed_keyframe: robot 'arm7' has no keyframe 'home'; available keyframes: []",
+    ),
     "build_trajectory_dimension": (
         lambda: build(_config(trajectory={"type": "fixed", "point": [0.3, 0.25, 0.0]})),
         InputError,

@@ -31,13 +31,13 @@ Positive3 = tuple[PositiveFloat, PositiveFloat, PositiveFloat]
 _PAPER = PaperArmParameters()
 
 
-def _unit_quaternion(value: list[float] | None, key: str) -> list[float] | None:
+def _unit_quaternion(value: list[float] | None) -> list[float] | None:
     """A quaternion [w, x, y, z] normalised, or an error when it is zero."""
     if value is None:
         return None
     norm = sum(v * v for v in value) ** 0.5
     if norm < 1e-9:
-        raise ValueError(f"{key} must be a nonzero quaternion [w, x, y, z], got {value}")
+        raise ValueError(f"must be a nonzero quaternion [w, x, y, z], got {value}")
     return [v / norm for v in value]
 
 
@@ -107,7 +107,7 @@ class RobotConfig(_Strict):
     @field_validator("offset_quat")
     @classmethod
     def _unit(cls, value: list[float] | None) -> list[float] | None:
-        return _unit_quaternion(value, "robot.offset_quat")
+        return _unit_quaternion(value)
 
     @field_validator("limits_deg")
     @classmethod
@@ -157,7 +157,7 @@ class ConstantOrientationConfig(_Strict):
     @field_validator("quat")
     @classmethod
     def _unit(cls, value: list[float] | None) -> list[float] | None:
-        return _unit_quaternion(value, "quat")
+        return _unit_quaternion(value)
 
     @model_validator(mode="after")
     def _at_most_one(self) -> ConstantOrientationConfig:
@@ -180,7 +180,7 @@ class SlerpOrientationConfig(_Strict):
     @field_validator("start_quat", "end_quat")
     @classmethod
     def _unit(cls, value: list[float] | None) -> list[float] | None:
-        return _unit_quaternion(value, "quat")
+        return _unit_quaternion(value)
 
     @model_validator(mode="after")
     def _ends(self) -> SlerpOrientationConfig:
