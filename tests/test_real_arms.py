@@ -378,6 +378,7 @@ def test_pose_orientation_defaults_to_the_one_at_q0(gen3_file: Path) -> None:
     ref = setup.trajectory.sample(1.0)
     np.testing.assert_allclose(ref.x_d[3:], setup.robot.position(setup.q0)[3:], atol=1e-15)
     assert ref.xd_dot.shape == (6,)
+    assert setup.simulate(duration=0.2).status == "ok"  # the built run drives the 7 joints
 
 
 # -- URDF -----------------------------------------------------------------------------------------

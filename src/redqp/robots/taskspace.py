@@ -112,9 +112,18 @@ class Pose(TaskSpace):
     """Full pose: position [m] and orientation, six task rows.
 
     Coordinates are ``x = (p, quat)`` with the unit quaternion ``(w, x, y, z)`` of the site frame
-    in the world. The error is ``x̃ = (p_d − p, ω)`` where ``ω`` [rad] is the rotation vector of
-    ``R_d Rᵀ`` expressed in the world frame, so that ``J = [Jp; Jr]`` maps joint velocities to
-    ``(ṗ, angular velocity)``. A pose reference's velocity is ``(ṗ_d, ω_d)`` (6,).
+    in the world. The error is ``x̃ = (p_d − p, ω)`` where ``ω = log(R_d Rᵀ)`` [rad] is the
+    rotation vector of ``R_d Rᵀ`` expressed in the world frame (the log map, from quaternions:
+    ``mju_subQuat`` then a rotation to the world), so that ``J = [Jp; Jr]``, with ``Jr`` the
+    world angular-velocity Jacobian, maps joint velocities to ``(ṗ, angular velocity)``. A pose
+    reference's velocity is ``(ṗ_d, ω_d)`` (6,) with ``ω_d`` the world angular velocity.
+
+    The exact derivative of the orientation error is ``ω̇ = J_l⁻¹(ω) (ω_d − E Jr q̇)`` with
+    ``E = R_d Rᵀ = I + [ω]× + O(‖ω‖²)`` and the log map's Jacobian (the inverse left Jacobian of
+    SO(3)) ``J_l⁻¹(ω) = I − ½[ω]× + O(‖ω‖²)``: both are the identity at zero error. The CLIK law
+    ``J q̇ = ẋ_d + K x̃`` does not use them (it takes them as ``I``), so the closed-loop
+    orientation error obeys ``ω̇ = −K ω`` up to terms ``O(‖ω‖ (‖ω_d‖ + ‖ω‖))``, of second order
+    near the reference.
     """
 
     name = "pose"
