@@ -207,7 +207,7 @@ def test_gen3_tracks_a_pose_circle_with_one_redundant_dof_and_a_manipulability_s
     w = Manipulability()
     cost = CustomCost(lambda q: w.value(position, q), lambda q: w.gradient(position, q), "manipulability_p", "m^3")
     seed = robot.keyframe("home")
-    circle = Circle([*robot.position(seed)[:3], 0.0, -0.08, 0.0], 0.08, 4.0, axes=([0, 1, 0], [0, 0, 1]))
+    circle = Circle(robot.position(seed)[:3] + np.array([0.0, -0.08, 0.0]), 0.08, 4.0, axes=([0, 1, 0], [0, 0, 1]))
     reference = PoseTrajectory(circle, ConstantOrientation(robot.position(seed)[3:]))
     q0 = damped_least_squares_ik(robot, reference.sample(0.0).x_d, seed)
     finals = {}
@@ -230,7 +230,7 @@ def test_pose_circle_runs_with_the_qp_and_mink_outer_loops(method: str) -> None:
     """Every outer loop takes the 6-D pose command: the Gen3 tracks the circle to ≤ 1e-3 after 0.5 s."""
     robot = _torque_driven(GEN3, ToolFrame(site="pinch_site"))
     seed = robot.keyframe("home")
-    circle = Circle([*robot.position(seed)[:3], 0.0, -0.08, 0.0], 0.08, 4.0, axes=([0, 1, 0], [0, 0, 1]))
+    circle = Circle(robot.position(seed)[:3] + np.array([0.0, -0.08, 0.0]), 0.08, 4.0, axes=([0, 1, 0], [0, 0, 1]))
     reference = PoseTrajectory(circle, ConstantOrientation(robot.position(seed)[3:]))
     q0 = damped_least_squares_ik(robot, reference.sample(0.0).x_d, seed)
     if method == "qp":
