@@ -19,6 +19,7 @@ from redqp.errors import InputError, ModelError
 from redqp.numerics import all_finite
 from redqp.robots.drive import joint_drives
 from redqp.robots.taskspace import TaskSpace
+from redqp.robots.toolframe import ToolFrame, compile_model
 
 FloatArray = NDArray[np.float64]
 
@@ -112,6 +113,9 @@ class RobotModel:
         self.m = task.dim
         if self.m > self.n:
             raise ModelError(f"task {task.describe()} has {self.m} rows but the robot has only {self.n} joints")
+        # a joint has a limit when its range is an interval (lower < upper), whether or not the
+        # plant enforces it (jnt_limited: the built-in arms carry ranges with limited="false");
+        # a joint without a range (a continuous joint: jnt_range [0, 0]) has no limit at all
         rng = model.jnt_range[self.joint_ids]
         has_range = rng[:, 1] > rng[:, 0]
         self.lower = np.where(has_range, rng[:, 0], -np.inf)
@@ -158,26 +162,23 @@ class RobotModel:
     def from_xml(
         cls,
         xml: str | Path,
-        site: str,
+        site: str | ToolFrame,
         task: TaskSpace,
         joints: Sequence[str] | None = None,
         name: str | None = None,
     ) -> RobotModel:
-        """Build a robot from an MJCF file path or an MJCF string (anything starting with ``<``)."""
-        text = str(xml)
-        try:
-            if text.lstrip().startswith("<"):
-                model = mujoco.MjModel.from_xml_string(text)
-                label = name or "robot"
-            else:
-                path = Path(text)
-                if not path.is_file():
-                    raise ModelError(f"MJCF file {str(path)!r} does not exist")
-                model = mujoco.MjModel.from_xml_path(str(path))
-                label = name or path.stem
-        except ValueError as exc:  # MuJoCo's parse/compile errors
-            raise ModelError(f"MJCF could not be compiled: {str(exc).strip()}") from exc
-        return cls(model, site, task, joints, label)
+        """Build a robot from an MJCF or URDF file path, or an MJCF string (anything starting with ``<``).
+
+        Args:
+            xml: The file (``.urdf``: URDF, else MJCF) or MJCF text.
+            site: The tool frame: a site name, or a :class:`~redqp.robots.toolframe.ToolFrame`
+                (a site or a body's origin with an optional fixed offset, compiled in as a site).
+            task: Task space of the tool frame.
+            joints: Names of the joints in the order of ``q``; default: all joints of the model.
+            name: Label used in reports; default: the file's stem (``robot`` for text).
+        """
+        model, site_name, label = compile_model(xml, ToolFrame.of(site))
+        return cls(model, site_name, task, joints, name or label)
 
     def _torque_limits(self) -> FloatArray:
         """``max(|τ_lo|, |τ_hi|)`` [N m] of each joint's torque input (see :mod:`redqp.robots.drive`)."""
@@ -187,6 +188,18 @@ class RobotModel:
     def copy(self) -> RobotModel:
         """An independent model (own ``MjData``) sharing the same ``MjModel``."""
         return RobotModel(self.mj_model, self.site, self.task, self.joint_names, self.name)
+
+    def keyframe(self, name: str) -> FloatArray:
+        """The joint angles [rad] (n,) of the model's keyframe ``name`` (its ``qpos``).
+
+        Raises:
+            ModelError: The model has no keyframe of that name; the message lists the available ones.
+        """
+        model = self.mj_model
+        names = [model.key(k).name for k in range(model.nkey)]
+        if name not in names:
+            raise ModelError(f"robot {self.name!r} has no keyframe {name!r}; available keyframes: {names}")
+        return model.key_qpos[names.index(name)][self.qpos_adr].copy()
 
     # -- state ------------------------------------------------------------------------------------
     def check_q(self, q: FloatArray, what: str = "q") -> FloatArray:
