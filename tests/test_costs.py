@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from pathlib import Path
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -386,14 +388,42 @@ def test_manipulability_ascent_step_increases_w(robot: RobotModel) -> None:
         assert cost.value(robot, q + 1e-5 * g / np.linalg.norm(g)) > cost.value(robot, q)
 
 
-def test_manipulability_rejects_a_pose_task() -> None:
-    robot = arm7(Pose())
-    for call in (Manipulability().value, Manipulability().gradient):
-        with pytest.raises(InputError) as info:
-            call(robot, np.zeros(7))
-        assert str(info.value) == (
-            "manipulability: task space 'pose' of robot 'arm7' is not supported; allowed: 'planar', 'position'"
-        )
+GEN3 = Path(__file__).resolve().parents[1] / "robots" / "menagerie" / "gen3_nomesh.xml"
+
+
+def _gen3_pose_states() -> tuple[RobotModel, list[np.ndarray]]:
+    """The Gen3 pose task (6 x 7 Jacobian) and seeded states around its keyframe ``home``."""
+    robot = RobotModel.from_xml(GEN3, "pinch_site", Pose())
+    rng = np.random.default_rng(13)
+    return robot, [robot.keyframe("home") + rng.uniform(-0.4, 0.4, robot.n) for _ in range(N_STATES)]
+
+
+def test_manipulability_of_a_pose_task_is_sqrt_det_of_the_full_jacobian_with_its_exact_gradient() -> None:
+    """Gen3 pose task: w = sqrt(det(J Jᵀ)) of the 6 x 7 [J_p; J_r], gradient = central differences."""
+    robot, states = _gen3_pose_states()
+    cost = Manipulability()
+    for q in states:
+        jac = robot.jacobian(q)
+        assert jac.shape == (6, 7)
+        assert cost.value(robot, q) == pytest.approx(np.sqrt(np.linalg.det(jac @ jac.T)), rel=1e-10)
+        assert_gradient_matches(cost, robot, q)
+
+
+def test_pose_manipulability_does_not_depend_on_the_tool_point() -> None:
+    """Moving the tool 0.2 m along the last link leaves the pose w (J_p − [r]× J_r, det 1) unchanged.
+
+    The position-task w of the same two tool points differs (by more than 10 %), so the test can fail.
+    """
+    robot, states = _gen3_pose_states()
+    spec = mujoco.MjSpec.from_file(str(GEN3))
+    spec.site("pinch_site").pos = spec.site("pinch_site").pos + np.array([0.05, -0.1, 0.15])
+    moved = RobotModel(spec.compile(), "pinch_site", Pose())
+    cost = Manipulability()
+    for q in states:
+        assert cost.value(moved, q) == pytest.approx(cost.value(robot, q), rel=1e-10)
+    q = states[0]
+    point, moved_point = (RobotModel(r.mj_model, r.site, Position3D()) for r in (robot, moved))
+    assert abs(cost.value(moved_point, q) / cost.value(point, q) - 1.0) > 0.1
 
 
 def test_closed_form_manipulability_needs_three_joints() -> None:
@@ -514,7 +544,5 @@ def test_cost_from_name_rejects_unknown_parameters() -> None:
 
 def test_cost_from_name_checks_the_robot_early() -> None:
     """Given a robot, an incompatible cost fails when built, not in the control loop."""
-    with pytest.raises(InputError, match="task space 'pose'"):
-        cost_from_name("manipulability", arm7(Pose()))
     with pytest.raises(InputError, match="2 limits were given"):
         cost_from_name("joint_limits", paper_arm(), lower=[0.0, 0.0], upper=[1.0, 1.0])

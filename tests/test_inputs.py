@@ -22,7 +22,7 @@ from redqp.config.build import build
 from redqp.config.schema import RunConfig
 from redqp.controllers.dynamics import perturbed_model
 from redqp.controllers.velocity import ModelBasedVelocityController, PDGravityController
-from redqp.costs import CustomCost, JointLimitDistance, Manipulability, PlanarManipulability3, cost_from_name
+from redqp.costs import CustomCost, JointLimitDistance, PlanarManipulability3, cost_from_name
 from redqp.errors import InputError, ModelError, RedqpError, ResultsError
 from redqp.report.render import render_report
 from redqp.resolvers.mink_peer import MinkResolver
@@ -344,11 +344,6 @@ CASES: dict[str, tuple[Callable[[], object], type[RedqpError], str]] = {
         lambda: PlanarManipulability3([0.3, 0.0, 0.3]),
         InputError,
         "manipulability: link_lengths must be three positive finite lengths [m], got [0.3, 0.0, 0.3]",
-    ),
-    "manipulability_pose_task": (
-        lambda: Manipulability().value(arm7(task=Pose()), np.zeros(7)),
-        InputError,
-        "manipulability: task space 'pose' of robot 'arm7' is not supported; allowed: 'planar', 'position'",
     ),
     "custom_cost_value_vector": (
         lambda: CustomCost(lambda q: q, lambda q: q, name="mine").value(ARM, Q0),

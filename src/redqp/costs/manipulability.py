@@ -8,7 +8,6 @@ from numpy.typing import ArrayLike
 from redqp.costs.base import Cost, FloatArray
 from redqp.errors import InputError
 from redqp.robots.model import RobotModel
-from redqp.robots.taskspace import PlanarPosition, Position3D
 
 _EPS = float(np.finfo(float).eps)
 
@@ -37,22 +36,30 @@ class Manipulability(Cost):
     Gradient ascent started exactly on a singularity therefore does not move; any perturbation
     off it does. Away from that test the gradient is the exact one.
 
-    Unit: ``m^m``, metres to the power of the task dimension ``m`` (m² for a planar task, m³ for
-    a 3-D position task). Maximised (``α > 0``) to keep away from singularities. Only vector task
-    spaces (:class:`~redqp.robots.taskspace.PlanarPosition`,
-    :class:`~redqp.robots.taskspace.Position3D`) are supported: a pose Jacobian mixes metres and
-    radians, so its ``w`` has no consistent unit.
+    Task spaces: every one, with ``J`` the full task Jacobian. For a pose task ``J = [J_p; J_r]``
+    (world-frame linear rows [m/rad], angular rows [rad/rad]) mixes units, and ``w`` still has a
+    single one: each term of ``det(J Jᵀ)`` takes every row and every column once, so it carries
+    ``m²`` per position row, and ``w`` has the unit ``m^k``, ``k`` the number of position rows
+    (m² for a planar task, m³ for a 3-D position task and for a pose). Changing the length unit
+    scales ``w`` by a constant (``c^k``) and so leaves its maximisers and the direction of its
+    gradient unchanged; moving the tool point by ``r`` along the last link changes
+    ``J_p`` to ``J_p − [r]_× J_r``, a row operation of determinant 1, so the pose ``w`` does not
+    depend on where on the last link the tool frame sits. The full Jacobian is used rather than
+    its position rows because a pose task loses rank where ``[J_p; J_r]`` does (e.g. at a wrist
+    singularity), which the position rows alone do not see. The individual singular values of a
+    pose Jacobian are not unit-consistent; only their product, ``w``, is used. Maximised
+    (``α > 0``) to keep away from singularities.
     """
 
     name = "manipulability"
-    unit = "m^m"
+    unit = "m^k"
 
     def value(self, robot: RobotModel, q: FloatArray) -> float:
-        q = _checked(robot, q)
+        q = robot.check_q(q)
         return float(np.prod(np.linalg.svd(robot.jacobian(q), compute_uv=False)))
 
     def gradient(self, robot: RobotModel, q: FloatArray) -> FloatArray:
-        q = _checked(robot, q)
+        q = robot.check_q(q)
         jac = robot.jacobian(q)
         u, s, vt = np.linalg.svd(jac, full_matrices=False)
         if s[-1] <= max(jac.shape) * _EPS * s[0]:
@@ -133,13 +140,3 @@ class PlanarManipulability3(Cost):
 
     def __repr__(self) -> str:
         return f"PlanarManipulability3(link_lengths={self.link_lengths.tolist()})"
-
-
-def _checked(robot: RobotModel, q: FloatArray) -> FloatArray:
-    """``q`` validated for ``robot``, whose task space must be a vector space."""
-    if not isinstance(robot.task, (PlanarPosition, Position3D)):
-        raise InputError(
-            f"manipulability: task space {robot.task.describe()!r} of robot {robot.name!r} is not supported; "
-            "allowed: 'planar', 'position'"
-        )
-    return robot.check_q(q)
