@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import mink
 import numpy as np
 import pytest
@@ -11,11 +13,12 @@ from redqp.errors import InputError
 from redqp.resolvers import mink_peer
 from redqp.resolvers.mink_peer import MinkResolver
 from redqp.resolvers.pseudoinverse import PseudoinverseResolver, task_velocity
-from redqp.robots import paper_arm
+from redqp.robots import Position3D, RobotModel, paper_arm
 from redqp.robots.arm7 import arm7
 from redqp.robots.taskspace import Pose
 from redqp.trajectories import TrajectorySample
 
+GEN3 = Path(__file__).resolve().parents[1] / "robots" / "menagerie" / "gen3_nomesh.xml"
 ROBOTS = {"paper_arm": paper_arm, "arm7": arm7, "arm7_pose": lambda: arm7(Pose())}
 K = 35.0
 
@@ -102,6 +105,36 @@ def test_secondary_term_moves_toward_mid_range(secondary):
         delta = step.v - plain.resolve(state, ref, np.zeros(robot.n)).v
         descent = cost.gradient(robot, state.q) if secondary == "gradient" else state.q - 0.5 * (lower + upper)
         assert descent @ delta < 0.0
+
+
+def test_posture_task_uses_only_the_joints_with_a_range():
+    """Gen3 (joints 1, 3, 5, 7 continuous): the posture target is finite, the continuous joints weigh 0.
+
+    The step stays the commanded task velocity, and its secondary part descends ‖q − q̄‖² over the
+    ranged joints. The gain counts the 3 ranged joints: g = −α Δt mean(1/(3 Δᵢ²)).
+    """
+    robot = RobotModel.from_xml(GEN3, "pinch_site", Position3D())
+    ranged = np.isfinite(robot.lower)
+    cost = JointLimitDistance()
+    plain = MinkResolver(robot, K)
+    peer = MinkResolver(robot, K, -20.0, cost, secondary="posture")
+    posture = peer.tasks[-1]
+    assert isinstance(posture, mink.PostureTask)
+    assert np.all(np.isfinite(posture.target_q))
+    np.testing.assert_array_equal(posture.cost[robot.dof_adr] > 0.0, ranged)
+    span = robot.upper[ranged] - robot.lower[ranged]
+    assert posture.gain == pytest.approx(20.0 * 1e-3 * np.mean(1.0 / (3 * span**2)), rel=1e-12)
+    centre = 0.5 * (robot.lower[ranged] + robot.upper[ranged])
+    home = robot.keyframe("home")
+    for offset in np.random.default_rng(6).uniform(-0.3, 0.3, (10, robot.n)):
+        state = robot.kinematics(home + offset)
+        ref = TrajectorySample(0.0, state.x + 0.005, np.array([0.05, 0.0, -0.02]))
+        step = peer.resolve(state, ref, np.zeros(robot.n))
+        assert step.status == "ok"
+        u = _command(robot, state, ref)
+        assert np.linalg.norm(state.jacobian @ step.v - u) < 1e-5 * max(1.0, np.linalg.norm(u))
+        delta = step.v - plain.resolve(state, ref, np.zeros(robot.n)).v
+        assert (state.q[ranged] - centre) @ delta[ranged] < 0.0
 
 
 def test_posture_mode_only_expresses_the_joint_limit_cost():

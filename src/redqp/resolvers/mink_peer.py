@@ -121,7 +121,9 @@ class MinkResolver(Resolver):
       mink's own :class:`mink.PostureTask` toward the mid-range ``q̄`` with weight ``w`` and gain
       ``g = −α Δt · mean(1/(n Δᵢ²))`` (``Δᵢ`` the ranges), i.e. the step ``−g (q − q̄)``. This
       equals ``α ∇H Δt`` of cost (4) only when all ranges are equal; otherwise it descends the
-      unweighted ``‖q − q̄‖²`` rather than ``H`` (whose terms carry ``1/Δᵢ²``).
+      unweighted ``‖q − q̄‖²`` rather than ``H`` (whose terms carry ``1/Δᵢ²``). Only the joints
+      with a range take part (weight ``w``; ``n`` and the mean count those joints, as in cost
+      (4)); a continuous joint has no mid-range and gets weight 0.
 
     What mink expresses natively: cost (4) approximately (posture task, above). Cost (5), the
     potential energy, only indirectly: ``∇U = −M J_cᵀ 𝐠`` (``J_c`` the CoM Jacobian), and a
@@ -245,16 +247,19 @@ class MinkResolver(Resolver):
         if self.alpha >= 0.0:
             raise InputError(f"secondary='posture' pulls toward mid-range, which needs alpha < 0, got {self.alpha}")
         lower, upper = cost.limits(robot)
-        span = upper - lower
-        posture_gain = -self.alpha * self.dt * float(np.mean(1.0 / (robot.n * span * span)))
+        ranged = np.isfinite(lower) & np.isfinite(upper)  # a continuous joint has no mid-range
+        span = upper[ranged] - lower[ranged]
+        posture_gain = -self.alpha * self.dt * float(np.mean(1.0 / (span.size * span * span)))
         if posture_gain > 1.0:
             raise InputError(
                 f"secondary='posture' needs a posture gain -alpha*dt*mean(1/(n*range²)) <= 1 (mink's bound), "
                 f"got {posture_gain:.3g}; reduce |alpha| or dt"
             )
-        posture = mink.PostureTask(model, cost=self.secondary_weight, gain=posture_gain)
+        weights = np.zeros(model.nv)
+        weights[robot.dof_adr[ranged]] = self.secondary_weight
+        posture = mink.PostureTask(model, cost=weights, gain=posture_gain)
         target = model.qpos0.copy()
-        target[robot.qpos_adr] = 0.5 * (lower + upper)
+        target[robot.qpos_adr[ranged]] = 0.5 * (lower[ranged] + upper[ranged])
         posture.set_target(target)
         self.tasks.append(posture)
         self.expresses = f"posture task toward mid-range (gain {posture_gain:.3g}), approximating joint_limits"
