@@ -33,12 +33,15 @@
 # - The secondary task: manipulability w = sqrt(det(J Jᵀ)) of the task Jacobian (for the pose
 #   task the full 6-row Jacobian; unit m³ in all three experiments). α = 0 only records it;
 #   α = 100 climbs it in the null space. α was chosen from a sweep over 1 … 3000 (pseudoinverse):
-#   at 100 the tracking error is unchanged and no torque saturates, and w ends within 1 % (UR5e),
-#   0.01 % (Gen3 position) and 0.01 % (Gen3 pose) of where any larger α takes it; from 1000 on
-#   the self-motion reaches several rad/s and the UR5e saturates at 3000. How much w can rise is
-#   set by the arm: the home keyframes of the UR5e and of the Gen3 pose task sit near a local
-#   maximum of w on their self-motion (at most +0.5 % and +0.05 % at the end), while the Gen3
-#   position task has room (+12 %).
+#   at 100 the tracking error is unchanged (within 1 µm), no torque saturates and the joint
+#   speeds stay below 1.4 rad/s, and the rise of the final w over α = 0 is 99 % (UR5e), 99.9 %
+#   (Gen3 position) and 75 % (Gen3 pose) of the rise at α = 3000; from 1000 on the self-motion
+#   reaches several rad/s, and at 3000 the UR5e saturates. How much w can rise is set by the
+#   posture: at the home keyframes the gradient of w has little component along the self-motion,
+#   ‖N∇w‖ = 4 % of ‖∇w‖ for the UR5e and 0.3 % for the Gen3 pose task (N = I − J†J), against
+#   21 % for the Gen3 position task. So w rises by 0.2-0.5 % (UR5e) and by at most 1e-4
+#   relative (Gen3 pose, and not at every instant above α = 0), while the Gen3 position task
+#   gains +5 % to +13 % along the whole run.
 name: arms
 description: >-
   Menagerie's UR5e (tool: wrist_3_link, position task) and Kinova Gen3 (tool: pinch_site,
