@@ -6,7 +6,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo robustness test lint bench clean
+.PHONY: demo robustness arms test lint bench clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -21,6 +21,9 @@ demo: $(STAMP)
 
 robustness: $(STAMP)
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/redqp run comparisons/robustness/comparison.yaml --out comparisons/robustness --jobs 2
+
+arms: $(STAMP)
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/redqp run comparisons/arms/comparison.yaml --out comparisons/arms --jobs 2
 
 test: $(STAMP)
 	$(BIN)/python -m pytest
