@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import mink
 import numpy as np
 import pytest
 
-from redqp.costs import JointLimitDistance, Manipulability, PotentialEnergy
+from redqp.costs import CustomCost, JointLimitDistance, Manipulability, PotentialEnergy
 from redqp.errors import InputError
 from redqp.resolvers import mink_peer
 from redqp.resolvers.mink_peer import MinkResolver
@@ -193,6 +194,22 @@ def test_failures_return_finite_fallbacks(monkeypatch):
     step = zero.resolve(state, ref, np.zeros(3))
     assert (step.failed, step.status) == (True, "fallback:nonfinite_solution")
     assert np.all(np.isfinite(step.v))
+
+
+def test_solve_time_covers_the_secondary_gradient():
+    """The step's solve_time includes the cost gradient (as the other outer loops' does), not only mink's QP."""
+    robot = paper_arm()
+    state, ref = next(_states(robot, 1, seed=7))
+    delay = 0.02  # [s]
+
+    def slow_gradient(q):
+        time.sleep(delay)
+        return JointLimitDistance().gradient(robot, q)
+
+    cost = CustomCost(lambda q: JointLimitDistance().value(robot, q), slow_gradient, name="slow")
+    step = MinkResolver(robot, K, -20.0, cost).resolve(state, ref, np.zeros(3))
+    assert step.status == "ok"
+    assert step.solve_time >= delay
 
 
 def test_closed_kinematic_loop_tracks_like_the_pseudoinverse():

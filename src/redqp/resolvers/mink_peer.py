@@ -281,14 +281,19 @@ class MinkResolver(Resolver):
         return mink.SE3(wxyz_xyz=wxyz_xyz)
 
     def resolve(self, state: KinematicState, ref: TrajectorySample, qd: FloatArray) -> OuterStep:
-        """``v_d`` from one mink solve at the measured ``q``, or the fallback with ``failed=True``."""
+        """``v_d`` from one mink solve at the measured ``q``, or the fallback with ``failed=True``.
+
+        ``solve_time`` covers the whole step, as for the other outer loops: the command, mink's
+        forward kinematics, the secondary gradient and the QP.
+        """
+        t0 = time.perf_counter()
         robot = self.robot
         q = np.asarray(state.q, dtype=float)
         if q.shape != (robot.n,):
             raise InputError(f"state.q must have shape ({robot.n},) for robot {robot.name!r}, got {q.shape}")
         u = task_velocity(robot, state, ref, self.gain)
         if not (all_finite(q) and all_finite(u)):
-            return self._fallback("nonfinite_input", 0.0)
+            return self._fallback("nonfinite_input", time.perf_counter() - t0)
         self._qpos[robot.qpos_adr] = q
         self.configuration.update(self._qpos)
         self.frame_task.set_target(self.frame_target(u))
@@ -297,9 +302,8 @@ class MinkResolver(Resolver):
             grad = self.cost.gradient(robot, q)  # type: ignore[union-attr]
             step[robot.dof_adr] = self._step_scale * self.alpha * self.dt * grad
             if not all_finite(step):
-                return self._fallback("nonfinite_gradient", 0.0)
+                return self._fallback("nonfinite_gradient", time.perf_counter() - t0)
             self._gradient_task.set_step(step)
-        t0 = time.perf_counter()
         try:
             v_full = mink.solve_ik(
                 self.configuration,
