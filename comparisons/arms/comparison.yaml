@@ -39,9 +39,9 @@
 #   reaches several rad/s, and at 3000 the UR5e saturates. How much w can rise is set by the
 #   posture: at the home keyframes the gradient of w has little component along the self-motion,
 #   ‖N∇w‖ = 4 % of ‖∇w‖ for the UR5e and 0.3 % for the Gen3 pose task (N = I − J†J), against
-#   21 % for the Gen3 position task. So w rises by 0.2-0.5 % (UR5e) and by at most 1e-4
-#   relative (Gen3 pose, and not at every instant above α = 0), while the Gen3 position task
-#   gains +5 % to +13 % along the whole run.
+#   21 % for the Gen3 position task. From t = 0.5 s on, α = 100 has w higher than α = 0 by
+#   0.3-0.5 % (UR5e) and by 9-13.5 % (Gen3 position); on the Gen3 pose task the difference stays
+#   between −0.8e-4 and +2.0e-4 relative.
 name: arms
 description: >-
   Menagerie's UR5e (tool: wrist_3_link, position task) and Kinova Gen3 (tool: pinch_site,
