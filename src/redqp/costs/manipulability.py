@@ -42,9 +42,9 @@ class Manipulability(Cost):
     ``m²`` per position row, and ``w`` has the unit ``m^k``, ``k`` the number of position rows
     (m² for a planar task, m³ for a 3-D position task and for a pose). Changing the length unit
     scales ``w`` by a constant (``c^k``) and so leaves its maximisers and the direction of its
-    gradient unchanged; moving the tool point by ``r`` along the last link changes
-    ``J_p`` to ``J_p − [r]_× J_r``, a row operation of determinant 1, so the pose ``w`` does not
-    depend on where on the last link the tool frame sits. The full Jacobian is used rather than
+    gradient unchanged; moving the tool point by an offset ``r`` (world frame) fixed to the last
+    link changes ``J_p`` to ``J_p − [r]_× J_r``, a row operation of determinant 1, so the pose
+    ``w`` does not depend on where on the last link the tool frame sits. The full Jacobian is used rather than
     its position rows because a pose task loses rank where ``[J_p; J_r]`` does (e.g. at a wrist
     singularity), which the position rows alone do not see. The individual singular values of a
     pose Jacobian are not unit-consistent; only their product, ``w``, is used. Maximised
