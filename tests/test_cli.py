@@ -169,24 +169,27 @@ def test_second_writer_is_refused(done: tuple[Path, Path], capsys: pytest.Captur
 def test_failed_run_is_a_row(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """An exception inside one run becomes an `error: ...` row, the others run, and the exit code is 1."""
+    """An exception inside one run becomes an `error` row with the message, the others run, and the exit code is 3."""
     import redqp.config.build as build_module
 
     real = build_module.run
 
-    def flaky(config: RunConfig, base_dir: Path | None = None) -> Trace:
+    def flaky(config: RunConfig, base_dir: Path | None = None, **kwargs: Any) -> Trace:
         if config.outer.alpha == 0.0:
             raise RuntimeError("boom")
-        return real(config, base_dir)
+        return real(config, base_dir, **kwargs)
 
     monkeypatch.setattr(build_module, "run", flaky)
     out = tmp_path / "out"
-    assert main(["run", str(_tiny(tmp_path)), "--out", str(out), "--no-report"]) == 1
+    assert main(["run", str(_tiny(tmp_path)), "--out", str(out), "--no-report"]) == 3
     rows = {r["run"]: r for r in _rows(out)}
-    assert rows["joint_limits/viscous=0/alpha=0"]["status"] == "error: RuntimeError: boom"
+    failed = rows["joint_limits/viscous=0/alpha=0"]
+    assert (failed["status"], failed["flags"], failed["detail"]) == ("error", "error", "RuntimeError: boom")
     assert rows["joint_limits/viscous=0/alpha=0"]["trace"] == ""
     assert rows["joint_limits/viscous=0/alpha=-20"]["status"] == "ok"
-    assert "failed: joint_limits/viscous=0/alpha=0: error: RuntimeError: boom" in capsys.readouterr().err
+    captured = capsys.readouterr()
+    assert "2 runs: 2 ran, 0 already complete; ok 1, error 1; results in" in captured.out
+    assert "  error: joint_limits/viscous=0/alpha=0: RuntimeError: boom\n" in captured.err
     monkeypatch.setattr(build_module, "run", real)
     assert main(["run", str(_tiny(tmp_path)), "--out", str(out), "--no-report"]) == 0  # the failed run is retried
     assert all(r["status"] == "ok" for r in _rows(out))
@@ -199,11 +202,11 @@ def test_interrupt_keeps_finished_runs(
     real = execute.execute_run
     calls: list[str] = []
 
-    def interrupted_after_one(run: PlannedRun, trace_path: Path, trace_ref: str) -> dict[str, Any]:
+    def interrupted_after_one(run: PlannedRun, trace_path: Path, trace_ref: str, *progress: Any) -> dict[str, Any]:
         if calls:
             raise execute.Interrupted(signal.SIGTERM)
         calls.append(run.name)
-        return real(run, trace_path, trace_ref)
+        return real(run, trace_path, trace_ref, *progress)
 
     monkeypatch.setattr(execute, "execute_run", interrupted_after_one)
     out = tmp_path / "out"

@@ -60,14 +60,14 @@ def _finite_rows(trace: Trace, name: str) -> bool:
 def test_diverging_plant_stops_and_keeps_its_trace(tmp_path: Path) -> None:
     """An unstable inner loop (Kv T = 5 > 2, no saturation) stops at the speed bound; the rows up to it are kept."""
     trace = run_config(_config(inner={"kv": 5000.0}, plant={"saturate": False}))
-    assert trace.status == "diverged: joint speed above 1000 rad/s at t = 0.007 s"
+    assert (trace.status, trace.detail) == ("diverged", "joint speed above 1000 rad/s at t = 0.007 s")
     assert trace.length == 7
     assert _finite_rows(trace, "q")
     assert _finite_rows(trace, "tau_cmd")
     assert np.max(np.abs(trace["qd"][-1])) > 10.0  # the last row kept already shows the blow-up
     trace.save(tmp_path / "t.npz")
     again = Trace.load(tmp_path / "t.npz")
-    assert (again.status, again.length) == (trace.status, 7)
+    assert (again.status, again.detail, again.length) == (trace.status, trace.detail, 7)
     metrics = compute_metrics(again, 0.1)
     assert metrics.tracked_s == pytest.approx(0.007)
     assert math.isnan(metrics.rms_error)  # nothing left after the transient: no error metric, not a fake one
@@ -88,7 +88,7 @@ def test_nan_command_never_reaches_the_plant() -> None:
     trace = simulate(
         Plant(paper_arm()), arm, _NaNAfter(arm), ModelBasedVelocityController(arm, 3, 20.0), CIRCLE, Q0, 0.5
     )
-    assert trace.status == "diverged: non-finite torque command at t = 0.049 s"
+    assert (trace.status, trace.detail) == ("diverged", "non-finite torque command at t = 0.049 s")
     assert trace.length == 50
     assert np.all(np.isnan(trace["tau_cmd"][-1]))
     assert np.all(np.isfinite(trace["tau_cmd"][:-1]))
@@ -113,7 +113,7 @@ def test_non_finite_state_stops_the_run() -> None:
     trace = simulate(
         plant, arm, PseudoinverseResolver(arm), ModelBasedVelocityController(arm, 3, 20.0), CIRCLE, Q0, 0.5
     )
-    assert trace.status == "diverged: non-finite state at t = 0.100 s"
+    assert (trace.status, trace.detail) == ("diverged", "non-finite state at t = 0.100 s")
     assert trace.length == 100
     assert _finite_rows(trace, "q")
     assert _finite_rows(trace, "tau_applied")
@@ -153,12 +153,13 @@ def test_a_diverging_run_does_not_stop_the_others(tmp_path: Path) -> None:
         "  inner.kv: {stable: [20, 25, 30], unstable: 5000}\n"
     )
     out = tmp_path / "out"
-    assert main(["run", str(config), "--out", str(out), "--jobs", "2"]) == 0  # a divergence is a result
+    assert main(["run", str(config), "--out", str(out), "--jobs", "2"]) == 3  # a run is not ok
     rows = _rows(out / "results.csv")
     good, bad = rows["joint_limits/kv=stable"], rows["joint_limits/kv=unstable"]
     assert good["status"] == "ok"
     assert float(good["tracked_s"]) == pytest.approx(0.3)
-    assert bad["status"] == "diverged: joint speed above 1000 rad/s at t = 0.007 s"
+    assert (bad["status"], bad["flags"]) == ("diverged", "diverged")
+    assert bad["detail"] == "joint speed above 1000 rad/s at t = 0.007 s"
     assert float(bad["tracked_s"]) == pytest.approx(0.007)
     assert Trace.load(out / bad["trace"]).length == 7
     assert "2 runs in 1 experiment: 1 ok, 1 diverged, 0 failed." in (out / "report.md").read_text()
@@ -257,8 +258,9 @@ def test_damped_variant_is_bounded_at_singularities(q_deg: list[float]) -> None:
     assert np.max(np.abs(damped["tau_cmd"])) < 2000.0  # [N m], commanded; the motors apply at most 200
     if q_deg[1:] == [0.0, 0.0]:
         undamped = _singular_run(PseudoinverseResolver, q_deg)
-        assert undamped.status == (
-            "error: SolverError at t = 0.000 s: J Jᵀ is singular (the Jacobian lost rank at a singular "
+        assert undamped.status == "error"
+        assert undamped.detail == (
+            "SolverError at t = 0.000 s: J Jᵀ is singular (the Jacobian lost rank at a singular "
             "configuration); eq. (10) is undefined there: use damped_pseudoinverse"
         )
         assert undamped.length == 0

@@ -3,16 +3,23 @@
 Usage::
 
     redqp run CONFIG.yaml [--out DIR] [--only NAME ...] [--jobs N] [--rerun] [--no-report]
+                          [--strict] [--allow-failures]
     redqp report DIR
-    redqp validate CONFIG.yaml
+    redqp validate CONFIG.yaml [CONFIG.yaml ...] [--strict]
     redqp list [--defaults]
     redqp bench [--json FILE] [--quick] [--report DIR]
 
-``python -m redqp`` is the same program. Exit codes: 0 success; 1 some run failed (its row has
-status ``error: ...``; a diverged run is a result, not a failure); 2 bad input (an invalid config,
-an ``--only`` that matches nothing, a results folder locked by another process or unreadable,
-bad arguments); 130 / 143 interrupted by SIGINT / SIGTERM (finished runs are kept, rerun the same
-command to resume).
+``python -m redqp`` is the same program. Exit codes (:data:`EXIT_CODES`, also in ``--help``):
+
+- 0: success (for ``run``: every run ``ok``, or ``--allow-failures``);
+- 1: redqp itself crashed (a Python traceback: a bug to report);
+- 2: bad input: an invalid config (with ``--strict``, also one that cannot work as intended), an
+  ``--only`` that matches nothing, a results folder that is a file, read-only, locked by another
+  process or unreadable, bad arguments;
+- 3: ``run`` finished but some run is not ``ok`` (``lost_tracking``, ``limit_violated``,
+  ``solver_degraded``, ``diverged`` or ``error``; see the summary and results.csv);
+- 130 / 143: interrupted by SIGINT / SIGTERM (finished runs are kept, the interrupted one is
+  not; rerun the same command to resume).
 
 Each subcommand is one ``_add_<name>`` function registering its parser and handler; a new
 subcommand is one more function appended to :data:`COMMANDS`.
@@ -28,10 +35,21 @@ from pathlib import Path
 from typing import Any
 
 from redqp.errors import RedqpError
+from redqp.interrupts import Interrupted, signals_raise
 
 EXIT_OK = 0
-EXIT_RUN_FAILED = 1
+EXIT_CRASH = 1
 EXIT_BAD_INPUT = 2
+EXIT_NOT_OK = 3
+
+#: Every exit code with its meaning (the ``--help`` epilog).
+EXIT_CODES: dict[int | str, str] = {
+    EXIT_OK: "success (run: every run ok, or --allow-failures)",
+    EXIT_CRASH: "redqp crashed (a traceback: please report it)",
+    EXIT_BAD_INPUT: "bad input: config, --only, --out folder, arguments (--strict: also configs that cannot work)",
+    EXIT_NOT_OK: "run: some run is not ok (lost_tracking, limit_violated, solver_degraded, diverged, error)",
+    "130/143": "interrupted by SIGINT/SIGTERM; finished runs are kept, rerun to resume",
+}
 
 SubParsers = Any  # argparse._SubParsersAction, private in typeshed
 
@@ -58,36 +76,92 @@ def _add_run(sub: SubParsers) -> None:
     p.add_argument("--jobs", type=int, default=1, help="worker processes (0: one per CPU; default 1)")
     p.add_argument("--rerun", action="store_true", help="recompute runs that are already complete")
     p.add_argument("--no-report", action="store_true", help="do not (re)write the report")
+    p.add_argument("--strict", action="store_true", help="refuse configs the control checks warn about (exit 2)")
+    p.add_argument(
+        "--allow-failures", action="store_true", help="exit 0 even when some run is not ok (default: exit 3)"
+    )
     p.set_defaults(handler=_run)
 
 
-def _run(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
+def _warn(lines: Sequence[str]) -> None:
+    for line in lines:
+        print(f"warning: {line}", file=sys.stderr)
 
+
+def _plural(count: int, word: str) -> str:
+    return f"{count} {word}{'' if count == 1 else 's'}"
+
+
+class _RunProgress:
+    """The run counter and, below it, the progress of the current run (simulated s, ×real time, ETA).
+
+    Both bars write to stderr and stay silent when it is not a terminal (``disable=None``).
+    """
+
+    def __init__(self) -> None:
+        self.runs: Any = None
+        self.steps: Any = None
+        self._run: str | None = None
+
+    def start(self, todo: int) -> None:
+        from tqdm import tqdm
+
+        self.runs = tqdm(total=todo, desc="redqp run", unit="run", disable=None, file=sys.stderr, position=0)
+
+    def finished(self, count: int) -> None:
+        self.runs.update(count - self.runs.n)
+
+    def step(self, run: Any, step: int, steps: int) -> None:
+        from tqdm import tqdm
+
+        if self._run != run.name:
+            if self.steps is not None:
+                self.steps.close()
+            period = run.config.control_period
+            self._run = run.name
+            self.steps = tqdm(
+                total=round(steps * period, 3),
+                desc=run.name,
+                unit="sim s",
+                disable=None,
+                file=sys.stderr,
+                position=1,
+                leave=False,
+                bar_format="{desc}: {n:.1f}/{total:.1f} sim s [{rate_fmt} = ×real time, ETA {remaining}]",
+            )
+        self.steps.update(round(step * run.config.control_period, 3) - self.steps.n)
+
+    def close(self) -> None:
+        for bar in (self.steps, self.runs):
+            if bar is not None:
+                bar.close()
+
+
+def _run(args: argparse.Namespace) -> int:
     from redqp.config.comparison import load_plan
     from redqp.report.metadata import collect_metadata
     from redqp.report.render import render_report
-    from redqp.results.execute import Interrupted, preflight, run_plan, select
+    from redqp.results.execute import preflight, run_plan, select
     from redqp.results.store import ResultsStore
+    from redqp.status import RunStatus
 
     if args.jobs < 0:
         raise _ArgumentError(f"--jobs {args.jobs}: must be >= 0 (0: one per CPU)")
     jobs = args.jobs or os.cpu_count() or 1
     plan = load_plan(args.config)
     selected = select(plan, args.only)
-    preflight(plan, selected)
+    _warn(preflight(plan, selected, strict=args.strict))
     out = args.out if args.out is not None else Path("results") / plan.name
     store = ResultsStore(out)
     with store.lock():
         store.remove_temporaries()
-        bar: Any = None
+        bars = _RunProgress()
 
         def start(todo: int, skipped: int) -> None:
-            nonlocal bar
             if todo or not store.metadata_json.is_file():
                 meta = {**collect_metadata(), "comparison": plan.name, "description": plan.description}
                 store.write_metadata({**meta, "config": str(args.config)})
-            bar = tqdm(total=todo, desc="redqp run", unit="run", disable=None, file=sys.stderr)
+            bars.start(todo)
 
         try:
             outcome = run_plan(
@@ -97,29 +171,33 @@ def _run(args: argparse.Namespace) -> int:
                 jobs=jobs,
                 rerun=args.rerun,
                 on_start=start,
-                progress=lambda count: bar.update(count - bar.n),
+                progress=bars.finished,
+                run_progress=bars.step,
             )
         except Interrupted as stop:
+            bars.close()
             print(
                 f"\ninterrupted by {stop}: finished runs are kept in {store.results_csv}; "
                 "run the same command again to resume",
                 file=sys.stderr,
             )
             return stop.exit_code
-        finally:
-            if bar is not None:
-                bar.close()
+        bars.close()
         if not args.no_report:
             render_report(store.root)
+    counts = ", ".join(f"{status.value} {count}" for status, count in outcome.counts().items())
     print(
-        f"{len(selected)} runs: {len(outcome.ran)} ran, {len(outcome.skipped)} already complete, "
-        f"{len(outcome.failed)} failed; results in {store.results_csv}"
+        f"{_plural(len(selected), 'run')}: {len(outcome.ran)} ran, {len(outcome.skipped)} already complete"
+        + (f"; {counts}" if counts else "")
+        + f"; results in {store.results_csv}"
         + ("" if args.no_report else f", report in {store.root / 'report.md'}")
     )
-    for name in outcome.failed:
-        row = next(r for r in store.read_rows() if r["run"] == name)
-        print(f"  failed: {name}: {row['status']}", file=sys.stderr)
-    return EXIT_RUN_FAILED if outcome.failed else EXIT_OK
+    rows = {r["run"]: r for r in store.read_rows()}
+    not_ok = [r.name for r in selected if outcome.statuses.get(r.name, RunStatus.OK) is not RunStatus.OK]
+    for name in not_ok:
+        row = rows[name]
+        print(f"  {row['status']}: {name}: {row.get('detail', '')}", file=sys.stderr)
+    return EXIT_NOT_OK if not_ok and not args.allow_failures else EXIT_OK
 
 
 # ---------------------------------------------------------------------------------------------
@@ -154,22 +232,29 @@ def _add_validate(sub: SubParsers) -> None:
     p = sub.add_parser(
         "validate",
         help="check a config without running it",
-        description="Load and validate a comparison or run config, expand it and build every run; "
-        "print the run names, or the first problem (exit code 2).",
+        description="Load and validate comparison or run configs, expand them and build every run; "
+        "print the run names with the estimated wall time and trace size, warnings about settings that "
+        "cannot work as intended (gains against the control period, the reachable workspace, the start "
+        "in the joint ranges), or the first problem (exit code 2).",
     )
-    p.add_argument("config", type=Path)
+    p.add_argument("config", type=Path, nargs="+")
+    p.add_argument("--strict", action="store_true", help="treat the control checks' warnings as errors (exit 2)")
     p.set_defaults(handler=_validate)
 
 
 def _validate(args: argparse.Namespace) -> int:
+    from redqp.config.build import build
+    from redqp.config.checks import estimate
     from redqp.config.comparison import load_plan
     from redqp.results.execute import preflight
 
-    plan = load_plan(args.config)
-    preflight(plan, plan.runs)
-    print(f"{args.config}: ok, {len(plan.runs)} run{'s' if len(plan.runs) != 1 else ''}")
-    for run in plan.runs:
-        print(f"  {run.name}")
+    for path in args.config:
+        plan = load_plan(path)
+        _warn(preflight(plan, plan.runs, strict=args.strict))
+        print(f"{path}: ok, {_plural(len(plan.runs), 'run')}")
+        for run in plan.runs:
+            wall, size = estimate(build(run.config))
+            print(f"  {run.name}  (~{wall:.3g} s, trace {size / 1e6:.3g} MB)")
     return EXIT_OK
 
 
@@ -245,7 +330,7 @@ def _bench(args: argparse.Namespace) -> int:
     width = max(len(name) for name in document["ratios"])
     for target in document["targets"]:
         sign = ">=" if target["at_least"] else "<="
-        verdict = "met" if target["met"] else "NOT met"
+        verdict = "met" if target["met"] else f"NOT met; it compares {target['description']}"
         print(f"{target['name']:<{width}}  {target['value']:8.2f}  (target {sign} {target['bound']:g}: {verdict})")
     return EXIT_OK
 
@@ -267,6 +352,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="redqp",
         description="Redundancy resolution compared on a MuJoCo plant: run comparisons and write reports.",
+        epilog="exit codes:\n" + "\n".join(f"  {code:<8} {meaning}" for code, meaning in EXIT_CODES.items()),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--version", action="version", version=f"redqp {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
@@ -283,10 +370,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:  # argparse: --help (0) or a usage error (2)
         return int(exc.code) if isinstance(exc.code, int) else EXIT_BAD_INPUT
     try:
-        return int(args.handler(args))
+        with signals_raise():
+            return int(args.handler(args))
     except RedqpError as exc:
         _error(str(exc))
         return EXIT_BAD_INPUT
+    except Interrupted as stop:  # `run` says more itself; any other command stops here
+        print(f"\ninterrupted by {stop}", file=sys.stderr)
+        return stop.exit_code
 
 
 if __name__ == "__main__":

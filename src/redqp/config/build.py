@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -57,7 +58,12 @@ class RunSetup:
     cost: Cost | None
     sensor: JointSensor
 
-    def simulate(self, duration: float | None = None, with_approach: bool = True) -> Trace:
+    def simulate(
+        self,
+        duration: float | None = None,
+        with_approach: bool = True,
+        progress: Callable[[int, int], None] | None = None,
+    ) -> Trace:
         """Run the closed loop on these components for ``duration`` [s] (default: the config's)."""
         return simulate(
             self.plant,
@@ -70,7 +76,10 @@ class RunSetup:
             self.config.control_period,
             self.approach if with_approach else None,
             self.cost,
+            progress,
             sensor=self.sensor,
+            transient=self.config.transient,
+            every=self.config.trace.every,
         )
 
 
@@ -293,10 +302,13 @@ def build(config: RunConfig, base_dir: Path | None = None) -> RunSetup:
     return RunSetup(config, plant, robot, resolver, inner, trajectory, q0, approach, cost, sensor)
 
 
-def run(config: RunConfig, base_dir: Path | None = None) -> Trace:
-    """Build and simulate one run; the trace's metadata records the config."""
+def run(config: RunConfig, base_dir: Path | None = None, progress: Callable[[int, int], None] | None = None) -> Trace:
+    """Build and simulate one run; the trace's metadata records the config.
+
+    ``progress(step, steps)`` is called every 100 control steps.
+    """
     setup = build(config, base_dir)
-    trace = setup.simulate()
+    trace = setup.simulate(progress=progress)
     trace.meta.update(
         {
             "config": config.model_dump(mode="json"),

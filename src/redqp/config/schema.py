@@ -199,6 +199,32 @@ class InnerConfig(_Strict):
     perturbation: PerturbationConfig = PerturbationConfig()
 
 
+class MetricsConfig(_Strict):
+    """When a run stops being ``ok`` (see :class:`redqp.status.RunStatus`).
+
+    The defaults: the paper's arm tracks to micrometres with the exact model, so 1 mm is three
+    orders of magnitude above that and still below any error one would call tracking; 1e-3 rad
+    (0.06°) is far below a joint's range yet above the integration error of a plant held at its
+    limit; 1 % of fallback steps is where a solver stops being an occasional hiccup.
+    """
+
+    tracking_tolerance: PositiveFloat = Field(
+        1e-3, description="lost_tracking above this largest task error after the transient [m]"
+    )
+    limit_tolerance: NonNegativeFloat = Field(
+        1e-3, description="limit_violated above this joint-range violation [rad] (methods that promise limits)"
+    )
+    fallback_fraction: float = Field(
+        0.01, ge=0, le=1, description="solver_degraded above this fraction of tracking steps that fell back"
+    )
+
+
+class TraceConfig(_Strict):
+    """What the trace file keeps (the run's metrics always use every step)."""
+
+    every: int = Field(1, ge=1, description="record every N-th control step")
+
+
 class RunConfig(_Strict):
     """Everything one run needs."""
 
@@ -215,3 +241,5 @@ class RunConfig(_Strict):
     control_period: PositiveFloat = Field(1e-3, description="period of both loops [s]")
     transient: float = Field(1.0, ge=0, description="metrics skip this much tracking time [s]")
     seed: int = Field(0, ge=0, description="seed of every random draw of the run (sensor noise)")
+    metrics: MetricsConfig = MetricsConfig()
+    trace: TraceConfig = TraceConfig()

@@ -2,23 +2,23 @@
 
 Each run is built from its config, simulated, its trace saved atomically and its metrics
 computed in one worker; the parent rewrites ``results.csv`` after every completed run, so an
-interrupt keeps everything finished so far. A run that raises becomes a row with status
-``error: <message>`` instead of stopping the others.
+interrupt keeps everything finished so far (the run it interrupted is not recorded and reruns on
+resume). A run that raises becomes a row with status ``error`` and the message as its detail
+instead of stopping the others; every other row carries the statuses its metrics earn
+(:func:`redqp.results.metrics.judge`).
 """
 
 from __future__ import annotations
 
-import contextlib
 import fnmatch
 import math
 import multiprocessing
 import signal
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
-from types import FrameType
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -26,24 +26,15 @@ import numpy as np
 from redqp.config.comparison import Plan, PlannedRun
 from redqp.config.loader import SOLVER_METHODS
 from redqp.errors import ConfigError, RedqpError
-from redqp.results.metrics import RunMetrics, compute_metrics
+from redqp.interrupts import Interrupted, signals_raise
+from redqp.results.metrics import RunMetrics, compute_metrics, judge
 from redqp.results.store import COVERED_KEYS, ResultsStore
+from redqp.status import SEVERITY, RunStatus, format_flags, parse_flags, primary
 
 if TYPE_CHECKING:
     from redqp.config.build import RunSetup
 
-
-class Interrupted(Exception):  # noqa: N818 (a signal, not an error)
-    """SIGINT or SIGTERM arrived while runs were in progress."""
-
-    def __init__(self, signum: int) -> None:
-        super().__init__(signal.Signals(signum).name)
-        self.signum = signum
-
-    @property
-    def exit_code(self) -> int:
-        """128 + signal number: 130 for SIGINT, 143 for SIGTERM."""
-        return 128 + self.signum
+__all__ = ["Interrupted", "Outcome", "execute_run", "preflight", "run_plan", "select"]
 
 
 def base_row(run: PlannedRun) -> dict[str, Any]:
@@ -65,23 +56,38 @@ def base_row(run: PlannedRun) -> dict[str, Any]:
     return row
 
 
+def _status_columns(flags: frozenset[RunStatus], detail: str) -> dict[str, str]:
+    return {"status": primary(flags).value, "flags": format_flags(flags), "detail": " ".join(detail.split())}
+
+
+def row_flags(row: dict[str, Any]) -> frozenset[RunStatus]:
+    """The statuses of a ``results.csv`` row (rows written before the ``flags`` column: its status word)."""
+    text = str(row.get("flags") or str(row.get("status", "")).partition(":")[0])
+    return parse_flags(text)
+
+
 def error_row(run: PlannedRun, exc: BaseException, wall_s: float = math.nan) -> dict[str, Any]:
-    """The row of a run that raised ``exc``: status ``error: <message>``, no metrics, no trace."""
+    """The row of a run that raised ``exc``: status ``error``, the message as detail, no metrics, no trace."""
     text = str(exc) if isinstance(exc, RedqpError) else f"{type(exc).__name__}: {exc}"
-    nan = math.nan
     row = base_row(run)
-    row.update(RunMetrics(nan, nan, nan, nan, nan, nan, nan, 0, nan, nan, 0.0).as_dict())
-    row.update(status="error: " + " ".join(text.split()), wall_s=wall_s, trace="")
+    row.update(RunMetrics.empty().as_dict())
+    row.update(_status_columns(frozenset({RunStatus.ERROR}), text), wall_s=wall_s, trace="")
     return row
 
 
-def execute_run(run: PlannedRun, trace_path: Path, trace_ref: str) -> dict[str, Any]:
+def execute_run(
+    run: PlannedRun, trace_path: Path, trace_ref: str, progress: Callable[[int, int], Any] | None = None
+) -> dict[str, Any]:
     """Build, simulate, save the trace of and measure one run; never raises for a bad run.
+
+    Only :class:`~redqp.interrupts.Interrupted` (not an :class:`Exception`) passes through: the
+    interrupted run then has no row at all.
 
     Args:
         run: The run.
         trace_path: Where to save its trace.
         trace_ref: The trace's path as written in the row (relative to the results folder).
+        progress: Called as ``progress(step, steps)`` during the simulation (every 100 steps).
 
     Returns:
         The run's ``results.csv`` row.
@@ -91,12 +97,14 @@ def execute_run(run: PlannedRun, trace_path: Path, trace_ref: str) -> dict[str, 
     row = base_row(run)
     start = time.perf_counter()
     try:
-        trace = simulate_config(run.config)
+        trace = simulate_config(run.config, progress=progress)
         trace.save(trace_path)
+        metrics = compute_metrics(trace, run.config.transient)
     except Exception as exc:  # a failed run is a row, not a crash
         return error_row(run, exc, time.perf_counter() - start)
-    row.update(compute_metrics(trace, run.config.transient).as_dict())
-    row.update(status=trace.status, wall_s=time.perf_counter() - start, trace=trace_ref)
+    flags, detail = judge(metrics, run.config, trace.status, trace.detail)
+    row.update(metrics.as_dict())
+    row.update(_status_columns(flags, detail), wall_s=time.perf_counter() - start, trace=trace_ref)
     return row
 
 
@@ -125,18 +133,25 @@ def select(plan: Plan, patterns: Sequence[str] | None) -> list[PlannedRun]:
     return [r for r in plan.runs if r in chosen]
 
 
-def preflight(plan: Plan, runs: Sequence[PlannedRun]) -> None:
-    """Build every run once, so that inconsistent settings stop everything before any run.
+def preflight(plan: Plan, runs: Sequence[PlannedRun], *, strict: bool = False) -> list[str]:
+    """Build and check every run once, so that bad settings stop everything before any run.
 
     Only redqp's own errors count here (a wrong joint name, a cost the robot cannot serve, ...);
     other exceptions (for example a method whose module is missing) are left for the run
-    itself, where they become error rows.
+    itself, where they become error rows. The control-aware checks of
+    :mod:`redqp.config.checks` give warnings; ``strict`` turns those of level ``"refuse"`` into
+    errors. A trace over the memory budget is refused always.
+
+    Returns:
+        The warnings, one line each: ``<file>: run '<name>': <key path>: <what>``.
 
     Raises:
         ConfigError: ``<file>: run '<name>': <what is wrong>`` (no run name for a run config file).
     """
     from redqp.config.build import build
+    from redqp.config.checks import check_budget, check_run
 
+    warnings: list[str] = []
     for run in runs:
         where = f"run {run.name!r}: " if plan.is_comparison else ""
         try:
@@ -148,6 +163,13 @@ def preflight(plan: Plan, runs: Sequence[PlannedRun]) -> None:
             continue
         if problem is not None:
             raise ConfigError(f"{plan.source}: {where}{problem}")
+        budget = check_budget(setup)
+        for finding in [*check_run(setup), *budget]:
+            line = f"{plan.source}: {where}{finding.key}: {finding.message}"
+            if finding.level == "refuse" and (strict or finding in budget):
+                raise ConfigError(line)
+            warnings.append(line)
+    return warnings
 
 
 def probe_outer_loop(setup: RunSetup) -> str | None:
@@ -185,6 +207,14 @@ class Outcome:
     ran: list[str]
     skipped: list[str]
     failed: list[str]
+    #: Primary status of every selected run (run and skipped), by run name.
+    statuses: dict[str, RunStatus]
+
+    def counts(self) -> dict[RunStatus, int]:
+        """How many runs have each primary status, most severe last (``ok`` first)."""
+        order = [*reversed(SEVERITY)]
+        found = list(self.statuses.values())
+        return {s: found.count(s) for s in order if s in found}
 
 
 def _ignore_stop_signals() -> None:
@@ -198,17 +228,8 @@ def _ignore_stop_signals() -> None:
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
 
 
-@contextlib.contextmanager
-def _signals_raise() -> Iterator[None]:
-    def handler(signum: int, frame: FrameType | None) -> None:
-        raise Interrupted(signum)
-
-    previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield
-    finally:
-        for s, h in previous.items():
-            signal.signal(s, h)
+def _bind(callback: Callable[[PlannedRun, int, int], Any], run: PlannedRun) -> Callable[[int, int], Any]:
+    return lambda step, steps: callback(run, step, steps)
 
 
 def _worker(run: PlannedRun, trace_path: str, trace_ref: str) -> dict[str, Any]:
@@ -242,6 +263,7 @@ def run_plan(
     rerun: bool = False,
     on_start: Callable[[int, int], Any] | None = None,
     progress: Callable[[int], Any] | None = None,
+    run_progress: Callable[[PlannedRun, int, int], Any] | None = None,
 ) -> Outcome:
     """Run the selected runs that are not complete (all of them with ``rerun``), into ``store``.
 
@@ -257,6 +279,8 @@ def run_plan(
         rerun: Recompute complete runs too.
         on_start: Called with the numbers of runs to run and skipped, before the first run.
         progress: Called with the number of runs finished so far, after each one.
+        run_progress: Called as ``run_progress(run, step, steps)`` every 100 control steps of a
+            run simulated in this process (one job, or a single run to do).
 
     Raises:
         Interrupted: SIGINT or SIGTERM; every run finished before it is kept.
@@ -272,24 +296,30 @@ def run_plan(
     skipped = [r.name for r in selected if not rerun and store.is_complete(stored.get(r.name), r.config_hash)]
     todo = [r for r in selected if r.name not in skipped]
     flush()
-    outcome = Outcome([], skipped, [])
+    outcome = Outcome([], skipped, [], {name: primary(row_flags(stored[name])) for name in skipped})
     if on_start is not None:
         on_start(len(todo), len(skipped))
 
     def record(row: dict[str, Any]) -> None:
         rows[row["run"]] = row
         outcome.ran.append(row["run"])
-        if str(row["status"]).startswith("error"):
+        status = outcome.statuses[row["run"]] = RunStatus(row["status"])
+        if status is not RunStatus.OK:
             outcome.failed.append(row["run"])
         flush()
         if progress is not None:
             progress(len(outcome.ran))
 
     args = [(r, str(store.trace_path(r.file_stem)), store.relative(store.trace_path(r.file_stem))) for r in todo]
-    with _signals_raise():
+    with signals_raise():
         if jobs <= 1 or len(todo) <= 1:
-            for run, path, ref in args:
-                record(execute_run(run, Path(path), ref))
+            try:
+                for run, path, ref in args:
+                    step = None if run_progress is None else _bind(run_progress, run)
+                    record(execute_run(run, Path(path), ref, step))
+            except BaseException:
+                store.remove_temporaries()  # the trace the interrupted run was writing
+                raise
             return outcome
         context = multiprocessing.get_context("spawn")
         pool = ProcessPoolExecutor(

@@ -1,4 +1,4 @@
-r"""Scalar metrics of one run, computed from its :class:`~redqp.simulation.trace.Trace`.
+r"""Scalar metrics of one run, and the statuses they earn it.
 
 Every metric is taken over the tracking phase (``t ≥ tracking_start``); the three error metrics
 further skip the first ``transient`` seconds of tracking (``RunConfig.transient``, 1 s by
@@ -8,19 +8,44 @@ default), so that they measure steady tracking rather than the start-up:
     e_\mathrm{rms} = \sqrt{\tfrac{1}{N}\textstyle\sum_k \|\tilde x_k\|^2}, \qquad
     e_\mathrm{max} = \max_k \|\tilde x_k\|, \qquad
     e_\mathrm{final} = \|\tilde x_{N}\| \qquad (t_k \ge t_\mathrm{track} + t_\mathrm{transient})
+
+Errors, costs, violations, saturation, fallbacks and ``max ‖J‖`` come from the trace's
+:attr:`~redqp.simulation.trace.Trace.summary`, accumulated over every control step while the run
+went, so they are exact whatever ``trace.every`` is. The solve-time percentiles and the
+Lyapunov function's rising fraction use the recorded rows: with ``trace.every: N`` they are
+estimates from every N-th step (the rising fraction then compares steps N apart).
+
+**Stability along the run.** The paper's §3.1 proves the two-loop controller stable with a
+Lyapunov function whose typeset form is lost; the form used here is a reconstruction,
+
+.. math::
+    V = \tfrac12 \tilde x^\top \tilde x + \tfrac12 \gamma\, \tilde v^\top \tilde v, \qquad
+    \tilde v = v_d - \dot q, \qquad
+    \dot V < 0 \ \text{ if }\ \gamma > \gamma_\mathrm{min} = \frac{k_J^2}{4\,\lambda_\mathrm{min}(K)\,
+    \lambda_\mathrm{min}(K_v)}, \quad \|J(q)\| \le k_J,
+
+evaluated with ``k_J`` the largest spectral norm of ``J`` met during tracking and
+``γ = 2 γ_min`` (twice the bound: inside the region where the cross term is dominated, not on
+its edge). With the exact model the estimate holds; a rising fraction far from 0 says the
+closed loop is not behaving like the analysed one (model error, saturation, limits, delays).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
+from typing import Any
 
 import numpy as np
 
-from redqp.simulation.trace import Trace
+from redqp.config.loader import SOLVER_METHODS
+from redqp.config.schema import RunConfig
+from redqp.errors import ResultsError
+from redqp.simulation.trace import TIME_TOLERANCE, StepTally, Trace
+from redqp.status import RunStatus
 
-#: Tolerance on the sample times [s] when splitting the trace at the transient.
-_TIME_TOLERANCE = 1e-9
+#: Limit constraints that keep the joints inside their ranges (a velocity or acceleration bound does not).
+RANGE_LIMITS = ("position", "velocity_damper")
 
 
 @dataclass(frozen=True)
@@ -41,6 +66,11 @@ class RunMetrics:
         solve_time_p99_us: 99th percentile of the outer-loop compute time [µs].
         tracked_s: Tracking time actually simulated [s] (shorter than the duration if the run
             diverged).
+        lyapunov_initial: ``V`` at the start of tracking (see the module docstring).
+        lyapunov_final: ``V`` at the last tracking step.
+        lyapunov_rising_fraction: Fraction of steady steps (after the transient) where ``V`` rose.
+        max_jacobian_norm: ``k_J``, the largest ``‖J(q)‖₂`` during tracking [m/rad].
+        gain_condition_gamma_min: ``γ_min = k_J² / (4 λmin(K) λmin(K_v))`` of condition (13).
     """
 
     rms_error: float
@@ -54,9 +84,46 @@ class RunMetrics:
     solve_time_median_us: float
     solve_time_p99_us: float
     tracked_s: float
+    lyapunov_initial: float = math.nan
+    lyapunov_final: float = math.nan
+    lyapunov_rising_fraction: float = math.nan
+    max_jacobian_norm: float = math.nan
+    gain_condition_gamma_min: float = math.nan
+
+    @classmethod
+    def empty(cls) -> RunMetrics:
+        """The metrics of a run with no tracking step: NaN, no failure, nothing tracked."""
+        values: dict[str, Any] = {f.name: math.nan for f in fields(cls)}
+        return cls(**{**values, "solver_failures": 0, "tracked_s": 0.0})
 
     def as_dict(self) -> dict[str, float | int]:
         return asdict(self)
+
+
+def _summary(trace: Trace, transient: float) -> dict[str, float]:
+    """The trace's step statistics for ``transient``; recounted from the rows when absent."""
+    summary = trace.summary
+    if summary and abs(summary["transient"] - transient) <= TIME_TOLERANCE:
+        return summary
+    if int(trace.meta.get("every", 1)) != 1:
+        raise ResultsError(
+            f"the trace records every {trace.meta['every']}-th step and its statistics are for transient "
+            f"{summary.get('transient')} s; metrics for transient {transient} s need the run again"
+        )
+    tally = StepTally(trace.tracking_start, transient)
+    d = {name: trace[name] for name in ("t", "error_norm", "cost", "limit_violation", "saturated", "failed")}
+    jnorm = trace["jacobian_norm"]
+    for k in np.flatnonzero(trace.tracking()):
+        tally.add(
+            float(d["t"][k]),
+            float(d["error_norm"][k]),
+            float(d["cost"][k]),
+            float(d["limit_violation"][k]),
+            bool(d["saturated"][k]),
+            bool(d["failed"][k]),
+            float(jnorm[k]),
+        )
+    return tally.as_dict()
 
 
 def compute_metrics(trace: Trace, transient: float) -> RunMetrics:
@@ -65,32 +132,101 @@ def compute_metrics(trace: Trace, transient: float) -> RunMetrics:
     Args:
         trace: A recorded run (possibly cut short by a divergence).
         transient: Tracking time excluded from the error metrics [s].
+
+    Raises:
+        ResultsError: A decimated trace asked for another transient than it was run with.
     """
     nan = math.nan
-    t = trace["t"]
     tracking = trace.tracking()
-    if not np.any(tracking):
-        return RunMetrics(nan, nan, nan, nan, nan, nan, nan, 0, nan, nan, 0.0)
-    steady = t >= trace.tracking_start + transient - _TIME_TOLERANCE
-    error = trace["error_norm"]
-    if np.any(steady):
-        e = error[steady]
-        rms, worst = float(np.sqrt(np.mean(e**2))), float(np.max(e))
-    else:
-        rms = worst = nan
-    cost = trace["cost"][tracking]
+    s = _summary(trace, transient)
+    steps = int(s["tracking_steps"])
+    if steps == 0 or not np.any(tracking):
+        return RunMetrics.empty()
+    steady = int(s["steady_steps"])
     solve = trace["solve_time"][tracking] * 1e6
-    period = float(trace.meta.get("control_period", t[1] - t[0] if len(t) > 1 else 0.0))
+    period = float(trace.meta.get("control_period", 0.0))
+    k_j = s["jacobian_norm_max"]
+    gamma_min = k_j * k_j / (4.0 * float(trace.meta.get("gain_min", nan)) * float(trace.meta.get("kv_min", nan)))
+    v = _lyapunov(trace, 2.0 * gamma_min)[tracking]
+    rows_steady = trace["t"][tracking] >= trace.tracking_start + transient - TIME_TOLERANCE
+    v_steady = v[rows_steady]
     return RunMetrics(
-        rms_error=rms,
-        max_error=worst,
-        final_error=float(error[tracking][-1]),
-        cost_initial=float(cost[0]),
-        cost_final=float(cost[-1]),
-        max_limit_violation=float(np.max(trace["limit_violation"][tracking])),
-        saturation_fraction=float(np.mean(trace["saturated"][tracking])),
-        solver_failures=int(np.count_nonzero(trace["failed"][tracking])),
+        rms_error=math.sqrt(s["error_sum_sq"] / steady) if steady else nan,
+        max_error=s["error_max"] if steady else nan,
+        final_error=s["error_final"],
+        cost_initial=s["cost_initial"],
+        cost_final=s["cost_final"],
+        max_limit_violation=s["limit_violation_max"],
+        saturation_fraction=s["saturated"] / steps,
+        solver_failures=int(s["failed"]),
         solve_time_median_us=float(np.median(solve)),
         solve_time_p99_us=float(np.percentile(solve, 99)),
-        tracked_s=float(np.count_nonzero(tracking) * period),
+        tracked_s=steps * period,
+        lyapunov_initial=float(v[0]),
+        lyapunov_final=float(v[-1]),
+        lyapunov_rising_fraction=float(np.mean(np.diff(v_steady) > 0.0)) if len(v_steady) > 1 else nan,
+        max_jacobian_norm=k_j,
+        gain_condition_gamma_min=gamma_min,
     )
+
+
+def _lyapunov(trace: Trace, gamma: float) -> np.ndarray:
+    """``V = ½‖x̃‖² + ½ γ ‖v_d − q̇‖²`` at every recorded row."""
+    error = trace["error_norm"]
+    v_tilde = trace["v_d"] - trace["qd"]
+    return np.asarray(0.5 * error * error + 0.5 * gamma * np.einsum("ij,ij->i", v_tilde, v_tilde))
+
+
+def promises_limits(config: RunConfig) -> bool:
+    """Whether the run's outer loop promises to keep the joint ranges.
+
+    A QP outer loop or mink with a ``position`` or ``velocity_damper`` limit does; the
+    pseudoinverses (which only steer away from limits through the cost) and velocity or
+    acceleration bounds alone do not (mink takes only the ``position`` one).
+    """
+    oc = config.outer
+    ranges = ("position",) if oc.method == "mink" else RANGE_LIMITS
+    return oc.method in SOLVER_METHODS and any(lc.type in ranges for lc in oc.limits)
+
+
+def _length(metres: float) -> str:
+    """A length in the unit that reads best: ``1.85 m``, ``1 mm``, ``3.2 µm``."""
+    for unit, scale in (("m", 1.0), ("mm", 1e-3), ("µm", 1e-6)):
+        if abs(metres) >= scale:
+            return f"{metres / scale:.3g} {unit}"
+    return f"{metres / 1e-9:.3g} nm"
+
+
+def judge(
+    metrics: RunMetrics, config: RunConfig, ended: RunStatus = RunStatus.OK, why: str = ""
+) -> tuple[frozenset[RunStatus], str]:
+    """Every status a run earns, and the human text of why (empty when ``ok``).
+
+    Args:
+        metrics: The run's metrics.
+        config: Its config (``metrics:`` thresholds, method and limits).
+        ended: How the simulation ended (:attr:`Trace.status`).
+        why: The simulation's own detail (:attr:`Trace.detail`), e.g. a divergence or MuJoCo warning.
+
+    Returns:
+        The flags (see :func:`redqp.status.format_flags`) and the detail text.
+    """
+    mc = config.metrics
+    flags: set[RunStatus] = set() if ended is RunStatus.OK else {ended}
+    details = [why] if why else []
+    if metrics.max_error > mc.tracking_tolerance:
+        flags.add(RunStatus.LOST_TRACKING)
+        details.append(f"max error {_length(metrics.max_error)} > tolerance {_length(mc.tracking_tolerance)}")
+    if promises_limits(config) and metrics.max_limit_violation > mc.limit_tolerance:
+        flags.add(RunStatus.LIMIT_VIOLATED)
+        details.append(
+            f"joint range exceeded by {metrics.max_limit_violation:.3g} rad > tolerance {mc.limit_tolerance:g} rad"
+        )
+    steps = round(metrics.tracked_s / config.control_period) if metrics.tracked_s > 0 else 0
+    if steps and metrics.solver_failures > mc.fallback_fraction * steps:
+        flags.add(RunStatus.SOLVER_DEGRADED)
+        details.append(
+            f"solver fell back on {metrics.solver_failures} of {steps} steps "
+            f"({metrics.solver_failures / steps:.1%} > {mc.fallback_fraction:.1%})"
+        )
+    return frozenset(flags), "; ".join(details)

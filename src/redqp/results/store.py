@@ -10,7 +10,7 @@ Layout of an output folder ``DIR``::
 
 Every file is written atomically (a temporary file in ``DIR`` then :func:`os.replace`), so an
 interrupted run leaves the previous version or the new one, never a torn file. A run counts as
-complete when its row has the config hash of the current config, its status is not an error, and
+complete when its row has the config hash of the current config, its status is not ``error``, and
 its trace file exists.
 """
 
@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from redqp.errors import ResultsError
+from redqp.status import RunStatus
 
 #: The fixed columns of ``results.csv``, in order, with their meaning (the README table).
 COLUMN_DOCS: dict[str, str] = {
@@ -37,7 +38,9 @@ COLUMN_DOCS: dict[str, str] = {
     "solver": "qpsolvers backend (`outer.solver`); empty for methods without a QP",
     "alpha": "gradient-projection gain α (`outer.alpha`)",
     "cost": "secondary cost (`outer.cost`); empty if none",
-    "status": "`ok`; `diverged: <why>` (trace kept up to the fault); `error: <message>` (no trace)",
+    "status": "primary status: the most severe of `flags` (see `redqp.status.RunStatus`)",
+    "flags": "every status that applies, most severe first, joined by `;` (`ok` when none)",
+    "detail": "why the run is not `ok`, in words (the error message, the divergence, the exceeded tolerance)",
     "rms_error": "RMS task error norm after the transient [m]",
     "max_error": "largest task error norm after the transient [m]",
     "final_error": "task error norm at the last step [m]",
@@ -49,6 +52,11 @@ COLUMN_DOCS: dict[str, str] = {
     "solve_time_median_us": "median outer-loop compute time per step [µs]",
     "solve_time_p99_us": "99th percentile of the outer-loop compute time per step [µs]",
     "tracked_s": "tracking time simulated [s] (less than the duration if the run diverged)",
+    "lyapunov_initial": "Lyapunov function V = ½‖x̃‖² + ½γ‖v_d − q̇‖² at the start of tracking (γ = 2 γ_min)",
+    "lyapunov_final": "V at the last tracking step",
+    "lyapunov_rising_fraction": "fraction of steady steps (after the transient) where V increased",
+    "max_jacobian_norm": "k_J: largest spectral norm of the task Jacobian during tracking",
+    "gain_condition_gamma_min": "γ_min = k_J² / (4 λmin(K) λmin(Kv)), the bound of the stability condition (13)",
     "transient_s": "tracking time skipped by the error metrics [s] (`transient`)",
     "wall_s": "wall-clock time of the run: build, simulate, save [s]",
     "config_hash": "first 16 hex digits of the SHA-256 of the run's config (resume key)",
@@ -124,10 +132,20 @@ class ResultsStore:
         crashed run never leaves the folder locked.
 
         Raises:
-            ResultsError: Another process holds the lock.
+            ResultsError: Another process holds the lock, or the folder cannot be created or
+                written (an existing file, a read-only location).
         """
-        self.root.mkdir(parents=True, exist_ok=True)
-        fd = self._acquire()
+        if self.root.exists() and not self.root.is_dir():
+            raise ResultsError(f"{self.root}: exists and is not a folder; allowed: a new or existing results folder")
+        try:
+            self.root.mkdir(parents=True, exist_ok=True)
+            fd = self._acquire()
+        except ResultsError:
+            raise
+        except OSError as exc:
+            raise ResultsError(
+                f"{self.root}: cannot write into this folder ({exc.strerror or exc}); choose a writable --out"
+            ) from None
         try:
             yield
         finally:
@@ -214,7 +232,9 @@ class ResultsStore:
 
     def is_complete(self, row: Mapping[str, str] | None, config_hash: str) -> bool:
         """Whether a stored row is a finished result of the config with ``config_hash``."""
-        if row is None or row.get("config_hash") != config_hash or row.get("status", "").startswith("error"):
+        if row is None or row.get("config_hash") != config_hash:
+            return False
+        if row.get("status", "").partition(":")[0] == RunStatus.ERROR.value:  # also "error: ..." of older files
             return False
         return bool(row.get("trace")) and (self.root / row["trace"]).is_file()
 

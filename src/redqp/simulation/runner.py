@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import mujoco
@@ -17,7 +18,8 @@ from redqp.resolvers.base import Resolver
 from redqp.robots.model import RobotModel
 from redqp.simulation.plant import Plant
 from redqp.simulation.sensors import JointSensor
-from redqp.simulation.trace import Trace
+from redqp.simulation.trace import StepTally, Trace
+from redqp.status import RunStatus
 from redqp.trajectories.base import Trajectory
 
 FloatArray = NDArray[np.float64]
@@ -41,6 +43,27 @@ class ApproachPhase:
     kd: float | FloatArray = 40.0
 
 
+def spectral_norm(jacobian: FloatArray) -> float:
+    """``‖J‖₂ = √λmax(J Jᵀ)``: closed form for two task rows, a symmetric eigensolve otherwise."""
+    if jacobian.shape[0] == 2:
+        j0, j1 = jacobian[0], jacobian[1]
+        a, b, c = j0.dot(j0), j0.dot(j1), j1.dot(j1)
+        half = 0.5 * (a - c)
+        return math.sqrt(0.5 * (a + c) + math.sqrt(half * half + b * b))
+    return math.sqrt(max(0.0, float(np.linalg.eigvalsh(jacobian @ jacobian.T)[-1])))
+
+
+@contextlib.contextmanager
+def _mujoco_warnings(collected: list[str]) -> Iterator[None]:
+    """Collect MuJoCo's warning texts instead of letting MuJoCo print them to stderr."""
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(lambda text: collected.append(" ".join(str(text).split())))
+    try:
+        yield
+    finally:
+        mujoco.set_mju_user_warning(previous)
+
+
 def _step_count(duration: float, period: float, what: str) -> int:
     if not np.isfinite(duration) or duration < 0:
         raise InputError(f"{what} must be finite and >= 0 [s], got {duration}")
@@ -60,6 +83,9 @@ def simulate(
     cost: Cost | None = None,
     progress: Callable[[int, int], None] | None = None,
     sensor: JointSensor | None = None,
+    *,
+    transient: float = 0.0,
+    every: int = 1,
 ) -> Trace:
     """Run the two-loop controller on the plant and record a :class:`Trace`.
 
@@ -68,7 +94,12 @@ def simulate(
     controller's model, never the plant's data); compute ``τ`` with ``inner``; hold the
     (saturated) torque for ``T/Δt`` plant steps. A run whose state becomes non-finite, whose joint
     speed exceeds :data:`DIVERGENCE_SPEED`, or that MuJoCo flags as unstable stops there with a
-    status saying why; its trace keeps every row up to the fault.
+    status saying why (:attr:`Trace.detail`); its trace keeps every row up to the fault.
+    MuJoCo's own warnings are not printed: their text ends up in the detail.
+
+    The trace records every ``every``-th step (always the first; the approach phase counts);
+    :attr:`Trace.summary` holds the exact statistics over every tracking step
+    (:class:`~redqp.simulation.trace.StepTally`), the errors counted from ``transient`` on.
 
     Args:
         plant: The simulated robot.
@@ -84,7 +115,39 @@ def simulate(
         progress: Called as ``progress(step, total)`` every 100 steps.
         sensor: What the controllers measure (default: the exact plant state). The trace
             records the true state, and errors and limit violations are those of the plant.
+        transient: Tracking time [s] the error statistics of the summary skip.
+        every: Record every ``every``-th control step (≥ 1).
     """
+    if every < 1:
+        raise InputError(f"trace decimation must be a whole number >= 1, got {every}")
+    warnings: list[str] = []
+    with _mujoco_warnings(warnings):
+        trace = _simulate(
+            plant, robot, resolver, inner, trajectory, q0, duration, control_period, approach, cost,
+            progress, sensor, transient, every,
+        )  # fmt: skip
+    if warnings:
+        trace.detail = "; ".join(filter(None, [trace.detail, *(f"MuJoCo: {w}" for w in dict.fromkeys(warnings))]))
+    return trace
+
+
+def _simulate(
+    plant: Plant,
+    robot: RobotModel,
+    resolver: Resolver,
+    inner: InnerLoop,
+    trajectory: Trajectory,
+    q0: ArrayLike,
+    duration: float,
+    control_period: float,
+    approach: ApproachPhase | None,
+    cost: Cost | None,
+    progress: Callable[[int, int], None] | None,
+    sensor: JointSensor | None,
+    transient: float,
+    every: int,
+) -> Trace:
+    """:func:`simulate` without the warning capture (same arguments)."""
     q0 = robot.check_q(np.asarray(q0, dtype=float), "initial configuration q0")
     if trajectory.dim != robot.task.coord_dim:
         raise InputError(
@@ -100,9 +163,19 @@ def simulate(
     n_approach = 0 if approach is None else _step_count(approach.duration, control_period, "approach duration")
     n_track = _step_count(duration, control_period, "duration")
     total = n_approach + n_track
-    trace = Trace.allocate(total, robot.n, robot.m, robot.task.coord_dim)
+    trace = Trace.allocate(-(-total // every), robot.n, robot.m, robot.task.coord_dim)
     trace.tracking_start = n_approach * control_period
-    trace.meta = {"n": robot.n, "m": robot.m, "control_period": control_period, "timestep": plant.timestep}
+    gain = getattr(resolver, "gain", None)
+    trace.meta = {
+        "n": robot.n,
+        "m": robot.m,
+        "control_period": control_period,
+        "timestep": plant.timestep,
+        "every": every,
+        "gain_min": math.nan if gain is None else float(np.min(gain)),
+        "kv_min": float(np.min(getattr(inner, "kv", math.nan))),
+    }
+    tally = StepTally(trace.tracking_start, transient)
     if approach is None:
         plant.reset(q0)
     else:
@@ -118,12 +191,14 @@ def simulate(
     rec_err, rec_cost, rec_v, rec_viol = rec["error_norm"], rec["cost"], rec["v_d"], rec["limit_violation"]
     rec_cmd, rec_applied, rec_sat = rec["tau_cmd"], rec["tau_applied"], rec["saturated"]
     rec_solve, rec_failed, rec_slack = rec["solve_time"], rec["failed"], rec["slack"]
+    rec_jnorm = rec["jacobian_norm"]
     zero_v = np.zeros(robot.n)
     bad_qacc = plant.data.warning[int(mujoco.mjtWarning.mjWARN_BADQACC)]
     lower, upper = robot.lower, robot.upper
     task = robot.task
     ideal = sensor.ideal
     speed_limit_sq = DIVERGENCE_SPEED * DIVERGENCE_SPEED
+    r = -1  # the row of the last recorded step
     for k in range(total):
         t = k * control_period
         q_true, qd_true = plant.measure()
@@ -132,55 +207,72 @@ def simulate(
         if not (math.isfinite(q_true.dot(q_true)) and math.isfinite(speed_sq)) and not (
             np.isfinite(q_true).all() and np.isfinite(qd_true).all()
         ):
-            trace.status = f"diverged: non-finite state at t = {t:.3f} s"
+            trace.status, trace.detail = RunStatus.DIVERGED, f"non-finite state at t = {t:.3f} s"
             break
         if speed_sq > speed_limit_sq and np.abs(qd_true).max() > DIVERGENCE_SPEED:  # ‖q̇‖∞ ≤ ‖q̇‖₂
-            trace.status = f"diverged: joint speed above {DIVERGENCE_SPEED:g} rad/s at t = {t:.3f} s"
+            trace.status = RunStatus.DIVERGED
+            trace.detail = f"joint speed above {DIVERGENCE_SPEED:g} rad/s at t = {t:.3f} s"
             break
         ref = trajectory.sample(t - trace.tracking_start)
         q, qd = sensor.measure(q_true, qd_true)
+        failed, solve_time, slack = False, 0.0, 0.0
         try:
             state = robot.kinematics(q)
             if k < n_approach:
                 v_d, tau = zero_v, pd.torque(q, qd, zero_v)
-                rec_solve[k] = 0.0
             else:
                 step = resolver.resolve(state, ref, qd)
                 v_d = step.v
                 tau = inner.torque(q, qd, v_d)
-                rec_solve[k] = step.solve_time
-                rec_failed[k] = step.failed
-                rec_slack[k] = step.slack
+                failed, solve_time, slack = step.failed, step.solve_time, step.slack
         except (RedqpError, np.linalg.LinAlgError) as exc:
             # the controller could not produce a command: stop here, keeping every recorded row
-            trace.status = f"error: {type(exc).__name__} at t = {t:.3f} s: {' '.join(str(exc).split())}"
+            trace.status = RunStatus.ERROR
+            trace.detail = f"{type(exc).__name__} at t = {t:.3f} s: {' '.join(str(exc).split())}"
             break
         x_true = state.x if ideal else robot.position(q_true)
-        rec_t[k] = t
-        rec_q[k] = q_true
-        rec_qd[k] = qd_true
-        rec_x[k] = x_true
-        rec_xd[k] = ref.x_d
         err = task.error(ref.x_d, x_true)
-        rec_err[k] = math.sqrt(err.dot(err))  # = np.linalg.norm(err), which computes sqrt(err·err)
-        rec_cost[k] = np.nan if cost is None else cost.value(robot, q_true)
-        rec_v[k] = v_d
-        rec_viol[k] = max(0.0, (lower - q_true).max(), (q_true - upper).max())  # robot.limit_violation
-        rec_cmd[k] = tau
+        error = math.sqrt(err.dot(err))  # = np.linalg.norm(err), which computes sqrt(err·err)
+        h = np.nan if cost is None else cost.value(robot, q_true)
+        violation = max(0.0, (lower - q_true).max(), (q_true - upper).max())  # robot.limit_violation
+        jnorm = spectral_norm(state.jacobian)
+        if k % every == 0:
+            r += 1
+            rec_t[r] = t
+            rec_q[r] = q_true
+            rec_qd[r] = qd_true
+            rec_x[r] = x_true
+            rec_xd[r] = ref.x_d
+            rec_err[r] = error
+            rec_cost[r] = h
+            rec_v[r] = v_d
+            rec_viol[r] = violation
+            rec_cmd[r] = tau
+            rec_solve[r] = solve_time
+            rec_failed[r] = failed
+            rec_slack[r] = slack
+            rec_jnorm[r] = jnorm
+            trace.length = r + 1
         if not (math.isfinite(tau.dot(tau)) or np.isfinite(tau).all()):
-            trace.length = k + 1
-            trace.status = f"diverged: non-finite torque command at t = {t:.3f} s"
+            if k >= n_approach:
+                tally.add(t, error, h, violation, False, failed, jnorm)  # its row is kept: count it
+            trace.status, trace.detail = RunStatus.DIVERGED, f"non-finite torque command at t = {t:.3f} s"
             break
         applied = plant.step(tau, substeps)
-        rec_applied[k] = applied
-        rec_sat[k] = (applied != tau).any()
-        trace.length = k + 1
+        saturated = bool((applied != tau).any())
+        if k % every == 0:
+            rec_applied[r] = applied
+            rec_sat[r] = saturated
+        if k >= n_approach:
+            tally.add(t, error, h, violation, saturated, failed, jnorm)
         if plant.fault is not None:
-            trace.status = f"diverged: {plant.fault} at t = {t:.3f} s"
+            trace.status, trace.detail = RunStatus.DIVERGED, f"{plant.fault} at t = {t:.3f} s"
             break
         if bad_qacc.number > 0:
-            trace.status = f"diverged: MuJoCo reported unstable accelerations at t = {t:.3f} s"
+            trace.status = RunStatus.DIVERGED
+            trace.detail = f"MuJoCo reported unstable accelerations at t = {t:.3f} s"
             break
         if progress is not None and k % 100 == 0:
             progress(k, total)
+    trace.summary = tally.as_dict()
     return trace

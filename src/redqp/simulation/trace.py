@@ -1,4 +1,9 @@
-"""The per-step record of one run, preallocated and stored as a compressed ``.npz``."""
+"""The per-step record of one run, preallocated and stored as a compressed ``.npz``.
+
+A trace keeps every ``every``-th control step (``trace.every`` of the run config, 1 by default);
+the run's exact statistics over *every* step are kept alongside in :attr:`Trace.summary`, filled
+by a :class:`StepTally` while the run goes, so that metrics do not depend on the decimation.
+"""
 
 from __future__ import annotations
 
@@ -13,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from redqp.errors import ResultsError
+from redqp.status import RunStatus
 
 FloatArray = NDArray[np.float64]
 
@@ -33,7 +39,74 @@ FIELDS: dict[str, tuple[str, str, str]] = {
     "failed": ("", "bool", "outer loop fell back"),
     "slack": ("", "m/s", "task slack norm (qp_slack)"),
     "limit_violation": ("", "rad", "largest joint-range violation on the plant"),
+    "jacobian_norm": ("", "m/rad", "spectral norm ‖J(q)‖₂ of the task Jacobian"),
 }
+
+#: Tolerance on the sample times [s] when splitting a run at the transient.
+TIME_TOLERANCE = 1e-9
+
+
+class StepTally:
+    """Exact statistics of a run over every tracking step, accumulated one step at a time.
+
+    Steps at tracking time ``t − t_track ≥ transient`` are *steady*; the error statistics cover
+    those only, everything else covers the whole tracking phase. :meth:`as_dict` is the
+    :attr:`Trace.summary` read by :func:`redqp.results.metrics.compute_metrics`.
+
+    Args:
+        tracking_start: Time [s] at which tracking starts.
+        transient: Tracking time [s] excluded from the error statistics.
+    """
+
+    __slots__ = (
+        "cost_final",
+        "cost_initial",
+        "error_final",
+        "error_max",
+        "error_sum_sq",
+        "failed",
+        "jacobian_norm_max",
+        "limit_violation_max",
+        "saturated",
+        "steady_from",
+        "steady_steps",
+        "tracking_start",
+        "tracking_steps",
+        "transient",
+    )
+
+    def __init__(self, tracking_start: float, transient: float) -> None:
+        self.tracking_start = tracking_start
+        self.transient = transient
+        self.steady_from = tracking_start + transient - TIME_TOLERANCE
+        self.tracking_steps = self.steady_steps = self.saturated = self.failed = 0
+        self.error_sum_sq = self.error_max = self.limit_violation_max = self.jacobian_norm_max = 0.0
+        self.error_final = self.cost_initial = self.cost_final = float("nan")
+
+    def add(
+        self, t: float, error: float, cost: float, violation: float, saturated: bool, failed: bool, jnorm: float
+    ) -> None:
+        """Count one tracking step at time ``t`` [s] (call for tracking steps only, in order)."""
+        if self.tracking_steps == 0:
+            self.cost_initial = cost
+        self.tracking_steps += 1
+        self.cost_final = cost
+        self.error_final = error
+        if t >= self.steady_from:
+            self.steady_steps += 1
+            self.error_sum_sq += error * error
+            if error > self.error_max:
+                self.error_max = error
+        if violation > self.limit_violation_max:
+            self.limit_violation_max = violation
+        if jnorm > self.jacobian_norm_max:
+            self.jacobian_norm_max = jnorm
+        self.saturated += saturated
+        self.failed += failed
+
+    def as_dict(self) -> dict[str, float]:
+        """The statistics by name (counts as floats, for the trace's JSON header)."""
+        return {name: float(getattr(self, name)) for name in self.__slots__ if name != "steady_from"}
 
 
 @dataclass
@@ -41,14 +114,18 @@ class Trace:
     """Arrays of one run, one row per control step, plus run metadata.
 
     ``tracking_start`` [s] is when the two-loop controller took over (after any approach phase);
-    ``status`` is ``"ok"`` or says why the run ended early (rows after ``length`` are dropped).
+    ``status`` is :attr:`RunStatus.OK`, or :attr:`~RunStatus.DIVERGED` / :attr:`~RunStatus.ERROR`
+    when the run ended early, with ``detail`` saying why (rows after ``length`` are dropped);
+    ``summary`` holds the :class:`StepTally` of the run (empty for a trace assembled by hand).
     """
 
     data: dict[str, FloatArray]
     length: int = 0
     tracking_start: float = 0.0
-    status: str = "ok"
+    status: RunStatus = RunStatus.OK
     meta: dict[str, Any] = field(default_factory=dict)
+    detail: str = ""
+    summary: dict[str, float] = field(default_factory=dict)
 
     @classmethod
     def allocate(cls, steps: int, n: int, m: int, coord_dim: int) -> Trace:
@@ -60,6 +137,12 @@ class Trace:
         }
         return cls(data=data)
 
+    @staticmethod
+    def row_bytes(n: int, m: int, coord_dim: int) -> int:
+        """Memory of one row [bytes]: 8 per float, 1 per bool."""
+        sizes = {"": 1, "n": n, "m": m, "c": coord_dim}
+        return sum(sizes[shape] * (1 if unit == "bool" else 8) for shape, unit, _ in FIELDS.values())
+
     def __getitem__(self, name: str) -> FloatArray:
         return self.data[name][: self.length]
 
@@ -69,7 +152,13 @@ class Trace:
 
     def save(self, path: Path) -> None:
         """Write atomically (temporary file + rename) to ``path`` (``.npz``)."""
-        header = {"tracking_start": self.tracking_start, "status": self.status, "meta": self.meta}
+        header = {
+            "tracking_start": self.tracking_start,
+            "status": self.status.value,
+            "detail": self.detail,
+            "summary": self.summary,
+            "meta": self.meta,
+        }
         arrays: dict[str, np.ndarray] = {name: self[name] for name in self.data}
         arrays["__header__"] = np.array(json.dumps(header))
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -93,4 +182,13 @@ class Trace:
         except (OSError, ValueError, KeyError) as exc:
             raise ResultsError(f"trace {str(path)!r} cannot be read: {exc}") from exc
         length = len(data["t"])
-        return cls(data, length, header["tracking_start"], header["status"], header["meta"])
+        # traces written before the status vocabulary hold "<status>: <detail>" in one string
+        word, _, detail = str(header["status"]).partition(": ")
+        try:
+            status = RunStatus(word)
+        except ValueError:
+            raise ResultsError(f"trace {str(path)!r} has an unknown status {word!r}") from None
+        detail = header.get("detail", detail)
+        if "jacobian_norm" not in data:
+            data["jacobian_norm"] = np.full(length, np.nan)
+        return cls(data, length, header["tracking_start"], status, header["meta"], detail, header.get("summary", {}))

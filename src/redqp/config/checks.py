@@ -1,0 +1,216 @@
+r"""Checks that know control: settings a config accepts but that cannot work as intended.
+
+Each check is a pure function of a built run (:class:`~redqp.config.build.RunSetup`) returning
+:class:`Finding` s, each with the key path it is about. ``redqp validate`` and ``redqp run``
+print them as warnings; with ``--strict`` a finding of level ``"refuse"`` stops the command. A
+trace that would not fit in :data:`TRACE_MEMORY_BUDGET` is refused always (see
+:func:`check_budget`).
+
+**Gains.** The outer loop is, per task coordinate, the discrete integrator
+``x̃_{k+1} = (1 − K T) x̃_k`` (and the inner loop the same in ``ṽ`` with ``K_v``): stable for
+``0 < K T < 2``, monotone for ``K T < 1``, oscillating for ``1 < K T < 2``. The continuous-time
+analysis behind the gains (the paper's) holds only for ``K T ≪ 1``; from ``K T ≥ 0.5`` the
+sampled loop is already poorly damped (the closed loop with the plant's own lag oscillates), so
+that is a warning; ``K T ≥ 1`` is refused under ``--strict``.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Literal
+
+import mujoco
+import numpy as np
+
+from redqp.simulation.trace import Trace
+
+if TYPE_CHECKING:
+    from redqp.config.build import RunSetup
+
+#: K·T from which a loop gain is reported as poorly damped (warning only).
+GAIN_WARN = 0.5
+#: K·T from which a loop gain is refused under ``--strict`` (the sampled loop oscillates; unstable at 2).
+GAIN_REFUSE = 1.0
+#: Wall-clock cost of one control step [s], for estimates: ~40 µs measured for the paper's arm
+#: under the pseudoinverse (``redqp run configs/paper_joint_limits.yaml``), up to ~100 µs for mink.
+STEP_COST_S = 50e-6
+#: Largest trace kept in memory [bytes]. The trace is preallocated for the whole run and
+#: compressed when saved (a second copy per field); 2 GiB leaves room for two jobs on an 8 GiB
+#: machine. Longer runs record every N-th step with ``trace.every``.
+TRACE_MEMORY_BUDGET = 2 * 1024**3
+#: Estimated wall time [s] of one run above which it is reported (with the estimate).
+LONG_RUN_S = 600.0
+#: Trajectory samples checked against the arm's reach.
+WORKSPACE_SAMPLES = 200
+#: Slack on the reach bounds [m] (a reference exactly on the boundary is still reachable).
+REACH_TOLERANCE = 1e-9
+
+Level = Literal["warn", "refuse"]
+
+
+@dataclass(frozen=True)
+class Finding:
+    """One problem of a run config: the key path it is about, what is wrong, and how bad it is."""
+
+    key: str
+    message: str
+    level: Level = "refuse"
+
+
+def check_gains(setup: RunSetup) -> list[Finding]:
+    """``K T`` and ``K_v T`` against :data:`GAIN_WARN` and :data:`GAIN_REFUSE` (see the module docstring)."""
+    period = setup.config.control_period
+    gains = {"outer.K": getattr(setup.resolver, "gain", None), "inner.kv": setup.inner.kv}
+    out: list[Finding] = []
+    for key, gain in gains.items():
+        if gain is None:
+            continue
+        kt = float(np.max(gain)) * period
+        symbol = "K·T" if key == "outer.K" else "Kv·T"
+        if kt >= GAIN_REFUSE:
+            out.append(
+                Finding(
+                    key,
+                    f"{symbol} = {kt:.3g} >= {GAIN_REFUSE:g}: the sampled loop oscillates (unstable for "
+                    f"{symbol} >= 2); allowed: {symbol} < {GAIN_REFUSE:g} (lower the gain or control_period)",
+                )
+            )
+        elif kt >= GAIN_WARN:
+            out.append(
+                Finding(
+                    key,
+                    f"{symbol} = {kt:.3g} >= {GAIN_WARN:g}: the sampled loop is poorly damped "
+                    f"(oscillating above 1, unstable at 2)",
+                    "warn",
+                )
+            )
+    return out
+
+
+def reach(setup: RunSetup) -> tuple[np.ndarray, float, float, bool]:
+    """The arm's reach in task coordinates: centre, inner and outer radius, and whether exact.
+
+    The link lengths ``l_i`` are the distances between consecutive joint anchors and from the
+    last anchor to the site (invariant under the joints' rotations). A planar task of a chain
+    whose axes are all normal to the task plane reaches exactly the annulus
+    ``max(0, 2 max l − Σ l) ≤ r ≤ Σ l`` around the first joint (joint ranges aside); otherwise
+    ``Σ l`` around the first joint is an upper bound and the inner radius is 0.
+    """
+    robot = setup.robot
+    model = robot.mj_model
+    data = mujoco.MjData(model)
+    data.qpos[robot.qpos_adr] = setup.q0
+    mujoco.mj_kinematics(model, data)
+    ids = [int(i) for i in robot.joint_ids]
+    site = data.site_xpos[robot.site_id].copy()
+    points = [data.xanchor[i].copy() for i in ids] + [site]
+    lengths = np.array([np.linalg.norm(b - a) for a, b in itertools.pairwise(points)])
+    dims = 2 if robot.task.coord_dim == 2 else 3
+    identity = np.eye(3)
+
+    def task_point(p: np.ndarray) -> np.ndarray:
+        return np.asarray(robot.task.coordinates(p, identity)[:dims])
+
+    centre = task_point(points[0])
+    planar = False
+    rows = getattr(robot.task, "rows", None)  # a planar task: the two world axes of its plane
+    if dims == 2 and rows is not None:
+        normal = np.zeros(3)
+        normal[3 - int(np.sum(rows))] = 1.0  # the third axis (rows are two of 0, 1, 2)
+        axes = np.array([data.xaxis[i] for i in ids])
+        planar = bool(np.all(np.abs(np.abs(axes @ normal) - 1.0) < 1e-9))
+    total = float(lengths.sum())
+    inner = max(0.0, 2.0 * float(lengths.max()) - total) if planar else 0.0
+    return centre, inner, total, planar
+
+
+def check_workspace(setup: RunSetup) -> list[Finding]:
+    """Sampled points of the reference against :func:`reach` (one finding: the first point outside)."""
+    config = setup.config
+    centre, inner, outer, exact = reach(setup)
+    dims = len(centre)
+    horizon = config.duration
+    for t in np.linspace(0.0, horizon, WORKSPACE_SAMPLES):
+        x_d = setup.trajectory.sample(float(t)).x_d[:dims]
+        r = float(np.linalg.norm(x_d - centre))
+        if r > outer + REACH_TOLERANCE or r < inner - REACH_TOLERANCE:
+            shape = f"the annulus {inner:.3g} m <= r <= {outer:.3g} m" if exact else f"r <= {outer:.3g} m"
+            where = "around the first joint" + ("" if exact else " (the sum of the link lengths)")
+            return [
+                Finding(
+                    "trajectory",
+                    f"the reference leaves the reachable workspace: at t = {t:.3g} s it is {r:.3g} m from "
+                    f"the first joint, outside {shape} {where}",
+                )
+            ]
+    return []
+
+
+def check_start(setup: RunSetup) -> list[Finding]:
+    """The initial configuration (and the approach's start) inside the joint ranges."""
+    robot = setup.robot
+    key = "initial.q_deg" if setup.config.initial.q_deg is not None else "initial.ik"
+    starts = [(key, setup.q0)]
+    if setup.approach is not None:
+        starts.append(("approach.start_deg", setup.approach.start))
+    out = []
+    for where, q in starts:
+        outside = [i for i in range(robot.n) if not robot.lower[i] <= q[i] <= robot.upper[i]]
+        if outside:
+            i = outside[0]
+            out.append(
+                Finding(
+                    where,
+                    f"joint {robot.joint_names[i]!r} starts at {np.degrees(q[i]):.4g} deg, outside its range "
+                    f"[{np.degrees(robot.lower[i]):.4g}, {np.degrees(robot.upper[i]):.4g}] deg",
+                )
+            )
+    return out
+
+
+def steps(setup: RunSetup) -> int:
+    """Control steps of the run (approach included)."""
+    config = setup.config
+    approach = setup.approach.duration if setup.approach is not None else 0.0
+    return round(approach / config.control_period) + round(config.duration / config.control_period)
+
+
+def estimate(setup: RunSetup) -> tuple[float, int]:
+    """Estimated wall time [s] (``steps × STEP_COST_S``) and trace size in memory [bytes]."""
+    robot = setup.robot
+    rows = -(-steps(setup) // setup.config.trace.every)
+    return steps(setup) * STEP_COST_S, rows * Trace.row_bytes(robot.n, robot.m, robot.task.coord_dim)
+
+
+def check_budget(setup: RunSetup) -> list[Finding]:
+    """A trace over :data:`TRACE_MEMORY_BUDGET` (refused), and a run longer than :data:`LONG_RUN_S`.
+
+    The refusal names the ``trace.every`` that fits; the long run is a warning with its estimate.
+    """
+    wall, size = estimate(setup)
+    out = []
+    if wall > LONG_RUN_S:
+        out.append(
+            Finding(
+                "duration",
+                f"about {wall / 60:.3g} min of wall time ({steps(setup)} control steps at ~{STEP_COST_S * 1e6:g} µs)",
+                "warn",
+            )
+        )
+    if size <= TRACE_MEMORY_BUDGET:
+        return out
+    every = setup.config.trace.every * -(-size // TRACE_MEMORY_BUDGET)
+    return [
+        *out,
+        Finding(
+            "trace.every",
+            f"the trace would take {size / 1024**3:.3g} GiB in memory, over the budget of "
+            f"{TRACE_MEMORY_BUDGET / 1024**3:g} GiB; allowed: a shorter duration or trace.every >= {every}",
+        ),
+    ]
+
+
+def check_run(setup: RunSetup) -> list[Finding]:
+    """Every finding of :func:`check_gains`, :func:`check_workspace` and :func:`check_start`."""
+    return [*check_gains(setup), *check_workspace(setup), *check_start(setup)]
