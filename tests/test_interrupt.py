@@ -1,12 +1,14 @@
-"""Interrupting a real `redqp run --jobs 2` process loses nothing finished, and the rerun resumes.
+"""Interrupting a real `redqp run` process loses nothing finished, and the rerun resumes.
 
-Each test starts ``python -m redqp run`` on a comparison of eight 3-second runs with two worker
-processes, waits until at least one run is recorded in ``results.csv``, and sends a signal: to the
-``redqp`` process alone (``kill PID``) or to its whole process group (Ctrl-C in a terminal, or a
-SIGTERM to the group). It checks the exit code (128 + signal), that every row of ``results.csv``
-is a complete run whose trace loads in full, that no temporary file or lock is left, and that
-rerunning the same command computes exactly the runs that were missing and leaves the finished
-traces untouched. A second `redqp run` into a folder another one is writing is refused.
+Each test starts ``python -m redqp run`` on a comparison of eight 3-second runs, in this process
+(``--jobs 1``) or with two worker processes, waits until at least one run is recorded in
+``results.csv``, and sends a signal: to the ``redqp`` process alone (``kill PID``) or to its whole
+process group (Ctrl-C in a terminal, or a SIGTERM to the group). It checks that the process exits
+within a second with 128 + signal, that every row of ``results.csv`` is a complete run whose trace
+loads in full (the interrupted run has no row, in particular no error row), that no temporary
+file or lock is left, and that rerunning the same command computes exactly the runs that were
+missing and leaves the finished traces untouched. A second `redqp run` into a folder another one
+is writing is refused.
 """
 
 from __future__ import annotations
@@ -52,10 +54,14 @@ def _rows(out: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(fh))
 
 
-def _start(config: Path, out: Path) -> subprocess.Popen[str]:
-    """`python -m redqp run CONFIG --out OUT --jobs 2` in its own session (its own process group)."""
+#: Longest time [s] from the signal to the exit of the interrupted process.
+PROMPT_EXIT_S = 1.0
+
+
+def _start(config: Path, out: Path, jobs: int = 2) -> subprocess.Popen[str]:
+    """`python -m redqp run CONFIG --out OUT --jobs JOBS` in its own session (its own process group)."""
     return subprocess.Popen(
-        [sys.executable, "-m", "redqp", "run", str(config), "--out", str(out), "--jobs", "2", "--no-report"],
+        [sys.executable, "-m", "redqp", "run", str(config), "--out", str(out), "--jobs", str(jobs), "--no-report"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -74,24 +80,30 @@ def _wait_for(condition: object, what: str, process: subprocess.Popen[str], time
         time.sleep(0.02)
 
 
+@pytest.mark.parametrize("jobs", [1, 2], ids=["jobs1", "jobs2"])
 @pytest.mark.parametrize(
     ("signum", "group"),
     [(signal.SIGINT, True), (signal.SIGTERM, False), (signal.SIGTERM, True)],
     ids=["ctrl-c", "kill-pid", "kill-group"],
 )
 def test_interrupt_keeps_finished_runs_and_rerun_resumes(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str], signum: signal.Signals, group: bool
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], signum: signal.Signals, group: bool, jobs: int
 ) -> None:
-    """Signal during the runs: exit 128 + signum, complete rows only, no temporaries; the rerun runs the rest."""
+    """Signal during the runs: prompt exit 128 + signum, complete rows only, no temporaries; the rerun runs the rest."""
     config, out = _comparison(tmp_path), tmp_path / "out"
-    process = _start(config, out)
+    process = _start(config, out, jobs)
     _wait_for(lambda: len(_rows(out)) >= 1, "the first recorded run", process)
+    sent = time.monotonic()
     if group:
         os.killpg(process.pid, signum)
     else:
         process.send_signal(signum)
+    while process.poll() is None and time.monotonic() - sent < 30.0:
+        time.sleep(0.005)
+    exited_after = time.monotonic() - sent
     _, err = process.communicate(timeout=60)
 
+    assert exited_after < PROMPT_EXIT_S
     assert process.returncode == 128 + signum
     assert err.rstrip().endswith(
         f"interrupted by {signum.name}: finished runs are kept in {out / 'results.csv'}; "
@@ -111,7 +123,8 @@ def test_interrupt_keeps_finished_runs_and_rerun_resumes(
     capsys.readouterr()
     assert main(["run", str(config), "--out", str(out), "--jobs", "2", "--no-report"]) == 0
     missing = len(ALPHAS) - len(rows)
-    assert f"{len(ALPHAS)} runs: {missing} ran, {len(rows)} already complete, 0 failed" in capsys.readouterr().out
+    summary = f"{len(ALPHAS)} runs: {missing} ran, {len(rows)} already complete; ok {len(ALPHAS)}; results in"
+    assert summary in capsys.readouterr().out
     final = _rows(out)
     assert [r["run"] for r in final] == [f"joint_limits/alpha={a}" for a in ALPHAS]
     assert all(r["status"] == "ok" for r in final)
