@@ -27,6 +27,7 @@ from redqp.simulation.trace import Trace
 
 if TYPE_CHECKING:
     from redqp.config.build import RunSetup
+    from redqp.robots.model import RobotModel
 
 #: K·T from which a loop gain is reported as poorly damped (warning only).
 GAIN_WARN = 0.5
@@ -88,7 +89,7 @@ def check_gains(setup: RunSetup) -> list[Finding]:
     return out
 
 
-def reach(setup: RunSetup) -> tuple[np.ndarray, float, float, bool]:
+def reach(robot: RobotModel, q: np.ndarray) -> tuple[np.ndarray, float, float, bool]:
     """The arm's reach in task coordinates: centre, inner and outer radius, and whether exact.
 
     The link lengths ``l_i`` are the distances between consecutive joint anchors and from the
@@ -96,11 +97,14 @@ def reach(setup: RunSetup) -> tuple[np.ndarray, float, float, bool]:
     whose axes are all normal to the task plane reaches exactly the annulus
     ``max(0, 2 max l − Σ l) ≤ r ≤ Σ l`` around the first joint (joint ranges aside); otherwise
     ``Σ l`` around the first joint is an upper bound and the inner radius is 0.
+
+    Args:
+        robot: The arm.
+        q: Any configuration [rad] (the lengths do not depend on it).
     """
-    robot = setup.robot
     model = robot.mj_model
     data = mujoco.MjData(model)
-    data.qpos[robot.qpos_adr] = setup.q0
+    data.qpos[robot.qpos_adr] = q
     mujoco.mj_kinematics(model, data)
     ids = [int(i) for i in robot.joint_ids]
     site = data.site_xpos[robot.site_id].copy()
@@ -128,7 +132,7 @@ def reach(setup: RunSetup) -> tuple[np.ndarray, float, float, bool]:
 def check_workspace(setup: RunSetup) -> list[Finding]:
     """Sampled points of the reference against :func:`reach` (one finding: the first point outside)."""
     config = setup.config
-    centre, inner, outer, exact = reach(setup)
+    centre, inner, outer, exact = reach(setup.robot, setup.q0)
     dims = len(centre)
     horizon = config.duration
     for t in np.linspace(0.0, horizon, WORKSPACE_SAMPLES):

@@ -123,7 +123,10 @@ def _summary(trace: Trace, transient: float) -> dict[str, float]:
             bool(d["failed"][k]),
             float(jnorm[k]),
         )
-    return tally.as_dict()
+    summary = tally.as_dict()
+    if np.isnan(jnorm).any():  # a trace written before the Jacobian norm was recorded
+        summary["jacobian_norm_max"] = math.nan
+    return summary
 
 
 def compute_metrics(trace: Trace, transient: float) -> RunMetrics:

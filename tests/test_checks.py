@@ -1,0 +1,171 @@
+"""Control-aware checks: loop gains against the period, the reachable workspace, the start, the trace budget."""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import yaml
+
+from redqp.config.build import build
+from redqp.config.checks import (
+    TRACE_MEMORY_BUDGET,
+    Finding,
+    check_budget,
+    check_gains,
+    check_start,
+    check_workspace,
+    estimate,
+    reach,
+)
+from redqp.config.schema import RunConfig
+from redqp.robots import LinkParameters, planar_chain
+from redqp.robots.paper_arm import PaperArmParameters
+from redqp.simulation.trace import FIELDS, Trace
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+JOINT_LIMITS = yaml.safe_load((CONFIGS / "paper_joint_limits.yaml").read_text())
+
+
+def _config(**settings: Any) -> RunConfig:
+    data = copy.deepcopy(JOINT_LIMITS) | {"duration": 1.0}
+    for key, value in settings.items():
+        if key not in ("initial", "trajectory") and isinstance(value, dict) and isinstance(data.get(key), dict):
+            data[key] = {**data[key], **value}
+        else:
+            data[key] = value
+    return RunConfig.model_validate(data)
+
+
+#: The paper's circle moved so that its far side (0.98 m from joint 1) is out of the arm's 0.94 m reach.
+FAR = {
+    "trajectory": {"type": "circle", "center": [0.5, 0.25], "radius": 0.45, "period": 10.0, "start_angle_deg": 180.0},
+    "duration": 10.0,
+}
+
+
+def test_the_paper_runs_pass_the_checks_but_one_start() -> None:
+    """The paper's experiments: K·T = 0.035, Kv·T ≤ 0.03, inside the workspace; the manipulability q0 is not.
+
+    Its q0 = [270°, 175°, 0°] is the paper's, the range [-150°, 150°] of q2 a reconstruction.
+    """
+    found = {}
+    for name in ("paper_joint_limits", "paper_potential_energy", "paper_manipulability"):
+        setup = build(RunConfig.model_validate(yaml.safe_load((CONFIGS / f"{name}.yaml").read_text())))
+        found[name] = [*check_gains(setup), *check_workspace(setup), *check_start(setup), *check_budget(setup)]
+    assert found == {
+        "paper_joint_limits": [],
+        "paper_potential_energy": [],
+        "paper_manipulability": [
+            Finding("initial.q_deg", "joint 'q2' starts at 175 deg, outside its range [-150, 150] deg")
+        ],
+    }
+
+
+def test_gain_half_the_period_warns_one_refuses() -> None:
+    """K·T = 0.5 is a warning only; K·T = 1 and Kv·T = 1 are refusals; the message says why."""
+    assert check_gains(build(_config(outer={"K": 500.0}))) == [
+        Finding(
+            "outer.K",
+            "K·T = 0.5 >= 0.5: the sampled loop is poorly damped (oscillating above 1, unstable at 2)",
+            "warn",
+        )
+    ]
+    assert check_gains(build(_config(outer={"K": 1000.0}, inner={"kv": [20.0, 25.0, 1000.0]}))) == [
+        Finding(
+            "outer.K",
+            "K·T = 1 >= 1: the sampled loop oscillates (unstable for K·T >= 2); "
+            "allowed: K·T < 1 (lower the gain or control_period)",
+        ),
+        Finding(
+            "inner.kv",
+            "Kv·T = 1 >= 1: the sampled loop oscillates (unstable for Kv·T >= 2); "
+            "allowed: Kv·T < 1 (lower the gain or control_period)",
+        ),
+    ]
+    assert check_gains(build(_config(outer={"K": 35.0}, control_period=0.01))) == []  # K·T = 0.35
+
+
+def test_paper_arm_reach_is_the_sum_of_its_links() -> None:
+    """The paper's arm: an exact annulus around joint 1, outer radius l1 + l2 + l3, inner 0 (equal links)."""
+    p = PaperArmParameters()
+    setup = build(_config())
+    centre, inner, outer, exact = reach(setup.robot, setup.q0)
+    assert exact
+    assert np.allclose(centre, 0.0)
+    assert outer == pytest.approx(p.l1 + p.l2 + p.l3, abs=1e-12)
+    assert inner == 0.0
+
+
+def test_planar_annulus_has_a_hole_when_one_link_dominates() -> None:
+    """Links 1.0, 0.3, 0.2 m: the tip reaches 0.5 m ≤ r ≤ 1.5 m, at any configuration the lengths are measured."""
+    links = [
+        LinkParameters(length=length, mass=1.0, com=length / 2, inertia=0.01, torque_limit=50.0, lower=-3.0, upper=3.0)
+        for length in (1.0, 0.3, 0.2)
+    ]
+    robot = planar_chain(links)
+    for q in (np.zeros(3), np.array([0.3, -1.2, 2.0])):
+        _, inner, outer, exact = reach(robot, q)
+        assert (inner, outer, exact) == (pytest.approx(0.5), pytest.approx(1.5), True)
+
+
+def test_spatial_arm_reach_is_an_upper_bound() -> None:
+    """A 7-dof arm (position task): not exact, inner radius 0, and no sampled configuration gets farther."""
+    config = _config(
+        robot={"builtin": "arm7"},
+        inner={"kv": 20.0},
+        outer={"cost": None},
+        trajectory={"type": "fixed", "point": [0.3, 0.0, 0.5]},
+        initial={"q_deg": [0.0, 30.0, 0.0, -60.0, 0.0, 30.0, 0.0]},
+    )
+    setup = build(config)
+    centre, inner, outer, exact = reach(setup.robot, setup.q0)
+    assert (inner, exact) == (0.0, False)
+    rng = np.random.default_rng(0)
+    robot = setup.robot
+    for _ in range(200):
+        q = rng.uniform(robot.lower, robot.upper)
+        assert np.linalg.norm(robot.position(q)[:3] - centre) <= outer + 1e-12
+
+
+def test_a_path_leaving_the_workspace_is_found() -> None:
+    """The far circle leaves the 0.94 m reach about 4.6 s in; the finding says where and by how much."""
+    [finding] = check_workspace(build(_config(**FAR)))
+    assert finding == Finding(
+        "trajectory",
+        "the reference leaves the reachable workspace: at t = 4.57 s it is 0.943 m from the first joint, "
+        "outside the annulus 0 m <= r <= 0.94 m around the first joint",
+    )
+
+
+def test_a_start_outside_the_ranges_is_found() -> None:
+    """q2 = 160° against its [-150°, 150°] range, in degrees as the config writes it."""
+    assert check_start(build(_config(initial={"q_deg": [355.7, 160.0, 125.5]}))) == [
+        Finding("initial.q_deg", "joint 'q2' starts at 160 deg, outside its range [-150, 150] deg")
+    ]
+
+
+def test_trace_budget_refuses_a_million_seconds_and_names_the_decimation_that_fits() -> None:
+    """Duration 1e6 s at 1 ms: 1e9 rows of 210 bytes, over 2 GiB; the message names trace.every; with it, accepted."""
+    n, m, c = 3, 2, 2
+    floats = sum({"": 1, "n": n, "m": m, "c": c}[shape] for shape, unit, _ in FIELDS.values() if unit != "bool")
+    bools = sum(1 for _, unit, _ in FIELDS.values() if unit == "bool")
+    assert Trace.row_bytes(n, m, c) == 8 * floats + bools
+    setup = build(_config(duration=1e6))
+    wall, size = estimate(setup)
+    assert size == 10**9 * Trace.row_bytes(n, m, c)
+    assert wall == pytest.approx(1e9 * 50e-6)
+    every = -(-size // TRACE_MEMORY_BUDGET)
+    findings = check_budget(setup)
+    assert [f.key for f in findings] == ["duration", "trace.every"]
+    assert findings[0].level == "warn"
+    assert findings[0].message == f"about {wall / 60:.3g} min of wall time (1000000000 control steps at ~50 µs)"
+    assert findings[1].message == (
+        f"the trace would take {size / 1024**3:.3g} GiB in memory, over the budget of 2 GiB; "
+        f"allowed: a shorter duration or trace.every >= {every}"
+    )
+    decimated = build(_config(duration=1e6, trace={"every": every}))
+    assert [f.key for f in check_budget(decimated)] == ["duration"]
