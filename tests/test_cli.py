@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+import yaml
 
 import redqp.results.execute as execute
 from redqp.cli import main
@@ -251,3 +252,87 @@ def test_python_m_redqp_list() -> None:
     assert "paper_arm" in lines["robots"]
     assert lines["methods"].startswith("pseudoinverse, damped_pseudoinverse, qp")
     assert "joint_limits" in lines["costs"]
+
+
+#: The paper's circle moved so that its far side (0.98 m from joint 1) is out of the arm's 0.94 m reach.
+FAR_CIRCLE = "trajectory: {type: circle, center: [0.5, 0.25], radius: 0.45, period: 10.0, start_angle_deg: 180.0}\n"
+
+
+def _far(tmp_path: Path) -> Path:
+    """The joint-limit run config with a circle that leaves the workspace half-way (5 s at 1 ms)."""
+    data = yaml.safe_load((CONFIGS / "paper_joint_limits.yaml").read_text())
+    data.update(name="far", duration=5.0, trajectory=yaml.safe_load(FAR_CIRCLE)["trajectory"])
+    path = tmp_path / "far.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_a_path_leaving_the_workspace_is_not_ok(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The far circle: a workspace warning, the run lost_tracking with its error in words, exit 3; 0 when allowed."""
+    config, out = _far(tmp_path), tmp_path / "out"
+    assert main(["run", str(config), "--out", str(out), "--no-report"]) == 3
+    captured = capsys.readouterr()
+    [row] = _rows(out)
+    assert (row["status"], row["flags"]) == ("lost_tracking", "lost_tracking")
+    assert row["detail"].startswith("max error ") and row["detail"].endswith(" mm > tolerance 1 mm")
+    assert float(row["max_error"]) > 0.01
+    assert f"1 run: 1 ran, 0 already complete; lost_tracking 1; results in {out / 'results.csv'}" in captured.out
+    assert f"  lost_tracking: far: {row['detail']}\n" in captured.err
+    assert captured.err.startswith(f"warning: {config}: trajectory: the reference leaves the reachable workspace: ")
+    assert main(["run", str(config), "--out", str(out), "--no-report", "--allow-failures"]) == 0
+    assert "0 ran, 1 already complete; lost_tracking 1;" in capsys.readouterr().out
+    assert main(["run", str(config), "--out", str(tmp_path / "strict"), "--strict"]) == 2
+    assert capsys.readouterr().err.startswith(f"error: {config}: trajectory: the reference leaves the reachable")
+
+
+def test_out_that_is_a_file_or_read_only_is_one_line(tmp_path: Path) -> None:
+    """`--out` naming an existing file, or a folder that cannot be written: exit 2 and one `error:` line."""
+    config = tmp_path / "one.yaml"
+    text = (CONFIGS / "paper_manipulability.yaml").read_text()
+    config.write_text(text.replace("\nduration: 20.0", "\nduration: 0.2") + "transient: 0.05\n")
+    a_file = tmp_path / "results.txt"
+    a_file.write_text("")
+    if os.geteuid() == 0:  # root writes through permissions: use a read-only file system instead
+        read_only = Path("/sys/redqp-out")
+    else:
+        read_only = tmp_path / "ro"
+        read_only.mkdir(mode=0o555)
+    for out, message in [
+        (a_file, f"error: {a_file}: exists and is not a folder; allowed: a new or existing results folder\n"),
+        (read_only, f"error: {read_only}: cannot write into this folder ("),
+    ]:
+        done = subprocess.run(
+            [sys.executable, "-m", "redqp", "run", str(config), "--out", str(out)],
+            capture_output=True,
+            text=True,
+            check=False,
+        )
+        assert done.returncode == 2
+        lines = [line for line in done.stderr.splitlines() if not line.startswith("warning: ")]
+        assert len(lines) == 1
+        assert (lines[0] + "\n").startswith(message)
+        assert lines[0].endswith("; choose a writable --out") or out == a_file
+
+
+def test_validate_takes_many_files_and_strict_refuses(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """`validate configs/*.yaml`: each file with its runs and estimates; the manipulability start warns; --strict exits 2."""
+    files = sorted(str(p) for p in CONFIGS.glob("paper_*.yaml"))
+    assert main(["validate", *files]) == 0
+    captured = capsys.readouterr()
+    assert [line.split(":")[0] for line in captured.out.splitlines() if not line.startswith(" ")] == files
+    steps = 20_000  # 20 s at 1 ms
+    assert f"  joint_limits  (~{steps * 50e-6:.3g} s, trace {steps * Trace.row_bytes(3, 2, 2) / 1e6:.3g} MB)\n" in (
+        captured.out
+    )
+    warning = f"{CONFIGS / 'paper_manipulability.yaml'}: initial.q_deg: joint 'q2' starts at 175 deg, outside its range"
+    assert captured.err == f"warning: {warning} [-150, 150] deg\n"
+    assert main(["validate", "--strict", *files]) == 2
+    assert capsys.readouterr().err == f"error: {warning} [-150, 150] deg\n"
+
+
+def test_help_lists_the_exit_codes(capsys: pytest.CaptureFixture[str]) -> None:
+    """`redqp --help` ends with every exit code and its meaning."""
+    assert main(["--help"]) == 0
+    text = capsys.readouterr().out
+    for code in ("0", "1", "2", "3", "130/143"):
+        assert f"\n  {code:<8} " in text.split("exit codes:")[1]

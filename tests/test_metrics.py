@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
+from redqp.config.build import run as run_config
+from redqp.config.schema import RunConfig
 from redqp.results.metrics import compute_metrics
 from redqp.simulation.trace import Trace
 
@@ -49,3 +53,17 @@ def test_metrics_skip_transient_and_approach() -> None:
 def test_zero_transient_counts_the_start() -> None:
     """With no transient the start-up error is in the metrics."""
     assert compute_metrics(_trace(), transient=0.0).max_error == pytest.approx(1.0)
+
+
+def test_decimated_trace_keeps_exact_metrics() -> None:
+    """trace.every = 7 keeps every 7th row; the metrics counted over every step are the undecimated ones, exactly."""
+    path = Path(__file__).resolve().parents[1] / "configs" / "paper_joint_limits.yaml"
+    data = yaml.safe_load(path.read_text()) | {"duration": 0.5, "transient": 0.1, "outer": {"method": "qp", "K": 35.0}}
+    full = run_config(RunConfig.model_validate(data))
+    thin = run_config(RunConfig.model_validate(data | {"trace": {"every": 7}}))
+    assert (full.length, thin.length) == (500, 72)  # rows 0, 7, ..., 497
+    assert np.array_equal(thin["q"], full["q"][::7])
+    a, b = compute_metrics(full, 0.1).as_dict(), compute_metrics(thin, 0.1).as_dict()
+    estimated = {"solve_time_median_us", "solve_time_p99_us", "lyapunov_rising_fraction"}
+    assert {k: v for k, v in a.items() if k not in estimated} == {k: v for k, v in b.items() if k not in estimated}
+    assert a["max_error"] > 0.0 and a["max_jacobian_norm"] > 0.0

@@ -113,6 +113,8 @@ def _summary(trace: Trace, transient: float) -> dict[str, float]:
     tally = StepTally(trace.tracking_start, transient)
     d = {name: trace[name] for name in ("t", "error_norm", "cost", "limit_violation", "saturated", "failed")}
     jnorm = trace["jacobian_norm"]
+    dv = trace["v_d"] - trace["qd"]
+    dv_sq = np.einsum("ij,ij->i", dv, dv)
     for k in np.flatnonzero(trace.tracking()):
         tally.add(
             float(d["t"][k]),
@@ -122,6 +124,7 @@ def _summary(trace: Trace, transient: float) -> dict[str, float]:
             bool(d["saturated"][k]),
             bool(d["failed"][k]),
             float(jnorm[k]),
+            float(dv_sq[k]),
         )
     summary = tally.as_dict()
     if np.isnan(jnorm).any():  # a trace written before the Jacobian norm was recorded
@@ -150,9 +153,9 @@ def compute_metrics(trace: Trace, transient: float) -> RunMetrics:
     period = float(trace.meta.get("control_period", 0.0))
     k_j = s["jacobian_norm_max"]
     gamma_min = k_j * k_j / (4.0 * float(trace.meta.get("gain_min", nan)) * float(trace.meta.get("kv_min", nan)))
-    v = _lyapunov(trace, 2.0 * gamma_min)[tracking]
+    gamma = 2.0 * gamma_min
     rows_steady = trace["t"][tracking] >= trace.tracking_start + transient - TIME_TOLERANCE
-    v_steady = v[rows_steady]
+    v_steady = _lyapunov(trace, gamma)[tracking][rows_steady]
     return RunMetrics(
         rms_error=math.sqrt(s["error_sum_sq"] / steady) if steady else nan,
         max_error=s["error_max"] if steady else nan,
@@ -165,8 +168,8 @@ def compute_metrics(trace: Trace, transient: float) -> RunMetrics:
         solve_time_median_us=float(np.median(solve)),
         solve_time_p99_us=float(np.percentile(solve, 99)),
         tracked_s=steps * period,
-        lyapunov_initial=float(v[0]),
-        lyapunov_final=float(v[-1]),
+        lyapunov_initial=0.5 * (s["error_initial"] ** 2 + gamma * s["velocity_error_sq_initial"]),
+        lyapunov_final=0.5 * (s["error_final"] ** 2 + gamma * s["velocity_error_sq_final"]),
         lyapunov_rising_fraction=float(np.mean(np.diff(v_steady) > 0.0)) if len(v_steady) > 1 else nan,
         max_jacobian_norm=k_j,
         gain_condition_gamma_min=gamma_min,

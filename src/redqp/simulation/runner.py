@@ -236,6 +236,8 @@ def _simulate(
         h = np.nan if cost is None else cost.value(robot, q_true)
         violation = max(0.0, (lower - q_true).max(), (q_true - upper).max())  # robot.limit_violation
         jnorm = spectral_norm(state.jacobian)
+        dv = v_d - qd_true
+        dv_sq = dv.dot(dv)
         if k % every == 0:
             r += 1
             rec_t[r] = t
@@ -255,7 +257,7 @@ def _simulate(
             trace.length = r + 1
         if not (math.isfinite(tau.dot(tau)) or np.isfinite(tau).all()):
             if k >= n_approach:
-                tally.add(t, error, h, violation, False, failed, jnorm)  # its row is kept: count it
+                tally.add(t, error, h, violation, False, failed, jnorm, dv_sq)  # its row is kept: count it
             trace.status, trace.detail = RunStatus.DIVERGED, f"non-finite torque command at t = {t:.3f} s"
             break
         applied = plant.step(tau, substeps)
@@ -264,7 +266,7 @@ def _simulate(
             rec_applied[r] = applied
             rec_sat[r] = saturated
         if k >= n_approach:
-            tally.add(t, error, h, violation, saturated, failed, jnorm)
+            tally.add(t, error, h, violation, saturated, failed, jnorm, dv_sq)
         if plant.fault is not None:
             trace.status, trace.detail = RunStatus.DIVERGED, f"{plant.fault} at t = {t:.3f} s"
             break

@@ -62,6 +62,7 @@ class StepTally:
         "cost_final",
         "cost_initial",
         "error_final",
+        "error_initial",
         "error_max",
         "error_sum_sq",
         "failed",
@@ -73,6 +74,8 @@ class StepTally:
         "tracking_start",
         "tracking_steps",
         "transient",
+        "velocity_error_sq_final",
+        "velocity_error_sq_initial",
     )
 
     def __init__(self, tracking_start: float, transient: float) -> None:
@@ -81,17 +84,40 @@ class StepTally:
         self.steady_from = tracking_start + transient - TIME_TOLERANCE
         self.tracking_steps = self.steady_steps = self.saturated = self.failed = 0
         self.error_sum_sq = self.error_max = self.limit_violation_max = self.jacobian_norm_max = 0.0
-        self.error_final = self.cost_initial = self.cost_final = float("nan")
+        self.error_initial = self.error_final = self.cost_initial = self.cost_final = float("nan")
+        self.velocity_error_sq_initial = self.velocity_error_sq_final = float("nan")
 
     def add(
-        self, t: float, error: float, cost: float, violation: float, saturated: bool, failed: bool, jnorm: float
+        self,
+        t: float,
+        error: float,
+        cost: float,
+        violation: float,
+        saturated: bool,
+        failed: bool,
+        jnorm: float,
+        velocity_error_sq: float,
     ) -> None:
-        """Count one tracking step at time ``t`` [s] (call for tracking steps only, in order)."""
+        """Count one tracking step at time ``t`` [s] (call for tracking steps only, in order).
+
+        Args:
+            t: Time [s].
+            error: Task error norm ``‖x̃‖`` [m].
+            cost: ``H(q)``.
+            violation: Joint-range violation [rad].
+            saturated: Whether a motor saturated.
+            failed: Whether the outer loop fell back.
+            jnorm: ``‖J(q)‖₂``.
+            velocity_error_sq: ``‖v_d − q̇‖²`` [rad²/s²].
+        """
         if self.tracking_steps == 0:
             self.cost_initial = cost
+            self.error_initial = error
+            self.velocity_error_sq_initial = velocity_error_sq
         self.tracking_steps += 1
         self.cost_final = cost
         self.error_final = error
+        self.velocity_error_sq_final = velocity_error_sq
         if t >= self.steady_from:
             self.steady_steps += 1
             self.error_sum_sq += error * error
