@@ -274,7 +274,8 @@ def test_a_path_leaving_the_workspace_is_not_ok(tmp_path: Path, capsys: pytest.C
     captured = capsys.readouterr()
     [row] = _rows(out)
     assert (row["status"], row["flags"]) == ("lost_tracking", "lost_tracking")
-    assert row["detail"].startswith("max error ") and row["detail"].endswith(" mm > tolerance 1 mm")
+    assert row["detail"].startswith("max error ")
+    assert row["detail"].endswith(" mm > tolerance 1 mm")
     assert float(row["max_error"]) > 0.01
     assert f"1 run: 1 ran, 0 already complete; lost_tracking 1; results in {out / 'results.csv'}" in captured.out
     assert f"  lost_tracking: far: {row['detail']}\n" in captured.err
@@ -315,7 +316,7 @@ def test_out_that_is_a_file_or_read_only_is_one_line(tmp_path: Path) -> None:
 
 
 def test_validate_takes_many_files_and_strict_refuses(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    """`validate configs/*.yaml`: each file with its runs and estimates; the manipulability start warns; --strict exits 2."""
+    """`validate configs/*.yaml`: every file, its runs and estimates; the manipulability start warns; --strict: 2."""
     files = sorted(str(p) for p in CONFIGS.glob("paper_*.yaml"))
     assert main(["validate", *files]) == 0
     captured = capsys.readouterr()
