@@ -8,6 +8,7 @@ that text. Config files have their own catalogue (``test_config_errors.py``).
 
 from __future__ import annotations
 
+import json
 import math
 import re
 from collections.abc import Callable
@@ -17,13 +18,15 @@ from typing import Any
 import numpy as np
 import pytest
 import qpsolvers
+import yaml
 
 from redqp.config.build import build
+from redqp.config.comparison import load_plan
 from redqp.config.schema import RunConfig
 from redqp.controllers.dynamics import perturbed_model
 from redqp.controllers.velocity import ModelBasedVelocityController, PDGravityController
 from redqp.costs import CustomCost, JointLimitDistance, Manipulability, PlanarManipulability3, cost_from_name
-from redqp.errors import InputError, ModelError, RedqpError, ResultsError
+from redqp.errors import ConfigError, InputError, ModelError, RedqpError, ResultsError
 from redqp.report.render import render_report
 from redqp.resolvers.mink_peer import MinkResolver
 from redqp.resolvers.pseudoinverse import DampedPseudoinverseResolver, PseudoinverseResolver
@@ -35,6 +38,7 @@ from redqp.resolvers.qp import (
     VelocityDamper,
     VelocityLimit,
 )
+from redqp.results.execute import preflight
 from redqp.results.store import ResultsStore
 from redqp.robots import (
     AnalyticPaperArm,
@@ -56,6 +60,7 @@ from redqp.simulation.sensors import JointSensor
 from redqp.simulation.trace import Trace
 from redqp.trajectories import Circle, FixedPoint, Line
 
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 ARM = paper_arm()
 Q0 = np.radians([355.7, 13.8, 125.5])  # the joint-limit experiment's start, inside every range
 SOLVERS = str(sorted(qpsolvers.available_solvers))
@@ -474,6 +479,11 @@ CASES: dict[str, tuple[Callable[[], object], type[RedqpError], str]] = {
         InputError,
         "control period 0.0015 s must be a whole multiple of the plant timestep 0.001 s",
     ),
+    "simulate_every_zero": (
+        lambda: _simulate(every=0),
+        InputError,
+        "trace decimation must be a whole number >= 1, got 0",
+    ),
     "simulate_duration_nan": (
         lambda: _simulate(duration=math.nan),
         InputError,
@@ -631,11 +641,70 @@ def _results_cases(tmp: Path) -> dict[str, tuple[Callable[[], object], type[Redq
     garbage.write_bytes(b"not a trace")
     no_run = _bad_store(tmp / "no_run", "experiment,config_hash")
     partial = _bad_store(tmp / "partial", "run,config_hash,experiment")
+    unknown_status = tmp / "unknown_status.npz"
+    header = {"tracking_start": 0.0, "status": "fine: really", "meta": {}}
+    np.savez(unknown_status, t=np.zeros(1), __header__=np.array(json.dumps(header)))
+    a_file = tmp / "a_file"
+    a_file.write_text("")
+    base = yaml.safe_load((CONFIGS / "paper_joint_limits.yaml").read_text()) | {"duration": 10.0}
+
+    def config(name: str, **changes: Any) -> Path:
+        path = tmp / f"{name}.yaml"
+        path.write_text(yaml.safe_dump(base | changes))
+        return path
+
+    long_run = config("long", duration=1e6)
+    fast_gain = config("fast_gain", outer=base["outer"] | {"K": 1000.0})
+    far_circle = {"type": "circle", "center": [0.5, 0.25], "radius": 0.45, "period": 10.0, "start_angle_deg": 180.0}
+    far = config("far", trajectory=far_circle)
+    bent = config("bent", initial={"q_deg": [355.7, 160.0, 125.5]})
+
+    def preflight_of(path: Path, strict: bool = True) -> Callable[[], object]:
+        return lambda: preflight(load_plan(path), load_plan(path).runs, strict=strict)
+
     return {
         "trace_unreadable": (
             lambda: Trace.load(garbage),
             ResultsError,
             f"trace {str(garbage)!r} cannot be read: …",
+        ),
+        "trace_unknown_status": (
+            lambda: Trace.load(unknown_status),
+            ResultsError,
+            f"trace {str(unknown_status)!r} has an unknown status 'fine'",
+        ),
+        "out_is_a_file": (
+            lambda: ResultsStore(a_file).lock().__enter__(),
+            ResultsError,
+            f"{a_file}: exists and is not a folder; allowed: a new or existing results folder",
+        ),
+        "out_not_writable": (
+            lambda: ResultsStore(a_file / "sub").lock().__enter__(),
+            ResultsError,
+            f"{a_file / 'sub'}: cannot write into this folder (…",
+        ),
+        "trace_over_budget": (
+            preflight_of(long_run, strict=False),
+            ConfigError,
+            f"{long_run}: trace.every: the trace would take 196 GiB in memory, over the budget of 2 GiB; "
+            "allowed: a shorter duration or trace.every >= 98",
+        ),
+        "strict_gain": (
+            preflight_of(fast_gain),
+            ConfigError,
+            f"{fast_gain}: outer.K: K·T = 1 >= 1: the sampled loop oscillates (unstable for K·T >= 2); "
+            "allowed: K·T < 1 (lower the gain or control_period)",
+        ),
+        "strict_workspace": (
+            preflight_of(far),
+            ConfigError,
+            f"{far}: trajectory: the reference leaves the reachable workspace: at t = 4.57 s it is 0.943 m from "
+            "the first joint, outside the annulus 0 m <= r <= 0.94 m around the first joint",
+        ),
+        "strict_start": (
+            preflight_of(bent),
+            ConfigError,
+            f"{bent}: initial.q_deg: joint 'q2' starts at 160 deg, outside its range [-150, 150] deg",
         ),
         "results_without_run_column": (
             lambda: ResultsStore(no_run).read_rows(),
@@ -670,9 +739,16 @@ def test_bad_input(case: str) -> None:
     _check(*CASES[case])
 
 
-@pytest.mark.parametrize("case", ["trace_unreadable", "results_without_run_column", "report_without_results"])
+@pytest.mark.parametrize(
+    "case",
+    [
+        *("trace_unreadable", "trace_unknown_status", "results_without_run_column", "report_without_results"),
+        *("out_is_a_file", "out_not_writable"),
+        *("trace_over_budget", "strict_gain", "strict_workspace", "strict_start"),
+    ],
+)
 def test_bad_results_files(case: str, tmp_path: Path) -> None:
-    """Unreadable or foreign results files raise ResultsError naming the file."""
+    """Unreadable or foreign results files, unusable --out folders, and configs the checks refuse: named, one line."""
     _check(*_results_cases(tmp_path)[case])
 
 
