@@ -554,7 +554,7 @@ CASES: dict[str, tuple[Callable[[], object], type[RedqpError], str]] = {
     "paper_ik_out_of_reach": (
         lambda: AnalyticPaperArm().inverse_kinematics(1.0, 0.5, math.radians(135.0)),
         InputError,
-        "pose (x=1.0 m, y=0.5 m, φ=2.356194490192345 rad) is out of reach: the wrist point (1.222, 0.2784) m "
+        "pose (x=1.0 m, y=0.5 m, φ=135°) is out of reach: the wrist point (1.222, 0.2784) m "
         "is 1.253 m from joint 1, outside [0, 0.6268] m",
     ),
     "paper_ik_not_finite": (
@@ -607,7 +607,7 @@ CASES: dict[str, tuple[Callable[[], object], type[RedqpError], str]] = {
     "build_unreachable_start": (
         lambda: build(_config(initial={"ik": {"phi_deg": 135.0}}, trajectory__center=[1.2, 0.25])),
         InputError,
-        "initial.ik: pose (x=1.3 m, y=0.25 m, φ=2.356194490192345 rad) is out of reach: "
+        "initial.ik: pose (x=1.3 m, y=0.25 m, φ=135°) is out of reach: "
         "the wrist point (1.522, 0.02839) m is 1.522 m from joint 1, outside [0, 0.6268] m",
     ),
     "build_limit_without_max": (

@@ -166,7 +166,7 @@ def test_inverse_kinematics_of_first_experiment_start(analytic: AnalyticPaperArm
 def test_inverse_kinematics_out_of_reach(analytic: AnalyticPaperArm) -> None:
     """A wrist point beyond l1 + l2 raises InputError naming the pose and the reachable annulus."""
     message = (
-        "pose (x=1.0 m, y=0.0 m, φ=0.0 rad) is out of reach: the wrist point (0.6866, 0) m "
+        "pose (x=1.0 m, y=0.0 m, φ=0°) is out of reach: the wrist point (0.6866, 0) m "
         "is 0.6866 m from joint 1, outside [0, 0.6268] m"
     )
     with pytest.raises(InputError, match=re.escape(message)):
