@@ -12,6 +12,8 @@ import yaml
 from redqp.config.build import run as run_config
 from redqp.config.schema import RunConfig
 from redqp.results.metrics import compute_metrics
+from redqp.robots import paper_arm
+from redqp.simulation.runner import spectral_norm
 from redqp.simulation.trace import Trace
 
 
@@ -68,3 +70,33 @@ def test_decimated_trace_keeps_exact_metrics() -> None:
     assert {k: v for k, v in a.items() if k not in estimated} == {k: v for k, v in b.items() if k not in estimated}
     assert a["max_error"] > 0.0
     assert a["max_jacobian_norm"] > 0.0
+
+
+@pytest.mark.parametrize(("m", "n"), [(1, 3), (2, 3), (3, 3), (3, 7), (6, 7)])
+def test_spectral_norm_matches_the_svd(m: int, n: int) -> None:
+    """The closed forms (2 and 3 rows) and the eigensolve give ‖J‖₂ to rounding, also for rank-deficient J."""
+    rng = np.random.default_rng(m * 10 + n)
+    for k in range(300):
+        jac = rng.normal(size=(m, n)) * rng.uniform(1e-3, 10.0)
+        if k % 5 == 0 and m > 1:
+            jac[-1] = 2.0 * jac[0]  # lost rank
+        assert spectral_norm(jac) == pytest.approx(np.linalg.norm(jac, 2), rel=1e-12)
+
+
+def test_lyapunov_along_the_paper_run() -> None:
+    """2 s of the joint-limit run: k_J is the largest ‖J(q)‖₂ met, γ_min = k_J²/(4·35·20), V falls from its start."""
+    path = Path(__file__).resolve().parents[1] / "configs" / "paper_joint_limits.yaml"
+    config = RunConfig.model_validate(yaml.safe_load(path.read_text()) | {"duration": 2.0})
+    trace = run_config(config)
+    m = compute_metrics(trace, config.transient)
+    arm = paper_arm()
+    norms = [np.linalg.norm(arm.jacobian(q), 2) for q in trace["q"]]
+    assert m.max_jacobian_norm == pytest.approx(max(norms), rel=1e-12)
+    assert m.gain_condition_gamma_min == pytest.approx(m.max_jacobian_norm**2 / (4 * 35.0 * 20.0), rel=1e-15)
+    gamma = 2 * m.gain_condition_gamma_min
+    v_tilde = trace["v_d"] - trace["qd"]
+    v = 0.5 * trace["error_norm"] ** 2 + 0.5 * gamma * np.sum(v_tilde**2, axis=1)
+    assert (m.lyapunov_initial, m.lyapunov_final) == pytest.approx((v[0], v[-1]), rel=1e-12)
+    assert m.lyapunov_final < m.lyapunov_initial
+    steady = trace["t"] >= config.transient - 1e-9
+    assert m.lyapunov_rising_fraction == pytest.approx(np.mean(np.diff(v[steady]) > 0))

@@ -44,12 +44,30 @@ class ApproachPhase:
 
 
 def spectral_norm(jacobian: FloatArray) -> float:
-    """``‖J‖₂ = √λmax(J Jᵀ)``: closed form for two task rows, a symmetric eigensolve otherwise."""
-    if jacobian.shape[0] == 2:
-        j0, j1 = jacobian[0], jacobian[1]
-        a, b, c = j0.dot(j0), j0.dot(j1), j1.dot(j1)
+    """``‖J‖₂ = √λmax(J Jᵀ)``: closed forms for two and three task rows, an eigensolve otherwise.
+
+    For three rows the largest eigenvalue of the symmetric ``A = J Jᵀ`` is the trigonometric
+    solution of its characteristic cubic: ``λmax = tr A / 3 + 2 √(p/6) cos(θ/3)`` with
+    ``p = ‖A − (tr A / 3) I‖_F²`` and ``cos θ = det(B) / 2``, ``B = (A − (tr A/3) I) / √(p/6)``.
+    """
+    m = jacobian.shape[0]
+    if m == 2:
+        a, b, _, c = (jacobian @ jacobian.T).ravel().tolist()
         half = 0.5 * (a - c)
         return math.sqrt(0.5 * (a + c) + math.sqrt(half * half + b * b))
+    if m == 3:
+        a, d, e, _, b, f, _, _, c = (jacobian @ jacobian.T).ravel().tolist()
+        mean = (a + b + c) / 3.0
+        off = d * d + e * e + f * f
+        p = (a - mean) ** 2 + (b - mean) ** 2 + (c - mean) ** 2 + 2.0 * off
+        if p <= 1e-30 * max(1.0, mean * mean):  # A is a multiple of the identity
+            return math.sqrt(max(0.0, mean))
+        r = math.sqrt(p / 6.0)
+        a, b, c = (a - mean) / r, (b - mean) / r, (c - mean) / r
+        d, e, f = d / r, e / r, f / r
+        half_det = 0.5 * (a * (b * c - f * f) - d * (d * c - f * e) + e * (d * f - b * e))
+        theta = math.acos(min(1.0, max(-1.0, half_det)))
+        return math.sqrt(max(0.0, mean + 2.0 * r * math.cos(theta / 3.0)))
     return math.sqrt(max(0.0, float(np.linalg.eigvalsh(jacobian @ jacobian.T)[-1])))
 
 
