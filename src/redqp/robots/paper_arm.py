@@ -212,8 +212,8 @@ class AnalyticPaperArm:
         c2 = (pwx**2 + pwy**2 - p.l1**2 - p.l2**2) / (2.0 * p.l1 * p.l2)
         if abs(c2) > 1.0 + _REACH_TOLERANCE:
             raise InputError(
-                f"pose (x={x} m, y={y} m, φ={math.degrees(phi):.6g}°) is out of reach: the wrist point ({pwx:.4g}, {pwy:.4g}) m "
-                f"is {math.hypot(pwx, pwy):.4g} m from joint 1, outside [{abs(p.l1 - p.l2):.4g}, {p.l1 + p.l2:.4g}] m"
+                f"pose (x={x} m, y={y} m, φ={math.degrees(phi):.6g}°) is out of reach: "
+                f"the wrist point ({pwx:.4g}, {pwy:.4g}) m is {math.hypot(pwx, pwy):.4g} m from joint 1, outside [{abs(p.l1 - p.l2):.4g}, {p.l1 + p.l2:.4g}] m"
             )
         c2 = min(1.0, max(-1.0, c2))
         s2 = elbow * math.sqrt(1.0 - c2**2)
