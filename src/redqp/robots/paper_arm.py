@@ -213,7 +213,8 @@ class AnalyticPaperArm:
         if abs(c2) > 1.0 + _REACH_TOLERANCE:
             raise InputError(
                 f"pose (x={x} m, y={y} m, φ={math.degrees(phi):.6g}°) is out of reach: "
-                f"the wrist point ({pwx:.4g}, {pwy:.4g}) m is {math.hypot(pwx, pwy):.4g} m from joint 1, outside [{abs(p.l1 - p.l2):.4g}, {p.l1 + p.l2:.4g}] m"
+                f"the wrist point ({pwx:.4g}, {pwy:.4g}) m is {math.hypot(pwx, pwy):.4g} m from joint 1, "
+                f"outside [{abs(p.l1 - p.l2):.4g}, {p.l1 + p.l2:.4g}] m"
             )
         c2 = min(1.0, max(-1.0, c2))
         s2 = elbow * math.sqrt(1.0 - c2**2)
