@@ -122,12 +122,13 @@ class _RunProgress:
             self.steps = tqdm(
                 total=round(steps * period, 3),
                 desc=run.name,
-                unit="sim s",
+                unit="s",
                 disable=None,
                 file=sys.stderr,
                 position=1,
                 leave=False,
-                bar_format="{desc}: {n:.1f}/{total:.1f} sim s [{rate_fmt} = ×real time, ETA {remaining}]",
+                # simulated seconds per wall-clock second: the real-time factor
+                bar_format="{desc}: {n:.1f}/{total:.1f} s simulated, {rate_fmt} (× real time), ETA {remaining}",
             )
         self.steps.update(round(step * run.config.control_period, 3) - self.steps.n)
 
