@@ -43,7 +43,9 @@ _MEANINGS = {
         "the simulation stopped early: non-finite state, joint speed above the divergence bound, "
         "or MuJoCo reported an instability or rejected a command"
     ),
-    RunStatus.ERROR: "the run could not be built or the controller raised; no trace was recorded",
+    RunStatus.ERROR: (
+        "the run could not be built or simulated (no trace), or its controller raised (the trace stops there)"
+    ),
 }
 
 #: Most severe first: the primary status of a run is the first of these among its flags.
