@@ -236,7 +236,12 @@ def test_validate_and_list(capsys: pytest.CaptureFixture[str]) -> None:
     """`redqp validate` lists the runs of the paper comparison; `redqp list` the choices."""
     paper = Path(__file__).resolve().parents[1] / "comparisons" / "paper" / "comparison.yaml"
     assert main(["validate", str(paper)]) == 0
-    out = capsys.readouterr().out
+    captured = capsys.readouterr()
+    out = captured.out
+    assert captured.err == (  # one line for the eight runs that share the finding
+        f"warning: {paper}: run 'manipulability/pseudoinverse/alpha=0' (and 7 more): initial.q_deg: "
+        "joint 'q2' starts at 175 deg, outside its range [-150, 150] deg\n"
+    )
     assert "ok, 36 runs" in out
     assert "joint_limits_tight/qp/alpha=-20" in out
     assert main(["list", "--defaults"]) == 0

@@ -143,7 +143,8 @@ def preflight(plan: Plan, runs: Sequence[PlannedRun], *, strict: bool = False) -
     errors. A trace over the memory budget is refused always.
 
     Returns:
-        The warnings, one line each: ``<file>: run '<name>': <key path>: <what>``.
+        The warnings, one line each: ``<file>: run '<name>' (and N more): <key path>: <what>``
+        (one line for every run with the same finding).
 
     Raises:
         ConfigError: ``<file>: run '<name>': <what is wrong>`` (no run name for a run config file).
@@ -151,7 +152,7 @@ def preflight(plan: Plan, runs: Sequence[PlannedRun], *, strict: bool = False) -
     from redqp.config.build import build
     from redqp.config.checks import check_budget, check_run
 
-    warnings: list[str] = []
+    found: dict[str, list[str]] = {}  # "<key path>: <what>" -> the runs it applies to
     for run in runs:
         where = f"run {run.name!r}: " if plan.is_comparison else ""
         try:
@@ -168,7 +169,13 @@ def preflight(plan: Plan, runs: Sequence[PlannedRun], *, strict: bool = False) -
             line = f"{plan.source}: {where}{finding.key}: {finding.message}"
             if finding.level == "refuse" and (strict or finding in budget):
                 raise ConfigError(line)
-            warnings.append(line)
+            found.setdefault(f"{finding.key}: {finding.message}", []).append(run.name)
+    warnings = []
+    for what, names in found.items():
+        if plan.is_comparison:
+            more = f" (and {len(names) - 1} more)" if len(names) > 1 else ""
+            what = f"run {names[0]!r}{more}: {what}"
+        warnings.append(f"{plan.source}: {what}")
     return warnings
 
 
