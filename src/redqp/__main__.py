@@ -1,8 +1,6 @@
 """``python -m redqp``: the same command line as ``redqp``."""
 
-import sys
-
-from redqp.cli import main
+from redqp.cli import entry
 
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

@@ -32,7 +32,7 @@ import os
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from redqp.errors import RedqpError
 from redqp.interrupts import Interrupted, signals_raise
@@ -141,7 +141,6 @@ class _RunProgress:
 def _run(args: argparse.Namespace) -> int:
     from redqp.config.comparison import load_plan
     from redqp.report.metadata import collect_metadata
-    from redqp.report.render import render_report
     from redqp.results.execute import preflight, run_plan, select
     from redqp.results.store import ResultsStore
     from redqp.status import RunStatus
@@ -185,6 +184,8 @@ def _run(args: argparse.Namespace) -> int:
             return stop.exit_code
         bars.close()
         if not args.no_report:
+            from redqp.report.render import render_report  # matplotlib: imported only when needed
+
             render_report(store.root)
     counts = ", ".join(f"{status.value} {count}" for status, count in outcome.counts().items())
     print(
@@ -381,5 +382,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         return stop.exit_code
 
 
+def entry() -> NoReturn:
+    """The ``redqp`` / ``python -m redqp`` entry point: exit with :func:`main`'s code.
+
+    After an interrupt everything is already written and the lock released, so the process ends
+    at once (:func:`os._exit` after flushing stdout and stderr) instead of spending up to a
+    second of a loaded machine on tearing down the interpreter's modules.
+    """
+    code = main()
+    if code >= 128:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()
