@@ -28,6 +28,7 @@ subcommand is one more function appended to :data:`COMMANDS`.
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import sys
 from collections.abc import Callable, Sequence
@@ -386,11 +387,12 @@ def entry() -> NoReturn:
     """The ``redqp`` / ``python -m redqp`` entry point: exit with :func:`main`'s code.
 
     After an interrupt everything is already written and the lock released, so the process ends
-    at once (:func:`os._exit` after flushing stdout and stderr) instead of spending up to a
-    second of a loaded machine on tearing down the interpreter's modules.
+    at once (:func:`os._exit` after a garbage collection and flushing stdout and stderr) instead
+    of spending up to a second of a loaded machine on tearing down the interpreter's modules.
     """
     code = main()
     if code >= 128:
+        gc.collect()  # frees a stopped worker pool, whose locks then leave the resource tracker
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(code)

@@ -258,7 +258,7 @@ def _stop(
             record(future.result())
     for process in processes:
         process.join(timeout=10.0)
-    pool.shutdown(wait=False, cancel_futures=True)
+    pool.shutdown(wait=True, cancel_futures=True)  # joins its threads: its queues and locks are released
 
 
 def run_plan(
