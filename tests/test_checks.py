@@ -26,7 +26,7 @@ from redqp.robots import LinkParameters, planar_chain
 from redqp.robots.paper_arm import PaperArmParameters
 from redqp.simulation.trace import FIELDS, Trace
 
-CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+CONFIGS = Path(__file__).resolve().parents[1] / "src" / "redqp" / "experiments"
 JOINT_LIMITS = yaml.safe_load((CONFIGS / "paper_joint_limits.yaml").read_text())
 
 

@@ -321,7 +321,7 @@ def test_out_that_is_a_file_or_read_only_is_one_line(tmp_path: Path) -> None:
 
 
 def test_validate_takes_many_files_and_strict_refuses(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    """`validate configs/*.yaml`: every file, its runs and estimates; the manipulability start warns; --strict: 2."""
+    """`validate paper_*.yaml`: every file, its runs and estimates; the manipulability start warns; --strict: 2."""
     files = sorted(str(p) for p in CONFIGS.glob("paper_*.yaml"))
     assert main(["validate", *files]) == 0
     captured = capsys.readouterr()

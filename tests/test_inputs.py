@@ -63,7 +63,7 @@ from redqp.simulation.trace import Trace
 from redqp.trajectories import Circle, FixedPoint, Line
 from redqp.trajectories.pose import ConstantOrientation, PoseTrajectory, SlerpOrientation
 
-CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+CONFIGS = Path(__file__).resolve().parents[1] / "src" / "redqp" / "experiments"
 ARM = paper_arm()
 Q0 = np.radians([355.7, 13.8, 125.5])  # the joint-limit experiment's start, inside every range
 SOLVERS = str(sorted(qpsolvers.available_solvers))

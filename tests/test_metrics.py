@@ -59,7 +59,7 @@ def test_zero_transient_counts_the_start() -> None:
 
 def test_decimated_trace_keeps_exact_metrics() -> None:
     """trace.every = 7 keeps every 7th row; the metrics counted over every step are the undecimated ones, exactly."""
-    path = Path(__file__).resolve().parents[1] / "configs" / "paper_joint_limits.yaml"
+    path = Path(__file__).resolve().parents[1] / "src" / "redqp" / "experiments" / "paper_joint_limits.yaml"
     data = yaml.safe_load(path.read_text()) | {"duration": 0.5, "transient": 0.1, "outer": {"method": "qp", "K": 35.0}}
     full = run_config(RunConfig.model_validate(data))
     thin = run_config(RunConfig.model_validate(data | {"trace": {"every": 7}}))
@@ -85,7 +85,7 @@ def test_spectral_norm_matches_the_svd(m: int, n: int) -> None:
 
 def test_lyapunov_along_the_paper_run() -> None:
     """2 s of the joint-limit run: k_J is the largest ‖J(q)‖₂ met, γ_min = k_J²/(4·35·20), V falls from its start."""
-    path = Path(__file__).resolve().parents[1] / "configs" / "paper_joint_limits.yaml"
+    path = Path(__file__).resolve().parents[1] / "src" / "redqp" / "experiments" / "paper_joint_limits.yaml"
     config = RunConfig.model_validate(yaml.safe_load(path.read_text()) | {"duration": 2.0})
     trace = run_config(config)
     m = compute_metrics(trace, config.transient)

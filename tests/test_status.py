@@ -17,7 +17,7 @@ from redqp.results.metrics import RunMetrics, compute_metrics, judge, promises_l
 from redqp.simulation.trace import Trace
 from redqp.status import RunStatus, format_flags, primary
 
-CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+CONFIGS = Path(__file__).resolve().parents[1] / "src" / "redqp" / "experiments"
 JOINT_LIMITS = yaml.safe_load((CONFIGS / "paper_joint_limits.yaml").read_text())
 #: A run that tracked: micrometre errors, inside its ranges, no fallback, 20 s at 1 ms.
 GOOD = RunMetrics(1e-6, 2e-6, 1e-6, 0.1, 0.1, 0.0, 0.0, 0, 5.0, 10.0, 20.0)

@@ -34,7 +34,7 @@ GAIN_WARN = 0.5
 #: K·T from which a loop gain is refused under ``--strict`` (the sampled loop oscillates; unstable at 2).
 GAIN_REFUSE = 1.0
 #: Wall-clock cost of one control step [s], for estimates: ~40 µs measured for the paper's arm
-#: under the pseudoinverse (``redqp run configs/paper_joint_limits.yaml``), up to ~100 µs for mink.
+#: under the pseudoinverse (``redqp run src/redqp/experiments/paper_joint_limits.yaml``), up to ~100 µs for mink.
 STEP_COST_S = 50e-6
 #: Largest trace kept in memory [bytes]. The trace is preallocated for the whole run and
 #: compressed when saved (a second copy per field); 2 GiB leaves room for two jobs on an 8 GiB
