@@ -3,6 +3,8 @@
 Nothing here checks a timing: the benchmark's numbers live in comparisons/performance/.
 """
 
+# ruff: noqa: N806  (P, W, G, A: the QP's conventional matrix names)
+
 import json
 import math
 
@@ -32,6 +34,7 @@ from redqp.resolvers.qp import (
     qp_hierarchy_level2,
     qp_slack,
     qp_soft,
+    weight_matrix,
 )
 from redqp.resolvers.qp.assembly import assembler_for
 from redqp.resolvers.qp.workspace import QPWorkspace
@@ -140,14 +143,46 @@ def _assembled(name, inputs, stage=0, previous=None):
     return ws
 
 
-def _assert_same_problem(ws: QPWorkspace, problem: qpsolvers.Problem) -> None:
+def _assert_same_problem(ws: QPWorkspace, problem: qpsolvers.Problem, rtol: float = 0.0) -> None:
     mine = ws.problem()
     for field in ("P", "q", "G", "h", "A", "b", "lb", "ub"):
         expected, got = getattr(problem, field), getattr(mine, field)
         if expected is None:
             assert got is None, field
         else:
-            np.testing.assert_array_equal(got, expected, err_msg=field)
+            scale = max(1.0, float(np.abs(expected[np.isfinite(expected)]).max(initial=0.0)))
+            np.testing.assert_allclose(got, expected, rtol=0.0, atol=rtol * scale, err_msg=field)
+
+
+def _textbook(name: str, inputs: QPInputs, v1: np.ndarray | None = None) -> qpsolvers.Problem:
+    """Each formulation's problem written again from the formulas of its docstring (the reference)."""
+    jac, u, s, b, w = inputs.jacobian, inputs.u, inputs.secondary, inputs.bounds, inputs.weights
+    n, m = inputs.n, inputs.m
+    W = weight_matrix(w.joint, n, "W")
+    lb = ub = G = h = None
+    if b is not None and b.has_box:
+        lb, ub = b.lb, b.ub
+    if b is not None and b.has_rows:
+        G, h = b.G, b.h
+    if name == "qp":
+        return qpsolvers.Problem(W, -W @ s, G, h, jac, u, lb, ub)
+    if name == "qp_soft":
+        Wt, Wr = weight_matrix(w.task, m, "Wt"), weight_matrix(w.regularization, n, "Wr")
+        P = jac.T @ Wt @ jac + Wr + w.damping * np.eye(n)
+        return qpsolvers.Problem(P, -jac.T @ Wt @ u - Wr @ s, G, h, None, None, lb, ub)
+    if name == "qp_slack":
+        P = np.block([[W, np.zeros((n, m))], [np.zeros((m, n)), w.slack * np.eye(m)]])
+        q = np.concatenate([-W @ s, np.zeros(m)])
+        lb2 = None if lb is None else np.concatenate([lb, np.full(m, -np.inf)])
+        ub2 = None if ub is None else np.concatenate([ub, np.full(m, np.inf)])
+        G2 = None if G is None else np.hstack([G, np.zeros((G.shape[0], m))])
+        return qpsolvers.Problem(P, q, G2, h, np.hstack([jac, np.eye(m)]), u, lb2, ub2)
+    eps = w.level1_regularization
+    if v1 is None:
+        return qpsolvers.Problem(jac.T @ jac + eps * np.eye(n), -jac.T @ u - eps * s, G, h, None, None, lb, ub)
+    achieved = jac @ (v1 if b is None else np.clip(v1, b.lb, b.ub))
+    target = u if np.abs(achieved - u).max() <= w.level1_snap else achieved
+    return qpsolvers.Problem(W, -W @ s, G, h, jac, target, lb, ub)
 
 
 WEIGHTS = [
@@ -159,17 +194,25 @@ WEIGHTS = [
 
 @pytest.mark.parametrize("kind", ["none", "box", "rows"])
 @pytest.mark.parametrize("weights", range(len(WEIGHTS)))
-def test_in_place_assembly_equals_the_pure_formulations(kind, weights):
-    """qp, qp_soft, qp_slack and both hierarchy levels: the workspace holds exactly the builder's arrays."""
+def test_in_place_assembly_is_the_formulas_and_the_pure_builders(kind, weights):
+    """Each formulation's workspace holds its docstring's matrices (to round-off) and is what its pure builder returns.
+
+    qp, qp_soft, qp_slack and both hierarchy levels, each assembled twice into one workspace.
+    """
     rng = np.random.default_rng(40 + weights)
     for _ in range(20):
         jac, u, s, bounds = _random_inputs(rng, 4, 2, kind)
         inputs = QPInputs(jac, u, s, bounds, WEIGHTS[weights])
         for name, build in (("qp", qp), ("qp_soft", qp_soft), ("qp_slack", qp_slack)):
+            _assert_same_problem(_assembled(name, inputs), _textbook(name, inputs), rtol=1e-14)
             _assert_same_problem(_assembled(name, inputs), build(inputs))
-        _assert_same_problem(_assembled("qp_hierarchy", inputs), qp_hierarchy_level1(inputs))
+        level1 = _assembled("qp_hierarchy", inputs)
+        _assert_same_problem(level1, _textbook("qp_hierarchy", inputs), rtol=1e-14)
+        _assert_same_problem(level1, qp_hierarchy_level1(inputs))
         v1 = rng.normal(scale=0.5, size=4)
-        _assert_same_problem(_assembled("qp_hierarchy", inputs, 1, v1), qp_hierarchy_level2(inputs, v1))
+        level2 = _assembled("qp_hierarchy", inputs, 1, v1)
+        _assert_same_problem(level2, _textbook("qp_hierarchy", inputs, v1), rtol=1e-14)
+        _assert_same_problem(level2, qp_hierarchy_level2(inputs, v1))
 
 
 def test_only_the_built_in_builders_get_an_assembler():
@@ -208,6 +251,21 @@ def test_workspace_checks_agree_with_the_general_ones():
 # -- persistent backend workspaces = fresh solves ---------------------------------------------------
 
 
+class AsProblems:
+    """A built-in formulation seen only through its Problem builders (``build``, ``refine``, ``extract``)."""
+
+    def __init__(self, formulation):
+        self.name, self._f = formulation.name, formulation
+        if hasattr(formulation, "refine"):
+            self.refine = formulation.refine
+
+    def build(self, inputs):
+        return self._f.build(inputs)
+
+    def extract(self, x, inputs):
+        return self._f.extract(x, inputs)
+
+
 def _persistent_against_fresh(name, formulation, backend, steps=40):
     """The largest |v_persistent − v_fresh|, |v_persistent − v_daqp| and the solved steps with a bound active.
 
@@ -226,8 +284,17 @@ def _persistent_against_fresh(name, formulation, backend, steps=40):
             robot, FORMULATIONS[formulation], gain=1.0, alpha=1.0, cost=cost, limits=limits, solver=solver
         )
 
-    persistent, fresh, exact = resolver(backend), resolver(QpsolversSolver(backend, persistent=False)), resolver("daqp")
-    fresh._assembler = lambda: None  # the general path: the pure builder and qpsolvers.solve_problem
+    persistent, exact = resolver(backend), resolver("daqp")
+    # the Problem path: the pure builder's problem copied into a workspace, solved by qpsolvers.solve_problem
+    fresh = QPResolver(
+        robot,
+        AsProblems(FORMULATIONS[formulation]),
+        gain=1.0,
+        alpha=1.0,
+        cost=cost,
+        limits=limits,
+        solver=QpsolversSolver(backend, persistent=False),
+    )
     worst_fresh = worst_exact = 0.0
     active = solved = 0
     q = rng.uniform(robot.lower, robot.upper)

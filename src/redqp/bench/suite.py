@@ -29,7 +29,7 @@ import os
 import platform
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -49,10 +49,11 @@ from redqp.bench.cases import (
     outer_cases,
     run_config,
 )
-from redqp.bench.timing import Stats, Timed, interleaved, staged
+from redqp.bench.timing import StageClock, Stats, Timed, interleaved, staged
 from redqp.config.build import RunSetup, build
 from redqp.controllers.velocity import ModelBasedVelocityController
 from redqp.resolvers.pseudoinverse import task_velocity
+from redqp.resolvers.qp import QPResolver
 
 #: Where the paper comparison's plan lives, relative to the repository root.
 PAPER_COMPARISON = Path("comparisons") / "paper" / "comparison.yaml"
@@ -213,40 +214,33 @@ class _Loop:
         setup.inner.reset()
         setup.sensor.reset()
 
-    def step(self) -> None:
+    def step(self, mark: Callable[[str], object] | None = None) -> None:
+        """One control period; ``mark`` (if given) is called as each of :data:`STEP_STAGES` ends."""
         s = self.s
         t = self.k * self.period
         self.k += 1
         q, qd = s.plant.measure()
-        ref = s.trajectory.sample(t)
         q, qd = s.sensor.measure(q, qd)
-        state = s.robot.kinematics(q)
-        v = s.resolver.resolve(state, ref, qd).v
-        tau = s.inner.torque(q, qd, v)
-        s.plant.step(tau, self.substeps)
-
-    def staged_step(self, stamps: list[int]) -> None:
-        clock = time.perf_counter_ns
-        s = self.s
-        t = self.k * self.period
-        self.k += 1
-        stamps.append(clock())
-        q, qd = s.plant.measure()
-        q, qd = s.sensor.measure(q, qd)
-        stamps.append(clock())
+        if mark is not None:
+            mark("measure")
         ref = s.trajectory.sample(t)
-        stamps.append(clock())
+        if mark is not None:
+            mark("reference")
         state = s.robot.kinematics(q)
-        stamps.append(clock())
+        if mark is not None:
+            mark("kinematics")
         v = s.resolver.resolve(state, ref, qd).v
-        stamps.append(clock())
+        if mark is not None:
+            mark("outer")
         tau = s.inner.torque(q, qd, v)
-        stamps.append(clock())
+        if mark is not None:
+            mark("inner")
         s.plant.step(tau, self.substeps)
-        stamps.append(clock())
+        if mark is not None:
+            mark("plant (saturation + mj_step)")
 
 
-#: The stages of :meth:`_Loop.staged_step`.
+#: The stages of :meth:`_Loop.step`.
 STEP_STAGES = ("measure", "reference", "kinematics", "outer", "inner", "plant (saturation + mj_step)")
 
 
@@ -293,27 +287,42 @@ def _measure_breakdown(model: str, opts: BenchOptions, rows: Rows, states: _Stat
     backend = "daqp" if "daqp" in opts.backends else opts.backends[0]
     for label, method in ((f"qp/{backend}", "qp"), ("pseudoinverse", "pseudoinverse")):
         loop = _Loop(build(run_config(model, method, backend, duration=100.0)))
-        stats = staged(len(STEP_STAGES), loop.staged_step, opts.rounds * opts.block, warmup=100)
+        clock = StageClock()
+
+        def body(stamps: list[int], loop: _Loop = loop, clock: StageClock = clock) -> None:
+            clock.start(stamps)
+            loop.step(clock)
+
+        stats = staged(len(STEP_STAGES), body, opts.rounds * opts.block, warmup=100)
         for stage, st in zip(STEP_STAGES, stats, strict=True):
             rows.add(model, loop.s.robot.n, "stage", label, st, stage=stage)
     _measure_qp_stages(model, opts, rows, backend, states)
 
 
 def _measure_qp_stages(model: str, opts: BenchOptions, rows: Rows, backend: str, states: _States) -> None:
-    """The stages of one QP outer step (``QPResolver.profile_stages``) on the recorded states."""
+    """The stages of one QP outer step (:data:`QPResolver.STAGES`, its ``on_stage`` hook) on the recorded states.
+
+    A step that falls back reports fewer stages; it is not a sample: the next state is taken.
+    """
     setup = build(run_config(model, "qp", backend, duration=1.0))
     resolver = setup.resolver
-    stages = getattr(resolver, "PROFILE_STAGES", None)
-    if stages is None:  # a resolver without the hook (an older redqp)
-        return
+    assert isinstance(resolver, QPResolver)
     replay = _Replay(setup.robot, setup.trajectory, states)
+    clock = StageClock()
+    resolver.on_stage = clock
+    expected = len(QPResolver.STAGES) + 1
 
     def body(stamps: list[int]) -> None:
-        replay.advance()
-        resolver.profile_stages(replay.state, replay.ref, replay.qd, stamps)  # type: ignore[attr-defined]
+        for _ in range(len(states.t)):
+            replay.advance()
+            clock.start(stamps)
+            resolver.resolve(replay.state, replay.ref, replay.qd)
+            if len(stamps) == expected:
+                return
+        raise RuntimeError(f"{model}: every recorded state fell back; no QP stage to time")
 
-    stats = staged(len(stages), body, opts.rounds * opts.block, warmup=100)
-    for stage, st in zip(stages, stats, strict=True):
+    stats = staged(len(QPResolver.STAGES), body, opts.rounds * opts.block, warmup=100)
+    for stage, st in zip(QPResolver.STAGES, stats, strict=True):
         rows.add(model, setup.robot.n, "qp_stage", f"qp/{backend}", st, stage=stage)
 
 

@@ -111,6 +111,25 @@ def staged(stages: int, body: Callable[[list[int]], object], samples: int, warmu
     return [Stats.of(out[:, k]) for k in range(stages)]
 
 
+class StageClock:
+    """A stage hook (``QPResolver.on_stage`` and the like): a clock reading as each stage ends.
+
+    :meth:`start` points it at the list of one :func:`staged` sample and takes the first reading.
+    """
+
+    def __init__(self) -> None:
+        self.stamps: list[int] = []
+
+    def start(self, stamps: list[int]) -> None:
+        """Record into ``stamps`` (cleared), starting with the current reading."""
+        stamps.clear()
+        stamps.append(time.perf_counter_ns())
+        self.stamps = stamps
+
+    def __call__(self, stage: str) -> None:
+        self.stamps.append(time.perf_counter_ns())
+
+
 def wall_time(func: Callable[[], object]) -> float:
     """Seconds taken by one call of ``func`` (garbage collection left on: a realistic run)."""
     t0 = time.perf_counter()

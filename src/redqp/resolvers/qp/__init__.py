@@ -1,19 +1,22 @@
 """Per-step QP outer loops: formulations, velocity limits, the solver layer and the resolver.
 
-- :mod:`.formulations` builds a :class:`qpsolvers.Problem` from :class:`QPInputs` (no solver);
+- :mod:`.inputs` holds what a formulation is built from (:class:`QPInputs`, :class:`QPWeights`);
 - :mod:`.limits` turns joint limits into velocity bounds;
-- :mod:`.solvers` validates problems, calls a backend and checks its answer;
-- :mod:`.resolver` assembles them into :class:`QPResolver`, with a documented fallback.
+- :mod:`.formulations` writes the built-in QPs into workspaces (and derives their
+  :class:`qpsolvers.Problem`); :mod:`.plugins` is the interface for users' own;
+- :mod:`.workspace` holds one QP's preallocated arrays; :mod:`.assembly` brings any
+  formulation's problem into one;
+- :mod:`.checks` validates problems and checks answers; :mod:`.solvers` and :mod:`.backends`
+  call a backend;
+- :mod:`.resolver` runs them as :class:`QPResolver`, with a documented fallback.
 """
 
+from redqp.resolvers.qp.assembly import InPlaceFormulation
+from redqp.resolvers.qp.checks import PrimalResiduals, check_solution, primal_residuals, validate_problem
 from redqp.resolvers.qp.formulations import (
     FORMULATIONS,
-    CustomFormulation,
-    Formulation,
+    BuiltinFormulation,
     HierarchyFormulation,
-    QPInputs,
-    QPWeights,
-    StagedFormulation,
     as_formulation,
     formulation_from_name,
     hierarchy_target,
@@ -23,10 +26,8 @@ from redqp.resolvers.qp.formulations import (
     qp_hierarchy_level2,
     qp_slack,
     qp_soft,
-    velocity_and_slack,
-    velocity_only,
-    weight_matrix,
 )
+from redqp.resolvers.qp.inputs import QPInputs, QPWeights, weight_matrix
 from redqp.resolvers.qp.limits import (
     AccelerationLimit,
     Bounds,
@@ -37,22 +38,25 @@ from redqp.resolvers.qp.limits import (
     VelocityLimit,
     as_limit_set,
 )
+from redqp.resolvers.qp.plugins import (
+    CustomFormulation,
+    Formulation,
+    StagedFormulation,
+    velocity_and_slack,
+    velocity_only,
+)
 from redqp.resolvers.qp.resolver import WEIGHT_ALIASES, QPResolver, fallback_velocity, weights_from_mapping
 from redqp.resolvers.qp.solvers import (
     BACKEND_PREFERENCE,
     DEFAULT_SETTINGS,
     WARM_START_BACKENDS,
     CallableSolver,
-    PrimalResiduals,
     QPSolver,
     QpsolversSolver,
     ReducedProblem,
     as_solver,
-    check_solution,
     default_backend,
     eliminate_fixed_variables,
-    primal_residuals,
-    validate_problem,
 )
 
 __all__ = [
@@ -63,10 +67,12 @@ __all__ = [
     "WEIGHT_ALIASES",
     "AccelerationLimit",
     "Bounds",
+    "BuiltinFormulation",
     "CallableSolver",
     "CustomFormulation",
     "Formulation",
     "HierarchyFormulation",
+    "InPlaceFormulation",
     "Limit",
     "LimitSet",
     "PositionLimit",

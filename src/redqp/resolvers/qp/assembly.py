@@ -1,51 +1,49 @@
-r"""In-place assembly of the built-in formulations into a :class:`~.workspace.QPWorkspace`.
+r"""How a formulation's problem reaches its :class:`~.workspace.QPWorkspace`: the one resolve path.
 
-The pure builders of :mod:`.formulations` allocate a new :class:`qpsolvers.Problem` per step;
-the assemblers here write the same matrices into preallocated buffers: what does not change
-between steps (``P = W`` of ``qp``, the identity block and slack weight of ``qp_slack``, the
-infinite bounds of the slack variables) is written once, when the workspace is created, and the
-weight matrices are checked once, at construction. ``tests/test_bench.py`` checks that each
-assembler produces exactly the arrays of its pure builder.
+:class:`~redqp.resolvers.qp.QPResolver` binds its formulation once (:func:`bind`) to an
+:class:`Assembler`, and at every step asks it for each stage's workspace (:meth:`Assembler.prepare`)
+and for ``(v, slack)`` from a stage's solution (:meth:`Assembler.extract`). Two kinds:
 
-:func:`assembler_for` returns the assembler of a built-in formulation and ``None`` for any
-other (user formulations keep the general path: build, validate, solve, check).
+- a :class:`StructuredAssembler` writes the problem straight into preallocated workspaces, one
+  per stage and constraint structure, what never changes written once (the built-in
+  formulations of :mod:`.formulations`, and any formulation with an ``assembler`` method,
+  :class:`InPlaceFormulation`);
+- a :class:`ProblemAssembler` wraps a formulation that builds a :class:`qpsolvers.Problem`
+  (``build(inputs)``, :class:`~.formulations.Formulation`): the problem is checked
+  (:func:`~.checks.validate_problem`) and copied into a workspace of its structure.
+
+Either way the resolver then validates, solves and checks the workspace the same way.
 """
-
-# ruff: noqa: N806  (P, W, G, A: the QP's conventional matrix names)
 
 from __future__ import annotations
 
+import sys
 from abc import ABC, abstractmethod
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
+import qpsolvers
 from numpy.typing import NDArray
 
-from redqp.resolvers.qp.formulations import (
-    CustomFormulation,
-    Formulation,
-    HierarchyFormulation,
-    QPWeights,
-    qp,
-    qp_slack,
-    qp_soft,
-    velocity_and_slack,
-    velocity_only,
-    weight_matrix,
-)
+from redqp.errors import SolverError
+from redqp.numerics import all_finite
+from redqp.resolvers.qp.checks import validate_problem
+from redqp.resolvers.qp.inputs import QPInputs, QPWeights
 from redqp.resolvers.qp.limits import Bounds
 from redqp.resolvers.qp.workspace import QPWorkspace
 
 FloatArray = NDArray[np.float64]
 
 
-def _diagonal(weight: FloatArray) -> FloatArray | None:
-    """The diagonal of ``weight`` when it is a diagonal matrix, else ``None``."""
-    d = np.diag(weight).copy()
-    return d if np.array_equal(weight, np.diag(d)) else None
+def _structure(bounds: Bounds | None) -> tuple[bool, int]:
+    """``(box, n_in)`` of the workspace for these limits: a finite box bound at all, and the rows."""
+    if bounds is None:
+        return False, 0
+    return bounds.has_box, 0 if bounds.G is None else int(bounds.G.shape[0])
 
 
 class Assembler(ABC):
-    """Writes one built-in formulation's stages into workspaces.
+    """A formulation bound to ``n`` joints, ``m`` task rows and its weights, writing workspaces.
 
     Args:
         n: Number of joints.
@@ -53,13 +51,56 @@ class Assembler(ABC):
         weights: The formulation weights (checked by the resolver).
     """
 
-    #: Number of stages (problems solved per step).
+    #: The most stages a step can have (:meth:`prepare` may still end the step earlier).
     stages = 1
-    #: Whether the formulation's variable is ``(v, w)`` with a slack ``w`` whose norm is reported.
-    has_slack = False
 
     def __init__(self, n: int, m: int, weights: QPWeights) -> None:
         self.n, self.m, self.weights = n, m, weights
+
+    @abstractmethod
+    def limit_buffers(self) -> tuple[FloatArray, FloatArray]:
+        """Two (n,) arrays the velocity box of the limits may be written into, for :meth:`prepare`."""
+
+    @abstractmethod
+    def prepare(
+        self,
+        stage: int,
+        jac: FloatArray,
+        u: FloatArray,
+        s: FloatArray,
+        bounds: Bounds | None,
+        previous: FloatArray | None,
+    ) -> QPWorkspace | None:
+        """The workspace holding the problem of ``stage`` (``previous``: the last stage's solution).
+
+        Called with ``stage = 0, 1, …`` (below :attr:`stages`) within one step, the same
+        ``jac``, ``u``, ``s`` and ``bounds`` each time; ``None`` when the formulation is done.
+
+        Raises:
+            SolverError: The problem is invalid (the message names the field).
+            InputError, ValueError, LinAlgError, ProblemError: Building it failed.
+        """
+
+    @abstractmethod
+    def extract(self, x: FloatArray) -> tuple[FloatArray, float]:
+        """``(v, slack norm)`` from the solution of the last prepared stage.
+
+        Raises:
+            SolverError: ``v`` is not a finite (n,) vector.
+        """
+
+
+class StructuredAssembler(Assembler):
+    """Writes a formulation's stages into preallocated workspaces of fixed structure.
+
+    Subclasses give the sizes (:meth:`size`), the constant parts (:meth:`fill_constants`) and the
+    per-step values (:meth:`assemble`).
+    """
+
+    def __init__(self, n: int, m: int, weights: QPWeights) -> None:
+        super().__init__(n, m, weights)
+        self._workspaces: dict[tuple[int, bool, int], QPWorkspace] = {}
+        self._structure = (False, 0)  # of the current step's bounds, found at stage 0
 
     @abstractmethod
     def size(self, stage: int) -> tuple[int, int]:
@@ -76,7 +117,18 @@ class Assembler(ABC):
         self.fill_constants(ws, stage)
         return ws
 
-    def fill_constants(self, ws: QPWorkspace, stage: int) -> None:  # noqa: B027 - optional hook
+    def cached(self, stage: int, box: bool, n_in: int) -> QPWorkspace:
+        """The workspace of ``stage`` and this structure, created on first use and kept."""
+        ws = self._workspaces.get((stage, box, n_in))
+        if ws is None:
+            ws = self._workspaces[(stage, box, n_in)] = self.workspace(stage, box, n_in)
+        return ws
+
+    def limit_buffers(self) -> tuple[FloatArray, FloatArray]:
+        ws = self.cached(0, True, 0)  # the limits are written straight into the box
+        return ws.head_lb, ws.head_ub
+
+    def fill_constants(self, ws: QPWorkspace, stage: int) -> None:
         """Write what never changes (called once per workspace)."""
 
     @abstractmethod
@@ -90,10 +142,26 @@ class Assembler(ABC):
         bounds: Bounds | None,
         previous: FloatArray | None,
     ) -> None:
-        """Write the problem of ``stage`` for this step (``previous``: the last stage's solution)."""
+        """Write the problem of ``stage`` for this step into ``ws``."""
+
+    def prepare(
+        self,
+        stage: int,
+        jac: FloatArray,
+        u: FloatArray,
+        s: FloatArray,
+        bounds: Bounds | None,
+        previous: FloatArray | None,
+    ) -> QPWorkspace | None:
+        if stage == 0:
+            self._structure = _structure(bounds)
+        box, n_in = self._structure
+        ws = self._workspaces.get((stage, box, n_in)) or self.cached(stage, box, n_in)
+        self.assemble(ws, stage, jac, u, s, bounds, previous)
+        return ws
 
     def extract(self, x: FloatArray) -> tuple[FloatArray, float]:
-        """``(v, slack norm)`` from a solution: as :func:`~.formulations.velocity_only`."""
+        """``(v, slack norm)``: ``x[:n]`` and no slack (as :func:`~.formulations.velocity_only`)."""
         return x[: self.n], 0.0
 
     def _box_and_rows(self, ws: QPWorkspace, bounds: Bounds | None) -> None:
@@ -112,211 +180,94 @@ class Assembler(ABC):
             ws.h[:] = bounds.h
 
 
-class _StrictTask(Assembler):
-    """``P = W``, ``q = −W s``, ``A = J``, ``b = u`` (``qp``, and level 2 of the hierarchy)."""
+def problem_of(
+    assembler: StructuredAssembler, inputs: QPInputs, stage: int = 0, previous: FloatArray | None = None
+) -> qpsolvers.Problem:
+    """The :class:`qpsolvers.Problem` of ``stage`` assembled into a new workspace (its own arrays)."""
+    ws = assembler.workspace(stage, *_structure(inputs.bounds))
+    assembler.assemble(ws, stage, inputs.jacobian, inputs.u, inputs.secondary, inputs.bounds, previous)
+    return ws.problem()
 
-    def __init__(self, n: int, m: int, weights: QPWeights) -> None:
+
+@runtime_checkable
+class InPlaceFormulation(Protocol):
+    """A formulation that writes its problem into workspaces itself (no :class:`qpsolvers.Problem`)."""
+
+    name: str
+
+    def assembler(self, n: int, m: int, weights: QPWeights) -> StructuredAssembler:
+        """The assembler of this formulation for ``n`` joints and ``m`` task rows."""
+        ...
+
+
+class ProblemAssembler(Assembler):
+    """A formulation given as ``build(inputs) -> Problem`` (and ``refine`` for later stages).
+
+    Each stage's problem is validated (:func:`~.checks.validate_problem`) and copied into a
+    workspace of its structure (sparse matrices densified), kept per stage and structure so that
+    persistent backends and warm starts work as for the built-in formulations. A solver then
+    receives the workspace's problem: dense arrays, and a box ``(lb, ub)`` with infinite entries
+    when the builder gave only one side.
+
+    Args:
+        formulation: The formulation (:class:`~.formulations.Formulation`, possibly staged).
+        n, m, weights: As :class:`Assembler`.
+    """
+
+    def __init__(self, formulation: Any, n: int, m: int, weights: QPWeights) -> None:
         super().__init__(n, m, weights)
-        self.W = weight_matrix(weights.joint, n, "QP weight 'joint' (W)")
-        self._minus_w = None if (d := _diagonal(self.W)) is None else -d
+        self.formulation = formulation
+        self._refine = getattr(formulation, "refine", None)
+        self.stages = 1 if self._refine is None else sys.maxsize  # a staged one ends with refine → None
+        self._workspaces: dict[tuple[int, tuple[int, int, int, bool]], QPWorkspace] = {}
+        self._lb, self._ub = np.empty(n), np.empty(n)
+        self._inputs: QPInputs | None = None
 
-    def size(self, stage: int) -> tuple[int, int]:
-        return self.n, self.m
+    def limit_buffers(self) -> tuple[FloatArray, FloatArray]:
+        return self._lb, self._ub
 
-    def fill_constants(self, ws: QPWorkspace, stage: int) -> None:
-        ws.P[:] = self.W
-        ws.constant_P = True
-
-    def _strict(self, ws: QPWorkspace, jac: FloatArray, s: FloatArray, b: FloatArray, bounds: Bounds | None) -> None:
-        assert ws.A is not None
-        assert ws.b is not None
-        if self._minus_w is not None:
-            np.multiply(self._minus_w, s, out=ws.q)
+    def prepare(
+        self,
+        stage: int,
+        jac: FloatArray,
+        u: FloatArray,
+        s: FloatArray,
+        bounds: Bounds | None,
+        previous: FloatArray | None,
+    ) -> QPWorkspace | None:
+        if stage == 0:
+            self._inputs = QPInputs(jac, u, s, bounds, self.weights)
+            problem = self.formulation.build(self._inputs)
         else:
-            np.matmul(self.W, s, out=ws.q)
-            np.negative(ws.q, out=ws.q)
-        ws.A[:] = jac
-        ws.b[:] = b
-        self._box_and_rows(ws, bounds)
-
-    def assemble(
-        self,
-        ws: QPWorkspace,
-        stage: int,
-        jac: FloatArray,
-        u: FloatArray,
-        s: FloatArray,
-        bounds: Bounds | None,
-        previous: FloatArray | None,
-    ) -> None:
-        self._strict(ws, jac, s, u, bounds)
-
-
-class StrictAssembler(_StrictTask):
-    """In-place :func:`~.formulations.qp`."""
-
-
-class SoftAssembler(Assembler):
-    """In-place :func:`~.formulations.qp_soft`: ``P = Jᵀ W_t J + W_r (+ μ I)``, symmetrised."""
-
-    def __init__(self, n: int, m: int, weights: QPWeights) -> None:
-        super().__init__(n, m, weights)
-        self.Wt = weight_matrix(weights.task, m, "QP weight 'task' (Wt)")
-        self.Wr = weight_matrix(weights.regularization, n, "QP weight 'regularization' (Wr)")
-        self.damping = float(weights.damping)
-        self._mu_eye = self.damping * np.eye(n) if self.damping > 0.0 else None
-        self._jt_wt = np.zeros((n, m))
-        self._sym = np.zeros((n, n))
-        self._wr_s = np.zeros(n)
-
-    def size(self, stage: int) -> tuple[int, int]:
-        return self.n, 0
-
-    def assemble(
-        self,
-        ws: QPWorkspace,
-        stage: int,
-        jac: FloatArray,
-        u: FloatArray,
-        s: FloatArray,
-        bounds: Bounds | None,
-        previous: FloatArray | None,
-    ) -> None:
-        jt_wt = np.matmul(jac.T, self.Wt, out=self._jt_wt)
-        P = np.matmul(jt_wt, jac, out=self._sym)
-        P += self.Wr
-        if self._mu_eye is not None:
-            P += self._mu_eye
-        np.add(P, P.T, out=ws.P)
-        ws.P *= 0.5
-        np.matmul(jt_wt, u, out=ws.q)
-        np.negative(ws.q, out=ws.q)
-        ws.q -= np.matmul(self.Wr, s, out=self._wr_s)
-        self._box_and_rows(ws, bounds)
-
-
-class SlackAssembler(_StrictTask):
-    """In-place :func:`~.formulations.qp_slack`: ``x = (v, w)``, ``A = [J I]``, ``P = diag(W, ρ I)``."""
-
-    has_slack = True
-
-    def size(self, stage: int) -> tuple[int, int]:
-        return self.n + self.m, self.m
-
-    def fill_constants(self, ws: QPWorkspace, stage: int) -> None:
-        n, m = self.n, self.m
-        ws.P[:] = 0.0
-        ws.P[:n, :n] = self.W
-        ws.P[n:, n:] = self.weights.slack * np.eye(m)
-        ws.constant_P = True
-        assert ws.A is not None
-        ws.A[:, n:] = np.eye(m)
-        if ws.box:
-            assert ws.lb is not None
-            assert ws.ub is not None
-            ws.lb[n:] = -np.inf
-            ws.ub[n:] = np.inf
-        if ws.n_in:
-            assert ws.G is not None
-            ws.G[:, n:] = 0.0
-
-    def assemble(
-        self,
-        ws: QPWorkspace,
-        stage: int,
-        jac: FloatArray,
-        u: FloatArray,
-        s: FloatArray,
-        bounds: Bounds | None,
-        previous: FloatArray | None,
-    ) -> None:
-        n = self.n
-        assert ws.A is not None
-        assert ws.b is not None
-        q = ws.q[:n]
-        if self._minus_w is not None:
-            np.multiply(self._minus_w, s, out=q)
-        else:
-            np.matmul(self.W, s, out=q)
-            np.negative(q, out=q)
-        ws.q[n:] = 0.0
-        ws.A[:, :n] = jac
-        ws.b[:] = u
-        self._box_and_rows(ws, bounds)
+            assert self._refine is not None
+            problem = self._refine(self._inputs, previous, stage - 1)
+            if problem is None:
+                return None
+        validate_problem(problem)
+        key = (stage, QPWorkspace.structure(problem))
+        ws = self._workspaces.get(key)
+        if ws is None:
+            ws = self._workspaces[key] = QPWorkspace(*key[1])
+        ws.load(problem)
+        return ws
 
     def extract(self, x: FloatArray) -> tuple[FloatArray, float]:
-        return x[: self.n], float(np.linalg.norm(x[self.n :]))
+        v, slack = self.formulation.extract(x, self._inputs)
+        v = np.asarray(v, dtype=float)
+        if v.shape != (self.n,) or not all_finite(v):
+            raise SolverError(
+                f"the formulation extracted a non-finite velocity or one of shape {v.shape} != ({self.n},)"
+            )
+        return v, slack
 
 
-class HierarchyAssembler(_StrictTask):
-    """In-place :func:`~.formulations.qp_hierarchy_level1` (stage 0) and ``level2`` (stage 1)."""
-
-    stages = 2
-
-    def __init__(self, n: int, m: int, weights: QPWeights) -> None:
-        super().__init__(n, m, weights)
-        self.eps = float(weights.level1_regularization)
-        self._eps_eye = self.eps * np.eye(n)
-        self._jtj = np.zeros((n, n))
-        self._eps_s = np.zeros(n)
-        self._target = np.zeros(m)
-        self._v_hat = np.zeros(n)
-
-    def size(self, stage: int) -> tuple[int, int]:
-        return (self.n, 0) if stage == 0 else (self.n, self.m)
-
-    def fill_constants(self, ws: QPWorkspace, stage: int) -> None:
-        if stage == 1:
-            super().fill_constants(ws, stage)
-
-    def assemble(
-        self,
-        ws: QPWorkspace,
-        stage: int,
-        jac: FloatArray,
-        u: FloatArray,
-        s: FloatArray,
-        bounds: Bounds | None,
-        previous: FloatArray | None,
-    ) -> None:
-        if stage == 1:
-            assert previous is not None
-            self._strict(ws, jac, s, self.target(jac, u, bounds, previous), bounds)
-            return
-        jtj = np.matmul(jac.T, jac, out=self._jtj)
-        jtj += self._eps_eye
-        np.add(jtj, jtj.T, out=ws.P)  # JᵀJ is symmetric up to round-off: make it exactly so
-        ws.P *= 0.5
-        np.matmul(jac.T, u, out=ws.q)
-        np.negative(ws.q, out=ws.q)
-        ws.q -= np.multiply(self.eps, s, out=self._eps_s)
-        self._box_and_rows(ws, bounds)
-
-    def target(self, jac: FloatArray, u: FloatArray, bounds: Bounds | None, v1: FloatArray) -> FloatArray:
-        """:func:`~.formulations.hierarchy_target` without allocating (``bounds=None``: unbounded)."""
-        v_hat = v1 if bounds is None else np.clip(v1, bounds.lb, bounds.ub, out=self._v_hat)
-        achieved = np.matmul(jac, v_hat, out=self._target)
-        if np.max(np.abs(achieved - u), initial=0.0) <= self.weights.level1_snap:
-            return u
-        return achieved
-
-
-def assembler_for(formulation: Formulation, n: int, m: int, weights: QPWeights) -> Assembler | None:
-    """The in-place assembler of a built-in formulation, ``None`` for any other.
-
-    Recognised: a :class:`~.formulations.CustomFormulation` wrapping the very builder
-    :func:`~.formulations.qp`, :func:`~.formulations.qp_soft` or :func:`~.formulations.qp_slack`
-    with its default extraction, and a :class:`~.formulations.HierarchyFormulation` (exact type).
-    """
-    if type(formulation) is HierarchyFormulation:
-        return HierarchyAssembler(n, m, weights)
-    if type(formulation) is not CustomFormulation:
-        return None
-    build, extract = formulation._build, formulation._extract
-    if build is qp and extract is velocity_only:
-        return StrictAssembler(n, m, weights)
-    if build is qp_soft and extract is velocity_only:
-        return SoftAssembler(n, m, weights)
-    if build is qp_slack and extract is velocity_and_slack:
-        return SlackAssembler(n, m, weights)
+def assembler_for(formulation: Any, n: int, m: int, weights: QPWeights) -> StructuredAssembler | None:
+    """The in-place assembler of a formulation that has one (:class:`InPlaceFormulation`), else ``None``."""
+    if isinstance(formulation, InPlaceFormulation):
+        return formulation.assembler(n, m, weights)
     return None
+
+
+def bind(formulation: Any, n: int, m: int, weights: QPWeights) -> Assembler:
+    """The :class:`Assembler` of any formulation: its own in-place one, or a :class:`ProblemAssembler`."""
+    return assembler_for(formulation, n, m, weights) or ProblemAssembler(formulation, n, m, weights)

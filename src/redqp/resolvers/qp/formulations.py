@@ -1,19 +1,19 @@
-r"""Outer-loop QPs in the joint velocity ``v`` [rad/s], built apart from any solver.
+r"""The built-in outer-loop QPs in the joint velocity ``v`` [rad/s]: qp, qp_soft, qp_slack, qp_hierarchy.
 
-Every formulation is a pure function of :class:`QPInputs` returning a :class:`qpsolvers.Problem`
+Each is a problem
 
 .. math::
     \min_x \tfrac12 x^T P x + q^T x \quad \text{s.t.}\quad G x \le h,\ A x = b,\ lb \le x \le ub
 
-whose variable ``x`` is ``v`` (n,) or ``v`` stacked with extra variables. Notation: ``J`` (m, n)
-the task Jacobian, ``u = ẋ_d + K x̃`` (m,) [m/s] the CLIK task command, ``s = α ∇H(q)`` (n,)
-[rad/s] the secondary (gradient-projection) velocity, ``lb, ub, G, h`` the velocity limits of
-:mod:`redqp.resolvers.qp.limits`, and the weights of :class:`QPWeights`.
+whose variable ``x`` is ``v`` (n,) or ``v`` stacked with extra variables (notation of
+:mod:`.inputs`), written once, as an in-place assembler (:class:`~.assembly.StructuredAssembler`)
+that fills preallocated workspaces: what does not change between steps (``P = W`` of ``qp``, the
+identity block and slack weight of ``qp_slack``, the slack variables' infinite bounds) is written
+when the workspace is created, and the weight matrices are checked once. The pure builders
+(:func:`qp`, :func:`qp_soft`, ...) return the same problem as a :class:`qpsolvers.Problem`,
+assembled into a new workspace (for custom solvers and as reference).
 
-A :class:`Formulation` bundles a builder with how to read ``v`` and the slack norm back from
-``x``; a :class:`StagedFormulation` also builds follow-up problems from a stage's solution
-(strict hierarchies). :data:`FORMULATIONS` holds the built-in ones by name; any object with the
-same members plugs into :class:`redqp.resolvers.qp.QPResolver` without editing redqp.
+:data:`FORMULATIONS` holds them by name; :mod:`.plugins` is the interface for users' own.
 """
 
 # ruff: noqa: N806  (P, W, G, A: the QP's conventional matrix names)
@@ -21,148 +21,208 @@ same members plugs into :class:`redqp.resolvers.qp.QPResolver` without editing r
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from typing import Protocol, runtime_checkable
 
 import numpy as np
 import qpsolvers
-from numpy.typing import ArrayLike, NDArray
 
 from redqp.errors import InputError
+from redqp.resolvers.qp.assembly import StructuredAssembler, problem_of
+from redqp.resolvers.qp.inputs import FloatArray, QPInputs, QPWeights, weight_matrix
 from redqp.resolvers.qp.limits import Bounds
-
-FloatArray = NDArray[np.float64]
-WeightLike = float | ArrayLike
-
-
-def weight_matrix(value: WeightLike, size: int, what: str) -> FloatArray:
-    """A weight as a symmetric positive-definite matrix (size, size).
-
-    A scalar ``w`` gives ``w I``, a vector the diagonal matrix; a matrix is checked for symmetry
-    and positive definiteness (Cholesky).
-
-    Raises:
-        InputError: Wrong shape, non-finite, not symmetric or not positive definite.
-    """
-    if isinstance(value, (int, float)) and not isinstance(value, bool):
-        if 0.0 < value < np.inf:  # the common case, kept cheap: it runs at every control step
-            return float(value) * np.eye(size)
-        raise InputError(f"{what} must be > 0 and finite, got {value}")
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim == 0:
-        arr = np.full(size, float(arr))
-    if arr.ndim == 1:
-        if arr.shape != (size,) or not np.all(np.isfinite(arr)) or np.any(arr <= 0.0):
-            raise InputError(f"{what} must be > 0 and finite with {size} diagonal entries, got {arr.tolist()}")
-        return np.diag(arr)
-    if arr.shape != (size, size) or not np.all(np.isfinite(arr)):
-        raise InputError(f"{what} must be a finite ({size}, {size}) matrix, got shape {arr.shape}")
-    if not np.allclose(arr, arr.T, rtol=0.0, atol=1e-12 * max(1.0, float(np.abs(arr).max()))):
-        raise InputError(f"{what} must be symmetric")
-    try:
-        np.linalg.cholesky(arr)
-    except np.linalg.LinAlgError as exc:
-        raise InputError(f"{what} must be positive definite") from exc
-    return arr.copy()
+from redqp.resolvers.qp.plugins import CustomFormulation, Formulation, velocity_and_slack, velocity_only
+from redqp.resolvers.qp.workspace import QPWorkspace
 
 
-@dataclass(frozen=True)
-class QPWeights:
-    """Weights of the QP formulations (each formulation's docstring says which it uses).
-
-    Matrix weights accept a scalar (times identity), a vector (diagonal) or an SPD matrix.
-
-    Attributes:
-        joint: ``W`` (n, n), metric of ``‖v − s‖`` in ``qp``, ``qp_slack`` and hierarchy level 2.
-        task: ``W_t`` (m, m), weight of the task residual ``‖J v − u‖`` in ``qp_soft``. With
-            ``W_t = w I`` and ``W_r = I`` the unconstrained ``qp_soft`` is damped least squares
-            around ``s`` with damping ``λ² = 1/w``; the default ``1e4`` is ``λ = 0.01`` m/rad.
-        regularization: ``W_r`` (n, n), weight of ``‖v − s‖`` in ``qp_soft``.
-        slack: ``ρ`` > 0, weight of ``‖w‖²`` in ``qp_slack``.
-        damping: ``μ`` ≥ 0, extra ``½ μ ‖v‖²`` in ``qp_soft``.
-        level1_regularization: ``ε`` > 0 of hierarchy level 1 (makes its Hessian definite).
-        level1_snap: Absolute tolerance [task units/s]: when level 1 achieves ``‖J v₁ − u‖∞`` within
-            it, level 2 enforces ``J v = u`` exactly rather than ``J v = J v₁``.
-    """
-
-    joint: WeightLike = 1.0
-    task: WeightLike = 1e4
-    regularization: WeightLike = 1.0
-    slack: float = 1e6
-    damping: float = 0.0
-    level1_regularization: float = 1e-8
-    level1_snap: float = 1e-6
-
-    def __post_init__(self) -> None:
-        for name in ("slack", "level1_regularization", "level1_snap"):
-            value = float(getattr(self, name))
-            if not np.isfinite(value) or value <= 0.0:
-                raise InputError(f"QP weight {name!r} must be finite and > 0, got {value}")
-        damping = float(self.damping)
-        if not np.isfinite(damping) or damping < 0.0:
-            raise InputError(f"QP weight 'damping' must be finite and ≥ 0, got {damping}")
-
-    def check(self, n: int, m: int) -> None:
-        """Raise :class:`InputError` unless the matrix weights fit ``n`` joints and ``m`` task rows."""
-        weight_matrix(self.joint, n, "QP weight 'joint' (W)")
-        weight_matrix(self.task, m, "QP weight 'task' (Wt)")
-        weight_matrix(self.regularization, n, "QP weight 'regularization' (Wr)")
+def _diagonal(weight: FloatArray) -> FloatArray | None:
+    """The diagonal of ``weight`` when it is a diagonal matrix, else ``None``."""
+    d = np.diag(weight).copy()
+    return d if np.array_equal(weight, np.diag(d)) else None
 
 
-@dataclass(frozen=True)
-class QPInputs:
-    """Everything a formulation needs at one control step.
+class StrictAssembler(StructuredAssembler):
+    """:func:`qp`: ``P = W``, ``q = −W s``, ``A = J``, ``b = u`` (also level 2 of the hierarchy)."""
 
-    Attributes:
-        jacobian: ``J`` (m, n).
-        u: Task command ``u = ẋ_d + K x̃`` (m,).
-        secondary: Secondary velocity ``s = α ∇H(q)`` [rad/s] (n,).
-        bounds: Velocity limits; ``None`` for none.
-        weights: The formulation weights.
-    """
+    def __init__(self, n: int, m: int, weights: QPWeights) -> None:
+        super().__init__(n, m, weights)
+        self.W = weight_matrix(weights.joint, n, "QP weight 'joint' (W)")
+        self._minus_w = None if (d := _diagonal(self.W)) is None else -d
 
-    jacobian: FloatArray
-    u: FloatArray
-    secondary: FloatArray
-    bounds: Bounds | None = None
-    weights: QPWeights = field(default_factory=QPWeights)
+    def size(self, stage: int) -> tuple[int, int]:
+        return self.n, self.m
 
-    def __post_init__(self) -> None:
-        jac = np.asarray(self.jacobian, dtype=float)
-        if jac.ndim != 2:
-            raise InputError(f"jacobian must be a matrix (m, n), got shape {jac.shape}")
-        m, n = jac.shape
-        if np.shape(self.u) != (m,):
-            raise InputError(f"u must have shape ({m},) to match the jacobian {jac.shape}, got {np.shape(self.u)}")
-        if np.shape(self.secondary) != (n,):
-            raise InputError(
-                f"secondary must have shape ({n},) to match the jacobian {jac.shape}, got {np.shape(self.secondary)}"
-            )
-        if self.bounds is not None and self.bounds.n != n:
-            raise InputError(f"bounds are for {self.bounds.n} joints but the jacobian has {n} columns")
+    def fill_constants(self, ws: QPWorkspace, stage: int) -> None:
+        ws.P[:] = self.W
+        ws.constant_P = True
 
-    @property
-    def n(self) -> int:
-        """Number of joints."""
-        return int(self.jacobian.shape[1])
+    def _minus_w_s(self, s: FloatArray, out: FloatArray) -> None:
+        """``out = −W s``."""
+        if self._minus_w is not None:
+            np.multiply(self._minus_w, s, out=out)
+        else:
+            np.matmul(self.W, s, out=out)
+            np.negative(out, out=out)
 
-    @property
-    def m(self) -> int:
-        """Number of task rows."""
-        return int(self.jacobian.shape[0])
+    def _strict(self, ws: QPWorkspace, jac: FloatArray, s: FloatArray, b: FloatArray, bounds: Bounds | None) -> None:
+        assert ws.A is not None
+        assert ws.b is not None
+        self._minus_w_s(s, ws.q)
+        ws.A[:] = jac
+        ws.b[:] = b
+        self._box_and_rows(ws, bounds)
 
-    @property
-    def limits(self) -> Bounds:
-        """The bounds, unbounded when none were given."""
-        return self.bounds if self.bounds is not None else Bounds.unbounded(self.n)
+    def assemble(
+        self,
+        ws: QPWorkspace,
+        stage: int,
+        jac: FloatArray,
+        u: FloatArray,
+        s: FloatArray,
+        bounds: Bounds | None,
+        previous: FloatArray | None,
+    ) -> None:
+        self._strict(ws, jac, s, u, bounds)
 
 
-def _box(inputs: QPInputs) -> tuple[FloatArray | None, FloatArray | None, FloatArray | None, FloatArray | None]:
-    """``(lb, ub, G, h)`` for the Problem, ``None`` for what is absent."""
-    b = inputs.limits
-    lb, ub = (b.lb, b.ub) if b.has_box else (None, None)
-    G, h = (b.G, b.h) if b.has_rows else (None, None)
-    return lb, ub, G, h
+class SoftAssembler(StructuredAssembler):
+    """:func:`qp_soft`: ``P = Jᵀ W_t J + W_r (+ μ I)``, symmetrised, ``q = −Jᵀ W_t u − W_r s``."""
+
+    def __init__(self, n: int, m: int, weights: QPWeights) -> None:
+        super().__init__(n, m, weights)
+        self.Wt = weight_matrix(weights.task, m, "QP weight 'task' (Wt)")
+        self.Wr = weight_matrix(weights.regularization, n, "QP weight 'regularization' (Wr)")
+        self.damping = float(weights.damping)
+        self._mu_eye = self.damping * np.eye(n) if self.damping > 0.0 else None
+        self._jt_wt = np.zeros((n, m))
+        self._sym = np.zeros((n, n))
+        self._wr_s = np.zeros(n)
+
+    def size(self, stage: int) -> tuple[int, int]:
+        return self.n, 0
+
+    def assemble(
+        self,
+        ws: QPWorkspace,
+        stage: int,
+        jac: FloatArray,
+        u: FloatArray,
+        s: FloatArray,
+        bounds: Bounds | None,
+        previous: FloatArray | None,
+    ) -> None:
+        jt_wt = np.matmul(jac.T, self.Wt, out=self._jt_wt)
+        P = np.matmul(jt_wt, jac, out=self._sym)
+        P += self.Wr
+        if self._mu_eye is not None:
+            P += self._mu_eye
+        np.add(P, P.T, out=ws.P)
+        ws.P *= 0.5
+        np.matmul(jt_wt, u, out=ws.q)
+        np.negative(ws.q, out=ws.q)
+        ws.q -= np.matmul(self.Wr, s, out=self._wr_s)
+        self._box_and_rows(ws, bounds)
+
+
+class SlackAssembler(StrictAssembler):
+    """:func:`qp_slack`: ``x = (v, w)``, ``P = diag(W, ρ I)``, ``q = (−W s, 0)``, ``A = [J I]``, ``b = u``."""
+
+    def size(self, stage: int) -> tuple[int, int]:
+        return self.n + self.m, self.m
+
+    def fill_constants(self, ws: QPWorkspace, stage: int) -> None:
+        n, m = self.n, self.m
+        ws.P[:] = 0.0
+        ws.P[:n, :n] = self.W
+        ws.P[n:, n:] = self.weights.slack * np.eye(m)
+        ws.constant_P = True
+        assert ws.A is not None
+        ws.A[:, n:] = np.eye(m)
+        if ws.box:
+            assert ws.lb is not None
+            assert ws.ub is not None
+            ws.lb[n:] = -np.inf
+            ws.ub[n:] = np.inf
+        if ws.n_in:
+            assert ws.G is not None
+            ws.G[:, n:] = 0.0
+
+    def assemble(
+        self,
+        ws: QPWorkspace,
+        stage: int,
+        jac: FloatArray,
+        u: FloatArray,
+        s: FloatArray,
+        bounds: Bounds | None,
+        previous: FloatArray | None,
+    ) -> None:
+        n = self.n
+        assert ws.A is not None
+        assert ws.b is not None
+        self._minus_w_s(s, ws.q[:n])
+        ws.q[n:] = 0.0
+        ws.A[:, :n] = jac
+        ws.b[:] = u
+        self._box_and_rows(ws, bounds)
+
+    def extract(self, x: FloatArray) -> tuple[FloatArray, float]:
+        """``v = x[:n]`` and ``‖w‖₂`` (as :func:`~.plugins.velocity_and_slack`)."""
+        return x[: self.n], float(np.linalg.norm(x[self.n :]))
+
+
+class HierarchyAssembler(StrictAssembler):
+    """:func:`qp_hierarchy_level1` (stage 0: ``P = JᵀJ + ε I``, ``q = −Jᵀu − ε s``) and level 2 (stage 1)."""
+
+    stages = 2
+
+    def __init__(self, n: int, m: int, weights: QPWeights) -> None:
+        super().__init__(n, m, weights)
+        self.eps = float(weights.level1_regularization)
+        self._eps_eye = self.eps * np.eye(n)
+        self._jtj = np.zeros((n, n))
+        self._eps_s = np.zeros(n)
+        self._target = np.zeros(m)
+        self._v_hat = np.zeros(n)
+
+    def size(self, stage: int) -> tuple[int, int]:
+        return (self.n, 0) if stage == 0 else (self.n, self.m)
+
+    def fill_constants(self, ws: QPWorkspace, stage: int) -> None:
+        if stage == 1:
+            super().fill_constants(ws, stage)
+
+    def assemble(
+        self,
+        ws: QPWorkspace,
+        stage: int,
+        jac: FloatArray,
+        u: FloatArray,
+        s: FloatArray,
+        bounds: Bounds | None,
+        previous: FloatArray | None,
+    ) -> None:
+        if stage == 1:
+            assert previous is not None
+            self._strict(ws, jac, s, self.target(jac, u, bounds, previous), bounds)
+            return
+        jtj = np.matmul(jac.T, jac, out=self._jtj)
+        jtj += self._eps_eye
+        np.add(jtj, jtj.T, out=ws.P)  # JᵀJ is symmetric up to round-off: make it exactly so
+        ws.P *= 0.5
+        np.matmul(jac.T, u, out=ws.q)
+        np.negative(ws.q, out=ws.q)
+        ws.q -= np.multiply(self.eps, s, out=self._eps_s)
+        self._box_and_rows(ws, bounds)
+
+    def target(self, jac: FloatArray, u: FloatArray, bounds: Bounds | None, v1: FloatArray) -> FloatArray:
+        """:func:`hierarchy_target` into a buffer of this assembler (``bounds=None``: unbounded)."""
+        v_hat = v1 if bounds is None else np.clip(v1, bounds.lb, bounds.ub, out=self._v_hat)
+        achieved = np.matmul(jac, v_hat, out=self._target)
+        if np.max(np.abs(achieved - u), initial=0.0) <= self.weights.level1_snap:
+            return u
+        return achieved
+
+
+# -- the pure builders: each assembled into a new workspace -------------------------------------
 
 
 def qp(inputs: QPInputs) -> qpsolvers.Problem:
@@ -184,9 +244,7 @@ def qp(inputs: QPInputs) -> qpsolvers.Problem:
     pseudoinverse ``v = s + W⁻¹Jᵀ(J W⁻¹ Jᵀ)⁻¹(u − J s)``. Infeasible when the limits exclude
     ``J v = u``: the resolver then falls back (see :class:`redqp.resolvers.qp.QPResolver`).
     """
-    W = weight_matrix(inputs.weights.joint, inputs.n, "QP weight 'joint' (W)")
-    lb, ub, G, h = _box(inputs)
-    return qpsolvers.Problem(W, -W @ inputs.secondary, G, h, inputs.jacobian, inputs.u, lb, ub)
+    return problem_of(StrictAssembler(inputs.n, inputs.m, inputs.weights), inputs)
 
 
 def qp_soft(inputs: QPInputs) -> qpsolvers.Problem:
@@ -201,18 +259,7 @@ def qp_soft(inputs: QPInputs) -> qpsolvers.Problem:
     active limits ``v = s + (Jᵀ W_t J + W_r + μ I)⁻¹ (Jᵀ W_t (u − J s) − μ s)``; with ``μ = 0``,
     ``W_r = W`` and ``W_t = w I``, ``v → qp`` as ``w → ∞`` (residual ``O(1/w)``).
     """
-    w = inputs.weights
-    n = inputs.n
-    Wt = weight_matrix(w.task, inputs.m, "QP weight 'task' (Wt)")
-    Wr = weight_matrix(w.regularization, n, "QP weight 'regularization' (Wr)")
-    jt_wt = inputs.jacobian.T @ Wt
-    P = jt_wt @ inputs.jacobian + Wr
-    if w.damping > 0.0:
-        P = P + w.damping * np.eye(n)
-    P = 0.5 * (P + P.T)
-    q = -(jt_wt @ inputs.u) - Wr @ inputs.secondary
-    lb, ub, G, h = _box(inputs)
-    return qpsolvers.Problem(P, q, G, h, None, None, lb, ub)
+    return problem_of(SoftAssembler(inputs.n, inputs.m, inputs.weights), inputs)
 
 
 def qp_slack(inputs: QPInputs) -> qpsolvers.Problem:
@@ -227,23 +274,7 @@ def qp_slack(inputs: QPInputs) -> qpsolvers.Problem:
     ``W_r = W``, ``μ = 0``: ``w = u − J v = (I + ρ J W⁻¹ Jᵀ)⁻¹ (u − J s)`` — small for large ``ρ``,
     and large exactly when the limits prevent tracking. ``‖w‖`` is the step's recorded slack.
     """
-    n, m = inputs.n, inputs.m
-    W = weight_matrix(inputs.weights.joint, n, "QP weight 'joint' (W)")
-    P = np.zeros((n + m, n + m))
-    P[:n, :n] = W
-    P[n:, n:] = inputs.weights.slack * np.eye(m)
-    q = np.concatenate([-W @ inputs.secondary, np.zeros(m)])
-    A = np.hstack([inputs.jacobian, np.eye(m)])
-    b_limits = inputs.limits
-    lb = ub = G = h = None
-    if b_limits.has_box:
-        lb = np.concatenate([b_limits.lb, np.full(m, -np.inf)])
-        ub = np.concatenate([b_limits.ub, np.full(m, np.inf)])
-    if b_limits.has_rows:
-        assert b_limits.G is not None
-        G = np.hstack([b_limits.G, np.zeros((b_limits.G.shape[0], m))])
-        h = b_limits.h
-    return qpsolvers.Problem(P, q, G, h, A, inputs.u, lb, ub)
+    return problem_of(SlackAssembler(inputs.n, inputs.m, inputs.weights), inputs)
 
 
 def qp_hierarchy_level1(inputs: QPInputs) -> qpsolvers.Problem:
@@ -258,12 +289,7 @@ def qp_hierarchy_level1(inputs: QPInputs) -> qpsolvers.Problem:
     optima the one nearest ``s``; it biases the task residual by ``O(ε/σ_min(J)²)``. The task
     value achieved, ``J v₁``, is what level 2 must preserve (:func:`qp_hierarchy_level2`).
     """
-    eps = inputs.weights.level1_regularization
-    jac = inputs.jacobian
-    P = jac.T @ jac + eps * np.eye(inputs.n)
-    q = -(jac.T @ inputs.u) - eps * inputs.secondary
-    lb, ub, G, h = _box(inputs)
-    return qpsolvers.Problem(P, q, G, h, None, None, lb, ub)
+    return problem_of(HierarchyAssembler(inputs.n, inputs.m, inputs.weights), inputs)
 
 
 def hierarchy_target(inputs: QPInputs, v1: FloatArray) -> FloatArray:
@@ -274,12 +300,8 @@ def hierarchy_target(inputs: QPInputs, v1: FloatArray) -> FloatArray:
     ``QPWeights.level1_snap`` the task is taken as achievable and ``t = u``, which removes the
     ``ε`` bias of level 1 (with no active limit the hierarchy then equals ``qp``, i.e. eq. (10)).
     """
-    b = inputs.limits
-    v_hat = np.clip(v1, b.lb, b.ub)
-    achieved = inputs.jacobian @ v_hat
-    if np.max(np.abs(achieved - inputs.u), initial=0.0) <= inputs.weights.level1_snap:
-        return np.array(inputs.u, dtype=float)
-    return achieved
+    assembler = HierarchyAssembler(inputs.n, inputs.m, inputs.weights)
+    return np.array(assembler.target(inputs.jacobian, inputs.u, inputs.bounds, v1), dtype=float)
 
 
 def qp_hierarchy_level2(inputs: QPInputs, v1: FloatArray) -> qpsolvers.Problem:
@@ -296,9 +318,7 @@ def qp_hierarchy_level2(inputs: QPInputs, v1: FloatArray) -> qpsolvers.Problem:
     a degenerate single-point feasible set that interior-point backends reject); the resolver
     then keeps the level-1 solution ``v₁`` (status ``"partial:..."``, not a failure).
     """
-    W = weight_matrix(inputs.weights.joint, inputs.n, "QP weight 'joint' (W)")
-    lb, ub, G, h = _box(inputs)
-    return qpsolvers.Problem(W, -W @ inputs.secondary, G, h, inputs.jacobian, hierarchy_target(inputs, v1), lb, ub)
+    return problem_of(HierarchyAssembler(inputs.n, inputs.m, inputs.weights), inputs, 1, v1)
 
 
 def qp_hierarchy(inputs: QPInputs) -> tuple[qpsolvers.Problem, Callable[[FloatArray], qpsolvers.Problem]]:
@@ -309,72 +329,34 @@ def qp_hierarchy(inputs: QPInputs) -> tuple[qpsolvers.Problem, Callable[[FloatAr
     return qp_hierarchy_level1(inputs), lambda v1: qp_hierarchy_level2(inputs, v1)
 
 
-# -- the plug-in interface ----------------------------------------------------------------------
+# -- the registry -------------------------------------------------------------------------------
 
 
-@runtime_checkable
-class Formulation(Protocol):
-    """A QP formulation: builds the problem and reads the velocity back from its solution.
-
-    Attributes:
-        name: Method name used in results (``QPResolver.method``).
-    """
-
-    name: str
-
-    def build(self, inputs: QPInputs) -> qpsolvers.Problem:
-        """The problem for this step."""
-        ...
-
-    def extract(self, x: FloatArray, inputs: QPInputs) -> tuple[FloatArray, float]:
-        """``(v, slack norm)`` from the solution ``x`` of the problem built by :meth:`build`."""
-        ...
-
-
-@runtime_checkable
-class StagedFormulation(Formulation, Protocol):
-    """A formulation solved as a sequence of problems (e.g. a strict hierarchy)."""
-
-    def refine(self, inputs: QPInputs, x: FloatArray, stage: int) -> qpsolvers.Problem | None:
-        """The next problem from stage ``stage``'s solution ``x`` (0 = :meth:`build`), or ``None``.
-
-        :meth:`extract` reads every stage's solution.
-        """
-        ...
-
-
-def velocity_only(x: FloatArray, inputs: QPInputs) -> tuple[FloatArray, float]:
-    """Extraction for problems in ``v`` alone (possibly followed by extra variables): no slack."""
-    return np.asarray(x[: inputs.n], dtype=float), 0.0
-
-
-def velocity_and_slack(x: FloatArray, inputs: QPInputs) -> tuple[FloatArray, float]:
-    """Extraction for ``x = (v, w)``: ``v`` and ``‖w‖₂``."""
-    return np.asarray(x[: inputs.n], dtype=float), float(np.linalg.norm(x[inputs.n :]))
-
-
-class CustomFormulation:
-    """A formulation from plain functions, for user-defined QPs.
+class BuiltinFormulation:
+    """A built-in formulation: its in-place assembler, and the :class:`~.plugins.Formulation` members.
 
     Args:
-        name: Method name (must not be empty).
-        build: ``build(inputs) -> qpsolvers.Problem``.
-        extract: ``extract(x, inputs) -> (v, slack)``; default :func:`velocity_only`.
+        name: Method name.
+        assembler: The :class:`~.assembly.StructuredAssembler` class (single stage).
+        build: Its pure builder.
+        extract: Its extraction, as :func:`~.plugins.velocity_only`.
     """
 
     def __init__(
         self,
         name: str,
+        assembler: type[StructuredAssembler],
         build: Callable[[QPInputs], qpsolvers.Problem],
         extract: Callable[[FloatArray, QPInputs], tuple[FloatArray, float]] = velocity_only,
     ) -> None:
-        if not isinstance(name, str) or not name:
-            raise InputError(f"a formulation needs a non-empty name, got {name!r}")
-        if not callable(build) or not callable(extract):
-            raise InputError("build and extract must be callables")
         self.name = name
+        self._assembler = assembler
         self._build = build
         self._extract = extract
+
+    def assembler(self, n: int, m: int, weights: QPWeights) -> StructuredAssembler:
+        """A new in-place assembler for ``n`` joints, ``m`` task rows and ``weights``."""
+        return self._assembler(n, m, weights)
 
     def build(self, inputs: QPInputs) -> qpsolvers.Problem:
         return self._build(inputs)
@@ -383,22 +365,17 @@ class CustomFormulation:
         return self._extract(x, inputs)
 
     def __repr__(self) -> str:
-        return f"CustomFormulation(name={self.name!r})"
+        return f"BuiltinFormulation({self.name!r})"
 
 
-class HierarchyFormulation:
-    """The strict two-level hierarchy as a :class:`StagedFormulation` (``qp_hierarchy``)."""
+class HierarchyFormulation(BuiltinFormulation):
+    """The strict two-level hierarchy (``qp_hierarchy``), also a :class:`~.plugins.StagedFormulation`."""
 
-    name = "qp_hierarchy"
-
-    def build(self, inputs: QPInputs) -> qpsolvers.Problem:
-        return qp_hierarchy_level1(inputs)
+    def __init__(self) -> None:
+        super().__init__("qp_hierarchy", HierarchyAssembler, qp_hierarchy_level1)
 
     def refine(self, inputs: QPInputs, x: FloatArray, stage: int) -> qpsolvers.Problem | None:
         return qp_hierarchy_level2(inputs, x) if stage == 0 else None
-
-    def extract(self, x: FloatArray, inputs: QPInputs) -> tuple[FloatArray, float]:
-        return velocity_only(x, inputs)
 
     def __repr__(self) -> str:
         return "HierarchyFormulation()"
@@ -406,9 +383,9 @@ class HierarchyFormulation:
 
 #: The built-in formulations by name.
 FORMULATIONS: dict[str, Formulation] = {
-    "qp": CustomFormulation("qp", qp),
-    "qp_soft": CustomFormulation("qp_soft", qp_soft),
-    "qp_slack": CustomFormulation("qp_slack", qp_slack, velocity_and_slack),
+    "qp": BuiltinFormulation("qp", StrictAssembler, qp),
+    "qp_soft": BuiltinFormulation("qp_soft", SoftAssembler, qp_soft),
+    "qp_slack": BuiltinFormulation("qp_slack", SlackAssembler, qp_slack, velocity_and_slack),
     "qp_hierarchy": HierarchyFormulation(),
 }
 

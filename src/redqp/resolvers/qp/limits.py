@@ -122,19 +122,24 @@ class Limit(ABC):
         """Bounds on ``v`` at the measured ``q`` [rad], ``q̇`` [rad/s], for control period ``dt`` [s]."""
 
     def evaluate_into(
-        self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float, lb: FloatArray, ub: FloatArray
+        self,
+        robot: RobotModel,
+        q: FloatArray,
+        qd: FloatArray,
+        dt: float,
+        lb: FloatArray,
+        ub: FloatArray,
+        rows: list[tuple[FloatArray, FloatArray]] | None = None,
     ) -> bool:
-        """:meth:`evaluate`'s box written into ``lb``, ``ub`` (n,), or ``False`` when it has rows.
+        """:meth:`evaluate` written into ``lb``, ``ub`` (n,); ``False`` when it has rows ``G v ≤ h``.
 
-        ``False`` (nothing written) when the limit returns rows ``G v ≤ h``, which only
-        :meth:`evaluate` can. Limits override it to compute in place, without allocating.
+        The box is always written; the rows ``(G, h)`` are appended to ``rows`` when it is given.
+        Limits that compute their box in place override it (and derive :meth:`evaluate` from it).
 
         Raises:
-            InputError: The limit's bounds do not have shape (n,).
+            InputError: The limit's bounds do not have shape (n,), or its rows are inconsistent.
         """
         part = self.evaluate(robot, q, qd, dt)
-        if part.G is not None:
-            return False
         n = lb.shape[0]
         if np.shape(part.lb) != (n,) or np.shape(part.ub) != (n,):
             raise InputError(
@@ -142,7 +147,14 @@ class Limit(ABC):
             )
         lb[:] = part.lb
         ub[:] = part.ub
-        return True
+        if part.G is None:
+            return True
+        G, h = part.G, part.h  # noqa: N806 - the QP's conventional name
+        if h is None or G.ndim != 2 or G.shape[1] != n or np.shape(h) != (G.shape[0],):
+            raise InputError(f"{self!r} returned inconsistent rows G, h")
+        if rows is not None:
+            rows.append((G, h))
+        return False
 
 
 class PositionLimit(Limit):
@@ -171,15 +183,21 @@ class PositionLimit(Limit):
     never_empty = True
 
     def evaluate(self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float) -> Bounds:
-        rate = self.gain / (self.horizon if self.horizon is not None else dt)
-        if math.isfinite(np.dot(q, q)):  # the common case: no inf − inf, no need for errstate (3 µs)
-            return Bounds(rate * (robot.lower - q), rate * (robot.upper - q))
-        with np.errstate(invalid="ignore"):  # inf − q stays inf; NaN q propagates to the checks
-            return Bounds(rate * (robot.lower - q), rate * (robot.upper - q))
+        lb, ub = np.empty(robot.n), np.empty(robot.n)
+        self.evaluate_into(robot, q, qd, dt, lb, ub)
+        return Bounds(lb, ub)
 
     def evaluate_into(
-        self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float, lb: FloatArray, ub: FloatArray
+        self,
+        robot: RobotModel,
+        q: FloatArray,
+        qd: FloatArray,
+        dt: float,
+        lb: FloatArray,
+        ub: FloatArray,
+        rows: list[tuple[FloatArray, FloatArray]] | None = None,
     ) -> bool:
+        """The box in place; a joint without range (continuous, ``±inf``) stays unbounded: no constraint."""
         rate = self.gain / (self.horizon if self.horizon is not None else dt)
         # inf − inf (an infinite q on a joint without range) is the one operation that warns
         if self._all_ranged(robot) or math.isfinite(np.dot(q, q)):
@@ -334,60 +352,35 @@ class LimitSet:
         return len(self.limits)
 
     def evaluate(self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float) -> Bounds:
-        """Intersect every limit at ``(q, q̇)`` for control period ``dt`` [s].
+        """Intersect every limit at ``(q, q̇)`` for control period ``dt`` [s] (:meth:`evaluate_into`).
 
         Non-finite ``q`` or ``q̇`` propagate as NaN bounds (which the solver layer rejects); wrong
         shapes and a non-positive ``dt`` raise :class:`InputError`.
         """
-        n = robot.n
-        q, qd, dt = _checked_state(n, q, qd, dt)
-        lb: FloatArray | None = None
-        ub: FloatArray | None = None
-        rows: list[FloatArray] = []
-        rhs: list[FloatArray] = []
-        for limit in self.limits:
-            part = limit.evaluate(robot, q, qd, dt)
-            lo, hi = part.lb, part.ub
-            if lo.shape != (n,) or hi.shape != (n,):
-                raise InputError(f"{limit!r} returned bounds of shapes {lo.shape}, {hi.shape}; expected ({n},)")
-            if not limit.never_empty:
-                empty = lo > hi
-                if empty.any():
-                    mid = 0.5 * (lo + hi)
-                    lo = np.where(empty, mid, lo)
-                    hi = np.where(empty, mid, hi)
-            if lb is None or ub is None:  # the first limit: its interval is the intersection so far
-                lb, ub = lo, hi
-            else:
-                new_lb = np.maximum(lb, lo)
-                new_ub = np.minimum(ub, hi)
-                conflict = new_lb > new_ub
-                if conflict.any():
-                    pinned = np.where(hi < lb, lb, ub)
-                    new_lb = np.where(conflict, pinned, new_lb)
-                    new_ub = np.where(conflict, pinned, new_ub)
-                lb, ub = new_lb, new_ub
-            if part.G is not None:
-                if part.h is None or part.G.ndim != 2 or part.G.shape[1] != n or part.h.shape != (part.G.shape[0],):
-                    raise InputError(f"{limit!r} returned inconsistent rows G, h")
-                rows.append(part.G)
-                rhs.append(part.h)
-        if lb is None or ub is None:
-            return Bounds.unbounded(n)
-        if rows:
-            return Bounds(lb, ub, np.vstack(rows), np.concatenate(rhs))
-        if len(self.limits) == 1 and lb is part.lb and ub is part.ub:
-            return part  # the one limit's own bounds, unchanged
-        return Bounds(lb, ub)
+        lb, ub = np.empty(robot.n), np.empty(robot.n)
+        rows: list[tuple[FloatArray, FloatArray]] = []
+        if self.evaluate_into(robot, q, qd, dt, lb, ub, rows):
+            return Bounds(lb, ub)
+        return Bounds(lb, ub, np.vstack([g for g, _ in rows]), np.concatenate([h for _, h in rows]))
 
     def evaluate_into(
-        self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float, lb: FloatArray, ub: FloatArray
+        self,
+        robot: RobotModel,
+        q: FloatArray,
+        qd: FloatArray,
+        dt: float,
+        lb: FloatArray,
+        ub: FloatArray,
+        rows: list[tuple[FloatArray, FloatArray]] | None = None,
     ) -> bool:
-        """:meth:`evaluate` written into ``lb``, ``ub`` (n,), without allocating in the usual case.
+        """The intersection written into ``lb``, ``ub`` (n,), without allocating in the usual case.
 
-        The same intersection and conflict rule, the same checks and errors. Returns ``False``
-        (and ``lb``, ``ub`` are then undefined) when some limit has rows ``G v ≤ h``: call
-        :meth:`evaluate` instead.
+        The box is always written; each limit's rows ``(G, h)`` are appended to ``rows`` when it
+        is given, in the limits' order. Returns ``True`` when no limit has rows.
+
+        Raises:
+            InputError: Wrong shapes of ``q``, ``q̇`` or of a limit's bounds or rows, or a
+                non-positive ``dt``.
         """
         n = robot.n
         q, qd, dt = _checked_state(n, q, qd, dt)
@@ -396,14 +389,11 @@ class LimitSet:
             lb[:] = -np.inf
             ub[:] = np.inf
             return True
+        box_only = True
         first = True
         for limit in limits:
-            if first:
-                lo, hi = lb, ub
-            else:
-                lo, hi = np.empty(n), np.empty(n)
-            if not limit.evaluate_into(robot, q, qd, dt, lo, hi):
-                return False
+            lo, hi = (lb, ub) if first else (np.empty(n), np.empty(n))
+            box_only &= limit.evaluate_into(robot, q, qd, dt, lo, hi, rows)
             if not limit.never_empty:
                 empty = lo > hi
                 if empty.any():
@@ -422,7 +412,7 @@ class LimitSet:
                 new_ub = np.where(conflict, pinned, new_ub)
             lb[:] = new_lb
             ub[:] = new_ub
-        return True
+        return box_only
 
     def __repr__(self) -> str:
         return f"LimitSet([{', '.join(repr(limit) for limit in self.limits)}])"

@@ -1,10 +1,4 @@
-"""The solver layer: validate a QP, solve it with a pluggable backend, check the answer.
-
-The backends are not trusted (``PEERS.md``, backend hazards): piqp crashes on wrong shapes, daqp
-and quadprog return NaN for NaN input, interior-point and ADMM backends return constraint-
-violating iterates on infeasible problems, and :mod:`qpsolvers` checks none of this. Hence
-:func:`validate_problem` runs before every solve and :func:`check_solution` after, both raising
-:class:`redqp.errors.SolverError` with a message naming the field and the defect.
+"""The solver layer: a pluggable backend solving a checked QP (:mod:`.checks`).
 
 A solver is anything satisfying :class:`QPSolver` (``name`` and ``solve(problem, initvals)``
 returning ``x`` or ``None``), or a plain callable ``f(problem, initvals) -> x | None``
@@ -26,7 +20,6 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 import qpsolvers
-import scipy.sparse as spa
 from numpy.typing import NDArray
 from scipy.linalg.lapack import dposv
 
@@ -68,7 +61,7 @@ DEFAULT_SETTINGS: dict[str, dict[str, Any]] = {
 #: Backends whose :mod:`qpsolvers` wrapper uses ``initvals`` (others ignore or warn about it).
 WARM_START_BACKENDS = frozenset({"osqp", "proxqp", "daqp"})
 
-#: Order in which :func:`default_backend` picks an installed backend (fastest first, PEERS.md).
+#: Order in which :func:`default_backend` picks an installed backend (fastest first, docs/peers.md).
 BACKEND_PREFERENCE = ("daqp", "quadprog", "piqp", "proxqp", "osqp", "clarabel", "highs")
 
 
@@ -80,166 +73,6 @@ def default_backend() -> str:
     if qpsolvers.available_solvers:
         return str(qpsolvers.available_solvers[0])
     raise SolverError("no QP backend is installed; install e.g. daqp or quadprog")
-
-
-# -- validation ---------------------------------------------------------------------------------
-
-
-def _first(indices: NDArray[np.intp], limit: int = 5) -> list[Any]:
-    if indices.ndim == 2 and indices.shape[1] > 1:
-        return [tuple(int(i) for i in row) for row in indices[:limit]]
-    return [int(i) for i in indices.reshape(-1)[:limit]]
-
-
-def _entries(value: Any) -> tuple[FloatArray, bool]:
-    """The stored entries of a dense or sparse array, and whether it is sparse."""
-    if spa.issparse(value):
-        return np.asarray(value.data, dtype=float), True
-    return np.asarray(value, dtype=float), False
-
-
-def _check_finite(name: str, value: Any, allow: float | None = None) -> None:
-    """Raise unless every entry is finite (``allow`` = +inf or -inf is also accepted)."""
-    data, sparse = _entries(value)
-    # fast path, one comparison: NaN compares False, so these also reject NaN
-    if allow is None:
-        if np.isfinite(data).all():
-            return
-    elif (data < np.inf).all() if allow < 0 else (data > -np.inf).all():
-        return
-    bad = ~np.isfinite(data)
-    if allow is not None:
-        bad &= data != allow
-    if sparse:
-        coo = spa.coo_matrix(value)
-        sel = ~np.isfinite(coo.data) if allow is None else ~np.isfinite(coo.data) & (coo.data != allow)
-        where = [(int(r), int(c)) for r, c in zip(coo.row[sel][:5], coo.col[sel][:5], strict=True)]
-    else:
-        where = _first(np.argwhere(bad))
-    extra = "" if allow is None else f" (only {allow} is allowed besides finite values)"
-    raise SolverError(f"QP field {name!r} has invalid (NaN or infinite) entries at {where}{extra}")
-
-
-def validate_problem(problem: qpsolvers.Problem) -> None:
-    """Check a problem before it reaches a backend.
-
-    Checks: ``P`` square (nx, nx) with ``nx = len(q)`` and symmetric; ``G``/``h`` and ``A``/``b``
-    given in pairs with matching row counts and ``nx`` columns; ``lb``, ``ub`` of shape (nx,);
-    every entry finite except ``+inf`` in ``h`` and ``ub`` and ``-inf`` in ``lb``; ``lb ≤ ub``.
-
-    Raises:
-        SolverError: The first defect found, naming the field.
-    """
-    P, q, G, h, A, b, lb, ub = problem.unpack()
-    q_arr = np.asarray(q)
-    if q_arr.ndim != 1:
-        raise SolverError(f"QP field 'q' must be a vector, got shape {q_arr.shape}")
-    nx = q_arr.shape[0]
-    if P is None or P.shape != (nx, nx):
-        shape = None if P is None else P.shape
-        raise SolverError(f"QP field 'P' has shape {shape}, expected ({nx}, {nx}) to match 'q'")
-    for mat, vec, mname, vname in ((G, h, "G", "h"), (A, b, "A", "b")):
-        if (mat is None) != (vec is None):
-            given, missing = (mname, vname) if vec is None else (vname, mname)
-            raise SolverError(f"QP field {given!r} is given without {missing!r}")
-        if mat is None:
-            continue
-        rows = np.asarray(vec).shape
-        if len(rows) != 1:
-            raise SolverError(f"QP field {vname!r} must be a vector, got shape {rows}")
-        if mat.shape != (rows[0], nx):
-            raise SolverError(
-                f"QP field {mname!r} has shape {mat.shape}, expected ({rows[0]}, {nx}) to match {vname!r}, 'q'"
-            )
-    for vec, vname in ((lb, "lb"), (ub, "ub")):
-        if vec is not None and np.asarray(vec).shape != (nx,):
-            raise SolverError(f"QP field {vname!r} has shape {np.asarray(vec).shape}, expected ({nx},)")
-    _check_finite("P", P)
-    _check_finite("q", q)
-    if G is not None:
-        _check_finite("G", G)
-        _check_finite("h", h, allow=np.inf)
-    if A is not None:
-        _check_finite("A", A)
-        _check_finite("b", b)
-    if lb is not None:
-        _check_finite("lb", lb, allow=-np.inf)
-    if ub is not None:
-        _check_finite("ub", ub, allow=np.inf)
-    if lb is not None and ub is not None and not (lb <= ub).all():
-        crossed = np.flatnonzero(~(np.asarray(lb) <= np.asarray(ub)))
-        idx = crossed[:5]
-        raise SolverError(
-            f"QP bounds are inconsistent: lb > ub at indices {idx.tolist()} "
-            f"(lb = {np.asarray(lb)[idx].tolist()}, ub = {np.asarray(ub)[idx].tolist()})"
-        )
-    dense_p = spa.csc_matrix(P).toarray() if spa.issparse(P) else np.asarray(P)
-    if not np.array_equal(dense_p, dense_p.T):
-        asym = float(np.max(np.abs(dense_p - dense_p.T)))
-        if asym > 1e-9 * max(1.0, float(np.max(np.abs(dense_p)))):
-            raise SolverError(f"QP field 'P' is not symmetric: max |P − Pᵀ| = {asym:.3e}")
-
-
-# -- checking a solution ------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class PrimalResiduals:
-    """Constraint violations of a candidate solution (0 where a constraint is absent or met).
-
-    Attributes:
-        equality: ``max |A x − b|``.
-        inequality: ``max(G x − h, 0)``.
-        bounds: ``max(lb − x, x − ub, 0)``.
-    """
-
-    equality: float
-    inequality: float
-    bounds: float
-
-    @property
-    def worst(self) -> float:
-        """The largest of the three."""
-        return max(self.equality, self.inequality, self.bounds)
-
-
-def primal_residuals(problem: qpsolvers.Problem, x: FloatArray) -> PrimalResiduals:
-    """The constraint violations of ``x`` for ``problem`` (``x`` of the right shape)."""
-    _, _, G, h, A, b, lb, ub = problem.unpack()
-    eq = float(np.abs(A @ x - b).max()) if A is not None and b is not None and b.size else 0.0
-    ineq = max(0.0, float((G @ x - h).max())) if G is not None and h is not None and h.size else 0.0
-    box = 0.0
-    if lb is not None and x.size:
-        box = max(box, float((lb - x).max()))
-    if ub is not None and x.size:
-        box = max(box, float((x - ub).max()))
-    return PrimalResiduals(eq, ineq, box)
-
-
-def check_solution(problem: qpsolvers.Problem, x: Any, tol: float = 1e-6) -> FloatArray:
-    """Return ``x`` as a float vector if it is a finite, feasible (within ``tol``) point.
-
-    Raises:
-        SolverError: ``x`` missing, of the wrong shape, non-finite, or violating an equality,
-            inequality or bound by more than ``tol`` (absolute).
-    """
-    if x is None:
-        raise SolverError("the solver returned no solution")
-    arr = np.asarray(x, dtype=float)
-    nx = np.asarray(problem.q).shape[0]
-    if arr.shape != (nx,):
-        raise SolverError(f"the solution has shape {arr.shape}, expected ({nx},)")
-    if not np.all(np.isfinite(arr)):
-        raise SolverError(f"the solution is not finite at indices {_first(np.flatnonzero(~np.isfinite(arr)))}")
-    res = primal_residuals(problem, arr)
-    for what, value, expr in (
-        ("equality constraints", res.equality, "max |A x − b|"),
-        ("inequality constraints", res.inequality, "max(G x − h)"),
-        ("bounds", res.bounds, "max(lb − x, x − ub)"),
-    ):
-        if value > tol:
-            raise SolverError(f"the solution violates the {what}: {expr} = {value:.3e} > tolerance {tol:.1e}")
-    return arr
 
 
 # -- solvers ------------------------------------------------------------------------------------
@@ -378,7 +211,7 @@ class QpsolversSolver:
         return self._solve(problem, guess)
 
     def _solve(self, problem: qpsolvers.Problem, guess: FloatArray | None) -> FloatArray | None:
-        if self.closed_form_unconstrained and _unconstrained(problem):
+        if self.closed_form_unconstrained and problem.is_unconstrained:
             return _cholesky_solve(problem)
         try:
             with warnings.catch_warnings():
@@ -426,10 +259,10 @@ def eliminate_fixed_variables(problem: qpsolvers.Problem, tol: float = 1e-12) ->
     variables keep their bounds. Rows left without any free coefficient are dropped when met
     (within ``tol``) and make the problem infeasible otherwise.
     """
-    P, q, G, h, A, b, lb, ub = problem.unpack()
+    P, q, G, h, A, b, lb, ub = problem.unpack_as_dense()
     if lb is None or ub is None:
         raise SolverError("eliminate_fixed_variables needs both lb and ub")
-    dense_p = spa.csc_matrix(P).toarray() if spa.issparse(P) else np.asarray(P, dtype=float)
+    dense_p = np.asarray(P, dtype=float)
     fixed = lb == ub
     free = ~fixed
     values = np.where(fixed, lb, 0.0)
@@ -438,7 +271,7 @@ def eliminate_fixed_variables(problem: qpsolvers.Problem, tol: float = 1e-12) ->
 
     def reduce_rows(mat: Any, rhs: FloatArray, equality: bool) -> tuple[FloatArray | None, FloatArray | None]:
         nonlocal feasible
-        dense = spa.csc_matrix(mat).toarray() if spa.issparse(mat) else np.asarray(mat, dtype=float)
+        dense = np.asarray(mat, dtype=float)
         rhs_r = rhs - dense[:, fixed] @ c
         mat_r = dense[:, free]
         empty = ~np.any(mat_r != 0.0, axis=1)
@@ -467,13 +300,9 @@ def eliminate_fixed_variables(problem: qpsolvers.Problem, tol: float = 1e-12) ->
     return ReducedProblem(reduced, free, values, feasible)
 
 
-def _unconstrained(problem: qpsolvers.Problem) -> bool:
-    return all(getattr(problem, f) is None for f in ("G", "A", "lb", "ub"))
-
-
 def _cholesky_solve(problem: qpsolvers.Problem) -> FloatArray | None:
     """``x = −P⁻¹ q`` for a positive-definite ``P``; ``None`` when ``P`` is not."""
-    P = spa.csc_matrix(problem.P).toarray() if spa.issparse(problem.P) else np.asarray(problem.P, dtype=float)
+    P = np.asarray(problem.unpack_as_dense()[0], dtype=float)
     return _cholesky(P, np.asarray(problem.q, dtype=float))
 
 

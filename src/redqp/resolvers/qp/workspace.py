@@ -9,9 +9,9 @@ for fixed sizes (``nx`` variables, ``n_eq`` equality rows, ``n_in`` inequality r
 not). Shapes are therefore checked once, at construction; what can change from step to step are
 the values, and :meth:`QPWorkspace.validate` and :meth:`QPWorkspace.residual` check exactly
 those with a few vectorised operations on the preassembled buffers. Whenever a cheap check
-fails, the full :func:`~redqp.resolvers.qp.solvers.validate_problem` /
-:func:`~redqp.resolvers.qp.solvers.check_solution` runs on :meth:`QPWorkspace.problem` to
-produce the same error message as the general path.
+fails, the full :func:`~redqp.resolvers.qp.checks.validate_problem` /
+:func:`~redqp.resolvers.qp.checks.check_solution` runs on :meth:`QPWorkspace.problem` for the
+verdict and its message.
 
 The arrays are the workspace's own: a :class:`qpsolvers.Problem` from :meth:`problem` holds
 views of them, valid until the next step overwrites them.
@@ -101,6 +101,31 @@ class QPWorkspace:
         """``(nx, n_eq, n_in, box)``: workspaces with equal keys are interchangeable."""
         return (self.nx, self.n_eq, self.n_in, self.box)
 
+    @staticmethod
+    def structure(problem: qpsolvers.Problem) -> tuple[int, int, int, bool]:
+        """``(nx, n_eq, n_in, box)`` of a problem: the arguments of the workspace that can hold it."""
+        n_eq = 0 if problem.A is None else int(problem.A.shape[0])
+        n_in = 0 if problem.G is None else int(problem.G.shape[0])
+        return int(np.shape(problem.q)[0]), n_eq, n_in, problem.lb is not None or problem.ub is not None
+
+    def load(self, problem: qpsolvers.Problem) -> None:
+        """Copy a problem of this workspace's :meth:`structure` into the buffers (sparse densified).
+
+        A missing side of the box becomes infinite bounds.
+        """
+        P, q, G, h, A, b, lb, ub = problem.unpack_as_dense()  # noqa: N806 - the QP's names
+        self.P[:] = P
+        self.q[:] = q
+        if self.G is not None and self.h is not None:
+            self.G[:] = G
+            self.h[:] = h
+        if self.A is not None and self.b is not None:
+            self.A[:] = A
+            self.b[:] = b
+        if self.lb is not None and self.ub is not None:
+            self.lb[:] = -np.inf if lb is None else lb
+            self.ub[:] = np.inf if ub is None else ub
+
     def problem(self, copy: bool = False) -> qpsolvers.Problem:
         """The current problem as a :class:`qpsolvers.Problem`: views of the buffers, or copies."""
         fields = (self.P, self.q, self.G, self.h, self.A, self.b, self.lb, self.ub)
@@ -117,7 +142,7 @@ class QPWorkspace:
         negative). ``"pinned"``: valid, but some ``lb_i = ub_i`` (the
         general solver path substitutes them out). ``P`` is symmetric by construction of the
         assemblers. ``"invalid"`` may be a false alarm (a sum of squares overflowing); run
-        :func:`~redqp.resolvers.qp.solvers.validate_problem` for the verdict and its message.
+        :func:`~redqp.resolvers.qp.checks.validate_problem` for the verdict and its message.
         Also refreshes ``lo``'s copy of ``b``.
         """
         f = self._finite
