@@ -139,7 +139,8 @@ def _assembled(name, inputs, stage=0, previous=None):
     assert assembler is not None
     ws = assembler.workspace(stage, box, n_in)
     for _ in range(2):  # twice: what a step leaves behind must not leak into the next
-        assembler.assemble(ws, stage, inputs.jacobian, inputs.u, inputs.secondary, b, previous)
+        assembler.start(inputs.jacobian, inputs.u, inputs.secondary, b)
+        assembler.assemble(ws, stage, previous)
     return ws
 
 

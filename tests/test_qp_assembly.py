@@ -224,14 +224,10 @@ def test_continuous_joints_get_no_position_constraint():
     np.testing.assert_array_equal(seen[-1].lb[[0, 2]], -np.inf)
     # with every joint continuous, the position limit leaves no constraint at all but the task
     free = RobotModel.from_xml(CONTINUOUS_XML.replace(' range="-90 90" limited="true"', ""), "ee", PlanarPosition())
-    ws = bind(FORMULATIONS["qp"], 3, 2, res.weights).prepare(
-        0,
-        free.kinematics(q).jacobian,
-        np.zeros(2),
-        np.zeros(3),
-        LimitSet([PositionLimit()]).evaluate(free, q, np.zeros(3), 1e-3),
-        None,
-    )
+    assembler = bind(FORMULATIONS["qp"], 3, 2, res.weights)
+    bounds = LimitSet([PositionLimit()]).evaluate(free, q, np.zeros(3), 1e-3)
+    assembler.start(free.kinematics(q).jacobian, np.zeros(2), np.zeros(3), bounds)
+    ws = assembler.prepare(0, None)
     assert ws is not None
     assert not ws.box
     assert ws.n_in == 0

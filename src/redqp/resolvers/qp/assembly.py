@@ -56,25 +56,24 @@ class Assembler(ABC):
 
     def __init__(self, n: int, m: int, weights: QPWeights) -> None:
         self.n, self.m, self.weights = n, m, weights
+        # this step's J, u, s and limits, set by start()
+        self.jac, self.u, self.s = np.zeros((m, n)), np.zeros(m), np.zeros(n)
+        self.bounds: Bounds | None = None
 
     @abstractmethod
     def limit_buffers(self) -> tuple[FloatArray, FloatArray]:
-        """Two (n,) arrays the velocity box of the limits may be written into, for :meth:`prepare`."""
+        """Two (n,) arrays the velocity box of the limits may be written into, for :meth:`start`."""
+
+    def start(self, jac: FloatArray, u: FloatArray, s: FloatArray, bounds: Bounds | None) -> None:
+        """Begin a step: ``J`` (m, n), ``u`` (m,), ``s`` (n,) and the limits, for every stage of it."""
+        self.jac, self.u, self.s, self.bounds = jac, u, s, bounds
 
     @abstractmethod
-    def prepare(
-        self,
-        stage: int,
-        jac: FloatArray,
-        u: FloatArray,
-        s: FloatArray,
-        bounds: Bounds | None,
-        previous: FloatArray | None,
-    ) -> QPWorkspace | None:
+    def prepare(self, stage: int, previous: FloatArray | None) -> QPWorkspace | None:
         """The workspace holding the problem of ``stage`` (``previous``: the last stage's solution).
 
-        Called with ``stage = 0, 1, …`` (below :attr:`stages`) within one step, the same
-        ``jac``, ``u``, ``s`` and ``bounds`` each time; ``None`` when the formulation is done.
+        Called with ``stage = 0, 1, …`` (below :attr:`stages`) after :meth:`start`; ``None`` when
+        the formulation is done.
 
         Raises:
             SolverError: The problem is invalid (the message names the field).
@@ -100,7 +99,7 @@ class StructuredAssembler(Assembler):
     def __init__(self, n: int, m: int, weights: QPWeights) -> None:
         super().__init__(n, m, weights)
         self._workspaces: dict[tuple[int, bool, int], QPWorkspace] = {}
-        self._structure = (False, 0)  # of the current step's bounds, found at stage 0
+        self._structure = (False, 0)  # (box, n_in) of this step's bounds
 
     @abstractmethod
     def size(self, stage: int) -> tuple[int, int]:
@@ -132,40 +131,28 @@ class StructuredAssembler(Assembler):
         """Write what never changes (called once per workspace)."""
 
     @abstractmethod
-    def assemble(
-        self,
-        ws: QPWorkspace,
-        stage: int,
-        jac: FloatArray,
-        u: FloatArray,
-        s: FloatArray,
-        bounds: Bounds | None,
-        previous: FloatArray | None,
-    ) -> None:
-        """Write the problem of ``stage`` for this step into ``ws``."""
+    def assemble(self, ws: QPWorkspace, stage: int, previous: FloatArray | None) -> None:
+        """Write the problem of ``stage`` for the step begun by :meth:`start` into ``ws``."""
 
-    def prepare(
-        self,
-        stage: int,
-        jac: FloatArray,
-        u: FloatArray,
-        s: FloatArray,
-        bounds: Bounds | None,
-        previous: FloatArray | None,
-    ) -> QPWorkspace | None:
-        if stage == 0:
-            self._structure = _structure(bounds)
+    def start(self, jac: FloatArray, u: FloatArray, s: FloatArray, bounds: Bounds | None) -> None:
+        super().start(jac, u, s, bounds)
+        self._structure = _structure(bounds)
+
+    def prepare(self, stage: int, previous: FloatArray | None) -> QPWorkspace | None:
+        if stage >= self.stages:
+            return None
         box, n_in = self._structure
         ws = self._workspaces.get((stage, box, n_in)) or self.cached(stage, box, n_in)
-        self.assemble(ws, stage, jac, u, s, bounds, previous)
+        self.assemble(ws, stage, previous)
         return ws
 
     def extract(self, x: FloatArray) -> tuple[FloatArray, float]:
         """``(v, slack norm)``: ``x[:n]`` and no slack (as :func:`~.formulations.velocity_only`)."""
         return x[: self.n], 0.0
 
-    def _box_and_rows(self, ws: QPWorkspace, bounds: Bounds | None) -> None:
+    def _box_and_rows(self, ws: QPWorkspace) -> None:
         """Copy the velocity limits into the first ``n`` variables' box and the rows ``G, h``."""
+        bounds = self.bounds
         if ws.box:
             assert bounds is not None
             if bounds.lb is not ws.head_lb:  # not already written in place by the limits
@@ -184,8 +171,9 @@ def problem_of(
     assembler: StructuredAssembler, inputs: QPInputs, stage: int = 0, previous: FloatArray | None = None
 ) -> qpsolvers.Problem:
     """The :class:`qpsolvers.Problem` of ``stage`` assembled into a new workspace (its own arrays)."""
+    assembler.start(inputs.jacobian, inputs.u, inputs.secondary, inputs.bounds)
     ws = assembler.workspace(stage, *_structure(inputs.bounds))
-    assembler.assemble(ws, stage, inputs.jacobian, inputs.u, inputs.secondary, inputs.bounds, previous)
+    assembler.assemble(ws, stage, previous)
     return ws.problem()
 
 
@@ -226,17 +214,11 @@ class ProblemAssembler(Assembler):
     def limit_buffers(self) -> tuple[FloatArray, FloatArray]:
         return self._lb, self._ub
 
-    def prepare(
-        self,
-        stage: int,
-        jac: FloatArray,
-        u: FloatArray,
-        s: FloatArray,
-        bounds: Bounds | None,
-        previous: FloatArray | None,
-    ) -> QPWorkspace | None:
+    def start(self, jac: FloatArray, u: FloatArray, s: FloatArray, bounds: Bounds | None) -> None:
+        self._inputs = QPInputs(jac, u, s, bounds, self.weights)
+
+    def prepare(self, stage: int, previous: FloatArray | None) -> QPWorkspace | None:
         if stage == 0:
-            self._inputs = QPInputs(jac, u, s, bounds, self.weights)
             problem = self.formulation.build(self._inputs)
         else:
             assert self._refine is not None

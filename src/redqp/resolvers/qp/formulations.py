@@ -28,7 +28,6 @@ import qpsolvers
 from redqp.errors import InputError
 from redqp.resolvers.qp.assembly import StructuredAssembler, problem_of
 from redqp.resolvers.qp.inputs import FloatArray, QPInputs, QPWeights, weight_matrix
-from redqp.resolvers.qp.limits import Bounds
 from redqp.resolvers.qp.plugins import CustomFormulation, Formulation, velocity_and_slack, velocity_only
 from redqp.resolvers.qp.workspace import QPWorkspace
 
@@ -62,25 +61,17 @@ class StrictAssembler(StructuredAssembler):
             np.matmul(self.W, s, out=out)
             np.negative(out, out=out)
 
-    def _strict(self, ws: QPWorkspace, jac: FloatArray, s: FloatArray, b: FloatArray, bounds: Bounds | None) -> None:
+    def _strict(self, ws: QPWorkspace, b: FloatArray) -> None:
+        """``J v = b`` and ``min ½ (v − s)ᵀ W (v − s)``."""
         assert ws.A is not None
         assert ws.b is not None
-        self._minus_w_s(s, ws.q)
-        ws.A[:] = jac
+        self._minus_w_s(self.s, ws.q)
+        ws.A[:] = self.jac
         ws.b[:] = b
-        self._box_and_rows(ws, bounds)
+        self._box_and_rows(ws)
 
-    def assemble(
-        self,
-        ws: QPWorkspace,
-        stage: int,
-        jac: FloatArray,
-        u: FloatArray,
-        s: FloatArray,
-        bounds: Bounds | None,
-        previous: FloatArray | None,
-    ) -> None:
-        self._strict(ws, jac, s, u, bounds)
+    def assemble(self, ws: QPWorkspace, stage: int, previous: FloatArray | None) -> None:
+        self._strict(ws, self.u)
 
 
 class SoftAssembler(StructuredAssembler):
@@ -99,16 +90,8 @@ class SoftAssembler(StructuredAssembler):
     def size(self, stage: int) -> tuple[int, int]:
         return self.n, 0
 
-    def assemble(
-        self,
-        ws: QPWorkspace,
-        stage: int,
-        jac: FloatArray,
-        u: FloatArray,
-        s: FloatArray,
-        bounds: Bounds | None,
-        previous: FloatArray | None,
-    ) -> None:
+    def assemble(self, ws: QPWorkspace, stage: int, previous: FloatArray | None) -> None:
+        jac = self.jac
         jt_wt = np.matmul(jac.T, self.Wt, out=self._jt_wt)
         P = np.matmul(jt_wt, jac, out=self._sym)
         P += self.Wr
@@ -116,10 +99,10 @@ class SoftAssembler(StructuredAssembler):
             P += self._mu_eye
         np.add(P, P.T, out=ws.P)
         ws.P *= 0.5
-        np.matmul(jt_wt, u, out=ws.q)
+        np.matmul(jt_wt, self.u, out=ws.q)
         np.negative(ws.q, out=ws.q)
-        ws.q -= np.matmul(self.Wr, s, out=self._wr_s)
-        self._box_and_rows(ws, bounds)
+        ws.q -= np.matmul(self.Wr, self.s, out=self._wr_s)
+        self._box_and_rows(ws)
 
 
 class SlackAssembler(StrictAssembler):
@@ -145,24 +128,15 @@ class SlackAssembler(StrictAssembler):
             assert ws.G is not None
             ws.G[:, n:] = 0.0
 
-    def assemble(
-        self,
-        ws: QPWorkspace,
-        stage: int,
-        jac: FloatArray,
-        u: FloatArray,
-        s: FloatArray,
-        bounds: Bounds | None,
-        previous: FloatArray | None,
-    ) -> None:
+    def assemble(self, ws: QPWorkspace, stage: int, previous: FloatArray | None) -> None:
         n = self.n
         assert ws.A is not None
         assert ws.b is not None
-        self._minus_w_s(s, ws.q[:n])
+        self._minus_w_s(self.s, ws.q[:n])
         ws.q[n:] = 0.0
-        ws.A[:, :n] = jac
-        ws.b[:] = u
-        self._box_and_rows(ws, bounds)
+        ws.A[:, :n] = self.jac
+        ws.b[:] = self.u
+        self._box_and_rows(ws)
 
     def extract(self, x: FloatArray) -> tuple[FloatArray, float]:
         """``v = x[:n]`` and ``‖w‖₂`` (as :func:`~.plugins.velocity_and_slack`)."""
@@ -190,33 +164,26 @@ class HierarchyAssembler(StrictAssembler):
         if stage == 1:
             super().fill_constants(ws, stage)
 
-    def assemble(
-        self,
-        ws: QPWorkspace,
-        stage: int,
-        jac: FloatArray,
-        u: FloatArray,
-        s: FloatArray,
-        bounds: Bounds | None,
-        previous: FloatArray | None,
-    ) -> None:
+    def assemble(self, ws: QPWorkspace, stage: int, previous: FloatArray | None) -> None:
         if stage == 1:
             assert previous is not None
-            self._strict(ws, jac, s, self.target(jac, u, bounds, previous), bounds)
+            self._strict(ws, self.target(previous))
             return
+        jac = self.jac
         jtj = np.matmul(jac.T, jac, out=self._jtj)
         jtj += self._eps_eye
         np.add(jtj, jtj.T, out=ws.P)  # JᵀJ is symmetric up to round-off: make it exactly so
         ws.P *= 0.5
-        np.matmul(jac.T, u, out=ws.q)
+        np.matmul(jac.T, self.u, out=ws.q)
         np.negative(ws.q, out=ws.q)
-        ws.q -= np.multiply(self.eps, s, out=self._eps_s)
-        self._box_and_rows(ws, bounds)
+        ws.q -= np.multiply(self.eps, self.s, out=self._eps_s)
+        self._box_and_rows(ws)
 
-    def target(self, jac: FloatArray, u: FloatArray, bounds: Bounds | None, v1: FloatArray) -> FloatArray:
-        """:func:`hierarchy_target` into a buffer of this assembler (``bounds=None``: unbounded)."""
+    def target(self, v1: FloatArray) -> FloatArray:
+        """:func:`hierarchy_target` of this step into a buffer of this assembler (no limits: unbounded)."""
+        bounds, u = self.bounds, self.u
         v_hat = v1 if bounds is None else np.clip(v1, bounds.lb, bounds.ub, out=self._v_hat)
-        achieved = np.matmul(jac, v_hat, out=self._target)
+        achieved = np.matmul(self.jac, v_hat, out=self._target)
         if np.max(np.abs(achieved - u), initial=0.0) <= self.weights.level1_snap:
             return u
         return achieved
@@ -301,7 +268,8 @@ def hierarchy_target(inputs: QPInputs, v1: FloatArray) -> FloatArray:
     ``ε`` bias of level 1 (with no active limit the hierarchy then equals ``qp``, i.e. eq. (10)).
     """
     assembler = HierarchyAssembler(inputs.n, inputs.m, inputs.weights)
-    return np.array(assembler.target(inputs.jacobian, inputs.u, inputs.bounds, v1), dtype=float)
+    assembler.start(inputs.jacobian, inputs.u, inputs.secondary, inputs.bounds)
+    return np.array(assembler.target(v1), dtype=float)
 
 
 def qp_hierarchy_level2(inputs: QPInputs, v1: FloatArray) -> qpsolvers.Problem:
@@ -332,13 +300,13 @@ def qp_hierarchy(inputs: QPInputs) -> tuple[qpsolvers.Problem, Callable[[FloatAr
 # -- the registry -------------------------------------------------------------------------------
 
 
-class BuiltinFormulation:
-    """A built-in formulation: its in-place assembler, and the :class:`~.plugins.Formulation` members.
+class BuiltinFormulation(CustomFormulation):
+    """A built-in formulation: a :class:`~.plugins.CustomFormulation` of its pure builder, with its assembler.
 
     Args:
         name: Method name.
-        assembler: The :class:`~.assembly.StructuredAssembler` class (single stage).
-        build: Its pure builder.
+        assembler: The :class:`~.assembly.StructuredAssembler` class.
+        build: Its pure builder (the first stage's).
         extract: Its extraction, as :func:`~.plugins.velocity_only`.
     """
 
@@ -349,20 +317,12 @@ class BuiltinFormulation:
         build: Callable[[QPInputs], qpsolvers.Problem],
         extract: Callable[[FloatArray, QPInputs], tuple[FloatArray, float]] = velocity_only,
     ) -> None:
-        self.name = name
+        super().__init__(name, build, extract)
         self._assembler = assembler
-        self._build = build
-        self._extract = extract
 
     def assembler(self, n: int, m: int, weights: QPWeights) -> StructuredAssembler:
         """A new in-place assembler for ``n`` joints, ``m`` task rows and ``weights``."""
         return self._assembler(n, m, weights)
-
-    def build(self, inputs: QPInputs) -> qpsolvers.Problem:
-        return self._build(inputs)
-
-    def extract(self, x: FloatArray, inputs: QPInputs) -> tuple[FloatArray, float]:
-        return self._extract(x, inputs)
 
     def __repr__(self) -> str:
         return f"BuiltinFormulation({self.name!r})"

@@ -121,19 +121,11 @@ class Limit(ABC):
     def evaluate(self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float) -> Bounds:
         """Bounds on ``v`` at the measured ``q`` [rad], ``q̇`` [rad/s], for control period ``dt`` [s]."""
 
-    def evaluate_into(
-        self,
-        robot: RobotModel,
-        q: FloatArray,
-        qd: FloatArray,
-        dt: float,
-        lb: FloatArray,
-        ub: FloatArray,
-        rows: list[tuple[FloatArray, FloatArray]] | None = None,
-    ) -> bool:
-        """:meth:`evaluate` written into ``lb``, ``ub`` (n,); ``False`` when it has rows ``G v ≤ h``.
+    def box_into(
+        self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float, lb: FloatArray, ub: FloatArray
+    ) -> tuple[FloatArray, FloatArray] | None:
+        """:meth:`evaluate` with its box written into ``lb``, ``ub`` (n,); returns its rows ``(G, h)`` or ``None``.
 
-        The box is always written; the rows ``(G, h)`` are appended to ``rows`` when it is given.
         Limits that compute their box in place override it (and derive :meth:`evaluate` from it).
 
         Raises:
@@ -148,13 +140,11 @@ class Limit(ABC):
         lb[:] = part.lb
         ub[:] = part.ub
         if part.G is None:
-            return True
+            return None
         G, h = part.G, part.h  # noqa: N806 - the QP's conventional name
         if h is None or G.ndim != 2 or G.shape[1] != n or np.shape(h) != (G.shape[0],):
             raise InputError(f"{self!r} returned inconsistent rows G, h")
-        if rows is not None:
-            rows.append((G, h))
-        return False
+        return G, h
 
 
 class PositionLimit(Limit):
@@ -184,19 +174,12 @@ class PositionLimit(Limit):
 
     def evaluate(self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float) -> Bounds:
         lb, ub = np.empty(robot.n), np.empty(robot.n)
-        self.evaluate_into(robot, q, qd, dt, lb, ub)
+        self.box_into(robot, q, qd, dt, lb, ub)
         return Bounds(lb, ub)
 
-    def evaluate_into(
-        self,
-        robot: RobotModel,
-        q: FloatArray,
-        qd: FloatArray,
-        dt: float,
-        lb: FloatArray,
-        ub: FloatArray,
-        rows: list[tuple[FloatArray, FloatArray]] | None = None,
-    ) -> bool:
+    def box_into(
+        self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float, lb: FloatArray, ub: FloatArray
+    ) -> None:
         """The box in place; a joint without range (continuous, ``±inf``) stays unbounded: no constraint."""
         rate = self.gain / (self.horizon if self.horizon is not None else dt)
         # inf − inf (an infinite q on a joint without range) is the one operation that warns
@@ -209,7 +192,7 @@ class PositionLimit(Limit):
                 np.subtract(robot.upper, q, out=ub)
         lb *= rate
         ub *= rate
-        return True
+        return None
 
     def _all_ranged(self, robot: RobotModel) -> bool:
         """Whether every joint of ``robot`` has a finite range (cached for the last robot seen)."""
@@ -341,6 +324,8 @@ class LimitSet:
 
     def __init__(self, limits: Iterable[Limit] = ()) -> None:
         self.limits: tuple[Limit, ...] = tuple(limits)
+        #: The rows ``(G, h)`` of each limit that had some, in order, at the last :meth:`evaluate_into`.
+        self.rows: list[tuple[FloatArray, FloatArray]] = []
         for limit in self.limits:
             if not isinstance(limit, Limit):
                 raise InputError(f"LimitSet entries must be Limit instances, got {type(limit).__name__}")
@@ -358,25 +343,17 @@ class LimitSet:
         shapes and a non-positive ``dt`` raise :class:`InputError`.
         """
         lb, ub = np.empty(robot.n), np.empty(robot.n)
-        rows: list[tuple[FloatArray, FloatArray]] = []
-        if self.evaluate_into(robot, q, qd, dt, lb, ub, rows):
+        if self.evaluate_into(robot, q, qd, dt, lb, ub):
             return Bounds(lb, ub)
+        rows = self.rows
         return Bounds(lb, ub, np.vstack([g for g, _ in rows]), np.concatenate([h for _, h in rows]))
 
     def evaluate_into(
-        self,
-        robot: RobotModel,
-        q: FloatArray,
-        qd: FloatArray,
-        dt: float,
-        lb: FloatArray,
-        ub: FloatArray,
-        rows: list[tuple[FloatArray, FloatArray]] | None = None,
+        self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float, lb: FloatArray, ub: FloatArray
     ) -> bool:
-        """The intersection written into ``lb``, ``ub`` (n,), without allocating in the usual case.
+        """The intersection's box written into ``lb``, ``ub`` (n,), without allocating in the usual case.
 
-        The box is always written; each limit's rows ``(G, h)`` are appended to ``rows`` when it
-        is given, in the limits' order. Returns ``True`` when no limit has rows.
+        Returns ``True`` when no limit has rows ``G v ≤ h``; otherwise they are in :attr:`rows`.
 
         Raises:
             InputError: Wrong shapes of ``q``, ``q̇`` or of a limit's bounds or rows, or a
@@ -388,12 +365,16 @@ class LimitSet:
         if not limits:
             lb[:] = -np.inf
             ub[:] = np.inf
+            self.rows.clear()
             return True
-        box_only = True
+        rows = self.rows
+        rows.clear()
         first = True
         for limit in limits:
             lo, hi = (lb, ub) if first else (np.empty(n), np.empty(n))
-            box_only &= limit.evaluate_into(robot, q, qd, dt, lo, hi, rows)
+            part = limit.box_into(robot, q, qd, dt, lo, hi)
+            if part is not None:
+                rows.append(part)
             if not limit.never_empty:
                 empty = lo > hi
                 if empty.any():
@@ -412,7 +393,7 @@ class LimitSet:
                 new_ub = np.where(conflict, pinned, new_ub)
             lb[:] = new_lb
             ub[:] = new_ub
-        return box_only
+        return not rows
 
     def __repr__(self) -> str:
         return f"LimitSet([{', '.join(repr(limit) for limit in self.limits)}])"

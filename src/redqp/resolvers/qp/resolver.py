@@ -191,7 +191,6 @@ class QPResolver(Resolver):
         self.on_stage: Callable[[str], object] | None = None
         self._previous: dict[int, FloatArray] = {}
         self._bound: tuple[Formulation, QPWeights, Assembler, tuple[FloatArray, FloatArray]] | None = None
-        self._rows: list[tuple[FloatArray, FloatArray]] = []
 
     def reset(self) -> None:
         """Forget the warm-start solutions and the last error."""
@@ -233,11 +232,10 @@ class QPResolver(Resolver):
         bounds: Bounds | None = None
         if self.limits.limits:
             lb, ub = buffers
-            rows = self._rows
-            rows.clear()
-            if self.limits.evaluate_into(robot, state.q, qd, self.dt, lb, ub, rows):
+            if self.limits.evaluate_into(robot, state.q, qd, self.dt, lb, ub):
                 bounds = Bounds(lb, ub)
             else:
+                rows = self.limits.rows
                 bounds = Bounds(lb, ub, np.vstack([g for g, _ in rows]), np.concatenate([h for _, h in rows]))
         if mark is not None:
             mark("limits")
@@ -247,6 +245,7 @@ class QPResolver(Resolver):
         if jac.shape != (m, n) or u.shape != (m,) or s.shape != (n,):
             QPInputs(jac, u, s, bounds, self.weights)  # raises the InputError naming the shapes
             raise InputError(f"the step's jacobian {jac.shape} does not fit the robot's ({m}, {n})")
+        assembler.start(jac, u, s, bounds)
         if mark is not None:
             mark("task and secondary")
         x: FloatArray | None = None
@@ -255,7 +254,7 @@ class QPResolver(Resolver):
         status = "ok"
         stage = 0
         while stage < assembler.stages:
-            x_next, reason = self._stage(assembler, stage, jac, u, s, bounds, x, mark)
+            x_next, reason = self._stage(assembler, stage, x, mark)
             if x_next is not None:
                 try:
                     v, slack = assembler.extract(x_next)
@@ -281,15 +280,7 @@ class QPResolver(Resolver):
         return OuterStep(v=v, status=status, solve_time=time.perf_counter() - t0, slack=slack)
 
     def _stage(
-        self,
-        assembler: Assembler,
-        stage: int,
-        jac: FloatArray,
-        u: FloatArray,
-        s: FloatArray,
-        bounds: Bounds | None,
-        previous: FloatArray | None,
-        mark: Callable[[str], object] | None,
+        self, assembler: Assembler, stage: int, previous: FloatArray | None, mark: Callable[[str], object] | None
     ) -> tuple[FloatArray | None, str]:
         """Assemble, validate, solve and check one stage: ``(x, "")`` or ``(None, reason)``.
 
@@ -297,7 +288,7 @@ class QPResolver(Resolver):
         on success (the caller drops it on failure).
         """
         try:
-            ws = assembler.prepare(stage, jac, u, s, bounds, previous)
+            ws = assembler.prepare(stage, previous)
         except SolverError as exc:  # a built problem failing validation
             self.last_error = str(exc)
             return None, "invalid_problem"
