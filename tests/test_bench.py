@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 import qpsolvers
 
+from qp_helpers import AsProblems, Rows
 from redqp.cli import main
 from redqp.costs.custom import CustomCost
 from redqp.resolvers.qp import (
@@ -19,14 +20,12 @@ from redqp.resolvers.qp import (
     AccelerationLimit,
     Bounds,
     CustomFormulation,
-    Limit,
     LimitSet,
     PositionLimit,
     QPInputs,
     QPResolver,
     QpsolversSolver,
     QPWeights,
-    VelocityDamper,
     VelocityLimit,
     primal_residuals,
     qp,
@@ -59,16 +58,6 @@ PERSISTENT = [b for b in ("daqp", "osqp", "proxqp") if b in qpsolvers.available_
 
 def _ref(state: KinematicState, u: np.ndarray) -> TrajectorySample:
     return TrajectorySample(0.0, state.x.copy(), np.asarray(u, dtype=float))
-
-
-class Rows(Limit):
-    """A box and one inequality row ``Σ v ≤ h``, for the in-place assembly of rows."""
-
-    def __init__(self, n: int, h: float = 0.3) -> None:
-        self.n, self.h = n, h
-
-    def evaluate(self, robot, q, qd, dt):
-        return Bounds(np.full(self.n, -1.0), np.full(self.n, 1.0), np.ones((1, self.n)), np.array([self.h]))
 
 
 # -- the benchmark's command line -------------------------------------------------------------------
@@ -252,21 +241,6 @@ def test_workspace_checks_agree_with_the_general_ones():
 # -- persistent backend workspaces = fresh solves ---------------------------------------------------
 
 
-class AsProblems:
-    """A built-in formulation seen only through its Problem builders (``build``, ``refine``, ``extract``)."""
-
-    def __init__(self, formulation):
-        self.name, self._f = formulation.name, formulation
-        if hasattr(formulation, "refine"):
-            self.refine = formulation.refine
-
-    def build(self, inputs):
-        return self._f.build(inputs)
-
-    def extract(self, x, inputs):
-        return self._f.extract(x, inputs)
-
-
 def _persistent_against_fresh(name, formulation, backend, steps=40):
     """The largest |v_persistent − v_fresh|, |v_persistent − v_daqp| and the solved steps with a bound active.
 
@@ -364,30 +338,6 @@ def test_rows_and_pinned_joints_take_the_documented_paths():
 
 
 # -- the other fast paths ---------------------------------------------------------------------------
-
-
-def test_limit_set_evaluate_into_equals_evaluate():
-    """In-place intersection: the same bounds as evaluate(), conflicts and empty intervals included."""
-    robot = paper_arm()
-    rng = np.random.default_rng(43)
-    sets = [
-        [PositionLimit()],
-        [PositionLimit(), VelocityDamper(), VelocityLimit(2.0), AccelerationLimit(100.0)],
-        [AccelerationLimit(1.0), PositionLimit(gain=1.0, horizon=0.1), VelocityDamper(influence=0.2, safety=0.1)],
-    ]
-    for limits in sets:
-        for order in (limits, limits[::-1]):
-            ls = LimitSet(order)
-            for _ in range(100):
-                q = rng.uniform(robot.lower - 0.3, robot.upper + 0.3)
-                qd = rng.normal(scale=2.0, size=3)
-                expected = ls.evaluate(robot, q, qd, 1e-3)
-                lb, ub = np.empty(3), np.empty(3)
-                assert ls.evaluate_into(robot, q, qd, 1e-3, lb, ub)
-                np.testing.assert_array_equal(lb, expected.lb)
-                np.testing.assert_array_equal(ub, expected.ub)
-    lb, ub = np.empty(3), np.empty(3)
-    assert not LimitSet([Rows(3)]).evaluate_into(robot, np.zeros(3), np.zeros(3), 1e-3, lb, ub)
 
 
 ARMATURE_XML = """

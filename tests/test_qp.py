@@ -19,6 +19,7 @@ import pytest
 import qpsolvers
 from scipy.optimize import lsq_linear
 
+from qp_helpers import FixedBox, small_problem
 from redqp.costs.custom import CustomCost
 from redqp.errors import InputError, SolverError
 from redqp.resolvers.pseudoinverse import PseudoinverseResolver, right_pseudoinverse
@@ -28,7 +29,6 @@ from redqp.resolvers.qp import (
     Bounds,
     CallableSolver,
     CustomFormulation,
-    Limit,
     LimitSet,
     PositionLimit,
     QPInputs,
@@ -156,16 +156,6 @@ def ref_for(state: KinematicState, u: np.ndarray) -> TrajectorySample:
 def constant_cost(s: np.ndarray) -> CustomCost:
     """A cost whose gradient is ``s`` everywhere (so ``α = 1`` gives the secondary velocity ``s``)."""
     return CustomCost(lambda q: float(s @ q), lambda q: s.copy(), name="linear")
-
-
-class FixedBox(Limit):
-    """A limit returning a given box, for tests."""
-
-    def __init__(self, lb: np.ndarray, ub: np.ndarray) -> None:
-        self.lb, self.ub = np.asarray(lb, float), np.asarray(ub, float)
-
-    def evaluate(self, robot, q, qd, dt):
-        return Bounds(self.lb.copy(), self.ub.copy())
 
 
 # -- qp = eq. (10) when nothing binds ----------------------------------------------------------
@@ -487,73 +477,7 @@ def test_alternative_solver_failures_go_to_fallback():
             assert res.last_error == "backend exploded"
 
 
-# -- validation and the fallback ---------------------------------------------------------------
-
-
-def _small_problem(**changes):
-    fields = {
-        "P": np.eye(3),
-        "q": np.zeros(3),
-        "G": None,
-        "h": None,
-        "A": np.ones((1, 3)),
-        "b": np.ones(1),
-        "lb": -np.ones(3),
-        "ub": np.ones(3),
-    }
-    fields.update(changes)
-    return qpsolvers.Problem(**fields)
-
-
-def test_validate_problem_messages():
-    """Non-finite data, wrong shapes, lb > ub, asymmetric P: SolverError naming the field."""
-    validate_problem(_small_problem())
-    cases = [
-        (_small_problem(q=np.array([0.0, np.nan, 0.0])), "QP field 'q' has invalid (NaN or infinite) entries at [1]"),
-        (
-            _small_problem(P=np.diag([1.0, np.inf, 1.0])),
-            "QP field 'P' has invalid (NaN or infinite) entries at [(1, 1)]",
-        ),
-        (_small_problem(A=np.ones((1, 4))), "QP field 'A' has shape (1, 4), expected (1, 3) to match 'b', 'q'"),
-        (_small_problem(P=np.eye(2)), "QP field 'P' has shape (2, 2), expected (3, 3) to match 'q'"),
-        (_small_problem(lb=-np.ones(2)), "QP field 'lb' has shape (2,), expected (3,)"),
-        (
-            _small_problem(lb=np.array([0.0, 1.0, 0.0]), ub=np.array([1.0, 0.0, 1.0])),
-            "QP bounds are inconsistent: lb > ub at indices [1] (lb = [1.0], ub = [0.0])",
-        ),
-        (
-            _small_problem(ub=np.array([1.0, -np.inf, 1.0])),
-            "QP field 'ub' has invalid (NaN or infinite) entries at [1] (only inf is allowed besides finite values)",
-        ),
-        (_small_problem(G=np.ones((1, 3))), "QP field 'G' is given without 'h'"),
-        (_small_problem(P=np.array([[1.0, 0.5, 0], [0, 1, 0], [0, 0, 1]])), "QP field 'P' is not symmetric"),
-    ]
-    for problem, message in cases:
-        with pytest.raises(SolverError) as info:
-            validate_problem(problem)
-        assert str(info.value).startswith(message), str(info.value)
-    # infinities that mean "no bound" are fine
-    validate_problem(_small_problem(lb=np.full(3, -np.inf), ub=np.full(3, np.inf)))
-
-
-def test_check_solution_messages():
-    """check_solution rejects missing, misshaped, non-finite and infeasible answers with exact messages."""
-    p = _small_problem()
-    check_solution(p, np.array([1 / 3, 1 / 3, 1 / 3]))
-    cases = [
-        (None, "the solver returned no solution"),
-        (np.zeros(2), "the solution has shape (2,), expected (3,)"),
-        (np.array([np.nan, 0.0, 1.0]), "the solution is not finite at indices [0]"),
-        (np.zeros(3), "the solution violates the equality constraints: max |A x − b| = 1.000e+00 > tolerance 1.0e-06"),
-        (
-            np.array([2.0, -0.5, -0.5]),
-            "the solution violates the bounds: max(lb − x, x − ub) = 1.000e+00 > tolerance 1.0e-06",
-        ),
-    ]
-    for x, message in cases:
-        with pytest.raises(SolverError) as info:
-            check_solution(p, x)
-        assert str(info.value) == message
+# -- bad names and the fallback ---------------------------------------------------------------
 
 
 def test_unknown_backend_and_formulation_messages():
@@ -609,104 +533,6 @@ def test_non_finite_state_goes_to_fallback_never_nan():
         state.jacobian, np.ones(2), np.zeros(3), Bounds(np.array([0.5, 1.0, -1.0]), np.array([1.0, 0.0, 1.0]))
     )
     np.testing.assert_array_equal(fallback_velocity(inputs, 0.05), [0.5, 0.0, 0.0])
-
-
-# -- the limits --------------------------------------------------------------------------------
-
-
-def test_position_limit_keeps_the_euler_step_inside():
-    """(γ/T)(q_min − q) ≤ v ≤ (γ/T)(q_max − q): q + v·dt stays in range, and returns from outside."""
-    rob = robot("arm7")
-    rng = np.random.default_rng(16)
-    dt = 1e-3
-    limit = PositionLimit(gain=0.9)
-    for _ in range(200):
-        q = rng.uniform(rob.lower, rob.upper)
-        b = limit.evaluate(rob, q, np.zeros(7), dt)
-        np.testing.assert_allclose(b.lb, 0.9 / dt * (rob.lower - q))
-        np.testing.assert_allclose(b.ub, 0.9 / dt * (rob.upper - q))
-        v = rng.uniform(b.lb, b.ub)
-        assert rob.within_limits(q + v * dt)
-    q_out = rob.upper + 0.1
-    b = PositionLimit(gain=1.0, horizon=0.01).evaluate(rob, q_out, np.zeros(7), dt)
-    assert np.all(b.ub < 0)
-    assert np.all(b.lb <= b.ub)
-    np.testing.assert_allclose(q_out + b.ub * 0.01, rob.upper)
-
-
-def test_velocity_damper_formula():
-    """Inside the influence distance the approach speed is ξ(d − d_s)/(d_i − d_s); unbounded far away."""
-    rob = robot("paper_arm")
-    damper = VelocityDamper(influence=0.2, safety=0.05, gain=0.8)
-    q = np.array([rob.lower[0] + 0.1, 0.0, rob.upper[2] - 0.02])
-    b = damper.evaluate(rob, q, np.zeros(3), 1e-3)
-    np.testing.assert_allclose(b.lb[0], -0.8 * (0.1 - 0.05) / 0.15)
-    np.testing.assert_allclose(b.ub[2], 0.8 * (0.02 - 0.05) / 0.15)  # inside d_s: pushed back
-    assert b.ub[2] < 0
-    assert np.isinf(b.ub[0])
-    assert np.isinf(b.lb[1])
-    assert np.isinf(b.ub[1])
-    assert np.isinf(b.lb[2])
-
-
-def test_velocity_and_acceleration_limits():
-    """|v| ≤ v_max; q̇ − a_max T ≤ v ≤ q̇ + a_max T relative to the measured q̇."""
-    rob = robot("paper_arm")
-    qd = np.array([0.3, -0.2, 1.0])
-    b = VelocityLimit([1.0, 2.0, 3.0]).evaluate(rob, np.zeros(3), qd, 1e-3)
-    np.testing.assert_array_equal(b.ub, [1.0, 2.0, 3.0])
-    np.testing.assert_array_equal(b.lb, [-1.0, -2.0, -3.0])
-    b = AccelerationLimit(50.0).evaluate(rob, np.zeros(3), qd, 2e-3)
-    np.testing.assert_allclose(b.lb, qd - 0.1)
-    np.testing.assert_allclose(b.ub, qd + 0.1)
-    b = AccelerationLimit([10.0, 20.0, 30.0], period=0.01).evaluate(rob, np.zeros(3), qd, 1e-3)
-    np.testing.assert_allclose(b.ub - qd, [0.1, 0.2, 0.3])
-    with pytest.raises(InputError, match="VelocityLimit vmax has 2 entries but the robot has 3 joints"):
-        VelocityLimit([1.0, 2.0]).evaluate(rob, np.zeros(3), qd, 1e-3)
-
-
-def test_limit_set_intersects_and_resolves_conflicts_by_order():
-    """Boxes intersect elementwise; on conflict the earlier limit wins; lb ≤ ub always."""
-    rob = robot("paper_arm")
-    rng = np.random.default_rng(17)
-    dt = 1e-3
-    for _ in range(300):
-        q = rng.uniform(rob.lower - 0.3, rob.upper + 0.3)  # also outside the ranges
-        qd = rng.normal(scale=2.0, size=3)
-        limits = [PositionLimit(), VelocityDamper(), VelocityLimit(2.0), AccelerationLimit(100.0)]
-        for order in (limits, limits[::-1]):
-            b = LimitSet(order).evaluate(rob, q, qd, dt)
-            assert np.all(b.lb <= b.ub)
-    # outside the upper limit of joint 0 while moving up: position and acceleration conflict
-    q = rob.upper + np.array([0.05, -1.0, -1.0])
-    qd = np.array([1.0, 0.0, 0.0])
-    pos, acc = PositionLimit(gain=1.0, horizon=0.1), AccelerationLimit(1.0)
-    first_pos = LimitSet([pos, acc]).evaluate(rob, q, qd, dt)
-    first_acc = LimitSet([acc, pos]).evaluate(rob, q, qd, dt)
-    assert first_pos.lb[0] == first_pos.ub[0] == pytest.approx(-0.5)  # position bound kept exactly
-    assert first_acc.lb[0] == first_acc.ub[0] == pytest.approx(1.0 - 1e-3)  # acceleration bound kept
-    # a limit whose own interval is empty contributes its midpoint
-    b = LimitSet([FixedBox([1.0, 0.0, 0.0], [0.0, 1.0, 1.0])]).evaluate(rob, q, qd, dt)
-    np.testing.assert_array_equal(b.lb, [0.5, 0.0, 0.0])
-    np.testing.assert_array_equal(b.ub, [0.5, 1.0, 1.0])
-
-
-def test_limit_constructor_validation_messages():
-    """Non-positive or non-finite parameters raise InputError with a clear message."""
-    cases = [
-        (lambda: PositionLimit(gain=0.0), "PositionLimit gain must be finite and > 0, got 0.0"),
-        (lambda: PositionLimit(gain=1.5), "PositionLimit gain must be in (0, 1], got 1.5"),
-        (lambda: PositionLimit(horizon=-1.0), "PositionLimit horizon must be finite and > 0, got -1.0"),
-        (lambda: VelocityDamper(influence=0.1, safety=0.2), "VelocityDamper safety distance (0.2) must be smaller"),
-        (lambda: VelocityDamper(gain=np.nan), "VelocityDamper gain must be finite and > 0, got nan"),
-        (lambda: VelocityLimit([1.0, -1.0]), "VelocityLimit vmax must be finite and > 0, got [1.0, -1.0]"),
-        (lambda: AccelerationLimit(np.inf), "AccelerationLimit amax must be finite and > 0, got inf"),
-        (lambda: LimitSet([object()]), "LimitSet entries must be Limit instances, got object"),
-    ]
-    for build, message in cases:
-        with pytest.raises(InputError) as info:
-            build()
-        assert str(info.value).startswith(message), str(info.value)
 
 
 @pytest.mark.parametrize("formulation", ["qp_soft", "qp_slack", "qp_hierarchy"])
@@ -770,9 +596,9 @@ def test_pinned_joints_are_substituted_out(backend):
         np.testing.assert_allclose(x, ref, atol=10 * tol)
     # everything pinned: no solve; a violated equality on pinned variables only: no solution
     solver = QpsolversSolver(backend)
-    p_all = _small_problem(A=None, b=None, lb=np.full(3, 0.2), ub=np.full(3, 0.2))
+    p_all = small_problem(A=None, b=None, lb=np.full(3, 0.2), ub=np.full(3, 0.2))
     np.testing.assert_array_equal(solver.solve(p_all, None), np.full(3, 0.2))
-    assert solver.solve(_small_problem(lb=np.full(3, 0.2), ub=np.full(3, 0.2)), None) is None  # 0.6 ≠ 1
+    assert solver.solve(small_problem(lb=np.full(3, 0.2), ub=np.full(3, 0.2)), None) is None  # 0.6 ≠ 1
 
 
 def test_a_user_solver_that_raises_takes_the_fallback():

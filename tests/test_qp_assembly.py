@@ -10,6 +10,7 @@ import pytest
 import qpsolvers
 import scipy.sparse as spa
 
+from qp_helpers import AsProblems
 from redqp.costs.custom import CustomCost
 from redqp.resolvers.qp import (
     FORMULATIONS,
@@ -19,16 +20,14 @@ from redqp.resolvers.qp import (
     QPInputs,
     QPResolver,
     QpsolversSolver,
-    VelocityDamper,
     VelocityLimit,
     qp,
     qp_hierarchy_level1,
 )
-from redqp.resolvers.qp.assembly import ProblemAssembler, bind
+from redqp.resolvers.qp.assembly import ProblemAssembler
 from redqp.robots.arm7 import arm7
 from redqp.robots.model import RobotModel
 from redqp.robots.paper_arm import paper_arm
-from redqp.robots.taskspace import PlanarPosition
 from redqp.trajectories.base import TrajectorySample
 
 BACKEND = "daqp" if "daqp" in qpsolvers.available_solvers else qpsolvers.available_solvers[0]
@@ -55,21 +54,6 @@ def _sparse_lower_only(inputs: QPInputs) -> qpsolvers.Problem:
     G = np.vstack([p.G, np.eye(n)]) if p.G is not None else np.eye(n)  # noqa: N806
     h = np.concatenate([p.h, p.ub]) if p.h is not None else p.ub
     return qpsolvers.Problem(spa.csc_matrix(p.P), p.q, G, h, spa.csc_matrix(p.A), p.b, p.lb, None)
-
-
-class AsProblems:
-    """A built-in formulation seen only through its Problem builders (``build``, ``refine``, ``extract``)."""
-
-    def __init__(self, formulation):
-        self.name, self._f = f"user_{formulation.name}", formulation
-        if hasattr(formulation, "refine"):
-            self.refine = formulation.refine
-
-    def build(self, inputs):
-        return self._f.build(inputs)
-
-    def extract(self, x, inputs):
-        return self._f.extract(x, inputs)
 
 
 def _resolver(robot, formulation, **kwargs) -> QPResolver:
@@ -177,58 +161,3 @@ def test_the_stage_hook_reports_each_part_of_the_step_in_order():
     res.on_stage = names.append
     assert res.resolve(state, ref, np.zeros(3)).status == "fallback:no_solution"
     assert names == ["limits", "task and secondary", "assembly", "validation", "solve"]  # no result
-
-
-# -- continuous joints ------------------------------------------------------------------------------
-
-CONTINUOUS_XML = """
-<mujoco>
-  <worldbody>
-    <body name="a"><joint name="j1" type="hinge" axis="0 0 1"/>
-      <geom type="capsule" fromto="0 0 0 .3 0 0" size=".02" mass="1"/>
-      <body name="b" pos=".3 0 0"><joint name="j2" type="hinge" axis="0 0 1" range="-90 90" limited="true"/>
-        <geom type="capsule" fromto="0 0 0 .25 0 0" size=".02" mass=".7"/>
-        <body name="c" pos=".25 0 0"><joint name="j3" type="hinge" axis="0 0 1"/>
-          <geom type="capsule" fromto="0 0 0 .2 0 0" size=".02" mass=".4"/><site name="ee" pos=".2 0 0"/>
-        </body>
-      </body>
-    </body>
-  </worldbody>
-</mujoco>
-"""
-
-
-def test_continuous_joints_get_no_position_constraint():
-    """Joints without a range (lower = −inf, upper = +inf): unbounded velocity, no row, no box when all are."""
-    robot = RobotModel.from_xml(CONTINUOUS_XML, "ee", PlanarPosition())
-    assert np.isinf(robot.lower[[0, 2]]).all()
-    assert np.isinf(robot.upper[[0, 2]]).all()
-    q = np.array([3.0, 0.5, -7.0])  # far beyond any ±π
-    for limits in (LimitSet([PositionLimit()]), LimitSet([PositionLimit(), VelocityDamper()])):
-        b = limits.evaluate(robot, q, np.zeros(3), 1e-3)
-        assert b.G is None
-        np.testing.assert_array_equal(b.lb[[0, 2]], -np.inf)
-        np.testing.assert_array_equal(b.ub[[0, 2]], np.inf)
-        assert np.isfinite(b.lb[1])
-        assert np.isfinite(b.ub[1])
-    seen = []
-
-    def recording(problem, initvals):
-        seen.append(problem)
-        return qpsolvers.solve_problem(problem, BACKEND).x
-
-    res = QPResolver(robot, "qp", limits=PositionLimit(), solver=recording)
-    state = robot.kinematics(q)
-    assert res.resolve(state, _ref(state, [0.05, 0.02]), np.zeros(3)).status == "ok"
-    assert seen[-1].G is None
-    np.testing.assert_array_equal(seen[-1].lb[[0, 2]], -np.inf)
-    # with every joint continuous, the position limit leaves no constraint at all but the task
-    free = RobotModel.from_xml(CONTINUOUS_XML.replace(' range="-90 90" limited="true"', ""), "ee", PlanarPosition())
-    assembler = bind(FORMULATIONS["qp"], 3, 2, res.weights)
-    bounds = LimitSet([PositionLimit()]).evaluate(free, q, np.zeros(3), 1e-3)
-    assembler.start(free.kinematics(q).jacobian, np.zeros(2), np.zeros(3), bounds)
-    ws = assembler.prepare(0, None)
-    assert ws is not None
-    assert not ws.box
-    assert ws.n_in == 0
-    assert ws.C.shape == (2, 3)  # the two task rows only
