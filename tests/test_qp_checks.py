@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import qpsolvers
 
 from qp_helpers import small_problem
 from redqp.errors import SolverError
-from redqp.resolvers.qp import check_solution, validate_problem
+from redqp.resolvers.qp import CustomFormulation, QPResolver, check_solution, primal_residuals, validate_problem
+from redqp.robots.paper_arm import paper_arm
+from redqp.trajectories.base import TrajectorySample
 
 
 def test_validate_problem_messages():
@@ -59,3 +62,38 @@ def test_check_solution_messages():
         with pytest.raises(SolverError) as info:
             check_solution(p, x)
         assert str(info.value) == message
+
+
+def test_primal_residuals_are_the_violations_by_kind():
+    """The violations by kind: max |A x − b|, max(G x − h, 0), max(lb − x, x − ub, 0), on random points."""
+    rng = np.random.default_rng(60)
+    for _ in range(50):
+        G, A = rng.normal(size=(2, 4)), rng.normal(size=(1, 4))  # noqa: N806
+        h, b, lb, ub = rng.normal(size=2), rng.normal(size=1), -rng.uniform(0, 1, 4), rng.uniform(0, 1, 4)
+        lb[0] = -np.inf
+        x = rng.normal(size=4)
+        res = primal_residuals(qpsolvers.Problem(np.eye(4), np.zeros(4), G, h, A, b, lb, ub), x)
+        assert res.equality == pytest.approx(np.abs(A @ x - b).max(), abs=1e-15)
+        assert res.inequality == pytest.approx(max(0.0, (G @ x - h).max()), abs=1e-15)
+        assert res.bounds == pytest.approx(max(0.0, (lb - x).max(), (x - ub).max()), abs=1e-15)
+    assert primal_residuals(qpsolvers.Problem(np.eye(2), np.zeros(2)), np.ones(2)).worst == 0.0
+
+
+def test_a_user_problem_with_bad_values_takes_the_fallback_with_the_field_named():
+    """A builder returning NaN in q or an asymmetric P: fallback:invalid_problem, validate_problem's message."""
+    robot = paper_arm()
+    state = robot.kinematics(np.radians([300.0, 40.0, 60.0]))
+    ref = TrajectorySample(0.0, state.x.copy(), np.array([0.1, 0.0]))
+    cases = {
+        "QP field 'q' has invalid (NaN or infinite) entries at [1]": lambda i: qpsolvers.Problem(
+            np.eye(3), np.array([0.0, np.nan, 0.0]), None, None, i.jacobian, i.u
+        ),
+        "QP field 'P' is not symmetric": lambda i: qpsolvers.Problem(
+            np.eye(3) + np.triu(np.ones((3, 3)), 1), np.zeros(3), None, None, i.jacobian, i.u
+        ),
+    }
+    for message, build in cases.items():
+        res = QPResolver(robot, CustomFormulation("bad", build), solver="daqp")
+        step = res.resolve(state, ref, np.zeros(3))
+        assert step.status == "fallback:invalid_problem"
+        assert res.last_error.startswith(message), res.last_error

@@ -11,7 +11,7 @@
 - :mod:`.resolver` runs them as :class:`QPResolver`, with a documented fallback.
 """
 
-from redqp.resolvers.qp.assembly import InPlaceFormulation
+from redqp.resolvers.qp.assembly import InPlaceFormulation, StructuredAssembler
 from redqp.resolvers.qp.checks import PrimalResiduals, check_solution, primal_residuals, validate_problem
 from redqp.resolvers.qp.formulations import (
     FORMULATIONS,
@@ -58,6 +58,7 @@ from redqp.resolvers.qp.solvers import (
     default_backend,
     eliminate_fixed_variables,
 )
+from redqp.resolvers.qp.workspace import QPWorkspace
 
 __all__ = [
     "BACKEND_PREFERENCE",
@@ -81,9 +82,11 @@ __all__ = [
     "QPResolver",
     "QPSolver",
     "QPWeights",
+    "QPWorkspace",
     "QpsolversSolver",
     "ReducedProblem",
     "StagedFormulation",
+    "StructuredAssembler",
     "VelocityDamper",
     "VelocityLimit",
     "as_formulation",

@@ -9,8 +9,8 @@ and for ``(v, slack)`` from a stage's solution (:meth:`Assembler.extract`). Two 
   formulations of :mod:`.formulations`, and any formulation with an ``assembler`` method,
   :class:`InPlaceFormulation`);
 - a :class:`ProblemAssembler` wraps a formulation that builds a :class:`qpsolvers.Problem`
-  (``build(inputs)``, :class:`~.formulations.Formulation`): the problem is checked
-  (:func:`~.checks.validate_problem`) and copied into a workspace of its structure.
+  (``build(inputs)``, :class:`~.plugins.Formulation`): its shapes are checked
+  (:func:`~.checks.check_structure`) and it is copied into a workspace of its structure.
 
 Either way the resolver then validates, solves and checks the workspace the same way.
 """
@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 
 from redqp.errors import SolverError
 from redqp.numerics import all_finite
-from redqp.resolvers.qp.checks import validate_problem
+from redqp.resolvers.qp.checks import check_structure, validate_problem
 from redqp.resolvers.qp.inputs import QPInputs, QPWeights
 from redqp.resolvers.qp.limits import Bounds
 from redqp.resolvers.qp.workspace import QPWorkspace
@@ -191,11 +191,12 @@ class InPlaceFormulation(Protocol):
 class ProblemAssembler(Assembler):
     """A formulation given as ``build(inputs) -> Problem`` (and ``refine`` for later stages).
 
-    Each stage's problem is validated (:func:`~.checks.validate_problem`) and copied into a
-    workspace of its structure (sparse matrices densified), kept per stage and structure so that
-    persistent backends and warm starts work as for the built-in formulations. A solver then
-    receives the workspace's problem: dense arrays, and a box ``(lb, ub)`` with infinite entries
-    when the builder gave only one side.
+    Each stage's problem has its shapes checked (:func:`~.checks.check_structure`) and is copied
+    into a workspace of its structure (sparse matrices densified; an asymmetric ``P`` goes through
+    :func:`~.checks.validate_problem`; the other values are checked like any workspace's), kept
+    per stage and structure so that persistent backends and warm starts work as for the built-in
+    formulations. A solver then receives the workspace's problem: dense arrays, and a box
+    ``(lb, ub)`` with infinite entries when the builder gave only one side.
 
     Args:
         formulation: The formulation (:class:`~.formulations.Formulation`, possibly staged).
@@ -225,12 +226,14 @@ class ProblemAssembler(Assembler):
             problem = self._refine(self._inputs, previous, stage - 1)
             if problem is None:
                 return None
-        validate_problem(problem)
+        check_structure(problem)
         key = (stage, QPWorkspace.structure(problem))
         ws = self._workspaces.get(key)
         if ws is None:
             ws = self._workspaces[key] = QPWorkspace(*key[1])
         ws.load(problem)
+        if not np.array_equal(ws.P, ws.P.T):  # the values are checked with the workspace; symmetry here
+            validate_problem(problem)
         return ws
 
     def extract(self, x: FloatArray) -> tuple[FloatArray, float]:

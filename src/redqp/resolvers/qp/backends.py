@@ -46,7 +46,7 @@ FloatArray = NDArray[np.float64]
 
 
 class UnsupportedSettingsError(Exception):
-    """The settings cannot be mapped onto the persistent workspace (use the general path)."""
+    """The settings cannot be mapped onto the persistent workspace (solve through qpsolvers instead)."""
 
 
 class DaqpWorkspace:

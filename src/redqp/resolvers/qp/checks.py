@@ -23,6 +23,7 @@ import scipy.sparse as spa
 from numpy.typing import NDArray
 
 from redqp.errors import SolverError
+from redqp.resolvers.qp.workspace import QPWorkspace
 
 FloatArray = NDArray[np.float64]
 
@@ -62,12 +63,11 @@ def _check_finite(name: str, value: Any, allow: float | None = None) -> None:
     raise SolverError(f"QP field {name!r} has invalid (NaN or infinite) entries at {where}{extra}")
 
 
-def validate_problem(problem: qpsolvers.Problem) -> None:
-    """Check a problem before it reaches a backend.
+def check_structure(problem: qpsolvers.Problem) -> None:
+    """Check the shapes of a problem: what a :class:`~.workspace.QPWorkspace` of its structure needs.
 
-    Checks: ``P`` square (nx, nx) with ``nx = len(q)`` and symmetric; ``G``/``h`` and ``A``/``b``
-    given in pairs with matching row counts and ``nx`` columns; ``lb``, ``ub`` of shape (nx,);
-    every entry finite except ``+inf`` in ``h`` and ``ub`` and ``-inf`` in ``lb``; ``lb ≤ ub``.
+    ``P`` square (nx, nx) with ``nx = len(q)``; ``G``/``h`` and ``A``/``b`` given in pairs with
+    matching row counts and ``nx`` columns; ``lb``, ``ub`` of shape (nx,).
 
     Raises:
         SolverError: The first defect found, naming the field.
@@ -96,6 +96,29 @@ def validate_problem(problem: qpsolvers.Problem) -> None:
     for vec, vname in ((lb, "lb"), (ub, "ub")):
         if vec is not None and np.asarray(vec).shape != (nx,):
             raise SolverError(f"QP field {vname!r} has shape {np.asarray(vec).shape}, expected ({nx},)")
+
+
+def validate_problem(problem: qpsolvers.Problem) -> None:
+    """Check a problem before it reaches a backend.
+
+    :func:`check_structure`; then the values, as :meth:`~.workspace.QPWorkspace.validate` of a
+    workspace holding them decides (every entry finite except ``+inf`` in ``h`` and ``ub`` and
+    ``-inf`` in ``lb``; ``lb ≤ ub``), the defect located field by field for the message; and
+    ``P`` symmetric (to ``1e-9`` relative).
+
+    Raises:
+        SolverError: The first defect found, naming the field.
+    """
+    check_structure(problem)
+    ws = QPWorkspace.of(problem)
+    if ws.validate() == "invalid":
+        _locate_invalid(problem)  # raises, unless the verdict was a sum of squares overflowing
+    check_symmetric(ws.P)
+
+
+def _locate_invalid(problem: qpsolvers.Problem) -> None:
+    """Raise the first invalid value of a problem (in field order), naming the field and the indices."""
+    P, q, G, h, A, b, lb, ub = problem.unpack()
     _check_finite("P", P)
     _check_finite("q", q)
     if G is not None:
@@ -115,10 +138,13 @@ def validate_problem(problem: qpsolvers.Problem) -> None:
             f"QP bounds are inconsistent: lb > ub at indices {idx.tolist()} "
             f"(lb = {np.asarray(lb)[idx].tolist()}, ub = {np.asarray(ub)[idx].tolist()})"
         )
-    dense_p = spa.csc_matrix(P).toarray() if spa.issparse(P) else np.asarray(P)
-    if not np.array_equal(dense_p, dense_p.T):
-        asym = float(np.max(np.abs(dense_p - dense_p.T)))
-        if asym > 1e-9 * max(1.0, float(np.max(np.abs(dense_p)))):
+
+
+def check_symmetric(P: FloatArray) -> None:  # noqa: N803 - the QP's P
+    """Raise unless the dense ``P`` is symmetric to ``1e-9 max(1, max |P|)``."""
+    if not np.array_equal(P, P.T):
+        asym = float(np.max(np.abs(P - P.T)))
+        if asym > 1e-9 * max(1.0, float(np.max(np.abs(P)))):
             raise SolverError(f"QP field 'P' is not symmetric: max |P − Pᵀ| = {asym:.3e}")
 
 
@@ -145,21 +171,16 @@ class PrimalResiduals:
         return max(self.equality, self.inequality, self.bounds)
 
 
-def primal_residuals(problem: qpsolvers.Problem, x: FloatArray) -> PrimalResiduals:
-    """The constraint violations of ``x`` for ``problem`` (``x`` of the right shape)."""
-    _, _, G, h, A, b, lb, ub = problem.unpack()
-    eq = float(np.abs(A @ x - b).max()) if A is not None and b is not None and b.size else 0.0
-    ineq = max(0.0, float((G @ x - h).max())) if G is not None and h is not None and h.size else 0.0
-    box = 0.0
-    if lb is not None and x.size:
-        box = max(box, float((lb - x).max()))
-    if ub is not None and x.size:
-        box = max(box, float((x - ub).max()))
-    return PrimalResiduals(eq, ineq, box)
+def primal_residuals(problem: qpsolvers.Problem | QPWorkspace, x: FloatArray) -> PrimalResiduals:
+    """The constraint violations of ``x`` (of the right shape) (:meth:`~.workspace.QPWorkspace.residuals`)."""
+    ws = problem if isinstance(problem, QPWorkspace) else QPWorkspace.of(problem)
+    return PrimalResiduals(*ws.residuals(x))
 
 
-def check_solution(problem: qpsolvers.Problem, x: Any, tol: float = 1e-6) -> FloatArray:
-    """Return ``x`` as a float vector if it is a finite, feasible (within ``tol``) point.
+def check_solution(problem: qpsolvers.Problem | QPWorkspace, x: Any, tol: float = 1e-6) -> FloatArray:
+    """Return ``x`` as a float vector if it is a finite, feasible (within ``tol``) point of ``problem``.
+
+    ``problem`` may be a workspace (after its :meth:`~.workspace.QPWorkspace.validate`).
 
     Raises:
         SolverError: ``x`` missing, of the wrong shape, non-finite, or violating an equality,
@@ -168,12 +189,13 @@ def check_solution(problem: qpsolvers.Problem, x: Any, tol: float = 1e-6) -> Flo
     if x is None:
         raise SolverError("the solver returned no solution")
     arr = np.asarray(x, dtype=float)
-    nx = np.asarray(problem.q).shape[0]
+    ws = problem if isinstance(problem, QPWorkspace) else QPWorkspace.of(problem)
+    nx = ws.nx
     if arr.shape != (nx,):
         raise SolverError(f"the solution has shape {arr.shape}, expected ({nx},)")
     if not np.all(np.isfinite(arr)):
         raise SolverError(f"the solution is not finite at indices {_first(np.flatnonzero(~np.isfinite(arr)))}")
-    res = primal_residuals(problem, arr)
+    res = primal_residuals(ws, arr)
     for what, value, expr in (
         ("equality constraints", res.equality, "max |A x − b|"),
         ("inequality constraints", res.inequality, "max(G x − h)"),

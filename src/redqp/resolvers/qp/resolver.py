@@ -331,7 +331,7 @@ class QPResolver(Resolver):
         exact = type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (ws.nx,)
         if not (exact and ws.residual(x) <= self.feasibility_tol):  # NaN fails too
             try:  # the full check, for the verdict and its message
-                x = check_solution(ws.problem(), x, self.feasibility_tol)
+                x = check_solution(ws, x, self.feasibility_tol)
             except SolverError as exc:
                 self.last_error = f"backend {solver.name!r}: {exc}"
                 return None, "bad_solution"

@@ -108,6 +108,17 @@ class QPWorkspace:
         n_in = 0 if problem.G is None else int(problem.G.shape[0])
         return int(np.shape(problem.q)[0]), n_eq, n_in, problem.lb is not None or problem.ub is not None
 
+    @classmethod
+    def of(cls, problem: qpsolvers.Problem) -> QPWorkspace:
+        """A new workspace holding a copy of ``problem``, whose shapes must fit (``check_structure``).
+
+        :meth:`validate` has run (it refreshes ``lo``); its verdict is not kept.
+        """
+        ws = cls(*cls.structure(problem))
+        ws.load(problem)
+        ws.validate()
+        return ws
+
     def load(self, problem: qpsolvers.Problem) -> None:
         """Copy a problem of this workspace's :meth:`structure` into the buffers (sparse densified).
 
@@ -179,6 +190,23 @@ class QPWorkspace:
         np.subtract(r, self.hi, out=self._t_above)
         np.subtract(self.lo, r, out=self._t_below)
         return float(self._t.max())  # NaN propagates
+
+    def residuals(self, x: FloatArray) -> tuple[float, float, float]:
+        """The violations of ``x`` by kind: ``(max |A x − b|, max(G x − h, 0), max(lb − x, x − ub, 0))``.
+
+        0 where a kind of constraint is absent. As :meth:`residual`, after :meth:`validate`.
+        """
+        if not self._r.size:
+            return 0.0, 0.0, 0.0
+        self.residual(x)
+        nb, eq = self.n_box, self.n_box + self.n_in
+
+        def worst(start: int, stop: int) -> float:
+            if start == stop:
+                return 0.0
+            return max(0.0, float(self._t_above[start:stop].max()), float(self._t_below[start:stop].max()))
+
+        return worst(eq, self._r.size), worst(nb, eq), worst(0, nb)
 
     def __repr__(self) -> str:
         return f"QPWorkspace(nx={self.nx}, n_eq={self.n_eq}, n_in={self.n_in}, box={self.box})"

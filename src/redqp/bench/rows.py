@@ -1,0 +1,111 @@
+"""The benchmark's tidy result rows, and the ratios and performance targets derived from them."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from redqp.bench.timing import Stats
+
+
+@dataclass
+class Rows:
+    """The tidy result rows, one per measured quantity."""
+
+    rows: list[dict[str, Any]] = field(default_factory=list)
+
+    def add(self, model: str, n: int, kind: str, label: str, stats: Stats, **extra: Any) -> None:
+        method, _, backend = label.partition("/")
+        self.rows.append(
+            {
+                "model": model,
+                "n": n,
+                "kind": kind,
+                "method": method,
+                "backend": backend or None,
+                **stats.as_dict(),
+                **extra,
+            }
+        )
+
+    def get(self, model: str, kind: str, label: str) -> dict[str, Any] | None:
+        method, _, backend = label.partition("/")
+        for row in self.rows:
+            same = row["model"] == model and row["kind"] == kind and row["method"] == method
+            if same and (row["backend"] or "") == backend:
+                return row
+        return None
+
+    def median(self, model: str, kind: str, label: str) -> float:
+        row = self.get(model, kind, label)
+        return float("nan") if row is None else float(row["median_us"])
+
+
+# -- ratios and targets -----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Target:
+    """One performance target: ``ratio`` must be ``≤ bound`` (or ``≥`` when ``at_least``)."""
+
+    name: str
+    description: str
+    bound: float
+    at_least: bool = False
+
+    def met(self, value: float) -> bool:
+        return bool(value >= self.bound) if self.at_least else bool(value <= self.bound)
+
+
+TARGETS = (
+    Target("full_step_over_mj_step_3dof", "full step (qp, joint limits, fastest backend) / mj_step, paper arm", 10.0),
+    Target("qp_over_pinv_outer", "qp outer loop (joint limits, fastest backend) / pseudoinverse outer loop", 1.2),
+    Target("mink_over_redqp_outer", "mink.solve_ik / redqp qp outer loop, mink's problem, same backend", 3.0, True),
+    Target("osqp_over_daqp_outer", "qp outer loop, osqp (persistent) / daqp", 3.0),
+    Target("proxsuite_over_daqp_outer", "qp outer loop, proxqp (persistent) / daqp", 3.0),
+    Target("full_step_over_mj_step_n30", "full step (qp, joint limits, fastest backend) / mj_step, planar_30", 10.0),
+    Target("realtime_factor_paper", "paper comparison: simulated s per wall s per core", 30.0, True),
+)
+
+
+def _fastest_qp(rows: Rows, model: str, kind: str) -> str:
+    best, best_t = "", float("inf")
+    for row in rows.rows:
+        qp_row = row["model"] == model and row["kind"] == kind and row["method"] == "qp" and row["backend"]
+        if qp_row and row["median_us"] < best_t:
+            best, best_t = f"qp/{row['backend']}", row["median_us"]
+    return best
+
+
+def ratios(rows: Rows, realtime: dict[str, Any]) -> tuple[dict[str, float], dict[str, str]]:
+    """The ratios of :data:`TARGETS` (and a few more), and what each compares."""
+    out: dict[str, float] = {}
+    what: dict[str, str] = {}
+    for model, key in (("paper_arm", "full_step_over_mj_step_3dof"), ("planar_30", "full_step_over_mj_step_n30")):
+        label = _fastest_qp(rows, model, "full_step")
+        out[key] = rows.median(model, "full_step", label) / rows.median(model, "mj_step", "mj_step")
+        what[key] = f"{model}: full_step[{label}] / mj_step"
+    fastest = _fastest_qp(rows, "paper_arm", "outer")
+    out["qp_over_pinv_outer"] = rows.median("paper_arm", "outer", fastest) / rows.median(
+        "paper_arm", "outer", "pseudoinverse"
+    )
+    what["qp_over_pinv_outer"] = f"paper_arm: outer[{fastest}] / outer[pseudoinverse]"
+    out["mink_over_redqp_outer"] = rows.median("paper_arm", "mink_solve_ik", "mink/daqp") / rows.median(
+        "paper_arm", "mink_problem", "qp/daqp"
+    )
+    what["mink_over_redqp_outer"] = "paper_arm: mink_solve_ik[daqp] / mink_problem[qp/daqp]"
+    out["mink_outer_over_redqp_outer"] = rows.median("paper_arm", "mink_outer", "mink/daqp") / rows.median(
+        "paper_arm", "mink_problem", "qp/daqp"
+    )
+    what["mink_outer_over_redqp_outer"] = (
+        "paper_arm: mink_outer[daqp] (whole MinkResolver step) / mink_problem[qp/daqp]"
+    )
+    for backend, key in (("osqp", "osqp_over_daqp_outer"), ("proxqp", "proxsuite_over_daqp_outer")):
+        out[key] = rows.median("paper_arm", "outer", f"qp/{backend}") / rows.median("paper_arm", "outer", "qp/daqp")
+        what[key] = f"paper_arm: outer[qp/{backend}] / outer[qp/daqp]"
+    out["realtime_factor_paper"] = float(realtime["factor"])
+    what["realtime_factor_paper"] = (
+        f"{realtime['simulated_s']:.1f} simulated s / {realtime['wall_s']:.1f} wall s, "
+        f"{realtime['runs']} runs, one process" + (" (subset)" if realtime["subset"] else "")
+    )
+    return out, what
