@@ -35,13 +35,6 @@ from redqp.resolvers.qp.workspace import QPWorkspace
 FloatArray = NDArray[np.float64]
 
 
-def _structure(bounds: Bounds | None) -> tuple[bool, int]:
-    """``(box, n_in)`` of the workspace for these limits: a finite box bound at all, and the rows."""
-    if bounds is None:
-        return False, 0
-    return bounds.has_box, 0 if bounds.G is None else int(bounds.G.shape[0])
-
-
 class Assembler(ABC):
     """A formulation bound to ``n`` joints, ``m`` task rows and its weights, writing workspaces.
 
@@ -99,7 +92,8 @@ class StructuredAssembler(Assembler):
     def __init__(self, n: int, m: int, weights: QPWeights) -> None:
         super().__init__(n, m, weights)
         self._workspaces: dict[tuple[int, bool, int], QPWorkspace] = {}
-        self._structure = (False, 0)  # (box, n_in) of this step's bounds
+        #: ``(box, n_in)`` of this step's workspaces (set by :meth:`start`).
+        self.structure = (False, 0)
 
     @abstractmethod
     def size(self, stage: int) -> tuple[int, int]:
@@ -135,13 +129,17 @@ class StructuredAssembler(Assembler):
         """Write the problem of ``stage`` for the step begun by :meth:`start` into ``ws``."""
 
     def start(self, jac: FloatArray, u: FloatArray, s: FloatArray, bounds: Bounds | None) -> None:
-        super().start(jac, u, s, bounds)
-        self._structure = _structure(bounds)
+        self.jac, self.u, self.s, self.bounds = jac, u, s, bounds
+        # (box, n_in) of the workspaces: a finite box bound at all, and the limits' rows
+        if bounds is None:
+            self.structure = (False, 0)
+        else:
+            self.structure = (bounds.has_box, 0 if bounds.G is None else int(bounds.G.shape[0]))
 
     def prepare(self, stage: int, previous: FloatArray | None) -> QPWorkspace | None:
         if stage >= self.stages:
             return None
-        box, n_in = self._structure
+        box, n_in = self.structure
         ws = self._workspaces.get((stage, box, n_in)) or self.cached(stage, box, n_in)
         self.assemble(ws, stage, previous)
         return ws
@@ -172,7 +170,7 @@ def problem_of(
 ) -> qpsolvers.Problem:
     """The :class:`qpsolvers.Problem` of ``stage`` assembled into a new workspace (its own arrays)."""
     assembler.start(inputs.jacobian, inputs.u, inputs.secondary, inputs.bounds)
-    ws = assembler.workspace(stage, *_structure(inputs.bounds))
+    ws = assembler.workspace(stage, *assembler.structure)
     assembler.assemble(ws, stage, previous)
     return ws.problem()
 

@@ -53,19 +53,14 @@ class StrictAssembler(StructuredAssembler):
         ws.P[:] = self.W
         ws.constant_P = True
 
-    def _minus_w_s(self, s: FloatArray, out: FloatArray) -> None:
-        """``out = −W s``."""
-        if self._minus_w is not None:
-            np.multiply(self._minus_w, s, out=out)
-        else:
-            np.matmul(self.W, s, out=out)
-            np.negative(out, out=out)
-
     def _strict(self, ws: QPWorkspace, b: FloatArray) -> None:
         """``J v = b`` and ``min ½ (v − s)ᵀ W (v − s)``."""
         assert ws.A is not None
         assert ws.b is not None
-        self._minus_w_s(self.s, ws.q)
+        if self._minus_w is not None:  # q = −W s
+            np.multiply(self._minus_w, self.s, out=ws.q)
+        else:
+            np.negative(np.matmul(self.W, self.s, out=ws.q), out=ws.q)
         ws.A[:] = self.jac
         ws.b[:] = b
         self._box_and_rows(ws)
@@ -132,7 +127,11 @@ class SlackAssembler(StrictAssembler):
         n = self.n
         assert ws.A is not None
         assert ws.b is not None
-        self._minus_w_s(self.s, ws.q[:n])
+        q = ws.q[:n]
+        if self._minus_w is not None:  # q = (−W s, 0)
+            np.multiply(self._minus_w, self.s, out=q)
+        else:
+            np.negative(np.matmul(self.W, self.s, out=q), out=q)
         ws.q[n:] = 0.0
         ws.A[:, :n] = self.jac
         ws.b[:] = self.u
