@@ -245,9 +245,9 @@ class QPResolver(Resolver):
         if jac.shape != (m, n) or u.shape != (m,) or s.shape != (n,):
             QPInputs(jac, u, s, bounds, self.weights)  # raises the InputError naming the shapes
             raise InputError(f"the step's jacobian {jac.shape} does not fit the robot's ({m}, {n})")
-        assembler.start(jac, u, s, bounds)
         if mark is not None:
             mark("task and secondary")
+        assembler.start(jac, u, s, bounds)
         x: FloatArray | None = None
         v: FloatArray | None = None
         slack = 0.0
