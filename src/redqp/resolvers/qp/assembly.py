@@ -94,6 +94,7 @@ class StructuredAssembler(Assembler):
         self._workspaces: dict[tuple[int, bool, int], QPWorkspace] = {}
         #: ``(box, n_in)`` of this step's workspaces (set by :meth:`start`).
         self.structure = (False, 0)
+        self._flags = np.zeros(n, dtype=bool)
 
     @abstractmethod
     def size(self, stage: int) -> tuple[int, int]:
@@ -134,7 +135,7 @@ class StructuredAssembler(Assembler):
         if bounds is None:
             self.structure = (False, 0)
         else:
-            self.structure = (bounds.has_box, 0 if bounds.G is None else int(bounds.G.shape[0]))
+            self.structure = (bounds.box_in(self._flags), 0 if bounds.G is None else int(bounds.G.shape[0]))
 
     def prepare(self, stage: int, previous: FloatArray | None) -> QPWorkspace | None:
         if stage >= self.stages:

@@ -65,8 +65,12 @@ class Bounds:
 
     @property
     def has_box(self) -> bool:
-        """True when at least one box bound is finite."""
-        return bool(np.isfinite(self.lb).any() or np.isfinite(self.ub).any())
+        """True when at least one box bound is finite (:meth:`box_in`)."""
+        return self.box_in(None)
+
+    def box_in(self, scratch: NDArray[np.bool_] | None) -> bool:
+        """:attr:`has_box`, with ``scratch`` (a bool array of shape (n,), or ``None``) as work space."""
+        return bool(np.isfinite(self.lb, out=scratch).any() or np.isfinite(self.ub, out=scratch).any())
 
     @property
     def has_rows(self) -> bool:
