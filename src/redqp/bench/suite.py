@@ -29,8 +29,8 @@ import os
 import platform
 import sys
 import time
-from collections.abc import Sequence
-from dataclasses import dataclass, field
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -49,10 +49,12 @@ from redqp.bench.cases import (
     outer_cases,
     run_config,
 )
-from redqp.bench.timing import Stats, Timed, interleaved, staged
+from redqp.bench.rows import TARGETS, Rows, ratios
+from redqp.bench.timing import StageClock, Stats, Timed, interleaved, staged
 from redqp.config.build import RunSetup, build
 from redqp.controllers.velocity import ModelBasedVelocityController
 from redqp.resolvers.pseudoinverse import task_velocity
+from redqp.resolvers.qp import QPResolver
 
 #: Where the paper comparison's plan lives, relative to the repository root.
 PAPER_COMPARISON = Path("comparisons") / "paper" / "comparison.yaml"
@@ -119,39 +121,6 @@ def options(quick: bool = False, comparison: Path | None = None) -> BenchOptions
     return BenchOptions(backends=(*preferred, *sorted(set(installed) - set(preferred))), comparison=comparison)
 
 
-@dataclass
-class Rows:
-    """The tidy result rows, one per measured quantity."""
-
-    rows: list[dict[str, Any]] = field(default_factory=list)
-
-    def add(self, model: str, n: int, kind: str, label: str, stats: Stats, **extra: Any) -> None:
-        method, _, backend = label.partition("/")
-        self.rows.append(
-            {
-                "model": model,
-                "n": n,
-                "kind": kind,
-                "method": method,
-                "backend": backend or None,
-                **stats.as_dict(),
-                **extra,
-            }
-        )
-
-    def get(self, model: str, kind: str, label: str) -> dict[str, Any] | None:
-        method, _, backend = label.partition("/")
-        for row in self.rows:
-            same = row["model"] == model and row["kind"] == kind and row["method"] == method
-            if same and (row["backend"] or "") == backend:
-                return row
-        return None
-
-    def median(self, model: str, kind: str, label: str) -> float:
-        row = self.get(model, kind, label)
-        return float("nan") if row is None else float(row["median_us"])
-
-
 def _log(message: str) -> None:
     print(f"[bench] {message}", file=sys.stderr, flush=True)
 
@@ -213,40 +182,33 @@ class _Loop:
         setup.inner.reset()
         setup.sensor.reset()
 
-    def step(self) -> None:
+    def step(self, mark: Callable[[str], object] | None = None) -> None:
+        """One control period; ``mark`` (if given) is called as each of :data:`STEP_STAGES` ends."""
         s = self.s
         t = self.k * self.period
         self.k += 1
         q, qd = s.plant.measure()
-        ref = s.trajectory.sample(t)
         q, qd = s.sensor.measure(q, qd)
-        state = s.robot.kinematics(q)
-        v = s.resolver.resolve(state, ref, qd).v
-        tau = s.inner.torque(q, qd, v)
-        s.plant.step(tau, self.substeps)
-
-    def staged_step(self, stamps: list[int]) -> None:
-        clock = time.perf_counter_ns
-        s = self.s
-        t = self.k * self.period
-        self.k += 1
-        stamps.append(clock())
-        q, qd = s.plant.measure()
-        q, qd = s.sensor.measure(q, qd)
-        stamps.append(clock())
+        if mark is not None:
+            mark("measure")
         ref = s.trajectory.sample(t)
-        stamps.append(clock())
+        if mark is not None:
+            mark("reference")
         state = s.robot.kinematics(q)
-        stamps.append(clock())
+        if mark is not None:
+            mark("kinematics")
         v = s.resolver.resolve(state, ref, qd).v
-        stamps.append(clock())
+        if mark is not None:
+            mark("outer")
         tau = s.inner.torque(q, qd, v)
-        stamps.append(clock())
+        if mark is not None:
+            mark("inner")
         s.plant.step(tau, self.substeps)
-        stamps.append(clock())
+        if mark is not None:
+            mark("plant (saturation + mj_step)")
 
 
-#: The stages of :meth:`_Loop.staged_step`.
+#: The stages of :meth:`_Loop.step`.
 STEP_STAGES = ("measure", "reference", "kinematics", "outer", "inner", "plant (saturation + mj_step)")
 
 
@@ -293,27 +255,42 @@ def _measure_breakdown(model: str, opts: BenchOptions, rows: Rows, states: _Stat
     backend = "daqp" if "daqp" in opts.backends else opts.backends[0]
     for label, method in ((f"qp/{backend}", "qp"), ("pseudoinverse", "pseudoinverse")):
         loop = _Loop(build(run_config(model, method, backend, duration=100.0)))
-        stats = staged(len(STEP_STAGES), loop.staged_step, opts.rounds * opts.block, warmup=100)
+        clock = StageClock()
+
+        def body(stamps: list[int], loop: _Loop = loop, clock: StageClock = clock) -> None:
+            clock.start(stamps)
+            loop.step(clock)
+
+        stats = staged(len(STEP_STAGES), body, opts.rounds * opts.block, warmup=100)
         for stage, st in zip(STEP_STAGES, stats, strict=True):
             rows.add(model, loop.s.robot.n, "stage", label, st, stage=stage)
     _measure_qp_stages(model, opts, rows, backend, states)
 
 
 def _measure_qp_stages(model: str, opts: BenchOptions, rows: Rows, backend: str, states: _States) -> None:
-    """The stages of one QP outer step (``QPResolver.profile_stages``) on the recorded states."""
+    """The stages of one QP outer step (:data:`QPResolver.STAGES`, its ``on_stage`` hook) on the recorded states.
+
+    A step that falls back reports fewer stages; it is not a sample: the next state is taken.
+    """
     setup = build(run_config(model, "qp", backend, duration=1.0))
     resolver = setup.resolver
-    stages = getattr(resolver, "PROFILE_STAGES", None)
-    if stages is None:  # a resolver without the hook (an older redqp)
-        return
+    assert isinstance(resolver, QPResolver)
     replay = _Replay(setup.robot, setup.trajectory, states)
+    clock = StageClock()
+    resolver.on_stage = clock
+    expected = len(QPResolver.STAGES) + 1
 
     def body(stamps: list[int]) -> None:
-        replay.advance()
-        resolver.profile_stages(replay.state, replay.ref, replay.qd, stamps)  # type: ignore[attr-defined]
+        for _ in range(len(states.t)):
+            replay.advance()
+            clock.start(stamps)
+            resolver.resolve(replay.state, replay.ref, replay.qd)
+            if len(stamps) == expected:
+                return
+        raise RuntimeError(f"{model}: every recorded state fell back; no QP stage to time")
 
-    stats = staged(len(stages), body, opts.rounds * opts.block, warmup=100)
-    for stage, st in zip(stages, stats, strict=True):
+    stats = staged(len(QPResolver.STAGES), body, opts.rounds * opts.block, warmup=100)
+    for stage, st in zip(QPResolver.STAGES, stats, strict=True):
         rows.add(model, setup.robot.n, "qp_stage", f"qp/{backend}", st, stage=stage)
 
 
@@ -423,76 +400,6 @@ def _realtime(opts: BenchOptions) -> dict[str, Any]:
         "factor": simulated / wall if wall > 0 else float("nan"),
         "per_run": per_run,
     }
-
-
-# -- ratios and targets -----------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Target:
-    """One performance target: ``ratio`` must be ``≤ bound`` (or ``≥`` when ``at_least``)."""
-
-    name: str
-    description: str
-    bound: float
-    at_least: bool = False
-
-    def met(self, value: float) -> bool:
-        return bool(value >= self.bound) if self.at_least else bool(value <= self.bound)
-
-
-TARGETS = (
-    Target("full_step_over_mj_step_3dof", "full step (qp, joint limits, fastest backend) / mj_step, paper arm", 10.0),
-    Target("qp_over_pinv_outer", "qp outer loop (joint limits, fastest backend) / pseudoinverse outer loop", 1.2),
-    Target("mink_over_redqp_outer", "mink.solve_ik / redqp qp outer loop, mink's problem, same backend", 3.0, True),
-    Target("osqp_over_daqp_outer", "qp outer loop, osqp (persistent) / daqp", 3.0),
-    Target("proxsuite_over_daqp_outer", "qp outer loop, proxqp (persistent) / daqp", 3.0),
-    Target("full_step_over_mj_step_n30", "full step (qp, joint limits, fastest backend) / mj_step, planar_30", 10.0),
-    Target("realtime_factor_paper", "paper comparison: simulated s per wall s per core", 30.0, True),
-)
-
-
-def _fastest_qp(rows: Rows, model: str, kind: str) -> str:
-    best, best_t = "", float("inf")
-    for row in rows.rows:
-        qp_row = row["model"] == model and row["kind"] == kind and row["method"] == "qp" and row["backend"]
-        if qp_row and row["median_us"] < best_t:
-            best, best_t = f"qp/{row['backend']}", row["median_us"]
-    return best
-
-
-def ratios(rows: Rows, realtime: dict[str, Any]) -> tuple[dict[str, float], dict[str, str]]:
-    """The ratios of :data:`TARGETS` (and a few more), and what each compares."""
-    out: dict[str, float] = {}
-    what: dict[str, str] = {}
-    for model, key in (("paper_arm", "full_step_over_mj_step_3dof"), ("planar_30", "full_step_over_mj_step_n30")):
-        label = _fastest_qp(rows, model, "full_step")
-        out[key] = rows.median(model, "full_step", label) / rows.median(model, "mj_step", "mj_step")
-        what[key] = f"{model}: full_step[{label}] / mj_step"
-    fastest = _fastest_qp(rows, "paper_arm", "outer")
-    out["qp_over_pinv_outer"] = rows.median("paper_arm", "outer", fastest) / rows.median(
-        "paper_arm", "outer", "pseudoinverse"
-    )
-    what["qp_over_pinv_outer"] = f"paper_arm: outer[{fastest}] / outer[pseudoinverse]"
-    out["mink_over_redqp_outer"] = rows.median("paper_arm", "mink_solve_ik", "mink/daqp") / rows.median(
-        "paper_arm", "mink_problem", "qp/daqp"
-    )
-    what["mink_over_redqp_outer"] = "paper_arm: mink_solve_ik[daqp] / mink_problem[qp/daqp]"
-    out["mink_outer_over_redqp_outer"] = rows.median("paper_arm", "mink_outer", "mink/daqp") / rows.median(
-        "paper_arm", "mink_problem", "qp/daqp"
-    )
-    what["mink_outer_over_redqp_outer"] = (
-        "paper_arm: mink_outer[daqp] (whole MinkResolver step) / mink_problem[qp/daqp]"
-    )
-    for backend, key in (("osqp", "osqp_over_daqp_outer"), ("proxqp", "proxsuite_over_daqp_outer")):
-        out[key] = rows.median("paper_arm", "outer", f"qp/{backend}") / rows.median("paper_arm", "outer", "qp/daqp")
-        what[key] = f"paper_arm: outer[qp/{backend}] / outer[qp/daqp]"
-    out["realtime_factor_paper"] = float(realtime["factor"])
-    what["realtime_factor_paper"] = (
-        f"{realtime['simulated_s']:.1f} simulated s / {realtime['wall_s']:.1f} wall s, "
-        f"{realtime['runs']} runs, one process" + (" (subset)" if realtime["subset"] else "")
-    )
-    return out, what
 
 
 def _machine() -> dict[str, Any]:

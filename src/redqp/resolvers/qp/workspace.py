@@ -9,9 +9,9 @@ for fixed sizes (``nx`` variables, ``n_eq`` equality rows, ``n_in`` inequality r
 not). Shapes are therefore checked once, at construction; what can change from step to step are
 the values, and :meth:`QPWorkspace.validate` and :meth:`QPWorkspace.residual` check exactly
 those with a few vectorised operations on the preassembled buffers. Whenever a cheap check
-fails, the full :func:`~redqp.resolvers.qp.solvers.validate_problem` /
-:func:`~redqp.resolvers.qp.solvers.check_solution` runs on :meth:`QPWorkspace.problem` to
-produce the same error message as the general path.
+fails, the full :func:`~redqp.resolvers.qp.checks.validate_problem` /
+:func:`~redqp.resolvers.qp.checks.check_solution` runs on :meth:`QPWorkspace.problem` for the
+verdict and its message.
 
 The arrays are the workspace's own: a :class:`qpsolvers.Problem` from :meth:`problem` holds
 views of them, valid until the next step overwrites them.
@@ -101,6 +101,42 @@ class QPWorkspace:
         """``(nx, n_eq, n_in, box)``: workspaces with equal keys are interchangeable."""
         return (self.nx, self.n_eq, self.n_in, self.box)
 
+    @staticmethod
+    def structure(problem: qpsolvers.Problem) -> tuple[int, int, int, bool]:
+        """``(nx, n_eq, n_in, box)`` of a problem: the arguments of the workspace that can hold it."""
+        n_eq = 0 if problem.A is None else int(problem.A.shape[0])
+        n_in = 0 if problem.G is None else int(problem.G.shape[0])
+        return int(np.shape(problem.q)[0]), n_eq, n_in, problem.lb is not None or problem.ub is not None
+
+    @classmethod
+    def of(cls, problem: qpsolvers.Problem) -> QPWorkspace:
+        """A new workspace holding a copy of ``problem``, whose shapes must fit (``check_structure``).
+
+        :meth:`validate` has run (it refreshes ``lo``); its verdict is not kept.
+        """
+        ws = cls(*cls.structure(problem))
+        ws.load(problem)
+        ws.validate()
+        return ws
+
+    def load(self, problem: qpsolvers.Problem) -> None:
+        """Copy a problem of this workspace's :meth:`structure` into the buffers (sparse densified).
+
+        A missing side of the box becomes infinite bounds.
+        """
+        P, q, G, h, A, b, lb, ub = problem.unpack_as_dense()  # noqa: N806 - the QP's names
+        self.P[:] = P
+        self.q[:] = q
+        if self.G is not None and self.h is not None:
+            self.G[:] = G
+            self.h[:] = h
+        if self.A is not None and self.b is not None:
+            self.A[:] = A
+            self.b[:] = b
+        if self.lb is not None and self.ub is not None:
+            self.lb[:] = -np.inf if lb is None else lb
+            self.ub[:] = np.inf if ub is None else ub
+
     def problem(self, copy: bool = False) -> qpsolvers.Problem:
         """The current problem as a :class:`qpsolvers.Problem`: views of the buffers, or copies."""
         fields = (self.P, self.q, self.G, self.h, self.A, self.b, self.lb, self.ub)
@@ -117,7 +153,7 @@ class QPWorkspace:
         negative). ``"pinned"``: valid, but some ``lb_i = ub_i`` (the
         general solver path substitutes them out). ``P`` is symmetric by construction of the
         assemblers. ``"invalid"`` may be a false alarm (a sum of squares overflowing); run
-        :func:`~redqp.resolvers.qp.solvers.validate_problem` for the verdict and its message.
+        :func:`~redqp.resolvers.qp.checks.validate_problem` for the verdict and its message.
         Also refreshes ``lo``'s copy of ``b``.
         """
         f = self._finite
@@ -154,6 +190,23 @@ class QPWorkspace:
         np.subtract(r, self.hi, out=self._t_above)
         np.subtract(self.lo, r, out=self._t_below)
         return float(self._t.max())  # NaN propagates
+
+    def residuals(self, x: FloatArray) -> tuple[float, float, float]:
+        """The violations of ``x`` by kind: ``(max |A x − b|, max(G x − h, 0), max(lb − x, x − ub, 0))``.
+
+        0 where a kind of constraint is absent. As :meth:`residual`, after :meth:`validate`.
+        """
+        if not self._r.size:
+            return 0.0, 0.0, 0.0
+        self.residual(x)
+        nb, eq = self.n_box, self.n_box + self.n_in
+
+        def worst(start: int, stop: int) -> float:
+            if start == stop:
+                return 0.0
+            return max(0.0, float(self._t_above[start:stop].max()), float(self._t_below[start:stop].max()))
+
+        return worst(eq, self._r.size), worst(nb, eq), worst(0, nb)
 
     def __repr__(self) -> str:
         return f"QPWorkspace(nx={self.nx}, n_eq={self.n_eq}, n_in={self.n_in}, box={self.box})"
