@@ -33,11 +33,11 @@ def _runs() -> dict[str, PlannedRun]:
 
 
 def test_every_run_of_the_arms_comparison_builds() -> None:
-    """30 runs: 3 experiments x 5 outer loops x α ∈ {0, 100}, each built and its first QP step solved."""
+    """40 runs: 4 experiments x 5 outer loops x α ∈ {0, 100}, each built and its first QP step solved."""
     plan = load_plan(COMPARISON)
     preflight(plan, plan.runs)
-    assert len(plan.runs) == 30
-    assert {run.experiment for run in plan.runs} == {"ur5e_position", "gen3_position", "gen3_pose"}
+    assert len(plan.runs) == 40
+    assert {run.experiment for run in plan.runs} == {"ur5e_position", "gen3_position", "gen3_pose", "panda_position"}
     assert {run.config.outer.method for run in plan.runs} == METHODS
     assert {run.config.outer.alpha for run in plan.runs} == {0.0, 100.0}
     for run in plan.runs:

@@ -15,6 +15,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import mujoco
 import numpy as np
 import pytest
 import qpsolvers
@@ -148,17 +149,20 @@ CASES: dict[str, tuple[Callable[[], object], type[RedqpError], str]] = {
     "mjcf_slide_joint": (
         lambda: RobotModel.from_xml(_mjcf("<joint name='a' type='slide'/>|<joint name='b'/>"), "ee", PlanarPosition()),
         ModelError,
-        "joint 'a' is of type 'slide'; only hinge joints are supported",
+        "joint 'a' is of type 'slide'; only hinge joints are supported: name the arm's hinge joints in "
+        "robot.joints (the others are then frozen), e.g. ['b']",
     ),
     "mjcf_ball_joint": (
         lambda: RobotModel.from_xml(_mjcf("<joint name='a'/>|<joint name='b' type='ball'/>"), "ee", Position3D()),
         ModelError,
-        "joint 'b' is of type 'ball'; only hinge joints are supported",
+        "joint 'b' is of type 'ball'; only hinge joints are supported: name the arm's hinge joints in "
+        "robot.joints (the others are then frozen), e.g. ['a']",
     ),
     "mjcf_free_joint": (
         lambda: RobotModel.from_xml(_mjcf("<freejoint name='a'/>|<joint name='b'/>"), "ee", Position3D()),
         ModelError,
-        "joint 'a' is of type 'free'; only hinge joints are supported",
+        "joint 'a' is of type 'free'; only hinge joints are supported: name the arm's hinge joints in "
+        "robot.joints (the others are then frozen), e.g. ['b']",
     ),
     "mjcf_no_joints": (
         lambda: RobotModel.from_xml(_mjcf("|"), "ee", PlanarPosition()),
@@ -171,10 +175,10 @@ CASES: dict[str, tuple[Callable[[], object], type[RedqpError], str]] = {
         "joint names repeat: ['a', 'a']",
     ),
     "mjcf_unnamed_dof": (
-        lambda: RobotModel.from_xml(_mjcf(HINGES), "ee", PlanarPosition(), joints=["a"]),
+        lambda: RobotModel(mujoco.MjModel.from_xml_string(_mjcf(HINGES)), "ee", PlanarPosition(), joints=["a"]),
         ModelError,
         "the model has 2 degrees of freedom but 1 joints were named; every degree of freedom must be a named "
-        "hinge joint (unnamed: ['b'])",
+        "hinge joint (unnamed: ['b']); RobotModel.from_xml freezes the joints not named",
     ),
     "mjcf_task_too_large": (
         lambda: RobotModel.from_xml(_mjcf(HINGES), "ee", Position3D()),

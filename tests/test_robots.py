@@ -312,7 +312,7 @@ def test_missing_joint_message() -> None:
 
 def test_non_hinge_joint_message() -> None:
     """A slide joint raises ModelError naming its type."""
-    message = "joint 'rail' is of type 'slide'; only hinge joints are supported"
+    message = "joint 'rail' is of type 'slide'; only hinge joints are supported: name the arm's hinge joints"
     with pytest.raises(ModelError, match=re.escape(message)):
         RobotModel.from_xml(_SLIDE_XML, site="ee", task=Position3D())
 

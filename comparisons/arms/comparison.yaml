@@ -1,5 +1,7 @@
-# Two published arms from MuJoCo Menagerie, unmodified but for their meshes: the UR5e
-# (robots/menagerie/ur5e_nomesh.xml) and the Kinova Gen3 (robots/menagerie/gen3_nomesh.xml).
+# Three published arms from MuJoCo Menagerie, unmodified but for their meshes: the UR5e
+# (robots/menagerie/ur5e_nomesh.xml), the Kinova Gen3 (robots/menagerie/gen3_nomesh.xml) and
+# the Franka Panda with its hand (robots/menagerie/panda_nomesh.xml; its two finger joints are
+# frozen, see panda.yaml).
 # Regenerate with `make arms`:
 #   redqp run comparisons/arms/comparison.yaml --out comparisons/arms --jobs 2
 #
@@ -44,8 +46,9 @@
 #   between −0.8e-4 and +2.0e-4 relative.
 name: arms
 description: >-
-  Menagerie's UR5e (tool: wrist_3_link, position task) and Kinova Gen3 (tool: pinch_site,
-  position and pose tasks) on their own physics (damping, armature, integrator, 2 ms timestep,
+  Menagerie's UR5e (tool: wrist_3_link, position task), Kinova Gen3 (tool: pinch_site,
+  position and pose tasks) and Franka Panda (tool: 0.1034 m from the hand, position task,
+  fingers frozen) on their own physics (damping, armature, integrator, 2 ms timestep,
   servo force ranges as torque limits), tracking a 5 cm circle through the home keyframe for
   two turns, under five outer loops (eq. (10), damped, strict and soft QP with the joint-position
   limit, mink with its configuration limit), without and with a manipulability secondary task.
@@ -57,6 +60,8 @@ experiments:
     set: {experiment: gen3_position, robot.task: position, trajectory.orientation: null}
   gen3_pose:
     config: gen3.yaml
+  panda_position:
+    config: panda.yaml
 grid:
   outer.method: [pseudoinverse, damped_pseudoinverse, qp, qp_soft, mink]
   outer.alpha: [0, 100]

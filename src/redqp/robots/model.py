@@ -95,7 +95,11 @@ class RobotModel:
                 raise ModelError(f"joint {jname!r} not found in the MJCF model; available joints: {all_joints}")
             if model.jnt_type[jid] != mujoco.mjtJoint.mjJNT_HINGE:
                 kind = mujoco.mjtJoint(model.jnt_type[jid]).name.removeprefix("mjJNT_").lower()
-                raise ModelError(f"joint {jname!r} is of type {kind!r}; only hinge joints are supported")
+                hinges = [j for j in all_joints if model.jnt_type[model.joint(j).id] == mujoco.mjtJoint.mjJNT_HINGE]
+                raise ModelError(
+                    f"joint {jname!r} is of type {kind!r}; only hinge joints are supported: name the arm's "
+                    f"hinge joints in robot.joints (the others are then frozen), e.g. {hinges}"
+                )
             ids.append(jid)
         if len(set(ids)) != len(ids):
             raise ModelError(f"joint names repeat: {names}")
@@ -103,9 +107,12 @@ class RobotModel:
             missing = [j for j in all_joints if j not in names]
             raise ModelError(
                 f"the model has {model.nv} degrees of freedom but {len(ids)} joints were named; "
-                f"every degree of freedom must be a named hinge joint (unnamed: {missing})"
+                f"every degree of freedom must be a named hinge joint (unnamed: {missing}); "
+                "RobotModel.from_xml freezes the joints not named"
             )
         self.joint_names = tuple(names)
+        #: Joints of the file frozen by :meth:`from_xml` (see :mod:`redqp.robots.freeze`).
+        self.frozen_joints: tuple[str, ...] = ()
         self.joint_ids = np.array(ids)
         self.qpos_adr = model.jnt_qposadr[self.joint_ids].copy()
         self.dof_adr = model.jnt_dofadr[self.joint_ids].copy()
@@ -175,10 +182,13 @@ class RobotModel:
                 (a site or a body's origin with an optional fixed offset, compiled in as a site).
             task: Task space of the tool frame.
             joints: Names of the joints in the order of ``q``; default: all joints of the model.
+                Every other joint of the file is frozen (:mod:`redqp.robots.freeze`).
             name: Label used in reports; default: the file's stem (``robot`` for text).
         """
-        model, site_name, label = compile_model(xml, ToolFrame.of(site))
-        return cls(model, site_name, task, joints, name or label)
+        model, site_name, label, frozen = compile_model(xml, ToolFrame.of(site), joints)
+        robot = cls(model, site_name, task, joints, name or label)
+        robot.frozen_joints = frozen
+        return robot
 
     def _torque_limits(self) -> FloatArray:
         """``max(|τ_lo|, |τ_hi|)`` [N m] of each joint's torque input (see :mod:`redqp.robots.drive`)."""

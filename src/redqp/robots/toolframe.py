@@ -9,6 +9,7 @@ see one site, whatever the description.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,6 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from redqp.errors import InputError, ModelError
+from redqp.robots.freeze import freeze, frozen_joints
 
 FloatArray = NDArray[np.float64]
 
@@ -110,15 +112,19 @@ class ToolFrame:
         return TOOL_SITE
 
 
-def compile_model(source: str | Path, tool: ToolFrame) -> tuple[mujoco.MjModel, str, str]:
+def compile_model(
+    source: str | Path, tool: ToolFrame, joints: Sequence[str] | None = None
+) -> tuple[mujoco.MjModel, str, str, tuple[str, ...]]:
     """Compile an MJCF or URDF file (or MJCF text starting with ``<``) with its tool site.
 
     URDF files are recognised by the ``.urdf`` extension; MuJoCo's compiler reads them (as fixed-
     base models). Plain-site tool frames compile the file unchanged; other tool frames add the
-    site :data:`TOOL_SITE` through :class:`mujoco.MjSpec`.
+    site :data:`TOOL_SITE` through :class:`mujoco.MjSpec`. When ``joints`` is given, every other
+    joint of the file is frozen (see :mod:`redqp.robots.freeze`).
 
     Returns:
-        The model, the tool site's name and a label (the file's stem, ``robot`` for text).
+        The model, the tool site's name, a label (the file's stem, ``robot`` for text) and the
+        names of the frozen joints.
 
     Raises:
         ModelError: The file does not exist, does not compile (the message names a missing mesh
@@ -133,9 +139,13 @@ def compile_model(source: str | Path, tool: ToolFrame) -> tuple[mujoco.MjModel, 
         spec = mujoco.MjSpec.from_string(text) if is_text else mujoco.MjSpec.from_file(text)
         site = tool.attach(spec)
         model = spec.compile()
+        frozen = () if joints is None else tuple(frozen_joints(model, joints))
+        if frozen:
+            freeze(spec, model, frozen)
+            model = spec.compile()
     except ValueError as exc:  # MuJoCo's parse/compile errors
         raise ModelError(f"{kind} could not be compiled: {_missing_asset(str(exc).strip())}") from exc
-    return model, site, "robot" if is_text else Path(text).stem
+    return model, site, "robot" if is_text else Path(text).stem, frozen
 
 
 def _missing_asset(message: str) -> str:
