@@ -9,6 +9,10 @@ default), so that they measure steady tracking rather than the start-up:
     e_\mathrm{max} = \max_k \|\tilde x_k\|, \qquad
     e_\mathrm{final} = \|\tilde x_{N}\| \qquad (t_k \ge t_\mathrm{track} + t_\mathrm{transient})
 
+with ``x̃`` the position rows of the task error [m]; a pose task's orientation rows (the world
+rotation vector ``ω`` [rad]) get the same three statistics of ``‖ω‖`` apart, in radians, rather
+than one norm of a vector mixing metres and radians (NaN for tasks without orientation).
+
 Errors, costs, violations, saturation, fallbacks and ``max ‖J‖`` come from the trace's
 :attr:`~redqp.simulation.trace.Trace.summary`, accumulated over every control step while the run
 went, so they are exact whatever ``trace.every`` is. The solve-time percentiles and the
@@ -19,7 +23,8 @@ estimates from every N-th step (the rising fraction then compares steps N apart)
 Lyapunov function whose typeset form is lost; the form used here is a reconstruction,
 
 .. math::
-    V = \tfrac12 \tilde x^\top \tilde x + \tfrac12 \gamma\, \tilde v^\top \tilde v, \qquad
+    V = \tfrac12 \tilde x^\top \tilde x + \tfrac12 \gamma\, \tilde v^\top \tilde v
+      = \tfrac12 (\|\tilde x_p\|^2 + \|\omega\|^2) + \tfrac12 \gamma\, \tilde v^\top \tilde v, \qquad
     \tilde v = v_d - \dot q, \qquad
     \dot V < 0 \ \text{ if }\ \gamma > \gamma_\mathrm{min} = \frac{k_J^2}{4\,\lambda_\mathrm{min}(K)\,
     \lambda_\mathrm{min}(K_v)}, \quad \|J(q)\| \le k_J,
@@ -28,6 +33,8 @@ evaluated with ``k_J`` the largest spectral norm of ``J`` met during tracking an
 ``γ = 2 γ_min`` (twice the bound: inside the region where the cross term is dominated, not on
 its edge). With the exact model the estimate holds; a rising fraction far from 0 says the
 closed loop is not behaving like the analysed one (model error, saturation, limits, delays).
+``V`` takes the whole task error ``x̃``: for a pose task it adds squared metres and squared
+radians, as the analysed ``V`` does for any task whose rows mix units (inherent to it, kept).
 """
 
 from __future__ import annotations
@@ -53,9 +60,9 @@ class RunMetrics:
     """The scalar results of one run (NaN where a quantity does not exist).
 
     Attributes:
-        rms_error: RMS task error norm after the transient [m].
-        max_error: Largest task error norm after the transient [m].
-        final_error: Task error norm at the last recorded step [m].
+        rms_error: RMS position error norm after the transient [m].
+        max_error: Largest position error norm after the transient [m].
+        final_error: Position error norm at the last tracking step [m].
         cost_initial: Secondary cost ``H(q)`` at the start of tracking (cost unit).
         cost_final: ``H(q)`` at the last recorded step.
         max_limit_violation: Largest distance of a joint beyond its range on the plant, over
@@ -71,6 +78,10 @@ class RunMetrics:
         lyapunov_rising_fraction: Fraction of steady steps (after the transient) where ``V`` rose.
         max_jacobian_norm: ``k_J``, the largest ``‖J(q)‖₂`` during tracking [m/rad].
         gain_condition_gamma_min: ``γ_min = k_J² / (4 λmin(K) λmin(K_v))`` of condition (13).
+        rms_orientation_error: RMS orientation error norm ``‖ω‖`` after the transient [rad]
+            (NaN for tasks without orientation).
+        max_orientation_error: Largest ``‖ω‖`` after the transient [rad].
+        final_orientation_error: ``‖ω‖`` at the last tracking step [rad].
     """
 
     rms_error: float
@@ -89,6 +100,9 @@ class RunMetrics:
     lyapunov_rising_fraction: float = math.nan
     max_jacobian_norm: float = math.nan
     gain_condition_gamma_min: float = math.nan
+    rms_orientation_error: float = math.nan
+    max_orientation_error: float = math.nan
+    final_orientation_error: float = math.nan
 
     @classmethod
     def empty(cls) -> RunMetrics:
@@ -110,7 +124,9 @@ def _summary(trace: Trace, transient: float) -> dict[str, float]:
             f"the trace records every {trace.meta['every']}-th step and its statistics are for transient "
             f"{summary.get('transient')} s; metrics for transient {transient} s need the run again"
         )
-    tally = StepTally(trace.tracking_start, transient)
+    orientation = trace["orientation_error"]
+    oriented = not np.isnan(orientation).all()
+    tally = StepTally(trace.tracking_start, transient, oriented)
     d = {name: trace[name] for name in ("t", "error_norm", "cost", "limit_violation", "saturated", "failed")}
     jnorm = trace["jacobian_norm"]
     dv = trace["v_d"] - trace["qd"]
@@ -125,6 +141,7 @@ def _summary(trace: Trace, transient: float) -> dict[str, float]:
             bool(d["failed"][k]),
             float(jnorm[k]),
             float(dv_sq[k]),
+            float(orientation[k]),
         )
     summary = tally.as_dict()
     if np.isnan(jnorm).any():  # a trace written before the Jacobian norm was recorded
@@ -156,6 +173,11 @@ def compute_metrics(trace: Trace, transient: float) -> RunMetrics:
     gamma = 2.0 * gamma_min
     rows_steady = trace["t"][tracking] >= trace.tracking_start + transient - TIME_TOLERANCE
     v_steady = _lyapunov(trace, gamma)[tracking][rows_steady]
+    # NaN for tasks without orientation, absent from summaries written before it was counted
+    oriented = not math.isnan(s.get("orientation_max", nan))
+    # V takes the whole ‖x̃‖² = ‖x̃_p‖² + ‖ω‖²
+    orient_sq_initial = s["orientation_initial"] ** 2 if oriented else 0.0
+    orient_sq_final = s["orientation_final"] ** 2 if oriented else 0.0
     return RunMetrics(
         rms_error=math.sqrt(s["error_sum_sq"] / steady) if steady else nan,
         max_error=s["error_max"] if steady else nan,
@@ -168,19 +190,26 @@ def compute_metrics(trace: Trace, transient: float) -> RunMetrics:
         solve_time_median_us=float(np.median(solve)),
         solve_time_p99_us=float(np.percentile(solve, 99)),
         tracked_s=steps * period,
-        lyapunov_initial=0.5 * (s["error_initial"] ** 2 + gamma * s["velocity_error_sq_initial"]),
-        lyapunov_final=0.5 * (s["error_final"] ** 2 + gamma * s["velocity_error_sq_final"]),
+        lyapunov_initial=0.5 * (s["error_initial"] ** 2 + orient_sq_initial + gamma * s["velocity_error_sq_initial"]),
+        lyapunov_final=0.5 * (s["error_final"] ** 2 + orient_sq_final + gamma * s["velocity_error_sq_final"]),
         lyapunov_rising_fraction=float(np.mean(np.diff(v_steady) > 0.0)) if len(v_steady) > 1 else nan,
         max_jacobian_norm=k_j,
         gain_condition_gamma_min=gamma_min,
+        rms_orientation_error=math.sqrt(s["orientation_sum_sq"] / steady) if oriented and steady else nan,
+        max_orientation_error=s["orientation_max"] if oriented and steady else nan,
+        final_orientation_error=s["orientation_final"] if oriented else nan,
     )
 
 
 def _lyapunov(trace: Trace, gamma: float) -> np.ndarray:
-    """``V = ½‖x̃‖² + ½ γ ‖v_d − q̇‖²`` at every recorded row."""
+    """``V = ½‖x̃‖² + ½ γ ‖v_d − q̇‖²`` at every recorded row, ``‖x̃‖² = ‖x̃_p‖² + ‖ω‖²`` for a pose."""
     error = trace["error_norm"]
+    error_sq = error * error
+    orientation = trace["orientation_error"]
+    if not np.isnan(orientation).all():
+        error_sq = error_sq + orientation * orientation
     v_tilde = trace["v_d"] - trace["qd"]
-    return np.asarray(0.5 * error * error + 0.5 * gamma * np.einsum("ij,ij->i", v_tilde, v_tilde))
+    return np.asarray(0.5 * error_sq + 0.5 * gamma * np.einsum("ij,ij->i", v_tilde, v_tilde))
 
 
 def promises_limits(config: RunConfig) -> bool:
@@ -220,9 +249,17 @@ def judge(
     mc = config.metrics
     flags: set[RunStatus] = set() if ended is RunStatus.OK else {ended}
     details = [why] if why else []
+    oriented = not math.isnan(metrics.max_orientation_error)
     if metrics.max_error > mc.tracking_tolerance:
         flags.add(RunStatus.LOST_TRACKING)
-        details.append(f"max error {_length(metrics.max_error)} > tolerance {_length(mc.tracking_tolerance)}")
+        what = "max position error" if oriented else "max error"
+        details.append(f"{what} {_length(metrics.max_error)} > tolerance {_length(mc.tracking_tolerance)}")
+    if oriented and metrics.max_orientation_error > mc.orientation_tolerance:
+        flags.add(RunStatus.LOST_TRACKING)
+        details.append(
+            f"max orientation error {metrics.max_orientation_error:.3g} rad "
+            f"> tolerance {mc.orientation_tolerance:g} rad"
+        )
     if promises_limits(config) and metrics.max_limit_violation > mc.limit_tolerance:
         flags.add(RunStatus.LIMIT_VIOLATED)
         details.append(

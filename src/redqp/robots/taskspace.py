@@ -7,6 +7,7 @@ site Jacobians ``Jp``, ``Jr`` (3, n), to the task coordinates ``x`` and the task
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from typing import ClassVar
 
@@ -27,11 +28,13 @@ class TaskSpace(ABC):
     Attributes:
         dim: Number of task rows ``m`` (rows of the task Jacobian).
         coord_dim: Length of the coordinate vector ``x`` (7 for a pose: position + quaternion).
+        has_orientation: Whether the error ends in orientation rows (a rotation vector [rad]).
     """
 
     dim: int
     coord_dim: int
     name: ClassVar[str]
+    has_orientation: ClassVar[bool] = False
 
     @abstractmethod
     def coordinates(self, p: FloatArray, rot: FloatArray) -> FloatArray:
@@ -44,6 +47,16 @@ class TaskSpace(ABC):
     def error(self, x_d: FloatArray, x: FloatArray) -> FloatArray:
         """Task error ``x̃ = x_d − x`` (m,); overridden where coordinates are not a vector space."""
         return x_d - x
+
+    def error_norms(self, err: FloatArray) -> tuple[float, float]:
+        """The task error's size in its own units: ``(‖x̃_p‖ [m], ‖x̃_o‖ [rad])``.
+
+        Position tasks have position rows only: ``‖x̃_p‖ = ‖x̃‖`` and the orientation norm is NaN.
+
+        Args:
+            err: A task error ``x̃`` (m,) of :meth:`error`.
+        """
+        return math.sqrt(err.dot(err)), math.nan  # = np.linalg.norm(err), which computes sqrt(err·err)
 
     def jacobians(self, jac_p: FloatArray, jac_r: FloatArray) -> FloatArray:
         """:meth:`jacobian` of a stack: ``(k, 3, n)`` site Jacobians to ``(k, m, n)`` task Jacobians."""
@@ -127,6 +140,7 @@ class Pose(TaskSpace):
     """
 
     name = "pose"
+    has_orientation = True
 
     def __init__(self) -> None:
         self.dim = 6
@@ -150,6 +164,11 @@ class Pose(TaskSpace):
         omega = np.empty(3)
         mujoco.mju_rotVecQuat(omega, omega_local, x[3:])
         return np.concatenate([x_d[:3] - x[:3], omega])
+
+    def error_norms(self, err: FloatArray) -> tuple[float, float]:
+        """``(‖p_d − p‖ [m], ‖ω‖ [rad])``: the position rows and the rotation vector, apart."""
+        p, w = err[:3], err[3:]
+        return math.sqrt(p.dot(p)), math.sqrt(w.dot(w))
 
 
 def task_space_from_name(name: str, plane: str = "xy") -> TaskSpace:

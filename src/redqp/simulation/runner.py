@@ -193,7 +193,9 @@ def _simulate(
         "gain_min": math.nan if gain is None else float(np.min(gain)),
         "kv_min": float(np.min(getattr(inner, "kv", math.nan))),
     }
-    tally = StepTally(trace.tracking_start, transient)
+    task = robot.task
+    oriented = task.has_orientation
+    tally = StepTally(trace.tracking_start, transient, oriented)
     if approach is None:
         plant.reset(q0)
     else:
@@ -209,11 +211,11 @@ def _simulate(
     rec_err, rec_cost, rec_v, rec_viol = rec["error_norm"], rec["cost"], rec["v_d"], rec["limit_violation"]
     rec_cmd, rec_applied, rec_sat = rec["tau_cmd"], rec["tau_applied"], rec["saturated"]
     rec_solve, rec_failed, rec_slack = rec["solve_time"], rec["failed"], rec["slack"]
-    rec_jnorm = rec["jacobian_norm"]
+    rec_jnorm, rec_orient = rec["jacobian_norm"], rec["orientation_error"]
     zero_v = np.zeros(robot.n)
     bad_qacc = plant.data.warning[int(mujoco.mjtWarning.mjWARN_BADQACC)]
     lower, upper = robot.lower, robot.upper
-    task = robot.task
+    error_norms = task.error_norms
     ideal = sensor.ideal
     speed_limit_sq = DIVERGENCE_SPEED * DIVERGENCE_SPEED
     r = -1  # the row of the last recorded step
@@ -250,7 +252,7 @@ def _simulate(
             break
         x_true = state.x if ideal else robot.position(q_true)
         err = task.error(ref.x_d, x_true)
-        error = math.sqrt(err.dot(err))  # = np.linalg.norm(err), which computes sqrt(err·err)
+        error, orientation = error_norms(err)  # [m], [rad] (NaN without orientation rows)
         h = np.nan if cost is None else cost.value(robot, q_true)
         violation = max(0.0, (lower - q_true).max(), (q_true - upper).max())  # robot.limit_violation
         jnorm = spectral_norm(state.jacobian)
@@ -264,6 +266,8 @@ def _simulate(
             rec_x[r] = x_true
             rec_xd[r] = ref.x_d
             rec_err[r] = error
+            if oriented:  # the field is NaN already otherwise
+                rec_orient[r] = orientation
             rec_cost[r] = h
             rec_v[r] = v_d
             rec_viol[r] = violation
@@ -275,7 +279,7 @@ def _simulate(
             trace.length = r + 1
         if not (math.isfinite(tau.dot(tau)) or np.isfinite(tau).all()):
             if k >= n_approach:
-                tally.add(t, error, h, violation, False, failed, jnorm, dv_sq)  # its row is kept: count it
+                tally.add(t, error, h, violation, False, failed, jnorm, dv_sq, orientation)  # its row is kept
             trace.status, trace.detail = RunStatus.DIVERGED, f"non-finite torque command at t = {t:.3f} s"
             break
         applied = plant.step(tau, substeps)
@@ -284,7 +288,7 @@ def _simulate(
             rec_applied[r] = applied
             rec_sat[r] = saturated
         if k >= n_approach:
-            tally.add(t, error, h, violation, saturated, failed, jnorm, dv_sq)
+            tally.add(t, error, h, violation, saturated, failed, jnorm, dv_sq, orientation)
         if plant.fault is not None:
             trace.status, trace.detail = RunStatus.DIVERGED, f"{plant.fault} at t = {t:.3f} s"
             break

@@ -29,7 +29,8 @@ FIELDS: dict[str, tuple[str, str, str]] = {
     "qd": ("n", "rad/s", "measured joint velocities"),
     "x": ("c", "m", "end-effector task coordinates"),
     "x_d": ("c", "m", "reference task coordinates"),
-    "error_norm": ("", "m", "task error norm ‖x̃‖"),
+    "error_norm": ("", "m", "position error norm ‖x̃_p‖ (the whole ‖x̃‖ for position tasks)"),
+    "orientation_error": ("", "rad", "orientation error norm ‖x̃_o‖ (rotation vector; NaN without orientation)"),
     "cost": ("", "cost unit", "secondary cost H(q)"),
     "v_d": ("n", "rad/s", "outer-loop command"),
     "tau_cmd": ("n", "N m", "commanded torque"),
@@ -42,6 +43,9 @@ FIELDS: dict[str, tuple[str, str, str]] = {
     "jacobian_norm": ("", "m/rad", "spectral norm ‖J(q)‖₂ of the task Jacobian"),
 }
 
+#: Per-step fields that stay NaN unless the task writes them (tasks without orientation never do).
+NAN_FIELDS = ("orientation_error",)
+
 #: Tolerance on the sample times [s] when splitting a run at the transient.
 TIME_TOLERANCE = 1e-9
 
@@ -50,12 +54,15 @@ class StepTally:
     """Exact statistics of a run over every tracking step, accumulated one step at a time.
 
     Steps at tracking time ``t − t_track ≥ transient`` are *steady*; the error statistics cover
-    those only, everything else covers the whole tracking phase. :meth:`as_dict` is the
-    :attr:`Trace.summary` read by :func:`redqp.results.metrics.compute_metrics`.
+    those only, everything else covers the whole tracking phase. The orientation error [rad] of a
+    pose task is counted like the position error; without orientation its statistics stay NaN
+    and :meth:`add` does no work for it. :meth:`as_dict` is the :attr:`Trace.summary` read by
+    :func:`redqp.results.metrics.compute_metrics`.
 
     Args:
         tracking_start: Time [s] at which tracking starts.
         transient: Tracking time [s] excluded from the error statistics.
+        orientation: Whether the task has an orientation error to count.
     """
 
     __slots__ = (
@@ -68,6 +75,11 @@ class StepTally:
         "failed",
         "jacobian_norm_max",
         "limit_violation_max",
+        "orientation",
+        "orientation_final",
+        "orientation_initial",
+        "orientation_max",
+        "orientation_sum_sq",
         "saturated",
         "steady_from",
         "steady_steps",
@@ -78,14 +90,17 @@ class StepTally:
         "velocity_error_sq_initial",
     )
 
-    def __init__(self, tracking_start: float, transient: float) -> None:
+    def __init__(self, tracking_start: float, transient: float, orientation: bool = False) -> None:
         self.tracking_start = tracking_start
+        self.orientation = orientation
         self.transient = transient
         self.steady_from = tracking_start + transient - TIME_TOLERANCE
         self.tracking_steps = self.steady_steps = self.saturated = self.failed = 0
         self.error_sum_sq = self.error_max = self.limit_violation_max = self.jacobian_norm_max = 0.0
         self.error_initial = self.error_final = self.cost_initial = self.cost_final = float("nan")
         self.velocity_error_sq_initial = self.velocity_error_sq_final = float("nan")
+        self.orientation_initial = self.orientation_final = float("nan")
+        self.orientation_sum_sq = self.orientation_max = 0.0 if orientation else float("nan")
 
     def add(
         self,
@@ -97,18 +112,20 @@ class StepTally:
         failed: bool,
         jnorm: float,
         velocity_error_sq: float,
+        orientation_error: float = float("nan"),
     ) -> None:
         """Count one tracking step at time ``t`` [s] (call for tracking steps only, in order).
 
         Args:
             t: Time [s].
-            error: Task error norm ``‖x̃‖`` [m].
+            error: Position error norm ``‖x̃_p‖`` [m].
             cost: ``H(q)``.
             violation: Joint-range violation [rad].
             saturated: Whether a motor saturated.
             failed: Whether the outer loop fell back.
             jnorm: ``‖J(q)‖₂``.
             velocity_error_sq: ``‖v_d − q̇‖²`` [rad²/s²].
+            orientation_error: Orientation error norm ``‖x̃_o‖`` [rad] (read only with ``orientation``).
         """
         if self.tracking_steps == 0:
             self.cost_initial = cost
@@ -123,6 +140,14 @@ class StepTally:
             self.error_sum_sq += error * error
             if error > self.error_max:
                 self.error_max = error
+            if self.orientation:
+                self.orientation_sum_sq += orientation_error * orientation_error
+                if orientation_error > self.orientation_max:
+                    self.orientation_max = orientation_error
+        if self.orientation:
+            if self.tracking_steps == 1:
+                self.orientation_initial = orientation_error
+            self.orientation_final = orientation_error
         if violation > self.limit_violation_max:
             self.limit_violation_max = violation
         if jnorm > self.jacobian_norm_max:
@@ -132,7 +157,8 @@ class StepTally:
 
     def as_dict(self) -> dict[str, float]:
         """The statistics by name (counts as floats, for the trace's JSON header)."""
-        return {name: float(getattr(self, name)) for name in self.__slots__ if name != "steady_from"}
+        settings = ("steady_from", "orientation")
+        return {name: float(getattr(self, name)) for name in self.__slots__ if name not in settings}
 
 
 @dataclass
@@ -155,12 +181,14 @@ class Trace:
 
     @classmethod
     def allocate(cls, steps: int, n: int, m: int, coord_dim: int) -> Trace:
-        """Zeroed arrays for ``steps`` rows."""
+        """Zeroed arrays for ``steps`` rows (NaN for :data:`NAN_FIELDS`)."""
         sizes = {"": (), "n": (n,), "m": (m,), "c": (coord_dim,)}
         data = {
             name: np.zeros((steps, *sizes[shape]), dtype=bool if unit == "bool" else float)
             for name, (shape, unit, _) in FIELDS.items()
         }
+        for name in NAN_FIELDS:
+            data[name].fill(np.nan)
         return cls(data=data)
 
     @staticmethod
@@ -217,4 +245,6 @@ class Trace:
         detail = header.get("detail", detail)
         if "jacobian_norm" not in data:
             data["jacobian_norm"] = np.full(length, np.nan)
+        for name in NAN_FIELDS:  # traces written before the orientation error was recorded
+            data.setdefault(name, np.full(length, np.nan))
         return cls(data, length, header["tracking_start"], status, header["meta"], detail, header.get("summary", {}))
