@@ -57,6 +57,10 @@ RUN_CASES: dict[str, tuple[str, str]] = {
         RUN + "plant: {saturate: maybe}\n",
         "{f}: plant.saturate: 'maybe' is not allowed; allowed: true or false",
     ),
+    "orientation_tolerance": (
+        RUN + "metrics: {orientation_tolerance: 0}\n",
+        "{f}: metrics.orientation_tolerance: 0 is out of range; allowed: a number > 0",
+    ),
     "trajectory_type": (
         RUN.replace("type: circle", "type: spiral"),
         "{f}: trajectory.type: 'spiral' is not allowed; allowed: circle, line, fixed",

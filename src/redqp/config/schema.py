@@ -343,9 +343,10 @@ class MetricsConfig(_Strict):
 
     The defaults: the paper's arm tracks to micrometres with the exact model, so 1 mm is three
     orders of magnitude above that and still below any error one would call tracking; a pose
-    task's orientation error is held to 1e-3 rad (0.06°) alike, three orders above the ~1.5e-5 rad
-    the exact model achieves on the Gen3 pose circle; 1e-3 rad
-    (0.06°) is far below a joint's range yet above the integration error of a plant held at its
+    task's orientation error is held to 1e-3 rad (0.06°), about 70 times the 1.5e-5 rad the exact
+    model leaves on the Gen3 pose circle of comparisons/arms (as 1 mm is against its 1.5e-5 m of
+    position error) and below any orientation error one would call holding a pose; a joint-range
+    violation of 1e-3 rad (0.06°) is far below a joint's range yet above the integration error of a plant held at its
     limit; 1 % of fallback steps is where a solver stops being an occasional hiccup.
     """
 
@@ -355,7 +356,7 @@ class MetricsConfig(_Strict):
     orientation_tolerance: PositiveFloat = Field(
         1e-3,
         description="lost_tracking above this largest orientation error after the transient [rad] (pose "
-        "tasks; ~0.06°, three orders above what the exact model achieves on the Gen3)",
+        "tasks; 0.06°, ~70x the 1.5e-5 rad the exact model leaves on the Gen3 pose circle)",
     )
     limit_tolerance: NonNegativeFloat = Field(
         1e-3, description="limit_violated above this joint-range violation [rad] (methods that promise limits)"
