@@ -94,7 +94,11 @@ def test_params_reproduce_a_hand_made_mjcf(hand_made: Path) -> None:
     b = compute_metrics(from_file.simulate(), 0.5).as_dict()
     assert a.keys() == b.keys()
     for key in a.keys() - timing:
-        assert a[key] == pytest.approx(b[key], rel=1e-12, abs=1e-12), key
+        if key.endswith("orientation_error"):  # a planar task has no orientation: NaN in both
+            assert math.isnan(a[key]), key
+            assert math.isnan(b[key]), key
+        else:
+            assert a[key] == pytest.approx(b[key], rel=1e-12, abs=1e-12), key
 
 
 def test_default_params_are_the_reconstruction() -> None:
