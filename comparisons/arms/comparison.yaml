@@ -18,7 +18,7 @@
 #   servos are not simulated: each joint gets a torque input bounded by the servo's forcerange
 #   (UR5e 150/28 N m, Gen3 105/52 N m), and torques are clipped there (plant.saturate). The
 #   control period is the file's timestep, 2 ms, so one plant step per period. At 2 ms the
-#   error is already in micrometres (16 µm UR5e, 14 µm Gen3 position, 20 µm Gen3 pose, about
+#   error is already in micrometres (16 µm UR5e, 14 µm Gen3 position, 15 µm and 15 µrad Gen3 pose, about
 #   half that at 1 ms), so the files' timestep is kept.
 # - The inner loop: model-based with the exact model (the file itself, inner.model: mujoco),
 #   compensating the files' damping (inner.passive, the default), Kv = 20 1/s. Outer gain
