@@ -93,7 +93,7 @@ def test_results_csv(done: tuple[Path, Path]) -> None:
 
 
 def test_report_contents(done: tuple[Path, Path]) -> None:
-    """The report opens with the metadata table and has the metrics and all five figures, embedded in HTML."""
+    """The report opens with the metadata table and has the metrics and all five figures, linked from the HTML."""
     _, out = done
     md = (out / "report.md").read_text()
     assert md.index("## Metadata") < md.index("## Metrics")
@@ -103,8 +103,10 @@ def test_report_contents(done: tuple[Path, Path]) -> None:
     kinds = ("error", "cost", "joints", "torques", "strobe")
     assert sorted(p.name for p in (out / "figures").glob("*.png")) == sorted(f"joint_limits_{k}.png" for k in kinds)
     page = (out / "report.html").read_text()
-    assert page.count("data:image/png;base64,") == 5
-    assert 'src="figures/' not in page
+    assert page.count('<img src="figures/joint_limits_') == 5
+    assert "data:image" not in page
+    for kind in kinds:
+        assert (out / "figures" / f"joint_limits_{kind}.png").read_bytes()[:4] == b"\x89PNG"
 
 
 def test_report_regenerates_identically(done: tuple[Path, Path], tmp_path: Path) -> None:
@@ -119,6 +121,40 @@ def test_report_regenerates_identically(done: tuple[Path, Path], tmp_path: Path)
         shutil.copy(out / name, copy / name)
     assert main(["report", str(copy)]) == 0
     assert _digests(copy) == before
+
+
+def test_report_from_plotdata_without_traces(done: tuple[Path, Path], tmp_path: Path) -> None:
+    """A clone holds results.csv, metadata.json and plotdata/ only: it redraws the same report, byte for byte."""
+    _, out = done
+    before = _digests(out)
+    plots = sorted((out / "plotdata").iterdir())
+    assert [p.name for p in plots] == sorted(
+        ["joint_limits__viscous=0__alpha=0.npz", "joint_limits__viscous=0__alpha=-20.npz", "runs.json", "report.json"]
+    )
+    assert sum(p.stat().st_size for p in plots) < 100_000
+    clone = tmp_path / "clone"
+    shutil.copytree(out / "plotdata", clone / "plotdata")
+    for name in ("results.csv", "metadata.json"):
+        shutil.copy(out / name, clone / name)
+    assert main(["report", str(clone)]) == 0
+    assert _digests(clone) == before
+    assert {p.name: p.read_bytes() for p in sorted((clone / "plotdata").iterdir())} == {
+        p.name: p.read_bytes() for p in plots
+    }
+
+
+def test_report_keeps_figures_it_cannot_redraw(done: tuple[Path, Path], tmp_path: Path) -> None:
+    """Without traces and without plot data the figures on disk stay, and the report says why none is drawn."""
+    _, out = done
+    bare = tmp_path / "bare"
+    shutil.copytree(out / "figures", bare / "figures")
+    for name in ("results.csv", "metadata.json"):
+        shutil.copy(out / name, bare / name)
+    assert main(["report", str(bare)]) == 0
+    assert sorted(p.name for p in (bare / "figures").iterdir()) == sorted(p.name for p in (out / "figures").iterdir())
+    md = (bare / "report.md").read_text()
+    assert "No plot data (`plotdata/`) and no traces for: `joint_limits`" in md
+    assert "![" not in md
 
 
 def test_resume_skips_complete_runs(done: tuple[Path, Path], capsys: pytest.CaptureFixture[str]) -> None:

@@ -25,18 +25,21 @@ from redqp.results.store import COLUMNS
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
 
-def test_t_quantiles_match_scipy() -> None:
-    """The tabulated and expanded Student-t quantiles agree with scipy to 2e-4 for 1..200 degrees of freedom."""
-    stats = pytest.importorskip("scipy.stats")
-    for df in range(1, 201):
-        assert t_quantile_975(df) == pytest.approx(float(stats.t.ppf(0.975, df)), abs=2e-4)
+def test_t_quantiles() -> None:
+    """t_{0.975, df}: the published values for 1, 3 and 30 degrees of freedom, the normal quantile in the limit."""
+    assert t_quantile_975(1) == pytest.approx(12.706204736, rel=1e-9)
+    assert t_quantile_975(3) == pytest.approx(3.182446305, rel=1e-9)
+    assert t_quantile_975(30) == pytest.approx(2.042272456, rel=1e-9)
+    assert t_quantile_975(10**7) == pytest.approx(1.959963985, rel=1e-6)
+    with pytest.raises(ValueError, match="degrees of freedom must be >= 1, got 0"):
+        t_quantile_975(0)
 
 
 def test_estimate_is_the_t_interval() -> None:
     """Mean ± t·s/√n, NaN values skipped, no interval for a single run."""
     values = [1.0, 2.0, 3.0, 4.0, math.nan]
     est = Estimate.of(values)
-    half = 3.1824 * float(np.std([1, 2, 3, 4], ddof=1)) / 2.0
+    half = 3.182446305 * float(np.std([1, 2, 3, 4], ddof=1)) / 2.0
     assert (est.n, est.mean) == (4, 2.5)
     assert est.half_width == pytest.approx(half)
     assert (est.low, est.high) == pytest.approx((2.5 - half, 2.5 + half))

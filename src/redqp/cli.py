@@ -110,7 +110,7 @@ def _run(args: argparse.Namespace) -> int:
             if bar is not None:
                 bar.close()
         if not args.no_report:
-            render_report(store.root)
+            render_report(store.root, plan.report)
     print(
         f"{len(selected)} runs: {len(outcome.ran)} ran, {len(outcome.skipped)} already complete, "
         f"{len(outcome.failed)} failed; results in {store.results_csv}"

@@ -101,6 +101,31 @@ class OverrideSpec(_Strict):
     set: dict[str, Any]
 
 
+#: The sections of a report (:mod:`redqp.report.sections`), in their default order; a section
+#: with nothing to show (no seed sweep, no nominal experiment, no paper experiment) is left out.
+REPORT_SECTIONS = (
+    "summary",
+    "status",
+    "metadata",
+    "metrics",
+    "montecarlo",
+    "robustness",
+    "claims",
+    "comparison",
+    "tight",
+    "drive",
+    "figures",
+)
+
+
+class ReportSpec(_Strict):
+    """What the report of a comparison shows (the ``report:`` key)."""
+
+    sections: list[str] = Field(default_factory=lambda: list(REPORT_SECTIONS), description="in this order")
+    nominal: str = Field("nominal", description="experiment the robustness section sets the others against")
+    samples: str = Field("seed", description="swept key whose values are Monte Carlo samples")
+
+
 class ComparisonConfig(_Strict):
     """The schema of a comparison file."""
 
@@ -111,6 +136,7 @@ class ComparisonConfig(_Strict):
     grid: dict[str, GridValues] = Field(default_factory=dict)
     overrides: list[OverrideSpec] = Field(default_factory=list)
     runs: list[RunSpec] = Field(default_factory=list)
+    report: ReportSpec = Field(default_factory=ReportSpec)
 
 
 @dataclass(frozen=True)
@@ -150,6 +176,7 @@ class Plan:
     runs: tuple[PlannedRun, ...]
     swept: tuple[str, ...] = ()
     is_comparison: bool = True
+    report: ReportSpec = field(default_factory=ReportSpec)
 
     def names(self) -> list[str]:
         return [r.name for r in self.runs]
@@ -369,6 +396,14 @@ def _comparison_model(data: dict[str, Any], source: str) -> ComparisonConfig:
         raise ConfigError(problem.message(source, dotted(problem.loc))) from None
     if not model.experiments and not model.runs:
         raise ConfigError(f"{source}: no runs; allowed: an 'experiments' mapping and/or a 'runs' list")
+    for i, section in enumerate(model.report.sections):
+        if section not in REPORT_SECTIONS:
+            raise ConfigError(
+                f"{source}: report.sections[{i}]: {section!r} is not a report section; "
+                f"allowed: {', '.join(REPORT_SECTIONS)}"
+            )
+        if section in model.report.sections[:i]:
+            raise ConfigError(f"{source}: report.sections[{i}]: {section!r} is listed twice; allowed: each once")
     return model
 
 
@@ -453,7 +488,7 @@ def expand(data: dict[str, Any], path: Path) -> Plan:
         seen[name] = run.file_stem
         runs.append(run)
     title = model.name or path.resolve().parent.name
-    return Plan(path, title, model.description, tuple(runs), tuple(swept))
+    return Plan(path, title, model.description, tuple(runs), tuple(swept), report=model.report)
 
 
 def _params(config: RunConfig, swept: list[str], labels: dict[str, str]) -> dict[str, Any]:

@@ -1,8 +1,18 @@
-"""The blocks a report is made of: headings, paragraphs, tables and figures, each with a caption."""
+"""The blocks a report is made of: headings, paragraphs, tables and figure specs, each with a caption.
+
+Sections are pure functions of the results returning these blocks; a :class:`FigureBlock` holds
+how to draw its figure (``draw``), and the renderer draws every figure in a separate pass.
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from matplotlib.figure import Figure
+
+#: Tables wider than this many columns are split, the first :attr:`Table.key_columns` repeated.
+MAX_COLUMNS = 9
 
 
 @dataclass(frozen=True)
@@ -15,30 +25,60 @@ class Heading:
 
 @dataclass(frozen=True)
 class Paragraph:
-    """A paragraph; inline ``code`` and ``**bold**`` are rendered in both formats."""
+    """A paragraph of Markdown (inline ``code``, ``**bold**``, lists)."""
 
     text: str
 
 
 @dataclass(frozen=True)
 class Table:
-    """A table and the one-line caption under it."""
+    """A table and the one-line caption under it.
+
+    ``key_columns`` leading columns identify a row; when the table is split (:meth:`parts`) they
+    are repeated in every part.
+    """
 
     headers: tuple[str, ...]
     rows: tuple[tuple[str, ...], ...]
     caption: str
+    key_columns: int = 1
+
+    def parts(self, max_columns: int = MAX_COLUMNS) -> list[Table]:
+        """The table split into tables of at most ``max_columns`` columns (itself when narrow enough)."""
+        if len(self.headers) <= max_columns or self.key_columns >= max_columns:
+            return [self]
+        keys = self.key_columns
+        width = max_columns - keys
+        rest = range(keys, len(self.headers))
+        chunks = [list(rest[i : i + width]) for i in range(0, len(rest), width)]
+        out = []
+        for k, chunk in enumerate(chunks):
+            columns = [*range(keys), *chunk]
+            caption = self.caption if k == len(chunks) - 1 else f"Part {k + 1} of {len(chunks)}; continued below."
+            if k == len(chunks) - 1 and len(chunks) > 1:
+                caption = f"Part {k + 1} of {len(chunks)}. {self.caption}"
+            out.append(
+                Table(
+                    tuple(self.headers[c] for c in columns),
+                    tuple(tuple(row[c] for c in columns) for row in self.rows),
+                    caption,
+                    keys,
+                )
+            )
+        return out
 
 
 @dataclass(frozen=True)
 class FigureBlock:
-    """A figure file and the one-line caption under it."""
+    """A figure: its file (relative to the results folder), alt text, caption and how to draw it."""
 
-    path: str  # relative to the results folder
+    path: str
     alt: str
     caption: str
+    draw: Callable[[], Figure | None] | None = field(default=None, compare=False, repr=False)
 
 
 Block = Heading | Paragraph | Table | FigureBlock
 
 
-__all__ = ["Block", "FigureBlock", "Heading", "Paragraph", "Table"]
+__all__ = ["MAX_COLUMNS", "Block", "FigureBlock", "Heading", "Paragraph", "Table"]

@@ -12,7 +12,8 @@ Student-t confidence interval of the mean:
 (no interval when ``n = 1``: a deterministic scenario runs once). Runs that diverged or failed are
 counted, not averaged.
 
-**Robustness.** When the comparison has an experiment named :data:`NOMINAL`, every other
+**Robustness.** When the comparison has its nominal experiment (``report.nominal``, by default
+:data:`NOMINAL`), every other
 experiment is a scenario (a disturbance or a model error) and each of its groups is set against
 the nominal group of the same method and α: the RMS-error ratio, the limit violations on the
 plant, the torque saturation and the secondary cost. The analysis sentences are computed from
@@ -30,10 +31,11 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
+from scipy import stats
 
 from redqp.report.blocks import Block, FigureBlock, Heading, Paragraph, Table
-from redqp.report.figures import RunView, method_color, new_figure, png_bytes, style
-from redqp.results.store import atomic_write, parse_float
+from redqp.report.figures import RunView, method_color, new_figure
+from redqp.results.store import parse_float
 
 #: The swept key whose values are Monte Carlo samples.
 SEED = "seed"
@@ -52,23 +54,12 @@ METRICS: dict[str, tuple[str, str, float, str]] = {
     "saturation_fraction": ("saturated", "%", 100.0, ".3g"),
 }
 
-# Two-sided 95 % quantiles of Student's t for 1..30 degrees of freedom.
-_T975 = (
-    *(12.7062, 4.3027, 3.1824, 2.7764, 2.5706, 2.4469, 2.3646, 2.3060, 2.2622, 2.2281),
-    *(2.2010, 2.1788, 2.1604, 2.1448, 2.1314, 2.1199, 2.1098, 2.1009, 2.0930, 2.0860),
-    *(2.0796, 2.0739, 2.0687, 2.0639, 2.0595, 2.0555, 2.0518, 2.0484, 2.0452, 2.0423),
-)
-_Z975 = 1.959964
-
 
 def t_quantile_975(df: int) -> float:
-    """``t_{0.975, df}``: tabulated up to 30 degrees of freedom, Cornish–Fisher beyond (error < 1e-4)."""
+    """``t_{0.975, df}``, the two-sided 95 % quantile of Student's t with ``df`` degrees of freedom (scipy)."""
     if df < 1:
         raise ValueError(f"degrees of freedom must be >= 1, got {df}")
-    if df <= len(_T975):
-        return _T975[df - 1]
-    z = _Z975
-    return z + (z**3 + z) / (4 * df) + (5 * z**5 + 16 * z**3 + 3 * z) / (96 * df**2)
+    return float(stats.t.ppf(0.975, df))
 
 
 @dataclass(frozen=True)
@@ -123,13 +114,15 @@ class Group:
         return f"{self.method}, α = {self.alpha:g}{extra}"
 
 
-def _settings_columns(columns: Sequence[str], store_columns: set[str]) -> list[str]:
-    return [c for c in columns if c not in store_columns and c != SEED]
+def _settings_columns(columns: Sequence[str], store_columns: set[str], samples: str) -> list[str]:
+    return [c for c in columns if c not in store_columns and c != samples]
 
 
-def group_runs(runs: Sequence[RunView], columns: Sequence[str], store_columns: set[str]) -> list[Group]:
-    """The groups of runs that differ only in ``seed``, in the order of their first run."""
-    keys = _settings_columns(columns, store_columns)
+def group_runs(
+    runs: Sequence[RunView], columns: Sequence[str], store_columns: set[str], samples: str = SEED
+) -> list[Group]:
+    """The groups of runs that differ only in the ``samples`` key (``seed``), in the order of their first run."""
+    keys = _settings_columns(columns, store_columns, samples)
     order: dict[tuple[str, str, float, tuple[tuple[str, str], ...]], list[RunView]] = {}
     for run in runs:
         settings = tuple((k, run.row.get(k, "")) for k in keys)
@@ -137,9 +130,9 @@ def group_runs(runs: Sequence[RunView], columns: Sequence[str], store_columns: s
     return [Group(e, m, a, s, tuple(rs)) for (e, m, a, s), rs in order.items()]
 
 
-def has_seed_axis(runs: Sequence[RunView], columns: Sequence[str]) -> bool:
-    """Whether ``seed`` is swept: a column of results.csv with more than one value."""
-    return SEED in columns and len({r.row.get(SEED) for r in runs}) > 1
+def has_seed_axis(runs: Sequence[RunView], columns: Sequence[str], samples: str = SEED) -> bool:
+    """Whether ``samples`` (``seed``) is swept: a column of results.csv with more than one value."""
+    return samples in columns and len({r.row.get(samples) for r in runs}) > 1
 
 
 def _fmt(value: float, spec: str) -> str:
@@ -167,7 +160,7 @@ def _status_cell(group: Group) -> str:
     return text
 
 
-def monte_carlo_section(groups: Sequence[Group], seeds: int) -> list[Block]:
+def monte_carlo_section(groups: Sequence[Group], seeds: int, samples: str = SEED) -> list[Block]:
     """One table per experiment: per group, runs ok and each metric's mean ± 95 % half-width."""
     headers = (
         "method",
@@ -178,8 +171,8 @@ def monte_carlo_section(groups: Sequence[Group], seeds: int) -> list[Block]:
     blocks: list[Block] = [
         Heading(2, "Monte Carlo over seeds"),
         Paragraph(
-            f"Runs that differ only in `seed` ({seeds} seeds in this comparison) are grouped per experiment, method "
-            "and α. Each cell is the mean over the group's runs that ended `ok` ± the half-width of the 95 % "
+            f"Runs that differ only in `{samples}` ({seeds} values in this comparison) are grouped per experiment, "
+            "method and α. Each cell is the mean over the group's runs that ended `ok` ± the half-width of the 95 % "
             "confidence interval of that mean (Student t, n − 1 degrees of freedom). A value without an interval "
             "comes from one run: the experiment has no seed sweep because nothing in it is random. The seed draws "
             "the random model errors (`inner.perturbation.random`) and the sensor noise; the same seed gives the "
@@ -241,8 +234,8 @@ class _Pair:
         return e / e0 if e0 > 0 else math.nan
 
 
-def _pairs(groups: Sequence[Group], experiment: str) -> list[_Pair]:
-    nominal = {(g.method, g.alpha, g.settings): g for g in groups if g.experiment == NOMINAL}
+def _pairs(groups: Sequence[Group], experiment: str, nominal_name: str = NOMINAL) -> list[_Pair]:
+    nominal = {(g.method, g.alpha, g.settings): g for g in groups if g.experiment == nominal_name}
     out = []
     for g in groups:
         ref = nominal.get((g.method, g.alpha, g.settings))
@@ -405,14 +398,14 @@ def robustness_figure(groups: Sequence[Group], experiments: Sequence[str]) -> Fi
 
 
 def _matrix(
-    groups: Sequence[Group], experiments: Sequence[str], column: str, spec: str, with_ratio: bool
+    groups: Sequence[Group], experiments: Sequence[str], column: str, spec: str, with_ratio: bool, nominal_name: str
 ) -> tuple[tuple[str, ...], ...]:
     """Rows ``(experiment, α, one cell per method)``: the metric's mean, nominal first, then each scenario."""
     methods = list(dict.fromkeys(g.method for g in groups))
     alphas = list(dict.fromkeys(g.alpha for g in groups))
-    nominal = {(g.method, g.alpha): g for g in groups if g.experiment == NOMINAL}
+    nominal = {(g.method, g.alpha): g for g in groups if g.experiment == nominal_name}
     rows = []
-    for experiment in [NOMINAL, *(e for e in experiments if e != NOMINAL)]:
+    for experiment in [nominal_name, *(e for e in experiments if e != nominal_name)]:
         for alpha in alphas:
             found = {g.method: g for g in groups if (g.experiment, g.alpha) == (experiment, alpha)}
             if not found:
@@ -425,25 +418,25 @@ def _matrix(
                     continue
                 text = _fmt(g.estimate(column).mean, spec)
                 ref = nominal.get((method, alpha))
-                if with_ratio and experiment != NOMINAL and ref is not None:
+                if with_ratio and experiment != nominal_name and ref is not None:
                     text += f" ({_ratio_text(_Pair(g, ref).ratio())})"
                 cells.append(text)
             rows.append((experiment, f"{alpha:g}", *cells))
     return tuple(rows)
 
 
-def robustness_section(groups: Sequence[Group], notes: dict[str, str], root: Path, written: list[Path]) -> list[Block]:
-    """The scenarios against the nominal experiment: a ratio matrix, a figure, and per scenario computed facts."""
+def robustness_section(groups: Sequence[Group], notes: dict[str, str], nominal: str = NOMINAL) -> list[Block]:
+    """The scenarios against the ``nominal`` experiment: a ratio matrix, a figure, and per scenario computed facts."""
     experiments = list(dict.fromkeys(g.experiment for g in groups))
-    if NOMINAL not in experiments:
+    if nominal not in experiments:
         return []
-    scenarios = [e for e in experiments if e != NOMINAL]
+    scenarios = [e for e in experiments if e != nominal]
     methods = list(dict.fromkeys(g.method for g in groups))
     alphas = list(dict.fromkeys(g.alpha for g in groups))
     blocks: list[Block] = [
         Heading(2, "Robustness against the nominal runs"),
         Paragraph(
-            f"Every experiment but `{NOMINAL}` adds one disturbance or model error to it. Each method is set against "
+            f"Every experiment but `{nominal}` adds one disturbance or model error to it. Each method is set against "
             "its own nominal run at the same α (means over seeds where seeds are swept). The sentences under each "
             "scenario are computed from `results.csv`; the paragraphs marked **Why** are hand-written explanations "
             "(`notes.md` in this folder), not measurements."
@@ -454,7 +447,7 @@ def robustness_section(groups: Sequence[Group], notes: dict[str, str], root: Pat
     blocks.append(
         Table(
             ("scenario", "α", *methods),
-            _matrix(groups, experiments, "rms_error", ".2e", with_ratio=True),
+            _matrix(groups, experiments, "rms_error", ".2e", with_ratio=True, nominal_name=nominal),
             "Mean RMS error [m] per scenario and method, with its ratio to the same method's nominal run; lower is "
             "better, a ratio near 1 means the method is insensitive to that disturbance.",
         )
@@ -462,28 +455,24 @@ def robustness_section(groups: Sequence[Group], notes: dict[str, str], root: Pat
     blocks.append(
         Table(
             ("scenario", "α", *methods),
-            _matrix(groups, experiments, "max_limit_violation", ".3g", with_ratio=False),
+            _matrix(groups, experiments, "max_limit_violation", ".3g", with_ratio=False, nominal_name=nominal),
             "Mean over seeds of the largest joint-range violation on the plant [deg]; 0 is best (the plant stayed "
             "inside every joint range).",
         )
     )
-    with style():
-        fig = robustness_figure(groups, experiments)
-        rel = "figures/robustness_rms.png"
-        atomic_write(root / rel, png_bytes(fig))
-    written.append(root / rel)
     blocks.append(
         FigureBlock(
-            rel,
+            "figures/robustness_rms.png",
             "robustness: RMS error per scenario",
-            "Mean RMS task error per scenario and method (log scale), whiskers the 95 % interval over seeds; lower "
-            "is better.",
+            "Bars: mean RMS task error [m] per scenario (x axis) and method (colour), log scale, one panel per α; "
+            "whiskers: the 95 % interval over seeds; lower is better.",
+            draw=lambda: robustness_figure(groups, experiments),
         )
     )
     for experiment in scenarios:
         blocks.append(Heading(3, experiment))
         for alpha in alphas:
-            pairs = [p for p in _pairs(groups, experiment) if p.group.alpha == alpha]
+            pairs = [p for p in _pairs(groups, experiment, nominal) if p.group.alpha == alpha]
             if pairs:
                 prefix = f"**α = {alpha:g}.** " if len(alphas) > 1 else ""
                 blocks.append(Paragraph(prefix + scenario_paragraph(pairs)))

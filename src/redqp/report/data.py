@@ -1,0 +1,138 @@
+"""What a report is made from: a results folder read into typed runs with their plot data.
+
+Inputs of a report (committed): ``results.csv`` (read by :func:`redqp.results.table.read_table`),
+``metadata.json``, ``plotdata/`` (:mod:`redqp.report.plotdata`), ``notes.md`` if any; the traces
+(``traces/``, not committed) only to refresh ``plotdata/``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+from pydantic import ValidationError
+
+from redqp.config.comparison import ReportSpec
+from redqp.config.schema import RunConfig
+from redqp.errors import ResultsError
+from redqp.report import plotdata
+from redqp.report.figures import RunView
+from redqp.report.montecarlo import read_notes
+from redqp.results.store import COLUMNS, ResultsStore
+from redqp.results.table import read_table
+
+#: A plant within this much of its joint range [deg] counts as respecting it in the summaries.
+LIMIT_TOLERANCE_DEG = 0.1
+#: Columns of results.csv that are not swept settings (the store's, and the status columns of newer files).
+KNOWN_COLUMNS = frozenset(
+    {
+        *COLUMNS,
+        "flags",
+        "detail",
+        "lyapunov_initial",
+        "lyapunov_final",
+        "lyapunov_rising_fraction",
+        "max_jacobian_norm",
+        "gain_condition_gamma_min",
+    }
+)
+
+
+def num(value: float, spec: str) -> str:
+    """A number for a table cell: ``—`` for NaN, ``0`` for zero, else ``format(value, spec)``."""
+    if math.isnan(value):
+        return "—"
+    if value == 0:
+        return "0"
+    return format(value, spec)
+
+
+@dataclass
+class ResultsData:
+    """A results folder as the report sections see it."""
+
+    root: Path
+    rows: list[dict[str, str]]
+    table: pd.DataFrame
+    columns: list[str]
+    metadata: dict[str, object]
+    runs: list[RunView]
+    notes: dict[str, str] = field(default_factory=dict)
+    settings: ReportSpec = field(default_factory=ReportSpec)
+
+    @property
+    def store_columns(self) -> set[str]:
+        """The columns that are not swept settings."""
+        return set(KNOWN_COLUMNS)
+
+    def swept_columns(self) -> list[str]:
+        """Swept settings besides method and α (columns of results.csv beyond the known ones)."""
+        return [c for c in self.columns if c not in KNOWN_COLUMNS]
+
+    def experiments(self) -> list[str]:
+        return list(dict.fromkeys(r.experiment for r in self.runs))
+
+    def of(self, experiment: str) -> list[RunView]:
+        return [r for r in self.runs if r.experiment == experiment]
+
+
+def _config(trace_meta: dict[str, Any]) -> RunConfig | None:
+    try:
+        return RunConfig.model_validate(trace_meta.get("config", {}))
+    except ValidationError:
+        return None
+
+
+def load_results(root: str | Path, settings: ReportSpec | None = None, plots: bool = True) -> ResultsData:
+    """Read a results folder: typed rows, metadata, notes and each run's plot data.
+
+    The plot data is read as stored; :func:`redqp.report.render.render_report` refreshes it from
+    the traces first when they are present. ``settings`` default to the ones stored in
+    ``plotdata/report.json``, else to :class:`~redqp.config.comparison.ReportSpec`'s defaults.
+    With ``plots=False`` the plot data is not read (the runs have no trace and no summary).
+
+    Raises:
+        ResultsError: There is no ``results.csv``, a column is missing, or a file is unreadable.
+    """
+    store = ResultsStore(root)
+    if not store.results_csv.is_file():
+        raise ResultsError(f"{store.root}: no results.csv; run `redqp run CONFIG --out {store.root}` first")
+    rows = store.read_rows()
+    missing = [c for c in COLUMNS if c not in store.columns()]
+    if missing:
+        raise ResultsError(
+            f"{store.results_csv}: columns {missing} are missing; allowed: a results.csv written by `redqp run`"
+        )
+    if settings is None:
+        stored = plotdata.read_settings(store.root)
+        try:
+            settings = ReportSpec.model_validate(stored) if stored is not None else ReportSpec()
+        except ValidationError as exc:
+            raise ResultsError(f"{store.root / plotdata.FOLDER / 'report.json'}: {exc}") from None
+    table = read_table(store.results_csv)
+    stored_plots = plotdata.load(store.root, rows) if plots else plotdata.PlotData({}, {})
+    runs = []
+    for row, values in zip(rows, table.to_dict("records"), strict=True):
+        trace = stored_plots.traces.get(row["run"])
+        runs.append(
+            RunView(
+                row["run"],
+                row["experiment"],
+                row["method"],
+                float(values["alpha"]),
+                row,
+                trace,
+                _config(trace.meta) if trace is not None else None,
+                stored_plots.summaries.get(row["run"]),
+                values,
+            )
+        )
+    return ResultsData(
+        store.root, rows, table, store.columns(), store.read_metadata(), runs, read_notes(store.root), settings
+    )
+
+
+__all__ = ["KNOWN_COLUMNS", "LIMIT_TOLERANCE_DEG", "ResultsData", "load_results", "num"]

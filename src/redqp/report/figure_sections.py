@@ -1,0 +1,165 @@
+"""The figures section: per experiment, figure specs drawn later from the plot data.
+
+Which runs are drawn (:func:`drawn_runs`) is decided from ``results.csv`` alone, so that the plot
+data written from the traces holds exactly the runs the figures need.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from functools import partial
+
+from redqp.report import figures
+from redqp.report.blocks import Block, FigureBlock, Heading, Paragraph
+from redqp.report.data import ResultsData
+from redqp.report.figures import REFERENCE_METHOD, RunView
+from redqp.results.store import parse_float
+
+#: Which way is better for each secondary cost.
+COST_DIRECTION: dict[str, str] = {
+    "joint_limits": "lower is farther from the joint limits (better)",
+    "potential_energy": "neither way is better: the sign of α chooses the direction",
+    "manipulability": "higher is farther from singularities (better)",
+}
+KINDS = ("error", "difference", "cost", "joints", "torques", "strobe")
+
+
+def cost_of(runs: Sequence[RunView]) -> str:
+    """The secondary cost of an experiment's runs ('' for none)."""
+    return next((r.row.get("cost") for r in runs if r.row.get("cost")), "") or ""
+
+
+def transient_of(runs: Sequence[RunView]) -> float:
+    """The transient [s] the metrics leave out."""
+    values = [parse_float(r.row.get("transient_s")) for r in runs]
+    return next((v for v in values if not math.isnan(v)), 0.0)
+
+
+def _sample_order(value: str | None) -> float:
+    return parse_float(value) if value not in (None, "") else math.inf
+
+
+def _figure_runs(data: ResultsData, experiment: str) -> list[RunView]:
+    """The runs of ``experiment`` its figures show: those of its smallest sample (seed) when it sweeps one."""
+    runs = data.of(experiment)
+    samples = data.settings.samples
+    values = {r.row.get(samples) for r in runs}
+    if samples in data.columns and len(values) > 1:
+        first = min(values, key=_sample_order)
+        runs = [r for r in runs if r.row.get(samples) == first]
+    return [r for r in runs if r.row.get("trace")]
+
+
+def drawn_runs(data: ResultsData) -> dict[str, str | None]:
+    """Every drawn run, with its reference run: the pseudoinverse at the same α and swept settings."""
+    out: dict[str, str | None] = {}
+    swept = data.swept_columns()
+    for experiment in data.experiments():
+        runs = _figure_runs(data, experiment)
+
+        def key(r: RunView) -> tuple[object, ...]:
+            return (r.alpha, *(r.row.get(c, "") for c in swept))
+
+        reference = {key(r): r.name for r in runs if r.method == REFERENCE_METHOD}
+        for r in runs:
+            out[r.name] = reference.get(key(r)) if r.method != REFERENCE_METHOD else None
+    return out
+
+
+def _strobe_caption(runs: Sequence[RunView]) -> str:
+    times = figures.strobe_times(runs)
+    span = f"t = {times[0]:.3g} … {times[-1]:.3g} s" if len(times) else "no samples"
+    return (
+        f"The arm at {len(times)} instants of tracking time ({span}; light to dark in time), one panel per method "
+        "(rows) and α (columns): each pose is drawn from the joint axes to the end-effector (dots) with the base as "
+        "a black square. Under it the reference path (thick light grey) and the measured end-effector path (thin, "
+        "the method's colour), which covers the reference wherever the task error is below the line width."
+    )
+
+
+def figures_section(data: ResultsData) -> list[Block]:
+    """Per experiment: error, difference from the pseudoinverse, cost, joints, torques, stroboscopic."""
+    blocks: list[Block] = []
+    missing: list[str] = []
+    for experiment in data.experiments():
+        runs = [r for r in _figure_runs(data, experiment) if r.trace is not None]
+        if not runs:
+            if _figure_runs(data, experiment):
+                missing.append(experiment)
+            continue
+        cost = cost_of(runs)
+        unit = str(runs[0].trace.meta.get("cost_unit", "")) if runs[0].trace is not None else ""
+        transient = transient_of(runs)
+        blocks.append(Heading(3, experiment))
+        items: list[tuple[str, object, str]] = [
+            (
+                "error",
+                partial(figures.error_figure, runs, transient),
+                "Task error norm ‖x̃‖ [m] against tracking time (log scale), one panel per α, every method (colour, "
+                "dash pattern and marker); lower is better; the grey band is the transient left out of the metrics.",
+            ),
+        ]
+        if any(r.method == REFERENCE_METHOD for r in runs) and any(r.method != REFERENCE_METHOD for r in runs):
+            items.append(
+                (
+                    "difference",
+                    partial(figures.difference_figure, runs),
+                    "Distance in joint space from the pseudoinverse run at the same α, ‖q − q_pinv‖ [deg], log scale: "
+                    "methods whose curves coincide in the other figures are told apart here; differences below "
+                    f"{figures.DIFFERENCE_FLOOR_DEG:g}° are drawn at {figures.DIFFERENCE_FLOOR_DEG:g}° (the methods "
+                    "coincide to that level).",
+                )
+            )
+        if cost:
+            items.append(
+                (
+                    "cost",
+                    partial(figures.cost_figure, runs, cost, unit),
+                    f"Secondary cost H(q) = {cost} against tracking time, one panel per α; "
+                    f"{COST_DIRECTION.get(cost, '')}.",
+                )
+            )
+        items += [
+            (
+                "joints",
+                partial(figures.joints_figure, runs),
+                "Joint angles [deg] against tracking time, one column per α; outside the joint range shaded red: "
+                "a curve in the red band is a limit violation on the plant (staying out of it is better).",
+            ),
+            (
+                "torques",
+                partial(figures.torques_figure, runs),
+                "Applied torques [N m] per joint, one column per α, with the motor limits (red bands, drawn when "
+                "within reach); a curve flat at a band is saturating (less is better).",
+            ),
+        ]
+        if any(r.config is not None for r in runs):
+            items.append(("strobe", partial(figures.strobe_figure, runs), _strobe_caption(runs)))
+        for kind, draw, caption in items:
+            blocks.append(
+                FigureBlock(f"figures/{experiment}_{kind}.png", f"{experiment}: {kind}", caption, draw=draw)  # type: ignore[arg-type]
+            )
+    if not blocks and not missing:
+        return []
+    intro: list[Block] = [Heading(2, "Figures")]
+    samples = data.settings.samples
+    if any(len({r.row.get(samples) for r in data.of(e)}) > 1 for e in data.experiments()):
+        intro.append(
+            Paragraph(
+                f"Where an experiment sweeps `{samples}`, its figures show the runs of its smallest seed only; the "
+                "Monte Carlo tables cover every seed."
+            )
+        )
+    if missing:
+        intro.append(
+            Paragraph(
+                "No plot data (`plotdata/`) and no traces for: "
+                + ", ".join(f"`{e}`" for e in missing)
+                + "; their figures are not drawn (run `redqp run` again to record them)."
+            )
+        )
+    return [*intro, *blocks]
+
+
+__all__ = ["COST_DIRECTION", "KINDS", "cost_of", "drawn_runs", "figures_section", "transient_of"]

@@ -1,0 +1,198 @@
+"""Sections that set runs side by side: methods against the pseudoinverse, tightened ranges, drives.
+
+Each method is set against the pseudoinverse run for run, the tightened-range case is shown joint
+by joint, and the drive records say what each plant's drive replaced.
+"""
+
+from __future__ import annotations
+
+import math
+
+from redqp.report.blocks import Block, Heading, Paragraph, Table
+from redqp.report.claims import PAPER_METHOD
+from redqp.report.data import LIMIT_TOLERANCE_DEG, ResultsData, num
+from redqp.report.figure_sections import COST_DIRECTION, cost_of
+from redqp.report.figures import RunView
+from redqp.results.store import parse_float
+from redqp.status import RunStatus
+
+
+def _first_samples(data: ResultsData, runs: list[RunView]) -> list[RunView]:
+    samples = data.settings.samples
+    values = {r.row.get(samples) for r in runs}
+    if samples in data.columns and len(values) > 1:
+        first = min(values, key=lambda v: parse_float(v) if v not in (None, "") else math.inf)
+        return [r for r in runs if r.row.get(samples) == first]
+    return runs
+
+
+def comparison_section(data: ResultsData) -> list[Block]:
+    """Every other outer loop against the pseudoinverse, run for run (same experiment, α and settings)."""
+    blocks: list[Block] = []
+    pairs = better_error = fixed_violation = violated = 0
+    extra = data.swept_columns()
+    swept = data.settings.samples in data.columns and len({r.row.get(data.settings.samples) for r in data.runs}) > 1
+    for experiment in data.experiments():
+        runs = _first_samples(data, [r for r in data.of(experiment) if r.status is RunStatus.OK])
+
+        def key(r: RunView) -> tuple[object, ...]:
+            return (r.alpha, *(r.row.get(c, "") for c in extra))
+
+        reference = {key(r): r for r in runs if r.method == PAPER_METHOD}
+        others = [r for r in runs if r.method != PAPER_METHOD and key(r) in reference]
+        if not others:
+            continue
+        rows = []
+        for r in others:
+            a, b = r.values, reference[key(r)].values
+            e, e0 = a["max_error"], b["max_error"]
+            v, v0 = math.degrees(a["max_limit_violation"]), math.degrees(b["max_limit_violation"])
+            ratio = e / e0 if e0 > 0 else math.nan
+            rows.append(
+                (
+                    f"{r.alpha:g}",
+                    r.method,
+                    f"{num(e, '.2e')} / {num(e0, '.2e')}",
+                    num(ratio, ".3g"),
+                    f"{num(a['cost_final'], '.4g')} ({num(a['cost_final'] - b['cost_final'], '+.3g')})",
+                    f"{num(v, '.3g')} / {num(v0, '.3g')}",
+                    f"{num(a['solve_time_median_us'], '.1f')} / {num(b['solve_time_median_us'], '.1f')}",
+                )
+            )
+            if r.method.startswith("qp"):
+                pairs += 1
+                better_error += int(e <= e0)
+                if v0 > LIMIT_TOLERANCE_DEG:
+                    violated += 1
+                    fixed_violation += int(v <= LIMIT_TOLERANCE_DEG)
+        cost = cost_of(runs)
+        blocks += [
+            Heading(3, experiment),
+            Table(
+                (
+                    "α",
+                    "method",
+                    "max error [m]: method / pinv",
+                    "error ratio",
+                    "H final (− pinv)",
+                    "max violation [deg]: method / pinv",
+                    "solve median [µs]: method / pinv",
+                ),
+                tuple(rows),
+                "Each method against the pseudoinverse at the same α; an error ratio below 1 and a smaller "
+                f"violation are better; for H ({cost or 'none'}) {COST_DIRECTION.get(cost, '')}.",
+                key_columns=2,
+            ),
+        ]
+    if not blocks:
+        return []
+    note = f" Where an experiment sweeps `{data.settings.samples}`, only its smallest value is shown." if swept else ""
+    intro: list[Block] = [
+        Paragraph(
+            "Every other outer loop against the paper's pseudoinverse, run for run (same experiment, same α); "
+            "QP outer loops take the joint-position limit as a constraint when their config says so." + note
+        )
+    ]
+    if pairs:
+        intro.append(
+            Paragraph(
+                f"Over {pairs} QP runs (`qp*` methods) with a pseudoinverse counterpart, the QP's largest error is "
+                f"at most the pseudoinverse's in {better_error}. Where the pseudoinverse leaves a joint range by "
+                f"more than {LIMIT_TOLERANCE_DEG:g}° ({violated} run{'s' * (violated != 1)}), the QP stays within "
+                f"it in {fixed_violation}."
+            )
+        )
+    return [Heading(2, "Outer loops against the pseudoinverse"), *intro, *blocks]
+
+
+def tight_section(data: ResultsData) -> list[Block]:
+    """Experiments with a tightened joint range: per run, the range each tightened joint reached and its violation."""
+    blocks: list[Block] = []
+    for experiment in data.experiments():
+        runs = [r for r in data.of(experiment) if r.config is not None and r.config.robot.limits_deg]
+        if not runs:
+            continue
+        limits = runs[0].config.robot.limits_deg or {}  # type: ignore[union-attr]
+        text = ", ".join(f"{j} ∈ [{lo:g}°, {hi:g}°]" for j, (lo, hi) in limits.items())
+        headers: list[str] = ["method", "α", "status"]
+        for j in limits:
+            headers += [f"{j} reached [deg]", f"{j} violation [deg]"]
+        headers += ["max violation, any joint [deg]", "max error [m]", "H final", "saturated [%]"]
+        rows = []
+        inside = []
+        for r in runs:
+            cells = [r.method, f"{r.alpha:g}", r.status.value]
+            s = r.summary
+            for j, (lo, hi) in limits.items():
+                if s is None or j not in s.joint_names:
+                    cells += ["—", "—"]
+                    continue
+                k = s.joint_names.index(j)
+                q_lo, q_hi = math.degrees(s.q_min[k]), math.degrees(s.q_max[k])
+                cells += [f"{q_lo:.1f} … {q_hi:.1f}", num(max(lo - q_lo, q_hi - hi, 0.0), ".3g")]
+            v = math.degrees(r.values["max_limit_violation"])
+            if v <= LIMIT_TOLERANCE_DEG:
+                inside.append(f"{r.method} (α = {r.alpha:g})")
+            cells += [
+                num(v, ".3g"),
+                num(r.values["max_error"], ".2e"),
+                num(r.values["cost_final"], ".4g"),
+                num(100 * r.values["saturation_fraction"], ".1f"),
+            ]
+            rows.append(tuple(cells))
+        blocks += [
+            Heading(3, experiment),
+            Paragraph(
+                f"Tightened joint range: {text}. Runs that stay within {LIMIT_TOLERANCE_DEG:g}° of every range: "
+                + (", ".join(inside) if inside else "none")
+                + "."
+            ),
+            Table(
+                tuple(headers),
+                tuple(rows),
+                "Per tightened joint: the range its angle covered during tracking and how far beyond its tightened "
+                "range it went (0 = inside); then the largest violation over every joint. Lower is better.",
+                key_columns=2,
+            ),
+        ]
+    if not blocks:
+        return []
+    return [Heading(2, "Tightened-limit case"), *blocks]
+
+
+def _drive_text(records: tuple[dict[str, object], ...]) -> str:
+    """``joint1: actuator …, action …, torque_limit …; joint2: …`` (the joint first, then the rest by key)."""
+    items = []
+    for rec in records:
+        rest = ", ".join(f"{k} {v}" for k, v in sorted(rec.items()) if k != "joint")
+        items.append(f"{rec.get('joint', '?')}: {rest}")
+    return "; ".join(items)
+
+
+def drive_section(data: ResultsData) -> list[Block]:
+    """What each plant's drive replaced (the trace's ``drive`` records), when recorded."""
+    recorded = [r for r in data.runs if r.summary is not None and r.summary.drive]
+    if not recorded:
+        return []
+    by_text: dict[str, list[str]] = {}
+    for r in recorded:
+        assert r.summary is not None
+        by_text.setdefault(_drive_text(r.summary.drive), []).append(r.experiment)
+    rows = tuple(
+        (", ".join(dict.fromkeys(experiments)), text, str(len(experiments))) for text, experiments in by_text.items()
+    )
+    return [
+        Heading(2, "Plant drive"),
+        Paragraph(
+            "What the plant's drive does to each joint's actuator of the model file (from the run's trace), "
+            "identical records grouped."
+        ),
+        Table(
+            ("experiments", "per joint: actuator, action, torque limit", "runs"),
+            rows,
+            "The drive records of the runs (torque limits in N m).",
+        ),
+    ]
+
+
+__all__ = ["comparison_section", "drive_section", "tight_section"]
