@@ -179,6 +179,15 @@ COMPARISON_CASES: dict[str, tuple[str, str]] = {
         "experiments: {a: exp.yaml}\ngrid: {name: [x, y]}\n",
         "{f}: grid.name: 'name' cannot be swept; allowed: any other key path",
     ),
+    "report_section_unknown": (
+        "experiments: {a: exp.yaml}\nreport: {sections: [summary, figurez]}\n",
+        "{f}: report.sections[1]: 'figurez' is not a report section; allowed: summary, status, metadata, "
+        "metrics, montecarlo, robustness, claims, comparison, tight, drive, figures",
+    ),
+    "report_section_twice": (
+        "experiments: {a: exp.yaml}\nreport: {sections: [metrics, figures, metrics]}\n",
+        "{f}: report.sections[2]: 'metrics' is listed twice; allowed: each once",
+    ),
     "build_error_in_run": (
         "experiments: {a: exp.yaml}\nbase: {robot.limits_deg: {q9: [-10, 10]}}\n",
         "{f}: run 'a': robot.limits_deg names joint 'q9'; the robot's joints are ['q1', 'q2', 'q3']",

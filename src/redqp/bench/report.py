@@ -7,18 +7,18 @@ path, for a before/after table). Run ``make bench`` to regenerate both.
 
 from __future__ import annotations
 
-import io
 import json
 import math
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
-import matplotlib as mpl
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from redqp.bench.cases import CLOSED_FORM, MODELS, QP_METHODS, planar_links
+from redqp.report.blocks import Table
+from redqp.report.document import table_lines
+from redqp.report.figures import new_figure, png_bytes, style
 
 #: The command that regenerates the report (the Makefile's ``bench`` target).
 COMMAND = "redqp bench --json comparisons/performance/bench.json --report comparisons/performance"
@@ -50,11 +50,9 @@ def _cell(row: Row | None) -> str:
 
 
 def _table(header: Sequence[str], body: Iterable[Sequence[str]], align: str | None = None) -> list[str]:
-    spec = align or "l" + "r" * (len(header) - 1)
-    rule = ["---:" if a == "r" else "---" for a in spec]
-    out = ["| " + " | ".join(header) + " |", "| " + " | ".join(rule) + " |"]
-    out += ["| " + " | ".join(cells) + " |" for cells in body]
-    return out
+    """Markdown lines of a table, numbers right-aligned (``align``: one ``l``/``r`` per column)."""
+    table = Table(tuple(header), tuple(tuple(cells) for cells in body), align=align or "l" + "r" * (len(header) - 1))
+    return table_lines(table)
 
 
 def _models(doc: dict[str, Any]) -> list[str]:
@@ -206,8 +204,7 @@ def _obstacles(doc: dict[str, Any]) -> list[str]:
             f"`mj_step`. Measured inside the step [µs]: {parts}. Every stage but `mj_step` is Python driving "
             "numpy, MuJoCo and the QP backend through a handful of calls of 0.3–1 µs each; the outer loop "
             f"alone is over that budget (its stages [µs]: {qp_parts}). What is left is interpreter "
-            "overhead, not arithmetic: PEERS.md's lean numpy step (no validation, no limits object, no "
-            "trace) is ~18 µs on the paper arm, a compiled step 4–8 µs; 10 × `mj_step` needs the latter."
+            "overhead, not arithmetic: 10 × `mj_step` needs a compiled step."
         )
     if not met.get("qp_over_pinv_outer", True):
         fast = _fastest(rows, "paper_arm", "outer")
@@ -384,11 +381,8 @@ def step_time_figure(doc: dict[str, Any]) -> Figure:
     """Median time [µs] against n for the planar chains: outer loops (left), full steps (right)."""
     rows = doc["results"]
     chains = sorted((planar_links(m) or 0, m) for m in _models(doc) if planar_links(m))
-    rc: Any = dict(mpl.rcParamsDefault)
-    rc.update({"font.size": 8, "axes.grid": True, "grid.alpha": 0.3, "legend.fontsize": 6.5})
-    with mpl.rc_context(rc=rc):
-        fig = Figure(figsize=(10.0, 4.0), dpi=120, layout="constrained")
-        FigureCanvasAgg(fig)
+    with style():
+        fig = new_figure(10.0, 4.0)
         left, right = fig.subplots(1, 2)
         ns = [n for n, _ in chains]
         outer_labels = [*CLOSED_FORM, *(f"{m}/daqp" for m in QP_METHODS), "qp/osqp", "qp/proxqp"]
@@ -400,8 +394,8 @@ def step_time_figure(doc: dict[str, Any]) -> Figure:
         for kind, lab, name in series:
             ys = [_median(rows, m, kind, lab) for _, m in chains]
             if any(math.isfinite(y) for y in ys):
-                style = "--" if kind.startswith("mink") else "-"
-                left.plot(ns, ys, style, marker="o", ms=3, lw=1.2, label=name)
+                dash = "--" if kind.startswith("mink") else "-"
+                left.plot(ns, ys, dash, marker="o", ms=3, lw=1.2, label=name)
         left.set_title("outer-loop step (joint-limit box for the QPs)")
         full_labels = sorted({_label(r) for r in rows if r["kind"] == "full_step"})
         for lab in full_labels:
@@ -435,12 +429,6 @@ def step_time_figure(doc: dict[str, Any]) -> Figure:
 def _median(rows: list[Row], model: str, kind: str, label: str) -> float:
     row = _find(rows, model, kind, label)
     return float("nan") if row is None else float(row["median_us"])
-
-
-def _png(fig: Figure) -> bytes:
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", metadata={"Software": None})
-    return buffer.getvalue()
 
 
 # -- the whole report -------------------------------------------------------------------------------
@@ -540,5 +528,6 @@ def write_report(document: dict[str, Any], folder: Path) -> list[Path]:
     readme = folder / "README.md"
     readme.write_text(render(document, baseline), encoding="utf-8")
     plot = folder / PLOT
-    plot.write_bytes(_png(step_time_figure(document)))
+    with style():
+        plot.write_bytes(png_bytes(step_time_figure(document)))
     return [readme, plot]

@@ -35,13 +35,15 @@ class Table:
     """A table and the one-line caption under it.
 
     ``key_columns`` leading columns identify a row; when the table is split (:meth:`parts`) they
-    are repeated in every part.
+    are repeated in every part. ``align`` is one letter per column, ``l`` or ``r`` (default: all
+    left); an empty caption writes none.
     """
 
     headers: tuple[str, ...]
     rows: tuple[tuple[str, ...], ...]
-    caption: str
+    caption: str = ""
     key_columns: int = 1
+    align: str = ""
 
     def parts(self, max_columns: int = MAX_COLUMNS) -> list[Table]:
         """The table split into tables of at most ``max_columns`` columns (itself when narrow enough)."""
@@ -63,6 +65,7 @@ class Table:
                     tuple(tuple(row[c] for c in columns) for row in self.rows),
                     caption,
                     keys,
+                    "".join(self.align[c] for c in columns) if self.align else "",
                 )
             )
         return out

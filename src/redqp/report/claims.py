@@ -1,4 +1,4 @@
-"""The paper's four claims (``RECONSTRUCTION.md`` §4), checked on the rows of ``results.csv``.
+"""The paper's four claims (see ``docs/reconstruction.md``), checked on the rows of ``results.csv``.
 
 Each claim is evaluated per outer-loop method from the measured numbers; nothing is hard-coded
 but the claims themselves, the paper's α values and the stated thresholds. The paper's own method

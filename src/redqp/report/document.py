@@ -22,11 +22,13 @@ def _md_cell(text: str) -> str:
     return text.replace("|", "\\|").replace("\n", " ")
 
 
-def _table_md(table: Table) -> list[str]:
+def table_lines(table: Table) -> list[str]:
+    """One table (not split) as Markdown lines, its caption in italics after a blank line if it has one."""
+    align = table.align or "l" * len(table.headers)
     out = ["| " + " | ".join(_md_cell(h) for h in table.headers) + " |"]
-    out.append("|" + "|".join("---" for _ in table.headers) + "|")
+    out.append("|" + "|".join("---:" if a == "r" else "---" for a in align) + "|")
     out.extend("| " + " | ".join(_md_cell(c) for c in row) + " |" for row in table.rows)
-    return [*out, "", f"*{table.caption}*\n"]
+    return [*out, "", f"*{table.caption}*\n"] if table.caption else out
 
 
 def to_markdown(blocks: Sequence[Block]) -> str:
@@ -39,7 +41,7 @@ def to_markdown(blocks: Sequence[Block]) -> str:
             out.append(block.text + "\n")
         elif isinstance(block, Table):
             for part in block.parts():
-                out.extend(_table_md(part))
+                out.extend(table_lines(part))
         elif isinstance(block, FigureBlock):
             out.append(f"![{block.alt}]({block.path})\n")
             out.append(f"*{block.caption}*\n")
@@ -62,4 +64,4 @@ def to_html(markdown: str, title: str) -> str:
     return _template().render(title=title, body=Markup(body))
 
 
-__all__ = ["to_html", "to_markdown"]
+__all__ = ["table_lines", "to_html", "to_markdown"]

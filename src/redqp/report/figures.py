@@ -128,14 +128,14 @@ def new_figure(width: float, height: float) -> Figure:
 
 
 #: Colours of the PNG palette: the figures use a few line colours and their anti-aliased edges.
-PNG_COLORS = 128
+PNG_COLORS = 32
 
 
 def png_bytes(fig: Figure) -> bytes:
     """``fig`` as an indexed-colour PNG at :data:`DPI`, no metadata chunk: equal figures give equal bytes.
 
     The RGBA drawing is reduced to a :data:`PNG_COLORS`-colour palette (median cut, no
-    dithering), a third of the size of the full-colour file with no visible difference.
+    dithering), a quarter of the size of the full-colour file with no visible difference.
     """
     canvas = fig.canvas
     assert isinstance(canvas, FigureCanvasAgg)
@@ -183,7 +183,7 @@ def _by_alpha(runs: Sequence[RunView]) -> list[tuple[float, list[RunView]]]:
 
 def _row_of_panels(runs: Sequence[RunView], rows: int, height: float) -> tuple[Figure, NDArray[Any], list[Any]]:
     groups = _by_alpha(runs)
-    fig = new_figure(3.3 * len(groups) + 1.6, height * rows + 0.5)
+    fig = new_figure(2.9 * len(groups) + 1.5, height * rows + 0.5)
     axes = np.asarray(fig.subplots(rows, len(groups), sharex=True, squeeze=False))
     return fig, axes, groups
 
@@ -268,7 +268,7 @@ def _joint_grid(runs: Sequence[RunView]) -> tuple[Figure, NDArray[Any], list[tup
     first = next(r.trace for _, g in groups for r in g if r.trace is not None)
     assert first is not None
     names = list(first.meta.get("joint_names") or [f"q{i + 1}" for i in range(first["q"].shape[1])])
-    fig, axes, _ = _row_of_panels(runs, len(names), 1.9)
+    fig, axes, _ = _row_of_panels(runs, len(names), 1.6)
     return fig, axes, groups, names
 
 
@@ -417,7 +417,7 @@ def strobe_figure(runs: Sequence[RunView]) -> Figure | None:
     lo, hi = flat.min(axis=0), flat.max(axis=0)
     pad = 0.06 * float(np.max(hi - lo))
     aspect = float((hi[1] - lo[1] + 2 * pad) / (hi[0] - lo[0] + 2 * pad))
-    panel = 2.3
+    panel = 1.8
     fig = new_figure(panel * len(alphas) + 0.6, (panel * min(max(aspect, 0.3), 2.0) + 0.45) * len(methods) + 0.3)
     axes = np.asarray(fig.subplots(len(methods), len(alphas), squeeze=False, sharex=True, sharey=True))
     for r in usable:
@@ -429,10 +429,12 @@ def strobe_figure(runs: Sequence[RunView]) -> Figure | None:
                 flat2 = path[:, :2] if path.shape[1] == 2 else path[:, :3] @ basis
                 ax.plot(flat2[:, 0], flat2[:, 1], color=colour, lw=width, solid_capstyle="round")
         count = len(poses[r.name])
+        rgb = np.array(mpl.colors.to_rgb(method_color(r.method)))
         for k, pts in enumerate(poses[r.name]):
             p2 = pts @ basis
-            shade = 0.25 + 0.75 * (k / max(count - 1, 1))
-            ax.plot(p2[:, 0], p2[:, 1], "-o", color=method_color(r.method), alpha=shade, lw=1.4, ms=2.5)
+            light = 0.75 * (1 - k / max(count - 1, 1))  # opaque shades, light to dark (no alpha blending)
+            shade = tuple(rgb + light * (1 - rgb))
+            ax.plot(p2[:, 0], p2[:, 1], "-o", color=shade, lw=1.2, ms=2.2)
         ax.plot(*(every[:1] @ basis)[0], "ks", ms=4)
         ax.set_aspect("equal")
         ax.set_xlim(lo[0] - pad, hi[0] + pad)

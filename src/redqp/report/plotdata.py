@@ -38,10 +38,10 @@ from redqp.simulation.trace import Trace
 
 #: The per-step fields of a trace the figures draw, with the type they are stored as: float16
 #: (3 significant digits: 0.1° at 2.6 rad, 0.25 mm at 0.3 m, below a pixel of the figures) for
-#: what is drawn on a linear scale, float32 for what is drawn on a log scale or compared, float64
-#: for time (so the tracking mask is unchanged).
+#: what is drawn on a linear scale, float32 for time and for what is drawn on a log scale. Each
+#: array is stored as byte planes (:func:`byte_planes`), which deflate better.
 FIELDS: dict[str, type[np.floating[Any]]] = {
-    "t": np.float64,
+    "t": np.float32,
     "q": np.float16,
     "x": np.float16,
     "x_d": np.float16,
@@ -54,8 +54,8 @@ FIELDS: dict[str, type[np.floating[Any]]] = {
 STORED: dict[str, type[np.floating[Any]]] = {**FIELDS, "q_diff": np.float32}
 #: The trace metadata the figures and tables use.
 META_KEYS = ("joint_names", "lower", "upper", "torque_limits", "cost_unit", "config", "drive")
-#: At most this many rows per drawn run: about one per pixel across a figure panel at 150 dpi.
-MAX_POINTS = 400
+#: At most this many rows per drawn run: one per one to two pixels across a figure panel at 150 dpi.
+MAX_POINTS = 300
 #: Folder of the plot data inside a results folder.
 FOLDER = "plotdata"
 _SUMMARY = "runs.json"
@@ -148,18 +148,42 @@ def decimate(trace: Trace, reference: Trace | None = None) -> Trace:
     return Trace(data, len(data["t"]), trace.tracking_start, trace.status, meta)
 
 
+def byte_planes(array: np.ndarray) -> np.ndarray:
+    """``array`` as uint8 byte planes, shape (itemsize, size): column by column, then byte k of every value.
+
+    Neighbouring samples of a smooth signal share their high bytes, so the planes deflate about a
+    third smaller than the values themselves; :func:`from_byte_planes` inverts it exactly.
+    """
+    columns = np.asarray(array).reshape(len(array), -1).T  # one joint's samples contiguous
+    values = np.ascontiguousarray(columns).reshape(-1)
+    return np.ascontiguousarray(values.view(np.uint8).reshape(-1, values.itemsize).T)
+
+
+def from_byte_planes(planes: np.ndarray, dtype: np.dtype[Any], shape: tuple[int, ...]) -> np.ndarray:
+    """The array :func:`byte_planes` made ``planes`` from."""
+    values = np.ascontiguousarray(planes.T).reshape(-1).view(dtype)
+    rows = shape[0] if shape else 1
+    return np.ascontiguousarray(values.reshape(-1, rows).T).reshape(shape)
+
+
 def _npz_bytes(trace: Trace) -> bytes:
-    header = {"tracking_start": trace.tracking_start, "status": trace.status, "meta": trace.meta}
+    arrays = {name: np.asarray(trace.data[name]) for name in STORED}
+    header = {
+        "tracking_start": trace.tracking_start,
+        "status": trace.status,
+        "meta": trace.meta,
+        "arrays": {name: [a.dtype.str, list(a.shape)] for name, a in arrays.items()},
+    }
+    entries = [(name, byte_planes(a)) for name, a in arrays.items()]
+    entries.append(("__header__", np.array(json.dumps(header, sort_keys=True))))
     buffer = io.BytesIO()
     with zipfile.ZipFile(buffer, "w", compression=zipfile.ZIP_DEFLATED) as archive:
-        entries = [(name, trace.data[name]) for name in STORED]
-        entries.append(("__header__", np.array(json.dumps(header, sort_keys=True))))
         for name, array in entries:
             info = zipfile.ZipInfo(f"{name}.npy", date_time=_ZIP_DATE)
             info.compress_type = zipfile.ZIP_DEFLATED
             info.external_attr = 0o644 << 16
             payload = io.BytesIO()
-            np.lib.format.write_array(payload, np.require(array, requirements="C"), allow_pickle=False)
+            np.lib.format.write_array(payload, array, allow_pickle=False)
             archive.writestr(info, payload.getvalue(), compresslevel=9)
     return buffer.getvalue()
 
@@ -168,8 +192,11 @@ def _load_npz(path: Path) -> Trace:
     try:
         with np.load(path, allow_pickle=False) as npz:
             header = json.loads(str(npz["__header__"]))
-            data = {name: npz[name] for name in STORED}
-    except (OSError, ValueError, KeyError) as exc:
+            data = {
+                name: from_byte_planes(npz[name], np.dtype(kind), tuple(shape))
+                for name, (kind, shape) in header["arrays"].items()
+            }
+    except (OSError, ValueError, KeyError, TypeError) as exc:
         raise ResultsError(f"plot data {str(path)!r} cannot be read: {exc}") from exc
     return Trace(data, len(data["t"]), header["tracking_start"], header["status"], header["meta"])
 
@@ -209,7 +236,7 @@ def refresh(root: Path, rows: Iterable[Mapping[str, str]], drawn: Mapping[str, s
             path = folder / f"{Path(row['trace']).stem}.npz"
             atomic_write(path, _npz_bytes(decimate(trace, reference)))
             keep.add(path)
-    text = json.dumps(summaries, indent=1, sort_keys=True, ensure_ascii=False) + "\n"
+    text = json.dumps(summaries, sort_keys=True, ensure_ascii=False, separators=(",", ":")) + "\n"
     atomic_write(folder / _SUMMARY, text.encode("utf-8"))
     for old in sorted(folder.glob("*.npz")):
         if old not in keep:

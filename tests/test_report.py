@@ -1,0 +1,191 @@
+"""The report engine: the typed results table, plot data, sections chosen by name, optional columns."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from redqp.cli import main
+from redqp.config.comparison import ReportSpec
+from redqp.errors import ResultsError
+from redqp.report import plotdata
+from redqp.report.blocks import Table
+from redqp.report.render import render_report
+from redqp.results.store import COLUMNS
+from redqp.results.table import read_table
+from redqp.simulation.trace import Trace
+from redqp.status import RunStatus
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+
+
+def _write_csv(path: Path, rows: list[dict[str, str]]) -> Path:
+    with path.open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    return path
+
+
+def _row(**cells: str) -> dict[str, str]:
+    return {c: "0" for c in COLUMNS} | {"run": "a/pseudoinverse/alpha=0", "status": "ok", "solver": ""} | cells
+
+
+def test_table_types(tmp_path: Path) -> None:
+    """Metrics are floats (empty → NaN), failures ints, status a RunStatus, flags a frozenset of them."""
+    path = _write_csv(
+        tmp_path / "results.csv",
+        [
+            _row(rms_error="1.5e-06", max_limit_violation="", solver_failures="3", flags="ok", detail="")
+            | {"lyapunov_final": "0.25"},
+            _row(status="limit_violated", flags="lost_tracking;limit_violated", detail="q3 left its range")
+            | {"lyapunov_final": ""},
+        ],
+    )
+    table = read_table(path)
+    assert table["rms_error"].tolist() == [1.5e-06, 0.0]
+    assert math.isnan(table["max_limit_violation"][0])
+    assert table["solver_failures"].tolist() == [3, 0]
+    assert table["status"].tolist() == [RunStatus.OK, RunStatus.LIMIT_VIOLATED]
+    assert table["flags"].tolist() == [frozenset(), frozenset({RunStatus.LOST_TRACKING, RunStatus.LIMIT_VIOLATED})]
+    assert table["detail"].tolist() == ["", "q3 left its range"]
+    assert table["lyapunov_final"][0] == 0.25
+    assert math.isnan(table["lyapunov_final"][1])
+
+
+def test_table_older_status_column(tmp_path: Path) -> None:
+    """A CSV without flags/detail: the reason after ``diverged:`` becomes the detail, the status the only flag."""
+    table = read_table(_write_csv(tmp_path / "results.csv", [_row(status="diverged: non-finite state at t = 1.2 s")]))
+    assert table["status"][0] is RunStatus.DIVERGED
+    assert table["detail"][0] == "non-finite state at t = 1.2 s"
+    assert table["flags"][0] == frozenset({RunStatus.DIVERGED})
+    assert "lyapunov_initial" not in table.columns
+
+
+def test_table_bad_cells(tmp_path: Path) -> None:
+    """A status that is not a RunStatus, or a metric that is not a number, is refused with the column."""
+    bad_status = _write_csv(tmp_path / "status.csv", [_row(status="fine")])
+    with pytest.raises(ResultsError, match=r"^status 'fine' is not a run status; allowed: ok, lost_tracking, "):
+        read_table(bad_status)
+    bad_number = _write_csv(tmp_path / "number.csv", [_row(max_error="big")])
+    with pytest.raises(ResultsError, match=r"number.csv: column 'max_error': 'big' is not a number$"):
+        read_table(bad_number)
+
+
+def test_wide_tables_are_split() -> None:
+    """A table wider than 9 columns is split, its key columns repeated, every cell kept once."""
+    headers = tuple(f"h{i}" for i in range(13))
+    table = Table(headers, (tuple(f"c{i}" for i in range(13)),), "caption", key_columns=2)
+    parts = table.parts()
+    assert [p.headers for p in parts] == [headers[:9], (*headers[:2], *headers[9:])]
+    assert parts[-1].caption == "Part 2 of 2. caption"
+    assert {c for p in parts for c in p.rows[0][2:]} == {f"c{i}" for i in range(2, 13)}
+
+
+def test_decimate_keeps_tracking_rows_and_the_difference() -> None:
+    """Decimation keeps every stride-th tracking row; q_diff is ‖q − q_ref‖ at full resolution."""
+    steps, n = 4001, 3
+    trace = Trace.allocate(steps, n, 2, 2)
+    trace.length = steps
+    trace.tracking_start = 1.0
+    trace.data["t"][:] = np.linspace(0.0, 4.0, steps)
+    trace.data["q"][:] = np.linspace(0.0, 1.0, steps)[:, None] * np.array([1.0, 2.0, 3.0])
+    reference = Trace({k: v.copy() for k, v in trace.data.items()}, steps, 1.0)
+    reference.data["q"][:, 1] += 0.5
+    small = plotdata.decimate(trace, reference)
+    tracking = int(np.count_nonzero(trace.tracking()))
+    assert tracking == 3001
+    assert small.length == math.ceil(tracking / plotdata.stride(tracking))
+    assert small["t"][0] == pytest.approx(1.0)
+    assert small["q"].dtype == np.float16
+    np.testing.assert_allclose(small["q_diff"], 0.5, rtol=1e-6)
+    assert np.all(np.isnan(plotdata.decimate(trace)["q_diff"]))
+
+
+def test_byte_planes_round_trip() -> None:
+    """Byte planes restore every value exactly, for every stored dtype and shape."""
+    rng = np.random.default_rng(1)
+    for array in (rng.random((50, 3)).astype(np.float16), rng.random(7).astype(np.float32), rng.random((4, 2))):
+        back = plotdata.from_byte_planes(plotdata.byte_planes(array), array.dtype, array.shape)
+        assert back.dtype == array.dtype
+        assert np.array_equal(back, array)
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A two-run comparison (0.3 s each): pseudoinverse and qp, both α = 0."""
+    tmp = tmp_path_factory.mktemp("report")
+    config = tmp / "tiny.yaml"
+    config.write_text(
+        "name: tiny\n"
+        "experiments:\n"
+        "  joint_limits:\n"
+        f"    config: {CONFIGS / 'paper_joint_limits.yaml'}\n"
+        "    set: {duration: 0.3, transient: 0.1}\n"
+        "grid: {outer.method: [pseudoinverse, qp]}\n"
+        "report: {sections: [summary, status, metrics, figures]}\n"
+    )
+    out = tmp / "out"
+    assert main(["run", str(config), "--out", str(out)]) == 0
+    return out
+
+
+def test_sections_named_in_the_comparison(tiny: Path) -> None:
+    """Only the sections of `report.sections`, in that order; `redqp report` keeps them (plotdata/report.json)."""
+    md = (tiny / "report.md").read_text()
+    headings = [line for line in md.splitlines() if line.startswith("## ")]
+    assert headings == ["## Run status", "## Metrics", "## Figures"]
+    assert json.loads((tiny / "plotdata" / "report.json").read_text())["sections"] == [
+        "summary",
+        "status",
+        "metrics",
+        "figures",
+    ]
+    before = md
+    assert main(["report", str(tiny)]) == 0
+    assert (tiny / "report.md").read_text() == before
+    assert "| `limit_violated` | a method that promises joint limits" in md
+
+
+def test_difference_figure_for_coinciding_methods(tiny: Path) -> None:
+    """qp next to the pseudoinverse: the difference figure is drawn, and its data is ‖q − q_pinv‖."""
+    assert (tiny / "figures" / "joint_limits_difference.png").read_bytes()[:4] == b"\x89PNG"
+    stored = plotdata.load(tiny, list(csv.DictReader((tiny / "results.csv").open())))
+    qp = stored.traces["joint_limits/qp"]
+    full = Trace.load(tiny / "traces" / "joint_limits__qp.npz")
+    pinv = Trace.load(tiny / "traces" / "joint_limits__pseudoinverse.npz")
+    expected = np.linalg.norm(full["q"] - pinv["q"], axis=1)[:: plotdata.stride(full.length)]
+    np.testing.assert_allclose(qp["q_diff"], expected.astype(np.float32), rtol=1e-6, atol=1e-12)
+    assert np.all(np.isnan(stored.traces["joint_limits/pseudoinverse"]["q_diff"]))
+
+
+def test_optional_columns_and_drive(tiny: Path, tmp_path: Path) -> None:
+    """Lyapunov columns (with the caveat), flags, detail and drive records appear when the files carry them."""
+    clone = tmp_path / "clone"
+    shutil.copytree(tiny / "plotdata", clone / "plotdata")
+    shutil.copy(tiny / "metadata.json", clone / "metadata.json")
+    rows = list(csv.DictReader((tiny / "results.csv").open()))
+    rows[1] |= {"status": "limit_violated", "flags": "limit_violated", "detail": "q3 beyond 140°"}
+    rows[0] |= {"flags": "ok", "detail": ""}
+    for row in rows:
+        row |= {"lyapunov_initial": "2.5", "lyapunov_final": "0.125", "lyapunov_rising_fraction": "0.5"}
+    _write_csv(clone / "results.csv", rows)
+    summary_path = clone / "plotdata" / "runs.json"
+    summaries = json.loads(summary_path.read_text())
+    drive = [{"joint": "q1", "actuator": "motor", "action": "replaced", "torque_limit": 150.0}]
+    summaries["joint_limits/qp"]["drive"] = drive
+    summary_path.write_text(json.dumps(summaries))
+    render_report(clone, ReportSpec(sections=["metrics", "drive"]))
+    md = (clone / "report.md").read_text()
+    assert "reconstructed form" in md
+    assert "| V initial | V final | V rising [%] |" in md
+    assert "| joint_limits/qp | limit_violated | limit_violated |" in md
+    assert "`joint_limits/qp`: q3 beyond 140°" in md
+    assert "| joint_limits | q1: action replaced, actuator motor, torque_limit 150.0 | 1 |" in md
+    assert "2.5 | 0.125 | 50.0 |" in md
