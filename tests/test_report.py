@@ -154,7 +154,7 @@ def test_sections_named_in_the_comparison(tiny: Path) -> None:
 
 
 def test_difference_figure_for_coinciding_methods(tiny: Path) -> None:
-    """qp next to the pseudoinverse: the difference figure is drawn, and its data is ‖q − q_pinv‖."""
+    """Qp next to the pseudoinverse: the difference figure is drawn, and its data is ‖q − q_pinv‖."""
     assert (tiny / "figures" / "joint_limits_difference.png").read_bytes()[:4] == b"\x89PNG"
     stored = plotdata.load(tiny, list(csv.DictReader((tiny / "results.csv").open())))
     qp = stored.traces["joint_limits/qp"]

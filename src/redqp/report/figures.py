@@ -373,9 +373,11 @@ def _projection(robot: Any, points: FloatArray) -> tuple[FloatArray, tuple[str, 
 def strobe_times(runs: Sequence[RunView]) -> FloatArray:
     """The :data:`STROBE_POSES` tracking times [s] the stroboscopic figure draws.
 
-    For a periodic reference (a circle of period T) they are spread over the last full period,
-    ``t_end − T + k T / STROBE_POSES``, k = 0 … STROBE_POSES − 1: distinct points of the path, in
-    the posture the method has settled on. Otherwise they are spread evenly over the tracking.
+    For a periodic reference (a circle of period T) shorter than the tracking they are spread over
+    the last full period, ``t_end − T + k T / N``, k = 0 … N − 1 (N = :data:`STROBE_POSES`):
+    distinct points of the path, in the posture the method has settled on. Otherwise they are
+    ``k t_end / N``: spread evenly over the tracking, the end left out (on a closed path of one
+    period it coincides with the start).
     """
     usable = [r for r in runs if r.trace is not None and len(r.trace["t"])]
     if not usable:
@@ -385,7 +387,7 @@ def strobe_times(runs: Sequence[RunView]) -> FloatArray:
     period = getattr(config.trajectory, "period", None) if config is not None else None
     if isinstance(period, float) and 0 < period <= end:
         return end - period + period * np.arange(STROBE_POSES) / STROBE_POSES
-    return np.linspace(0.0, end, STROBE_POSES)
+    return end * np.arange(STROBE_POSES) / STROBE_POSES
 
 
 def strobe_figure(runs: Sequence[RunView]) -> Figure | None:

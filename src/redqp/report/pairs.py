@@ -82,6 +82,7 @@ def comparison_section(data: ResultsData) -> list[Block]:
                 "Each method against the pseudoinverse at the same α; an error ratio below 1 and a smaller "
                 f"violation are better; for H ({cost or 'none'}) {COST_DIRECTION.get(cost, '')}.",
                 key_columns=2,
+                align="rlrrrrr",
             ),
         ]
     if not blocks:
@@ -153,6 +154,7 @@ def tight_section(data: ResultsData) -> list[Block]:
                 "Per tightened joint: the range its angle covered during tracking and how far beyond its tightened "
                 "range it went (0 = inside); then the largest violation over every joint. Lower is better.",
                 key_columns=2,
+                align="lrl" + "r" * (len(headers) - 3),
             ),
         ]
     if not blocks:

@@ -212,6 +212,7 @@ def metrics_section(data: ResultsData) -> list[Block]:
                 f"{transient_of(runs):g} s of tracking; lower is better for errors, limit violation (0 = the plant "
                 f"stayed inside its joint ranges), saturation, failures and times. H is the secondary cost "
                 f"({cost or 'none'}): {COST_DIRECTION.get(cost, 'see the cost definition')}.",
+                align="lll" + "r" * (len(headers) - 3 - len(extra)) + "l" * len(extra),
             )
         )
     return blocks
