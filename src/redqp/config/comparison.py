@@ -23,6 +23,11 @@ A comparison file looks like this (every key but ``experiments``/``runs`` is opt
       - name: extra/damped
         config: ../../configs/paper_joint_limits.yaml
         set: {outer.method: damped_pseudoinverse}
+    report:                            # what the report shows (default: every section, in this order)
+      sections: [summary, status, metadata, metrics, montecarlo, robustness, claims, comparison,
+                 tight, drive, figures]    # a section with nothing to show is left out
+      nominal: nominal                 # the experiment the robustness section compares the others with
+      samples: seed                    # the swept key whose values are Monte Carlo samples
 
 Settings are nested mappings or dotted key paths (``outer.alpha``); they are merged in this order,
 later ones winning, mappings merged key by key: the experiment's ``config`` file, ``base``, the
