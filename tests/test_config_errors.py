@@ -159,7 +159,7 @@ COMPARISON_CASES: dict[str, tuple[str, str]] = {
     "comparison_unknown_key": (
         "experiment: {a: exp.yaml}\ngrid: {outer.alpha: [0]}\n",
         "{f}: experiment: unknown key 'experiment' (did you mean 'experiments'?); "
-        "allowed keys: name, description, base, experiments, grid, overrides, runs",
+        "allowed keys: name, description, base, experiments, grid, overrides, runs, report",
     ),
     "key_in_both_grids": (
         "experiments:\n  a: {config: exp.yaml, grid: {outer.method: [qp]}}\ngrid: {outer.method: [pseudoinverse]}\n",
