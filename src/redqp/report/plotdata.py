@@ -125,12 +125,20 @@ class RunSummary:
         )
 
 
+def _cast(values: np.ndarray, kind: type[np.floating[Any]]) -> np.ndarray:
+    """``values`` as ``kind``, or as float32 where ``kind`` cannot hold them (a diverging run's huge values)."""
+    finite = values[np.isfinite(values)]
+    if finite.size and float(np.max(np.abs(finite))) > float(np.finfo(kind).max):
+        kind = np.float32
+    return np.asarray(values, dtype=kind)
+
+
 def decimate(trace: Trace, reference: Trace | None = None) -> Trace:
     """The tracking rows of ``trace``, every :func:`stride`-th, fields :data:`STORED`.
 
     ``q_diff`` is ‖q − q_ref‖ [rad] against ``reference`` row for row over their common tracking
     steps (NaN beyond them, or everywhere without a reference). Each field is cast to its type in
-    :data:`STORED`. The result is a :class:`Trace` whose every row is tracking.
+    :data:`STORED` (float32 instead of float16 when its values exceed the float16 range). The result is a :class:`Trace` whose every row is tracking.
     """
     mask = trace.tracking()
     rows = int(np.count_nonzero(mask))
@@ -143,7 +151,7 @@ def decimate(trace: Trace, reference: Trace | None = None) -> Trace:
     step = stride(rows)
     full = {name: trace[name][mask] for name in FIELDS}
     full["q_diff"] = diff
-    data = {name: np.asarray(full[name][::step], dtype=kind) for name, kind in STORED.items()}
+    data = {name: _cast(full[name][::step], kind) for name, kind in STORED.items()}
     meta = {k: trace.meta[k] for k in META_KEYS if k in trace.meta}
     return Trace(data, len(data["t"]), trace.tracking_start, trace.status, meta)
 
