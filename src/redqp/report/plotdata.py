@@ -138,7 +138,8 @@ def decimate(trace: Trace, reference: Trace | None = None) -> Trace:
 
     ``q_diff`` is ‖q − q_ref‖ [rad] against ``reference`` row for row over their common tracking
     steps (NaN beyond them, or everywhere without a reference). Each field is cast to its type in
-    :data:`STORED` (float32 instead of float16 when its values exceed the float16 range). The result is a :class:`Trace` whose every row is tracking.
+    :data:`STORED` (float32 instead of float16 when its values exceed the float16 range). The
+    result is a :class:`Trace` whose every row is tracking.
     """
     mask = trace.tracking()
     rows = int(np.count_nonzero(mask))
