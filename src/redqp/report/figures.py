@@ -128,21 +128,22 @@ def new_figure(width: float, height: float) -> Figure:
 
 
 #: Colours of the PNG palette: the figures use a few line colours and their anti-aliased edges.
-PNG_COLORS = 32
+PNG_COLORS = 40
 
 
 def png_bytes(fig: Figure) -> bytes:
     """``fig`` as an indexed-colour PNG at :data:`DPI`, no metadata chunk: equal figures give equal bytes.
 
-    The RGBA drawing is reduced to a :data:`PNG_COLORS`-colour palette (median cut, no
-    dithering), a quarter of the size of the full-colour file with no visible difference.
+    The RGBA drawing is reduced to a :data:`PNG_COLORS`-colour palette, octree without dithering
+    (it keeps the greys apart from the line colours, which median cut merges at this size): about
+    a quarter of the size of the full-colour file.
     """
     canvas = fig.canvas
     assert isinstance(canvas, FigureCanvasAgg)
     fig.set_dpi(DPI)
     canvas.draw()
     image = Image.fromarray(np.asarray(canvas.buffer_rgba())).convert("RGB")
-    indexed = image.quantize(colors=PNG_COLORS, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+    indexed = image.quantize(colors=PNG_COLORS, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE)
     buffer = io.BytesIO()
     indexed.save(buffer, format="png", optimize=True, dpi=(DPI, DPI))
     return buffer.getvalue()
