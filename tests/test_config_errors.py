@@ -208,7 +208,7 @@ COMPARISON_CASES: dict[str, tuple[str, str]] = {
     "comparison_unknown_key": (
         "experiment: {a: exp.yaml}\ngrid: {outer.alpha: [0]}\n",
         "{f}: experiment: unknown key 'experiment' (did you mean 'experiments'?); "
-        "allowed keys: name, description, base, experiments, grid, overrides, runs",
+        "allowed keys: name, description, base, experiments, grid, overrides, runs, report",
     ),
     "key_in_both_grids": (
         "experiments:\n  a: {config: exp.yaml, grid: {outer.method: [qp]}}\ngrid: {outer.method: [pseudoinverse]}\n",
@@ -227,6 +227,15 @@ COMPARISON_CASES: dict[str, tuple[str, str]] = {
     "sweep_name": (
         "experiments: {a: exp.yaml}\ngrid: {name: [x, y]}\n",
         "{f}: grid.name: 'name' cannot be swept; allowed: any other key path",
+    ),
+    "report_section_unknown": (
+        "experiments: {a: exp.yaml}\nreport: {sections: [summary, figurez]}\n",
+        "{f}: report.sections[1]: 'figurez' is not a report section; allowed: summary, status, metadata, "
+        "metrics, montecarlo, robustness, claims, comparison, tight, drive, figures",
+    ),
+    "report_section_twice": (
+        "experiments: {a: exp.yaml}\nreport: {sections: [metrics, figures, metrics]}\n",
+        "{f}: report.sections[2]: 'metrics' is listed twice; allowed: each once",
     ),
     "build_error_in_run": (
         "experiments: {a: exp.yaml}\nbase: {robot.limits_deg: {q9: [-10, 10]}}\n",

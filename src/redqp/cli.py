@@ -187,7 +187,7 @@ def _run(args: argparse.Namespace) -> int:
         if not args.no_report:
             from redqp.report.render import render_report  # matplotlib: imported only when needed
 
-            render_report(store.root)
+            render_report(store.root, plan.report)
     counts = ", ".join(f"{status.value} {count}" for status, count in outcome.counts().items())
     print(
         f"{_plural(len(selected), 'run')}: {len(outcome.ran)} ran, {len(outcome.skipped)} already complete"
