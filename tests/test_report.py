@@ -22,7 +22,7 @@ from redqp.results.table import read_table
 from redqp.simulation.trace import Trace
 from redqp.status import RunStatus
 
-CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+CONFIGS = Path(__file__).resolve().parents[1] / "src" / "redqp" / "experiments"
 
 
 def _write_csv(path: Path, rows: list[dict[str, str]]) -> Path:
@@ -34,7 +34,8 @@ def _write_csv(path: Path, rows: list[dict[str, str]]) -> Path:
 
 
 def _row(**cells: str) -> dict[str, str]:
-    return {c: "0" for c in COLUMNS} | {"run": "a/pseudoinverse/alpha=0", "status": "ok", "solver": ""} | cells
+    base = {c: "0" for c in COLUMNS} | {"run": "a/pseudoinverse/alpha=0", "status": "ok", "solver": ""}
+    return base | {"flags": "ok", "detail": ""} | cells
 
 
 def test_table_types(tmp_path: Path) -> None:
@@ -61,7 +62,10 @@ def test_table_types(tmp_path: Path) -> None:
 
 def test_table_older_status_column(tmp_path: Path) -> None:
     """A CSV without flags/detail: the reason after ``diverged:`` becomes the detail, the status the only flag."""
-    table = read_table(_write_csv(tmp_path / "results.csv", [_row(status="diverged: non-finite state at t = 1.2 s")]))
+    row = _row(status="diverged: non-finite state at t = 1.2 s")
+    newer = ("flags", "detail", "lyapunov_", "orientation_error", "max_jacobian_norm", "gain_condition_")
+    older = {key: value for key, value in row.items() if not any(part in key for part in newer)}
+    table = read_table(_write_csv(tmp_path / "results.csv", [older]))
     assert table["status"][0] is RunStatus.DIVERGED
     assert table["detail"][0] == "non-finite state at t = 1.2 s"
     assert table["flags"][0] == frozenset({RunStatus.DIVERGED})
