@@ -3,6 +3,7 @@
 Usage::
 
     redqp run CONFIG.yaml [--out DIR] [--only NAME ...] [--jobs N] [--rerun] [--no-report]
+              [--executor local|dask] [--scheduler tcp://HOST:PORT]
     redqp report DIR
     redqp validate CONFIG.yaml
     redqp list [--defaults]
@@ -58,6 +59,17 @@ def _add_run(sub: SubParsers) -> None:
     p.add_argument("--jobs", type=int, default=1, help="worker processes (0: one per CPU; default 1)")
     p.add_argument("--rerun", action="store_true", help="recompute runs that are already complete")
     p.add_argument("--no-report", action="store_true", help="do not (re)write the report")
+    p.add_argument(
+        "--executor",
+        choices=("local", "dask"),
+        default="local",
+        help="local: worker processes here (default); dask: Dask tasks (needs redqp[dask])",
+    )
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="with --executor dask: a running scheduler, tcp://HOST:PORT (default: a local cluster of --jobs workers)",
+    )
     p.set_defaults(handler=_run)
 
 
@@ -67,12 +79,14 @@ def _run(args: argparse.Namespace) -> int:
     from redqp.config.comparison import load_plan
     from redqp.report.metadata import collect_metadata
     from redqp.report.render import render_report
+    from redqp.results.dask_executor import check_executor
     from redqp.results.execute import Interrupted, preflight, run_plan, select
     from redqp.results.store import ResultsStore
 
     if args.jobs < 0:
         raise _ArgumentError(f"--jobs {args.jobs}: must be >= 0 (0: one per CPU)")
     jobs = args.jobs or os.cpu_count() or 1
+    check_executor(args.executor, args.scheduler)
     plan = load_plan(args.config)
     selected = select(plan, args.only)
     preflight(plan, selected)
@@ -96,6 +110,8 @@ def _run(args: argparse.Namespace) -> int:
                 selected,
                 jobs=jobs,
                 rerun=args.rerun,
+                executor=args.executor,
+                scheduler=args.scheduler,
                 on_start=start,
                 progress=lambda count: bar.update(count - bar.n),
             )

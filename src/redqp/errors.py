@@ -29,3 +29,7 @@ class SimulationError(RedqpError):
 
 class ResultsError(RedqpError):
     """Stored results are missing, corrupt, or locked by another process."""
+
+
+class ExecutorError(RedqpError):
+    """The runs cannot be given to the executor asked for: Dask missing, a scheduler unreachable."""

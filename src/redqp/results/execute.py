@@ -240,6 +240,8 @@ def run_plan(
     *,
     jobs: int = 1,
     rerun: bool = False,
+    executor: str = "local",
+    scheduler: str | None = None,
     on_start: Callable[[int, int], Any] | None = None,
     progress: Callable[[int], Any] | None = None,
 ) -> Outcome:
@@ -255,6 +257,10 @@ def run_plan(
         selected: The runs to bring up to date (see :func:`select`).
         jobs: Worker processes; 1 runs in this process.
         rerun: Recompute complete runs too.
+        executor: ``"local"`` (worker processes here) or ``"dask"`` (see
+            :func:`redqp.results.dask_executor.run_with_dask`; ``jobs`` is then the number of
+            workers of the ``LocalCluster`` it starts when no ``scheduler`` is given).
+        scheduler: The Dask scheduler's address, for ``executor="dask"``.
         on_start: Called with the numbers of runs to run and skipped, before the first run.
         progress: Called with the number of runs finished so far, after each one.
 
@@ -287,6 +293,11 @@ def run_plan(
 
     args = [(r, str(store.trace_path(r.file_stem)), store.relative(store.trace_path(r.file_stem))) for r in todo]
     with _signals_raise():
+        if executor == "dask":
+            from redqp.results.dask_executor import run_with_dask
+
+            run_with_dask(args, record, scheduler=scheduler, workers=jobs)
+            return outcome
         if jobs <= 1 or len(todo) <= 1:
             for run, path, ref in args:
                 record(execute_run(run, Path(path), ref))

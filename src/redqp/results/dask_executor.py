@@ -1,0 +1,170 @@
+"""Run the runs of a plan as Dask tasks: on a running cluster, or on a ``LocalCluster`` here.
+
+One task is one run, keyed ``redqp-run-<config hash>``: two runs with the same config are one
+task, and a task computed twice (a retry) gives the same result. The worker simulates and
+measures the run (:func:`redqp.results.execute.execute_run`, into a temporary folder of its own)
+and returns the row together with the bytes of the trace file; only this process, the driver,
+writes into the results folder, so the workers need no access to its filesystem. A worker that
+is lost (killed, out of memory, its machine gone) loses nothing: the scheduler reschedules its
+tasks on the others (``distributed.scheduler.allowed-failures``, default 3; past that the run
+becomes an error row). Rows are recorded in the order the tasks finish.
+
+Dask is the optional extra ``redqp[dask]``; nothing here is imported without it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import importlib.util
+import logging
+import tempfile
+from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from redqp.config.comparison import PlannedRun
+from redqp.errors import ExecutorError
+from redqp.results.execute import base_row, error_row, execute_run
+from redqp.results.store import atomic_write
+
+if TYPE_CHECKING:
+    from distributed import Client
+
+#: The message when ``--executor dask`` is asked for without Dask installed.
+MISSING_DASK = "--executor dask needs Dask, which is not installed; install it with: pip install 'redqp[dask]'"
+
+#: How long to wait for a scheduler given by ``--scheduler`` [s].
+CONNECT_TIMEOUT_S = 10.0
+
+#: How long, after an interrupt, to wait for each run that finished but is not yet recorded [s].
+COLLECT_TIMEOUT_S = 5.0
+
+#: One run to do: the run, its trace path on the driver, and its trace path as written in its row.
+RunArgs = tuple[PlannedRun, str, str]
+Row = dict[str, Any]
+
+
+def check_executor(executor: str, scheduler: str | None) -> None:
+    """Refuse an executor that cannot run, before anything is written.
+
+    Raises:
+        ExecutorError: ``--scheduler`` without ``--executor dask``, or Dask is not installed.
+    """
+    if executor != "dask":
+        if scheduler is not None:
+            raise ExecutorError(f"--scheduler {scheduler}: only with --executor dask")
+        return
+    if importlib.util.find_spec("distributed") is None:
+        raise ExecutorError(MISSING_DASK)
+
+
+def run_remote(run: PlannedRun, trace_ref: str) -> tuple[Row, bytes | None]:
+    """The task: execute one run on a worker; return its row and its trace file's bytes.
+
+    The trace is written into a temporary folder of the worker and read back, so the driver
+    stores exactly the file the local executor would have written.
+
+    Returns:
+        The row, and the ``.npz`` bytes (``None`` for a run that failed before saving a trace).
+    """
+    with tempfile.TemporaryDirectory(prefix="redqp-") as folder:
+        path = Path(folder) / "trace.npz"
+        row = execute_run(run, path, trace_ref)
+        data = path.read_bytes() if path.is_file() else None
+    return row, data
+
+
+def task_key(run: PlannedRun) -> str:
+    """The Dask key of a run's task: the same for every run with the same config."""
+    return f"redqp-run-{run.config_hash}"
+
+
+def run_with_dask(
+    todo: Sequence[RunArgs],
+    record: Callable[[Row], None],
+    *,
+    scheduler: str | None,
+    workers: int,
+) -> None:
+    """Run ``todo`` on Dask, saving each trace and calling ``record`` with its row as it finishes.
+
+    Args:
+        todo: The runs, as ``(run, trace path, trace reference)``.
+        record: Called with each finished run's row (after its trace is saved), in this process.
+        scheduler: Address of a running scheduler (``tcp://HOST:PORT``); ``None`` starts a
+            ``LocalCluster`` of ``workers`` processes with one thread each, closed at the end.
+        workers: Worker processes of the ``LocalCluster`` (unused with ``scheduler``).
+
+    Raises:
+        ExecutorError: The scheduler cannot be reached, or Dask is not installed.
+        Interrupted: SIGINT or SIGTERM (raised by the caller's handler); the runs finished
+            before it are recorded and the cluster is closed first. Any other exception from
+            the driver's side is handled the same way.
+    """
+    if not todo:
+        return
+    try:
+        from distributed import as_completed
+    except ImportError:
+        raise ExecutorError(MISSING_DASK) from None
+    groups: dict[str, list[RunArgs]] = {}
+    for args in todo:
+        groups.setdefault(task_key(args[0]), []).append(args)
+    recorded: set[str] = set()
+
+    def keep(key: str, row: Row, data: bytes | None) -> None:
+        for run, path, ref in groups[key]:
+            if data is not None:
+                atomic_write(Path(path), data)
+            record({**row, **base_row(run), "trace": ref if data is not None else ""})
+        recorded.add(key)
+
+    with _connect(scheduler, workers) as client:
+        futures = [client.submit(run_remote, members[0][0], members[0][2], key=key) for key, members in groups.items()]
+        try:
+            for future in as_completed(futures):
+                key = str(future.key)
+                try:
+                    row, data = future.result()
+                except Exception as exc:  # the task failed on every worker it was given to
+                    row, data = error_row(groups[key][0][0], exc), None
+                keep(key, row, data)
+                future.release()
+        except BaseException:
+            for future in futures:  # finished on a worker, not yet recorded here
+                key = str(future.key)
+                if key not in recorded and future.status == "finished":
+                    with contextlib.suppress(Exception):
+                        keep(key, *future.result(timeout=COLLECT_TIMEOUT_S))
+            client.cancel([f for f in futures if str(f.key) not in recorded])
+            raise
+
+
+@contextlib.contextmanager
+def _connect(scheduler: str | None, workers: int) -> Iterator[Client]:
+    """A client of ``scheduler``, or of a new ``LocalCluster``; both closed on exit."""
+    from distributed import Client, LocalCluster
+
+    if scheduler is None:
+        cluster = LocalCluster(
+            n_workers=max(workers, 1),
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+        )
+        try:
+            with Client(cluster) as client:
+                yield client
+        finally:
+            cluster.close()
+        return
+    try:
+        remote = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise ExecutorError(
+            f"--scheduler {scheduler}: cannot connect ({' '.join(str(exc).split())}); "
+            "allowed: the address of a running Dask scheduler, e.g. tcp://HOST:8786"
+        ) from None
+    with remote:
+        yield remote
