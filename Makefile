@@ -1,5 +1,5 @@
 # The set-up commands: `make demo` (the paper comparison), `make robustness` (the robustness comparison)
-# and `make test` (the test suite).
+# and `make test` (the test suite, with the optional Dask executor installed so that it is tested too).
 # Each creates or reuses .venv.
 PYTHON ?= python3
 VENV := .venv
@@ -13,7 +13,7 @@ $(BIN)/python:
 	$(BIN)/python -m pip install --quiet --upgrade pip
 
 $(STAMP): pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install --quiet -e ".[dev]"
+	$(BIN)/python -m pip install --quiet -e ".[dev,dask]"
 	touch $(STAMP)
 
 demo: $(STAMP)
