@@ -17,6 +17,7 @@ from __future__ import annotations
 import contextlib
 import importlib.util
 import logging
+import signal
 import tempfile
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
@@ -143,7 +144,19 @@ def run_with_dask(
 @contextlib.contextmanager
 def _connect(scheduler: str | None, workers: int) -> Iterator[Client]:
     """A client of ``scheduler``, or of a new ``LocalCluster``; both closed on exit."""
-    from distributed import Client, LocalCluster
+    from distributed import Client, LocalCluster, WorkerPlugin
+
+    class IgnoreStopSignals(WorkerPlugin):
+        """The ``LocalCluster``'s workers ignore SIGINT and SIGTERM.
+
+        Ctrl-C, or a SIGTERM sent to the whole process group, then reaches the driver alone,
+        which records every finished run before it closes the cluster (as the local executor's
+        workers do). Registered on the scheduler, so a worker the nanny restarts gets it too.
+        """
+
+        def setup(self, worker: object) -> None:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            signal.signal(signal.SIGTERM, signal.SIG_IGN)
 
     if scheduler is None:
         cluster = LocalCluster(
@@ -155,6 +168,7 @@ def _connect(scheduler: str | None, workers: int) -> Iterator[Client]:
         )
         try:
             with Client(cluster) as client:
+                client.register_plugin(IgnoreStopSignals(), name="redqp-ignore-stop-signals")
                 yield client
         finally:
             cluster.close()
