@@ -40,6 +40,10 @@ CONNECT_TIMEOUT_S = 10.0
 #: How long, after an interrupt, to wait for each run that finished but is not yet recorded [s].
 COLLECT_TIMEOUT_S = 5.0
 
+#: Dask settings of the ``LocalCluster``'s workers: no statistical profiler, whose thread samples
+#: every 10 ms and takes the GIL from the simulation's Python loop.
+LOCAL_WORKER_CONFIG = {"distributed.worker.profile.enabled": False}
+
 #: One run to do: the run, its trace path on the driver, and its trace path as written in its row.
 RunArgs = tuple[PlannedRun, str, str]
 Row = dict[str, Any]
@@ -144,6 +148,7 @@ def run_with_dask(
 @contextlib.contextmanager
 def _connect(scheduler: str | None, workers: int) -> Iterator[Client]:
     """A client of ``scheduler``, or of a new ``LocalCluster``; both closed on exit."""
+    import dask
     from distributed import Client, LocalCluster, WorkerPlugin
 
     class IgnoreStopSignals(WorkerPlugin):
@@ -159,13 +164,14 @@ def _connect(scheduler: str | None, workers: int) -> Iterator[Client]:
             signal.signal(signal.SIGTERM, signal.SIG_IGN)
 
     if scheduler is None:
-        cluster = LocalCluster(
-            n_workers=max(workers, 1),
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-            silence_logs=logging.ERROR,
-        )
+        with dask.config.set(LOCAL_WORKER_CONFIG):  # the nannies hand it to the workers they start
+            cluster = LocalCluster(
+                n_workers=max(workers, 1),
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+                silence_logs=logging.ERROR,
+            )
         try:
             with Client(cluster) as client:
                 client.register_plugin(IgnoreStopSignals(), name="redqp-ignore-stop-signals")
