@@ -13,6 +13,7 @@ import logging
 import math
 import os
 import signal
+import subprocess
 import sys
 import threading
 import time
@@ -132,6 +133,39 @@ def test_lost_worker_loses_and_duplicates_no_run(tmp_path: Path, capsys: pytest.
     assert sorted(p.name for p in (tmp_path / "out" / "traces").iterdir()) == sorted(
         r["trace"].removeprefix("traces/") for r in rows
     )
+
+
+@pytest.mark.slow
+def test_ctrl_c_keeps_finished_runs_and_closes_the_cluster(tmp_path: Path) -> None:
+    """Ctrl-C (SIGINT to the process group) after the first row: exit 130, finished runs kept, resumable."""
+    pytest.importorskip("distributed")
+    duration, alphas = 2.0, (0, -5, -10, -15)
+    config, out = _comparison(tmp_path, duration, alphas), tmp_path / "out"
+    command = [sys.executable, "-m", "redqp", "run", str(config), "--out", str(out), "--no-report"]
+    command += ["--executor", "dask", "--jobs", "2"]
+    process = subprocess.Popen(
+        command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
+    )
+    deadline = time.monotonic() + 120.0
+    while not ((out / "results.csv").is_file() and _rows(out)):
+        assert process.poll() is None, process.communicate()
+        assert time.monotonic() < deadline, "no run finished"
+        time.sleep(0.02)
+    os.killpg(process.pid, signal.SIGINT)
+    _, err = process.communicate(timeout=60.0)
+    assert process.returncode == 130, err
+    assert "Traceback" not in err
+    kept = _rows(out)
+    assert 1 <= len(kept) < 2 * len(alphas)
+    for row in kept:
+        trace = Trace.load(out / row["trace"])
+        assert (row["status"], trace.length) == ("ok", round(duration / 1e-3))
+    assert sorted(p.name for p in out.rglob("*") if p.is_file()) == sorted(
+        ["metadata.json", "results.csv"] + [r["trace"].removeprefix("traces/") for r in kept]
+    )
+    resumed = subprocess.run(command, capture_output=True, text=True, timeout=120.0, check=True)
+    total = 2 * len(alphas)
+    assert f"{total} runs: {total - len(kept)} ran, {len(kept)} already complete, 0 failed" in resumed.stdout
 
 
 def test_dask_not_installed(

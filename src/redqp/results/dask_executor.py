@@ -129,11 +129,10 @@ def run_with_dask(
         try:
             for future in as_completed(futures):
                 key = str(future.key)
-                try:
-                    row, data = future.result()
-                except Exception as exc:  # the task failed on every worker it was given to
-                    row, data = error_row(groups[key][0][0], exc), None
-                keep(key, row, data)
+                if future.status == "error":  # the task failed on every worker it was given to
+                    keep(key, error_row(groups[key][0][0], future.exception()), None)
+                else:  # no except here: an interrupt while fetching must propagate
+                    keep(key, *future.result())
                 future.release()
         except BaseException:
             for future in futures:  # finished on a worker, not yet recorded here
@@ -170,7 +169,7 @@ def _connect(scheduler: str | None, workers: int) -> Iterator[Client]:
                 threads_per_worker=1,
                 processes=True,
                 dashboard_address=None,
-                silence_logs=logging.ERROR,
+                silence_logs=logging.CRITICAL,  # failures are rows; shutdown noise is not news
             )
         try:
             with Client(cluster) as client:
