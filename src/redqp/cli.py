@@ -4,6 +4,7 @@ Usage::
 
     redqp run CONFIG.yaml [--out DIR] [--only NAME ...] [--jobs N] [--rerun] [--no-report]
                           [--strict] [--allow-failures]
+                          [--executor local|dask] [--scheduler tcp://HOST:PORT]
     redqp report DIR
     redqp validate CONFIG.yaml [CONFIG.yaml ...] [--strict]
     redqp list [--defaults]
@@ -81,6 +82,17 @@ def _add_run(sub: SubParsers) -> None:
     p.add_argument(
         "--allow-failures", action="store_true", help="exit 0 even when some run is not ok (default: exit 3)"
     )
+    p.add_argument(
+        "--executor",
+        choices=("local", "dask"),
+        default="local",
+        help="local: worker processes here (default); dask: Dask tasks (needs redqp[dask])",
+    )
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="with --executor dask: a running scheduler, tcp://HOST:PORT (default: a local cluster of --jobs workers)",
+    )
     p.set_defaults(handler=_run)
 
 
@@ -142,6 +154,7 @@ class _RunProgress:
 def _run(args: argparse.Namespace) -> int:
     from redqp.config.comparison import load_plan
     from redqp.report.metadata import collect_metadata
+    from redqp.results.dask_executor import check_executor
     from redqp.results.execute import preflight, run_plan, select
     from redqp.results.store import ResultsStore
     from redqp.status import RunStatus
@@ -149,6 +162,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.jobs < 0:
         raise _ArgumentError(f"--jobs {args.jobs}: must be >= 0 (0: one per CPU)")
     jobs = args.jobs or os.cpu_count() or 1
+    check_executor(args.executor, args.scheduler)
     plan = load_plan(args.config)
     selected = select(plan, args.only)
     _warn(preflight(plan, selected, strict=args.strict))
@@ -171,6 +185,8 @@ def _run(args: argparse.Namespace) -> int:
                 selected,
                 jobs=jobs,
                 rerun=args.rerun,
+                executor=args.executor,
+                scheduler=args.scheduler,
                 on_start=start,
                 progress=bars.finished,
                 run_progress=bars.step,
