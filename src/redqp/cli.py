@@ -273,7 +273,7 @@ def _add_list(sub: SubParsers) -> None:
 
 def _list(args: argparse.Namespace) -> int:
     from redqp.config.loader import installed_solvers, schema_markdown
-    from redqp.config.schema import COSTS, METHODS
+    from redqp.registry import COSTS, METHODS
     from redqp.robots.registry import builtin_robot_names
 
     if args.defaults:

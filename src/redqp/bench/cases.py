@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 from redqp.config.schema import RunConfig
 from redqp.costs import Cost, cost_from_name
 from redqp.experiments.paper import paper_run
+from redqp.registry import CLOSED_FORM, METHODS, QP_METHODS
 from redqp.resolvers.base import Resolver
 from redqp.resolvers.pseudoinverse import DampedPseudoinverseResolver, PseudoinverseResolver
 from redqp.resolvers.qp import PositionLimit, QPResolver
@@ -34,12 +35,6 @@ FloatArray = NDArray[np.float64]
 
 #: The models, in report order.
 MODELS = ("paper_arm", "planar_3", "planar_7", "planar_15", "planar_30", "arm7")
-#: Closed-form outer loops (no constraint, no backend).
-CLOSED_FORM = ("pseudoinverse", "damped_pseudoinverse")
-#: QP outer loops, each run with every installed backend.
-QP_METHODS = ("qp", "qp_soft", "qp_slack", "qp_hierarchy")
-#: Backends with a persistent, warm-started workspace in redqp (the rest go through qpsolvers).
-PERSISTENT_BACKENDS = ("daqp", "osqp", "proxqp")
 
 GAIN = 35.0
 KV = 20.0
@@ -58,7 +53,7 @@ def planar_links(name: str) -> int | None:
 def run_config(model: str, method: str = "pseudoinverse", solver: str = "daqp", duration: float = 2.0) -> RunConfig:
     """The run of ``model`` under ``method`` (and ``solver`` for the QP methods and mink)."""
     outer: dict[str, Any] = {"method": method, "solver": solver}
-    if method in QP_METHODS or method == "mink":
+    if METHODS[method].accepted_limits:
         outer["limits"] = [{"type": "position", "gain": LIMIT_GAIN}]
     if model == "paper_arm":
         cfg = paper_run("joint_limits", alpha=ALPHA, **outer)

@@ -18,7 +18,8 @@ import matplotlib as mpl
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from redqp.bench.cases import CLOSED_FORM, MODELS, QP_METHODS, planar_links
+from redqp.bench.cases import MODELS, planar_links
+from redqp.registry import CLOSED_FORM, QP_METHODS
 
 #: The command that regenerates the report (the Makefile's ``bench`` target).
 COMMAND = "redqp bench --json comparisons/performance/bench.json --report comparisons/performance"

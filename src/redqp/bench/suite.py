@@ -38,21 +38,12 @@ import mujoco
 import numpy as np
 import qpsolvers
 
-from redqp.bench.cases import (
-    CLOSED_FORM,
-    GAIN,
-    MODELS,
-    PERIOD,
-    PERSISTENT_BACKENDS,
-    QP_METHODS,
-    mink_problem_resolvers,
-    outer_cases,
-    run_config,
-)
+from redqp.bench.cases import GAIN, MODELS, PERIOD, mink_problem_resolvers, outer_cases, run_config
 from redqp.bench.rows import TARGETS, Rows, ratios
 from redqp.bench.timing import StageClock, Stats, Timed, interleaved, staged
 from redqp.config.build import RunSetup, build
 from redqp.controllers.velocity import ModelBasedVelocityController
+from redqp.registry import CLOSED_FORM, PERSISTENT_BACKENDS, QP_METHODS
 from redqp.resolvers.pseudoinverse import task_velocity
 from redqp.resolvers.qp import QPResolver
 

@@ -10,22 +10,14 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from redqp.config.schema import ConstantOrientationConfig, LimitConfig, LineConfig, RunConfig
+from redqp.config.schema import ConstantOrientationConfig, LineConfig, RunConfig
 from redqp.controllers.dynamics import DynamicsSource, perturbed_model
 from redqp.controllers.velocity import ModelBasedVelocityController
 from redqp.costs import Cost, cost_from_name
 from redqp.errors import InputError, ModelError
+from redqp.registry import METHODS
 from redqp.resolvers.base import Resolver
 from redqp.resolvers.gains import positive_gain
-from redqp.resolvers.pseudoinverse import DampedPseudoinverseResolver, PseudoinverseResolver
-from redqp.resolvers.qp import (
-    AccelerationLimit,
-    Limit,
-    PositionLimit,
-    QPResolver,
-    VelocityDamper,
-    VelocityLimit,
-)
 from redqp.robots.inverse_kinematics import damped_least_squares_ik
 from redqp.robots.model import RobotModel
 from redqp.robots.paper_arm import AnalyticPaperArm, PaperArmParameters, paper_arm
@@ -329,64 +321,10 @@ def _initial(config: RunConfig, robot: RobotModel, trajectory: Trajectory) -> Fl
         raise InputError(f"initial.ik: {exc}") from None
 
 
-def _given(**values: float | None) -> dict[str, float]:
-    """The keyword arguments that were set (``None`` means: the class's documented default)."""
-    return {key: value for key, value in values.items() if value is not None}
-
-
-def _limits(limits: list[LimitConfig], period: float) -> list[Limit]:
-    out: list[Limit] = []
-    for index, lc in enumerate(limits):
-        if lc.type == "position":
-            out.append(PositionLimit(**_given(gain=lc.gain, horizon=lc.horizon)))
-        elif lc.type == "velocity_damper":
-            influence = None if lc.influence_deg is None else np.radians(lc.influence_deg)
-            safety = None if lc.safety_deg is None else np.radians(lc.safety_deg)
-            out.append(VelocityDamper(**_given(influence=influence, safety=safety, gain=lc.gain)))
-        elif lc.max is None:
-            unit = "[rad/s]" if lc.type == "velocity" else "[rad/s²]"
-            raise InputError(f"outer.limits[{index}].max: the {lc.type} limit needs 'max' {unit}")
-        elif lc.type == "velocity":
-            out.append(VelocityLimit(lc.max))
-        else:
-            out.append(AccelerationLimit(lc.max, period))
-    return out
-
-
 def _resolver(config: RunConfig, robot: RobotModel, cost: Cost | None) -> Resolver:
     oc = config.outer
     positive_gain(oc.K, robot.m, "outer.K")  # named by its key; the resolvers check it again
-    if oc.method == "pseudoinverse":
-        return PseudoinverseResolver(robot, oc.K, oc.alpha, cost)
-    if oc.method == "damped_pseudoinverse":
-        return DampedPseudoinverseResolver(robot, oc.K, oc.alpha, cost, oc.damping_epsilon, oc.damping_max)
-    if oc.method == "mink":
-        from redqp.resolvers.mink_peer import MinkResolver
-
-        position = [lc for lc in oc.limits if lc.type == "position"]
-        velocity = [lc for lc in oc.limits if lc.type == "velocity"]
-        return MinkResolver(
-            robot,
-            gain=oc.K,
-            alpha=oc.alpha,
-            cost=cost,
-            dt=config.control_period,
-            solver=oc.solver,
-            configuration_limit_gain=(position[0].gain or 0.95) if position else None,
-            velocity_limit=velocity[0].max if velocity else None,
-        )
-    return QPResolver(
-        robot,
-        formulation=oc.method,
-        gain=oc.K,
-        alpha=oc.alpha,
-        cost=cost,
-        limits=_limits(oc.limits, config.control_period),
-        dt=config.control_period,
-        solver=oc.solver,
-        solver_settings=oc.solver_settings,
-        weights=oc.weights,
-    )
+    return METHODS[oc.method].factory(robot, oc, cost, config.control_period)  # see redqp.registry
 
 
 def build(config: RunConfig, base_dir: Path | None = None) -> RunSetup:

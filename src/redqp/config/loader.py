@@ -32,13 +32,7 @@ from pydantic.fields import FieldInfo
 
 from redqp.config.schema import RunConfig
 from redqp.errors import ConfigError
-
-#: Methods that solve a QP per step and therefore take ``outer.limits`` and ``outer.solver``.
-QP_METHODS = ("qp", "qp_soft", "qp_slack", "qp_hierarchy")
-#: Limit types mink can express (its ConfigurationLimit and VelocityLimit).
-MINK_LIMITS = ("position", "velocity")
-#: Methods that call a qpsolvers backend (``outer.solver``).
-SOLVER_METHODS = (*QP_METHODS, "mink")
+from redqp.registry import METHODS
 
 Loc = tuple[str | int, ...]
 #: Maps the key path of a problem to ``(file, key path as written there)``.
@@ -542,22 +536,23 @@ def check_run(config: RunConfig) -> Problem | None:
             f"{config.control_period:g} s is not a whole multiple of plant.timestep ({config.plant.timestep:g} s)",
             "a whole multiple of plant.timestep",
         )
-    method = config.outer.method
-    if config.outer.limits and method not in (*QP_METHODS, "mink"):
+    spec = METHODS[config.outer.method]
+    if config.outer.limits and not spec.accepted_limits:
+        qp = [name for name, m in METHODS.items() if m.accepted_limits and m.family == "qp"]
+        peers = [name for name, m in METHODS.items() if m.accepted_limits and m.family != "qp"]
         return Problem(
             ("outer", "limits"),
-            f"method {method!r} does not use limits",
-            f"limits only with the QP methods {', '.join(QP_METHODS)} and mink",
+            f"method {spec.name!r} does not use limits",
+            f"limits only with the QP methods {', '.join(qp)} and {' and '.join(peers)}",
         )
-    if method == "mink":
-        for index, limit in enumerate(config.outer.limits):
-            if limit.type not in MINK_LIMITS:
-                return Problem(
-                    ("outer", "limits", index, "type"),
-                    f"mink has no {limit.type!r} limit",
-                    f"with mink: {', '.join(MINK_LIMITS)}",
-                )
-    if method in SOLVER_METHODS:
+    for index, limit in enumerate(config.outer.limits):
+        if limit.type not in spec.accepted_limits:
+            return Problem(
+                ("outer", "limits", index, "type"),
+                f"{spec.name} has no {limit.type!r} limit",
+                f"with {spec.name}: {', '.join(spec.accepted_limits)}",
+            )
+    if spec.takes_solver:
         installed = installed_solvers()
         if config.outer.solver not in installed:
             return Problem(("outer", "solver"), f"{config.outer.solver!r} is not installed", ", ".join(installed))
@@ -659,8 +654,6 @@ def schema_markdown(root: type[BaseModel] = RunConfig) -> str:
 
 
 __all__ = [
-    "QP_METHODS",
-    "SOLVER_METHODS",
     "Problem",
     "check_run",
     "describe",

@@ -12,10 +12,13 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, NonNegativeFloat, PositiveFloat, field_validator, model_validator
 
+from redqp import registry
 from redqp.robots.paper_arm import PaperArmParameters
 
-METHODS = ("pseudoinverse", "damped_pseudoinverse", "qp", "qp_soft", "qp_slack", "qp_hierarchy", "mink")
-COSTS = ("joint_limits", "potential_energy", "manipulability")
+#: The outer-loop methods and secondary costs a config can name (see :mod:`redqp.registry`).
+METHODS = tuple(registry.METHODS)
+COSTS = tuple(registry.COSTS)
+LIMIT_TYPES = tuple(registry.LIMITS)
 
 NonNegativeOrList = NonNegativeFloat | list[NonNegativeFloat]
 
@@ -280,7 +283,7 @@ class ApproachConfig(_Strict):
 class LimitConfig(_Strict):
     """One limit constraint of the QP outer loops."""
 
-    type: Literal["position", "velocity_damper", "velocity", "acceleration"]
+    type: Literal[LIMIT_TYPES]  # type: ignore[valid-type]
     gain: PositiveFloat | None = Field(None, description="position: fraction of the gap closed per horizon")
     horizon: PositiveFloat | None = Field(None, description="position: horizon [s] (default: control period)")
     influence_deg: PositiveFloat | None = Field(None, description="velocity_damper: influence distance [deg]")

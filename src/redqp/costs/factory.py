@@ -7,20 +7,12 @@ from typing import Any
 import numpy as np
 
 from redqp.costs.base import Cost
-from redqp.costs.joint_limits import JointLimitDistance
-from redqp.costs.manipulability import Manipulability, PlanarManipulability3
-from redqp.costs.potential_energy import PotentialEnergy
 from redqp.errors import InputError
+from redqp.registry import COSTS
 from redqp.robots.model import RobotModel
 
 #: Names accepted by :func:`cost_from_name`, in the paper's order (4), (5), (6).
-COST_NAMES = ("joint_limits", "potential_energy", "manipulability")
-
-_PARAMS: dict[str, tuple[str, ...]] = {
-    "joint_limits": ("lower", "upper"),
-    "potential_energy": (),
-    "manipulability": ("link_lengths",),
-}
+COST_NAMES = tuple(COSTS)
 
 
 def cost_from_name(name: str, robot: RobotModel | None = None, **params: Any) -> Cost:
@@ -49,21 +41,14 @@ def cost_from_name(name: str, robot: RobotModel | None = None, **params: Any) ->
         InputError: Unknown name or parameter, invalid parameter value, or a robot the cost
             cannot be evaluated on.
     """
-    if name not in _PARAMS:
+    spec = COSTS.get(name)
+    if spec is None:
         allowed = ", ".join(repr(n) for n in COST_NAMES)
         raise InputError(f"unknown cost {name!r}; allowed: {allowed}")
-    unknown = sorted(set(params) - set(_PARAMS[name]))
+    unknown = sorted(set(params) - set(spec.params))
     if unknown:
-        raise InputError(f"unknown parameter(s) {unknown} for cost {name!r}; allowed: {list(_PARAMS[name])}")
-    cost: Cost
-    if name == "joint_limits":
-        cost = JointLimitDistance(params.get("lower"), params.get("upper"))
-    elif name == "potential_energy":
-        cost = PotentialEnergy()
-    elif "link_lengths" in params:
-        cost = PlanarManipulability3(params["link_lengths"])
-    else:
-        cost = Manipulability()
+        raise InputError(f"unknown parameter(s) {unknown} for cost {name!r}; allowed: {list(spec.params)}")
+    cost = spec.factory(**params)
     if robot is not None:
         finite = np.isfinite(robot.lower) & np.isfinite(robot.upper)
         q_ref = np.clip(np.zeros(robot.n), robot.lower, robot.upper)

@@ -24,9 +24,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from redqp.config.comparison import Plan, PlannedRun
-from redqp.config.loader import SOLVER_METHODS
 from redqp.errors import ConfigError, RedqpError
 from redqp.interrupts import Interrupted, signals_raise
+from redqp.registry import SOLVER_METHODS
 from redqp.results.metrics import RunMetrics, compute_metrics, judge
 from redqp.results.store import COVERED_KEYS, ResultsStore
 from redqp.status import SEVERITY, RunStatus, format_flags, parse_flags, primary

@@ -38,14 +38,11 @@ from typing import Any
 
 import numpy as np
 
-from redqp.config.loader import SOLVER_METHODS
 from redqp.config.schema import RunConfig
 from redqp.errors import ResultsError
+from redqp.registry import METHODS
 from redqp.simulation.trace import TIME_TOLERANCE, StepTally, Trace
 from redqp.status import RunStatus
-
-#: Limit constraints that keep the joints inside their ranges (a velocity or acceleration bound does not).
-RANGE_LIMITS = ("position", "velocity_damper")
 
 
 @dataclass(frozen=True)
@@ -191,8 +188,8 @@ def promises_limits(config: RunConfig) -> bool:
     acceleration bounds alone do not (mink takes only the ``position`` one).
     """
     oc = config.outer
-    ranges = ("position",) if oc.method == "mink" else RANGE_LIMITS
-    return oc.method in SOLVER_METHODS and any(lc.type in ranges for lc in oc.limits)
+    promised = METHODS[oc.method].promises_limits  # see redqp.registry
+    return any(lc.type in promised for lc in oc.limits)
 
 
 def _length(metres: float) -> str:
