@@ -39,17 +39,27 @@ config file is a comparison of one run.
 from __future__ import annotations
 
 import hashlib
-import itertools
 import json
 import os
 import re
-from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from redqp.config.expand import (
+    GridValue,
+    get,
+    grid_points,
+    grid_values,
+    leaves,
+    matches,
+    merge,
+    nest,
+    run_label,
+    value_label,
+)
 from redqp.config.loader import (
     Loc,
     Problem,
@@ -161,52 +171,6 @@ def config_hash(config: RunConfig) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-# ---------------------------------------------------------------------------------------------
-# Settings: dotted keys, merging, provenance
-
-
-def _nest(settings: dict[str, Any]) -> dict[str, Any]:
-    """Expand dotted keys (``outer.alpha: 1`` → ``outer: {alpha: 1}``), recursively."""
-    out: dict[str, Any] = {}
-    for key, value in settings.items():
-        parts = str(key).split(".")
-        nested = _nest(value) if isinstance(value, dict) else value
-        for part in reversed(parts[1:]):
-            nested = {part: nested}
-        out = _merge(out, {parts[0]: nested})
-    return out
-
-
-def _merge(a: dict[str, Any], b: dict[str, Any]) -> dict[str, Any]:
-    out = dict(a)
-    for key, value in b.items():
-        if isinstance(value, dict) and isinstance(out.get(key), dict):
-            out[key] = _merge(out[key], value)
-        else:
-            out[key] = value
-    return out
-
-
-def _leaves(nested: dict[str, Any], prefix: Loc = ()) -> list[Loc]:
-    out: list[Loc] = []
-    for key, value in nested.items():
-        path = (*prefix, key)
-        if isinstance(value, dict) and value:
-            out.extend(_leaves(value, path))
-        else:
-            out.append(path)
-    return out
-
-
-def _get(nested: dict[str, Any], parts: Iterable[str]) -> tuple[bool, Any]:
-    node: Any = nested
-    for part in parts:
-        if not isinstance(node, dict) or part not in node:
-            return False, None
-        node = node[part]
-    return True, node
-
-
 @dataclass(frozen=True)
 class _Layer:
     """Settings from one place of one file, with what they set."""
@@ -218,7 +182,7 @@ class _Layer:
 
     def locate(self, loc: Loc) -> str:
         if self.item:  # a grid value: grid.<key>[i] then the rest of the path inside the value
-            key = next(leaf for leaf in _leaves(self.settings) if tuple(loc[: len(leaf)]) == leaf)
+            key = next(leaf for leaf in leaves(self.settings) if tuple(loc[: len(leaf)]) == leaf)
             rest = dotted(("", *loc[len(key) :]))
             return f"{self.label}.{dotted(key)}{self.item}{rest}"
         return f"{self.label}.{dotted(loc)}" if self.label else dotted(loc)
@@ -226,7 +190,7 @@ class _Layer:
 
 def _check_keys(settings: dict[str, Any], source: str, label: str) -> None:
     """Refuse settings whose key paths are not settings of a run."""
-    for leaf in _leaves(settings):
+    for leaf in leaves(settings):
         problem = key_path_problem([str(p) for p in leaf])
         if problem is not None:
             raise ConfigError(problem.message(source, f"{label}.{dotted(leaf)}" if label else dotted(leaf)))
@@ -237,14 +201,14 @@ def _locator(layers: list[_Layer], comparison: str, run: str) -> Any:
 
     def locate(loc: Loc) -> tuple[str, str]:
         for layer in reversed(layers):
-            for leaf in _leaves(layer.settings):
+            for leaf in leaves(layer.settings):
                 if tuple(loc[: len(leaf)]) == leaf:
                     return layer.source, layer.locate(loc)
         related = any(
             tuple(loc[: len(leaf)]) == leaf or tuple(leaf[: len(loc)]) == tuple(loc)
             for layer in layers
             if layer.label
-            for leaf in _leaves(layer.settings)
+            for leaf in leaves(layer.settings)
         )
         if file_layers and not related:
             return file_layers[-1].source, dotted(loc)
@@ -257,19 +221,7 @@ def _locator(layers: list[_Layer], comparison: str, run: str) -> Any:
 # Expansion
 
 
-def _value_label(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, float):
-        return format(value, "g")
-    if isinstance(value, (list, tuple)):
-        return ",".join(_value_label(v) for v in value) or "none"
-    if isinstance(value, dict):
-        return "+".join(f"{k}={_value_label(v)}" for k, v in value.items()) or "none"
-    return "null" if value is None else str(value)
-
-
-def _grid_items(grid: dict[str, GridValues], source: str, label: str) -> list[tuple[str, list[tuple[str, Any, str]]]]:
+def _grid_items(grid: dict[str, GridValues], source: str, label: str) -> list[tuple[str, list[GridValue]]]:
     """``[(key, [(value label, value, position), ...]), ...]`` after checking keys and values."""
     items = []
     for key, values in grid.items():
@@ -279,10 +231,7 @@ def _grid_items(grid: dict[str, GridValues], source: str, label: str) -> list[tu
             raise ConfigError(problem.message(source, where))
         if key in ("name", "experiment"):
             raise ConfigError(f"{source}: {where}: {key!r} cannot be swept; allowed: any other key path")
-        if isinstance(values, dict):
-            pairs = [(str(k), v, f".{k}") for k, v in values.items()]
-        else:
-            pairs = [(_value_label(v), v, f"[{i}]") for i, v in enumerate(values)]
+        pairs = grid_values(values)
         if not pairs:
             raise ConfigError(f"{source}: {where}: no values; allowed: a non-empty list, or a mapping label → value")
         labels = [p[0] for p in pairs]
@@ -290,31 +239,6 @@ def _grid_items(grid: dict[str, GridValues], source: str, label: str) -> list[tu
             raise ConfigError(f"{source}: {where}: values repeat ({', '.join(labels)}); allowed: distinct values")
         items.append((key, pairs))
     return items
-
-
-def _part_label(key: str, value_label: str, keys: list[str]) -> str:
-    if key == "outer.method":
-        return value_label
-    leaf = key.rsplit(".", 1)[-1]
-    same_leaf = [k for k in keys if k.rsplit(".", 1)[-1] == leaf]
-    return f"{key if len(same_leaf) > 1 else leaf}={value_label}"
-
-
-def _matches(settings: dict[str, Any], when: dict[str, Any]) -> bool:
-    """Whether every ``when`` entry matches (a list: any of its values; a missing key: its default)."""
-    nested = _nest(when)
-    for leaf in _leaves(nested):
-        parts = [str(p) for p in leaf]
-        expected = _get(nested, parts)[1]
-        found, value = _get(settings, parts)
-        if not found:
-            value = field_default(parts)
-        if isinstance(expected, list):
-            if value not in expected:
-                return False
-        elif value != expected:
-            return False
-    return True
 
 
 def _read_run_file(path: Path, source: str, where: str) -> dict[str, Any]:
@@ -329,7 +253,7 @@ def _read_run_file(path: Path, source: str, where: str) -> dict[str, Any]:
         raise ConfigError(
             f"{source}: {where}: {str(path)!r} is a comparison (it has {present[0]!r}); allowed: a run config file"
         )
-    return _nest(resolve_paths(_nest(data), path.parent))
+    return nest(resolve_paths(nest(data), path.parent))
 
 
 def _file_layer(spec_config: str | None, base_dir: Path, source: str, where: str) -> list[_Layer]:
@@ -340,7 +264,7 @@ def _file_layer(spec_config: str | None, base_dir: Path, source: str, where: str
 
 
 def _layer(source: str, label: str, settings: dict[str, Any], base_dir: Path, item: str = "") -> _Layer:
-    nested = resolve_paths(_nest(settings), base_dir)
+    nested = resolve_paths(nest(settings), base_dir)
     _check_keys(nested, source, label)
     return _Layer(source, label, nested, item)
 
@@ -350,12 +274,12 @@ def _build_run(
 ) -> RunConfig:
     settings: dict[str, Any] = {}
     for layer in layers:
-        settings = _merge(settings, layer.settings)
+        settings = merge(settings, layer.settings)
     applied = list(layers)
     settings = {**settings, "name": name, "experiment": experiment}  # overrides may match on them
     for condition, layer in zip(when, overrides, strict=True):
-        if _matches(settings, condition):
-            settings = _merge(settings, layer.settings)
+        if matches(settings, condition, field_default):
+            settings = merge(settings, layer.settings)
             applied.append(layer)
     settings = {**settings, "name": name, "experiment": experiment}
     return validate_run(settings, _locator(applied, source, name))
@@ -386,7 +310,7 @@ def expand(data: dict[str, Any], path: Path) -> Plan:
     when = []
     overrides = []
     for i, override in enumerate(model.overrides):
-        _check_keys(_nest(override.when), source, f"overrides[{i}].when")
+        _check_keys(nest(override.when), source, f"overrides[{i}].when")
         when.append(override.when)
         overrides.append(_layer(source, f"overrides[{i}].set", override.set, base_dir))
 
@@ -411,16 +335,17 @@ def expand(data: dict[str, Any], path: Path) -> Plan:
             raise ConfigError(
                 f"{source}: {where}.grid.{both[0]}: also in the global grid; allowed: each key in one grid only"
             )
-        grid = [(k, v, "grid") for k, v in global_grid] + [(k, v, f"{where}.grid") for k, v in local_grid]
-        keys = [k for k, _, _ in grid]
-        for combo in itertools.product(*[values for _, values, _ in grid]):
+        grid = global_grid + local_grid
+        label_of = {k: "grid" for k, _ in global_grid} | {k: f"{where}.grid" for k, _ in local_grid}
+        keys = [k for k, _ in grid]
+        for point in grid_points(grid):
             parts = [exp_name]
             run_layers = list(layers)
             labels = {}
-            for (key, _, label), (value_label, value, position) in zip(grid, combo, strict=True):
-                parts.append(_part_label(key, value_label, keys))
-                run_layers.append(_layer(source, label, {key: value}, base_dir, position))
-                labels[key] = value_label
+            for key, (text, value, position) in point:
+                parts.append(run_label(key, text, keys))
+                run_layers.append(_layer(source, label_of[key], {key: value}, base_dir, position))
+                labels[key] = text
             planned.append(("/".join(parts), exp_name, run_layers, labels, where))
 
     for i, run_spec in enumerate(model.runs):
@@ -460,11 +385,11 @@ def _params(config: RunConfig, swept: list[str], labels: dict[str, str]) -> dict
     dumped = config.model_dump(mode="json")
     out: dict[str, Any] = {}
     for key in swept:
-        if key in labels and not _is_scalar(_get(dumped, key.split("."))[1]):
+        if key in labels and not _is_scalar(get(dumped, key.split("."))[1]):
             out[key] = labels[key]
         else:
-            found, value = _get(dumped, key.split("."))
-            out[key] = value if found and _is_scalar(value) else _value_label(value) if found else None
+            found, value = get(dumped, key.split("."))
+            out[key] = value if found and _is_scalar(value) else value_label(value) if found else None
     return out
 
 
@@ -483,7 +408,7 @@ def load_plan(path: str | Path) -> Plan:
     data = read_yaml(path)
     if any(key in data for key in COMPARISON_KEYS):
         return expand(data, path)
-    settings = resolve_paths(_nest(data), path.parent)
+    settings = resolve_paths(nest(data), path.parent)
     layer = _Layer(str(path), "", settings)
     if "name" not in settings:
         settings = {**settings, "name": _UNSAFE.sub("_", path.stem)}
