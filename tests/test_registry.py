@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from pydantic import ValidationError
 
 from redqp.config.build import build
-from redqp.config.loader import check_run
+from redqp.config.loader import Problem, schema_problem
+from redqp.config.rules import RULES_CONTEXT
 from redqp.config.schema import RunConfig
 from redqp.costs import cost_from_name
 from redqp.registry import COSTS, LIMITS, METHODS, RANGE_LIMITS, SOLVER_METHODS, cost_direction
@@ -24,23 +26,30 @@ _LIMIT_SETTINGS = {
 }
 
 
+def _settings(method: str, limits: list[str]) -> dict[str, object]:
+    return {
+        "trajectory": {"type": "fixed", "point": [1.0, 1.0]},
+        "initial": {"q_deg": [80.0, -40.0, -40.0]},
+        "duration": 0.01,
+        "transient": 0.0,
+        "outer": {"method": method, "limits": [_LIMIT_SETTINGS[t] for t in limits]},
+    }
+
+
 def _config(method: str, limits: list[str]) -> RunConfig:
-    return RunConfig.model_validate(
-        {
-            "trajectory": {"type": "fixed", "point": [1.0, 1.0]},
-            "initial": {"q_deg": [80.0, -40.0, -40.0]},
-            "duration": 0.01,
-            "transient": 0.0,
-            "outer": {"method": method, "limits": [_LIMIT_SETTINGS[t] for t in limits]},
-        }
-    )
+    return RunConfig.model_validate(_settings(method, limits), context=RULES_CONTEXT)
+
+
+def _broken_rule(method: str, limits: list[str]) -> Problem:
+    with pytest.raises(ValidationError) as caught:
+        _config(method, limits)
+    return schema_problem(RunConfig, caught.value)
 
 
 @pytest.mark.parametrize("name", list(METHODS))
 def test_every_method_builds_with_every_limit_it_accepts(name: str) -> None:
     spec = METHODS[name]
     config = _config(name, list(spec.accepted_limits))
-    assert check_run(config) is None
     resolver = build(config).resolver
     expected = {"pseudoinverse": PseudoinverseResolver, "damped_pseudoinverse": DampedPseudoinverseResolver}
     if spec.family == "qp":
@@ -56,8 +65,7 @@ def test_every_method_builds_with_every_limit_it_accepts(name: str) -> None:
 def test_a_limit_a_method_cannot_express_is_refused_where_it_is_written(name: str) -> None:
     spec = METHODS[name]
     refused = next(t for t in LIMITS if t not in spec.accepted_limits)
-    problem = check_run(_config(name, [refused]))
-    assert problem is not None
+    problem = _broken_rule(name, [refused])
     if spec.accepted_limits:
         assert problem.loc == ("outer", "limits", 0, "type")
         assert problem.allowed == f"with {name}: {', '.join(spec.accepted_limits)}"

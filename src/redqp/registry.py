@@ -235,6 +235,16 @@ SOLVER_METHODS = tuple(name for name, spec in METHODS.items() if spec.takes_solv
 #: Backends with a persistent, warm-started workspace in redqp (the rest go through qpsolvers).
 PERSISTENT_BACKENDS = ("daqp", "osqp", "proxqp")
 
+
+def installed_solvers() -> list[str]:
+    """The qpsolvers backends importable here (empty when qpsolvers is missing)."""
+    try:
+        import qpsolvers
+    except ImportError:
+        return []
+    return sorted(qpsolvers.available_solvers)
+
+
 # ---------------------------------------------------------------------------------------------
 # Costs
 
@@ -320,4 +330,5 @@ __all__ = [
     "MethodFactory",
     "MethodSpec",
     "cost_direction",
+    "installed_solvers",
 ]

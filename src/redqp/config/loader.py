@@ -8,10 +8,10 @@ example::
     bad.yaml: line 3, column 7: YAML syntax error: mapping values are not allowed here
 
 Key paths are dotted, with list positions in brackets (``outer.limits[0].type``). Checks happen in
-three stages, each stopping at its first problem: the YAML itself (syntax, duplicate keys, top
-level a mapping), the pydantic schema of :mod:`redqp.config.schema` (unknown keys, types, ranges),
-then the cross-field rules of :func:`check_run` (files exist, durations fit, settings apply to the
-chosen method).
+two stages, each stopping at its first problem: the YAML itself (syntax, duplicate keys, top
+level a mapping), then the pydantic schema of :mod:`redqp.config.schema` (unknown keys, types,
+ranges, and last the cross-field rules of :mod:`redqp.config.rules`: files exist, durations fit,
+settings apply to the chosen method).
 """
 
 from __future__ import annotations
@@ -30,9 +30,10 @@ import yaml
 from pydantic import BaseModel, ValidationError
 from pydantic.fields import FieldInfo
 
+from redqp.config.rules import RULE_ERROR, RULES_CONTEXT
 from redqp.config.schema import RunConfig
 from redqp.errors import ConfigError
-from redqp.registry import METHODS
+from redqp.registry import installed_solvers
 
 Loc = tuple[str | int, ...]
 #: Maps the key path of a problem to ``(file, key path as written there)``.
@@ -405,6 +406,8 @@ def _problem(root: type[BaseModel], error: Any) -> tuple[Problem, _Walk]:
     if kind == "union_tag_not_found":
         disc = walk.node.discriminator or "type"
         return Problem((*path, disc), "required key is missing", ", ".join(walk.node.tags())), walk
+    if kind == RULE_ERROR:
+        return Problem((*path, *ctx["path"]), ctx["what"], ctx["allowed"]), walk
     if kind in ("value_error", "assertion_error"):
         exc = ctx.get("error")
         return Problem(path, str(exc) if exc is not None else error["msg"]), walk
@@ -489,85 +492,6 @@ def field_default(parts: Sequence[str], root: type[BaseModel] = RunConfig) -> An
 # Run configs
 
 
-def check_run(config: RunConfig) -> Problem | None:
-    """Cross-field rules the schema alone does not express; the first broken one, or ``None``."""
-    if config.robot.mjcf is not None and not config.robot.mjcf.is_file():
-        return Problem(
-            ("robot", "mjcf"),
-            f"file {str(config.robot.mjcf)!r} does not exist",
-            "an MJCF file (relative paths are relative to the config file)",
-        )
-    if config.robot.mjcf is None:
-        if config.robot.site not in (None, "ee"):
-            return Problem(
-                ("robot", "site"),
-                f"{config.robot.site!r} is set but the built-in robots have the fixed site 'ee'",
-                "robot.site only with robot.mjcf",
-            )
-        for key in ("body", "offset", "offset_quat"):
-            if getattr(config.robot, key) is not None:
-                return Problem(
-                    ("robot", key),
-                    "is set but the built-in robots have the fixed tool frame, site 'ee'",
-                    f"robot.{key} only with robot.mjcf",
-                )
-        if config.robot.joints is not None:
-            return Problem(
-                ("robot", "joints"),
-                "is set but the built-in robots have fixed joints",
-                "robot.joints only with robot.mjcf",
-            )
-    if config.robot.params is not None and (config.robot.mjcf is not None or config.robot.builtin != "paper_arm"):
-        return Problem(
-            ("robot", "params"),
-            "is set but the robot is not the built-in paper_arm",
-            "robot.params only with robot.builtin: paper_arm (and no robot.mjcf)",
-        )
-    if config.transient >= config.duration:
-        return Problem(
-            ("transient",),
-            f"{config.transient:g} s is not shorter than duration ({config.duration:g} s)",
-            "0 <= transient < duration",
-        )
-    ratio = 1.0 if config.plant.timestep is None else config.control_period / config.plant.timestep
-    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:  # the MJCF's timestep is checked at build
-        return Problem(
-            ("control_period",),
-            f"{config.control_period:g} s is not a whole multiple of plant.timestep ({config.plant.timestep:g} s)",
-            "a whole multiple of plant.timestep",
-        )
-    spec = METHODS[config.outer.method]
-    if config.outer.limits and not spec.accepted_limits:
-        qp = [name for name, m in METHODS.items() if m.accepted_limits and m.family == "qp"]
-        peers = [name for name, m in METHODS.items() if m.accepted_limits and m.family != "qp"]
-        return Problem(
-            ("outer", "limits"),
-            f"method {spec.name!r} does not use limits",
-            f"limits only with the QP methods {', '.join(qp)} and {' and '.join(peers)}",
-        )
-    for index, limit in enumerate(config.outer.limits):
-        if limit.type not in spec.accepted_limits:
-            return Problem(
-                ("outer", "limits", index, "type"),
-                f"{spec.name} has no {limit.type!r} limit",
-                f"with {spec.name}: {', '.join(spec.accepted_limits)}",
-            )
-    if spec.takes_solver:
-        installed = installed_solvers()
-        if config.outer.solver not in installed:
-            return Problem(("outer", "solver"), f"{config.outer.solver!r} is not installed", ", ".join(installed))
-    return None
-
-
-def installed_solvers() -> list[str]:
-    """The qpsolvers backends importable here (empty when qpsolvers is missing)."""
-    try:
-        import qpsolvers
-    except ImportError:
-        return []
-    return sorted(qpsolvers.available_solvers)
-
-
 def resolve_paths(data: dict[str, Any], base_dir: Path) -> dict[str, Any]:
     """A copy of raw settings with a relative ``robot.mjcf`` made absolute against ``base_dir``."""
     robot = data.get("robot")
@@ -585,14 +509,10 @@ def validate_run(data: dict[str, Any], locate: Locator) -> RunConfig:
         locate: Maps a problem's key path to the file and key path to name in the message.
     """
     try:
-        config = RunConfig.model_validate(data)
+        return RunConfig.model_validate(data, context=RULES_CONTEXT)
     except ValidationError as exc:
-        schema = schema_problem(RunConfig, exc)
-        raise ConfigError(schema.message(*locate(schema.loc))) from None
-    problem = check_run(config)
-    if problem is not None:
-        raise ConfigError(problem.message(*locate(problem.loc)))
-    return config
+        problem = schema_problem(RunConfig, exc)
+        raise ConfigError(problem.message(*locate(problem.loc))) from None
 
 
 def load_run_config(path: str | Path) -> RunConfig:
@@ -655,7 +575,6 @@ def schema_markdown(root: type[BaseModel] = RunConfig) -> str:
 
 __all__ = [
     "Problem",
-    "check_run",
     "describe",
     "dotted",
     "field_default",

@@ -10,9 +10,19 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, NonNegativeFloat, PositiveFloat, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    NonNegativeFloat,
+    PositiveFloat,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
 
 from redqp import registry
+from redqp.config import rules
 from redqp.robots.paper_arm import PaperArmParameters
 
 #: The outer-loop methods and secondary costs a config can name (see :mod:`redqp.registry`).
@@ -385,3 +395,11 @@ class RunConfig(_Strict):
     seed: int = Field(0, ge=0, description="seed of every random draw of the run (sensor noise)")
     metrics: MetricsConfig = MetricsConfig()
     trace: TraceConfig = TraceConfig()
+
+    @model_validator(mode="after")
+    def _rules(self, info: ValidationInfo) -> RunConfig:
+        """The cross-field rules of :mod:`redqp.config.rules`, under its validation context."""
+        error = rules.first_broken(self) if info.context and info.context.get("rules") else None
+        if error is not None:
+            raise error
+        return self
