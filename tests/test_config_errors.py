@@ -8,9 +8,9 @@ import pytest
 
 from redqp.cli import main
 from redqp.config.comparison import load_plan
-from redqp.config.loader import installed_solvers
 from redqp.config.schema import OuterConfig, PlantConfig
 from redqp.errors import ConfigError
+from redqp.registry import installed_solvers
 
 RUN = """\
 trajectory: {type: circle, center: [0.3, 0.25], radius: 0.1, period: 10}

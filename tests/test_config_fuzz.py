@@ -27,7 +27,8 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from redqp.config.comparison import Plan, load_plan
-from redqp.config.loader import dotted, schema_rows, validate_run
+from redqp.config.describe import schema_rows
+from redqp.config.loader import dotted, validate_run
 from redqp.config.schema import RunConfig
 from redqp.errors import ConfigError
 from redqp.results.execute import preflight

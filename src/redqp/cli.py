@@ -272,7 +272,7 @@ def _add_list(sub: SubParsers) -> None:
 
 
 def _list(args: argparse.Namespace) -> int:
-    from redqp.config.loader import schema_markdown
+    from redqp.config.describe import schema_markdown
     from redqp.registry import COSTS, METHODS, installed_solvers
     from redqp.robots.registry import builtin_robot_names
 

@@ -48,6 +48,7 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from redqp.config.describe import field_default
 from redqp.config.expand import (
     GridValue,
     get,
@@ -64,7 +65,6 @@ from redqp.config.loader import (
     Loc,
     Problem,
     dotted,
-    field_default,
     key_path_problem,
     read_yaml,
     resolve_paths,

@@ -16,24 +16,18 @@ settings apply to the chosen method).
 
 from __future__ import annotations
 
-import difflib
-import math
-import types
-import typing
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal, Union
+from typing import Any
 
-import annotated_types
 import yaml
 from pydantic import BaseModel, ValidationError
-from pydantic.fields import FieldInfo
 
+from redqp.config.describe import Node, Schema, root_node, show, unknown_key
 from redqp.config.rules import RULE_ERROR, RULES_CONTEXT
 from redqp.config.schema import RunConfig
 from redqp.errors import ConfigError
-from redqp.registry import installed_solvers
 
 Loc = tuple[str | int, ...]
 #: Maps the key path of a problem to ``(file, key path as written there)``.
@@ -130,7 +124,7 @@ def read_yaml(path: Path) -> dict[str, Any]:
         )
     bad = [k for k in data if not isinstance(k, str)]
     if bad:
-        raise ConfigError(f"{source}: {_show(bad[0])}: key is not a string; allowed: key names")
+        raise ConfigError(f"{source}: {show(bad[0])}: key is not a string; allowed: key names")
     return data
 
 
@@ -144,190 +138,8 @@ def _kind(value: Any) -> str:
     return type(value).__name__
 
 
-def _show(value: Any, limit: int = 40) -> str:
-    """A short, YAML-like rendering of an input value for messages."""
-    if isinstance(value, str):
-        text = repr(value)
-    elif isinstance(value, bool):
-        text = "true" if value else "false"
-    elif value is None:
-        text = "null"
-    elif isinstance(value, float) and not math.isfinite(value):
-        text = {math.inf: ".inf", -math.inf: "-.inf"}.get(value, ".nan")
-    elif isinstance(value, (list, tuple)):
-        text = "[" + ", ".join(_show(v, limit) for v in value) + "]"
-    elif isinstance(value, dict):
-        text = "{" + ", ".join(f"{_key(k)}: {_show(v, limit)}" for k, v in value.items()) + "}"
-    else:
-        text = str(value) if str(value).isprintable() else repr(value)
-    return text if len(text) <= limit else text[: limit - 3] + "..."
-
-
-def _key(key: Any) -> str:
-    """A mapping key for messages: as written, quoted when it holds a line break or control character."""
-    return key if isinstance(key, str) and key.isprintable() else repr(key)
-
-
 # ---------------------------------------------------------------------------------------------
-# Describing the schema: what a key path is, and what it allows
-
-
-@dataclass(frozen=True)
-class _Node:
-    """A type in the schema with the constraints attached to it."""
-
-    tp: Any
-    metadata: tuple[Any, ...] = ()
-    discriminator: str | None = None
-
-    @classmethod
-    def of_field(cls, field: FieldInfo) -> _Node:
-        return cls(
-            field.annotation,
-            tuple(field.metadata),
-            field.discriminator if isinstance(field.discriminator, str) else None,
-        ).strip()
-
-    def strip(self) -> _Node:
-        """Unwrap ``Annotated[...]``, moving its metadata and discriminator onto the node."""
-        tp, meta, disc = self.tp, list(self.metadata), self.discriminator
-        while typing.get_origin(tp) is typing.Annotated:
-            args = typing.get_args(tp)
-            tp = args[0]
-            for extra in args[1:]:
-                if isinstance(extra, FieldInfo):
-                    meta.extend(extra.metadata)
-                    if isinstance(extra.discriminator, str):
-                        disc = extra.discriminator
-                else:
-                    meta.append(extra)
-        return _Node(tp, tuple(meta), disc)
-
-    @property
-    def origin(self) -> Any:
-        return typing.get_origin(self.tp)
-
-    @property
-    def args(self) -> tuple[Any, ...]:
-        return typing.get_args(self.tp)
-
-    def is_union(self) -> bool:
-        return self.origin in (Union, types.UnionType)
-
-    def is_model(self) -> bool:
-        return isinstance(self.tp, type) and issubclass(self.tp, BaseModel)
-
-    def members(self) -> list[_Node]:
-        return [_Node(a).strip() for a in self.args]
-
-    def non_null(self) -> _Node:
-        """``X | None`` → ``X``; unions of several non-null members stay unions."""
-        if not self.is_union():
-            return self
-        members = [m for m in self.members() if m.tp is not type(None)]
-        if len(members) == 1 and self.discriminator is None:
-            only = members[0]
-            return _Node(only.tp, only.metadata + self.metadata, only.discriminator)
-        return self
-
-    def models(self) -> list[type[BaseModel]]:
-        """The models this node can be (one for a model, several for a union of models)."""
-        node = self.non_null()
-        if node.is_model():
-            return [node.tp]
-        if node.is_union():
-            return [m.tp for m in node.members() if m.is_model()]
-        return []
-
-    def tags(self) -> list[str]:
-        """The discriminator values of a tagged union."""
-        out: list[str] = []
-        for model in self.non_null().models():
-            node = _Node.of_field(model.model_fields[self.discriminator or "type"])
-            out.extend(str(v) for v in node.args)
-        return out
-
-    def member_with_tag(self, tag: str) -> _Node | None:
-        for model in self.non_null().models():
-            field = model.model_fields.get(self.discriminator or "type")
-            if field is not None and tag in typing.get_args(field.annotation):
-                return _Node(model)
-        return None
-
-    def container(self) -> Literal["list", "tuple", "dict"] | None:
-        node = self.non_null()
-        if node.origin is list:
-            return "list"
-        if node.origin is tuple:
-            return "tuple"
-        if node.origin is dict:
-            return "dict"
-        return None
-
-    def item(self, index: int | str) -> _Node:
-        """The node of an element of a list, tuple or dict."""
-        node = self.non_null()
-        args = node.args
-        if node.origin is dict:
-            return _Node(args[1]).strip()
-        if node.origin is tuple and args and not (len(args) == 2 and args[1] is Ellipsis):
-            return _Node(args[min(int(index), len(args) - 1)]).strip()
-        return _Node(args[0] if args else Any).strip()
-
-
-def _bounds(metadata: Sequence[Any]) -> str:
-    parts = []
-    for m in metadata:
-        for attr, sign in (("gt", ">"), ("ge", ">="), ("lt", "<"), ("le", "<=")):
-            value = getattr(m, attr, None) if isinstance(m, annotated_types.BaseMetadata) else None
-            if value is not None:
-                parts.append(f"{sign} {value:g}" if isinstance(value, (int, float)) else f"{sign} {value}")
-    return " and ".join(parts)
-
-
-def describe(node: _Node, plural: bool = False) -> str:
-    """Words for what a schema node accepts, e.g. ``a number > 0 or a list of numbers > 0``."""
-    node = node.strip()
-    tp = node.tp
-    bounds = _bounds(node.metadata)
-    suffix = f" {bounds}" if bounds else ""
-    if node.is_union():
-        if node.discriminator is not None:
-            text = f"a mapping with {node.discriminator}: {', '.join(node.tags())}"
-            return f"mappings with {node.discriminator}: {', '.join(node.tags())}" if plural else text
-        members = node.members()
-        words = [describe(m, plural) for m in members if m.tp is not type(None)]
-        if any(m.tp is type(None) for m in members):
-            words.append("null")
-        return " or ".join(words)
-    if node.origin is Literal:
-        return ", ".join(str(v) for v in node.args)
-    if tp is type(None):
-        return "null"
-    if tp is Any:
-        return "any values" if plural else "any value"
-    if tp is bool:
-        return "booleans" if plural else "true or false"
-    if tp is float:
-        return ("numbers" if plural else "a number") + suffix
-    if tp is int:
-        return ("integers" if plural else "an integer") + suffix
-    if tp is str:
-        return "strings" if plural else "a string"
-    if isinstance(tp, type) and issubclass(tp, Path):
-        return "file paths" if plural else "a file path"
-    if node.is_model():
-        keys = ", ".join(tp.model_fields)
-        return f"mappings with keys {keys}" if plural else f"a mapping with keys {keys}"
-    kind = node.container()
-    if kind == "list":
-        return ("lists of " if plural else "a list of ") + describe(node.item(0), plural=True)
-    if kind == "tuple":
-        count = len(node.args)
-        return ("lists of " if plural else "a list of ") + f"{count} " + describe(node.item(0), plural=True)
-    if kind == "dict":
-        return ("mappings" if plural else "a mapping") + " of names to " + describe(node.item(""), plural=True)
-    return getattr(tp, "__name__", str(tp))
+# Placing a pydantic error in the schema
 
 
 @dataclass(frozen=True)
@@ -335,94 +147,87 @@ class _Walk:
     """Where a pydantic error location lands in the schema."""
 
     path: Loc  # the key path as a user writes it (no union member labels or tags)
-    node: _Node  # the schema node at that path
-    parent: _Node | None  # the node holding the last key (for unknown keys)
+    node: Node  # the JSON-schema node at that path
+    parent: Node | None  # the node holding the last key (for unknown keys)
     union_path: Loc | None  # the path of the innermost undiscriminated union crossed, if any
 
 
-def _walk(root: type[BaseModel], loc: Loc) -> _Walk:
-    node = _Node(root)
-    parent: _Node | None = None
+def _walk(schema: Schema, loc: Loc) -> _Walk:
+    node = root_node(schema.root)
+    parent: Node | None = None
     path: list[str | int] = []
     union_path: Loc | None = None
     items = list(loc)
     for i, part in enumerate(items):
-        node = node.strip().non_null()
-        if node.is_union() and node.discriminator is not None:
-            member = node.member_with_tag(str(part))
+        node = schema.non_null(node)
+        if schema.is_union(node) and schema.discriminator(node) is not None:
+            member = schema.member_with_tag(node, str(part))
             if member is not None:  # pydantic puts the tag into the location
                 node = member
                 continue
-        if node.is_union() and not node.models() and isinstance(part, str):
+        if schema.is_union(node) and not schema.models(node) and isinstance(part, str):
             # pydantic names the member tried, e.g. 'constrained-float' or 'list[constrained-float]'
             union_path = tuple(path)
             nxt = items[i + 1] if i + 1 < len(items) else None
             if nxt is None:
                 break
-            members = [m.non_null() for m in node.members() if m.tp is not type(None)]
-            wanted = [m for m in members if (m.container() is not None) == isinstance(nxt, int)]
+            members = [schema.non_null(m) for m in schema.members(node) if m.get("type") != "null"]
+            wanted = [m for m in members if (schema.container(m) is not None) == isinstance(nxt, int)]
             node = wanted[0] if wanted else node
             continue
         path.append(part)
-        models = node.models()
-        if models:
+        fields = schema.fields(node)
+        if fields:
             parent = node
-            fields = {name: f for model in models for name, f in model.model_fields.items()}
-            node = _Node.of_field(fields[part]) if isinstance(part, str) and part in fields else _Node(Any)
-        elif node.container() is not None:
+            node = schema.node(fields[part]) if isinstance(part, str) and part in fields else {}
+        elif schema.container(node) is not None:
             parent = node
-            node = node.item(part)
+            node = schema.item(node, part)
         else:
-            node = _Node(Any)
+            node = {}
     return _Walk(tuple(path), node, parent, union_path)
-
-
-def _allowed_keys(parent: _Node | None) -> list[str]:
-    if parent is None:
-        return []
-    return [name for model in parent.models() for name in model.model_fields]
 
 
 _RANGE_ERRORS = ("greater_than", "greater_than_equal", "less_than", "less_than_equal", "finite_number")
 
 
-def _problem(root: type[BaseModel], error: Any) -> tuple[Problem, _Walk]:
-    walk = _walk(root, tuple(error["loc"]))
+def _problem(schema: Schema, error: Any) -> tuple[Problem, _Walk]:
+    walk = _walk(schema, tuple(error["loc"]))
+    describe = schema.describe
     kind = error["type"]
     value = error.get("input")
     ctx = error.get("ctx") or {}
     path = walk.path
     if kind == "extra_forbidden":
-        key = str(path[-1]) if path else "?"
-        allowed = _allowed_keys(walk.parent)
-        guess = difflib.get_close_matches(key, allowed, n=1)
-        hint = f" (did you mean {guess[0]!r}?)" if guess else ""
-        return Problem(path, f"unknown key {key!r}{hint}", ", ".join(allowed), "allowed keys"), walk
+        allowed = list(schema.fields(walk.parent)) if walk.parent is not None else []
+        return Problem(
+            path, unknown_key(str(path[-1]) if path else "?", allowed), ", ".join(allowed), "allowed keys"
+        ), walk
     if kind == "missing":
         return Problem(path, "required key is missing", describe(walk.node)), walk
     if kind == "union_tag_invalid":
-        disc = walk.node.discriminator or "type"
-        return Problem((*path, disc), f"{_show(ctx.get('tag'))} is not allowed", ", ".join(walk.node.tags())), walk
+        disc = schema.discriminator(walk.node) or "type"
+        return Problem((*path, disc), f"{show(ctx.get('tag'))} is not allowed", ", ".join(schema.tags(walk.node))), walk
     if kind == "union_tag_not_found":
-        disc = walk.node.discriminator or "type"
-        return Problem((*path, disc), "required key is missing", ", ".join(walk.node.tags())), walk
+        disc = schema.discriminator(walk.node) or "type"
+        return Problem((*path, disc), "required key is missing", ", ".join(schema.tags(walk.node))), walk
     if kind == RULE_ERROR:
         return Problem((*path, *ctx["path"]), ctx["what"], ctx["allowed"]), walk
     if kind in ("value_error", "assertion_error"):
         exc = ctx.get("error")
         return Problem(path, str(exc) if exc is not None else error["msg"]), walk
     if kind in _RANGE_ERRORS[:-1]:
-        return Problem(path, f"{_show(value)} is out of range", describe(walk.node)), walk
+        return Problem(path, f"{show(value)} is out of range", describe(walk.node)), walk
     if kind == "finite_number":
-        return Problem(path, f"{_show(value)} is not finite", "a finite number"), walk
+        return Problem(path, f"{show(value)} is not finite", "a finite number"), walk
     if kind in ("too_short", "too_long"):
         expected = ctx.get("max_length") if kind == "too_long" else ctx.get("min_length")
         actual = ctx.get("actual_length")
         what = (
-            f"{_show(value)} has {actual} items, expected {'at most' if kind == 'too_long' else 'at least'} {expected}"
+            f"{show(value)} has {actual} items, expected {'at most' if kind == 'too_long' else 'at least'} {expected}"
         )
         return Problem(path, what, describe(walk.node)), walk
-    return Problem(path, f"{_show(value)} is not allowed", describe(walk.node)), walk
+    return Problem(path, f"{show(value)} is not allowed", describe(walk.node)), walk
 
 
 def schema_problem(root: type[BaseModel], exc: ValidationError) -> Problem:
@@ -432,19 +237,20 @@ def schema_problem(root: type[BaseModel], exc: ValidationError) -> Problem:
     the deepest one is reported when it reaches into a member (``outer.K[1]``), otherwise one
     problem says the value matches none of the members.
     """
+    schema = Schema(root)
     errors = exc.errors(include_url=False)
-    first, walk = _problem(root, errors[0])
+    first, walk = _problem(schema, errors[0])
     if walk.union_path is None:
         return first
-    same = [e for e in errors if _walk(root, tuple(e["loc"])).union_path == walk.union_path]
-    deeper = [e for e in same if len(_walk(root, tuple(e["loc"])).path) > len(walk.union_path)]
+    same = [e for e in errors if _walk(schema, tuple(e["loc"])).union_path == walk.union_path]
+    deeper = [e for e in same if len(_walk(schema, tuple(e["loc"])).path) > len(walk.union_path)]
     if deeper:
-        return _problem(root, deeper[0])[0]
+        return _problem(schema, deeper[0])[0]
     ranged = [e for e in same if e["type"] in _RANGE_ERRORS]
     if ranged:
-        return _problem(root, ranged[0])[0]
-    union = _walk(root, walk.union_path).node if walk.union_path else walk.node
-    return Problem(walk.union_path, f"{_show(errors[0].get('input'))} is not allowed", describe(union))
+        return _problem(schema, ranged[0])[0]
+    union = _walk(schema, walk.union_path).node if walk.union_path else walk.node
+    return Problem(walk.union_path, f"{show(errors[0].get('input'))} is not allowed", schema.describe(union))
 
 
 def key_path_problem(parts: Sequence[str], root: type[BaseModel] = RunConfig) -> Problem | None:
@@ -452,40 +258,20 @@ def key_path_problem(parts: Sequence[str], root: type[BaseModel] = RunConfig) ->
 
     Any key below a free-form mapping (``robot.limits_deg``, ``outer.solver_settings``) is accepted.
     """
-    node = _Node(root)
+    schema = Schema(root)
+    node = root_node(root)
     for i, part in enumerate(parts):
-        node = node.strip()
-        models = node.models()
-        if models:
-            fields = {name: f for model in models for name, f in model.model_fields.items()}
+        fields = schema.fields(node)
+        if fields:
             if part not in fields:
-                allowed = list(fields)
-                guess = difflib.get_close_matches(part, allowed, n=1)
-                hint = f" (did you mean {guess[0]!r}?)" if guess else ""
                 where = f" in {'.'.join(parts[:i])}" if i else ""
-                return Problem(tuple(parts), f"unknown key {part!r}{where}{hint}", ", ".join(allowed), "allowed keys")
-            node = _Node.of_field(fields[part])
-        elif node.container() == "dict" or node.non_null().tp is Any:
+                return Problem(tuple(parts), unknown_key(part, list(fields), where), ", ".join(fields), "allowed keys")
+            node = schema.node(fields[part])
+        elif schema.container(node) == "dict" or not schema.non_null(node):
             return None
         else:
-            return Problem(tuple(parts), f"{'.'.join(parts[:i])} has no sub-keys", describe(node))
+            return Problem(tuple(parts), f"{'.'.join(parts[:i])} has no sub-keys", schema.describe(node))
     return None
-
-
-def field_default(parts: Sequence[str], root: type[BaseModel] = RunConfig) -> Any:
-    """The schema default at a dotted key path (``None`` when there is none)."""
-    node = _Node(root)
-    default: Any = None
-    for part in parts:
-        models = node.strip().models()
-        field = next((m.model_fields[part] for m in models if part in m.model_fields), None)
-        if field is None:
-            return None
-        default = field.get_default(call_default_factory=True)
-        node = _Node.of_field(field)
-    if isinstance(default, BaseModel):
-        return default.model_dump(mode="json")
-    return default
 
 
 # ---------------------------------------------------------------------------------------------
@@ -522,69 +308,13 @@ def load_run_config(path: str | Path) -> RunConfig:
     return validate_run(data, lambda loc: (str(path), dotted(loc)))
 
 
-# ---------------------------------------------------------------------------------------------
-# The defaults table (README, `redqp list --defaults`)
-
-
-def _default_text(field: FieldInfo) -> str:
-    if field.is_required():
-        return "required"
-    value = field.get_default(call_default_factory=True)
-    if isinstance(value, BaseModel):
-        return ""
-    if isinstance(value, Path):
-        return str(value)
-    return _show(value, limit=200)
-
-
-def schema_rows(root: type[BaseModel] = RunConfig, prefix: str = "") -> list[tuple[str, str, str, str]]:
-    """``(key path, allowed values, default, description)`` for every setting of ``root``.
-
-    Nested mappings are expanded (``plant.friction.viscous``); the members of a tagged union are
-    listed under their tag (``trajectory.radius (circle)``); list items as ``outer.limits[].type``.
-    """
-    rows: list[tuple[str, str, str, str]] = []
-    for name, field in root.model_fields.items():
-        key = f"{prefix}{name}"
-        node = _Node.of_field(field).non_null()
-        description = field.description or ""
-        if node.is_model():
-            rows.extend(schema_rows(node.tp, f"{key}."))
-        elif node.is_union() and node.discriminator is not None:
-            rows.append((key, describe(node), _default_text(field), description))
-            for model in node.models():
-                tag = typing.get_args(model.model_fields[node.discriminator].annotation)[0]
-                sub = [r for r in schema_rows(model, f"{key}.") if r[0] != f"{key}.{node.discriminator}"]
-                rows.extend((f"{k} ({tag})", a, d, t) for k, a, d, t in sub)
-        elif node.container() == "list" and node.item(0).is_model():
-            rows.append((key, describe(node), _default_text(field), description))
-            rows.extend(schema_rows(node.item(0).tp, f"{key}[]."))
-        else:
-            rows.append((key, describe(_Node.of_field(field)), _default_text(field), description))
-    return rows
-
-
-def schema_markdown(root: type[BaseModel] = RunConfig) -> str:
-    """:func:`schema_rows` as a Markdown table."""
-    lines = ["| key | allowed | default | meaning |", "|---|---|---|---|"]
-    for key, allowed, default, description in schema_rows(root):
-        cells = (f"`{key}`", allowed, f"`{default}`" if default and default != "required" else default, description)
-        lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
-    return "\n".join(lines) + "\n"
-
-
 __all__ = [
     "Problem",
-    "describe",
     "dotted",
-    "field_default",
-    "installed_solvers",
     "key_path_problem",
     "load_run_config",
     "read_yaml",
     "resolve_paths",
-    "schema_markdown",
     "schema_problem",
-    "schema_rows",
     "validate_run",
 ]

@@ -310,10 +310,10 @@ class OuterConfig(_Strict):
     K: PositiveFloat | list[PositiveFloat] = Field(35.0, description="task gain [1/s]")
     alpha: float = Field(0.0, allow_inf_nan=False, description="gradient-projection gain")
     cost: Literal[COSTS] | None = None  # type: ignore[valid-type]
-    limits: list[LimitConfig] = Field(default_factory=list)
+    limits: list[LimitConfig] = Field([])
     solver: str = Field("daqp", description="qpsolvers backend name")
-    solver_settings: dict[str, Any] = Field(default_factory=dict)
-    weights: dict[str, float] = Field(default_factory=dict, description="formulation weights, e.g. Wt, rho")
+    solver_settings: dict[str, Any] = Field({})
+    weights: dict[str, float] = Field({}, description="formulation weights, e.g. Wt, rho")
     damping_epsilon: PositiveFloat = 0.02
     damping_max: PositiveFloat = 0.05
 
