@@ -202,27 +202,27 @@ def _qp_method(name: str, description: str) -> MethodSpec:
     return MethodSpec(name, _qp, "qp", True, tuple(LIMITS), RANGE_LIMITS, description)
 
 
+def _closed_form(name: str, factory: MethodFactory, description: str) -> MethodSpec:
+    return MethodSpec(name, factory, "closed_form", False, (), (), description)
+
+
 METHODS: dict[str, MethodSpec] = {
     spec.name: spec
     for spec in (
-        MethodSpec(
-            "pseudoinverse",
-            _pseudoinverse,
-            "closed_form",
-            False,
-            (),
-            (),
-            "pseudoinverse with gradient projection, eq. (10)",
-        ),
-        MethodSpec(
-            "damped_pseudoinverse", _damped, "closed_form", False, (), (), "eq. (10), damped near singularities"
-        ),
+        _closed_form("pseudoinverse", _pseudoinverse, "pseudoinverse with gradient projection, eq. (10)"),
+        _closed_form("damped_pseudoinverse", _damped, "eq. (10), damped near singularities"),
         _qp_method("qp", "QP per step: the task as an equality, under the limits"),
         _qp_method("qp_soft", "QP per step: the task residual as a weighted cost, under the limits"),
         _qp_method("qp_slack", "QP per step: the task as an equality relaxed by a penalised slack"),
         _qp_method("qp_hierarchy", "two QPs per step: the task as well as the limits allow, then the secondary"),
         MethodSpec(
-            "mink", _mink, "peer", True, ("position", "velocity"), ("position",), "mink's differential IK, as a peer"
+            name="mink",
+            factory=_mink,
+            family="peer",
+            takes_solver=True,
+            accepted_limits=("position", "velocity"),
+            promises_limits=("position",),
+            description="mink's differential IK, as a peer",
         ),
     )
 }
@@ -269,36 +269,33 @@ def _manipulability(**params: Any) -> Cost:
 
 #: In the paper's order (4), (5), (6).
 COSTS: dict[str, CostSpec] = {
-    spec.name: spec
-    for spec in (
-        CostSpec(
-            "joint_limits",
-            _joint_limits,
-            ("lower", "upper"),
-            "lower",
-            "1",
-            "farther from the joint limits",
-            "distance from the joint limits (4)",
-        ),
-        CostSpec(
-            "potential_energy",
-            _potential_energy,
-            (),
-            None,
-            "J",
-            "the sign of α chooses the direction",
-            "gravitational potential energy (5)",
-        ),
-        CostSpec(
-            "manipulability",
-            _manipulability,
-            ("link_lengths",),
-            "higher",
-            "m^k",
-            "farther from singularities",
-            "Yoshikawa's manipulability sqrt(det(J Jᵀ)) (6)",
-        ),
-    )
+    "joint_limits": CostSpec(
+        name="joint_limits",
+        factory=_joint_limits,
+        params=("lower", "upper"),
+        better="lower",
+        unit="1",
+        meaning="farther from the joint limits",
+        description="distance from the joint limits (4)",
+    ),
+    "potential_energy": CostSpec(
+        name="potential_energy",
+        factory=_potential_energy,
+        params=(),
+        better=None,
+        unit="J",
+        meaning="the sign of α chooses the direction",
+        description="gravitational potential energy (5)",
+    ),
+    "manipulability": CostSpec(
+        name="manipulability",
+        factory=_manipulability,
+        params=("link_lengths",),
+        better="higher",
+        unit="m^k",
+        meaning="farther from singularities",
+        description="Yoshikawa's manipulability sqrt(det(J Jᵀ)) (6)",
+    ),
 }
 
 
