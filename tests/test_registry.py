@@ -12,7 +12,6 @@ from redqp.config.rules import RULES_CONTEXT
 from redqp.config.schema import RunConfig
 from redqp.costs import cost_from_name
 from redqp.registry import COSTS, LIMITS, METHODS, RANGE_LIMITS, SOLVER_METHODS, cost_direction
-from redqp.report.render import COST_DIRECTION
 from redqp.resolvers.pseudoinverse import DampedPseudoinverseResolver, PseudoinverseResolver
 from redqp.resolvers.qp import QPResolver
 from redqp.results.metrics import promises_limits
@@ -100,6 +99,10 @@ def test_every_cost_builds_with_its_unit(name: str) -> None:
 
 
 def test_cost_directions_in_words() -> None:
-    assert {name: cost_direction(name) for name in COSTS} == COST_DIRECTION
+    assert {name: cost_direction(name) for name in COSTS} == {
+        "joint_limits": "lower is farther from the joint limits (better)",
+        "potential_energy": "neither way is better: the sign of α chooses the direction",
+        "manipulability": "higher is farther from singularities (better)",
+    }
     assert cost_direction(None) == ""
     assert cost_direction("custom") == ""
