@@ -15,7 +15,8 @@ from typing import Any
 
 from matplotlib.figure import Figure
 
-from redqp.bench.cases import CLOSED_FORM, MODELS, QP_METHODS, planar_links
+from redqp.bench.cases import MODELS, planar_links
+from redqp.registry import CLOSED_FORM, QP_METHODS
 from redqp.report.blocks import Table
 from redqp.report.document import table_lines
 from redqp.report.figures import new_figure, png_bytes, style

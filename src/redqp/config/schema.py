@@ -10,12 +10,25 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, NonNegativeFloat, PositiveFloat, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    NonNegativeFloat,
+    PositiveFloat,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
 
+from redqp import registry
+from redqp.config import rules
 from redqp.robots.paper_arm import PaperArmParameters
 
-METHODS = ("pseudoinverse", "damped_pseudoinverse", "qp", "qp_soft", "qp_slack", "qp_hierarchy", "mink")
-COSTS = ("joint_limits", "potential_energy", "manipulability")
+#: The outer-loop methods and secondary costs a config can name (see :mod:`redqp.registry`).
+METHODS = tuple(registry.METHODS)
+COSTS = tuple(registry.COSTS)
+LIMIT_TYPES = tuple(registry.LIMITS)
 
 NonNegativeOrList = NonNegativeFloat | list[NonNegativeFloat]
 
@@ -280,7 +293,7 @@ class ApproachConfig(_Strict):
 class LimitConfig(_Strict):
     """One limit constraint of the QP outer loops."""
 
-    type: Literal["position", "velocity_damper", "velocity", "acceleration"]
+    type: Literal[LIMIT_TYPES]  # type: ignore[valid-type]
     gain: PositiveFloat | None = Field(None, description="position: fraction of the gap closed per horizon")
     horizon: PositiveFloat | None = Field(None, description="position: horizon [s] (default: control period)")
     influence_deg: PositiveFloat | None = Field(None, description="velocity_damper: influence distance [deg]")
@@ -297,10 +310,10 @@ class OuterConfig(_Strict):
     K: PositiveFloat | list[PositiveFloat] = Field(35.0, description="task gain [1/s]")
     alpha: float = Field(0.0, allow_inf_nan=False, description="gradient-projection gain")
     cost: Literal[COSTS] | None = None  # type: ignore[valid-type]
-    limits: list[LimitConfig] = Field(default_factory=list)
+    limits: list[LimitConfig] = Field([])
     solver: str = Field("daqp", description="qpsolvers backend name")
-    solver_settings: dict[str, Any] = Field(default_factory=dict)
-    weights: dict[str, float] = Field(default_factory=dict, description="formulation weights, e.g. Wt, rho")
+    solver_settings: dict[str, Any] = Field({})
+    weights: dict[str, float] = Field({}, description="formulation weights, e.g. Wt, rho")
     damping_epsilon: PositiveFloat = 0.02
     damping_max: PositiveFloat = 0.05
 
@@ -390,3 +403,11 @@ class RunConfig(_Strict):
     seed: int = Field(0, ge=0, description="seed of every random draw of the run (sensor noise)")
     metrics: MetricsConfig = MetricsConfig()
     trace: TraceConfig = TraceConfig()
+
+    @model_validator(mode="after")
+    def _rules(self, info: ValidationInfo) -> RunConfig:
+        """The cross-field rules of :mod:`redqp.config.rules`, under its validation context."""
+        error = rules.first_broken(self) if info.context and info.context.get("rules") else None
+        if error is not None:
+            raise error
+        return self

@@ -10,18 +10,13 @@ import math
 from collections.abc import Sequence
 from functools import partial
 
+from redqp.registry import cost_direction
 from redqp.report import figures
 from redqp.report.blocks import Block, FigureBlock, Heading, Paragraph
 from redqp.report.data import ResultsData
 from redqp.report.figures import REFERENCE_METHOD, RunView
 from redqp.results.store import parse_float
 
-#: Which way is better for each secondary cost.
-COST_DIRECTION: dict[str, str] = {
-    "joint_limits": "lower is farther from the joint limits (better)",
-    "potential_energy": "neither way is better: the sign of α chooses the direction",
-    "manipulability": "higher is farther from singularities (better)",
-}
 KINDS = ("error", "difference", "cost", "joints", "torques", "strobe")
 
 
@@ -116,8 +111,7 @@ def figures_section(data: ResultsData) -> list[Block]:
                 (
                     "cost",
                     partial(figures.cost_figure, runs, cost, unit),
-                    f"Secondary cost H(q) = {cost} against tracking time, one panel per α; "
-                    f"{COST_DIRECTION.get(cost, '')}.",
+                    f"Secondary cost H(q) = {cost} against tracking time, one panel per α; {cost_direction(cost)}.",
                 )
             )
         items += [
@@ -162,4 +156,4 @@ def figures_section(data: ResultsData) -> list[Block]:
     return [*intro, *blocks]
 
 
-__all__ = ["COST_DIRECTION", "KINDS", "cost_of", "drawn_runs", "figures_section", "transient_of"]
+__all__ = ["KINDS", "cost_of", "drawn_runs", "figures_section", "transient_of"]

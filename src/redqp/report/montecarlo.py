@@ -33,6 +33,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from scipy import stats
 
+from redqp.registry import cost_direction
 from redqp.report.blocks import Block, FigureBlock, Heading, Paragraph, Table
 from redqp.report.figures import RunView, method_color, new_figure
 from redqp.results.store import parse_float
@@ -341,16 +342,16 @@ def _cost_sentence(pairs: Sequence[_Pair]) -> str:
     if not changes:
         return ""
     low, high = min(changes), max(changes)
+    costs = {r.row.get("cost") or "" for p in pairs for r in p.group.runs}
+    direction = cost_direction(costs.pop()) if len(costs) == 1 else ""
+    why = f" ({direction})" if direction else ""
     if max(abs(low[0]), abs(high[0])) < 1.0:
         return "The final secondary cost H stays within 1 % of nominal for every method."
     if high[0] - low[0] < 0.5:
-        return (
-            f"The final secondary cost H changes by {_fmt(low[0], '+.3g')} % for every method against nominal "
-            "(lower H: farther from the joint limits)."
-        )
+        return f"The final secondary cost H changes by {_fmt(low[0], '+.3g')} % for every method against nominal{why}."
     return (
         f"The final secondary cost H changes by {_fmt(low[0], '+.3g')} % ({low[1]}) to {_fmt(high[0], '+.3g')} % "
-        f"({high[1]}) against nominal (lower H: farther from the joint limits)."
+        f"({high[1]}) against nominal{why}."
     )
 
 

@@ -8,10 +8,11 @@ from __future__ import annotations
 
 import math
 
+from redqp.registry import cost_direction
 from redqp.report.blocks import Block, Heading, Paragraph, Table
 from redqp.report.claims import PAPER_METHOD
 from redqp.report.data import LIMIT_TOLERANCE_DEG, ResultsData, num
-from redqp.report.figure_sections import COST_DIRECTION, cost_of
+from redqp.report.figure_sections import cost_of
 from redqp.report.figures import RunView
 from redqp.results.store import parse_float
 from redqp.status import RunStatus
@@ -80,7 +81,7 @@ def comparison_section(data: ResultsData) -> list[Block]:
                 ),
                 tuple(rows),
                 "Each method against the pseudoinverse at the same α; an error ratio below 1 and a smaller "
-                f"violation are better; for H ({cost or 'none'}) {COST_DIRECTION.get(cost, '')}.",
+                f"violation are better; for H ({cost or 'none'}) {cost_direction(cost)}.",
                 key_columns=2,
                 align="rlrrrrr",
             ),

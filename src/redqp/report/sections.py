@@ -13,10 +13,11 @@ import math
 from collections.abc import Callable, Sequence
 
 from redqp.config.comparison import REPORT_SECTIONS
+from redqp.registry import cost_direction
 from redqp.report.blocks import Block, Heading, Paragraph, Table
 from redqp.report.claims import PAPER_COSTS, PAPER_METHOD, paper_claims
 from redqp.report.data import LIMIT_TOLERANCE_DEG, ResultsData, num
-from redqp.report.figure_sections import COST_DIRECTION, cost_of, figures_section, transient_of
+from redqp.report.figure_sections import cost_of, figures_section, transient_of
 from redqp.report.figures import RunView
 from redqp.report.montecarlo import group_runs, has_seed_axis, monte_carlo_section, robustness_section
 from redqp.report.pairs import comparison_section, drive_section, tight_section
@@ -213,7 +214,7 @@ def metrics_section(data: ResultsData) -> list[Block]:
                 f"One row per run (name: experiment/method/α). Errors are taken after the first "
                 f"{transient_of(runs):g} s of tracking; lower is better for errors, limit violation (0 = the plant "
                 f"stayed inside its joint ranges), saturation, failures and times. H is the secondary cost "
-                f"({cost or 'none'}): {COST_DIRECTION.get(cost, 'see the cost definition')}.",
+                f"({cost or 'none'}): {cost_direction(cost) or 'see the cost definition'}.",
                 align="lll" + "r" * (len(headers) - 3 - len(extra)) + "l" * len(extra),
             )
         )
