@@ -33,3 +33,12 @@ def test_readme_defaults_table_matches_the_schema(capsys):
     text = README.read_text(encoding="utf-8")
     assert rows
     assert [row for row in rows if row not in text] == []
+
+
+def test_readme_results_columns_match_the_store():
+    """The README's results.csv table has one row per column, in order, with the store's meaning."""
+    from redqp.results.store import COLUMN_DOCS
+
+    text = README.read_text(encoding="utf-8")
+    table = text[text.index("| column | meaning |") :].split("\n\n", 1)[0].splitlines()[2:]
+    assert table == [f"| `{name}` | {meaning} |" for name, meaning in COLUMN_DOCS.items()]
