@@ -13,7 +13,7 @@ from redqp.config.build import run as run_config
 from redqp.config.schema import RunConfig
 from redqp.results.metrics import compute_metrics
 from redqp.robots import paper_arm
-from redqp.simulation.runner import spectral_norm
+from redqp.simulation.loop import spectral_norm
 from redqp.simulation.trace import Trace
 
 

@@ -11,20 +11,23 @@ What each quantity times:
 - ``outer``: one ``resolve`` of an outer loop on a recorded closed-loop state (the states of a
   run of the model under ``qp``, replayed in order, so warm starts see consecutive states);
 - ``inner``: one torque of the model-based inner loop (11) at such a state;
-- ``full_step``: one control period as :func:`redqp.simulation.simulate` runs it, without the
-  trace recording: read ``q, q̇`` from the plant's ``MjData``, sample the reference, kinematics,
-  outer step, inner-loop torque, saturation and ``mj_step``;
+- ``full_step``: one :meth:`~redqp.simulation.loop.ControlLoop.step`, the control period
+  :func:`redqp.simulation.simulate` runs, without the trace recording: read ``q, q̇`` from the
+  plant's ``MjData`` and check them, sample the reference, kinematics, outer step, inner-loop
+  torque, the evaluation (task error, cost, limit violation, ``‖J‖₂``), saturation and ``mj_step``;
 - ``runner_step``: a whole :func:`~redqp.simulation.simulate` run divided by its steps (the full
-  step plus its checks, the cost evaluation and the trace recording);
+  step plus the trace recording and the tally);
 - ``mink_solve_ik``: ``mink.solve_ik`` alone on mink's IK problem (position task and
   configuration limit) with mink's configuration already updated; ``mink_outer`` the whole
   :class:`~redqp.resolvers.mink_peer.MinkResolver` step; ``mink_problem`` redqp's ``qp`` outer
   loop on the same problem (same limit, no secondary task) and backend;
-- ``stage``: the parts of one full step (and of one QP outer step), measured inside it.
+- ``stage``: the parts of one full step (:data:`~redqp.simulation.loop.STAGES`, the loop's
+  ``on_stage`` hook) and of one QP outer step, measured inside it.
 """
 
 from __future__ import annotations
 
+import itertools
 import os
 import platform
 import sys
@@ -55,6 +58,7 @@ from redqp.config.build import RunSetup, build
 from redqp.controllers.velocity import ModelBasedVelocityController
 from redqp.resolvers.pseudoinverse import task_velocity
 from redqp.resolvers.qp import QPResolver
+from redqp.simulation.loop import STAGES, ControlLoop
 
 #: Where the paper comparison's plan lives, relative to the repository root.
 PAPER_COMPARISON = Path("comparisons") / "paper" / "comparison.yaml"
@@ -168,48 +172,20 @@ class _Replay:
 # -- the full step --------------------------------------------------------------------------------
 
 
-class _Loop:
-    """One closed loop driven step by step, exactly the calls :func:`simulate` makes per period."""
-
-    def __init__(self, setup: RunSetup) -> None:
-        self.s = setup
-        cp = setup.config.control_period
-        self.period = cp
-        self.substeps = round(cp / setup.plant.timestep)
-        self.k = 0
-        setup.plant.reset(setup.q0)
-        setup.resolver.reset()
-        setup.inner.reset()
-        setup.sensor.reset()
-
-    def step(self, mark: Callable[[str], object] | None = None) -> None:
-        """One control period; ``mark`` (if given) is called as each of :data:`STEP_STAGES` ends."""
-        s = self.s
-        t = self.k * self.period
-        self.k += 1
-        q, qd = s.plant.measure()
-        q, qd = s.sensor.measure(q, qd)
-        if mark is not None:
-            mark("measure")
-        ref = s.trajectory.sample(t)
-        if mark is not None:
-            mark("reference")
-        state = s.robot.kinematics(q)
-        if mark is not None:
-            mark("kinematics")
-        v = s.resolver.resolve(state, ref, qd).v
-        if mark is not None:
-            mark("outer")
-        tau = s.inner.torque(q, qd, v)
-        if mark is not None:
-            mark("inner")
-        s.plant.step(tau, self.substeps)
-        if mark is not None:
-            mark("plant (saturation + mj_step)")
+def _loop(setup: RunSetup) -> ControlLoop:
+    """The run's closed loop without the approach, reset: what :func:`simulate` steps."""
+    loop = ControlLoop(
+        setup.plant, setup.robot, setup.resolver, setup.inner, setup.trajectory, setup.q0,
+        setup.config.control_period, None, setup.cost, setup.sensor,
+    )  # fmt: skip
+    loop.reset()
+    return loop
 
 
-#: The stages of :meth:`_Loop.step`.
-STEP_STAGES = ("measure", "reference", "kinematics", "outer", "inner", "plant (saturation + mj_step)")
+def _stepper(loop: ControlLoop) -> Callable[[], object]:
+    """``loop.step`` on consecutive periods ``k = 0, 1, …``."""
+    step, periods = loop.step, itertools.count()
+    return lambda: step(next(periods))
 
 
 def _full_step_labels(backends: Sequence[str]) -> list[tuple[str, str, str]]:
@@ -220,19 +196,21 @@ def _full_step_labels(backends: Sequence[str]) -> list[tuple[str, str, str]]:
 
 
 def _measure_full_steps(model: str, opts: BenchOptions, rows: Rows) -> None:
-    loops: dict[str, _Loop] = {}
-    for label, method, backend in _full_step_labels(opts.backends):
-        loops[label] = _Loop(build(run_config(model, method, backend, duration=100.0)))
-    first = next(iter(loops.values()))
-    plant = first.s.plant
-    n = first.s.robot.n
+    setups = {
+        label: build(run_config(model, method, backend, duration=100.0))
+        for label, method, backend in _full_step_labels(opts.backends)
+    }
+    steppers = {label: _stepper(_loop(setup)) for label, setup in setups.items()}
+    first = next(iter(setups.values()))
+    plant = first.plant
+    n = first.robot.n
     scratch = mujoco.MjData(plant.model)
 
     def restore() -> None:  # the bare step starts from the state the closed loop is in
         mujoco.mj_copyData(scratch, plant.model, plant.data)
 
     funcs: dict[str, Timed] = {"mj_step": (restore, lambda: mujoco.mj_step(plant.model, scratch))}
-    funcs.update({label: (None, loop.step) for label, loop in loops.items()})
+    funcs.update({label: (None, stepper) for label, stepper in steppers.items()})
     stats = interleaved(funcs, opts.rounds, opts.block)
     rows.add(model, n, "mj_step", "mj_step", stats.pop("mj_step"))
     for label, st in stats.items():
@@ -254,16 +232,19 @@ def _measure_runner(model: str, opts: BenchOptions, rows: Rows, labels: Sequence
 def _measure_breakdown(model: str, opts: BenchOptions, rows: Rows, states: _States) -> None:
     backend = "daqp" if "daqp" in opts.backends else opts.backends[0]
     for label, method in ((f"qp/{backend}", "qp"), ("pseudoinverse", "pseudoinverse")):
-        loop = _Loop(build(run_config(model, method, backend, duration=100.0)))
+        setup = build(run_config(model, method, backend, duration=100.0))
+        loop = _loop(setup)
         clock = StageClock()
+        loop.on_stage = clock
+        stepper = _stepper(loop)
 
-        def body(stamps: list[int], loop: _Loop = loop, clock: StageClock = clock) -> None:
+        def body(stamps: list[int], stepper: Callable[[], object] = stepper, clock: StageClock = clock) -> None:
             clock.start(stamps)
-            loop.step(clock)
+            stepper()
 
-        stats = staged(len(STEP_STAGES), body, opts.rounds * opts.block, warmup=100)
-        for stage, st in zip(STEP_STAGES, stats, strict=True):
-            rows.add(model, loop.s.robot.n, "stage", label, st, stage=stage)
+        stats = staged(len(STAGES), body, opts.rounds * opts.block, warmup=100)
+        for stage, st in zip(STAGES, stats, strict=True):
+            rows.add(model, setup.robot.n, "stage", label, st, stage=stage)
     _measure_qp_stages(model, opts, rows, backend, states)
 
 

@@ -1,0 +1,331 @@
+"""One control period of the two-loop controller: measure → reference → kinematics → outer → inner → plant.
+
+:class:`ControlLoop` holds the parts of one closed loop and runs one period per
+:meth:`ControlLoop.step` call; :func:`~redqp.simulation.runner.simulate` records what each period
+returns (:class:`StepRecord`) into the trace and its tally, and the benchmark times the same call.
+The optional approach phase is a mode of the same loop: during its periods the PD + gravity
+controller replaces the outer and inner loops.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import mujoco
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from redqp.controllers.velocity import InnerLoop, PDGravityController
+from redqp.costs.base import Cost
+from redqp.errors import InputError, RedqpError
+from redqp.resolvers.base import Resolver
+from redqp.robots.model import RobotModel
+from redqp.simulation.plant import Plant
+from redqp.simulation.sensors import JointSensor
+from redqp.status import RunStatus
+from redqp.trajectories.base import Trajectory, TrajectorySample
+
+FloatArray = NDArray[np.float64]
+
+#: Joint speed [rad/s] above which a run is declared diverged.
+DIVERGENCE_SPEED = 1e3
+_SPEED_SQ = DIVERGENCE_SPEED * DIVERGENCE_SPEED
+
+#: The parts of :meth:`ControlLoop.step` reported to :attr:`ControlLoop.on_stage`, in order.
+STAGES = ("measure", "reference", "kinematics", "outer", "inner", "evaluation", "plant (saturation + mj_step)")
+
+
+@dataclass(frozen=True)
+class ApproachPhase:
+    """The optional joint-space approach before tracking (the paper's first 10 s).
+
+    The plant starts at rest at ``start`` [rad]; a PD + gravity controller drives it to the
+    initial configuration for ``duration`` [s]; then the two-loop controller takes over and the
+    trajectory's clock starts.
+    """
+
+    start: FloatArray
+    duration: float = 10.0
+    kp: float | FloatArray = 400.0
+    kd: float | FloatArray = 40.0
+
+
+class StepFault(NamedTuple):
+    """Why the run stops (``status``: :class:`~redqp.status.RunStatus`, ``detail``: one line)."""
+
+    status: RunStatus
+    detail: str
+
+
+class StepRecord(NamedTuple):
+    """What one control period measured, commanded and applied (the arrays are its own copies).
+
+    Attributes:
+        t: Time since the start of the run [s] (the approach counts).
+        tracking: The two-loop controller ran (``False``: an approach period, PD + gravity).
+        q: True joint positions at the start of the period [rad].
+        qd: True joint velocities [rad/s].
+        x: True task coordinates.
+        x_d: Reference task coordinates.
+        error: Task error norm ``‖e(x_d, x)‖`` of the true state.
+        cost: Secondary cost ``H(q)`` of the true state (``nan``: none).
+        v_d: Joint velocity command of the outer loop [rad/s] (zero while approaching).
+        violation: Largest joint-limit violation of the true state [rad] (0 within limits).
+        jacobian_norm: ``‖J(q_m)‖₂`` of the controller's kinematics.
+        dv_sq: ``‖v_d − q̇‖²`` [rad²/s²].
+        tau: Commanded torque [N m].
+        applied: Torque the plant applied [N m]; ``None``: the command was non-finite and the
+            plant was not stepped.
+        saturated: Some joint's torque was clipped.
+        solve_time: Outer-loop solve time [s].
+        failed: The outer loop fell back.
+        slack: The outer loop's slack.
+        fault: Why the run stops after this period (``None``: it goes on).
+    """
+
+    t: float
+    tracking: bool
+    q: FloatArray
+    qd: FloatArray
+    x: FloatArray
+    x_d: FloatArray
+    error: float
+    cost: float
+    v_d: FloatArray
+    violation: float
+    jacobian_norm: float
+    dv_sq: float
+    tau: FloatArray
+    applied: FloatArray | None
+    saturated: bool
+    solve_time: float
+    failed: bool
+    slack: float
+    fault: StepFault | None
+
+
+#: Builds a :class:`StepRecord` from the tuple of its fields without the Python-level
+#: ``NamedTuple.__new__`` (0.2 µs less per step); ``StepRecord._make`` does the same.
+_record = tuple.__new__
+
+
+def spectral_norm(jacobian: FloatArray) -> float:
+    """``‖J‖₂ = √λmax(J Jᵀ)``: closed forms for two and three task rows, an eigensolve otherwise.
+
+    For three rows the largest eigenvalue of the symmetric ``A = J Jᵀ`` is the trigonometric
+    solution of its characteristic cubic: ``λmax = tr A / 3 + 2 √(p/6) cos(θ/3)`` with
+    ``p = ‖A − (tr A / 3) I‖_F²`` and ``cos θ = det(B) / 2``, ``B = (A − (tr A/3) I) / √(p/6)``.
+    """
+    m = jacobian.shape[0]
+    if m == 2:
+        a, b, _, c = (jacobian @ jacobian.T).ravel().tolist()
+        half = 0.5 * (a - c)
+        return math.sqrt(0.5 * (a + c) + math.sqrt(half * half + b * b))
+    if m == 3:
+        a, d, e, _, b, f, _, _, c = (jacobian @ jacobian.T).ravel().tolist()
+        mean = (a + b + c) / 3.0
+        off = d * d + e * e + f * f
+        p = (a - mean) ** 2 + (b - mean) ** 2 + (c - mean) ** 2 + 2.0 * off
+        if p <= 1e-30 * max(1.0, mean * mean):  # A is a multiple of the identity
+            return math.sqrt(max(0.0, mean))
+        r = math.sqrt(p / 6.0)
+        a, b, c = (a - mean) / r, (b - mean) / r, (c - mean) / r
+        d, e, f = d / r, e / r, f / r
+        half_det = 0.5 * (a * (b * c - f * f) - d * (d * c - f * e) + e * (d * f - b * e))
+        theta = math.acos(min(1.0, max(-1.0, half_det)))
+        return math.sqrt(max(0.0, mean + 2.0 * r * math.cos(theta / 3.0)))
+    return math.sqrt(max(0.0, float(np.linalg.eigvalsh(jacobian @ jacobian.T)[-1])))
+
+
+def step_count(duration: float, period: float, what: str) -> int:
+    """Whole control periods in ``duration`` [s] (``what`` names it in the error)."""
+    if not np.isfinite(duration) or duration < 0:
+        raise InputError(f"{what} must be finite and >= 0 [s], got {duration}")
+    return round(duration / period)
+
+
+class ControlLoop:
+    """The closed loop on one plant: its parts, bound once, and one control period per :meth:`step`.
+
+    Period ``k`` starts at ``t = k T``: read the true ``q, q̇`` from the plant and stop if they are
+    non-finite or faster than :data:`DIVERGENCE_SPEED`; measure ``q_m, q̇_m`` through the sensor;
+    sample the reference at the tracking time ``t − t_track``; evaluate the controller model's
+    kinematics at ``q_m``; compute ``v_d`` with the resolver and ``τ`` with the inner loop (during
+    the approach's periods ``v_d = 0`` and ``τ`` is PD + gravity towards ``q0``); evaluate the true
+    state (task error, cost, limit violation, ``‖J‖₂``); hold the (saturated) torque for ``T/Δt``
+    plant steps, and report the plant's faults and MuJoCo's unstable accelerations.
+
+    Attributes:
+        on_stage: Called with each name of :data:`STAGES` as that part of a step ends (``None``:
+            not); the benchmark's stage clock.
+    """
+
+    __slots__ = (
+        "_bad_qacc", "_cost", "_ideal", "_inner", "_kinematics", "_lower", "_measure", "_pd", "_plant",
+        "_plant_step", "_position", "_resolve", "_resolver", "_robot", "_sample", "_sense", "_sensor", "_task_error",
+        "_torque", "_upper", "_zero_v", "approach", "approach_steps", "on_stage", "period", "q0", "substeps",
+        "task", "tracking_start",
+    )  # fmt: skip
+
+    def __init__(
+        self,
+        plant: Plant,
+        robot: RobotModel,
+        resolver: Resolver,
+        inner: InnerLoop,
+        trajectory: Trajectory,
+        q0: ArrayLike,
+        period: float = 1e-3,
+        approach: ApproachPhase | None = None,
+        cost: Cost | None = None,
+        sensor: JointSensor | None = None,
+    ) -> None:
+        """Check and bind the parts of the loop.
+
+        Args:
+            plant: The simulated robot.
+            robot: The controller's kinematic model (same joints as the plant).
+            resolver: Outer loop.
+            inner: Inner loop used while tracking.
+            trajectory: Reference ``x_d(t)`` with ``t`` measured from the start of tracking.
+            q0: Initial configuration [rad]: where the plant starts, or the approach's target.
+            period: Control period ``T`` [s]; a whole multiple of the plant timestep.
+            approach: Optional approach phase run before tracking.
+            cost: Secondary cost evaluated each step (``H(q)``).
+            sensor: What the controllers measure (default: the exact plant state).
+
+        Raises:
+            InputError: ``q0``, the trajectory's dimensions, the period or the approach duration
+                do not fit the robot and plant.
+        """
+        self.q0 = robot.check_q(np.asarray(q0, dtype=float), "initial configuration q0")
+        if trajectory.dim != robot.task.coord_dim or trajectory.velocity_dim != robot.m:
+            raise InputError(
+                f"the trajectory has {trajectory.dim} coordinates and {trajectory.velocity_dim} velocities but the "
+                f"task {robot.task.describe()} has {robot.task.coord_dim} and {robot.m}"
+            )
+        ratio = period / plant.timestep
+        substeps = round(ratio)
+        if substeps < 1 or abs(ratio - substeps) > 1e-9:
+            raise InputError(
+                f"control period {period} s must be a whole multiple of the plant timestep {plant.timestep} s"
+            )
+        self.period = period
+        self.substeps = substeps
+        self.approach = approach
+        self.approach_steps = 0 if approach is None else step_count(approach.duration, period, "approach duration")
+        #: Time [s] at which tracking starts (the approach's length).
+        self.tracking_start = self.approach_steps * period
+        self._plant, self._robot, self._resolver, self._inner = plant, robot, resolver, inner
+        self._cost = cost
+        self._sensor = sensor = sensor or JointSensor()
+        self._pd: PDGravityController | None = None
+        self._zero_v = np.zeros(robot.n)
+        self._bad_qacc = plant.data.warning[int(mujoco.mjtWarning.mjWARN_BADQACC)]
+        self._lower, self._upper, self.task = robot.lower, robot.upper, robot.task
+        self._ideal = sensor.ideal
+        # the per-period calls, bound once
+        self._measure, self._plant_step, self._sense = plant.measure, plant.step, sensor.measure
+        self._sample, self._kinematics, self._position = trajectory.sample, robot.kinematics, robot.position
+        self._resolve, self._torque, self._task_error = resolver.resolve, inner.torque, self.task_error
+        self.on_stage: Callable[[str], object] | None = None
+
+    def reset(self) -> None:
+        """Put the plant at rest at its start (the approach's start, else ``q0``); reset the controllers."""
+        robot, approach = self._robot, self.approach
+        if approach is None:
+            self._plant.reset(self.q0)
+        else:
+            self._plant.reset(robot.check_q(np.asarray(approach.start, dtype=float), "approach start"))
+            self._pd = PDGravityController(self._inner.dynamics, self.q0, approach.kp, approach.kd)
+        self._resolver.reset()
+        self._inner.reset()
+        self._sensor.reset()
+
+    def task_error(self, ref: TrajectorySample, x: FloatArray) -> float:
+        """The task error norm ``‖e(x_d, x)‖`` of task coordinates ``x``."""
+        err = self.task.error(ref.x_d, x)
+        return math.sqrt(err.dot(err))  # = np.linalg.norm(err), which computes sqrt(err·err)
+
+    def step(self, k: int) -> StepRecord | StepFault:
+        """Run control period ``k``; a :class:`StepFault` when it could not produce a command.
+
+        A :class:`StepFault` (non-finite or too fast state, a controller error) leaves nothing of
+        the period to record; a fault after the command (non-finite torque, a plant fault,
+        unstable accelerations) is the record's :attr:`StepRecord.fault`.
+        """
+        mark = self.on_stage
+        t = k * self.period
+        q_true, qd_true = self._measure()
+        # finite sums of squares prove the state finite; only then is the (rarer) exact test needed
+        speed_sq = qd_true.dot(qd_true)
+        if not (math.isfinite(q_true.dot(q_true)) and math.isfinite(speed_sq)) and not (
+            np.isfinite(q_true).all() and np.isfinite(qd_true).all()
+        ):
+            return StepFault(RunStatus.DIVERGED, f"non-finite state at t = {t:.3f} s")
+        if speed_sq > _SPEED_SQ and np.abs(qd_true).max() > DIVERGENCE_SPEED:  # ‖q̇‖∞ ≤ ‖q̇‖₂
+            return StepFault(RunStatus.DIVERGED, f"joint speed above {DIVERGENCE_SPEED:g} rad/s at t = {t:.3f} s")
+        q, qd = self._sense(q_true, qd_true)
+        if mark is not None:
+            mark("measure")
+        ref = self._sample(t - self.tracking_start)
+        if mark is not None:
+            mark("reference")
+        tracking = k >= self.approach_steps
+        failed, solve_time, slack = False, 0.0, 0.0
+        try:
+            state = self._kinematics(q)
+            if mark is not None:
+                mark("kinematics")
+            if tracking:
+                outer = self._resolve(state, ref, qd)
+                v_d = outer.v
+                if mark is not None:
+                    mark("outer")
+                tau = self._torque(q, qd, v_d)
+                failed, solve_time, slack = outer.failed, outer.solve_time, outer.slack
+            else:
+                pd = self._pd
+                assert pd is not None, "reset() builds the approach controller"
+                v_d = self._zero_v
+                tau = pd.torque(q, qd, v_d)
+            if mark is not None:
+                mark("inner")
+        except (RedqpError, np.linalg.LinAlgError) as exc:
+            # the controller could not produce a command: stop here, keeping every recorded row
+            return StepFault(RunStatus.ERROR, f"{type(exc).__name__} at t = {t:.3f} s: {' '.join(str(exc).split())}")
+        x_true = state.x if self._ideal else self._position(q_true)
+        error = self._task_error(ref, x_true)
+        cost = self._cost
+        h = np.nan if cost is None else cost.value(self._robot, q_true)
+        violation = max(0.0, (self._lower - q_true).max(), (q_true - self._upper).max())  # robot.limit_violation
+        jnorm = spectral_norm(state.jacobian)
+        dv = v_d - qd_true
+        dv_sq = dv.dot(dv)
+        if mark is not None:
+            mark("evaluation")
+        if not (math.isfinite(tau.dot(tau)) or np.isfinite(tau).all()):
+            stop = StepFault(RunStatus.DIVERGED, f"non-finite torque command at t = {t:.3f} s")
+            return _record(
+                StepRecord,
+                (t, tracking, q_true, qd_true, x_true, ref.x_d, error, h, v_d, violation, jnorm,
+                 dv_sq, tau, None, False, solve_time, failed, slack, stop),
+            )  # fmt: skip
+        applied = self._plant_step(tau, self.substeps)
+        saturated = applied.tolist() != tau.tolist()  # = (applied != tau).any(), a microsecond less
+        if mark is not None:
+            mark("plant (saturation + mj_step)")
+        fault: StepFault | None = None
+        plant_fault = self._plant.fault
+        if plant_fault is not None:
+            fault = StepFault(RunStatus.DIVERGED, f"{plant_fault} at t = {t:.3f} s")
+        elif self._bad_qacc.number > 0:
+            fault = StepFault(RunStatus.DIVERGED, f"MuJoCo reported unstable accelerations at t = {t:.3f} s")
+        return _record(
+            StepRecord,
+            (t, tracking, q_true, qd_true, x_true, ref.x_d, error, h, v_d, violation, jnorm, dv_sq, tau, applied,
+             saturated, solve_time, failed, slack, fault),
+        )  # fmt: skip
