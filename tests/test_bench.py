@@ -42,6 +42,7 @@ from redqp.robots.model import KinematicState, RobotModel
 from redqp.robots.paper_arm import paper_arm
 from redqp.robots.planar import planar_chain
 from redqp.robots.taskspace import PlanarPosition
+from redqp.simulation.loop import STAGES
 from redqp.trajectories.base import TrajectorySample
 
 RATIO_KEYS = (
@@ -90,6 +91,10 @@ def test_bench_quick_writes_the_documented_json_and_report(tmp_path, capsys):
     for method in ("qp", "qp_soft", "qp_slack", "qp_hierarchy"):
         assert {(method, b) for b in PERSISTENT} <= methods
     assert {("pseudoinverse", None), ("damped_pseudoinverse", None)} <= methods
+    for method in ("pseudoinverse", "qp"):  # the control loop's own stages, in the order of a period
+        rows = [r for r in doc["results"] if (r["kind"], r["model"], r["method"]) == ("stage", "paper_arm", method)]
+        stages = [r["stage"] for r in rows]
+        assert tuple(stages) == STAGES, method
     assert doc["realtime"]["simulated_s"] > 0
     assert doc["realtime"]["wall_s"] > 0
     assert (tmp_path / "report" / "README.md").read_text().startswith("# Performance")
