@@ -34,7 +34,10 @@ FloatArray = NDArray[np.float64]
 DIVERGENCE_SPEED = 1e3
 _SPEED_SQ = DIVERGENCE_SPEED * DIVERGENCE_SPEED
 
-#: The parts of :meth:`ControlLoop.step` reported to :attr:`ControlLoop.on_stage`, in order.
+#: The parts of :meth:`ControlLoop.step` reported to :attr:`ControlLoop.on_stage`, in order:
+#: the plant read, its checks and the sensor; the trajectory sample; the controller model's
+#: ``x, J``; the resolver (not during the approach); the torque; the true state's task error,
+#: cost, limit violation and ``‖J‖₂``; saturation and the plant's integration steps.
 STAGES = ("measure", "reference", "kinematics", "outer", "inner", "evaluation", "plant (saturation + mj_step)")
 
 
@@ -159,13 +162,20 @@ class ControlLoop:
     plant steps, and report the plant's faults and MuJoCo's unstable accelerations.
 
     Attributes:
+        q0: The initial configuration [rad] (the approach's target).
+        period: The control period ``T`` [s].
+        substeps: Plant integration steps per period, ``T/Δt``.
+        approach: The approach phase, or ``None``.
+        approach_steps: Periods of the approach (0 without one).
+        tracking_start: Time [s] at which tracking starts, ``approach_steps · T``.
+        task: The controller model's task space (its error ``e(x_d, x)``).
         on_stage: Called with each name of :data:`STAGES` as that part of a step ends (``None``:
             not); the benchmark's stage clock.
     """
 
     __slots__ = (
         "_bad_qacc", "_cost", "_ideal", "_inner", "_kinematics", "_lower", "_measure", "_pd", "_plant",
-        "_plant_step", "_position", "_resolve", "_resolver", "_robot", "_sample", "_sense", "_sensor", "_task_error",
+        "_plant_step", "_position", "_resolve", "_resolver", "_robot", "_sample", "_sense", "_sensor",
         "_torque", "_upper", "_zero_v", "approach", "approach_steps", "on_stage", "period", "q0", "substeps",
         "task", "tracking_start",
     )  # fmt: skip
@@ -217,7 +227,6 @@ class ControlLoop:
         self.substeps = substeps
         self.approach = approach
         self.approach_steps = 0 if approach is None else step_count(approach.duration, period, "approach duration")
-        #: Time [s] at which tracking starts (the approach's length).
         self.tracking_start = self.approach_steps * period
         self._plant, self._robot, self._resolver, self._inner = plant, robot, resolver, inner
         self._cost = cost
@@ -230,7 +239,7 @@ class ControlLoop:
         # the per-period calls, bound once
         self._measure, self._plant_step, self._sense = plant.measure, plant.step, sensor.measure
         self._sample, self._kinematics, self._position = trajectory.sample, robot.kinematics, robot.position
-        self._resolve, self._torque, self._task_error = resolver.resolve, inner.torque, self.task_error
+        self._resolve, self._torque = resolver.resolve, inner.torque
         self.on_stage: Callable[[str], object] | None = None
 
     def reset(self) -> None:
@@ -298,7 +307,7 @@ class ControlLoop:
             # the controller could not produce a command: stop here, keeping every recorded row
             return StepFault(RunStatus.ERROR, f"{type(exc).__name__} at t = {t:.3f} s: {' '.join(str(exc).split())}")
         x_true = state.x if self._ideal else self._position(q_true)
-        error = self._task_error(ref, x_true)
+        error = self.task_error(ref, x_true)
         cost = self._cost
         h = np.nan if cost is None else cost.value(self._robot, q_true)
         violation = max(0.0, (self._lower - q_true).max(), (q_true - self._upper).max())  # robot.limit_violation
