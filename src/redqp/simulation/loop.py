@@ -64,7 +64,9 @@ class StepFault(NamedTuple):
 
 
 class StepRecord(NamedTuple):
-    """What one control period measured, commanded and applied (the arrays are its own copies).
+    """What one control period measured, commanded and applied (read it before the next step).
+
+    The plant readings are copies; the other arrays may be buffers the controllers reuse.
 
     Attributes:
         t: Time since the start of the run [s] (the approach counts).
