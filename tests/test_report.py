@@ -182,7 +182,12 @@ def test_optional_columns_and_drive(tiny: Path, tmp_path: Path) -> None:
     _write_csv(clone / "results.csv", rows)
     summary_path = clone / "plotdata" / "runs.json"
     summaries = json.loads(summary_path.read_text())
-    drive = [{"joint": "q1", "actuator": "motor", "action": "replaced", "torque_limit": 150.0}]
+    drive = [
+        {"joint": "q1", "action": "replaced position servo", "actuator": "a1", "detail": "kp=10 kv=0",
+         "lower": -150.0, "upper": 150.0, "source": "forcerange"},
+        {"joint": "finger", "action": "frozen", "actuator": None, "detail": "", "lower": None, "upper": None,
+         "source": ""},
+    ]  # fmt: skip
     summaries["joint_limits/qp"]["drive"] = drive
     summary_path.write_text(json.dumps(summaries))
     render_report(clone, ReportSpec(sections=["metrics", "drive"]))
@@ -191,5 +196,6 @@ def test_optional_columns_and_drive(tiny: Path, tmp_path: Path) -> None:
     assert "| V initial | V final | V rising [%] |" in md
     assert "| joint_limits/qp | limit_violated | limit_violated |" in md
     assert "`joint_limits/qp`: q3 beyond 140°" in md
-    assert "| joint_limits | q1: action replaced, actuator motor, torque_limit 150.0 | 1 |" in md
+    assert "| joint_limits | q1 | a1 (kp=10 kv=0) | replaced position servo | ±150 | forcerange |" in md
+    assert "| joint_limits | finger | — | frozen | — |  |" in md
     assert "2.5 | 0.125 | 50.0 |" in md

@@ -127,7 +127,9 @@ def _robot(config: RunConfig, base_dir: Path | None) -> RobotModel:
             raise ModelError(f"robot.limits_deg names joint {name!r}; the robot's joints are {list(robot.joint_names)}")
         robot.mj_model.jnt_range[robot.joint_ids[robot.joint_names.index(name)]] = np.radians([lo, hi])
     if rc.limits_deg:
+        frozen = robot.frozen_joints
         robot = RobotModel(robot.mj_model, robot.site, robot.task, robot.joint_names, robot.name)
+        robot.frozen_joints = frozen
     return robot
 
 
@@ -367,6 +369,19 @@ def build(config: RunConfig, base_dir: Path | None = None) -> RunSetup:
     return RunSetup(config, plant, robot, resolver, inner, trajectory, q0, approach, cost, sensor)
 
 
+def _frozen_record(joint: str) -> dict[str, object]:
+    """A drive record (as :meth:`redqp.robots.drive.JointDrive.as_record`) for a frozen joint."""
+    return {
+        "joint": joint,
+        "action": "frozen: removed with what depends on it (not in robot.joints)",
+        "actuator": None,
+        "detail": "",
+        "lower": None,
+        "upper": None,
+        "source": "",
+    }
+
+
 def run(config: RunConfig, base_dir: Path | None = None, progress: Callable[[int, int], None] | None = None) -> Trace:
     """Build and simulate one run; the trace's metadata records the config.
 
@@ -380,7 +395,8 @@ def run(config: RunConfig, base_dir: Path | None = None, progress: Callable[[int
             "lower": setup.robot.lower.tolist(),
             "upper": setup.robot.upper.tolist(),
             "torque_limits": setup.plant.torque_limits.tolist(),
-            "drive": [drive.as_record() for drive in setup.plant.drive],
+            "drive": [drive.as_record() for drive in setup.plant.drive]
+            + [_frozen_record(j) for j in setup.robot.frozen_joints],
             "joint_names": list(setup.robot.joint_names),
             "cost_unit": "" if setup.cost is None else setup.cost.unit,
         }

@@ -163,37 +163,65 @@ def tight_section(data: ResultsData) -> list[Block]:
     return [Heading(2, "Tightened-limit case"), *blocks]
 
 
-def _drive_text(records: tuple[dict[str, object], ...]) -> str:
-    """``joint1: actuator …, action …, torque_limit …; joint2: …`` (the joint first, then the rest by key)."""
-    items = []
+def _limit_text(rec: dict[str, object]) -> str:
+    """The torque range of a drive record [N m]: ``±150``, ``[-10, 20]``, ``unbounded``, or ``—`` (frozen)."""
+    lower, upper = rec.get("lower"), rec.get("upper")
+    if str(rec.get("action", "")).startswith("frozen"):
+        return "—"
+    if lower is None and upper is None:
+        return "unbounded"
+    if isinstance(lower, (int, float)) and isinstance(upper, (int, float)) and lower == -upper:
+        return f"±{upper:g}"
+    return f"[{'−∞' if lower is None else f'{lower:g}'}, {'∞' if upper is None else f'{upper:g}'}]"
+
+
+def _drive_rows(experiment: str, records: tuple[dict[str, object], ...]) -> list[tuple[str, ...]]:
+    """One table row per joint: what the file declared and what the plant does instead."""
+    rows: list[tuple[str, ...]] = []
     for rec in records:
-        rest = ", ".join(f"{k} {v}" for k, v in sorted(rec.items()) if k != "joint")
-        items.append(f"{rec.get('joint', '?')}: {rest}")
-    return "; ".join(items)
+        actuator = str(rec.get("actuator") or "—")
+        detail = str(rec.get("detail") or "")
+        rows.append(
+            (
+                experiment,
+                str(rec.get("joint", "?")),
+                f"{actuator} ({detail})" if detail else actuator,
+                str(rec.get("action", "")),
+                _limit_text(rec),
+                str(rec.get("source") or ""),
+            )
+        )
+    return rows
 
 
 def drive_section(data: ResultsData) -> list[Block]:
-    """What each plant's drive replaced (the trace's ``drive`` records), when recorded."""
+    """What each plant's drive did to the file's actuators and joints (the trace's ``drive`` records)."""
     recorded = [r for r in data.runs if r.summary is not None and r.summary.drive]
     if not recorded:
         return []
-    by_text: dict[str, list[str]] = {}
+    seen: dict[tuple[str, str], None] = {}
+    rows: list[tuple[str, ...]] = []
     for r in recorded:
         assert r.summary is not None
-        by_text.setdefault(_drive_text(r.summary.drive), []).append(r.experiment)
-    rows = tuple(
-        (", ".join(dict.fromkeys(experiments)), text, str(len(experiments))) for text, experiments in by_text.items()
-    )
+        key = (r.experiment, repr(r.summary.drive))
+        if key in seen:
+            continue
+        seen[key] = None
+        rows.extend(_drive_rows(r.experiment, r.summary.drive))
     return [
         Heading(2, "Plant drive"),
         Paragraph(
-            "What the plant's drive does to each joint's actuator of the model file (from the run's trace), "
-            "identical records grouped."
+            "The plant is driven by one joint torque per joint, whatever actuators the model file declares: a "
+            "gear-1 torque motor is kept; a servo or geared motor is not simulated and its joint gets a torque "
+            "input bounded by the actuator's force range; joints the run does not control are frozen (removed "
+            "from the model, their bodies welded at the reference position). One row per joint and experiment "
+            "(runs of an experiment share their file)."
         ),
         Table(
-            ("experiments", "per joint: actuator, action, torque limit", "runs"),
-            rows,
-            "The drive records of the runs (torque limits in N m).",
+            ("experiment", "joint", "file's actuator", "what the plant does", "torque range [N m]", "range from"),
+            tuple(rows),
+            "The drive records of the runs' traces.",
+            key_columns=2,
         ),
     ]
 

@@ -150,7 +150,7 @@ def metrics_section(data: ResultsData) -> list[Block]:
     """One table per experiment, one row per run: status, flags, errors, cost, violation, saturation, times."""
     blocks: list[Block] = [Heading(2, "Metrics")]
     extra = data.swept_columns()
-    optional = optional_columns(data.table)
+    optional = [c for c in optional_columns(data.table) if c in _OPTIONAL_HEADERS]
     if extra:
         blocks.append(Paragraph("Swept settings besides method and α: " + ", ".join(f"`{c}`" for c in extra) + "."))
     if optional:
@@ -158,6 +158,7 @@ def metrics_section(data: ResultsData) -> list[Block]:
     for experiment in data.experiments():
         runs = data.of(experiment)
         cost = cost_of(runs)
+        oriented = any(math.isfinite(r.values.get("max_orientation_error", math.nan)) for r in runs)
         headers = (
             "run",
             "status",
@@ -165,6 +166,7 @@ def metrics_section(data: ResultsData) -> list[Block]:
             "RMS error [m]",
             "max error [m]",
             "final error [m]",
+            *(("max orientation error [rad]",) if oriented else ()),
             "H initial",
             "H final",
             "max limit violation [deg]",
@@ -186,8 +188,9 @@ def metrics_section(data: ResultsData) -> list[Block]:
                     num(v["rms_error"], ".2e"),
                     num(v["max_error"], ".2e"),
                     num(v["final_error"], ".2e"),
-                    num(v["cost_initial"], ".4g"),
-                    num(v["cost_final"], ".4g"),
+                    *((num(v["max_orientation_error"], ".2e"),) if oriented else ()),
+                    num(v["cost_initial"], ".6g"),
+                    num(v["cost_final"], ".6g"),
                     num(math.degrees(v["max_limit_violation"]), ".3g"),
                     num(100 * v["saturation_fraction"], ".1f"),
                     str(v["solver_failures"]),
@@ -212,7 +215,9 @@ def metrics_section(data: ResultsData) -> list[Block]:
                 headers,
                 tuple(rows),
                 f"One row per run (name: experiment/method/α). Errors are taken after the first "
-                f"{transient_of(runs):g} s of tracking; lower is better for errors, limit violation (0 = the plant "
+                f"{transient_of(runs):g} s of tracking"
+                f"{' (the error columns in m are the position error; orientation in rad)' if oriented else ''}; "
+                f"lower is better for errors, limit violation (0 = the plant "
                 f"stayed inside its joint ranges), saturation, failures and times. H is the secondary cost "
                 f"({cost or 'none'}): {cost_direction(cost) or 'see the cost definition'}.",
                 align="lll" + "r" * (len(headers) - 3 - len(extra)) + "l" * len(extra),

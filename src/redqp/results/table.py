@@ -47,6 +47,9 @@ OPTIONAL_FLOAT_COLUMNS: tuple[str, ...] = (
     "lyapunov_rising_fraction",
     "max_jacobian_norm",
     "gain_condition_gamma_min",
+    "rms_orientation_error",
+    "max_orientation_error",
+    "final_orientation_error",
 )
 #: Columns read as integers.
 INT_COLUMNS: tuple[str, ...] = ("solver_failures",)
