@@ -157,7 +157,7 @@ def _breakdown(doc: dict[str, Any]) -> list[str]:
         qp_stages = [r for r in rows if r["model"] == model and r["kind"] == "qp_stage"]
         if qp_stages:
             total = sum(r["median_us"] for r in qp_stages)
-            out += [f"Inside the QP outer step ({_label(qp_stages[0])}, `QPResolver.profile_stages`):", ""]
+            out += [f"Inside the QP outer step ({_label(qp_stages[0])}, the `QPResolver.on_stage` hook):", ""]
             out += _table(
                 ["stage", "median [µs]", "p99 [µs]", "share"],
                 [
