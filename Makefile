@@ -1,4 +1,4 @@
-# The set-up commands: `make demo` (the paper comparison), `make robustness` (the robustness comparison)
+# The set-up commands: `make demo` (the paper comparison), `make robustness` and `make arms` (the robustness and real-arm comparisons)
 # and `make test` (the test suite, with the optional Dask executor installed so that it is tested too).
 # Each creates or reuses .venv.
 PYTHON ?= python3
