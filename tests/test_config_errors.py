@@ -22,8 +22,25 @@ PLANT_KEYS = ", ".join(PlantConfig.model_fields)
 METHODS = "pseudoinverse, damped_pseudoinverse, qp, qp_soft, qp_slack, qp_hierarchy, mink"
 COSTS = "['joint_limits', 'potential_energy', 'manipulability']"
 
+MENAGERIE = Path(__file__).resolve().parents[1] / "robots" / "menagerie"
+GEN3 = MENAGERIE / "gen3_nomesh.xml"
+PANDA = MENAGERIE / "panda_nomesh.xml"
+
 #: name -> (file contents, expected message; {f} is the file, {d} its folder)
 RUN_CASES: dict[str, tuple[str, str]] = {
+    "mjcf_unknown_body": (
+        RUN.replace("[350, 20, 120]", "[0, 15, 180, -130, 0, 55, 90]")
+        + f"robot: {{mjcf: {GEN3}, body: nope_link, task: position}}\nplant: {{timestep: 0.001}}\n",
+        f"{{f}}: robot.mjcf '{GEN3}': body 'nope_link' not found in the model; available bodies: ['base_link', "
+        "'shoulder_link', 'half_arm_1_link', 'half_arm_2_link', 'forearm_link', 'spherical_wrist_1_link', "
+        "'spherical_wrist_2_link', 'bracelet_link']",
+    ),
+    "mjcf_slide_joints_not_frozen": (
+        RUN + f"robot: {{mjcf: {PANDA}, body: hand, task: position}}\n",
+        f"{{f}}: robot.mjcf '{PANDA}': joint 'finger_joint1' is of type 'slide'; only hinge joints are supported: "
+        "name the arm's hinge joints in robot.joints (the others are then frozen), e.g. "
+        "['joint1', 'joint2', 'joint3', 'joint4', 'joint5', 'joint6', 'joint7']",
+    ),
     "yaml_syntax": (
         "outer:\n  method: [qp\n",
         "{f}: line 3, column 1: YAML syntax error: expected ',' or ']', but got '<stream end>'",

@@ -107,7 +107,10 @@ def _robot(config: RunConfig, base_dir: Path | None) -> RobotModel:
         path = rc.mjcf if rc.mjcf.is_absolute() or base_dir is None else base_dir / rc.mjcf
         if task is None:
             raise InputError("robot.task is required with robot.mjcf: one of 'planar', 'position', 'pose'")
-        robot = RobotModel.from_xml(path, _tool(config), task, rc.joints)
+        try:
+            robot = RobotModel.from_xml(path, _tool(config), task, rc.joints)
+        except ModelError as exc:  # the file, its tool frame or its joints: say which keys led there
+            raise ModelError(f"robot.mjcf {str(rc.mjcf)!r}: {exc}") from None
     elif params is not None:
         try:
             robot = paper_arm(params, task)
