@@ -248,6 +248,26 @@ class ControlLoop:
         self._resolve, self._torque = resolver.resolve, inner.torque
         self.on_stage: Callable[[str], object] | None = None
 
+    @property
+    def plant(self) -> Plant:
+        """The simulated robot."""
+        return self._plant
+
+    @property
+    def robot(self) -> RobotModel:
+        """The controller's kinematic model."""
+        return self._robot
+
+    @property
+    def resolver(self) -> Resolver:
+        """The outer loop."""
+        return self._resolver
+
+    @property
+    def inner(self) -> InnerLoop:
+        """The inner loop used while tracking."""
+        return self._inner
+
     def reset(self) -> None:
         """Put the plant at rest at its start (the approach's start, else ``q0``); reset the controllers."""
         robot, approach = self._robot, self.approach

@@ -86,37 +86,22 @@ def simulate(
     """
     if every < 1:
         raise InputError(f"trace decimation must be a whole number >= 1, got {every}")
+    loop = ControlLoop(plant, robot, resolver, inner, trajectory, q0, control_period, approach, cost, sensor)
+    total = loop.approach_steps + step_count(duration, control_period, "duration")
     warnings: list[str] = []
     with _mujoco_warnings(warnings):
-        trace = _simulate(
-            plant, robot, resolver, inner, trajectory, q0, duration, control_period, approach, cost,
-            progress, sensor, transient, every,
-        )  # fmt: skip
+        trace = _record(loop, total, progress, transient, every)
     if warnings:
         trace.detail = "; ".join(filter(None, [trace.detail, *(f"MuJoCo: {w}" for w in dict.fromkeys(warnings))]))
     return trace
 
 
-def _simulate(
-    plant: Plant,
-    robot: RobotModel,
-    resolver: Resolver,
-    inner: InnerLoop,
-    trajectory: Trajectory,
-    q0: ArrayLike,
-    duration: float,
-    control_period: float,
-    approach: ApproachPhase | None,
-    cost: Cost | None,
-    progress: Callable[[int, int], None] | None,
-    sensor: JointSensor | None,
-    transient: float,
-    every: int,
+def _record(
+    loop: ControlLoop, total: int, progress: Callable[[int, int], None] | None, transient: float, every: int
 ) -> Trace:
-    """:func:`simulate` without the warning capture (same arguments)."""
-    loop = ControlLoop(plant, robot, resolver, inner, trajectory, q0, control_period, approach, cost, sensor)
-    n_approach = loop.approach_steps
-    total = n_approach + step_count(duration, control_period, "duration")
+    """Run ``total`` periods of ``loop`` into a new :class:`Trace` (see :func:`simulate`)."""
+    robot, plant, resolver, inner = loop.robot, loop.plant, loop.resolver, loop.inner
+    control_period = loop.period
     trace = Trace.allocate(-(-total // every), robot.n, robot.m, robot.task.coord_dim)
     trace.tracking_start = loop.tracking_start
     gain = getattr(resolver, "gain", None)
