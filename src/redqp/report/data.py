@@ -20,7 +20,7 @@ from redqp.config.schema import RunConfig
 from redqp.errors import ResultsError
 from redqp.report import plotdata
 from redqp.report.figures import RunView
-from redqp.report.montecarlo import read_notes
+from redqp.report.robustness import read_notes
 from redqp.results.store import COLUMNS, ResultsStore
 from redqp.results.table import read_table
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 
-from redqp.registry import cost_direction
+from redqp.registry import QP_METHODS, cost_direction
 from redqp.report.blocks import Block, Heading, Paragraph, Table
 from redqp.report.claims import PAPER_METHOD
 from redqp.report.data import LIMIT_TOLERANCE_DEG, ResultsData, num
@@ -60,7 +60,7 @@ def comparison_section(data: ResultsData) -> list[Block]:
                     f"{num(a['solve_time_median_us'], '.1f')} / {num(b['solve_time_median_us'], '.1f')}",
                 )
             )
-            if r.method.startswith("qp"):
+            if r.method in QP_METHODS:
                 pairs += 1
                 better_error += int(e <= e0)
                 if v0 > LIMIT_TOLERANCE_DEG:
