@@ -19,8 +19,9 @@ $(STAMP): pyproject.toml | $(BIN)/python
 demo: $(STAMP)
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/redqp run comparisons/paper/comparison.yaml --out comparisons/paper --jobs 2
 
+# the robustness study is about runs that degrade: 173 of its 310 runs lose tracking (> 1 mm), on purpose
 robustness: $(STAMP)
-	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/redqp run comparisons/robustness/comparison.yaml --out comparisons/robustness --jobs 2
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/redqp run comparisons/robustness/comparison.yaml --out comparisons/robustness --jobs 2 --allow-failures
 
 arms: $(STAMP)
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/redqp run comparisons/arms/comparison.yaml --out comparisons/arms --jobs 2

@@ -1,16 +1,18 @@
-r"""Monte Carlo over seeds, and robustness against a nominal experiment, from ``results.csv`` alone.
+r"""Monte Carlo over seeds, from ``results.csv`` alone.
 
 **Monte Carlo.** Runs that differ only in their ``seed`` (a ``seed`` grid axis: model errors drawn
 per body, sensor noise) form a group per experiment, method, α and other swept settings. For each
-metric ``y`` of the ``n`` runs of a group that ended ``ok`` the report gives the mean and the 95 %
+metric ``y`` of the ``n`` runs of a group that ran to the end (every status but ``diverged`` and
+``error``: a run that lost tracking or left a range is a result to average, not a failure) the
+report gives the mean and the 95 %
 Student-t confidence interval of the mean:
 
 .. math::
     \bar y \pm t_{0.975,\,n-1}\,\frac{s}{\sqrt n}, \qquad
     s^2 = \frac{1}{n-1}\sum_i (y_i - \bar y)^2
 
-(no interval when ``n = 1``: a deterministic scenario runs once). Runs that diverged or failed are
-counted, not averaged.
+(no interval when ``n = 1``: a deterministic scenario runs once). Runs that diverged or raised are
+counted, not averaged: their metrics cover only part of the run, or none.
 
 The robustness section against a nominal experiment is :mod:`redqp.report.robustness`.
 """
@@ -32,6 +34,8 @@ from redqp.status import SEVERITY, RunStatus
 
 #: The swept key whose values are Monte Carlo samples.
 SEED = "seed"
+#: Statuses whose metrics cover only part of a run (or none): counted, never averaged.
+_INCOMPLETE = frozenset({RunStatus.DIVERGED.value, RunStatus.ERROR.value})
 #: The experiment the others are compared with in the robustness section.
 NOMINAL = "nominal"
 #: Below this ratio between the largest and the smallest method ratio, methods "degrade alike".
@@ -94,12 +98,14 @@ class Group:
     runs: tuple[RunView, ...]
 
     @property
-    def ok(self) -> list[RunView]:
-        return [r for r in self.runs if r.row.get("status") == RunStatus.OK.value]
+    def completed(self) -> list[RunView]:
+        """The runs that ran to the end: every status but ``diverged`` and ``error``."""
+        return [r for r in self.runs if r.row.get("status") not in _INCOMPLETE]
 
     def estimate(self, column: str) -> Estimate:
+        """Mean and 95 % interval of ``column`` over :attr:`completed` (in the unit of :data:`METRICS`)."""
         scale = METRICS[column][2] if column in METRICS else 1.0
-        return Estimate.of([scale * parse_float(r.row.get(column)) for r in self.ok])
+        return Estimate.of([scale * parse_float(r.row.get(column)) for r in self.completed])
 
     @property
     def label(self) -> str:
@@ -144,30 +150,31 @@ def _cell(estimate: Estimate, spec: str) -> str:
 
 
 def status_cell(group: Group) -> str:
-    """The runs of ``group`` that ended ``ok`` out of all, and how many carry each other status."""
+    """The runs of ``group`` that ran to the end out of all, and how many carry each status but ``ok``."""
     counts = Counter(str(r.row.get("status", "")) for r in group.runs if r.row.get("status") != RunStatus.OK.value)
-    text = f"{len(group.ok)}/{len(group.runs)}"
+    text = f"{len(group.completed)}/{len(group.runs)}"
     others = [f"{counts[s.value]} {s.value}" for s in SEVERITY if counts.get(s.value)]
     return f"{text} ({', '.join(others)})" if others else text
 
 
 def monte_carlo_section(groups: Sequence[Group], seeds: int, samples: str = SEED) -> list[Block]:
-    """One table per experiment: per group, runs ok and each metric's mean ± 95 % half-width."""
+    """One table per experiment: per group, the runs averaged and each metric's mean ± 95 % half-width."""
     headers = (
         "method",
         "α",
-        "runs ok",
+        "runs averaged (not ok)",
         *(f"{label} [{unit}]" if unit else label for label, unit, _, _ in METRICS.values()),
     )
     blocks: list[Block] = [
         Heading(2, "Monte Carlo over seeds"),
         Paragraph(
             f"Runs that differ only in `{samples}` ({seeds} values in this comparison) are grouped per experiment, "
-            "method and α. Each cell is the mean over the group's runs that ended `ok` ± the half-width of the 95 % "
-            "confidence interval of that mean (Student t, n − 1 degrees of freedom). A value without an interval "
-            "comes from one run: the experiment has no seed sweep because nothing in it is random. The seed draws "
-            "the random model errors (`inner.perturbation.random`) and the sensor noise; the same seed gives the "
-            "same run."
+            "method and α. Each cell is the mean over the group's runs that ran to the end (all but `diverged` and "
+            "`error`; the statuses of those that are not `ok` are counted in the first column) ± the half-width "
+            "of the 95 % confidence interval of that mean (Student t, n − 1 degrees of freedom). A value without "
+            "an interval comes from one run: the experiment has no seed sweep because nothing in it is random. "
+            "The seed draws the random model errors (`inner.perturbation.random`) and the sensor noise; the same "
+            "seed gives the same run."
         ),
     ]
     for experiment in dict.fromkeys(g.experiment for g in groups):

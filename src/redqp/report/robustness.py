@@ -180,7 +180,9 @@ def _cost_sentence(pairs: Sequence[_Pair]) -> str:
 
 
 def _failure_sentence(pairs: Sequence[_Pair]) -> str:
-    bad = [(p.group.method, status_cell(p.group)) for p in pairs if len(p.group.ok) < len(p.group.runs)]
+    bad = [
+        (p.group.method, status_cell(p.group)) for p in pairs if any(r.row.get("status") != "ok" for r in p.group.runs)
+    ]
     return "Runs not ok: " + "; ".join(f"{m}: {s}" for m, s in bad) + "." if bad else ""
 
 
