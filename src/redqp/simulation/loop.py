@@ -168,6 +168,10 @@ class ControlLoop:
     plant steps, and report the plant's faults and MuJoCo's unstable accelerations.
 
     Attributes:
+        plant: The simulated robot.
+        robot: The controller's kinematic model.
+        resolver: The outer loop.
+        inner: The inner loop used while tracking.
         q0: The initial configuration [rad] (the approach's target).
         period: The control period ``T`` [s].
         substeps: Plant integration steps per period, ``T/Δt``.
@@ -180,10 +184,9 @@ class ControlLoop:
     """
 
     __slots__ = (
-        "_bad_qacc", "_cost", "_ideal", "_inner", "_kinematics", "_lower", "_measure", "_pd", "_plant",
-        "_plant_step", "_position", "_resolve", "_resolver", "_robot", "_sample", "_sense", "_sensor",
-        "_torque", "_upper", "_zero_v", "approach", "approach_steps", "on_stage", "period", "q0", "substeps",
-        "task", "tracking_start",
+        "_bad_qacc", "_cost", "_ideal", "_kinematics", "_lower", "_measure", "_pd", "_plant_step", "_position",
+        "_resolve", "_sample", "_sense", "_sensor", "_torque", "_upper", "_zero_v", "approach", "approach_steps",
+        "inner", "on_stage", "period", "plant", "q0", "resolver", "robot", "substeps", "task", "tracking_start",
     )  # fmt: skip
 
     def __init__(
@@ -234,7 +237,7 @@ class ControlLoop:
         self.approach = approach
         self.approach_steps = 0 if approach is None else step_count(approach.duration, period, "approach duration")
         self.tracking_start = self.approach_steps * period
-        self._plant, self._robot, self._resolver, self._inner = plant, robot, resolver, inner
+        self.plant, self.robot, self.resolver, self.inner = plant, robot, resolver, inner
         self._cost = cost
         self._sensor = sensor = sensor or JointSensor()
         self._pd: PDGravityController | None = None
@@ -248,36 +251,16 @@ class ControlLoop:
         self._resolve, self._torque = resolver.resolve, inner.torque
         self.on_stage: Callable[[str], object] | None = None
 
-    @property
-    def plant(self) -> Plant:
-        """The simulated robot."""
-        return self._plant
-
-    @property
-    def robot(self) -> RobotModel:
-        """The controller's kinematic model."""
-        return self._robot
-
-    @property
-    def resolver(self) -> Resolver:
-        """The outer loop."""
-        return self._resolver
-
-    @property
-    def inner(self) -> InnerLoop:
-        """The inner loop used while tracking."""
-        return self._inner
-
     def reset(self) -> None:
         """Put the plant at rest at its start (the approach's start, else ``q0``); reset the controllers."""
-        robot, approach = self._robot, self.approach
+        robot, approach = self.robot, self.approach
         if approach is None:
-            self._plant.reset(self.q0)
+            self.plant.reset(self.q0)
         else:
-            self._plant.reset(robot.check_q(np.asarray(approach.start, dtype=float), "approach start"))
-            self._pd = PDGravityController(self._inner.dynamics, self.q0, approach.kp, approach.kd)
-        self._resolver.reset()
-        self._inner.reset()
+            self.plant.reset(robot.check_q(np.asarray(approach.start, dtype=float), "approach start"))
+            self._pd = PDGravityController(self.inner.dynamics, self.q0, approach.kp, approach.kd)
+        self.resolver.reset()
+        self.inner.reset()
         self._sensor.reset()
 
     def task_error(self, ref: TrajectorySample, x: FloatArray) -> tuple[float, float]:
@@ -334,7 +317,7 @@ class ControlLoop:
         x_true = state.x if self._ideal else self._position(q_true)
         error, orientation = self.task_error(ref, x_true)
         cost = self._cost
-        h = np.nan if cost is None else cost.value(self._robot, q_true)
+        h = np.nan if cost is None else cost.value(self.robot, q_true)
         violation = max(0.0, (self._lower - q_true).max(), (q_true - self._upper).max())  # robot.limit_violation
         jnorm = spectral_norm(state.jacobian)
         dv = v_d - qd_true
@@ -353,7 +336,7 @@ class ControlLoop:
         if mark is not None:
             mark("plant (saturation + mj_step)")
         fault: StepFault | None = None
-        plant_fault = self._plant.fault
+        plant_fault = self.plant.fault
         if plant_fault is not None:
             fault = StepFault(RunStatus.DIVERGED, f"{plant_fault} at t = {t:.3f} s")
         elif self._bad_qacc.number > 0:
