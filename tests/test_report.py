@@ -19,6 +19,7 @@ from redqp.report.blocks import Table
 from redqp.report.render import render_report
 from redqp.results.store import COLUMNS
 from redqp.results.table import read_table
+from redqp.robots.drive import FROZEN_ACTION, frozen_record
 from redqp.simulation.trace import Trace
 from redqp.status import RunStatus
 
@@ -185,8 +186,7 @@ def test_optional_columns_and_drive(tiny: Path, tmp_path: Path) -> None:
     drive = [
         {"joint": "q1", "action": "replaced position servo", "actuator": "a1", "detail": "kp=10 kv=0",
          "lower": -150.0, "upper": 150.0, "source": "forcerange"},
-        {"joint": "finger", "action": "frozen", "actuator": None, "detail": "", "lower": None, "upper": None,
-         "source": ""},
+        frozen_record("finger"),
     ]  # fmt: skip
     summaries["joint_limits/qp"]["drive"] = drive
     summary_path.write_text(json.dumps(summaries))
@@ -197,5 +197,5 @@ def test_optional_columns_and_drive(tiny: Path, tmp_path: Path) -> None:
     assert "| joint_limits/qp | limit_violated | limit_violated |" in md
     assert "`joint_limits/qp`: q3 beyond 140°" in md
     assert "| joint_limits | q1 | a1 (kp=10 kv=0) | replaced position servo | ±150 | forcerange |" in md
-    assert "| joint_limits | finger | — | frozen | — |  |" in md
+    assert f"| joint_limits | finger | — | {FROZEN_ACTION} | — |  |" in md
     assert "2.5 | 0.125 | 50.0 |" in md

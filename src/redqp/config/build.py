@@ -18,6 +18,7 @@ from redqp.errors import InputError, ModelError
 from redqp.registry import METHODS
 from redqp.resolvers.base import Resolver
 from redqp.resolvers.gains import positive_gain
+from redqp.robots.drive import frozen_record
 from redqp.robots.inverse_kinematics import damped_least_squares_ik
 from redqp.robots.model import RobotModel
 from redqp.robots.paper_arm import AnalyticPaperArm, PaperArmParameters, paper_arm
@@ -372,19 +373,6 @@ def build(config: RunConfig, base_dir: Path | None = None) -> RunSetup:
     return RunSetup(config, plant, robot, resolver, inner, trajectory, q0, approach, cost, sensor)
 
 
-def _frozen_record(joint: str) -> dict[str, object]:
-    """A drive record (as :meth:`redqp.robots.drive.JointDrive.as_record`) for a frozen joint."""
-    return {
-        "joint": joint,
-        "action": "frozen: removed with what depends on it (not in robot.joints)",
-        "actuator": None,
-        "detail": "",
-        "lower": None,
-        "upper": None,
-        "source": "",
-    }
-
-
 def run(config: RunConfig, base_dir: Path | None = None, progress: Callable[[int, int], None] | None = None) -> Trace:
     """Build and simulate one run; the trace's metadata records the config.
 
@@ -399,7 +387,7 @@ def run(config: RunConfig, base_dir: Path | None = None, progress: Callable[[int
             "upper": setup.robot.upper.tolist(),
             "torque_limits": setup.plant.torque_limits.tolist(),
             "drive": [drive.as_record() for drive in setup.plant.drive]
-            + [_frozen_record(j) for j in setup.robot.frozen_joints],
+            + [frozen_record(j) for j in setup.robot.frozen_joints],
             "joint_names": list(setup.robot.joint_names),
             "cost_unit": "" if setup.cost is None else setup.cost.unit,
         }

@@ -15,6 +15,7 @@ from redqp.report.data import LIMIT_TOLERANCE_DEG, ResultsData, num
 from redqp.report.figure_sections import cost_of
 from redqp.report.figures import RunView
 from redqp.results.store import parse_float
+from redqp.robots.drive import FROZEN_ACTION
 from redqp.status import RunStatus
 
 
@@ -166,7 +167,7 @@ def tight_section(data: ResultsData) -> list[Block]:
 def _limit_text(rec: dict[str, object]) -> str:
     """The torque range of a drive record [N m]: ``±150``, ``[-10, 20]``, ``unbounded``, or ``—`` (frozen)."""
     lower, upper = rec.get("lower"), rec.get("upper")
-    if str(rec.get("action", "")).startswith("frozen"):
+    if rec.get("action") == FROZEN_ACTION:
         return "—"
     if lower is None and upper is None:
         return "unbounded"

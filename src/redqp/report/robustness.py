@@ -24,6 +24,7 @@ from redqp.registry import cost_direction
 from redqp.report.blocks import Block, FigureBlock, Heading, Paragraph, Table
 from redqp.report.figures import method_color, new_figure
 from redqp.report.montecarlo import ALIKE, LIMIT_TOLERANCE_DEG, NOMINAL, Estimate, Group, fmt, status_cell
+from redqp.status import RunStatus
 
 
 def read_notes(root: Path) -> dict[str, str]:
@@ -181,7 +182,9 @@ def _cost_sentence(pairs: Sequence[_Pair]) -> str:
 
 def _failure_sentence(pairs: Sequence[_Pair]) -> str:
     bad = [
-        (p.group.method, status_cell(p.group)) for p in pairs if any(r.row.get("status") != "ok" for r in p.group.runs)
+        (p.group.method, status_cell(p.group))
+        for p in pairs
+        if any(r.row.get("status") != RunStatus.OK.value for r in p.group.runs)
     ]
     return "Runs not ok: " + "; ".join(f"{m}: {s}" for m, s in bad) + "." if bad else ""
 

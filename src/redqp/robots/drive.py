@@ -111,6 +111,16 @@ class JointDrive:
         }
 
 
+#: The ``action`` of the record of a joint frozen out of the model (:mod:`redqp.robots.freeze`).
+FROZEN_ACTION = "frozen: removed with what depends on it (not in robot.joints)"
+
+
+def frozen_record(joint: str) -> dict[str, Any]:
+    """The record, shaped as :meth:`JointDrive.as_record`, of a frozen joint: no actuator, no torque input."""
+    return {"joint": joint, "action": FROZEN_ACTION, "actuator": None, "detail": "", "lower": None, "upper": None,
+            "source": ""}  # fmt: skip
+
+
 def joint_drives(
     model: mujoco.MjModel, joint_ids: Sequence[int] | NDArray[np.integer], joint_names: Sequence[str]
 ) -> tuple[JointDrive, ...]:
