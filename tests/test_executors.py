@@ -125,7 +125,14 @@ def test_lost_worker_loses_and_duplicates_no_run(tmp_path: Path, capsys: pytest.
     assert f"{len(runs)} runs: {len(runs)} ran, 0 already complete; ok {len(runs)};" in capsys.readouterr().out
     rows = _rows(tmp_path / "out")
     assert [r["run"] for r in rows] == runs
-    assert {f"redqp-run-{r['config_hash']}" for r in rows} >= set(killed)
+    # the tasks are the lockstep engine's batches (one per method here), keyed by their runs' configs
+    from redqp.config.comparison import load_plan
+    from redqp.results.batched import plan_tasks
+    from redqp.results.dask_executor import task_key
+
+    tasks = plan_tasks(load_plan(config).runs, "batched")
+    assert [len(t) for t in tasks] == [len(alphas)] * 2
+    assert {task_key(t) for t in tasks} >= set(killed)
     for row in rows:
         trace = Trace.load(tmp_path / "out" / row["trace"])
         assert (row["status"], trace.status, trace.length) == ("ok", "ok", round(duration / 1e-3))
@@ -142,7 +149,7 @@ def test_ctrl_c_keeps_finished_runs_and_closes_the_cluster(tmp_path: Path) -> No
     duration, alphas = 2.0, (0, -5, -10, -15)
     config, out = _comparison(tmp_path, duration, alphas), tmp_path / "out"
     command = [sys.executable, "-m", "redqp", "run", str(config), "--out", str(out), "--no-report"]
-    command += ["--executor", "dask", "--jobs", "2"]
+    command += ["--executor", "dask", "--jobs", "2", "--engine", "serial"]  # a task per run: one finishes first
     process = subprocess.Popen(
         command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
     )

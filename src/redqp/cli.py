@@ -4,7 +4,7 @@ Usage::
 
     redqp run CONFIG.yaml [--out DIR] [--only NAME ...] [--jobs N] [--rerun] [--no-report]
                           [--strict] [--allow-failures]
-                          [--executor local|dask] [--scheduler tcp://HOST:PORT]
+                          [--executor local|dask] [--scheduler tcp://HOST:PORT] [--engine batched|serial]
     redqp report DIR
     redqp validate CONFIG.yaml [CONFIG.yaml ...] [--strict]
     redqp list [--defaults]
@@ -93,6 +93,15 @@ def _add_run(sub: SubParsers) -> None:
         metavar="ADDRESS",
         help="with --executor dask: a running scheduler, tcp://HOST:PORT (default: a local cluster of --jobs workers)",
     )
+    from redqp.results.batched import ENGINES
+
+    p.add_argument(
+        "--engine",
+        choices=ENGINES,
+        default="batched",
+        help="batched: runs that share robot, method, period and duration step in lockstep on mujoco.batch "
+        "(default); serial: every run on its own loop",
+    )
     p.set_defaults(handler=_run)
 
 
@@ -175,6 +184,7 @@ def _run(args: argparse.Namespace) -> int:
         def start(todo: int, skipped: int) -> None:
             if todo or not store.metadata_json.is_file():
                 meta = {**collect_metadata(), "comparison": plan.name, "description": plan.description}
+                meta["engine"] = args.engine
                 store.write_metadata({**meta, "config": str(args.config)})
             bars.start(todo)
 
@@ -187,6 +197,7 @@ def _run(args: argparse.Namespace) -> int:
                 rerun=args.rerun,
                 executor=args.executor,
                 scheduler=args.scheduler,
+                engine=args.engine,
                 on_start=start,
                 progress=bars.finished,
                 run_progress=bars.step,

@@ -373,16 +373,11 @@ def build(config: RunConfig, base_dir: Path | None = None) -> RunSetup:
     return RunSetup(config, plant, robot, resolver, inner, trajectory, q0, approach, cost, sensor)
 
 
-def run(config: RunConfig, base_dir: Path | None = None, progress: Callable[[int, int], None] | None = None) -> Trace:
-    """Build and simulate one run; the trace's metadata records the config.
-
-    ``progress(step, steps)`` is called every 100 control steps.
-    """
-    setup = build(config, base_dir)
-    trace = setup.simulate(progress=progress)
+def describe_setup(trace: Trace, setup: RunSetup, engine: str = "serial") -> None:
+    """Record in ``trace.meta`` the config, ranges, torque limits, drive and joints of the run, and its engine."""
     trace.meta.update(
         {
-            "config": config.model_dump(mode="json"),
+            "config": setup.config.model_dump(mode="json"),
             "lower": setup.robot.lower.tolist(),
             "upper": setup.robot.upper.tolist(),
             "torque_limits": setup.plant.torque_limits.tolist(),
@@ -390,6 +385,17 @@ def run(config: RunConfig, base_dir: Path | None = None, progress: Callable[[int
             + [frozen_record(j) for j in setup.robot.frozen_joints],
             "joint_names": list(setup.robot.joint_names),
             "cost_unit": "" if setup.cost is None else setup.cost.unit,
+            "engine": engine,
         }
     )
+
+
+def run(config: RunConfig, base_dir: Path | None = None, progress: Callable[[int, int], None] | None = None) -> Trace:
+    """Build and simulate one run on the per-run engine; the trace's metadata records the config.
+
+    ``progress(step, steps)`` is called every 100 control steps.
+    """
+    setup = build(config, base_dir)
+    trace = setup.simulate(progress=progress)
+    describe_setup(trace, setup)
     return trace

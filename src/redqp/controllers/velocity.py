@@ -79,6 +79,16 @@ class ModelBasedVelocityController(InnerLoop):
     def reset(self) -> None:
         self._previous = None
 
+    @property
+    def compensates_passive(self) -> bool:
+        """Whether ``τ_p`` is subtracted (``passive`` and a source with passive torques)."""
+        return self._passive_torque is not None
+
+    @property
+    def implicit_damping(self) -> FloatArray | None:
+        """The ``h D`` [kg m²] (n,) added as ``h D a``, or ``None``: not compensated or absent."""
+        return self._implicit_damping
+
     def desired_acceleration(self, v_d: FloatArray) -> FloatArray:
         """``v̇_d`` [rad/s²] by backward difference; updates the stored previous command."""
         acc = np.zeros_like(v_d) if self._previous is None else (v_d - self._previous) / self.period

@@ -31,3 +31,11 @@ class Cost(ABC):
     @abstractmethod
     def gradient(self, robot: RobotModel, q: FloatArray) -> FloatArray:
         """``∇H(q)``, shape (n,)."""
+
+    def values(self, robot: RobotModel, q: FloatArray) -> FloatArray:
+        """``H`` at each row of ``q`` (k, n): (k,). Costs with a vectorised form override it."""
+        return np.array([self.value(robot, row) for row in q])
+
+    def gradients(self, robot: RobotModel, q: FloatArray) -> FloatArray:
+        """``∇H`` at each row of ``q`` (k, n): (k, n). Costs with a vectorised form override it."""
+        return np.stack([self.gradient(robot, row) for row in q])

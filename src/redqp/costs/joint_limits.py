@@ -90,6 +90,15 @@ class JointLimitDistance(Cost):
         _, centre, _, weight, _ = self._scales(robot)
         return (robot.check_q(q) - centre) * weight
 
+    def values(self, robot: RobotModel, q: FloatArray) -> FloatArray:
+        _, centre, inv_span, _, count = self._scales(robot)
+        r = (q - centre) * inv_span
+        return np.einsum("ij,ij->i", r, r) / (2 * count)
+
+    def gradients(self, robot: RobotModel, q: FloatArray) -> FloatArray:
+        _, centre, _, weight, _ = self._scales(robot)
+        return (q - centre) * weight
+
     def __repr__(self) -> str:
         if self._limits is None:
             return "JointLimitDistance()"

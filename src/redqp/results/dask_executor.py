@@ -1,9 +1,10 @@
 """Run the runs of a plan as Dask tasks: on a running cluster, or on a ``LocalCluster`` here.
 
-One task is one run, keyed ``redqp-run-<config hash>``: two runs with the same config are one
-task, and a task computed twice (a retry) gives the same result. The worker simulates and
-measures the run (:func:`redqp.results.execute.execute_run`, into a temporary folder of its own)
-and returns the row together with the bytes of the trace file; only this process, the driver,
+One task is one run, keyed ``redqp-run-<config hash>``, or a batch of runs for the lockstep
+engine, keyed by the hash of its runs' config hashes: runs with the same config are computed once,
+and a task computed twice (a retry) gives the same result. The worker simulates and measures the
+runs (:func:`redqp.results.execute.execute_task`, into a temporary folder of its own) and returns
+the rows together with the bytes of the trace files; only this process, the driver,
 writes into the results folder, so the workers need no access to its filesystem. A worker that
 is lost (killed, out of memory, its machine gone) loses nothing: the scheduler reschedules its
 tasks on the others (``distributed.scheduler.allowed-failures``, default 3; past that the run
@@ -15,6 +16,7 @@ Dask is the optional extra ``redqp[dask]``; nothing here is imported without it.
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import importlib.util
 import logging
 import signal
@@ -25,7 +27,7 @@ from typing import TYPE_CHECKING, Any
 
 from redqp.config.comparison import PlannedRun
 from redqp.errors import ExecutorError
-from redqp.results.execute import base_row, error_row, execute_run
+from redqp.results.execute import base_row, error_row, execute_task
 from redqp.results.store import atomic_write
 
 if TYPE_CHECKING:
@@ -63,38 +65,47 @@ def check_executor(executor: str, scheduler: str | None) -> None:
         raise ExecutorError(MISSING_DASK)
 
 
-def run_remote(run: PlannedRun, trace_ref: str) -> tuple[Row, bytes | None]:
-    """The task: execute one run on a worker; return its row and its trace file's bytes.
+def run_remote(members: Sequence[tuple[PlannedRun, str]]) -> list[tuple[Row, bytes | None]]:
+    """The task: execute a run, or a batch of runs, on a worker; return each row and trace file's bytes.
 
-    The trace is written into a temporary folder of the worker and read back, so the driver
-    stores exactly the file the local executor would have written.
+    The traces are written into a temporary folder of the worker and read back, so the driver
+    stores exactly the files the local executor would have written.
+
+    Args:
+        members: The runs with their trace references (as the rows write them).
 
     Returns:
-        The row, and the ``.npz`` bytes (``None`` for a run that failed before saving a trace).
+        Per run, its row and its ``.npz`` bytes (``None`` for a run that failed before saving a trace).
     """
     with tempfile.TemporaryDirectory(prefix="redqp-") as folder:
-        path = Path(folder) / "trace.npz"
-        row = execute_run(run, path, trace_ref)
-        data = path.read_bytes() if path.is_file() else None
-    return row, data
+        paths = [Path(folder) / f"trace{i}.npz" for i in range(len(members))]
+        rows = execute_task([(run, str(path), ref) for (run, ref), path in zip(members, paths, strict=True)])
+        return [(row, path.read_bytes() if path.is_file() else None) for row, path in zip(rows, paths, strict=True)]
 
 
-def task_key(run: PlannedRun) -> str:
-    """The Dask key of a run's task: the same for every run with the same config."""
-    return f"redqp-run-{run.config_hash}"
+def task_key(runs: Sequence[PlannedRun]) -> str:
+    """The Dask key of a task: the same for every task of runs with the same configs."""
+    if len(runs) == 1:
+        return f"redqp-run-{runs[0].config_hash}"
+    digest = hashlib.sha256(" ".join(r.config_hash for r in runs).encode()).hexdigest()[:16]
+    return f"redqp-batch-{digest}"
 
 
 def run_with_dask(
-    todo: Sequence[RunArgs],
+    tasks: Sequence[Sequence[RunArgs]],
     record: Callable[[Row], None],
     *,
     scheduler: str | None,
     workers: int,
 ) -> None:
-    """Run ``todo`` on Dask, saving each trace and calling ``record`` with its row as it finishes.
+    """Run ``tasks`` on Dask, saving each trace and calling ``record`` with its row as it finishes.
+
+    A task is one run or a batch of runs for the lockstep engine (see
+    :func:`redqp.results.batched.plan_tasks`); runs of one task with equal configs are computed
+    once, and tasks with equal keys once.
 
     Args:
-        todo: The runs, as ``(run, trace path, trace reference)``.
+        tasks: The runs, as ``(run, trace path, trace reference)``, by task.
         record: Called with each finished run's row (after its trace is saved), in this process.
         scheduler: Address of a running scheduler (``tcp://HOST:PORT``); ``None`` starts a
             ``LocalCluster`` of ``workers`` processes with one thread each, closed at the end.
@@ -106,40 +117,52 @@ def run_with_dask(
             before it are recorded and the cluster is closed first. Any other exception from
             the driver's side is handled the same way.
     """
-    if not todo:
+    if not tasks:
         return
     try:
         from distributed import as_completed
     except ImportError:
         raise ExecutorError(MISSING_DASK) from None
-    groups: dict[str, list[RunArgs]] = {}
-    for args in todo:
-        groups.setdefault(task_key(args[0]), []).append(args)
+    # per task key: the distinct configs computed, and every run that takes each one's result
+    groups: dict[str, list[list[RunArgs]]] = {}
+    for task in tasks:
+        by_hash: dict[str, list[RunArgs]] = {}
+        for args in task:
+            by_hash.setdefault(args[0].config_hash, []).append(args)
+        key = task_key([members[0][0] for members in by_hash.values()])
+        if key in groups:
+            for taken, members in zip(groups[key], by_hash.values(), strict=True):
+                taken.extend(members)
+        else:
+            groups[key] = list(by_hash.values())
     recorded: set[str] = set()
 
-    def keep(key: str, row: Row, data: bytes | None) -> None:
-        for run, path, ref in groups[key]:
-            if data is not None:
-                atomic_write(Path(path), data)
-            record({**row, **base_row(run), "trace": ref if data is not None else ""})
+    def keep(key: str, results: Sequence[tuple[Row, bytes | None]]) -> None:
+        for (row, data), members in zip(results, groups[key], strict=True):
+            for run, path, ref in members:
+                if data is not None:
+                    atomic_write(Path(path), data)
+                record({**row, **base_row(run), "trace": ref if data is not None else ""})
         recorded.add(key)
 
     with _connect(scheduler, workers) as client:
-        futures = [client.submit(run_remote, members[0][0], members[0][2], key=key) for key, members in groups.items()]
+        futures = [
+            client.submit(run_remote, [(m[0][0], m[0][2]) for m in members], key=key) for key, members in groups.items()
+        ]
         try:
             for future in as_completed(futures):
                 key = str(future.key)
                 if future.status == "error":  # the task failed on every worker it was given to
-                    keep(key, error_row(groups[key][0][0], future.exception()), None)
+                    keep(key, [(error_row(m[0][0], future.exception()), None) for m in groups[key]])
                 else:  # no except here: an interrupt while fetching must propagate
-                    keep(key, *future.result())
+                    keep(key, future.result())
                 future.release()
         except BaseException:
             for future in futures:  # finished on a worker, not yet recorded here
                 key = str(future.key)
                 if key not in recorded and future.status == "finished":
                     with contextlib.suppress(Exception):
-                        keep(key, *future.result(timeout=COLLECT_TIMEOUT_S))
+                        keep(key, future.result(timeout=COLLECT_TIMEOUT_S))
             client.cancel([f for f in futures if str(f.key) not in recorded])
             raise
 

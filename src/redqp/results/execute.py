@@ -27,6 +27,7 @@ from redqp.config.comparison import Plan, PlannedRun
 from redqp.errors import ConfigError, RedqpError
 from redqp.interrupts import Interrupted, signals_raise
 from redqp.registry import SOLVER_METHODS
+from redqp.results.batched import Engine, plan_tasks
 from redqp.results.metrics import RunMetrics, compute_metrics, judge
 from redqp.results.store import COVERED_KEYS, ResultsStore
 from redqp.status import SEVERITY, RunStatus, format_flags, parse_flags, primary
@@ -34,7 +35,7 @@ from redqp.status import SEVERITY, RunStatus, format_flags, parse_flags, primary
 if TYPE_CHECKING:
     from redqp.config.build import RunSetup
 
-__all__ = ["Interrupted", "Outcome", "execute_run", "preflight", "run_plan", "select"]
+__all__ = ["Interrupted", "Outcome", "execute_run", "execute_task", "preflight", "run_plan", "select"]
 
 
 def base_row(run: PlannedRun) -> dict[str, Any]:
@@ -71,7 +72,7 @@ def error_row(run: PlannedRun, exc: BaseException, wall_s: float = math.nan) -> 
     text = str(exc) if isinstance(exc, RedqpError) else f"{type(exc).__name__}: {exc}"
     row = base_row(run)
     row.update(RunMetrics.empty().as_dict())
-    row.update(_status_columns(frozenset({RunStatus.ERROR}), text), wall_s=wall_s, trace="")
+    row.update(_status_columns(frozenset({RunStatus.ERROR}), text), wall_s=wall_s, engine="", trace="")
     return row
 
 
@@ -94,7 +95,6 @@ def execute_run(
     """
     from redqp.config.build import run as simulate_config
 
-    row = base_row(run)
     start = time.perf_counter()
     try:
         trace = simulate_config(run.config, progress=progress)
@@ -103,8 +103,17 @@ def execute_run(
     except Exception as exc:  # a failed run is a row, not a crash
         return error_row(run, exc, time.perf_counter() - start)
     flags, detail = judge(metrics, run.config, trace.status, trace.detail)
+    return finished_row(run, metrics, flags, detail, time.perf_counter() - start, trace_ref, "serial")
+
+
+def finished_row(
+    run: PlannedRun, metrics: RunMetrics, flags: frozenset[RunStatus], detail: str, wall_s: float, trace_ref: str,
+    engine: str,
+) -> dict[str, Any]:  # fmt: skip
+    """The row of a run that was simulated: its metrics, statuses, wall time [s], trace and engine."""
+    row = base_row(run)
     row.update(metrics.as_dict())
-    row.update(_status_columns(flags, detail), wall_s=time.perf_counter() - start, trace=trace_ref)
+    row.update(_status_columns(flags, detail), wall_s=wall_s, engine=engine, trace=trace_ref)
     return row
 
 
@@ -239,23 +248,35 @@ def _bind(callback: Callable[[PlannedRun, int, int], Any], run: PlannedRun) -> C
     return lambda step, steps: callback(run, step, steps)
 
 
-def _worker(run: PlannedRun, trace_path: str, trace_ref: str) -> dict[str, Any]:
-    return execute_run(run, Path(trace_path), trace_ref)
+#: One task: runs with their trace paths and the paths as the rows write them.
+Task = list[tuple[PlannedRun, str, str]]
+
+
+def execute_task(task: Task) -> list[dict[str, Any]]:
+    """The rows of a task: one run on the per-run engine, or a batch on the lockstep engine."""
+    from redqp.results.batched import execute_batch
+
+    if len(task) == 1:
+        run, path, ref = task[0]
+        return [execute_run(run, Path(path), ref)]
+    return execute_batch([t[0] for t in task], [Path(t[1]) for t in task], [t[2] for t in task])
 
 
 def _stop(
     pool: ProcessPoolExecutor,
-    futures: dict[Future[dict[str, Any]], PlannedRun],
+    futures: dict[Future[list[dict[str, Any]]], Task],
     recorded: set[str],
     record: Callable[[dict[str, Any]], None],
 ) -> None:
-    """Kill the workers, keep the rows of runs they finished, and wait for them to exit."""
+    """Kill the workers, keep the rows of tasks they finished, and wait for them to exit."""
     processes = list(getattr(pool, "_processes", {}).values())
     for process in processes:
         process.kill()  # they ignore SIGINT and SIGTERM (see _ignore_stop_signals)
-    for future, run in futures.items():  # finished in a worker, not yet recorded here
-        if run.name not in recorded and future.done() and not future.cancelled() and future.exception() is None:
-            record(future.result())
+    for future in futures:  # finished in a worker, not yet recorded here
+        if future.done() and not future.cancelled() and future.exception() is None:
+            for row in future.result():
+                if row["run"] not in recorded:
+                    record(row)
     for process in processes:
         process.join(timeout=10.0)
     pool.shutdown(wait=True, cancel_futures=True)  # joins its threads: its queues and locks are released
@@ -270,6 +291,7 @@ def run_plan(
     rerun: bool = False,
     executor: str = "local",
     scheduler: str | None = None,
+    engine: Engine = "batched",
     on_start: Callable[[int, int], Any] | None = None,
     progress: Callable[[int], Any] | None = None,
     run_progress: Callable[[PlannedRun, int, int], Any] | None = None,
@@ -290,6 +312,9 @@ def run_plan(
             :func:`redqp.results.dask_executor.run_with_dask`; ``jobs`` is then the number of
             workers of the ``LocalCluster`` it starts when no ``scheduler`` is given).
         scheduler: The Dask scheduler's address, for ``executor="dask"``.
+        engine: ``"batched"``: runs that can step together do, on the lockstep engine (see
+            :mod:`redqp.results.batched`; tasks of a worker pool are then batches); ``"serial"``:
+            every run on its own loop. The Dask executor's tasks are the same batches.
         on_start: Called with the numbers of runs to run and skipped, before the first run.
         progress: Called with the number of runs finished so far, after each one.
         run_progress: Called as ``run_progress(run, step, steps)`` every 100 control steps of a
@@ -324,37 +349,44 @@ def run_plan(
             progress(len(outcome.ran))
 
     args = [(r, str(store.trace_path(r.file_stem)), store.relative(store.trace_path(r.file_stem))) for r in todo]
+    by_name = {a[0].name: a for a in args}
     with signals_raise():
+        tasks: list[Task] = [[by_name[r.name] for r in task] for task in plan_tasks(todo, engine, jobs)]
         if executor == "dask":
             from redqp.results.dask_executor import run_with_dask
 
-            run_with_dask(args, record, scheduler=scheduler, workers=jobs)
+            run_with_dask(tasks, record, scheduler=scheduler, workers=jobs)
             return outcome
-        if jobs <= 1 or len(todo) <= 1:
+        if jobs <= 1 or len(tasks) <= 1:
             try:
-                for run, path, ref in args:
-                    step = None if run_progress is None else _bind(run_progress, run)
-                    record(execute_run(run, Path(path), ref, step))
+                for task in tasks:
+                    if len(task) == 1 and run_progress is not None:
+                        run, path, ref = task[0]
+                        record(execute_run(run, Path(path), ref, _bind(run_progress, run)))
+                        continue
+                    for row in execute_task(task):
+                        record(row)
             except BaseException:
-                store.remove_temporaries()  # the trace the interrupted run was writing
+                store.remove_temporaries()  # the traces the interrupted task was writing
                 raise
             return outcome
         context = multiprocessing.get_context("spawn")
         pool = ProcessPoolExecutor(
-            max_workers=min(jobs, len(todo)), mp_context=context, initializer=_ignore_stop_signals
+            max_workers=min(jobs, len(tasks)), mp_context=context, initializer=_ignore_stop_signals
         )
-        futures: dict[Future[dict[str, Any]], PlannedRun] = {}
+        futures: dict[Future[list[dict[str, Any]]], Task] = {}
         try:
-            futures.update({pool.submit(_worker, *a): a[0] for a in args})
+            futures.update({pool.submit(execute_task, task): task for task in tasks})
             pending = set(futures)
             while pending:
                 done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for future in sorted(done, key=lambda f: futures[f].name):
+                for future in sorted(done, key=lambda f: futures[f][0][0].name):
                     try:
-                        row = future.result()
+                        finished = future.result()
                     except Exception as exc:  # the worker process died (killed, out of memory)
-                        row = error_row(futures[future], exc)
-                    record(row)
+                        finished = [error_row(run, exc) for run, _, _ in futures[future]]
+                    for row in finished:
+                        record(row)
         except BaseException:
             _stop(pool, futures, set(outcome.ran), record)
             store.remove_temporaries()  # files a terminated worker was writing

@@ -61,7 +61,8 @@ COLUMN_DOCS: dict[str, str] = {
     "max_orientation_error": "largest orientation error norm after the transient [rad] (pose tasks; else nan)",
     "final_orientation_error": "orientation error norm at the last step [rad] (pose tasks; else nan)",
     "transient_s": "tracking time skipped by the error metrics [s] (`transient`)",
-    "wall_s": "wall-clock time of the run: build, simulate, save [s]",
+    "wall_s": "wall-clock time of the run: build, simulate, save [s] (batched: its share of its batch's)",
+    "engine": "`batched` (stepped in lockstep with the other runs of its batch) or `serial` (its own loop)",
     "config_hash": "first 16 hex digits of the SHA-256 of the run's config (resume key)",
     "trace": "trace file, relative to the results folder",
 }

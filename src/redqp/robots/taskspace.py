@@ -58,6 +58,18 @@ class TaskSpace(ABC):
         """
         return math.sqrt(err.dot(err)), math.nan  # = np.linalg.norm(err), which computes sqrt(err·err)
 
+    def coordinates_stack(self, p: FloatArray, rot: FloatArray) -> FloatArray:
+        """:meth:`coordinates` of a stack: positions (k, 3) [m] and rotations (k, 9) to (k, coord_dim)."""
+        return np.stack([self.coordinates(p[k], rot[k]) for k in range(p.shape[0])])
+
+    def errors(self, x_d: FloatArray, x: FloatArray) -> FloatArray:
+        """:meth:`error` of a stack: (k, coord_dim) references and coordinates to (k, m) errors."""
+        return x_d - x
+
+    def error_norms_stack(self, err: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """:meth:`error_norms` of a stack of errors (k, m): position [m] and orientation [rad] norms (k,) each."""
+        return np.sqrt(np.einsum("ij,ij->i", err, err)), np.full(err.shape[0], np.nan)
+
     def jacobians(self, jac_p: FloatArray, jac_r: FloatArray) -> FloatArray:
         """:meth:`jacobian` of a stack: ``(k, 3, n)`` site Jacobians to ``(k, m, n)`` task Jacobians."""
         return np.stack([self.jacobian(jac_p[k], jac_r[k]) for k in range(jac_p.shape[0])])
@@ -98,6 +110,9 @@ class PlanarPosition(TaskSpace):
     def jacobians(self, jac_p: FloatArray, jac_r: FloatArray) -> FloatArray:
         return jac_p[:, self.rows]
 
+    def coordinates_stack(self, p: FloatArray, rot: FloatArray) -> FloatArray:
+        return p[:, self.rows]
+
     def describe(self) -> str:
         return f"planar({self.plane})"
 
@@ -119,6 +134,9 @@ class Position3D(TaskSpace):
 
     def jacobians(self, jac_p: FloatArray, jac_r: FloatArray) -> FloatArray:
         return jac_p.copy()
+
+    def coordinates_stack(self, p: FloatArray, rot: FloatArray) -> FloatArray:
+        return np.array(p, dtype=float)
 
 
 class Pose(TaskSpace):
@@ -169,6 +187,13 @@ class Pose(TaskSpace):
         """``(‖p_d − p‖ [m], ‖ω‖ [rad])``: the position rows and the rotation vector, apart."""
         p, w = err[:3], err[3:]
         return math.sqrt(p.dot(p)), math.sqrt(w.dot(w))
+
+    def errors(self, x_d: FloatArray, x: FloatArray) -> FloatArray:
+        return np.stack([self.error(x_d[k], x[k]) for k in range(x.shape[0])])
+
+    def error_norms_stack(self, err: FloatArray) -> tuple[FloatArray, FloatArray]:
+        p, w = err[:, :3], err[:, 3:]
+        return np.sqrt(np.einsum("ij,ij->i", p, p)), np.sqrt(np.einsum("ij,ij->i", w, w))
 
 
 def task_space_from_name(name: str, plane: str = "xy") -> TaskSpace:

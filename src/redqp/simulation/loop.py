@@ -149,6 +149,29 @@ def spectral_norm(jacobian: FloatArray) -> float:
     return math.sqrt(max(0.0, float(np.linalg.eigvalsh(jacobian @ jacobian.T)[-1])))
 
 
+def spectral_norms(jacobians: FloatArray) -> FloatArray:
+    """:func:`spectral_norm` of a stack ``(k, m, n)`` → (k,): the same closed forms, vectorised over the stack."""
+    m = jacobians.shape[1]
+    gram = jacobians @ jacobians.transpose(0, 2, 1)
+    if m == 2:
+        a, b, c = gram[:, 0, 0], gram[:, 0, 1], gram[:, 1, 1]
+        half = 0.5 * (a - c)
+        return np.sqrt(0.5 * (a + c) + np.sqrt(half * half + b * b))
+    if m == 3:
+        a, b, c = gram[:, 0, 0], gram[:, 1, 1], gram[:, 2, 2]
+        d, e, f = gram[:, 0, 1], gram[:, 0, 2], gram[:, 1, 2]
+        mean = (a + b + c) / 3.0
+        p = (a - mean) ** 2 + (b - mean) ** 2 + (c - mean) ** 2 + 2.0 * (d * d + e * e + f * f)
+        scalar = p <= 1e-30 * np.maximum(1.0, mean * mean)  # A is a multiple of the identity
+        r = np.sqrt(np.where(scalar, 1.0, p) / 6.0)
+        a, b, c, d, e, f = (a - mean) / r, (b - mean) / r, (c - mean) / r, d / r, e / r, f / r
+        half_det = 0.5 * (a * (b * c - f * f) - d * (d * c - f * e) + e * (d * f - b * e))
+        theta = np.arccos(np.clip(half_det, -1.0, 1.0))
+        largest = np.where(scalar, mean, mean + 2.0 * r * np.cos(theta / 3.0))
+        return np.sqrt(np.maximum(0.0, largest))
+    return np.sqrt(np.maximum(0.0, np.linalg.eigvalsh(gram)[:, -1]))
+
+
 def step_count(duration: float, period: float, what: str) -> int:
     """Whole control periods in ``duration`` [s] (``what`` names it in the error)."""
     if not np.isfinite(duration) or duration < 0:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import math
 from collections.abc import Callable, Iterator
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -21,11 +22,11 @@ from redqp.simulation.sensors import JointSensor
 from redqp.simulation.trace import StepTally, Trace
 from redqp.trajectories.base import Trajectory
 
-__all__ = ["ApproachPhase", "simulate"]
+__all__ = ["ApproachPhase", "mujoco_warnings", "simulate", "trace_meta"]
 
 
 @contextlib.contextmanager
-def _mujoco_warnings(collected: list[str]) -> Iterator[None]:
+def mujoco_warnings(collected: list[str]) -> Iterator[None]:
     """Collect MuJoCo's warning texts instead of letting MuJoCo print them to stderr."""
     previous = mujoco.get_mju_user_warning()
     mujoco.set_mju_user_warning(lambda text: collected.append(" ".join(str(text).split())))
@@ -89,31 +90,37 @@ def simulate(
     loop = ControlLoop(plant, robot, resolver, inner, trajectory, q0, control_period, approach, cost, sensor)
     total = loop.approach_steps + step_count(duration, control_period, "duration")
     warnings: list[str] = []
-    with _mujoco_warnings(warnings):
+    with mujoco_warnings(warnings):
         trace = _record(loop, total, progress, transient, every)
     if warnings:
         trace.detail = "; ".join(filter(None, [trace.detail, *(f"MuJoCo: {w}" for w in dict.fromkeys(warnings))]))
     return trace
 
 
-def _record(
-    loop: ControlLoop, total: int, progress: Callable[[int, int], None] | None, transient: float, every: int
-) -> Trace:
-    """Run ``total`` periods of ``loop`` into a new :class:`Trace` (see :func:`simulate`)."""
-    robot, plant, resolver, inner = loop.robot, loop.plant, loop.resolver, loop.inner
-    control_period = loop.period
-    trace = Trace.allocate(-(-total // every), robot.n, robot.m, robot.task.coord_dim)
-    trace.tracking_start = loop.tracking_start
+def trace_meta(
+    robot: RobotModel, timestep: float, resolver: Resolver, inner: InnerLoop, period: float, every: int
+) -> dict[str, Any]:
+    """The run facts a trace records: sizes, periods [s], decimation, and the smallest gains ``K``, ``K_v`` [1/s]."""
     gain = getattr(resolver, "gain", None)
-    trace.meta = {
+    return {
         "n": robot.n,
         "m": robot.m,
-        "control_period": control_period,
-        "timestep": plant.timestep,
+        "control_period": period,
+        "timestep": timestep,
         "every": every,
         "gain_min": math.nan if gain is None else float(np.min(gain)),
         "kv_min": float(np.min(getattr(inner, "kv", math.nan))),
     }
+
+
+def _record(
+    loop: ControlLoop, total: int, progress: Callable[[int, int], None] | None, transient: float, every: int
+) -> Trace:
+    """Run ``total`` periods of ``loop`` into a new :class:`Trace` (see :func:`simulate`)."""
+    robot = loop.robot
+    trace = Trace.allocate(-(-total // every), robot.n, robot.m, robot.task.coord_dim)
+    trace.tracking_start = loop.tracking_start
+    trace.meta = trace_meta(robot, loop.plant.timestep, loop.resolver, loop.inner, loop.period, every)
     oriented = robot.task.has_orientation
     tally = StepTally(trace.tracking_start, transient, oriented)
     loop.reset()

@@ -161,6 +161,22 @@ class StepTally:
         return {name: float(getattr(self, name)) for name in self.__slots__ if name not in settings}
 
 
+def allocate_fields(steps: int, n: int, m: int, coord_dim: int, batch: tuple[int, ...] = ()) -> dict[str, FloatArray]:
+    """The arrays of :data:`FIELDS` for ``steps`` rows, zeroed (NaN for :data:`NAN_FIELDS`).
+
+    Each field is ``(steps, *batch, *shape)``: ``batch = (B,)`` holds the rows of ``B`` runs side
+    by side (the lockstep engine's traces, split per run afterwards).
+    """
+    sizes = {"": (), "n": (n,), "m": (m,), "c": (coord_dim,)}
+    data = {
+        name: np.zeros((steps, *batch, *sizes[shape]), dtype=bool if unit == "bool" else float)
+        for name, (shape, unit, _) in FIELDS.items()
+    }
+    for name in NAN_FIELDS:
+        data[name].fill(np.nan)
+    return data
+
+
 @dataclass
 class Trace:
     """Arrays of one run, one row per control step, plus run metadata.
@@ -182,14 +198,7 @@ class Trace:
     @classmethod
     def allocate(cls, steps: int, n: int, m: int, coord_dim: int) -> Trace:
         """Zeroed arrays for ``steps`` rows (NaN for :data:`NAN_FIELDS`)."""
-        sizes = {"": (), "n": (n,), "m": (m,), "c": (coord_dim,)}
-        data = {
-            name: np.zeros((steps, *sizes[shape]), dtype=bool if unit == "bool" else float)
-            for name, (shape, unit, _) in FIELDS.items()
-        }
-        for name in NAN_FIELDS:
-            data[name].fill(np.nan)
-        return cls(data=data)
+        return cls(data=allocate_fields(steps, n, m, coord_dim))
 
     @staticmethod
     def row_bytes(n: int, m: int, coord_dim: int) -> int:

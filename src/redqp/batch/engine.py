@@ -1,0 +1,293 @@
+"""The lockstep engine: ``B`` runs of one robot, method and period, one control period at a time for all.
+
+Each run keeps the components its config builds for the per-run engine (plant, controller model,
+resolver, inner loop, trajectory, sensor, cost), and a :class:`~redqp.simulation.loop.ControlLoop`
+of them checks and resets them as for a run of its own. What one period computes is
+:meth:`ControlLoop.step`'s, for every simulation together: the plants are one
+:class:`~redqp.batch.models.PlantBatch`, the controllers' models one
+:class:`~redqp.batch.models.ControllerBatch`, the outer loop a
+:class:`~redqp.batch.outer.BatchOuterLoop`, and the inner loop's eq. (11) is evaluated on the
+``(B, n)`` arrays. A simulation that diverges or fails stops (its trace ends there, with the
+per-run engine's status and detail) while the others go on.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from redqp.batch.models import ControllerBatch, PlantBatch
+from redqp.batch.outer import batch_outer_loop
+from redqp.batch.tally import BatchTally
+from redqp.controllers.velocity import InnerLoop, ModelBasedVelocityController
+from redqp.costs.base import Cost
+from redqp.errors import InputError
+from redqp.resolvers.base import Resolver
+from redqp.robots.model import RobotModel
+from redqp.simulation.loop import DIVERGENCE_SPEED, ApproachPhase, ControlLoop, spectral_norms, step_count
+from redqp.simulation.plant import Plant
+from redqp.simulation.runner import mujoco_warnings, trace_meta
+from redqp.simulation.sensors import JointSensor
+from redqp.simulation.trace import Trace, allocate_fields
+from redqp.status import RunStatus
+from redqp.trajectories.base import Trajectory
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int_]
+BoolArray = NDArray[np.bool_]
+_SPEED_SQ = DIVERGENCE_SPEED * DIVERGENCE_SPEED
+
+
+class LoopParts(Protocol):
+    """The components of one run (what :class:`redqp.config.build.RunSetup` holds)."""
+
+    plant: Plant
+    robot: RobotModel
+    resolver: Resolver
+    trajectory: Trajectory
+    q0: FloatArray
+    approach: ApproachPhase | None
+    cost: Cost | None
+    sensor: JointSensor
+
+    @property
+    def inner(self) -> InnerLoop:
+        """The inner loop (eq. (11) for the lockstep engine)."""
+
+
+def check_batchable(parts: Sequence[LoopParts]) -> None:
+    """Refuse runs the lockstep engine cannot step together (the per-run engine runs them).
+
+    Raises:
+        InputError: An approach phase, an inner loop that is not eq. (11) on a MuJoCo model, or
+            runs whose robots, tasks or plants differ in size.
+    """
+    first = parts[0]
+    for p in parts:
+        if p.approach is not None:
+            raise InputError("the lockstep engine runs no approach phase; use the per-run engine")
+        if not isinstance(p.inner, ModelBasedVelocityController) or not isinstance(p.inner.dynamics, RobotModel):
+            raise InputError("the lockstep engine needs eq. (11) on a MuJoCo model (inner.model mujoco or perturbed)")
+        same = (
+            p.robot.n == first.robot.n
+            and p.robot.task.describe() == first.robot.task.describe()
+            and p.plant.model.nq == first.plant.model.nq
+            and p.plant.timestep == first.plant.timestep
+            and type(p.resolver) is type(first.resolver)
+        )
+        if not same:
+            raise InputError("the runs of a batch must share robot, task, plant timestep and method")
+
+
+def simulate_batch(
+    parts: Sequence[LoopParts],
+    duration: float,
+    control_period: float,
+    *,
+    transient: Sequence[float],
+    every: int = 1,
+    nthread: int = 1,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[Trace]:
+    """Run ``B`` closed loops in lockstep and return one :class:`Trace` per run, as :func:`~redqp.simulation.simulate`.
+
+    Args:
+        parts: The runs' components (see :func:`check_batchable`).
+        duration: Tracking time [s].
+        control_period: ``T`` [s], a whole multiple of the plants' timestep.
+        transient: Each run's tracking time [s] the error statistics skip.
+        every: Record every ``every``-th control step.
+        nthread: Threads of MuJoCo's pool for the plants and the controllers' models.
+        progress: Called as ``progress(step, total)`` every 100 steps.
+
+    Raises:
+        InputError: The runs cannot be stepped together, or a run's parts do not fit (as
+            :class:`ControlLoop`).
+    """
+    if every < 1:
+        raise InputError(f"trace decimation must be a whole number >= 1, got {every}")
+    check_batchable(parts)
+    engine = _Lockstep(parts, control_period, transient, nthread)
+    total = step_count(duration, control_period, "duration")
+    warnings: list[str] = []
+    with mujoco_warnings(warnings):  # the counters name them per simulation (see _Lockstep.traces)
+        engine.run(total, every, progress)
+    return engine.traces(every)
+
+
+class _Lockstep:
+    """The state of a lockstep run: the batches, the per-simulation parameters, the records."""
+
+    def __init__(self, parts: Sequence[LoopParts], period: float, transient: Sequence[float], nthread: int) -> None:
+        self.parts = parts
+        self.loops = [
+            ControlLoop(p.plant, p.robot, p.resolver, p.inner, p.trajectory, p.q0, period, None, p.cost, p.sensor)
+            for p in parts
+        ]
+        self.nsim = nsim = len(parts)
+        self.robot = robot = parts[0].robot
+        self.period = period
+        self.substeps = self.loops[0].substeps
+        inners: list[ModelBasedVelocityController] = [p.inner for p in parts]  # type: ignore[misc]
+        own = all(inner.dynamics is p.robot for inner, p in zip(inners, parts, strict=True))
+        models: list[RobotModel] = [robot] * nsim if own else [inner.dynamics for inner in inners]  # type: ignore[misc]
+        self.plants = PlantBatch([p.plant for p in parts], nthread)
+        self.controller = ControllerBatch(robot, models, nthread)
+        self.outer = batch_outer_loop([p.resolver for p in parts])
+        self.kv = np.stack([inner.kv for inner in inners])
+        self.passive = np.array([inner.compensates_passive for inner in inners])
+        self.implicit = np.stack([
+            np.zeros(robot.n) if inner.implicit_damping is None else inner.implicit_damping for inner in inners
+        ])  # fmt: skip
+        self.q0 = np.stack([loop.q0 for loop in self.loops])
+        self.sensors = [p.sensor for p in parts]
+        self.ideal = np.array([s.ideal for s in self.sensors])
+        self.cost = parts[0].cost
+        # one sample per distinct reference (runs that differ in α, gains or seeds share theirs)
+        keys: dict[bytes, int] = {}
+        self.references: list[Trajectory] = []
+        index = []
+        for p in parts:
+            key = repr(vars(p.trajectory)).encode()
+            if key not in keys:
+                keys[key] = len(self.references)
+                self.references.append(p.trajectory)
+            index.append(keys[key])
+        self.reference_of = np.array(index)
+        self.transient = np.asarray(transient, dtype=float)
+        self.status = [RunStatus.OK] * nsim
+        self.detail = [""] * nsim
+        self.alive = np.ones(nsim, dtype=bool)
+        self.lengths = np.zeros(nsim, dtype=int)
+
+    def _stop(self, sims: IntArray | list[int], status: RunStatus, detail: str) -> None:
+        for i in np.asarray(sims, dtype=int).tolist():
+            self.alive[i] = False
+            self.status[i], self.detail[i] = status, detail
+
+    def run(self, total: int, every: int, progress: Callable[[int, int], None] | None) -> None:
+        """Reset every loop and run ``total`` control periods."""
+        robot, nsim, period = self.robot, self.nsim, self.period
+        for loop in self.loops:
+            loop.reset()
+        self.plants.reset(self.q0)
+        task, cost, alive = robot.task, self.cost, self.alive
+        rec = self.rec = allocate_fields(-(-total // every), robot.n, robot.m, task.coord_dim, (nsim,))
+        self.tally = tally = BatchTally(nsim, 0.0, self.transient, task.has_orientation)
+        single = len(self.references) == 1
+        x_d = np.empty((nsim, task.coord_dim))
+        xd_dot = np.empty((nsim, robot.m))
+        previous = np.zeros((nsim, robot.n))
+        no_cost = np.full(nsim, np.nan)
+        lower, upper = robot.lower, robot.upper
+        all_ideal, any_passive = bool(self.ideal.all()), bool(self.passive.any())
+        fields = [rec[name] for name in ("t", "q", "qd", "x", "x_d", "error_norm", "cost", "v_d", "limit_violation",
+                                         "tau_cmd", "tau_applied", "saturated", "solve_time", "failed", "slack",
+                                         "jacobian_norm")]  # fmt: skip
+        r = -1
+        for k in range(total):
+            t = k * period
+            q_true, qd_true = self.plants.measure()
+            # finite sums of squares prove the states finite and bound the speeds (‖q̇‖∞ ≤ ‖q̇‖₂)
+            speed_sq = np.einsum("ij,ij->i", qd_true, qd_true)
+            if not (np.isfinite(np.einsum("ij,ij->i", q_true, q_true)).all() and (speed_sq <= _SPEED_SQ).all()):
+                self._check_state(t, q_true, qd_true)
+                if not alive.any():
+                    break
+            if not alive.all():  # the stopped simulations' rows: harmless stand-ins
+                q_true[~alive], qd_true[~alive] = self.q0[~alive], 0.0
+            q, qd = q_true, qd_true
+            if not all_ideal:
+                q, qd = q_true.copy(), qd_true.copy()
+                for i in np.flatnonzero(alive & ~self.ideal):
+                    q[i], qd[i] = self.sensors[i].measure(q_true[i], qd_true[i])
+            if single:
+                sample = self.references[0].sample(t)
+                x_d[:], xd_dot[:] = sample.x_d, sample.xd_dot
+            else:
+                for j, reference in enumerate(self.references):
+                    sample = reference.sample(t)
+                    x_d[self.reference_of == j], xd_dot[self.reference_of == j] = sample.x_d, sample.xd_dot
+            x, jac, mass, bias = self.controller.evaluate(q, qd)
+            step = self.outer.resolve(t, q, x, jac, x_d, xd_dot, qd, np.flatnonzero(alive))
+            if any(step.errors):
+                for sim, failure in enumerate(step.errors):
+                    if failure is not None and alive[sim]:
+                        self._stop([sim], RunStatus.ERROR, f"{failure[0]} at t = {t:.3f} s: {failure[1]}")
+            v = step.v
+            acc = self.kv * (v - qd)
+            if k > 0:  # v̇_d by backward difference, zero at the first period (as the inner loop's)
+                acc += (v - previous) / period
+            previous = v
+            tau = np.einsum("bij,bj->bi", mass, acc) + bias
+            if any_passive:
+                tau -= self.passive[:, None] * self.controller.passive()
+            tau += self.implicit * acc
+            # the true state's task error, cost, limit violation and ‖J‖₂
+            x_true = x if all_ideal else np.where(self.ideal[:, None], x, self.controller.positions(q_true))
+            error, orientation = task.error_norms_stack(task.errors(x_d, x_true))
+            h = no_cost if cost is None else cost.values(robot, q_true)
+            violation = np.maximum(0.0, np.maximum((lower - q_true).max(axis=1), (q_true - upper).max(axis=1)))
+            jnorm = spectral_norms(jac)
+            dv = v - qd_true
+            dv_sq = np.einsum("ij,ij->i", dv, dv)
+            recorded = alive.copy()
+            stepping = recorded & np.isfinite(np.einsum("ij,ij->i", tau, tau))
+            if not stepping.all():
+                stepping &= np.isfinite(tau).all(axis=1)  # a huge but finite command is the plant's to refuse
+            applied = self.plants.step(tau, self.substeps, stepping)
+            saturated = (applied != tau).any(axis=1) & stepping
+            if k % every == 0:
+                r += 1
+                values = (t, q_true, qd_true, x_true, x_d, error, h, v, violation, tau, applied, saturated,
+                          step.solve_time, step.failed, step.slack, jnorm)  # fmt: skip
+                for field, value in zip(fields, values, strict=True):
+                    field[r] = value
+                if task.has_orientation:
+                    rec["orientation_error"][r] = orientation
+                self.lengths[recorded] = r + 1
+            tally.add(recorded, t, error, h, violation, saturated, step.failed, jnorm, dv_sq, orientation)
+            self._faults(t, recorded, stepping)
+            if progress is not None and k % 100 == 0:
+                progress(k, total)
+
+    def _check_state(self, t: float, q: FloatArray, qd: FloatArray) -> None:
+        """Stop the simulations whose state is non-finite or faster than the divergence speed."""
+        finite: BoolArray = np.asarray(np.isfinite(q).all(axis=1) & np.isfinite(qd).all(axis=1))
+        fast = finite & (np.abs(np.where(finite[:, None], qd, 0.0)).max(axis=1) > DIVERGENCE_SPEED)
+        self._stop(np.flatnonzero(self.alive & ~finite), RunStatus.DIVERGED, f"non-finite state at t = {t:.3f} s")
+        self._stop(
+            np.flatnonzero(self.alive & fast),
+            RunStatus.DIVERGED,
+            f"joint speed above {DIVERGENCE_SPEED:g} rad/s at t = {t:.3f} s",
+        )
+
+    def _faults(self, t: float, recorded: BoolArray, stepping: BoolArray) -> None:
+        """Stop the simulations whose period ended in a fault (after their record, as the per-run engine)."""
+        if not stepping.all():
+            self._stop(
+                np.flatnonzero(recorded & ~stepping), RunStatus.DIVERGED, f"non-finite torque command at t = {t:.3f} s"
+            )
+        faults = self.plants.faults
+        unstable = self.plants.unstable() & stepping
+        if any(faults) or unstable.any():
+            for i in np.flatnonzero(stepping).tolist():
+                if faults[i] and self.status[i] is RunStatus.OK:
+                    self._stop([i], RunStatus.DIVERGED, f"{faults[i]} at t = {t:.3f} s")
+                elif unstable[i]:
+                    self._stop([i], RunStatus.DIVERGED, f"MuJoCo reported unstable accelerations at t = {t:.3f} s")
+
+    def traces(self, every: int) -> list[Trace]:
+        """One :class:`Trace` per simulation, its rows up to where it stopped."""
+        traces = []
+        for i, part in enumerate(self.parts):
+            length = int(self.lengths[i])
+            data = {name: np.array(values[:length, i]) for name, values in self.rec.items()}
+            detail = "; ".join(filter(None, [self.detail[i], *self.plants.warnings(i)]))
+            trace = Trace(data, length, 0.0, self.status[i], detail=detail, summary=self.tally.as_dict(i))
+            trace.meta = trace_meta(part.robot, self.plants.timestep, part.resolver, part.inner, self.period, every)
+            traces.append(trace)
+        return traces

@@ -1,0 +1,148 @@
+"""Outer loops over a batch: eq. (10) and its damped variant vectorised, any other resolver per simulation.
+
+Each simulation keeps the resolver its run built (:data:`redqp.registry.METHODS`), so gains,
+``α``, costs, limits and solver settings are the run's own; a batched outer loop reads them once
+and computes ``v_d`` for all simulations together where the law is closed-form, or calls each
+simulation's resolver on its own preallocated workspace otherwise (the QP methods).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from redqp.errors import RedqpError
+from redqp.resolvers.base import Resolver
+from redqp.resolvers.pseudoinverse import DampedPseudoinverseResolver, PseudoinverseResolver
+from redqp.robots.model import KinematicState
+from redqp.trajectories.base import TrajectorySample
+
+FloatArray = NDArray[np.float64]
+
+
+class BatchStep(NamedTuple):
+    """What one batched outer-loop step returns, per simulation.
+
+    Attributes:
+        v: ``v_d`` (B, n) [rad/s].
+        failed: The outer loop fell back (B,).
+        solve_time: Compute time per simulation (B,) [s] (a vectorised step's time shared equally).
+        slack: Task slack norm (B,).
+        errors: Per simulation, ``(exception name, message)`` of an error that left it without a
+            command, or ``None``.
+    """
+
+    v: FloatArray
+    failed: NDArray[np.bool_]
+    solve_time: FloatArray
+    slack: FloatArray
+    errors: list[tuple[str, str] | None]
+
+
+class BatchOuterLoop:
+    """Calls each simulation's own resolver: the reference for every vectorised outer loop.
+
+    Args:
+        resolvers: One per simulation.
+    """
+
+    def __init__(self, resolvers: Sequence[Resolver]) -> None:
+        self.resolvers = list(resolvers)
+        self.nsim = len(self.resolvers)
+        self.n = self.resolvers[0].robot.n
+
+    def reset(self) -> None:
+        """Reset every simulation's resolver."""
+        for resolver in self.resolvers:
+            resolver.reset()
+
+    def resolve(
+        self, t: float, q: FloatArray, x: FloatArray, jac: FloatArray, x_d: FloatArray, xd_dot: FloatArray,
+        qd: FloatArray, active: NDArray[np.int_],
+    ) -> BatchStep:  # fmt: skip
+        """``v_d`` of the simulations in ``active`` from their measured state and the reference at time ``t`` [s]."""
+        v = np.zeros((self.nsim, self.n))
+        failed = np.zeros(self.nsim, dtype=bool)
+        solve_time, slack = np.zeros(self.nsim), np.zeros(self.nsim)
+        errors: list[tuple[str, str] | None] = [None] * self.nsim
+        for i in active.tolist():
+            try:
+                step = self.resolvers[i].resolve(
+                    KinematicState(q[i], x[i], jac[i]), TrajectorySample(t, x_d[i], xd_dot[i]), qd[i]
+                )
+            except (RedqpError, np.linalg.LinAlgError) as exc:
+                errors[i] = (type(exc).__name__, " ".join(str(exc).split()))
+                continue
+            v[i], failed[i], solve_time[i], slack[i] = step.v, step.failed, step.solve_time, step.slack
+        return BatchStep(v, failed, solve_time, slack, errors)
+
+
+class BatchPseudoinverse(BatchOuterLoop):
+    r"""Eq. (10) for every simulation at once (its damped variant when the resolvers are damped).
+
+    .. math::
+        v_d = J^\#(\dot x_d + K \tilde x) + \alpha (I - J^\# J) \nabla H, \qquad
+        J^\# = J^T (J J^T + \lambda^2 I)^{-1}
+
+    with ``λ² = 0`` for :class:`~redqp.resolvers.pseudoinverse.PseudoinverseResolver` and the
+    adaptive damping of :class:`~redqp.resolvers.pseudoinverse.DampedPseudoinverseResolver`
+    (``σ_min`` from a batched SVD). ``K`` (B, m) and ``α`` (B,) are the runs' own; the cost is
+    the first resolver's, evaluated by :meth:`~redqp.costs.base.Cost.gradients` (the runs of a
+    batch share their cost). When a Gram matrix is singular the step is taken per simulation
+    instead, so that the singular one alone gets the per-run engine's error.
+    """
+
+    def __init__(self, resolvers: Sequence[PseudoinverseResolver]) -> None:
+        super().__init__(resolvers)
+        first = resolvers[0]
+        self.robot, self.task, self.cost = first.robot, first.robot.task, first.cost
+        self.gain = np.stack([r.gain for r in resolvers])
+        self.alpha = np.array([r.alpha for r in resolvers])
+        self.secondary = self.cost is not None and bool(np.any(self.alpha != 0.0))
+        damped = [r for r in resolvers if isinstance(r, DampedPseudoinverseResolver)]
+        self.damped = len(damped) == len(resolvers)
+        if self.damped:
+            self.epsilon = np.array([r.epsilon for r in damped])
+            self.max_damping_sq = np.array([r.max_damping**2 for r in damped])
+        self._eye = np.eye(self.robot.m)
+
+    def _gram(self, jac: FloatArray) -> FloatArray:
+        gram = jac @ jac.transpose(0, 2, 1)
+        if self.damped:
+            sigma_min = np.linalg.svd(jac, compute_uv=False)[:, -1]
+            lam2 = np.where(
+                sigma_min >= self.epsilon, 0.0, self.max_damping_sq * (1.0 - (sigma_min / self.epsilon) ** 2)
+            )
+            gram = gram + lam2[:, None, None] * self._eye
+        return gram
+
+    def resolve(
+        self, t: float, q: FloatArray, x: FloatArray, jac: FloatArray, x_d: FloatArray, xd_dot: FloatArray,
+        qd: FloatArray, active: NDArray[np.int_],
+    ) -> BatchStep:  # fmt: skip
+        t0 = time.perf_counter()
+        try:
+            j_pinv = np.linalg.solve(self._gram(jac), jac).transpose(0, 2, 1)
+        except np.linalg.LinAlgError:
+            return super().resolve(t, q, x, jac, x_d, xd_dot, qd, active)
+        u = xd_dot + self.gain * self.task.errors(x_d, x)
+        v = np.einsum("bnm,bm->bn", j_pinv, u)
+        if self.secondary:
+            assert self.cost is not None
+            q0 = self.alpha[:, None] * self.cost.gradients(self.robot, q)
+            v += q0 - np.einsum("bnm,bm->bn", j_pinv, np.einsum("bmn,bn->bm", jac, q0))
+        share = (time.perf_counter() - t0) / max(1, len(active))
+        zeros = np.zeros(self.nsim)
+        return BatchStep(v, np.zeros(self.nsim, dtype=bool), np.full(self.nsim, share), zeros, [None] * self.nsim)
+
+
+def batch_outer_loop(resolvers: Sequence[Resolver]) -> BatchOuterLoop:
+    """The batched outer loop of these resolvers: eq. (10) vectorised when all are (damped or not), else per run."""
+    kinds = {type(r) for r in resolvers}
+    if kinds in ({PseudoinverseResolver}, {DampedPseudoinverseResolver}):
+        return BatchPseudoinverse(resolvers)  # type: ignore[arg-type]
+    return BatchOuterLoop(resolvers)

@@ -1,0 +1,148 @@
+"""Which runs of a plan step together on the lockstep engine, and how a batch of them is executed.
+
+Runs share a batch when everything but what the lockstep engine varies per simulation is equal:
+their robot, plant, method (with its limits, solver and settings), cost, control period,
+duration and trace decimation. Per simulation may differ: the seed, ``α``, ``K``, ``K_v``, the
+inner loop's model (exact or perturbed), the sensor, the start configuration, the reference, the
+transient and the metric tolerances. Runs with an approach phase, the analytic inner model or a
+peer method (mink) run on the per-run engine, alone.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, Literal
+
+from redqp.config.comparison import PlannedRun
+from redqp.config.schema import RunConfig
+from redqp.registry import METHODS
+from redqp.results.metrics import compute_metrics, judge
+from redqp.simulation.trace import Trace
+
+#: The engines ``redqp run --engine`` chooses from.
+Engine = Literal["batched", "serial"]
+ENGINES: tuple[str, ...] = ("batched", "serial")
+
+#: Config keys the lockstep engine lets differ between the simulations of one batch.
+PER_SIMULATION = (
+    "name", "experiment", "seed", "transient", "metrics", "initial", "trajectory", "outer.alpha", "outer.K",
+    "inner.kv", "inner.model", "inner.perturbation", "plant.sensor",
+)  # fmt: skip
+
+#: Memory the traces of one batch may take while it runs [bytes].
+BATCH_MEMORY = 4 << 30
+#: Joints assumed when bounding a batch's memory before its runs are built.
+_JOINTS_BOUND = 32
+#: Largest batch.
+MAX_BATCH = 512
+
+
+def batch_key(config: RunConfig) -> str | None:
+    """What runs of one batch share, as canonical JSON; ``None``: the run cannot be batched."""
+    if METHODS[config.outer.method].family == "peer" or config.inner.model == "analytic" or config.approach.enabled:
+        return None
+    shared = config.model_dump(mode="json")
+    for key in PER_SIMULATION:
+        *parents, last = key.split(".")
+        node = shared
+        for parent in parents:
+            node = node[parent]
+        node.pop(last, None)
+    return json.dumps(shared, sort_keys=True)
+
+
+def plan_tasks(runs: Sequence[PlannedRun], engine: Engine, jobs: int = 1) -> list[list[PlannedRun]]:
+    """Split ``runs`` into tasks: batches of runs that share a :func:`batch_key`, and single runs.
+
+    Batches are at most :data:`MAX_BATCH` runs and :data:`BATCH_MEMORY` of traces; a group is cut
+    into equal parts, more of them when there would be fewer tasks than ``jobs`` (so that every
+    worker gets one). Tasks keep the plan's order of their first run.
+    """
+    if engine == "serial":
+        return [[run] for run in runs]
+    groups: dict[str, list[PlannedRun]] = {}
+    tasks: list[list[PlannedRun]] = []
+    for run in runs:
+        key = batch_key(run.config)
+        if key is None:
+            tasks.append([run])
+        elif key in groups:
+            groups[key].append(run)
+        else:
+            groups[key] = [run]
+            tasks.append(groups[key])
+    parts = {id(group): math.ceil(len(group) / _capacity(group[0].config)) for group in groups.values()}
+    while len(tasks) - len(groups) + sum(parts.values()) < jobs:
+        group = max(groups.values(), key=lambda g: len(g) / parts[id(g)])
+        if len(group) / parts[id(group)] < 4:  # too small to be worth cutting
+            break
+        parts[id(group)] += 1
+    out: list[list[PlannedRun]] = []
+    for task in tasks:
+        count = parts.get(id(task), 1)
+        size = math.ceil(len(task) / count)
+        out.extend(task[i : i + size] for i in range(0, len(task), size))
+    return out
+
+
+def _capacity(config: RunConfig) -> int:
+    """How many runs like ``config`` fit in a batch (:data:`BATCH_MEMORY`, :data:`MAX_BATCH`)."""
+    rows = math.ceil(round(config.duration / config.control_period) / config.trace.every)
+    per_run = max(1, rows * Trace.row_bytes(_JOINTS_BOUND, 6, 7))
+    return max(1, min(MAX_BATCH, BATCH_MEMORY // per_run))
+
+
+def execute_batch(
+    runs: Sequence[PlannedRun], trace_paths: Sequence[Path], trace_refs: Sequence[str]
+) -> list[dict[str, Any]]:
+    """Build the runs of one task, simulate them in lockstep, save their traces and measure them.
+
+    A run that cannot be built is an error row and leaves the batch; a batch of one, or one the
+    lockstep engine refuses, runs on the per-run engine. Each row's ``wall_s`` is its share of the
+    batch's wall time.
+
+    Returns:
+        The rows, in the order of ``runs``.
+    """
+    from redqp.batch import simulate_batch
+    from redqp.config.build import build, describe_setup
+    from redqp.errors import InputError
+    from redqp.results.execute import error_row, execute_run, finished_row
+
+    if len(runs) == 1:
+        return [execute_run(runs[0], trace_paths[0], trace_refs[0])]
+    start = time.perf_counter()
+    rows: dict[str, dict[str, Any]] = {}
+    built = []
+    for run, path, ref in zip(runs, trace_paths, trace_refs, strict=True):
+        try:
+            built.append((run, path, ref, build(run.config)))
+        except Exception as exc:  # a failed run is a row, not a crash
+            rows[run.name] = error_row(run, exc)
+    first = runs[0].config
+    try:
+        traces = simulate_batch(
+            [b[3] for b in built], first.duration, first.control_period,
+            transient=[b[0].config.transient for b in built], every=first.trace.every,
+        )  # fmt: skip
+    except InputError:  # not steppable together after all: one at a time
+        return [
+            rows.get(run.name) or execute_run(run, path, ref)
+            for run, path, ref in zip(runs, trace_paths, trace_refs, strict=True)
+        ]
+    share = (time.perf_counter() - start) / len(runs)
+    for (run, path, ref, setup), trace in zip(built, traces, strict=True):
+        describe_setup(trace, setup, engine="batched")
+        try:
+            trace.save(path)
+            metrics = compute_metrics(trace, run.config.transient)
+        except Exception as exc:
+            rows[run.name] = error_row(run, exc, share)
+            continue
+        flags, detail = judge(metrics, run.config, trace.status, trace.detail)
+        rows[run.name] = finished_row(run, metrics, flags, detail, share, ref, "batched")
+    return [rows[run.name] for run in runs]

@@ -1,0 +1,171 @@
+"""The lockstep engine against the per-run engine: traces, metrics, faults, and how runs are grouped."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from redqp.batch import simulate_batch
+from redqp.batch.tally import BatchTally
+from redqp.config.build import build
+from redqp.config.comparison import load_plan
+from redqp.config.schema import RunConfig
+from redqp.errors import InputError
+from redqp.experiments import paper_run
+from redqp.results.batched import batch_key, plan_tasks
+from redqp.results.metrics import compute_metrics
+from redqp.simulation.loop import spectral_norm, spectral_norms
+from redqp.simulation.trace import StepTally, Trace
+from redqp.status import RunStatus
+
+ROOT = Path(__file__).resolve().parents[1]
+#: Metrics that are wall-clock times, not results.
+TIMINGS = {"solve_time_median_us", "solve_time_p99_us"}
+#: Absolute floor of the metric comparison: the round-off of positions [m] and angles [rad] of
+#: order 1 after 10⁴ steps (the two engines evaluate M a + C q̇ + g in different orders).
+FLOOR = 1e-12
+
+
+def _variant(method: str, alpha: float, seed: int, perturbed: bool, noise: bool, duration: float) -> RunConfig:
+    data = paper_run("joint_limits", alpha=alpha).model_dump()
+    data.update(seed=seed, duration=duration)
+    data["outer"]["method"] = method
+    if method.startswith("qp"):
+        data["outer"]["limits"] = [{"type": "position"}]
+    if perturbed:
+        data["inner"]["model"] = "perturbed"
+        data["inner"]["perturbation"] = {"mass": 0.2, "inertia": 0.2, "com": 0.2, "random": True}
+    if noise:
+        data["plant"]["sensor"].update(position_noise_deg=0.001, velocity_noise_deg=0.05)
+    return RunConfig.model_validate(data)
+
+
+def _compare(configs: list[RunConfig]) -> tuple[list[Trace], list[Trace]]:
+    serial = [build(c).simulate() for c in configs]
+    batched = simulate_batch(
+        [build(c) for c in configs], configs[0].duration, configs[0].control_period,
+        transient=[c.transient for c in configs], every=configs[0].trace.every,
+    )  # fmt: skip
+    for one, many, config in zip(serial, batched, configs, strict=True):
+        assert many.status is one.status
+        assert many.length == one.length
+        for field in ("q", "qd"):
+            np.testing.assert_allclose(many[field], one[field], rtol=0, atol=1e-9)
+        a, b = compute_metrics(one, config.transient).as_dict(), compute_metrics(many, config.transient).as_dict()
+        for name in a.keys() - TIMINGS:
+            assert b[name] == pytest.approx(a[name], rel=1e-9, abs=FLOOR, nan_ok=True), name
+    return serial, batched
+
+
+@pytest.mark.parametrize(
+    "method", ["pseudoinverse", "damped_pseudoinverse", "qp", "qp_soft", "qp_slack", "qp_hierarchy"]
+)
+def test_a_batch_reproduces_the_per_run_engine(method: str) -> None:
+    """Every batchable method, with α, seeds, perturbed inner models and sensor noise differing per simulation."""
+    configs = [
+        _variant(method, 0.0, 0, False, False, 1.5),
+        _variant(method, -20.0, 1, True, False, 1.5),
+        _variant(method, -20.0, 2, True, True, 1.5),
+    ]
+    _compare(configs)
+
+
+def test_the_damped_pseudoinverse_batch_damps_near_a_singularity() -> None:
+    """The batched SVD damping equals the per-run law where σ_min < ε (a stretched arm)."""
+    configs = [_variant("damped_pseudoinverse", 0.0, 0, False, False, 0.5) for _ in range(2)]
+    configs = [c.model_copy(update={"outer": c.outer.model_copy(update={"epsilon": 0.5})}) for c in configs]
+    _compare(configs)
+
+
+def test_real_arms_with_damping_pose_tasks_and_body_frames() -> None:
+    """The Gen3 pose task (log-map error, passive torques and implicit damping) and the UR5e body frame."""
+    plan = load_plan(ROOT / "comparisons" / "arms" / "comparison.yaml")
+    for experiment in ("gen3_pose", "ur5e_position"):
+        runs = [r for r in plan.runs if r.experiment == experiment and r.config.outer.method == "pseudoinverse"]
+        configs = [r.config.model_copy(update={"duration": 0.4}) for r in runs]
+        assert len(configs) == 2
+        _compare(configs)
+
+
+def test_a_diverging_run_leaves_its_batch() -> None:
+    """A run whose task gain makes the sampled loop unstable (K T = 3) stops where it stops alone; the others go on."""
+    data = _variant("pseudoinverse", 0.0, 0, False, False, 1.0).model_dump()
+    data["plant"]["saturate"] = False
+    good = RunConfig.model_validate(data)
+    data["outer"]["K"] = 3000.0
+    bad = RunConfig.model_validate(data)
+    serial, batched = _compare([good, bad, good])
+    assert batched[1].status is RunStatus.DIVERGED
+    assert batched[1].length == 14
+    assert batched[1].detail == serial[1].detail == "joint speed above 1000 rad/s at t = 0.014 s"
+    assert [t.status for t in (batched[0], batched[2])] == [RunStatus.OK] * 2
+    assert batched[0].length == batched[2].length == 1000
+
+
+def test_runs_that_cannot_step_together_are_refused() -> None:
+    """An approach phase is the per-run engine's: the lockstep engine says so."""
+    config = paper_run("joint_limits")
+    with_approach = config.model_copy(update={"approach": config.approach.model_copy(update={"enabled": True})})
+    with pytest.raises(InputError, match="approach phase"):
+        simulate_batch([build(with_approach), build(with_approach)], 0.01, 1e-3, transient=[0.0, 0.0])
+
+
+def test_batch_tally_equals_step_tally() -> None:
+    """The vectorised tally gives StepTally's statistics, with simulations stopping at different steps."""
+    rng = np.random.default_rng(3)
+    steps, nsim = 50, 4
+    data = {name: rng.uniform(0.0, 1.0, (steps, nsim)) for name in ("e", "h", "v", "j", "d", "o")}
+    sat, fail = rng.uniform(size=(steps, nsim)) > 0.5, rng.uniform(size=(steps, nsim)) > 0.8
+    stop = [50, 20, 35, 1]
+    transient = np.array([0.0, 0.01, 0.02, 0.0])
+    batch = BatchTally(nsim, 0.0, transient, True)
+    singles = [StepTally(0.0, transient[i], True) for i in range(nsim)]
+    for k in range(steps):
+        rows = np.array([k < s for s in stop])
+        args = [data[n][k] for n in ("e", "h", "v")] + [sat[k], fail[k], data["j"][k], data["d"][k], data["o"][k]]
+        batch.add(rows, k * 1e-3, *args)
+        for i in np.flatnonzero(rows):
+            singles[i].add(k * 1e-3, *(float(a[i]) for a in args[:3]), bool(sat[k, i]), bool(fail[k, i]),
+                           *(float(a[i]) for a in args[5:]))  # fmt: skip
+    for i in range(nsim):
+        expected, got = singles[i].as_dict(), batch.as_dict(i)
+        assert expected.keys() == got.keys()
+        for name, value in expected.items():
+            assert got[name] == pytest.approx(value, rel=1e-12, nan_ok=True), name
+
+
+@pytest.mark.parametrize(("m", "n"), [(2, 3), (3, 3), (3, 7), (6, 7)])
+def test_spectral_norms_match_the_scalar_closed_forms(m: int, n: int) -> None:
+    jac = np.random.default_rng(m * n).normal(size=(20, m, n))
+    jac[0] = 0.0
+    expected = [spectral_norm(j) for j in jac]
+    np.testing.assert_allclose(spectral_norms(jac), expected, rtol=1e-12, atol=0)
+    np.testing.assert_allclose(expected[1:], np.linalg.norm(jac[1:], 2, axis=(1, 2)), rtol=1e-10)
+
+
+def test_runs_are_grouped_by_what_they_share() -> None:
+    """In the paper comparison mink runs alone, the others batch by experiment, method and limits."""
+    plan = load_plan(ROOT / "comparisons" / "paper" / "comparison.yaml")
+    tasks = plan_tasks(plan.runs, "batched")
+    assert sum(len(t) for t in tasks) == len(plan.runs)
+    for task in tasks:
+        keys = {batch_key(r.config) for r in task}
+        assert len(keys) == 1
+        if task[0].config.outer.method == "mink":
+            assert len(task) == 1
+            assert keys == {None}
+        else:
+            assert {r.experiment for r in task} == {task[0].experiment}
+            assert {r.config.outer.method for r in task} == {task[0].config.outer.method}
+    joint_limits_pinv = [t for t in tasks if t[0].name.startswith("joint_limits/pseudoinverse")]
+    assert [len(t) for t in joint_limits_pinv] == [2]
+    assert all(len(t) == 1 for t in plan_tasks(plan.runs, "serial"))
+
+
+def test_big_groups_are_cut_so_that_every_worker_has_a_batch() -> None:
+    configs = [_variant("pseudoinverse", -1.0 * i, i, False, False, 1.0) for i in range(16)]
+    plan_runs = [type("R", (), {"config": c, "name": f"r{i}"})() for i, c in enumerate(configs)]
+    assert [len(t) for t in plan_tasks(plan_runs, "batched", jobs=1)] == [16]  # type: ignore[arg-type]
+    assert [len(t) for t in plan_tasks(plan_runs, "batched", jobs=2)] == [8, 8]  # type: ignore[arg-type]
