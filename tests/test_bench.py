@@ -53,6 +53,9 @@ RATIO_KEYS = (
     "proxsuite_over_daqp_outer",
     "full_step_over_mj_step_n30",
     "realtime_factor_paper",
+    "batched_pinv_step_over_mj_step",
+    "batched_qp_step_over_mj_step",
+    "batched_over_serial_pinv",
 )
 PERSISTENT = [b for b in ("daqp", "osqp", "proxqp") if b in qpsolvers.available_solvers]
 

@@ -41,6 +41,7 @@ import mujoco
 import numpy as np
 import qpsolvers
 
+from redqp.bench.batched import BATCH_SIZES, batched_ratios, measure_batched, scaling
 from redqp.bench.cases import GAIN, MODELS, PERIOD, mink_problem_resolvers, outer_cases, run_config
 from redqp.bench.rows import TARGETS, Rows, ratios
 from redqp.bench.timing import StageClock, Stats, Timed, interleaved, staged
@@ -71,6 +72,10 @@ class BenchOptions:
             configured (the whole comparison).
         paper_runs: At most this many paper runs (``None``: all).
         comparison: The paper comparison's plan file.
+        breakdown_models: Models whose full step is timed stage by stage.
+        batch_sizes: Batch sizes of the lockstep engine measured (planar_30: up to 64).
+        batch_steps: Control periods of each timed lockstep run.
+        batch_rounds: Timed lockstep runs per model, method and batch size.
     """
 
     quick: bool = False
@@ -84,6 +89,9 @@ class BenchOptions:
     paper_runs: int | None = None
     comparison: Path = PAPER_COMPARISON
     breakdown_models: tuple[str, ...] = ("paper_arm", "planar_30")
+    batch_sizes: tuple[int, ...] = BATCH_SIZES
+    batch_steps: int = 500
+    batch_rounds: int = 3
 
 
 def default_comparison() -> Path:
@@ -111,6 +119,9 @@ def options(quick: bool = False, comparison: Path | None = None) -> BenchOptions
             paper_runs=4,
             comparison=comparison,
             breakdown_models=("paper_arm",),
+            batch_sizes=(4, 64),
+            batch_steps=100,
+            batch_rounds=1,
         )
     preferred = [b for b in PERSISTENT_BACKENDS if b in installed]
     return BenchOptions(backends=(*preferred, *sorted(set(installed) - set(preferred))), comparison=comparison)
@@ -398,9 +409,16 @@ def run_benchmark(opts: BenchOptions) -> dict[str, Any]:
         _measure_runner(model, opts, rows, labels)
         if model in opts.breakdown_models:
             _measure_breakdown(model, opts, rows, states)
+    for model in opts.models:
+        _log(f"{model}: lockstep engine by batch size")
+        sizes = opts.batch_sizes if model != "planar_30" else tuple(s for s in opts.batch_sizes if s <= 64)
+        measure_batched(model, rows, steps=opts.batch_steps, rounds=opts.batch_rounds, sizes=sizes)
     _log("paper comparison (real-time factor)")
     realtime = _realtime(opts)
     values, what = ratios(rows, realtime)
+    extra, extra_what = batched_ratios(rows, opts.models)
+    values.update(extra)
+    what.update(extra_what)
     targets = [
         {
             "name": t.name,
@@ -428,5 +446,6 @@ def run_benchmark(opts: BenchOptions) -> dict[str, Any]:
         "targets": targets,
         "realtime": realtime,
         "results": rows.rows,
+        "batch_scaling": scaling(rows),
         "gain": GAIN,
     }

@@ -76,7 +76,7 @@ def plan_tasks(runs: Sequence[PlannedRun], engine: Engine, jobs: int = 1) -> lis
             groups[key] = [run]
             tasks.append(groups[key])
     parts = {id(group): math.ceil(len(group) / _capacity(group[0].config)) for group in groups.values()}
-    while len(tasks) - len(groups) + sum(parts.values()) < jobs:
+    while groups and len(tasks) - len(groups) + sum(parts.values()) < jobs:
         group = max(groups.values(), key=lambda g: len(g) / parts[id(g)])
         if len(group) / parts[id(group)] < 4:  # too small to be worth cutting
             break
