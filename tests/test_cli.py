@@ -17,6 +17,7 @@ import yaml
 
 import redqp.results.execute as execute
 from redqp.cli import main
+from redqp.config.build import RunSetup
 from redqp.config.comparison import PlannedRun
 from redqp.config.schema import RunConfig
 from redqp.results.store import COLUMNS, ResultsStore
@@ -206,17 +207,20 @@ def test_second_writer_is_refused(done: tuple[Path, Path], capsys: pytest.Captur
 def test_failed_run_is_a_row(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """An exception inside one run becomes an `error` row with the message, the others run, and the exit code is 3."""
+    """An exception inside one run becomes an `error` row with the message, the others run, and the exit code is 3.
+
+    The two runs share a batch of the lockstep engine: the one that fails leaves it.
+    """
     import redqp.config.build as build_module
 
-    real = build_module.run
+    real = build_module.build
 
-    def flaky(config: RunConfig, base_dir: Path | None = None, **kwargs: Any) -> Trace:
+    def flaky(config: RunConfig, base_dir: Path | None = None) -> RunSetup:
         if config.outer.alpha == 0.0:
             raise RuntimeError("boom")
-        return real(config, base_dir, **kwargs)
+        return real(config, base_dir)
 
-    monkeypatch.setattr(build_module, "run", flaky)
+    monkeypatch.setattr(build_module, "build", flaky)
     out = tmp_path / "out"
     assert main(["run", str(_tiny(tmp_path)), "--out", str(out), "--no-report"]) == 3
     rows = {r["run"]: r for r in _rows(out)}
@@ -227,7 +231,7 @@ def test_failed_run_is_a_row(
     captured = capsys.readouterr()
     assert "2 runs: 2 ran, 0 already complete; ok 1, error 1; results in" in captured.out
     assert "  error: joint_limits/viscous=0/alpha=0: RuntimeError: boom\n" in captured.err
-    monkeypatch.setattr(build_module, "run", real)
+    monkeypatch.setattr(build_module, "build", real)
     assert main(["run", str(_tiny(tmp_path)), "--out", str(out), "--no-report"]) == 0  # the failed run is retried
     assert all(r["status"] == "ok" for r in _rows(out))
 
@@ -235,7 +239,7 @@ def test_failed_run_is_a_row(
 def test_interrupt_keeps_finished_runs(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """SIGTERM after the first run: exit 143, its row and trace kept, nothing torn, the rest resumes."""
+    """SIGTERM after the first run: exit 143, its row and trace kept, nothing torn, the rest resumes (one by one)."""
     real = execute.execute_run
     calls: list[str] = []
 
@@ -247,7 +251,7 @@ def test_interrupt_keeps_finished_runs(
 
     monkeypatch.setattr(execute, "execute_run", interrupted_after_one)
     out = tmp_path / "out"
-    assert main(["run", str(_tiny(tmp_path)), "--out", str(out)]) == 143
+    assert main(["run", str(_tiny(tmp_path)), "--out", str(out), "--engine", "serial"]) == 143
     assert [r["run"] for r in _rows(out)] == calls
     assert not list(out.rglob("*.tmp"))
     assert not (out / ".redqp.lock").exists()

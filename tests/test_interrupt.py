@@ -58,10 +58,11 @@ def _rows(out: Path) -> list[dict[str, str]]:
 PROMPT_EXIT_S = 1.0
 
 
-def _start(config: Path, out: Path, jobs: int = 2) -> subprocess.Popen[str]:
-    """`python -m redqp run CONFIG --out OUT --jobs JOBS` in its own session (its own process group)."""
+def _start(config: Path, out: Path, jobs: int = 2, engine: str = "serial") -> subprocess.Popen[str]:
+    """`python -m redqp run CONFIG --out OUT --jobs JOBS --engine ENGINE` in its own session (process group)."""
+    command = [sys.executable, "-m", "redqp", "run", str(config), "--out", str(out), "--jobs", str(jobs)]
     return subprocess.Popen(
-        [sys.executable, "-m", "redqp", "run", str(config), "--out", str(out), "--jobs", str(jobs), "--no-report"],
+        [*command, "--no-report", "--engine", engine],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -129,6 +130,29 @@ def test_interrupt_keeps_finished_runs_and_rerun_resumes(
     assert [r["run"] for r in final] == [f"joint_limits/alpha={a}" for a in ALPHAS]
     assert all(r["status"] == "ok" for r in final)
     assert {t: (out / t).stat().st_mtime_ns for t in kept} == kept  # the finished runs were not recomputed
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "kill-pid"])
+def test_interrupting_a_batch_keeps_nothing_of_it_and_rerun_completes(tmp_path: Path, signum: signal.Signals) -> None:
+    """Signal while one lockstep batch (every run) steps: prompt exit 128 + signum, no row, no temporaries."""
+    config, out = _comparison(tmp_path), tmp_path / "out"
+    process = _start(config, out, jobs=1, engine="batched")
+    _wait_for(lambda: (out / "results.csv").is_file(), "the results file", process)
+    time.sleep(0.5)  # the batch is stepping
+    sent = time.monotonic()
+    process.send_signal(signum)
+    _, err = process.communicate(timeout=60)
+    assert time.monotonic() - sent < PROMPT_EXIT_S
+    assert process.returncode == 128 + signum, err
+    assert _rows(out) == []
+    assert not list(out.rglob("*.tmp"))
+    assert not (out / ".redqp.lock").exists()
+    resumed = subprocess.run(
+        [sys.executable, "-m", "redqp", "run", str(config), "--out", str(out), "--no-report"],
+        capture_output=True, text=True, check=True, timeout=120,
+    )  # fmt: skip
+    assert f"{len(ALPHAS)} runs: {len(ALPHAS)} ran, 0 already complete; ok {len(ALPHAS)}" in resumed.stdout
+    assert [r["engine"] for r in _rows(out)] == ["batched"] * len(ALPHAS)
 
 
 def test_second_writer_is_refused_while_the_first_runs(tmp_path: Path) -> None:

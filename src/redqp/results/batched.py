@@ -102,7 +102,8 @@ def execute_batch(
     """Build the runs of one task, simulate them in lockstep, save their traces and measure them.
 
     A run that cannot be built is an error row and leaves the batch; a batch of one, or one the
-    lockstep engine refuses, runs on the per-run engine. Each row's ``wall_s`` is its share of the
+    lockstep engine refuses or fails on, runs on the per-run engine, run by run (so that a run
+    that raises is an error row of its own). Each row's ``wall_s`` is its share of the
     batch's wall time.
 
     Returns:
@@ -110,7 +111,6 @@ def execute_batch(
     """
     from redqp.batch import simulate_batch
     from redqp.config.build import build, describe_setup
-    from redqp.errors import InputError
     from redqp.results.execute import error_row, execute_run, finished_row
 
     if len(runs) == 1:
@@ -129,7 +129,7 @@ def execute_batch(
             [b[3] for b in built], first.duration, first.control_period,
             transient=[b[0].config.transient for b in built], every=first.trace.every,
         )  # fmt: skip
-    except InputError:  # not steppable together after all: one at a time
+    except Exception:  # not steppable together after all: one at a time, each failing alone
         return [
             rows.get(run.name) or execute_run(run, path, ref)
             for run, path, ref in zip(runs, trace_paths, trace_refs, strict=True)
