@@ -1,4 +1,5 @@
-# The set-up commands: `make demo` (the paper comparison), `make robustness` and `make arms` (the robustness and real-arm comparisons)
+# The set-up commands: `make demo` (the paper comparison), `make robustness`, `make montecarlo` and `make arms` (the robustness,
+# Monte Carlo and real-arm comparisons)
 # and `make test` (the test suite, with the optional Dask executor installed so that it is tested too).
 # Each creates or reuses .venv.
 PYTHON ?= python3
@@ -6,7 +7,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo robustness arms test lint bench clean
+.PHONY: demo robustness montecarlo arms test lint bench clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -22,6 +23,10 @@ demo: $(STAMP)
 # the robustness study is about runs that degrade: 173 of its 310 runs lose tracking (> 1 mm), on purpose
 robustness: $(STAMP)
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/redqp run comparisons/robustness/comparison.yaml --out comparisons/robustness --jobs 2 --allow-failures
+
+# 1008 runs (4 methods x 2 alpha x 2 model-error levels x 63 seeds), about 12 min on two cores; most lose tracking (> 1 mm) on purpose
+montecarlo: $(STAMP)
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/redqp run comparisons/montecarlo/comparison.yaml --out comparisons/montecarlo --jobs 2 --allow-failures
 
 arms: $(STAMP)
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/redqp run comparisons/arms/comparison.yaml --out comparisons/arms --jobs 2

@@ -32,6 +32,7 @@ import argparse
 import gc
 import os
 import sys
+import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
@@ -153,7 +154,7 @@ class _RunProgress:
 
 def _run(args: argparse.Namespace) -> int:
     from redqp.config.comparison import load_plan
-    from redqp.report.metadata import collect_metadata
+    from redqp.report.metadata import collect_metadata, execution_metadata
     from redqp.results.dask_executor import check_executor
     from redqp.results.execute import preflight, run_plan, select
     from redqp.results.store import ResultsStore
@@ -171,12 +172,15 @@ def _run(args: argparse.Namespace) -> int:
     with store.lock():
         store.remove_temporaries()
         bars = _RunProgress()
+        started = time.perf_counter()
 
         def start(todo: int, skipped: int) -> None:
+            nonlocal started
             if todo or not store.metadata_json.is_file():
                 meta = {**collect_metadata(), "comparison": plan.name, "description": plan.description}
                 store.write_metadata({**meta, "config": str(args.config)})
             bars.start(todo)
+            started = time.perf_counter()
 
         try:
             outcome = run_plan(
@@ -200,6 +204,11 @@ def _run(args: argparse.Namespace) -> int:
             )
             return stop.exit_code
         bars.close()
+        if outcome.ran:
+            names = set(outcome.ran)
+            ran = [r for r in selected if r.name in names]
+            record = execution_metadata(ran, time.perf_counter() - started, jobs, args.executor)
+            store.write_metadata({**store.read_metadata(), "execution": record})
         if not args.no_report:
             from redqp.report.render import render_report  # matplotlib: imported only when needed
 

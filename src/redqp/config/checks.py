@@ -27,6 +27,7 @@ from redqp.simulation.trace import Trace
 
 if TYPE_CHECKING:
     from redqp.config.build import RunSetup
+    from redqp.config.schema import RunConfig
     from redqp.robots.model import RobotModel
 
 #: K·T from which a loop gain is reported as poorly damped (warning only).
@@ -173,11 +174,15 @@ def check_start(setup: RunSetup) -> list[Finding]:
     return out
 
 
+def control_steps(config: RunConfig) -> int:
+    """Control steps a run of ``config`` simulates to its end (approach included)."""
+    approach = config.approach.duration if config.approach.enabled else 0.0
+    return round(approach / config.control_period) + round(config.duration / config.control_period)
+
+
 def steps(setup: RunSetup) -> int:
     """Control steps of the run (approach included)."""
-    config = setup.config
-    approach = setup.approach.duration if setup.approach is not None else 0.0
-    return round(approach / config.control_period) + round(config.duration / config.control_period)
+    return control_steps(setup.config)
 
 
 def estimate(setup: RunSetup) -> tuple[float, int]:

@@ -23,11 +23,12 @@ A comparison file looks like this (every key but ``experiments``/``runs`` is opt
       - name: extra/damped
         config: ../../src/redqp/experiments/paper_joint_limits.yaml
         set: {outer.method: damped_pseudoinverse}
-    report:                            # what the report shows (default: every section, in this order)
+    report:                            # what the report shows (default: every section in this order
       sections: [summary, status, metadata, metrics, montecarlo, robustness, claims, comparison,
-                 tight, drive, figures]    # a section with nothing to show is left out
+                 tight, drive, figures]    # but the opt-in execution and distributions)
       nominal: nominal                 # the experiment the robustness section compares the others with
       samples: seed                    # the swept key whose values are Monte Carlo samples
+      distributions: {metrics: [max_error], quantiles: [0, 0.5, 1]}  # see redqp.config.distributions
 
 Settings are nested mappings or dotted key paths (``outer.alpha``); they are merged in this order,
 later ones winning, mappings merged key by key: the experiment's ``config`` file, ``base``, the
@@ -54,6 +55,7 @@ from typing import Any
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from redqp.config.describe import field_default
+from redqp.config.distributions import DistributionOptions
 from redqp.config.expand import (
     GridValue,
     get,
@@ -122,8 +124,10 @@ REPORT_SECTIONS = (
     "summary",
     "status",
     "metadata",
+    "execution",
     "metrics",
     "montecarlo",
+    "distributions",
     "robustness",
     "claims",
     "comparison",
@@ -131,14 +135,21 @@ REPORT_SECTIONS = (
     "drive",
     "figures",
 )
+#: Sections shown only when ``report.sections`` names them (the default list leaves them out).
+OPT_IN_SECTIONS = ("execution", "distributions")
 
 
 class ReportSpec(_Strict):
     """What the report of a comparison shows (the ``report:`` key)."""
 
-    sections: list[str] = Field(default_factory=lambda: list(REPORT_SECTIONS), description="in this order")
+    sections: list[str] = Field(
+        default_factory=lambda: [s for s in REPORT_SECTIONS if s not in OPT_IN_SECTIONS], description="in this order"
+    )
     nominal: str = Field("nominal", description="experiment the robustness section sets the others against")
     samples: str = Field("seed", description="swept key whose values are Monte Carlo samples")
+    distributions: DistributionOptions = Field(
+        default_factory=DistributionOptions, description="what the distributions section shows"
+    )
 
 
 class ComparisonConfig(_Strict):
@@ -458,6 +469,7 @@ def load_plan(path: str | Path) -> Plan:
 
 __all__ = [
     "COMPARISON_KEYS",
+    "OPT_IN_SECTIONS",
     "ComparisonConfig",
     "ExperimentSpec",
     "OverrideSpec",

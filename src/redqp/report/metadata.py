@@ -1,7 +1,7 @@
-"""Where results were produced: versions, commit, date, CPU.
+"""Where and how results were produced: versions, commit, date, CPU, and the run's wall time.
 
-Collected once when runs are executed and stored in ``DIR/metadata.json``; the report reads it
-from there, so regenerating a report later (or elsewhere) gives the same table.
+Collected when runs are executed and stored in ``DIR/metadata.json``; the report reads it from
+there, so regenerating a report later (or elsewhere) gives the same table.
 """
 
 from __future__ import annotations
@@ -10,11 +10,15 @@ import datetime
 import os
 import platform
 import subprocess
+from collections.abc import Sequence
 from importlib import metadata as importlib_metadata
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import redqp
+
+if TYPE_CHECKING:
+    from redqp.config.comparison import PlannedRun
 
 #: qpsolvers backend name → the distribution that provides it.
 SOLVER_DISTRIBUTIONS: dict[str, str] = {
@@ -131,4 +135,30 @@ def collect_metadata() -> dict[str, Any]:
         "python": platform.python_version(),
         "packages": {name: package_version(name) for name in ("mujoco", "numpy", "qpsolvers", "mink", "pydantic")},
         "backends": backends,
+    }
+
+
+def execution_metadata(ran: Sequence[PlannedRun], wall_s: float, jobs: int, executor: str) -> dict[str, Any]:
+    """The ``execution`` record of ``metadata.json``: what one ``redqp run`` computed, and how fast.
+
+    Args:
+        ran: The runs it simulated (not those it found complete and skipped).
+        wall_s: Its wall-clock time from the first run started to the last one recorded [s].
+        jobs: Worker processes (or Dask workers).
+        executor: ``"local"`` or ``"dask"``.
+
+    Returns:
+        ``runs``, ``wall_s``, ``jobs``, ``executor``, ``control_steps`` (the control steps the
+        runs simulate to their end, approach included; a run that diverged stopped earlier) and
+        ``finished`` (UTC).
+    """
+    from redqp.config.checks import control_steps  # mujoco: imported only when runs were run
+
+    return {
+        "runs": len(ran),
+        "wall_s": round(wall_s, 3),
+        "jobs": jobs,
+        "executor": executor,
+        "control_steps": sum(control_steps(r.config) for r in ran),
+        "finished": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC"),
     }

@@ -17,6 +17,8 @@ from redqp.registry import cost_direction
 from redqp.report.blocks import Block, Heading, Paragraph, Table
 from redqp.report.claims import PAPER_COSTS, PAPER_METHOD, paper_claims
 from redqp.report.data import LIMIT_TOLERANCE_DEG, ResultsData, num
+from redqp.report.distributions import distributions_section
+from redqp.report.execution import execution_section
 from redqp.report.figure_sections import cost_of, figures_section, transient_of
 from redqp.report.figures import RunView
 from redqp.report.montecarlo import group_runs, has_seed_axis, monte_carlo_section
@@ -273,8 +275,10 @@ SECTIONS: dict[str, Callable[[ResultsData], list[Block]]] = {
     "summary": summary_section,
     "status": status_section,
     "metadata": metadata_section,
+    "execution": execution_section,
     "metrics": metrics_section,
     "montecarlo": montecarlo_section,
+    "distributions": distributions_section,
     "robustness": robustness_section_of,
     "claims": claims_section,
     "comparison": comparison_section,
