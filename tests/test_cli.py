@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import hashlib
+import json
 import os
 import shutil
 import signal
@@ -91,6 +92,19 @@ def test_results_csv(done: tuple[Path, Path]) -> None:
     assert (out / "metadata.json").is_file()
     assert not list(out.rglob("*.tmp"))
     assert not (out / ".redqp.lock").exists()
+
+
+def test_metadata_records_the_execution(done: tuple[Path, Path]) -> None:
+    """metadata.json says how many runs ran, their control steps, the workers and the wall time (>= each run's)."""
+    _, out = done
+    record = json.loads((out / "metadata.json").read_text())["execution"]
+    assert {k: record[k] for k in ("runs", "control_steps", "jobs", "executor")} == {
+        "runs": 2,
+        "control_steps": 600,  # 2 runs of 0.3 s at 1 ms, no approach
+        "jobs": 2,
+        "executor": "local",
+    }
+    assert record["wall_s"] >= max(float(r["wall_s"]) for r in _rows(out)) > 0
 
 
 def test_report_contents(done: tuple[Path, Path]) -> None:

@@ -248,7 +248,7 @@ COMPARISON_CASES: dict[str, tuple[str, str]] = {
     "report_section_unknown": (
         "experiments: {a: exp.yaml}\nreport: {sections: [summary, figurez]}\n",
         "{f}: report.sections[1]: 'figurez' is not a report section; allowed: summary, status, metadata, "
-        "metrics, montecarlo, robustness, claims, comparison, tight, drive, figures",
+        "execution, metrics, montecarlo, distributions, robustness, claims, comparison, tight, drive, figures",
     ),
     "report_section_twice": (
         "experiments: {a: exp.yaml}\nreport: {sections: [metrics, figures, metrics]}\n",

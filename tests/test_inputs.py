@@ -801,6 +801,19 @@ def _results_cases(tmp: Path) -> dict[str, tuple[Callable[[], object], type[Redq
     def preflight_of(path: Path, strict: bool = True) -> Callable[[], object]:
         return lambda: preflight(load_plan(path), load_plan(path).runs, strict=strict)
 
+    def distributions(name: str, options: str) -> Path:
+        """A comparison whose report shows the distributions section with ``options``."""
+        path = tmp / f"{name}.yaml"
+        path.write_text(
+            f"experiments: {{a: {CONFIGS / 'paper_joint_limits.yaml'}}}\n"
+            f"report: {{sections: [distributions], distributions: {options}}}\n"
+        )
+        return path
+
+    bad_metric = distributions("bad_metric", "{metrics: [max_error, max_eror]}")
+    bad_order = distributions("bad_order", "{quantiles: [0, 0.5, 0.25]}")
+    bad_probability = distributions("bad_probability", "{quantiles: [0.05, 95]}")
+
     return {
         "trace_unreadable": (
             lambda: Trace.load(garbage),
@@ -845,6 +858,23 @@ def _results_cases(tmp: Path) -> dict[str, tuple[Callable[[], object], type[Redq
             ConfigError,
             f"{bent}: initial.q_deg: joint 'q2' starts at 160 deg, outside its range [-150, 150] deg",
         ),
+        "distribution_metric_unknown": (
+            lambda: load_plan(bad_metric),
+            ConfigError,
+            f"{bad_metric}: report.distributions.metrics[1]: 'max_eror' is not allowed; allowed: max_error, "
+            "rms_error, final_error, cost_final, max_limit_violation, saturation_fraction",
+        ),
+        "distribution_quantiles_unordered": (
+            lambda: load_plan(bad_order),
+            ConfigError,
+            f"{bad_order}: report.distributions.quantiles: 0.25 follows 0.5; "
+            "allowed: probabilities in increasing order",
+        ),
+        "distribution_quantile_not_a_probability": (
+            lambda: load_plan(bad_probability),
+            ConfigError,
+            f"{bad_probability}: report.distributions.quantiles[1]: 95 is out of range; allowed: …",
+        ),
         "results_without_run_column": (
             lambda: ResultsStore(no_run).read_rows(),
             ResultsError,
@@ -884,6 +914,8 @@ def test_bad_input(case: str) -> None:
         *("trace_unreadable", "trace_unknown_status", "results_without_run_column", "report_without_results"),
         *("out_is_a_file", "out_not_writable"),
         *("trace_over_budget", "strict_gain", "strict_workspace", "strict_start"),
+        *("distribution_metric_unknown", "distribution_quantiles_unordered"),
+        "distribution_quantile_not_a_probability",
     ],
 )
 def test_bad_results_files(case: str, tmp_path: Path) -> None:

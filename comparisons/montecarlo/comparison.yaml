@@ -36,4 +36,7 @@ overrides:
   - when: {outer.method: [qp, qp_soft]}
     set: {outer.limits: [{type: position}]}
 report:
-  sections: [summary, metadata, execution, distributions, montecarlo]
+  sections: [summary, status, distributions, montecarlo, execution, metadata]
+  distributions:
+    metrics: [max_error, rms_error, cost_final, max_limit_violation]
+    figures: [max_error, max_limit_violation]

@@ -8,6 +8,7 @@ count of runs per status. Example::
       sections: [summary, distributions]
       distributions:
         metrics: [max_error, rms_error, cost_final, max_limit_violation]
+        figures: [max_error, max_limit_violation]   # the metrics drawn as ECDFs (default: all)
         quantiles: [0, 0.05, 0.5, 0.95, 1]    # 0: min, 0.5: median, 1: max
 
 A metric is a column of ``results.csv``; :data:`DISTRIBUTION_METRICS` lists those the section
@@ -19,7 +20,7 @@ from __future__ import annotations
 import itertools
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator
 
 #: The results.csv columns the distributions section can show.
 DISTRIBUTION_METRICS = (
@@ -34,14 +35,17 @@ Probability = Annotated[float, Field(ge=0.0, le=1.0)]
 
 
 class DistributionOptions(BaseModel):
-    """What the distributions section shows: which metrics, which quantiles."""
+    """What the distributions section shows: which metrics, which of them as figures, which quantiles."""
 
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     metrics: list[Literal[DISTRIBUTION_METRICS]] = Field(  # type: ignore[valid-type]
         default_factory=lambda: ["max_error", "rms_error", "cost_final", "max_limit_violation"],
         min_length=1,
-        description="results.csv columns, one table and one figure each, in this order",
+        description="results.csv columns, one quantile table each, in this order",
+    )
+    figures: list[Literal[DISTRIBUTION_METRICS]] | None = Field(  # type: ignore[valid-type]
+        None, description="the metrics drawn as an ECDF figure, each one of metrics (default: every metric)"
     )
     quantiles: list[Probability] = Field(
         default_factory=lambda: [0.0, 0.05, 0.5, 0.95, 1.0],
@@ -49,13 +53,22 @@ class DistributionOptions(BaseModel):
         description="probabilities p of the quantile columns (0: min, 0.5: median, 1: max), increasing",
     )
 
-    @field_validator("metrics")
+    @field_validator("metrics", "figures")
     @classmethod
-    def _distinct(cls, metrics: list[str]) -> list[str]:
-        repeated = sorted({m for m in metrics if metrics.count(m) > 1})
+    def _distinct(cls, metrics: list[str] | None) -> list[str] | None:
+        repeated = sorted({m for m in metrics if metrics.count(m) > 1}) if metrics else []
         if repeated:
             raise ValueError(f"{repeated[0]!r} is listed twice; allowed: each metric once")
         return metrics
+
+    @field_validator("figures")
+    @classmethod
+    def _figures_of_metrics(cls, figures: list[str] | None, info: ValidationInfo) -> list[str] | None:
+        metrics = info.data.get("metrics")
+        extra = [m for m in figures or () if metrics is not None and m not in metrics]
+        if extra:
+            raise ValueError(f"{extra[0]!r} is not one of metrics; allowed: {', '.join(metrics or ())}")
+        return figures
 
     @field_validator("quantiles")
     @classmethod
@@ -64,6 +77,11 @@ class DistributionOptions(BaseModel):
             if high <= low:
                 raise ValueError(f"{high:g} follows {low:g}; allowed: probabilities in increasing order")
         return quantiles
+
+    @property
+    def drawn(self) -> list[str]:
+        """The metrics drawn as ECDF figures: ``figures``, or every metric when it is not given."""
+        return list(self.metrics if self.figures is None else self.figures)
 
 
 __all__ = ["DISTRIBUTION_METRICS", "DistributionOptions"]

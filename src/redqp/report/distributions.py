@@ -34,7 +34,7 @@ from matplotlib.figure import Figure
 from redqp.config.distributions import DISTRIBUTION_METRICS
 from redqp.report.blocks import Block, FigureBlock, Heading, Paragraph, Table
 from redqp.report.data import ResultsData, num
-from redqp.report.figures import method_color, new_figure
+from redqp.report.figures import method_style, new_figure
 from redqp.status import SEVERITY, RunStatus
 
 #: Each metric the section can show: column → (what it is, unit, factor from the column's unit).
@@ -71,6 +71,12 @@ def status_counts(statuses: Iterable[RunStatus]) -> dict[RunStatus, int]:
     return {s: found.count(s) for s in STATUS_ORDER}
 
 
+def flag_counts(flags: Iterable[frozenset[RunStatus]]) -> dict[RunStatus, int]:
+    """How many runs carry each status among their flags (primary or not), in :data:`STATUS_ORDER`, ``ok`` left out."""
+    found = list(flags)
+    return {s: sum(s in f for f in found) for s in STATUS_ORDER if s is not RunStatus.OK}
+
+
 def ecdf_steps(values: np.ndarray, left: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The empirical CDF of ``values`` as ``(x, y)`` for a post-step plot.
 
@@ -100,7 +106,8 @@ class Sample:
     experiment: str
     alpha: float
     method: str
-    statuses: tuple[RunStatus, ...]
+    statuses: tuple[RunStatus, ...]  # the primary status of each run
+    flags: tuple[frozenset[RunStatus], ...]  # every status that applies to each run
     values: dict[str, np.ndarray]  # metric → finite values in the unit of QUANTITIES, sorted
 
     @property
@@ -129,7 +136,7 @@ def samples_of(table: pd.DataFrame, keys: Sequence[str], metrics: Sequence[str])
         for metric in metrics:
             scaled = QUANTITIES[metric][2] * done[metric].to_numpy(dtype=float)
             values[metric] = np.sort(scaled[np.isfinite(scaled)])
-        out.append(Sample(str(experiment), float(alpha), name, tuple(rows["status"]), values))
+        out.append(Sample(str(experiment), float(alpha), name, tuple(rows["status"]), tuple(rows["flags"]), values))
     rank = {
         s.label: (order["experiment"].index(s.experiment), order["alpha"].index(s.alpha), i) for i, s in enumerate(out)
     }
@@ -160,15 +167,18 @@ def ecdf_figure(samples: Sequence[Sample], metric: str) -> Figure | None:
     rows = math.ceil(len(panels) / cols)
     fig = new_figure(2.45 * cols + 1.6, 2.3 * rows + 0.5)
     axes = np.asarray(fig.subplots(rows, cols, sharex=True, sharey=True, squeeze=False))
+    right = max(float(s.values[metric][-1]) for s in samples if s.values[metric].size)
     for k, panel in enumerate(panels):
         ax = axes[k // cols, k % cols]
         for s in (s for s in samples if s.panel == panel and s.values[metric].size):
             x, y = ecdf_steps(s.values[metric], left)
-            ax.step(x, y, where="post", color=method_color(s.method.split(",")[0]), lw=1.2, label=s.method)
-        if left is not None:
-            ax.set_xscale("log")
-            ax.set_xlim(left=left)
+            ax.step(x, y, where="post", label=s.method, **method_style(s.method.split(",")[0]))
         ax.set_ylim(0.0, 1.02)
+    if left is not None:  # shared x: set once, after every curve, or the first panel's range would stick
+        axes[0, 0].set_xscale("log")
+        axes[0, 0].set_xlim(left, 1.5 * right)
+    for k, panel in enumerate(panels):
+        ax = axes[k // cols, k % cols]
         ax.set_title(panel)
         if k // cols == rows - 1:
             ax.set_xlabel(metric + _unit(metric))
@@ -198,34 +208,70 @@ def _quantile_table(samples: Sequence[Sample], metric: str, probabilities: Seque
     )
 
 
+def _who(samples: Sequence[Sample], every: Sequence[Sample]) -> str:
+    """``model_10, α = 0: qp, qp_soft``, a part per panel; ``every method`` when the panel has no other."""
+    parts = []
+    for panel in dict.fromkeys(s.panel for s in samples):
+        methods = [s.method for s in samples if s.panel == panel]
+        total = sum(s.panel == panel for s in every)
+        parts.append(f"{panel}: {'every method' if len(methods) == total > 1 else ', '.join(methods)}")
+    return "; ".join(parts)
+
+
 def _median_sentence(samples: Sequence[Sample], metric: str) -> str:
-    medians = [(float(np.median(s.values[metric])), s) for s in samples if s.values[metric].size]
+    """The lowest and the highest median, each with every group that shows it (to 3 significant digits)."""
+    medians = [(num(float(np.median(s.values[metric])), ".3g"), s) for s in samples if s.values[metric].size]
     if not medians:
         return ""
-    low, high = min(medians, key=lambda m: m[0]), max(medians, key=lambda m: m[0])
-    unit = _unit(metric).strip(" []")
-    unit = f" {unit}" if unit else ""
-    return (
-        f"Medians range from {num(low[0], '.3g')}{unit} ({low[1].label}) to {num(high[0], '.3g')}{unit} "
-        f"({high[1].label})."
-    )
+    value = {text: float(text) for text, _ in medians}
+    low = min(value, key=lambda t: value[t])
+    high = max(value, key=lambda t: value[t])
+    unit = QUANTITIES[metric][1]
+    unit = "" if unit == "1" else f" {unit}"
+    if low == high:
+        return f"Every group has the median {low}{unit}."
+    at = {t: _who([s for text, s in medians if text == t], samples) for t in (low, high)}
+    return f"Medians range from {low}{unit} ({at[low]}) to {high}{unit} ({at[high]})."
 
 
 def _status_table(samples: Sequence[Sample]) -> Table:
+    """Runs per primary status, and per flag where a flag is also carried under a more severe status."""
     counts = [status_counts(s.statuses) for s in samples]
+    flagged = [flag_counts(s.flags) for s in samples]
     shown = [st for st in STATUS_ORDER if st is RunStatus.OK or any(c[st] for c in counts)]
-    absent = [st.value for st in STATUS_ORDER if st not in shown]
+    hidden = [st for st in STATUS_ORDER if st not in shown and not any(f.get(st) for f in flagged)]
+    extra = [st for st in flag_counts(()) if any(f[st] != c[st] for f, c in zip(flagged, counts, strict=True))]
     rows = tuple(
-        (s.experiment, f"{s.alpha:g}", s.method, str(len(s.statuses)), *(str(c[st]) for st in shown))
-        for s, c in zip(samples, counts, strict=True)
+        (
+            s.experiment,
+            f"{s.alpha:g}",
+            s.method,
+            str(len(s.statuses)),
+            *(str(c[st]) for st in shown),
+            *(str(f[st]) for st in extra),
+        )
+        for s, c, f in zip(samples, counts, flagged, strict=True)
     )
+    caption = "Runs per primary status (the most severe of a run's flags), per group of seeds"
+    if extra:
+        caption += (
+            "; a *flagged* column counts every run that carries that flag, also under a more severe primary status"
+        )
+    if hidden:
+        caption += f"; no run is {', '.join(f'`{st.value}`' for st in hidden)}"
     return Table(
-        ("experiment", "α", "method", "runs", *(f"`{st.value}`" for st in shown)),
+        (
+            "experiment",
+            "α",
+            "method",
+            "runs",
+            *(f"`{st.value}`" for st in shown),
+            *(f"flagged `{st.value}`" for st in extra),
+        ),
         rows,
-        "Runs per primary status (the most severe of a run's flags), per group of seeds"
-        + (f"; no run is {', '.join(f'`{a}`' for a in absent)}." if absent else "."),
+        caption + ".",
         key_columns=3,
-        align="lllr" + "r" * len(shown),
+        align="lllr" + "r" * (len(shown) + len(extra)),
     )
 
 
@@ -248,8 +294,6 @@ def distributions_section(data: ResultsData) -> list[Block]:
             "seed-to-seed spread. Lengths are in m, angles in degrees, H is dimensionless."
         ),
     ]
-    if data.notes.get("distributions"):
-        blocks.append(Paragraph(f"**Why** (hand-written, `notes.md`): {data.notes['distributions']}"))
     for metric in options.metrics:
         what, unit, _ = QUANTITIES[metric]
         left = _log_axis(samples, metric)
@@ -260,19 +304,25 @@ def distributions_section(data: ResultsData) -> list[Block]:
             else "x on a linear scale"
         )
         blocks += [
-            Heading(3, f"{what} (`{metric}`{_unit(metric)})"),
+            Heading(3, f"{what[0].upper()}{what[1:]} (`{metric}`{_unit(metric)})"),
             Paragraph(_median_sentence(samples, metric)),
             _quantile_table(samples, metric, options.quantiles),
+        ]
+        if metric not in options.drawn:
+            continue
+        blocks.append(
             FigureBlock(
                 f"figures/distribution_{metric}.png",
                 f"ECDF of {metric}",
                 f"Empirical CDF over the seeds of the {what}{'' if unit == '1' else f' [{unit}]'}, one curve per "
-                f"method (colour), one panel per experiment and α; {axis}; y: fraction of the runs that ran to the "
-                "end whose value is at most x.",
+                "method (its colour, dashes and markers, so that coinciding curves stay apart), one panel per "
+                f"experiment and α; {axis}; y: fraction of the runs that ran to the end whose value is at most x.",
                 draw=partial(ecdf_figure, samples, metric),
-            ),
-        ]
+            )
+        )
     blocks += [Heading(3, "Runs per status"), _status_table(samples)]
+    if data.notes.get("distributions"):
+        blocks.append(Paragraph(f"**Why** (hand-written, `notes.md`): {data.notes['distributions']}"))
     return blocks
 
 
@@ -285,6 +335,7 @@ __all__ = [
     "distributions_section",
     "ecdf_figure",
     "ecdf_steps",
+    "flag_counts",
     "probability_label",
     "quantiles",
     "samples_of",

@@ -15,6 +15,7 @@ when their experiment was drawn in this pass and no longer produces them.
 
 from __future__ import annotations
 
+from fnmatch import fnmatch
 from pathlib import Path
 
 from redqp.config.comparison import ReportSpec
@@ -25,6 +26,9 @@ from redqp.report.document import to_html, to_markdown
 from redqp.report.figure_sections import KINDS, drawn_runs
 from redqp.report.sections import SECTIONS
 from redqp.results.store import atomic_write
+
+#: File names (patterns) of the figures drawn from the whole comparison rather than one experiment.
+WIDE_FIGURES = ("robustness_rms.png", "distribution_*.png")
 
 
 def build_blocks(data: ResultsData) -> list[Block]:
@@ -60,7 +64,7 @@ def _remove_stale(data: ResultsData, written: list[Path]) -> None:
         if old.name in drawn:
             continue
         stem, _, kind = old.stem.rpartition("_")
-        if (stem in prefixes and kind in KINDS) or (old.name == "robustness_rms.png" and written):
+        if (stem in prefixes and kind in KINDS) or (written and any(fnmatch(old.name, p) for p in WIDE_FIGURES)):
             old.unlink()
 
 
@@ -92,4 +96,4 @@ def render_report(root: str | Path, settings: ReportSpec | None = None) -> list[
     return [md, page, *written]
 
 
-__all__ = ["build_blocks", "render_report"]
+__all__ = ["WIDE_FIGURES", "build_blocks", "render_report"]
