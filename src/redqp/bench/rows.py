@@ -7,12 +7,15 @@ from typing import Any
 
 from redqp.bench.timing import Stats
 
+#: One measured quantity: model, n, kind, method, backend, the statistics [µs] and extras (stage, ...).
+Row = dict[str, Any]
+
 
 @dataclass
 class Rows:
     """The tidy result rows, one per measured quantity."""
 
-    rows: list[dict[str, Any]] = field(default_factory=list)
+    rows: list[Row] = field(default_factory=list)
 
     def add(self, model: str, n: int, kind: str, label: str, stats: Stats, **extra: Any) -> None:
         method, _, backend = label.partition("/")
@@ -28,17 +31,42 @@ class Rows:
             }
         )
 
-    def get(self, model: str, kind: str, label: str) -> dict[str, Any] | None:
-        method, _, backend = label.partition("/")
+    def get(self, model: str, kind: str, label: str, stage: str | None = None) -> Row | None:
+        """The row of ``model``'s ``kind`` measured for ``label`` (``method`` or ``method/backend``).
+
+        ``stage`` names the stage of a ``stage`` or ``qp_stage`` row; ``None`` for the other kinds.
+        """
         for row in self.rows:
-            same = row["model"] == model and row["kind"] == kind and row["method"] == method
-            if same and (row["backend"] or "") == backend:
+            if row["model"] == model and row["kind"] == kind and label_of(row) == label and row.get("stage") == stage:
                 return row
         return None
 
-    def median(self, model: str, kind: str, label: str) -> float:
-        row = self.get(model, kind, label)
+    def median(self, model: str, kind: str, label: str, stage: str | None = None) -> float:
+        """The median [µs] of :meth:`get`'s row, NaN when there is none."""
+        row = self.get(model, kind, label, stage)
         return float("nan") if row is None else float(row["median_us"])
+
+    def labels(self, kind: str, model: str | None = None) -> list[str]:
+        """The labels measured for ``kind`` (of ``model``, or of any model), in the order first measured."""
+        out: list[str] = []
+        for row in self.rows:
+            if row["kind"] == kind and (model is None or row["model"] == model) and label_of(row) not in out:
+                out.append(label_of(row))
+        return out
+
+    def fastest_qp(self, model: str, kind: str) -> str:
+        """The label of the QP backend with the smallest median for ``model``'s ``kind`` ("" when none)."""
+        best, best_t = "", float("inf")
+        for row in self.rows:
+            qp_row = row["model"] == model and row["kind"] == kind and row["method"] == "qp" and row["backend"]
+            if qp_row and row["median_us"] < best_t:
+                best, best_t = label_of(row), row["median_us"]
+        return best
+
+
+def label_of(row: Row) -> str:
+    """A row's label: its ``method``, with ``/backend`` when it has one (``qp/daqp``)."""
+    return row["method"] + (f"/{row['backend']}" if row.get("backend") else "")
 
 
 # -- ratios and targets -----------------------------------------------------------------------------
@@ -68,24 +96,15 @@ TARGETS = (
 )
 
 
-def _fastest_qp(rows: Rows, model: str, kind: str) -> str:
-    best, best_t = "", float("inf")
-    for row in rows.rows:
-        qp_row = row["model"] == model and row["kind"] == kind and row["method"] == "qp" and row["backend"]
-        if qp_row and row["median_us"] < best_t:
-            best, best_t = f"qp/{row['backend']}", row["median_us"]
-    return best
-
-
 def ratios(rows: Rows, realtime: dict[str, Any]) -> tuple[dict[str, float], dict[str, str]]:
     """The ratios of :data:`TARGETS` (and a few more), and what each compares."""
     out: dict[str, float] = {}
     what: dict[str, str] = {}
     for model, key in (("paper_arm", "full_step_over_mj_step_3dof"), ("planar_30", "full_step_over_mj_step_n30")):
-        label = _fastest_qp(rows, model, "full_step")
+        label = rows.fastest_qp(model, "full_step")
         out[key] = rows.median(model, "full_step", label) / rows.median(model, "mj_step", "mj_step")
         what[key] = f"{model}: full_step[{label}] / mj_step"
-    fastest = _fastest_qp(rows, "paper_arm", "outer")
+    fastest = rows.fastest_qp("paper_arm", "outer")
     out["qp_over_pinv_outer"] = rows.median("paper_arm", "outer", fastest) / rows.median(
         "paper_arm", "outer", "pseudoinverse"
     )
