@@ -16,7 +16,8 @@ import numpy as np
 import pytest
 
 from redqp.config.build import RunSetup, build
-from redqp.config.comparison import PlannedRun, load_plan
+from redqp.config.comparison import load_plan
+from redqp.config.plan import PlannedRun
 from redqp.results.execute import preflight
 from redqp.robots.taskspace import Pose
 from redqp.simulation.trace import Trace

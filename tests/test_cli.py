@@ -17,7 +17,7 @@ import yaml
 
 import redqp.results.execute as execute
 from redqp.cli import main
-from redqp.config.comparison import PlannedRun
+from redqp.config.plan import PlannedRun
 from redqp.config.schema import RunConfig
 from redqp.results.store import COLUMNS, ResultsStore
 from redqp.simulation.trace import Trace

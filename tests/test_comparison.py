@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from redqp.config.comparison import Plan, load_plan
+from redqp.config.comparison import load_plan
+from redqp.config.plan import Plan
 
 RUN = """\
 trajectory: {type: circle, center: [0.3, 0.25], radius: 0.1, period: 10}

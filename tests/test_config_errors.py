@@ -254,6 +254,15 @@ COMPARISON_CASES: dict[str, tuple[str, str]] = {
         "experiments: {a: exp.yaml}\nreport: {sections: [metrics, figures, metrics]}\n",
         "{f}: report.sections[2]: 'metrics' is listed twice; allowed: each once",
     ),
+    "report_figure_unknown": (
+        "experiments: {a: exp.yaml}\nreport: {figures: [error, strobo]}\n",
+        "{f}: report.figures[1]: 'strobo' is not a figure kind; allowed: error, difference, cost, joints, "
+        "torques, strobe",
+    ),
+    "report_figure_twice": (
+        "experiments: {a: exp.yaml}\nreport: {figures: [joints, error, joints]}\n",
+        "{f}: report.figures[2]: 'joints' is listed twice; allowed: each once",
+    ),
     "build_error_in_run": (
         "experiments: {a: exp.yaml}\nbase: {robot.limits_deg: {q9: [-10, 10]}}\n",
         "{f}: run 'a': robot.limits_deg names joint 'q9'; the robot's joints are ['q1', 'q2', 'q3']",

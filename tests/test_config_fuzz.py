@@ -26,9 +26,10 @@ import yaml
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from redqp.config.comparison import Plan, load_plan
+from redqp.config.comparison import load_plan
 from redqp.config.describe import schema_rows
 from redqp.config.loader import dotted, validate_run
+from redqp.config.plan import Plan
 from redqp.config.schema import RunConfig
 from redqp.errors import ConfigError
 from redqp.results.execute import preflight

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from redqp.cli import main
-from redqp.config.comparison import ReportSpec
+from redqp.config.report_spec import ReportSpec
 from redqp.errors import ResultsError
 from redqp.report import plotdata
 from redqp.report.blocks import Table

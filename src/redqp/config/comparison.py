@@ -26,6 +26,7 @@ A comparison file looks like this (every key but ``experiments``/``runs`` is opt
     report:                            # what the report shows (default: every section, in this order)
       sections: [summary, status, metadata, metrics, montecarlo, robustness, claims, comparison,
                  tight, drive, figures]    # a section with nothing to show is left out
+      figures: [error, difference, cost, joints, torques, strobe]  # the figures drawn per experiment
       nominal: nominal                 # the experiment the robustness section compares the others with
       samples: seed                    # the swept key whose values are Monte Carlo samples
 
@@ -38,16 +39,15 @@ experiment's ``set``, the grid values (global grid, then the experiment's), then
 Runs are named ``<experiment>/<label>/...``, one label per grid key in order (global keys first):
 the value for ``outer.method``, ``<key>=<value>`` otherwise (``joint_limits/qp/alpha=-20``);
 :attr:`PlannedRun.file_stem` is the name made safe for a file name (``/`` → ``__``). A plain run
-config file is a comparison of one run.
+config file is a comparison of one run. The result is a :class:`~redqp.config.plan.Plan`; the
+``report:`` key is :class:`~redqp.config.report_spec.ReportSpec`.
 """
 
 from __future__ import annotations
 
-import hashlib
-import json
 import os
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -76,6 +76,8 @@ from redqp.config.loader import (
     schema_problem,
     validate_run,
 )
+from redqp.config.plan import UNSAFE, Plan, PlannedRun
+from redqp.config.report_spec import ReportSpec, check_report
 from redqp.config.schema import RunConfig
 from redqp.errors import ConfigError
 
@@ -83,7 +85,6 @@ from redqp.errors import ConfigError
 COMPARISON_KEYS = ("experiments", "runs", "grid", "base", "overrides")
 #: Names of experiments and runs: letters, digits and ``_ . = + , -`` (runs also ``/``).
 _NAME = re.compile(r"[A-Za-z0-9_.=+,-]+")
-_UNSAFE = re.compile(r"[^A-Za-z0-9_.=+,-]")
 
 GridValues = list[Any] | dict[str, Any]
 
@@ -116,31 +117,6 @@ class OverrideSpec(_Strict):
     set: dict[str, Any]
 
 
-#: The sections of a report (:mod:`redqp.report.sections`), in their default order; a section
-#: with nothing to show (no seed sweep, no nominal experiment, no paper experiment) is left out.
-REPORT_SECTIONS = (
-    "summary",
-    "status",
-    "metadata",
-    "metrics",
-    "montecarlo",
-    "robustness",
-    "claims",
-    "comparison",
-    "tight",
-    "drive",
-    "figures",
-)
-
-
-class ReportSpec(_Strict):
-    """What the report of a comparison shows (the ``report:`` key)."""
-
-    sections: list[str] = Field(default_factory=lambda: list(REPORT_SECTIONS), description="in this order")
-    nominal: str = Field("nominal", description="experiment the robustness section sets the others against")
-    samples: str = Field("seed", description="swept key whose values are Monte Carlo samples")
-
-
 class ComparisonConfig(_Strict):
     """The schema of a comparison file."""
 
@@ -152,55 +128,6 @@ class ComparisonConfig(_Strict):
     overrides: list[OverrideSpec] = Field(default_factory=list)
     runs: list[RunSpec] = Field(default_factory=list)
     report: ReportSpec = Field(default_factory=ReportSpec)
-
-
-@dataclass(frozen=True)
-class PlannedRun:
-    """One run of a comparison, validated.
-
-    Attributes:
-        name: Unique run name, e.g. ``joint_limits/qp/alpha=-20``.
-        experiment: The experiment it belongs to.
-        config: Its run configuration (``config.name == name``).
-        params: Value of every swept key of the comparison for this run (dotted key → value).
-    """
-
-    name: str
-    experiment: str
-    config: RunConfig
-    params: dict[str, Any] = field(default_factory=dict)
-
-    @property
-    def file_stem(self) -> str:
-        """The name as a safe file name: ``/`` → ``__``, other odd characters → ``_``."""
-        return _UNSAFE.sub("_", self.name.replace("/", "__"))
-
-    @property
-    def config_hash(self) -> str:
-        """First 16 hex digits of the SHA-256 of the canonical JSON of the config."""
-        return config_hash(self.config)
-
-
-@dataclass(frozen=True)
-class Plan:
-    """Every run of a comparison (or of a single run config), in a deterministic order."""
-
-    source: Path
-    name: str
-    description: str
-    runs: tuple[PlannedRun, ...]
-    swept: tuple[str, ...] = ()
-    is_comparison: bool = True
-    report: ReportSpec = field(default_factory=ReportSpec)
-
-    def names(self) -> list[str]:
-        return [r.name for r in self.runs]
-
-
-def config_hash(config: RunConfig) -> str:
-    """First 16 hex digits of the SHA-256 of the config's canonical JSON."""
-    text = json.dumps(config.model_dump(mode="json"), sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 @dataclass(frozen=True)
@@ -325,14 +252,7 @@ def _comparison_model(data: dict[str, Any], source: str) -> ComparisonConfig:
         raise ConfigError(problem.message(source, dotted(problem.loc))) from None
     if not model.experiments and not model.runs:
         raise ConfigError(f"{source}: no runs; allowed: an 'experiments' mapping and/or a 'runs' list")
-    for i, section in enumerate(model.report.sections):
-        if section not in REPORT_SECTIONS:
-            raise ConfigError(
-                f"{source}: report.sections[{i}]: {section!r} is not a report section; "
-                f"allowed: {', '.join(REPORT_SECTIONS)}"
-            )
-        if section in model.report.sections[:i]:
-            raise ConfigError(f"{source}: report.sections[{i}]: {section!r} is listed twice; allowed: each once")
+    check_report(model.report, source)
     return model
 
 
@@ -451,7 +371,7 @@ def load_plan(path: str | Path) -> Plan:
     settings = resolve_paths(nest(data), path.parent)
     layer = _Layer(str(path), "", settings)
     if "name" not in settings:
-        settings = {**settings, "name": _UNSAFE.sub("_", path.stem)}
+        settings = {**settings, "name": UNSAFE.sub("_", path.stem)}
     config = validate_run(settings, _locator([layer], str(path), path.stem))
     return Plan(path, config.name, "", (PlannedRun(config.name, config.experiment, config),), is_comparison=False)
 
@@ -464,7 +384,6 @@ __all__ = [
     "Plan",
     "PlannedRun",
     "RunSpec",
-    "config_hash",
     "expand",
     "load_plan",
 ]

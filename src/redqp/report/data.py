@@ -15,7 +15,7 @@ from typing import Any
 import pandas as pd
 from pydantic import ValidationError
 
-from redqp.config.comparison import ReportSpec
+from redqp.config.report_spec import ReportSpec
 from redqp.config.schema import RunConfig
 from redqp.errors import ResultsError
 from redqp.report import plotdata
@@ -91,7 +91,7 @@ def load_results(root: str | Path, settings: ReportSpec | None = None, plots: bo
 
     The plot data is read as stored; :func:`redqp.report.render.render_report` refreshes it from
     the traces first when they are present. ``settings`` default to the ones stored in
-    ``plotdata/report.json``, else to :class:`~redqp.config.comparison.ReportSpec`'s defaults.
+    ``plotdata/report.json``, else to :class:`~redqp.config.report_spec.ReportSpec`'s defaults.
     With ``plots=False`` the plot data is not read (the runs have no trace and no summary).
 
     Raises:

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from redqp.config.comparison import ReportSpec
+from redqp.config.report_spec import ReportSpec
 from redqp.report import figures, plotdata
 from redqp.report.blocks import Block, FigureBlock
 from redqp.report.data import ResultsData, load_results

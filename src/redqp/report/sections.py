@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 
-from redqp.config.comparison import REPORT_SECTIONS
+from redqp.config.report_spec import REPORT_SECTIONS
 from redqp.registry import cost_direction
 from redqp.report.blocks import Block, Heading, Paragraph, Table
 from redqp.report.claims import PAPER_COSTS, PAPER_METHOD, paper_claims

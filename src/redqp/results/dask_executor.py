@@ -23,7 +23,7 @@ from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from redqp.config.comparison import PlannedRun
+from redqp.config.plan import PlannedRun
 from redqp.errors import ExecutorError
 from redqp.results.execute import base_row, error_row, execute_run
 from redqp.results.store import atomic_write
