@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from redqp.cli import main
-from redqp.report.figures import RunView
 from redqp.report.montecarlo import Estimate, group_runs, has_seed_axis, t_quantile_975
 from redqp.report.robustness import _pairs as pairs_of
 from redqp.report.robustness import read_notes, scenario_paragraph
+from redqp.report.runs import RunView
 from redqp.results.store import COLUMNS
 
 CONFIGS = Path(__file__).resolve().parents[1] / "src" / "redqp" / "experiments"

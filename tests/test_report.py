@@ -199,3 +199,36 @@ def test_optional_columns_and_drive(tiny: Path, tmp_path: Path) -> None:
     assert "| joint_limits | q1 | a1 (kp=10 kv=0) | replaced position servo | ±150 | forcerange |" in md
     assert f"| joint_limits | finger | — | {FROZEN_ACTION} | — |  |" in md
     assert "2.5 | 0.125 | 50.0 |" in md
+
+
+def test_figure_kinds_named_in_the_comparison(tiny: Path, tmp_path: Path) -> None:
+    """`report.figures` chooses the figures drawn; the plot data keeps only the fields they draw.
+
+    A clone whose plot data holds fewer fields than a later `report.figures` names says which
+    figures it cannot draw instead of failing.
+    """
+    work = tmp_path / "work"
+    shutil.copytree(tiny, work)
+    render_report(work, ReportSpec(figures=["joints", "error"]))
+    assert sorted(p.name for p in (work / "figures").glob("*.png")) == [
+        "joint_limits_error.png",
+        "joint_limits_joints.png",
+    ]
+    md = (work / "report.md").read_text()
+    assert md.index("(figures/joint_limits_joints.png)") < md.index("(figures/joint_limits_error.png)")
+    stored = plotdata.load(work, list(csv.DictReader((work / "results.csv").open())))
+    assert {name: sorted(trace.data) for name, trace in stored.traces.items()} == {
+        "joint_limits/pseudoinverse": ["error_norm", "q", "t"],
+        "joint_limits/qp": ["error_norm", "q", "t"],
+    }
+    assert "drive" not in stored.traces["joint_limits/qp"].meta  # the summaries hold the drive records
+    clone = tmp_path / "clone"
+    shutil.copytree(work, clone, ignore=shutil.ignore_patterns("traces"))
+    render_report(clone, ReportSpec(figures=["error", "torques"]))
+    md = (clone / "report.md").read_text()
+    assert (
+        "The plot data (`plotdata/`) was written for other figures; not drawn: `joint_limits: torques` "
+        "(run `redqp report` where the traces are to rewrite it)." in md
+    )
+    assert "(figures/joint_limits_error.png)" in md
+    assert not (clone / "figures" / "joint_limits_torques.png").exists()

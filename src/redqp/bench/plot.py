@@ -10,7 +10,7 @@ from redqp.bench.cases import planar_links
 from redqp.bench.rows import Rows
 from redqp.bench.tables import Document, models
 from redqp.registry import CLOSED_FORM, QP_METHODS
-from redqp.report.figures import new_figure, style
+from redqp.report.canvas import new_figure, style
 
 
 def step_time_figure(doc: Document) -> Figure:

@@ -15,7 +15,7 @@ from redqp.bench import tables
 from redqp.bench.obstacles import obstacles
 from redqp.bench.plot import step_time_figure
 from redqp.bench.tables import Document
-from redqp.report.figures import png_bytes, style
+from redqp.report.canvas import png_bytes, style
 
 #: The command that regenerates the report (the Makefile's ``bench`` target).
 COMMAND = "redqp bench --json comparisons/performance/bench.json --report comparisons/performance"

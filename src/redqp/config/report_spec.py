@@ -1,8 +1,9 @@
 """The ``report:`` key of a comparison file: which sections and figure kinds its report shows.
 
 The names live here, next to the schema that validates them, so that reading a comparison file
-does not import the report (and matplotlib); :mod:`redqp.report.sections` and
-:mod:`redqp.report.figure_sections` check at import that their functions match these names.
+does not import the report (and matplotlib); :mod:`redqp.report.sections` (its section functions)
+and :mod:`redqp.report.plotdata` (the fields each figure kind draws) check at import that they
+match these names.
 """
 
 from __future__ import annotations

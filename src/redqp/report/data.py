@@ -19,8 +19,8 @@ from redqp.config.report_spec import ReportSpec
 from redqp.config.schema import RunConfig
 from redqp.errors import ResultsError
 from redqp.report import plotdata
-from redqp.report.figures import RunView
 from redqp.report.robustness import read_notes
+from redqp.report.runs import RunView
 from redqp.results.store import COLUMNS, ResultsStore
 from redqp.results.table import read_table
 

@@ -1,23 +1,27 @@
 """The figures section: per experiment, figure specs drawn later from the plot data.
 
 Which runs are drawn (:func:`drawn_runs`) is decided from ``results.csv`` alone, so that the plot
-data written from the traces holds exactly the runs the figures need.
+data written from the traces holds exactly the runs the figures need; which figures
+(``report.figures``, :data:`~redqp.config.report_spec.FIGURE_KINDS`) decides the fields it holds
+(:func:`redqp.report.plotdata.stored_fields`).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from functools import partial
 
+from matplotlib.figure import Figure
+
 from redqp.registry import cost_direction
-from redqp.report import figures
+from redqp.report import figures, strobe
 from redqp.report.blocks import Block, FigureBlock, Heading, Paragraph
 from redqp.report.data import ResultsData
-from redqp.report.figures import REFERENCE_METHOD, RunView
+from redqp.report.figures import REFERENCE_METHOD
+from redqp.report.plotdata import KIND_FIELDS
+from redqp.report.runs import RunView
 from redqp.results.store import parse_float
-
-KINDS = ("error", "difference", "cost", "joints", "torques", "strobe")
 
 
 def cost_of(runs: Sequence[RunView]) -> str:
@@ -63,7 +67,7 @@ def drawn_runs(data: ResultsData) -> dict[str, str | None]:
 
 
 def _strobe_caption(runs: Sequence[RunView]) -> str:
-    times = figures.strobe_times(runs)
+    times = strobe.strobe_times(runs)
     span = f"t = {times[0]:.3g} … {times[-1]:.3g} s" if len(times) else "no samples"
     return (
         f"The arm at {len(times)} instants of tracking time ({span}; light to dark in time), one panel per method "
@@ -73,68 +77,71 @@ def _strobe_caption(runs: Sequence[RunView]) -> str:
     )
 
 
+def _figures(runs: Sequence[RunView]) -> dict[str, tuple[Callable[[], Figure | None], str]]:
+    """Every figure kind the runs of one experiment can show: its drawing and its caption."""
+    out: dict[str, tuple[Callable[[], Figure | None], str]] = {
+        "error": (
+            partial(figures.error_figure, runs, transient_of(runs)),
+            "Task error norm ‖x̃‖ [m] against tracking time (log scale), one panel per α, every method (colour, "
+            "dash pattern and marker); lower is better; the grey band is the transient left out of the metrics.",
+        )
+    }
+    if any(r.method == REFERENCE_METHOD for r in runs) and any(r.method != REFERENCE_METHOD for r in runs):
+        out["difference"] = (
+            partial(figures.difference_figure, runs),
+            "Distance in joint space from the pseudoinverse run at the same α, ‖q − q_pinv‖ [deg], log scale: "
+            "methods whose curves coincide in the other figures are told apart here; differences below "
+            f"{figures.DIFFERENCE_FLOOR_DEG:g}° are drawn at {figures.DIFFERENCE_FLOOR_DEG:g}° (the methods "
+            "coincide to that level).",
+        )
+    cost = cost_of(runs)
+    if cost:
+        unit = str(runs[0].trace.meta.get("cost_unit", "")) if runs[0].trace is not None else ""
+        out["cost"] = (
+            partial(figures.cost_figure, runs, cost, unit),
+            f"Secondary cost H(q) = {cost} against tracking time, one panel per α; {cost_direction(cost)}.",
+        )
+    out["joints"] = (
+        partial(figures.joints_figure, runs),
+        "Joint angles [deg] against tracking time, one column per α; outside the joint range shaded red: "
+        "a curve in the red band is a limit violation on the plant (staying out of it is better).",
+    )
+    out["torques"] = (
+        partial(figures.torques_figure, runs),
+        "Applied torques [N m] per joint, one column per α, with the motor limits (red bands, drawn when "
+        "within reach); a curve flat at a band is saturating (less is better).",
+    )
+    if any(r.config is not None for r in runs):
+        out["strobe"] = (partial(strobe.strobe_figure, runs), _strobe_caption(runs))
+    return out
+
+
+def _has_fields(runs: Sequence[RunView], kind: str) -> bool:
+    return all(name in r.trace.data for r in runs if r.trace is not None for name in KIND_FIELDS[kind])
+
+
 def figures_section(data: ResultsData) -> list[Block]:
-    """Per experiment: error, difference from the pseudoinverse, cost, joints, torques, stroboscopic."""
+    """Per experiment, the figures of ``report.figures`` (error, difference, cost, joints, torques, strobe)."""
     blocks: list[Block] = []
     missing: list[str] = []
+    unstored: list[str] = []
     for experiment in data.experiments():
         runs = [r for r in _figure_runs(data, experiment) if r.trace is not None]
         if not runs:
             if _figure_runs(data, experiment):
                 missing.append(experiment)
             continue
-        cost = cost_of(runs)
-        unit = str(runs[0].trace.meta.get("cost_unit", "")) if runs[0].trace is not None else ""
-        transient = transient_of(runs)
         blocks.append(Heading(3, experiment))
-        items: list[tuple[str, object, str]] = [
-            (
-                "error",
-                partial(figures.error_figure, runs, transient),
-                "Task error norm ‖x̃‖ [m] against tracking time (log scale), one panel per α, every method (colour, "
-                "dash pattern and marker); lower is better; the grey band is the transient left out of the metrics.",
-            ),
-        ]
-        if any(r.method == REFERENCE_METHOD for r in runs) and any(r.method != REFERENCE_METHOD for r in runs):
-            items.append(
-                (
-                    "difference",
-                    partial(figures.difference_figure, runs),
-                    "Distance in joint space from the pseudoinverse run at the same α, ‖q − q_pinv‖ [deg], log scale: "
-                    "methods whose curves coincide in the other figures are told apart here; differences below "
-                    f"{figures.DIFFERENCE_FLOOR_DEG:g}° are drawn at {figures.DIFFERENCE_FLOOR_DEG:g}° (the methods "
-                    "coincide to that level).",
-                )
-            )
-        if cost:
-            items.append(
-                (
-                    "cost",
-                    partial(figures.cost_figure, runs, cost, unit),
-                    f"Secondary cost H(q) = {cost} against tracking time, one panel per α; {cost_direction(cost)}.",
-                )
-            )
-        items += [
-            (
-                "joints",
-                partial(figures.joints_figure, runs),
-                "Joint angles [deg] against tracking time, one column per α; outside the joint range shaded red: "
-                "a curve in the red band is a limit violation on the plant (staying out of it is better).",
-            ),
-            (
-                "torques",
-                partial(figures.torques_figure, runs),
-                "Applied torques [N m] per joint, one column per α, with the motor limits (red bands, drawn when "
-                "within reach); a curve flat at a band is saturating (less is better).",
-            ),
-        ]
-        if any(r.config is not None for r in runs):
-            items.append(("strobe", partial(figures.strobe_figure, runs), _strobe_caption(runs)))
-        for kind, draw, caption in items:
-            blocks.append(
-                FigureBlock(f"figures/{experiment}_{kind}.png", f"{experiment}: {kind}", caption, draw=draw)  # type: ignore[arg-type]
-            )
-    if not blocks and not missing:
+        available = _figures(runs)
+        for kind in data.settings.figures:
+            if kind not in available:
+                continue
+            if not _has_fields(runs, kind):
+                unstored.append(f"{experiment}: {kind}")
+                continue
+            draw, caption = available[kind]
+            blocks.append(FigureBlock(f"figures/{experiment}_{kind}.png", f"{experiment}: {kind}", caption, draw=draw))
+    if not blocks and not missing and not unstored:
         return []
     intro: list[Block] = [Heading(2, "Figures")]
     samples = data.settings.samples
@@ -143,6 +150,14 @@ def figures_section(data: ResultsData) -> list[Block]:
             Paragraph(
                 f"Where an experiment sweeps `{samples}`, its figures show the runs of its smallest seed only; the "
                 "Monte Carlo tables cover every seed."
+            )
+        )
+    if unstored:
+        intro.append(
+            Paragraph(
+                "The plot data (`plotdata/`) was written for other figures; not drawn: "
+                + ", ".join(f"`{e}`" for e in unstored)
+                + " (run `redqp report` where the traces are to rewrite it)."
             )
         )
     if missing:
@@ -156,4 +171,4 @@ def figures_section(data: ResultsData) -> list[Block]:
     return [*intro, *blocks]
 
 
-__all__ = ["KINDS", "cost_of", "drawn_runs", "figures_section", "transient_of"]
+__all__ = ["cost_of", "drawn_runs", "figures_section", "transient_of"]

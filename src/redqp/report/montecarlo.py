@@ -28,7 +28,7 @@ import numpy as np
 from scipy import stats
 
 from redqp.report.blocks import Block, Heading, Paragraph, Table
-from redqp.report.figures import RunView
+from redqp.report.runs import RunView
 from redqp.results.store import parse_float
 from redqp.status import SEVERITY, RunStatus
 

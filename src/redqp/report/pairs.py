@@ -13,7 +13,7 @@ from redqp.report.blocks import Block, Heading, Paragraph, Table
 from redqp.report.claims import PAPER_METHOD
 from redqp.report.data import LIMIT_TOLERANCE_DEG, ResultsData, num
 from redqp.report.figure_sections import cost_of
-from redqp.report.figures import RunView
+from redqp.report.runs import RunView
 from redqp.results.store import parse_float
 from redqp.robots.drive import FROZEN_ACTION
 from redqp.status import RunStatus

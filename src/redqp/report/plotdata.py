@@ -9,10 +9,10 @@ redraws the same figures byte for byte:
                                  status, the joint names, the plant's joint range reached during
                                  tracking (min/max of q [rad]), the joint-range violation at the
                                  first tracking step [rad] and the plant's drive records
-    DIR/plotdata/<stem>.npz      per drawn run: the tracking rows of the fields in :data:`STORED`,
-                                 every :func:`stride`-th row (types: :data:`FIELDS`), and
-                                 the trace metadata the figures use (joint ranges, torque limits,
-                                 cost unit, config, drive)
+    DIR/plotdata/<stem>.npz      per drawn run: the tracking rows of the fields the report's
+                                 figure kinds draw (:func:`stored_fields`; types: :data:`STORED`),
+                                 every :func:`stride`-th row, and the trace metadata the figures
+                                 use (joint names and ranges, torque limits, cost unit, config)
     DIR/plotdata/report.json     the comparison's ``report:`` settings (sections, nominal)
 
 Both are written deterministically (sorted JSON keys; zip entries with a fixed date), so writing
@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from redqp.config.report_spec import FIGURE_KINDS
 from redqp.errors import ResultsError
 from redqp.results.store import atomic_write
 from redqp.simulation.trace import Trace
@@ -52,14 +53,31 @@ FIELDS: dict[str, type[np.floating[Any]]] = {
 #: The stored fields: :data:`FIELDS` and ``q_diff``, ‖q − q_ref‖ [rad] against the reference run
 #: (the pseudoinverse at the same α), computed at full resolution; NaN where there is none.
 STORED: dict[str, type[np.floating[Any]]] = {**FIELDS, "q_diff": np.float32}
-#: The trace metadata the figures and tables use.
-META_KEYS = ("joint_names", "lower", "upper", "torque_limits", "cost_unit", "config", "drive")
+#: The stored fields each figure kind draws against ``t`` (:data:`redqp.config.report_spec.FIGURE_KINDS`).
+KIND_FIELDS: dict[str, tuple[str, ...]] = {
+    "error": ("error_norm",),
+    "difference": ("q_diff",),
+    "cost": ("cost",),
+    "joints": ("q",),
+    "torques": ("tau_applied",),
+    "strobe": ("q", "x", "x_d"),
+}
+if tuple(KIND_FIELDS) != FIGURE_KINDS:  # one list of kinds: the config's, checked where their fields are
+    raise ImportError(f"figure kinds {tuple(KIND_FIELDS)} differ from FIGURE_KINDS {FIGURE_KINDS}")
+#: The trace metadata the figures and tables use (the drive records are in the summaries).
+META_KEYS = ("joint_names", "lower", "upper", "torque_limits", "cost_unit", "config")
 #: At most this many rows per drawn run: one per one to two pixels across a figure panel at 150 dpi.
 MAX_POINTS = 300
 #: Folder of the plot data inside a results folder.
 FOLDER = "plotdata"
 _SUMMARY = "runs.json"
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
+
+
+def stored_fields(kinds: Iterable[str]) -> tuple[str, ...]:
+    """The fields of :data:`STORED` that figures of ``kinds`` draw, ``t`` first, in :data:`STORED` order."""
+    wanted = {"t", *(name for kind in kinds for name in KIND_FIELDS[kind])}
+    return tuple(name for name in STORED if name in wanted)
 
 
 def stride(rows: int) -> int:
@@ -133,8 +151,8 @@ def _cast(values: np.ndarray, kind: type[np.floating[Any]]) -> np.ndarray:
     return np.asarray(values, dtype=kind)
 
 
-def decimate(trace: Trace, reference: Trace | None = None) -> Trace:
-    """The tracking rows of ``trace``, every :func:`stride`-th, fields :data:`STORED`.
+def decimate(trace: Trace, reference: Trace | None = None, fields: Iterable[str] = tuple(STORED)) -> Trace:
+    """The tracking rows of ``trace``, every :func:`stride`-th, of ``fields`` (names in :data:`STORED`).
 
     ``q_diff`` is ‖q − q_ref‖ [rad] against ``reference`` row for row over their common tracking
     steps (NaN beyond them, or everywhere without a reference). Each field is cast to its type in
@@ -143,16 +161,17 @@ def decimate(trace: Trace, reference: Trace | None = None) -> Trace:
     """
     mask = trace.tracking()
     rows = int(np.count_nonzero(mask))
-    q = trace["q"][mask]
-    diff = np.full(rows, np.nan)
-    if reference is not None:
-        q_ref = reference["q"][reference.tracking()]
-        common = min(rows, len(q_ref))
-        diff[:common] = np.linalg.norm(q[:common] - q_ref[:common], axis=1)
+    names = [name for name in STORED if name in set(fields)]
+    full = {name: trace[name][mask] for name in names if name in FIELDS}
+    if "q_diff" in names:
+        q = trace["q"][mask]
+        full["q_diff"] = np.full(rows, np.nan)
+        if reference is not None:
+            q_ref = reference["q"][reference.tracking()]
+            common = min(rows, len(q_ref))
+            full["q_diff"][:common] = np.linalg.norm(q[:common] - q_ref[:common], axis=1)
     step = stride(rows)
-    full = {name: trace[name][mask] for name in FIELDS}
-    full["q_diff"] = diff
-    data = {name: _cast(full[name][::step], kind) for name, kind in STORED.items()}
+    data = {name: _cast(full[name][::step], STORED[name]) for name in names}
     meta = {k: trace.meta[k] for k in META_KEYS if k in trace.meta}
     return Trace(data, len(data["t"]), trace.tracking_start, trace.status, meta)
 
@@ -176,7 +195,7 @@ def from_byte_planes(planes: np.ndarray, dtype: np.dtype[Any], shape: tuple[int,
 
 
 def _npz_bytes(trace: Trace) -> bytes:
-    arrays = {name: np.asarray(trace.data[name]) for name in STORED}
+    arrays = {name: np.asarray(trace.data[name]) for name in STORED if name in trace.data}
     header = {
         "tracking_start": trace.tracking_start,
         "status": trace.status,
@@ -218,7 +237,12 @@ class PlotData:
     traces: dict[str, Trace]
 
 
-def refresh(root: Path, rows: Iterable[Mapping[str, str]], drawn: Mapping[str, str | None]) -> None:
+def refresh(
+    root: Path,
+    rows: Iterable[Mapping[str, str]],
+    drawn: Mapping[str, str | None],
+    fields: Iterable[str] = tuple(STORED),
+) -> None:
     """Rewrite ``root/plotdata`` from the traces, when every row with a trace file has it on disk.
 
     Args:
@@ -226,6 +250,7 @@ def refresh(root: Path, rows: Iterable[Mapping[str, str]], drawn: Mapping[str, s
         rows: The rows of ``results.csv``.
         drawn: The runs whose figures are drawn (their decimated traces are stored), each with the
             name of its reference run for ``q_diff`` (or ``None``).
+        fields: The fields stored for them (:func:`stored_fields` of the figure kinds drawn).
 
     A folder without its traces (a clone) keeps its plot data untouched.
     """
@@ -236,14 +261,15 @@ def refresh(root: Path, rows: Iterable[Mapping[str, str]], drawn: Mapping[str, s
     summaries: dict[str, Any] = {}
     keep = {folder / _SUMMARY}
     traces = {r["run"]: root / r["trace"] for r in with_trace}
+    fields = tuple(fields)
     for row in with_trace:
         trace = Trace.load(traces[row["run"]])
         summaries[row["run"]] = {"trace": row["trace"], **RunSummary.of(trace).to_json()}
         if row["run"] in drawn:
             ref_name = drawn[row["run"]]
-            reference = Trace.load(traces[ref_name]) if ref_name in traces else None
+            reference = Trace.load(traces[ref_name]) if ref_name in traces and "q_diff" in fields else None
             path = folder / f"{Path(row['trace']).stem}.npz"
-            atomic_write(path, _npz_bytes(decimate(trace, reference)))
+            atomic_write(path, _npz_bytes(decimate(trace, reference, fields)))
             keep.add(path)
     text = json.dumps(summaries, sort_keys=True, ensure_ascii=False, separators=(",", ":")) + "\n"
     atomic_write(folder / _SUMMARY, text.encode("utf-8"))
@@ -303,6 +329,7 @@ def load(root: Path, rows: Iterable[Mapping[str, str]]) -> PlotData:
 __all__ = [
     "FIELDS",
     "FOLDER",
+    "KIND_FIELDS",
     "MAX_POINTS",
     "STORED",
     "PlotData",
@@ -311,6 +338,7 @@ __all__ = [
     "load",
     "read_settings",
     "refresh",
+    "stored_fields",
     "stride",
     "write_settings",
 ]

@@ -17,12 +17,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from redqp.config.report_spec import ReportSpec
-from redqp.report import figures, plotdata
+from redqp.config.report_spec import FIGURE_KINDS, ReportSpec
+from redqp.report import canvas, plotdata
 from redqp.report.blocks import Block, FigureBlock
 from redqp.report.data import ResultsData, load_results
 from redqp.report.document import to_html, to_markdown
-from redqp.report.figure_sections import KINDS, drawn_runs
+from redqp.report.figure_sections import drawn_runs
 from redqp.report.sections import SECTIONS
 from redqp.results.store import atomic_write
 
@@ -39,14 +39,14 @@ def _draw(data: ResultsData, blocks: list[Block]) -> tuple[list[Block], list[Pat
     """Draw every figure spec into ``data.root``; drop the specs that draw nothing."""
     kept: list[Block] = []
     written: list[Path] = []
-    with figures.style():
+    with canvas.style():
         for block in blocks:
             if isinstance(block, FigureBlock) and block.draw is not None:
                 fig = block.draw()
                 if fig is None:
                     continue
                 path = data.root / block.path
-                atomic_write(path, figures.png_bytes(fig))
+                atomic_write(path, canvas.png_bytes(fig))
                 written.append(path)
             kept.append(block)
     return kept, written
@@ -55,12 +55,14 @@ def _draw(data: ResultsData, blocks: list[Block]) -> tuple[list[Block], list[Pat
 def _remove_stale(data: ResultsData, written: list[Path]) -> None:
     """Remove figures of a drawn experiment (or the comparison-wide ones) that this report no longer writes."""
     drawn = {p.name for p in written}
-    prefixes = {p.name.rsplit("_", 1)[0] for p in written if p.name.rsplit("_", 1)[-1].removesuffix(".png") in KINDS}
+    prefixes = {
+        p.name.rsplit("_", 1)[0] for p in written if p.name.rsplit("_", 1)[-1].removesuffix(".png") in FIGURE_KINDS
+    }
     for old in sorted((data.root / "figures").glob("*.png")):
         if old.name in drawn:
             continue
         stem, _, kind = old.stem.rpartition("_")
-        if (stem in prefixes and kind in KINDS) or (old.name == "robustness_rms.png" and written):
+        if (stem in prefixes and kind in FIGURE_KINDS) or (old.name == "robustness_rms.png" and written):
             old.unlink()
 
 
@@ -79,7 +81,7 @@ def render_report(root: str | Path, settings: ReportSpec | None = None) -> list[
     if settings is not None:
         plotdata.write_settings(root, settings.model_dump())
     data = load_results(root, settings, plots=False)
-    plotdata.refresh(data.root, data.rows, drawn_runs(data))
+    plotdata.refresh(data.root, data.rows, drawn_runs(data), plotdata.stored_fields(data.settings.figures))
     data = load_results(root, data.settings)
     blocks, written = _draw(data, build_blocks(data))
     title = f"redqp report: {data.metadata.get('comparison') or data.root.resolve().name}"

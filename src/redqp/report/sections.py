@@ -18,10 +18,10 @@ from redqp.report.blocks import Block, Heading, Paragraph, Table
 from redqp.report.claims import PAPER_COSTS, PAPER_METHOD, paper_claims
 from redqp.report.data import LIMIT_TOLERANCE_DEG, ResultsData, num
 from redqp.report.figure_sections import cost_of, figures_section, transient_of
-from redqp.report.figures import RunView
 from redqp.report.montecarlo import group_runs, has_seed_axis, monte_carlo_section
 from redqp.report.pairs import comparison_section, drive_section, tight_section
 from redqp.report.robustness import robustness_section
+from redqp.report.runs import RunView
 from redqp.results.table import optional_columns
 from redqp.status import SEVERITY, RunStatus
 
