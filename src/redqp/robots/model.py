@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 from redqp.errors import InputError, ModelError
 from redqp.numerics import all_finite
 from redqp.robots.drive import joint_drives
+from redqp.robots.jacobian_derivatives import JacobianDerivatives
 from redqp.robots.taskspace import TaskSpace
 from redqp.robots.toolframe import ToolFrame, compile_model
 
@@ -149,21 +150,7 @@ class RobotModel:
         # tendon's armature would also enter M, so such models take the M(q) q̈ + bias route
         tendon_armature = getattr(model, "tendon_armature", np.zeros(0))
         self._rne_exact = model.ntendon == 0 or not np.any(tendon_armature)
-        self._masks: tuple[NDArray[np.bool_], ...] | None = None
-        # dof ancestry for ∂J/∂q: ancestor[k, i] is True when dof k lies on the path from the root to dof i
-        self._ancestor = np.zeros((model.nv, model.nv), dtype=bool)
-        for i in range(model.nv):
-            k = i
-            while k >= 0:
-                self._ancestor[k, i] = True
-                k = model.dof_parentid[k]
-        # dofs on the path from the root to the site's body: only they move the site
-        self._site_chain = np.zeros(model.nv, dtype=bool)
-        body = model.site_bodyid[self.site_id]
-        while body > 0:
-            start, count = model.body_dofadr[body], model.body_dofnum[body]
-            self._site_chain[start : start + count] = True
-            body = model.body_parentid[body]
+        self._derivatives: JacobianDerivatives | None = None
 
     @classmethod
     def from_xml(
@@ -401,41 +388,13 @@ class RobotModel:
     def jacobian_derivatives(self, q: FloatArray) -> FloatArray:
         """Exact partial derivatives ``∂J/∂q_k`` of the task Jacobian, shape (n, m, n).
 
-        For hinge joints with world axes ``z_i`` through anchors ``a_i`` and site position ``p``,
-        the positional column is ``z_i × (p − a_i)``; its derivative with respect to ``q_k`` is
-        ``z_k × (z_i × (p − a_i))`` when joint k precedes (or is) joint i on the chain, and
-        ``z_i × (z_k × (p − a_k))`` when it follows. The rotational column ``z_i`` has derivative
-        ``z_k × z_i`` when k strictly precedes i, else 0. For a pose task the rows are
-        ``(∂Jp/∂q_k; ∂Jr/∂q_k)``: derivatives of the Jacobian, well defined although the pose
-        coordinates are not a vector space.
+        See :class:`~redqp.robots.jacobian_derivatives.JacobianDerivatives` for the formulas (its
+        constant masks are built on first use).
         """
         self._at(np.asarray(q, dtype=float))
-        d = self.data
-        z = d.xaxis[self.joint_ids]
-        a = d.xanchor[self.joint_ids]
-        p = d.site_xpos[self.site_id]
-        chain, anc, moves, strictly = self._derivative_masks()
-        col = np.where(chain[:, None], _cross(z, p - a), 0.0)  # (n, 3): positional Jacobian columns
-        # element [k, i] of each array below is a 3-vector: the derivative of column i w.r.t. q_k
-        before = _cross(z[:, None, :], col[None, :, :])  # z_k × col_i
-        after = _cross(z[None, :, :], col[:, None, :])  # z_i × (z_k × (p − a_k)) = z_i × col_k
-        dj_p = np.where(moves, np.where(anc, before, after), 0.0).transpose(0, 2, 1)  # (k, 3, i)
-        dj_r = np.where(strictly, _cross(z[:, None, :], z[None, :, :]), 0.0).transpose(0, 2, 1)
-        return self.task.jacobians(dj_p, dj_r)
-
-    def _derivative_masks(self) -> tuple[NDArray[np.bool_], ...]:
-        """The constant masks of :meth:`jacobian_derivatives` (built on first use).
-
-        ``chain`` (n,): the joint moves the site; ``anc`` (k, i, 1): joint k precedes or is joint i;
-        ``moves`` (k, i, 1): both move the site; ``strictly``: ``anc`` and ``moves`` with k ≠ i.
-        """
-        if self._masks is None:
-            chain = self._site_chain[self.dof_adr]
-            anc = self._ancestor[np.ix_(self.dof_adr, self.dof_adr)][:, :, None]
-            moves = (chain[:, None] & chain[None, :])[:, :, None]
-            strictly = anc & moves & ~np.eye(self.n, dtype=bool)[:, :, None]
-            self._masks = (chain, anc, moves, strictly)
-        return self._masks
+        if self._derivatives is None:
+            self._derivatives = JacobianDerivatives(self.mj_model, self.joint_ids, self.dof_adr, self.site_id)
+        return self._derivatives(self.data, self.task)
 
     def within_limits(self, q: FloatArray) -> bool:
         """True when every joint is inside its MJCF range."""
@@ -447,24 +406,3 @@ class RobotModel:
 
     def __repr__(self) -> str:
         return f"RobotModel(name={self.name!r}, n={self.n}, task={self.task.describe()}, site={self.site!r})"
-
-
-def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
-    """``np.cross(a, b)`` of (..., 3) arrays broadcast together, by the same arithmetic.
-
-    :func:`numpy.cross` spends ~15 µs per call moving and normalising axes, more than the
-    products themselves for the small arrays of a control step.
-    """
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    c0 = a1 * b2
-    c0 -= a2 * b1
-    c1 = a2 * b0
-    c1 -= a0 * b2
-    c2 = a0 * b1
-    c2 -= a1 * b0
-    out = np.empty((*c0.shape, 3))
-    out[..., 0] = c0
-    out[..., 1] = c1
-    out[..., 2] = c2
-    return out

@@ -1,0 +1,96 @@
+"""Exact partial derivatives ``∂J/∂q`` of a site's task Jacobian on a chain of hinge joints.
+
+They need only the joints' world axes and anchors and the site position, which MuJoCo's
+position stage leaves in ``MjData``, and which joints lie on the path from the root to each
+other joint and to the site: the constant masks built once by :class:`JacobianDerivatives`.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from redqp.robots.taskspace import TaskSpace
+
+FloatArray = NDArray[np.float64]
+
+
+class JacobianDerivatives:
+    """``∂J/∂q_k`` for the hinge joints ``joint_ids`` (dofs ``dof_adr``) and the site ``site_id``.
+
+    For hinge joints with world axes ``z_i`` through anchors ``a_i`` and site position ``p``, the
+    positional column is ``z_i × (p − a_i)``; its derivative with respect to ``q_k`` is
+    ``z_k × (z_i × (p − a_i))`` when joint k precedes (or is) joint i on the chain, and
+    ``z_i × (z_k × (p − a_k))`` when it follows. The rotational column ``z_i`` has derivative
+    ``z_k × z_i`` when k strictly precedes i, else 0. A joint off the path from the root to the
+    site moves nothing the task sees: its columns and derivatives are 0.
+    """
+
+    def __init__(self, model: mujoco.MjModel, joint_ids: NDArray[np.int_], dof_adr: NDArray[np.int_], site_id: int):
+        self.joint_ids = joint_ids
+        self.site_id = site_id
+        # ancestor[k, i] is True when dof k lies on the path from the root to dof i
+        ancestor = np.zeros((model.nv, model.nv), dtype=bool)
+        for i in range(model.nv):
+            k = i
+            while k >= 0:
+                ancestor[k, i] = True
+                k = model.dof_parentid[k]
+        # dofs on the path from the root to the site's body: only they move the site
+        site_chain = np.zeros(model.nv, dtype=bool)
+        body = model.site_bodyid[site_id]
+        while body > 0:
+            start, count = model.body_dofadr[body], model.body_dofnum[body]
+            site_chain[start : start + count] = True
+            body = model.body_parentid[body]
+        n = len(dof_adr)
+        #: (n,): the joint moves the site.
+        self.chain = site_chain[dof_adr]
+        #: (k, i, 1): joint k precedes or is joint i.
+        self.anc = ancestor[np.ix_(dof_adr, dof_adr)][:, :, None]
+        #: (k, i, 1): both joints move the site.
+        self.moves = (self.chain[:, None] & self.chain[None, :])[:, :, None]
+        #: ``anc`` and ``moves`` with k ≠ i.
+        self.strictly = self.anc & self.moves & ~np.eye(n, dtype=bool)[:, :, None]
+
+    def __call__(self, data: mujoco.MjData, task: TaskSpace) -> FloatArray:
+        """``∂J/∂q_k`` (n, m, n) at the configuration of ``data`` (its position stage computed).
+
+        For a pose task the rows are ``(∂Jp/∂q_k; ∂Jr/∂q_k)``: derivatives of the Jacobian, well
+        defined although the pose coordinates are not a vector space.
+        """
+        z = data.xaxis[self.joint_ids]
+        a = data.xanchor[self.joint_ids]
+        p = data.site_xpos[self.site_id]
+        col = np.where(self.chain[:, None], cross(z, p - a), 0.0)  # (n, 3): positional Jacobian columns
+        # element [k, i] of each array below is a 3-vector: the derivative of column i w.r.t. q_k
+        before = cross(z[:, None, :], col[None, :, :])  # z_k × col_i
+        after = cross(z[None, :, :], col[:, None, :])  # z_i × (z_k × (p − a_k)) = z_i × col_k
+        dj_p = np.where(self.moves, np.where(self.anc, before, after), 0.0).transpose(0, 2, 1)  # (k, 3, i)
+        dj_r = np.where(self.strictly, cross(z[:, None, :], z[None, :, :]), 0.0).transpose(0, 2, 1)
+        return task.jacobians(dj_p, dj_r)
+
+
+def cross(a: FloatArray, b: FloatArray) -> FloatArray:
+    """``np.cross(a, b)`` of (..., 3) arrays broadcast together, by the same arithmetic.
+
+    :func:`numpy.cross` spends ~15 µs per call moving and normalising axes, more than the
+    products themselves for the small arrays of a control step.
+    """
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    c0 = a1 * b2
+    c0 -= a2 * b1
+    c1 = a2 * b0
+    c1 -= a0 * b2
+    c2 = a0 * b1
+    c2 -= a1 * b0
+    out = np.empty((*c0.shape, 3))
+    out[..., 0] = c0
+    out[..., 1] = c1
+    out[..., 2] = c2
+    return out
+
+
+__all__ = ["JacobianDerivatives", "cross"]
