@@ -96,7 +96,7 @@ def test_paper_arm_reach_is_the_sum_of_its_links() -> None:
     centre, inner, outer, exact = reach(setup.robot, setup.q0)
     assert exact
     assert np.allclose(centre, 0.0)
-    assert outer == pytest.approx(p.l1 + p.l2 + p.l3, abs=1e-12)
+    assert outer == pytest.approx(sum(p.lengths), abs=1e-12)
     assert inner == 0.0
 
 

@@ -35,7 +35,7 @@ from redqp.robots import (
 # -- robots -------------------------------------------------------------------------------------
 
 PAPER = PaperArmParameters()  # the reconstructed parameters, docs/reconstruction.md
-L_PAPER = PAPER.l1
+L_PAPER = PAPER.lengths[0]
 
 # A 7-dof chain with offset joints, a tilted axis and rotated body frames: geometry the regular
 # arm7 (axes exactly z / y, all offsets on the axis) does not exercise.
@@ -260,7 +260,8 @@ def test_potential_energy_matches_reconstructed_formula() -> None:
     """U(q) = g0 (β1 s1 + β2 s12 + β3 s123) and g = ∇U as printed in docs/reconstruction.md."""
     robot = paper_arm()
     p = PAPER
-    b1, b2, b3 = p.m1 * p.lc1 + (p.m2 + p.m3) * p.l1, p.m2 * p.lc2 + p.m3 * p.l2, p.m3 * p.lc3
+    (l1, l2, _), (m1, m2, m3), (lc1, lc2, lc3) = p.lengths, p.masses, p.coms
+    b1, b2, b3 = m1 * lc1 + (m2 + m3) * l1, m2 * lc2 + m3 * l2, m3 * lc3
     cost = PotentialEnergy()
     for q in random_states(robot, seed=3):
         a1, a12, a123 = q[0], q[0] + q[1], q.sum()
@@ -342,7 +343,7 @@ def test_closed_form_manipulability_equals_general() -> None:
 def test_closed_form_manipulability_equals_the_analytic_arm() -> None:
     """The cost and :class:`AnalyticPaperArm` implement the same closed form."""
     robot, arm = paper_arm(), AnalyticPaperArm(PAPER)
-    closed = PlanarManipulability3([PAPER.l1, PAPER.l2, PAPER.l3])
+    closed = PlanarManipulability3(list(PAPER.lengths))
     for q in random_states(robot, seed=12):
         assert closed.value(robot, q) == pytest.approx(arm.manipulability(q), rel=1e-14)
         assert_vectors_close(closed.gradient(robot, q), arm.manipulability_gradient(q), rtol=1e-14)

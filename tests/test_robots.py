@@ -83,9 +83,9 @@ def test_hanging_configuration_points_down(analytic: AnalyticPaperArm) -> None:
 def test_mjcf_uses_reconstructed_parameters(mj_arm: RobotModel) -> None:
     """The compiled MJCF carries the explicit inertials, limits, torque bounds and gravity."""
     p, m = PaperArmParameters(), mj_arm.mj_model
-    np.testing.assert_array_equal(m.body_mass[1:], [p.m1, p.m2, p.m3])
-    np.testing.assert_array_equal(m.body_ipos[1:, 0], [p.lc1, p.lc2, p.lc3])
-    np.testing.assert_array_equal(m.body_inertia[1:, 2], [p.I1, p.I2, p.I3])
+    np.testing.assert_array_equal(m.body_mass[1:], p.masses)
+    np.testing.assert_array_equal(m.body_ipos[1:, 0], p.coms)
+    np.testing.assert_array_equal(m.body_inertia[1:, 2], p.inertias)
     np.testing.assert_array_equal(mj_arm.lower, p.q_lower)
     np.testing.assert_array_equal(mj_arm.upper, p.q_upper)
     np.testing.assert_array_equal(mj_arm.torque_limits, p.torque_limits)

@@ -7,6 +7,7 @@ radians everywhere in the library.
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -57,35 +58,19 @@ def _unit_quaternion(value: list[float] | None) -> list[float] | None:
 class PaperArmParamsConfig(_Strict):
     """Parameters of the built-in paper arm (``robot.builtin: paper_arm``); defaults: the reconstruction."""
 
-    lengths: Positive3 = Field((_PAPER.l1, _PAPER.l2, _PAPER.l3), description="link lengths l1, l2, l3 [m]")
-    masses: Positive3 = Field((_PAPER.m1, _PAPER.m2, _PAPER.m3), description="link masses m1, m2, m3 [kg]")
+    lengths: Positive3 = Field(_PAPER.lengths, description="link lengths l1, l2, l3 [m]")
+    masses: Positive3 = Field(_PAPER.masses, description="link masses m1, m2, m3 [kg]")
     coms: Positive3 = Field(
-        (_PAPER.lc1, _PAPER.lc2, _PAPER.lc3),
-        description="distances lc1, lc2, lc3 of the centres of mass from their joints [m]",
+        _PAPER.coms, description="distances lc1, lc2, lc3 of the centres of mass from their joints [m]"
     )
     inertias: Positive3 = Field(
-        (_PAPER.I1, _PAPER.I2, _PAPER.I3), description="moments of inertia I1, I2, I3 about the centres of mass [kg m²]"
+        _PAPER.inertias, description="moments of inertia I1, I2, I3 about the centres of mass [kg m²]"
     )
     torque_limits: Positive3 = Field(_PAPER.torque_limits, description="motor torque bounds [N m]")
 
     def parameters(self) -> PaperArmParameters:
         """These values as :class:`~redqp.robots.paper_arm.PaperArmParameters` (other fields: defaults)."""
-        (l1, l2, l3), (m1, m2, m3), (c1, c2, c3), (i1, i2, i3) = self.lengths, self.masses, self.coms, self.inertias
-        return PaperArmParameters(
-            l1=l1,
-            l2=l2,
-            l3=l3,
-            m1=m1,
-            m2=m2,
-            m3=m3,
-            lc1=c1,
-            lc2=c2,
-            lc3=c3,
-            I1=i1,
-            I2=i2,
-            I3=i3,
-            torque_limits=self.torque_limits,
-        )
+        return dataclasses.replace(_PAPER, **self.model_dump())
 
 
 class RobotConfig(_Strict):

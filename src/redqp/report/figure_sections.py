@@ -152,22 +152,21 @@ def figures_section(data: ResultsData) -> list[Block]:
                 "Monte Carlo tables cover every seed."
             )
         )
-    if unstored:
-        intro.append(
-            Paragraph(
-                "The plot data (`plotdata/`) was written for other figures; not drawn: "
-                + ", ".join(f"`{e}`" for e in unstored)
-                + " (run `redqp report` where the traces are to rewrite it)."
-            )
-        )
-    if missing:
-        intro.append(
-            Paragraph(
-                "No plot data (`plotdata/`) and no traces for: "
-                + ", ".join(f"`{e}`" for e in missing)
-                + "; their figures are not drawn (run `redqp run` again to record them)."
-            )
-        )
+    not_drawn = (
+        (
+            unstored,
+            "The plot data (`plotdata/`) was written for other figures; not drawn: ",
+            " (run `redqp report` where the traces are to rewrite it).",
+        ),
+        (
+            missing,
+            "No plot data (`plotdata/`) and no traces for: ",
+            "; their figures are not drawn (run `redqp run` again to record them).",
+        ),
+    )
+    for names, what, remedy in not_drawn:
+        if names:
+            intro.append(Paragraph(what + ", ".join(f"`{name}`" for name in names) + remedy))
     return [*intro, *blocks]
 
 

@@ -255,6 +255,25 @@ def _matrix(
     return tuple(rows)
 
 
+#: The scenario-by-method tables: (metric column, number format, with the ratio to nominal, caption).
+_MATRICES = (
+    (
+        "rms_error",
+        ".2e",
+        True,
+        "Mean RMS error [m] per scenario and method, with its ratio to the same method's nominal run; lower is "
+        "better, a ratio near 1 means the method is insensitive to that disturbance.",
+    ),
+    (
+        "max_limit_violation",
+        ".3g",
+        False,
+        "Mean over seeds of the largest joint-range violation on the plant [deg]; 0 is best (the plant stayed "
+        "inside every joint range).",
+    ),
+)
+
+
 def robustness_section(groups: Sequence[Group], notes: dict[str, str], nominal: str = NOMINAL) -> list[Block]:
     """The scenarios against the ``nominal`` experiment: a ratio matrix, a figure, and per scenario computed facts."""
     experiments = list(dict.fromkeys(g.experiment for g in groups))
@@ -274,22 +293,9 @@ def robustness_section(groups: Sequence[Group], notes: dict[str, str], nominal: 
     ]
     if notes.get(""):
         blocks.append(Paragraph(f"**Why** (hand-written, `notes.md`): {notes['']}"))
-    blocks.append(
-        Table(
-            ("scenario", "α", *methods),
-            _matrix(groups, experiments, "rms_error", ".2e", with_ratio=True, nominal_name=nominal),
-            "Mean RMS error [m] per scenario and method, with its ratio to the same method's nominal run; lower is "
-            "better, a ratio near 1 means the method is insensitive to that disturbance.",
-        )
-    )
-    blocks.append(
-        Table(
-            ("scenario", "α", *methods),
-            _matrix(groups, experiments, "max_limit_violation", ".3g", with_ratio=False, nominal_name=nominal),
-            "Mean over seeds of the largest joint-range violation on the plant [deg]; 0 is best (the plant stayed "
-            "inside every joint range).",
-        )
-    )
+    for column, spec, with_ratio, caption in _MATRICES:
+        rows = _matrix(groups, experiments, column, spec, with_ratio=with_ratio, nominal_name=nominal)
+        blocks.append(Table(("scenario", "α", *methods), rows, caption))
     blocks.append(
         FigureBlock(
             "figures/robustness_rms.png",

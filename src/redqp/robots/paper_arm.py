@@ -19,6 +19,8 @@ from redqp.robots.model import FloatArray, RobotModel
 from redqp.robots.planar import LinkParameters, planar_chain_xml
 from redqp.robots.taskspace import PlanarPosition, TaskSpace
 
+Triple = tuple[float, float, float]
+
 # Tolerance on |cos q2| > 1 in the inverse kinematics, absorbing round-off at full stretch.
 _REACH_TOLERANCE = 1e-12
 
@@ -33,54 +35,34 @@ class PaperArmParameters:
     carrying the next motor; torque limits are the rated peaks of the DM1200A, DM1030B and
     DM1004C motors.
 
+    Each field but ``g0`` holds one value per link or joint, in the order 1, 2, 3; the closed-form
+    model names them as the paper does (``l1``, ``m2``, ``lc3``, ``I1``, ...).
+
     Attributes:
-        l1: Length of link 1 [m].
-        l2: Length of link 2 [m].
-        l3: Length of link 3 [m].
-        m1: Mass of link 1 [kg].
-        m2: Mass of link 2 [kg].
-        m3: Mass of link 3 [kg].
-        lc1: Distance from joint 1 to the centre of mass of link 1 [m].
-        lc2: Distance from joint 2 to the centre of mass of link 2 [m].
-        lc3: Distance from joint 3 to the centre of mass of link 3 [m].
-        I1: Moment of inertia of link 1 about its centre of mass (z axis) [kg m²].
-        I2: Moment of inertia of link 2 about its centre of mass [kg m²].
-        I3: Moment of inertia of link 3 about its centre of mass [kg m²].
+        lengths: Link lengths ``l1, l2, l3`` [m].
+        masses: Link masses ``m1, m2, m3`` [kg].
+        coms: Distances ``lc1, lc2, lc3`` from each joint to the centre of mass of its link [m].
+        inertias: Moments of inertia ``I1, I2, I3`` of the links about their centres of mass (z
+            axis) [kg m²].
         g0: Gravitational acceleration, along −y [m/s²].
         torque_limits: Motor torque bounds ``|τᵢ| ≤ τᵢ,max`` [N m].
         q_lower: Lower joint limits [rad]: 180°, −150°, −150°.
         q_upper: Upper joint limits [rad]: 360°, 150°, 150°.
     """
 
-    l1: float = 0.3134
-    l2: float = 0.3134
-    l3: float = 0.3134
-    m1: float = 6.5
-    m2: float = 2.6
-    m3: float = 0.5
-    lc1: float = 0.25
-    lc2: float = 0.24
-    lc3: float = 0.12
-    I1: float = 0.060
-    I2: float = 0.025
-    I3: float = 0.004
+    lengths: Triple = (0.3134, 0.3134, 0.3134)
+    masses: Triple = (6.5, 2.6, 0.5)
+    coms: Triple = (0.25, 0.24, 0.12)
+    inertias: Triple = (0.060, 0.025, 0.004)
     g0: float = 9.81
-    torque_limits: tuple[float, float, float] = (200.0, 30.0, 4.0)
-    q_lower: tuple[float, float, float] = (math.radians(180.0), math.radians(-150.0), math.radians(-150.0))
-    q_upper: tuple[float, float, float] = (math.radians(360.0), math.radians(150.0), math.radians(150.0))
+    torque_limits: Triple = (200.0, 30.0, 4.0)
+    q_lower: Triple = (math.radians(180.0), math.radians(-150.0), math.radians(-150.0))
+    q_upper: Triple = (math.radians(360.0), math.radians(150.0), math.radians(150.0))
 
     def links(self) -> tuple[LinkParameters, ...]:
         """The three links as :class:`~redqp.robots.planar.LinkParameters` (validates them)."""
-        lengths = (self.l1, self.l2, self.l3)
-        masses = (self.m1, self.m2, self.m3)
-        coms = (self.lc1, self.lc2, self.lc3)
-        inertias = (self.I1, self.I2, self.I3)
-        return tuple(
-            LinkParameters(
-                lengths[i], masses[i], coms[i], inertias[i], self.torque_limits[i], self.q_lower[i], self.q_upper[i]
-            )
-            for i in range(3)
-        )
+        columns = (self.lengths, self.masses, self.coms, self.inertias, self.torque_limits, self.q_lower, self.q_upper)
+        return tuple(LinkParameters(*link) for link in zip(*columns, strict=True))
 
 
 def paper_arm_xml(params: PaperArmParameters | None = None) -> str:
@@ -130,7 +112,8 @@ class AnalyticPaperArm:
         self.params = p = params or PaperArmParameters()
         p.links()  # validates the parameters
         self.centres = (np.asarray(p.q_lower) + np.asarray(p.q_upper)) / 2.0
-        self._beta = np.array([p.m1 * p.lc1 + (p.m2 + p.m3) * p.l1, p.m2 * p.lc2 + p.m3 * p.l2, p.m3 * p.lc3])
+        (l1, l2, _), (m1, m2, m3), (lc1, lc2, lc3) = p.lengths, p.masses, p.coms
+        self._beta = np.array([m1 * lc1 + (m2 + m3) * l1, m2 * lc2 + m3 * l2, m3 * lc3])
 
     @staticmethod
     def _check(v: FloatArray, what: str) -> FloatArray:
@@ -147,7 +130,7 @@ class AnalyticPaperArm:
         """The x and y components of ``lᵢ (cos, sin)`` of each link's absolute angle, each (3,) [m]."""
         p = self.params
         angles = self._absolute_angles(q)
-        lengths = np.array([p.l1, p.l2, p.l3])
+        lengths = np.array(p.lengths)
         return lengths * np.cos(angles), lengths * np.sin(angles)
 
     # -- kinematics -------------------------------------------------------------------------------
@@ -207,19 +190,19 @@ class AnalyticPaperArm:
             raise InputError(f"elbow must be +1 or -1, got {elbow!r}")
         if not all(math.isfinite(v) for v in (x, y, phi)):
             raise InputError(f"pose (x={x} m, y={y} m, φ={phi} rad) must be finite")
-        p = self.params
-        pwx, pwy = x - p.l3 * math.cos(phi), y - p.l3 * math.sin(phi)
-        c2 = (pwx**2 + pwy**2 - p.l1**2 - p.l2**2) / (2.0 * p.l1 * p.l2)
+        l1, l2, l3 = self.params.lengths
+        pwx, pwy = x - l3 * math.cos(phi), y - l3 * math.sin(phi)
+        c2 = (pwx**2 + pwy**2 - l1**2 - l2**2) / (2.0 * l1 * l2)
         if abs(c2) > 1.0 + _REACH_TOLERANCE:
             raise InputError(
                 f"pose (x={x} m, y={y} m, φ={math.degrees(phi):.6g}°) is out of reach: "
                 f"the wrist point ({pwx:.4g}, {pwy:.4g}) m is {math.hypot(pwx, pwy):.4g} m from joint 1, "
-                f"outside [{abs(p.l1 - p.l2):.4g}, {p.l1 + p.l2:.4g}] m"
+                f"outside [{abs(l1 - l2):.4g}, {l1 + l2:.4g}] m"
             )
         c2 = min(1.0, max(-1.0, c2))
         s2 = elbow * math.sqrt(1.0 - c2**2)
         q2 = math.atan2(s2, c2)
-        q1 = math.atan2((p.l1 + p.l2 * c2) * pwy - p.l2 * s2 * pwx, (p.l1 + p.l2 * c2) * pwx + p.l2 * s2 * pwy)
+        q1 = math.atan2((l1 + l2 * c2) * pwy - l2 * s2 * pwx, (l1 + l2 * c2) * pwx + l2 * s2 * pwy)
         q3 = phi - q1 - q2
         return np.array([_wrap(angle, centre) for angle, centre in zip((q1, q2, q3), self.centres, strict=True)])
 
@@ -240,20 +223,21 @@ class AnalyticPaperArm:
             M_{23} = I_3 + m_3(l_{c3}^2 + l_2 l_{c3} c_3),\quad M_{33} = I_3 + m_3 l_{c3}^2
         """
         p = self.params
+        (l1, l2, _), (m1, m2, m3), (lc1, lc2, lc3), (i1, i2, i3) = p.lengths, p.masses, p.coms, p.inertias
         _, q2, q3 = self._check(q, "q")
         c2, c3, c23 = math.cos(q2), math.cos(q3), math.cos(q2 + q3)
-        m33 = p.I3 + p.m3 * p.lc3**2
-        m23 = m33 + p.m3 * p.l2 * p.lc3 * c3
-        m22 = p.I2 + p.m2 * p.lc2**2 + p.m3 * p.l2**2 + m33 + 2.0 * p.m3 * p.l2 * p.lc3 * c3
-        m13 = m23 + p.m3 * p.l1 * p.lc3 * c23
-        m12 = m22 + (p.m2 * p.lc2 + p.m3 * p.l2) * p.l1 * c2 + p.m3 * p.l1 * p.lc3 * c23
+        m33 = i3 + m3 * lc3**2
+        m23 = m33 + m3 * l2 * lc3 * c3
+        m22 = i2 + m2 * lc2**2 + m3 * l2**2 + m33 + 2.0 * m3 * l2 * lc3 * c3
+        m13 = m23 + m3 * l1 * lc3 * c23
+        m12 = m22 + (m2 * lc2 + m3 * l2) * l1 * c2 + m3 * l1 * lc3 * c23
         m11 = (
-            p.I1
-            + p.m1 * p.lc1**2
-            + (p.m2 + p.m3) * p.l1**2
+            i1
+            + m1 * lc1**2
+            + (m2 + m3) * l1**2
             + m22
-            + 2.0 * (p.m2 * p.lc2 + p.m3 * p.l2) * p.l1 * c2
-            + 2.0 * p.m3 * p.l1 * p.lc3 * c23
+            + 2.0 * (m2 * lc2 + m3 * l2) * l1 * c2
+            + 2.0 * m3 * l1 * lc3 * c23
         )
         return np.array([[m11, m12, m13], [m12, m22, m23], [m13, m23, m33]])
 
@@ -274,12 +258,13 @@ class AnalyticPaperArm:
         It satisfies ``Ṁ = C + Cᵀ`` (``Ṁ − 2C`` skew-symmetric).
         """
         p = self.params
+        (l1, l2, _), (_, m2, m3), (_, lc2, lc3) = p.lengths, p.masses, p.coms
         _, q2, q3 = self._check(q, "q")
         w1, w2, w3 = self._check(qd, "qd")
         s2, s3, s23 = math.sin(q2), math.sin(q3), math.sin(q2 + q3)
-        h2 = p.l1 * (p.m2 * p.lc2 + p.m3 * p.l2) * s2 + p.m3 * p.l1 * p.lc3 * s23
-        h3 = p.m3 * p.lc3 * (p.l1 * s23 + p.l2 * s3)
-        h4 = p.m3 * p.l2 * p.lc3 * s3
+        h2 = l1 * (m2 * lc2 + m3 * l2) * s2 + m3 * l1 * lc3 * s23
+        h3 = m3 * lc3 * (l1 * s23 + l2 * s3)
+        h4 = m3 * l2 * lc3 * s3
         return np.array(
             [
                 [-h2 * w2 - h3 * w3, -h2 * (w1 + w2) - h3 * w3, -h3 * (w1 + w2 + w3)],
@@ -315,16 +300,16 @@ class AnalyticPaperArm:
     # -- manipulability ---------------------------------------------------------------------------
     def _minors(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
         """The 2×2 minors ``(A, B, C)`` of J (columns 12, 13, 23) and their ∂/∂(q2, q3), (3,), (3, 2)."""
-        p = self.params
+        l1, l2, l3 = self.params.lengths
         _, q2, q3 = self._check(q, "q")
         s2, s3, s23 = math.sin(q2), math.sin(q3), math.sin(q2 + q3)
         c2, c3, c23 = math.cos(q2), math.cos(q3), math.cos(q2 + q3)
-        minors = np.array([p.l1 * (p.l2 * s2 + p.l3 * s23), p.l3 * (p.l1 * s23 + p.l2 * s3), p.l2 * p.l3 * s3])
+        minors = np.array([l1 * (l2 * s2 + l3 * s23), l3 * (l1 * s23 + l2 * s3), l2 * l3 * s3])
         d_minors = np.array(
             [
-                [p.l1 * (p.l2 * c2 + p.l3 * c23), p.l1 * p.l3 * c23],
-                [p.l1 * p.l3 * c23, p.l3 * (p.l1 * c23 + p.l2 * c3)],
-                [0.0, p.l2 * p.l3 * c3],
+                [l1 * (l2 * c2 + l3 * c23), l1 * l3 * c23],
+                [l1 * l3 * c23, l3 * (l1 * c23 + l2 * c3)],
+                [0.0, l2 * l3 * c3],
             ]
         )
         return minors, d_minors
