@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 from pydantic import (
+    AfterValidator,
     BaseModel,
     ConfigDict,
     Field,
@@ -55,6 +56,26 @@ def _unit_quaternion(value: list[float] | None) -> list[float] | None:
     return [v / norm for v in value]
 
 
+def _one_of(model: BaseModel, keys: tuple[str, ...], prefix: str = "", required: bool = False) -> None:
+    """Refuse a model that sets more than one of ``keys`` (with ``required``: not exactly one).
+
+    Raises:
+        ValueError: "give either a or b, not both", or "give exactly one of a, b or c"; each key
+            named as ``prefix + key``.
+    """
+    given = sum(getattr(model, key) is not None for key in keys)
+    names = [prefix + key for key in keys]
+    listed = ", ".join(names[:-1]) + " or " + names[-1]
+    if required and given != 1:
+        raise ValueError(f"give exactly one of {listed}")
+    if given > 1:
+        raise ValueError(f"give either {listed}, not both")
+
+
+#: An optional quaternion [w, x, y, z], normalised on validation (a zero one is refused).
+UnitQuaternion = Annotated[Quaternion | None, AfterValidator(_unit_quaternion)]
+
+
 class PaperArmParamsConfig(_Strict):
     """Parameters of the built-in paper arm (``robot.builtin: paper_arm``); defaults: the reconstruction."""
 
@@ -83,7 +104,7 @@ class RobotConfig(_Strict):
     site: str | None = Field(None, description="tool frame: a site (default 'ee'); exclusive with body")
     body: str | None = Field(None, description="tool frame: a body's origin (robot.mjcf only)")
     offset: Vector3 | None = Field(None, description="fixed tool offset [m] in the site or body frame")
-    offset_quat: Quaternion | None = Field(
+    offset_quat: UnitQuaternion = Field(
         None, description="fixed tool rotation [w, x, y, z] in the site or body frame (normalised)"
     )
     params: PaperArmParamsConfig | None = Field(None, description="parameters of the built-in paper_arm")
@@ -101,11 +122,6 @@ class RobotConfig(_Strict):
         if self.site is not None and self.body is not None:
             raise ValueError("give either robot.site or robot.body as the tool frame, not both")
         return self
-
-    @field_validator("offset_quat")
-    @classmethod
-    def _unit(cls, value: list[float] | None) -> list[float] | None:
-        return _unit_quaternion(value)
 
     @field_validator("limits_deg")
     @classmethod
@@ -153,18 +169,12 @@ class ConstantOrientationConfig(_Strict):
     """
 
     type: Literal["constant"]
-    quat: Quaternion | None = Field(None, description="unit quaternion [w, x, y, z] (normalised)")
+    quat: UnitQuaternion = Field(None, description="unit quaternion [w, x, y, z] (normalised)")
     rpy_deg: Vector3 | None = Field(None, description="roll, pitch, yaw about the world x, y, z axes [deg]")
-
-    @field_validator("quat")
-    @classmethod
-    def _unit(cls, value: list[float] | None) -> list[float] | None:
-        return _unit_quaternion(value)
 
     @model_validator(mode="after")
     def _at_most_one(self) -> ConstantOrientationConfig:
-        if self.quat is not None and self.rpy_deg is not None:
-            raise ValueError("give either quat or rpy_deg, not both")
+        _one_of(self, ("quat", "rpy_deg"))
         return self
 
 
@@ -172,24 +182,17 @@ class SlerpOrientationConfig(_Strict):
     """A rotation from a start to an end orientation (slerp) over ``duration``, then rest; start default: at q0."""
 
     type: Literal["slerp"]
-    start_quat: Quaternion | None = Field(None, description="start [w, x, y, z]; neither start key: the one at q0")
+    start_quat: UnitQuaternion = Field(None, description="start [w, x, y, z]; neither start key: the one at q0")
     start_rpy_deg: Vector3 | None = Field(None, description="start roll, pitch, yaw [deg]")
-    end_quat: Quaternion | None = Field(None, description="end [w, x, y, z] (this or end_rpy_deg)")
+    end_quat: UnitQuaternion = Field(None, description="end [w, x, y, z] (this or end_rpy_deg)")
     end_rpy_deg: Vector3 | None = Field(None, description="end roll, pitch, yaw [deg]")
     duration: PositiveFloat = Field(description="time of the rotation [s]")
     time_law: Literal["constant", "smooth"] = "smooth"
 
-    @field_validator("start_quat", "end_quat")
-    @classmethod
-    def _unit(cls, value: list[float] | None) -> list[float] | None:
-        return _unit_quaternion(value)
-
     @model_validator(mode="after")
     def _ends(self) -> SlerpOrientationConfig:
-        if self.start_quat is not None and self.start_rpy_deg is not None:
-            raise ValueError("give either start_quat or start_rpy_deg, not both")
-        if (self.end_quat is None) == (self.end_rpy_deg is None):
-            raise ValueError("give exactly one of end_quat or end_rpy_deg")
+        _one_of(self, ("start_quat", "start_rpy_deg"))
+        _one_of(self, ("end_quat", "end_rpy_deg"), required=True)
         return self
 
 
@@ -246,8 +249,7 @@ class IKConfig(_Strict):
 
     @model_validator(mode="after")
     def _one_seed(self) -> IKConfig:
-        if self.seed_deg is not None and self.seed_keyframe is not None:
-            raise ValueError("give either initial.ik.seed_deg or initial.ik.seed_keyframe, not both")
+        _one_of(self, ("seed_deg", "seed_keyframe"), prefix="initial.ik.")
         return self
 
 
@@ -260,8 +262,7 @@ class InitialConfig(_Strict):
 
     @model_validator(mode="after")
     def _exactly_one(self) -> InitialConfig:
-        if sum(value is not None for value in (self.q_deg, self.keyframe, self.ik)) != 1:
-            raise ValueError("give exactly one of initial.q_deg, initial.keyframe or initial.ik")
+        _one_of(self, ("q_deg", "keyframe", "ik"), prefix="initial.", required=True)
         return self
 
 
