@@ -269,34 +269,17 @@ def _manipulability(**params: Any) -> Cost:
 
 #: In the paper's order (4), (5), (6).
 COSTS: dict[str, CostSpec] = {
-    "joint_limits": CostSpec(
-        name="joint_limits",
-        factory=_joint_limits,
-        params=("lower", "upper"),
-        better="lower",
-        unit="1",
-        meaning="farther from the joint limits",
-        description="distance from the joint limits (4)",
-    ),
-    "potential_energy": CostSpec(
-        name="potential_energy",
-        factory=_potential_energy,
-        params=(),
-        better=None,
-        unit="J",
-        meaning="the sign of α chooses the direction",
-        description="gravitational potential energy (5)",
-    ),
-    "manipulability": CostSpec(
-        name="manipulability",
-        factory=_manipulability,
-        params=("link_lengths",),
-        better="higher",
-        unit="m^k",
-        meaning="farther from singularities",
-        description="Yoshikawa's manipulability sqrt(det(J Jᵀ)) (6)",
-    ),
-}
+    spec.name: spec
+    for spec in (
+        # name, factory, params, better, unit, meaning (of a better H), description
+        CostSpec("joint_limits", _joint_limits, ("lower", "upper"), "lower", "1", "farther from the joint limits",
+                 "distance from the joint limits (4)"),
+        CostSpec("potential_energy", _potential_energy, (), None, "J", "the sign of α chooses the direction",
+                 "gravitational potential energy (5)"),
+        CostSpec("manipulability", _manipulability, ("link_lengths",), "higher", "m^k", "farther from singularities",
+                 "Yoshikawa's manipulability sqrt(det(J Jᵀ)) (6)"),
+    )
+}  # fmt: skip
 
 
 def cost_direction(name: str | None) -> str:
