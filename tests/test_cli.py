@@ -378,3 +378,16 @@ def test_help_lists_the_exit_codes(capsys: pytest.CaptureFixture[str]) -> None:
     text = capsys.readouterr().out
     for code in ("0", "1", "2", "3", "130/143"):
         assert f"\n  {code:<8} " in text.split("exit codes:")[1]
+
+
+def test_help_of_each_command_is_its_handler_docstring(capsys: pytest.CaptureFixture[str]) -> None:
+    """`redqp --help` lists each command with its docstring's first line; `redqp NAME --help` adds the rest."""
+    assert main(["--help"]) == 0
+    listing = capsys.readouterr().out
+    assert "    validate  check a config without running it\n" in listing
+    assert "    report    regenerate the report of a results folder\n" in listing
+    assert main(["report", "--help"]) == 0
+    assert (
+        "Rewrite DIR/report.md, DIR/report.html and DIR/figures/ from DIR/results.csv, DIR/metadata.json and "
+        "DIR/traces/ alone (identical bytes for identical results)."
+    ) in " ".join(capsys.readouterr().out.split())

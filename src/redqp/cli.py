@@ -22,17 +22,20 @@ Usage::
 - 130 / 143: interrupted by SIGINT / SIGTERM (finished runs are kept, the interrupted one is
   not; rerun the same command to resume).
 
-Each subcommand is one ``_add_<name>`` function registering its parser and handler; a new
-subcommand is one more function appended to :data:`COMMANDS`.
+Each subcommand is a handler ``_<name>`` (its docstring is the command's help) and a function
+``_<name>_arguments`` adding its arguments, named together in :data:`COMMANDS`; a new subcommand
+is one more :class:`Command` there.
 """
 
 from __future__ import annotations
 
 import argparse
 import gc
+import inspect
 import os
 import sys
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -64,14 +67,7 @@ def _error(message: str) -> None:
 # run
 
 
-def _add_run(sub: SubParsers) -> None:
-    p = sub.add_parser(
-        "run",
-        help="run every run of a config, write results and the report",
-        description="Run every run of a comparison (or a single run config) into an output folder: "
-        "traces/, results.csv, metadata.json, then report.md, report.html and figures/. Runs already "
-        "complete (same config, trace present) are skipped unless --rerun.",
-    )
+def _run_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("config", type=Path, help="comparison or run config (YAML)")
     p.add_argument("--out", type=Path, help="output folder (default: results/<comparison name>)")
     p.add_argument("--only", nargs="+", metavar="NAME", help="only these runs: names, glob patterns or experiments")
@@ -93,7 +89,6 @@ def _add_run(sub: SubParsers) -> None:
         metavar="ADDRESS",
         help="with --executor dask: a running scheduler, tcp://HOST:PORT (default: a local cluster of --jobs workers)",
     )
-    p.set_defaults(handler=_run)
 
 
 def _warn(lines: Sequence[str]) -> None:
@@ -152,6 +147,12 @@ class _RunProgress:
 
 
 def _run(args: argparse.Namespace) -> int:
+    """Run every run of a config, write results and the report.
+
+    Run every run of a comparison (or a single run config) into an output folder: traces/,
+    results.csv, metadata.json, then report.md, report.html and figures/. Runs already complete
+    (same config, trace present) are skipped unless --rerun.
+    """
     from redqp.config.comparison import load_plan
     from redqp.report.metadata import collect_metadata
     from redqp.results.dask_executor import check_executor
@@ -223,18 +224,16 @@ def _run(args: argparse.Namespace) -> int:
 # report, validate, list
 
 
-def _add_report(sub: SubParsers) -> None:
-    p = sub.add_parser(
-        "report",
-        help="regenerate the report of a results folder",
-        description="Rewrite DIR/report.md, DIR/report.html and DIR/figures/ from DIR/results.csv, "
-        "DIR/metadata.json and DIR/traces/ alone (identical bytes for identical results).",
-    )
+def _report_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("dir", type=Path, help="results folder written by `redqp run`")
-    p.set_defaults(handler=_report)
 
 
 def _report(args: argparse.Namespace) -> int:
+    """Regenerate the report of a results folder.
+
+    Rewrite DIR/report.md, DIR/report.html and DIR/figures/ from DIR/results.csv,
+    DIR/metadata.json and DIR/traces/ alone (identical bytes for identical results).
+    """
     from redqp.report.render import render_report
     from redqp.results.store import ResultsStore
 
@@ -247,21 +246,19 @@ def _report(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _add_validate(sub: SubParsers) -> None:
-    p = sub.add_parser(
-        "validate",
-        help="check a config without running it",
-        description="Load and validate comparison or run configs, expand them and build every run; "
-        "print the run names with the estimated wall time and trace size, warnings about settings that "
-        "cannot work as intended (gains against the control period, the reachable workspace, the start "
-        "in the joint ranges), or the first problem (exit code 2).",
-    )
+def _validate_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("config", type=Path, nargs="+")
     p.add_argument("--strict", action="store_true", help="treat the control checks' warnings as errors (exit 2)")
-    p.set_defaults(handler=_validate)
 
 
 def _validate(args: argparse.Namespace) -> int:
+    """Check a config without running it.
+
+    Load and validate comparison or run configs, expand them and build every run; print the run
+    names with the estimated wall time and trace size, warnings about settings that cannot work as
+    intended (gains against the control period, the reachable workspace, the start in the joint
+    ranges), or the first problem (exit code 2).
+    """
     from redqp.config.build import build
     from redqp.config.checks import estimate
     from redqp.config.comparison import load_plan
@@ -277,17 +274,15 @@ def _validate(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _add_list(sub: SubParsers) -> None:
-    p = sub.add_parser(
-        "list",
-        help="built-in robots, methods, costs and installed solvers",
-        description="List the choices a config can name; --defaults prints every config key with its default.",
-    )
+def _list_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--defaults", action="store_true", help="print the config keys and defaults (Markdown)")
-    p.set_defaults(handler=_list)
 
 
 def _list(args: argparse.Namespace) -> int:
+    """Built-in robots, methods, costs and installed solvers.
+
+    List the choices a config can name; --defaults prints every config key with its default.
+    """
     from redqp.config.describe import schema_markdown
     from redqp.registry import COSTS, METHODS, installed_solvers
     from redqp.robots.registry import builtin_robot_names
@@ -310,15 +305,7 @@ def _list(args: argparse.Namespace) -> int:
 # bench
 
 
-def _add_bench(sub: SubParsers) -> None:
-    p = sub.add_parser(
-        "bench",
-        help="time the control step, its parts and the peers side by side",
-        description="Time, in this process: the bare mj_step of each model, every outer loop with every "
-        "installed backend, the inner loop, the full two-loop step, mink.solve_ik on the same IK problem, "
-        "and the paper comparison's real-time factor. Prints the ratios; --json writes every measurement, "
-        "--report writes README.md and a plot into DIR (`make bench`).",
-    )
+def _bench_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", type=Path, metavar="FILE", help="write the measurements and ratios (JSON)")
     p.add_argument("--quick", action="store_true", help="a smoke run under 30 s (fewer models, backends, samples)")
     p.add_argument("--report", type=Path, metavar="DIR", help="write DIR/README.md and DIR/step_time.png")
@@ -328,10 +315,16 @@ def _add_bench(sub: SubParsers) -> None:
         default=None,
         help="the paper comparison's plan (default: comparisons/paper/comparison.yaml)",
     )
-    p.set_defaults(handler=_bench)
 
 
 def _bench(args: argparse.Namespace) -> int:
+    """Time the control step, its parts and the peers side by side.
+
+    Time, in this process: the bare mj_step of each model, every outer loop with every installed
+    backend, the inner loop, the full two-loop step, mink.solve_ik on the same IK problem, and the
+    paper comparison's real-time factor. Prints the ratios; --json writes every measurement,
+    --report writes README.md and a plot into DIR (`make bench`).
+    """
     import json
 
     from redqp.bench import options, run_benchmark
@@ -356,8 +349,39 @@ def _bench(args: argparse.Namespace) -> int:
 
 # ---------------------------------------------------------------------------------------------
 
-#: Functions that each register one subcommand (parser + ``handler``); add one to add a command.
-COMMANDS: list[Callable[[SubParsers], None]] = [_add_run, _add_report, _add_validate, _add_list, _add_bench]
+Handler = Callable[[argparse.Namespace], int]
+
+
+@dataclass(frozen=True)
+class Command:
+    """One subcommand: its name, the function adding its arguments, and its handler.
+
+    The handler's docstring is the command's help: its first line the one-line help of
+    ``redqp --help`` (lower-cased and without the full stop, as argparse's own help lines are),
+    the paragraphs after it the description of ``redqp NAME --help``.
+    """
+
+    name: str
+    arguments: Callable[[argparse.ArgumentParser], None]
+    handler: Handler
+
+    def register(self, sub: SubParsers) -> None:
+        """Add this command's parser to ``sub``, with its arguments and its handler."""
+        summary, _, details = (inspect.getdoc(self.handler) or "").partition("\n\n")
+        brief = summary[:1].lower() + summary[1:].rstrip(".")
+        p = sub.add_parser(self.name, help=brief, description=" ".join(details.split()))
+        self.arguments(p)
+        p.set_defaults(handler=self.handler)
+
+
+#: Every subcommand, in the order of ``redqp --help``; add one to add a command.
+COMMANDS = (
+    Command("run", _run_arguments, _run),
+    Command("report", _report_arguments, _report),
+    Command("validate", _validate_arguments, _validate),
+    Command("list", _list_arguments, _list),
+    Command("bench", _bench_arguments, _bench),
+)
 
 
 class _ArgumentError(RedqpError):
@@ -376,8 +400,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"redqp {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for add in COMMANDS:
-        add(sub)
+    for command in COMMANDS:
+        command.register(sub)
     return parser
 
 
