@@ -7,6 +7,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from redqp.cli import main
@@ -15,6 +16,7 @@ from redqp.report.robustness import _pairs as pairs_of
 from redqp.report.robustness import read_notes, scenario_paragraph
 from redqp.report.runs import RunView
 from redqp.results.store import COLUMNS
+from redqp.results.table import typed
 
 CONFIGS = Path(__file__).resolve().parents[1] / "src" / "redqp" / "experiments"
 
@@ -50,12 +52,15 @@ def _row(experiment: str, method: str, seed: int, rms: float, violation_deg: flo
         "method": method,
         "alpha": "-20.0",
         "status": "ok",
+        "flags": "ok",
+        "detail": "",
         "rms_error": repr(rms),
         "cost_final": "0.03",
         "max_limit_violation": repr(math.radians(violation_deg)),
         "seed": str(seed),
     }
-    return RunView(row["run"], experiment, method, -20.0, row)
+    values = typed(pd.DataFrame([row], dtype=str), "rows").to_dict("records")[0]
+    return RunView(row["run"], experiment, method, -20.0, row, values=values)
 
 
 def test_scenario_sentences_are_computed_from_the_rows() -> None:

@@ -1,17 +1,19 @@
-"""The paper's four claims (see ``docs/reconstruction.md``), checked on the rows of ``results.csv``.
+"""The paper's four claims (see ``docs/reconstruction.md``), checked on the typed results table.
 
 Each claim is evaluated per outer-loop method from the measured numbers; nothing is hard-coded
 but the claims themselves, the paper's α values and the stated thresholds. The paper's own method
-is the pseudoinverse; the other methods are shown against the same claim for comparison.
+is the pseudoinverse; the other methods are shown against the same claim for comparison. The
+results are ``results.csv`` as read by :func:`redqp.results.table.read_table`.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
-from redqp.results.store import parse_float
+import pandas as pd
+
+from redqp.status import RunStatus
 
 #: The paper's experiments, by the experiment name used in comparisons, with their cost.
 PAPER_COSTS: dict[str, str] = {
@@ -50,22 +52,21 @@ class Claim:
     summary: str
 
 
-Row = Mapping[str, str]
-
-
-def _rows(rows: Sequence[Row], experiment: str) -> list[Row]:
+def _rows(table: pd.DataFrame, experiment: str) -> pd.DataFrame:
+    """The ``ok`` runs of ``experiment`` with the paper's cost for it."""
     cost = PAPER_COSTS[experiment]
-    return [r for r in rows if r.get("experiment") == experiment and r.get("cost") == cost and r.get("status") == "ok"]
+    return table[(table["experiment"] == experiment) & (table["cost"] == cost) & (table["status"] == RunStatus.OK)]
 
 
-def _methods(rows: Sequence[Row]) -> list[str]:
-    return list(dict.fromkeys(r["method"] for r in rows))
+def _methods(rows: pd.DataFrame) -> list[str]:
+    return list(dict.fromkeys(rows["method"]))
 
 
-def _at(rows: Sequence[Row], method: str, alpha: float, key: str) -> float:
-    for r in rows:
-        if r["method"] == method and math.isclose(parse_float(r["alpha"]), alpha, abs_tol=1e-12):
-            return parse_float(r[key])
+def _at(rows: pd.DataFrame, method: str, alpha: float, key: str) -> float:
+    """``key`` of the first run of ``method`` at ``alpha`` (NaN when there is none)."""
+    for run in rows[rows["method"] == method].itertuples(index=False):
+        if math.isclose(run.alpha, alpha, abs_tol=1e-12):
+            return float(getattr(run, key))
     return math.nan
 
 
@@ -90,7 +91,7 @@ def _summary(number: int, per_method: dict[str, bool | None], detail: str = "") 
     return paper, text + "."
 
 
-def claim_error(rows: Sequence[Row]) -> Claim:
+def claim_error(rows: pd.DataFrame) -> Claim:
     """Claim 1: the task error stays small and about the same whatever α."""
     table = []
     per_method: dict[str, bool | None] = {}
@@ -98,8 +99,8 @@ def claim_error(rows: Sequence[Row]) -> Claim:
     for experiment in PAPER_COSTS:
         exp_rows = _rows(rows, experiment)
         for method in _methods(exp_rows):
-            mine = [r for r in exp_rows if r["method"] == method]
-            errors = [(parse_float(r["alpha"]), parse_float(r["max_error"])) for r in mine]
+            mine = exp_rows[exp_rows["method"] == method]
+            errors = [(float(a), float(e)) for a, e in zip(mine["alpha"], mine["max_error"], strict=True)]
             values = [e for _, e in errors if not math.isnan(e)]
             reasons = []
             if len(values) < 2:
@@ -137,7 +138,7 @@ def claim_error(rows: Sequence[Row]) -> Claim:
 
 
 def _two_alpha_claim(
-    rows: Sequence[Row],
+    rows: pd.DataFrame,
     number: int,
     experiment: str,
     alpha: float,
@@ -173,7 +174,7 @@ def _direction(delta: float) -> str:
     return "raises U" if delta > 0 else "lowers U" if delta < 0 else "leaves U"
 
 
-def claim_energy(rows: Sequence[Row]) -> Claim:
+def claim_energy(rows: pd.DataFrame) -> Claim:
     """Claim 3: the potential energy moves with the sign of α (both signs run, directions reported)."""
     exp_rows = _rows(rows, "potential_energy")
     table = []
@@ -199,9 +200,9 @@ def claim_energy(rows: Sequence[Row]) -> Claim:
     )
 
 
-def paper_claims(rows: Sequence[Row]) -> list[Claim] | None:
-    """The four claims, or ``None`` when the results contain none of the paper's experiments."""
-    if not any(_rows(rows, e) for e in PAPER_COSTS):
+def paper_claims(rows: pd.DataFrame) -> list[Claim] | None:
+    """The four claims on the typed results table, or ``None`` when it holds none of the paper's experiments."""
+    if all(_rows(rows, e).empty for e in PAPER_COSTS):
         return None
     return [
         claim_error(rows),

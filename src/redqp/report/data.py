@@ -8,6 +8,7 @@ Inputs of a report (committed): ``results.csv`` (read by :func:`redqp.results.ta
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -19,6 +20,7 @@ from redqp.config.report_spec import ReportSpec
 from redqp.config.schema import RunConfig
 from redqp.errors import ResultsError
 from redqp.report import plotdata
+from redqp.report.montecarlo import has_seed_axis
 from redqp.report.robustness import read_notes
 from redqp.report.runs import RunView
 from redqp.results.store import COLUMNS, ResultsStore
@@ -77,6 +79,24 @@ class ResultsData:
 
     def of(self, experiment: str) -> list[RunView]:
         return [r for r in self.runs if r.experiment == experiment]
+
+    def sweeps_samples(self, runs: Sequence[RunView]) -> bool:
+        """Whether ``runs`` take more than one value of the samples key (``report.samples``, the seed)."""
+        return has_seed_axis(runs, self.columns, self.settings.samples)
+
+    def first_samples(self, runs: Sequence[RunView]) -> list[RunView]:
+        """The runs at the smallest value of the samples key when they sweep it; all of them otherwise.
+
+        Sample values are ordered as numbers (the typed table's text read by
+        :func:`pandas.to_numeric`); a value that is not a number comes after every number.
+        """
+        if not self.sweeps_samples(runs):
+            return list(runs)
+        samples = self.settings.samples
+        numbers = pd.to_numeric(self.table[samples], errors="coerce").fillna(math.inf)
+        order = dict(zip(self.table["run"], numbers, strict=True))
+        first = min(order[r.name] for r in runs)
+        return [r for r in runs if order[r.name] == first]
 
 
 def _config(trace_meta: dict[str, Any]) -> RunConfig | None:

@@ -21,7 +21,6 @@ from redqp.report.data import ResultsData
 from redqp.report.figures import REFERENCE_METHOD
 from redqp.report.plotdata import KIND_FIELDS
 from redqp.report.runs import RunView
-from redqp.results.store import parse_float
 
 
 def cost_of(runs: Sequence[RunView]) -> str:
@@ -31,23 +30,13 @@ def cost_of(runs: Sequence[RunView]) -> str:
 
 def transient_of(runs: Sequence[RunView]) -> float:
     """The transient [s] the metrics leave out."""
-    values = [parse_float(r.row.get("transient_s")) for r in runs]
+    values = [float(r.values.get("transient_s", math.nan)) for r in runs]
     return next((v for v in values if not math.isnan(v)), 0.0)
-
-
-def _sample_order(value: str | None) -> float:
-    return parse_float(value) if value not in (None, "") else math.inf
 
 
 def _figure_runs(data: ResultsData, experiment: str) -> list[RunView]:
     """The runs of ``experiment`` its figures show: those of its smallest sample (seed) when it sweeps one."""
-    runs = data.of(experiment)
-    samples = data.settings.samples
-    values = {r.row.get(samples) for r in runs}
-    if samples in data.columns and len(values) > 1:
-        first = min(values, key=_sample_order)
-        runs = [r for r in runs if r.row.get(samples) == first]
-    return [r for r in runs if r.row.get("trace")]
+    return [r for r in data.first_samples(data.of(experiment)) if r.row.get("trace")]
 
 
 def drawn_runs(data: ResultsData) -> dict[str, str | None]:
@@ -145,7 +134,7 @@ def figures_section(data: ResultsData) -> list[Block]:
         return []
     intro: list[Block] = [Heading(2, "Figures")]
     samples = data.settings.samples
-    if any(len({r.row.get(samples) for r in data.of(e)}) > 1 for e in data.experiments()):
+    if any(data.sweeps_samples(data.of(e)) for e in data.experiments()):
         intro.append(
             Paragraph(
                 f"Where an experiment sweeps `{samples}`, its figures show the runs of its smallest seed only; the "

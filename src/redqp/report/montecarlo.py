@@ -29,13 +29,12 @@ from scipy import stats
 
 from redqp.report.blocks import Block, Heading, Paragraph, Table
 from redqp.report.runs import RunView
-from redqp.results.store import parse_float
 from redqp.status import SEVERITY, RunStatus
 
 #: The swept key whose values are Monte Carlo samples.
 SEED = "seed"
 #: Statuses whose metrics cover only part of a run (or none): counted, never averaged.
-_INCOMPLETE = frozenset({RunStatus.DIVERGED.value, RunStatus.ERROR.value})
+_INCOMPLETE = frozenset({RunStatus.DIVERGED, RunStatus.ERROR})
 #: The experiment the others are compared with in the robustness section.
 NOMINAL = "nominal"
 #: Below this ratio between the largest and the smallest method ratio, methods "degrade alike".
@@ -100,12 +99,16 @@ class Group:
     @property
     def completed(self) -> list[RunView]:
         """The runs that ran to the end: every status but ``diverged`` and ``error``."""
-        return [r for r in self.runs if r.row.get("status") not in _INCOMPLETE]
+        return [r for r in self.runs if r.status not in _INCOMPLETE]
 
     def estimate(self, column: str) -> Estimate:
-        """Mean and 95 % interval of ``column`` over :attr:`completed` (in the unit of :data:`METRICS`)."""
+        """Mean and 95 % interval of ``column`` over :attr:`completed` (in the unit of :data:`METRICS`).
+
+        The values are the typed ones of :func:`redqp.results.table.read_table` (NaN, left out, for
+        an empty cell or a column the table does not have).
+        """
         scale = METRICS[column][2] if column in METRICS else 1.0
-        return Estimate.of([scale * parse_float(r.row.get(column)) for r in self.completed])
+        return Estimate.of([scale * float(r.values.get(column, math.nan)) for r in self.completed])
 
     @property
     def label(self) -> str:

@@ -14,18 +14,8 @@ from redqp.report.claims import PAPER_METHOD
 from redqp.report.data import LIMIT_TOLERANCE_DEG, ResultsData, num
 from redqp.report.figure_sections import cost_of
 from redqp.report.runs import RunView
-from redqp.results.store import parse_float
 from redqp.robots.drive import FROZEN_ACTION
 from redqp.status import RunStatus
-
-
-def _first_samples(data: ResultsData, runs: list[RunView]) -> list[RunView]:
-    samples = data.settings.samples
-    values = {r.row.get(samples) for r in runs}
-    if samples in data.columns and len(values) > 1:
-        first = min(values, key=lambda v: parse_float(v) if v not in (None, "") else math.inf)
-        return [r for r in runs if r.row.get(samples) == first]
-    return runs
 
 
 def comparison_section(data: ResultsData) -> list[Block]:
@@ -33,9 +23,9 @@ def comparison_section(data: ResultsData) -> list[Block]:
     blocks: list[Block] = []
     pairs = better_error = fixed_violation = violated = 0
     extra = data.swept_columns()
-    swept = data.settings.samples in data.columns and len({r.row.get(data.settings.samples) for r in data.runs}) > 1
+    swept = data.sweeps_samples(data.runs)
     for experiment in data.experiments():
-        runs = _first_samples(data, [r for r in data.of(experiment) if r.status is RunStatus.OK])
+        runs = data.first_samples([r for r in data.of(experiment) if r.status is RunStatus.OK])
 
         def key(r: RunView) -> tuple[object, ...]:
             return (r.alpha, *(r.row.get(c, "") for c in extra))

@@ -18,7 +18,7 @@ from redqp.report.blocks import Block, Heading, Paragraph, Table
 from redqp.report.claims import PAPER_COSTS, PAPER_METHOD, paper_claims
 from redqp.report.data import LIMIT_TOLERANCE_DEG, ResultsData, num
 from redqp.report.figure_sections import cost_of, figures_section, transient_of
-from redqp.report.montecarlo import group_runs, has_seed_axis, monte_carlo_section
+from redqp.report.montecarlo import group_runs, monte_carlo_section
 from redqp.report.pairs import comparison_section, drive_section, tight_section
 from redqp.report.robustness import robustness_section
 from redqp.report.runs import RunView
@@ -230,7 +230,7 @@ def metrics_section(data: ResultsData) -> list[Block]:
 def montecarlo_section(data: ResultsData) -> list[Block]:
     """Mean ± 95 % interval per group of runs that differ only in the samples key (``seed``)."""
     samples = data.settings.samples
-    if not has_seed_axis(data.runs, data.columns, samples):
+    if not data.sweeps_samples(data.runs):
         return []
     groups = group_runs(data.runs, data.columns, data.store_columns, samples)
     return monte_carlo_section(groups, len({r.row.get(samples) for r in data.runs}), samples)
@@ -244,7 +244,7 @@ def robustness_section_of(data: ResultsData) -> list[Block]:
 
 def claims_section(data: ResultsData) -> list[Block]:
     """The paper's claims, checked per method on the measured numbers (paper experiments only)."""
-    claims = paper_claims(data.rows)
+    claims = paper_claims(data.table)
     if claims is None:
         return []
     blocks: list[Block] = [

@@ -81,14 +81,6 @@ def format_cell(value: Any) -> str:
     return str(value)
 
 
-def parse_float(text: str | None) -> float:
-    """A CSV cell as a float (NaN when empty or not a number)."""
-    try:
-        return float(text) if text not in (None, "") else math.nan
-    except ValueError:
-        return math.nan
-
-
 def _umask() -> int:
     mask = os.umask(0o022)
     os.umask(mask)

@@ -64,7 +64,7 @@ def _status(text: str) -> tuple[RunStatus, str]:
         raise ResultsError(f"status {text!r} is not a run status; allowed: {allowed}") from None
 
 
-def _float(text: str, column: str, path: Path) -> float:
+def _float(text: str, column: str, path: str | Path) -> float:
     if text == "":
         return math.nan
     try:
@@ -85,6 +85,16 @@ def read_table(path: str | Path) -> pd.DataFrame:
         raw = pd.read_csv(path, dtype=str, keep_default_na=False)
     except (OSError, ValueError) as exc:
         raise ResultsError(f"{path}: cannot be read as CSV: {exc}") from exc
+    return typed(raw, path)
+
+
+def typed(raw: pd.DataFrame, path: str | Path) -> pd.DataFrame:
+    """The text cells of ``raw`` (one row per run, as in ``results.csv``) typed as :func:`read_table` does.
+
+    Raises:
+        ResultsError: A metric cell is not a number, or a status or flag is not a
+            :class:`~redqp.status.RunStatus` (the message names ``path`` and the column).
+    """
     table = raw.copy()
     for column in (*FLOAT_COLUMNS, *OPTIONAL_FLOAT_COLUMNS):
         if column in raw:
@@ -112,4 +122,4 @@ def optional_columns(table: pd.DataFrame) -> list[str]:
     return [c for c in OPTIONAL_FLOAT_COLUMNS if c in table.columns]
 
 
-__all__ = ["FLOAT_COLUMNS", "INT_COLUMNS", "OPTIONAL_FLOAT_COLUMNS", "optional_columns", "read_table"]
+__all__ = ["FLOAT_COLUMNS", "INT_COLUMNS", "OPTIONAL_FLOAT_COLUMNS", "optional_columns", "read_table", "typed"]
