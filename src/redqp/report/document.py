@@ -58,9 +58,24 @@ def _template() -> jinja2.Template:
     return env.get_template("report.html.j2")
 
 
+#: markdown-it's inline style of a right-aligned cell, and the template's class that replaces it.
+_RIGHT_STYLE = "text-align:right"
+_RIGHT_CLASS = "r"
+
+
 def to_html(markdown: str, title: str) -> str:
-    """``markdown`` (as written by :func:`to_markdown`) as one HTML page titled ``title``."""
-    body = MarkdownIt("commonmark", {"html": False}).enable("table").render(markdown)
+    """``markdown`` (as written by :func:`to_markdown`) as one HTML page titled ``title``.
+
+    Right-aligned table cells get the template's class ``r`` instead of markdown-it's inline
+    style on every cell: the same layout in a page a third smaller for the large tables.
+    """
+    md = MarkdownIt("commonmark", {"html": False}).enable("table")
+    tokens = md.parse(markdown)
+    for token in tokens:
+        if token.type in ("th_open", "td_open") and token.attrGet("style") == _RIGHT_STYLE:
+            del token.attrs["style"]
+            token.attrSet("class", _RIGHT_CLASS)
+    body = md.renderer.render(tokens, md.options, {})
     return _template().render(title=title, body=Markup(body))
 
 

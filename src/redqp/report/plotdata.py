@@ -66,8 +66,9 @@ if tuple(KIND_FIELDS) != FIGURE_KINDS:  # one list of kinds: the config's, check
     raise ImportError(f"figure kinds {tuple(KIND_FIELDS)} differ from FIGURE_KINDS {FIGURE_KINDS}")
 #: The trace metadata the figures and tables use (the drive records are in the summaries).
 META_KEYS = ("joint_names", "lower", "upper", "torque_limits", "cost_unit", "config")
-#: At most this many rows per drawn run: one per one to two pixels across a figure panel at 150 dpi.
-MAX_POINTS = 300
+#: At most this many rows per drawn run: one per about 1.7 pixels across a figure panel (the
+#: ~340 pixels of a 2.9-inch panel's axes at 150 dpi).
+MAX_POINTS = 200
 #: Folder of the plot data inside a results folder.
 FOLDER = "plotdata"
 _SUMMARY = "runs.json"
