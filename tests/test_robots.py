@@ -375,3 +375,46 @@ def test_jacobian_derivatives_ignore_joints_off_the_site_chain():
     assert np.abs(derivs - fd).max() < 1e-8
     assert np.all(derivs[2] == 0.0)
     assert np.all(derivs[:, :, 2] == 0.0)
+
+
+# -- dynamics by one Newton-Euler pass --------------------------------------------------------------
+
+
+ARMATURE_XML = """
+<mujoco>
+  <option gravity="0 -9.81 0"/>
+  <worldbody>
+    <body name="a"><joint name="j1" type="hinge" axis="0 0 1" armature="0.05"/>
+      <geom type="capsule" fromto="0 0 0 .3 0 0" size=".02" mass="1"/>
+      <body name="b" pos=".3 0 0"><joint name="j2" type="hinge" axis="0 0 1" armature="0.02"/>
+        <geom type="capsule" fromto="0 0 0 .25 0 0" size=".02" mass=".7"/>
+        <body name="c" pos=".25 0 0"><joint name="j3" type="hinge" axis="0 1 0"/>
+          <geom type="capsule" fromto="0 0 0 .2 0 0" size=".02" mass=".4"/><site name="ee" pos=".2 0 0"/>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+
+
+@pytest.mark.parametrize(
+    "build",
+    [
+        paper_arm,
+        arm7,
+        lambda: planar_chain(7),
+        lambda: RobotModel.from_xml(ARMATURE_XML, "ee", PlanarPosition()),
+        lambda: RobotModel.from_xml(ARMATURE_XML, "ee", PlanarPosition(), joints=["j3", "j1", "j2"]),
+    ],
+    ids=["paper_arm", "arm7", "planar_7", "armature", "armature_reordered"],
+)
+def test_inverse_dynamics_equals_mass_matrix_times_acceleration_plus_bias(build):
+    """One Newton-Euler pass gives M(q) q̈ + C(q, q̇) q̇ + g(q) to round-off, armature and joint order included."""
+    robot = build()
+    rng = np.random.default_rng(44)
+    for _ in range(30):
+        q, qd, qdd = rng.uniform(-2, 2, robot.n), rng.normal(size=robot.n), rng.normal(scale=5.0, size=robot.n)
+        expected = robot.mass_matrix(q) @ qdd + robot.bias(q, qd)
+        got = robot.inverse_dynamics(q, qd, qdd)
+        np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12 * np.abs(expected).max())
