@@ -64,3 +64,8 @@ grid:
 overrides:
   - when: {outer.method: [qp, qp_soft, mink]}
     set: {outer.limits: [{type: position}]}
+# The study is in its tables and Monte Carlo intervals; per scenario the report draws the figures
+# notes.md speaks of: the task error, the joint angles (the drift past the ranges) and the torques
+# (the saturations and spikes), not the difference, cost and stroboscopic figures.
+report:
+  figures: [error, joints, torques]
