@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 
-from redqp.config.comparison import REPORT_SECTIONS
+from redqp.config.report_spec import REPORT_SECTIONS
 from redqp.registry import cost_direction
 from redqp.report.blocks import Block, Heading, Paragraph, Table
 from redqp.report.claims import PAPER_COSTS, PAPER_METHOD, paper_claims
@@ -20,10 +20,10 @@ from redqp.report.data import LIMIT_TOLERANCE_DEG, ResultsData, num
 from redqp.report.distributions import distributions_section
 from redqp.report.execution import execution_section
 from redqp.report.figure_sections import cost_of, figures_section, transient_of
-from redqp.report.figures import RunView
-from redqp.report.montecarlo import group_runs, has_seed_axis, monte_carlo_section
+from redqp.report.montecarlo import group_runs, monte_carlo_section
 from redqp.report.pairs import comparison_section, drive_section, tight_section
 from redqp.report.robustness import robustness_section
+from redqp.report.runs import RunView
 from redqp.results.table import optional_columns
 from redqp.status import SEVERITY, RunStatus
 
@@ -232,7 +232,7 @@ def metrics_section(data: ResultsData) -> list[Block]:
 def montecarlo_section(data: ResultsData) -> list[Block]:
     """Mean ± 95 % interval per group of runs that differ only in the samples key (``seed``)."""
     samples = data.settings.samples
-    if not has_seed_axis(data.runs, data.columns, samples):
+    if not data.sweeps_samples(data.runs):
         return []
     groups = group_runs(data.runs, data.columns, data.store_columns, samples)
     return monte_carlo_section(groups, len({r.row.get(samples) for r in data.runs}), samples)
@@ -246,7 +246,7 @@ def robustness_section_of(data: ResultsData) -> list[Block]:
 
 def claims_section(data: ResultsData) -> list[Block]:
     """The paper's claims, checked per method on the measured numbers (paper experiments only)."""
-    claims = paper_claims(data.rows)
+    claims = paper_claims(data.table)
     if claims is None:
         return []
     blocks: list[Block] = [
