@@ -46,3 +46,32 @@ def step_time_figure(doc: Document) -> Figure:
             ax.set_xticks(ns)
             ax.legend(loc="upper left", ncols=2, frameon=False)
     return fig
+
+
+def batch_scaling_figure(doc: Document) -> Figure:
+    """µs per simulation-step of the lockstep engine against the batch size, per model; bare ``mj_step`` dashed."""
+    points = doc.get("batch_scaling", [])
+    rows = Rows(doc["results"])
+    names = [m for m in models(doc) if any(p["model"] == m for p in points)]
+    with style():
+        fig = new_figure(4.0 * max(1, len(names)), 3.6)
+        axes = fig.subplots(1, max(1, len(names)), squeeze=False)[0]
+        for ax, model in zip(axes, names, strict=False):
+            for method, marker in (("pseudoinverse", "o"), ("qp", "s")):
+                mine = sorted((p["batch"], p["us"], p["us"] / p["over_mj_step"]) for p in points
+                              if p["model"] == model and p["method"] == method)  # fmt: skip
+                if not mine:
+                    continue
+                sizes, times, bare = zip(*mine, strict=True)
+                ax.plot(sizes, times, "-", marker=marker, ms=4, lw=1.2, label=f"{method} (lockstep)")
+                ax.plot(sizes, bare, "k--", lw=0.8, label="bare mj_step" if method == "pseudoinverse" else None)
+            serial = rows.median(model, "runner_step", "pseudoinverse")
+            if math.isfinite(serial):
+                ax.axhline(serial, color="0.4", ls=":", lw=1.0, label="per-run engine, pseudoinverse")
+            ax.set_xscale("log", base=2)
+            ax.set_yscale("log")
+            ax.set_xlabel("simulations in the batch B")
+            ax.set_ylabel("median µs per simulation-step")
+            ax.set_title(model)
+            ax.legend(loc="upper right", frameon=False, fontsize="small")
+    return fig

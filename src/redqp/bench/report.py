@@ -13,13 +13,14 @@ from pathlib import Path
 
 from redqp.bench import tables
 from redqp.bench.obstacles import obstacles
-from redqp.bench.plot import step_time_figure
+from redqp.bench.plot import batch_scaling_figure, step_time_figure
 from redqp.bench.tables import Document
 from redqp.report.canvas import png_bytes, style
 
 #: The command that regenerates the report (the Makefile's ``bench`` target).
 COMMAND = "redqp bench --json comparisons/performance/bench.json --report comparisons/performance"
 PLOT = "step_time.png"
+SCALING_PLOT = "batch_scaling.png"
 BASELINE = "baseline.json"
 
 
@@ -82,6 +83,19 @@ def render(doc: Document, baseline: Document | None = None) -> str:
         "",
         *tables.outer(doc),
         "",
+        "## The lockstep engine",
+        "",
+        "`redqp.batch.simulate_batch` runs B copies of one run (here all alike) in lockstep: the plants and "
+        "the controllers' models are two `mujoco.batch.Batch` (one thread), the pseudoinverse outer loop and "
+        "the inner loop (11) are numpy over the batch, the QP outer loop calls each simulation's own resolver. "
+        "A whole lockstep run of the model is timed and divided by its steps and B (trace recording and tally "
+        "included, as the runner step); each round also times a block of bare `mj_step` of the same plant, "
+        "so the ratio is of two times measured side by side.",
+        "",
+        *tables.batch_scaling(doc),
+        "",
+        f"![cost per simulation-step against the batch size]({SCALING_PLOT})",
+        "",
         "## Real-time factor of the paper comparison",
         "",
         f"Every run of `{doc['realtime']['comparison']}` built and simulated in this process, one after the "
@@ -110,7 +124,7 @@ def render(doc: Document, baseline: Document | None = None) -> str:
 
 
 def write_report(document: Document, folder: Path) -> list[Path]:
-    """Write ``folder/README.md`` and ``folder/step_time.png``; return their paths."""
+    """Write ``folder/README.md``, ``folder/step_time.png`` and ``folder/batch_scaling.png``; return their paths."""
     folder.mkdir(parents=True, exist_ok=True)
     baseline_path = folder / BASELINE
     baseline = json.loads(baseline_path.read_text(encoding="utf-8")) if baseline_path.is_file() else None
@@ -119,4 +133,6 @@ def write_report(document: Document, folder: Path) -> list[Path]:
     plot = folder / PLOT
     with style():
         plot.write_bytes(png_bytes(step_time_figure(document)))
-    return [readme, plot]
+        scaling = folder / SCALING_PLOT
+        scaling.write_bytes(png_bytes(batch_scaling_figure(document)))
+    return [readme, plot, scaling]

@@ -241,6 +241,20 @@ _BEFORE_AFTER = (
 )
 
 
+def batch_scaling(doc: Document) -> list[str]:
+    """The lockstep engine per simulation-step by batch size, and its ratio to ``mj_step`` timed in the same rounds."""
+    points = doc.get("batch_scaling", [])
+    if not points:
+        return ["(not measured)"]
+    body = [
+        (p["model"], p["method"], str(p["batch"]), us(p["us"], 2), f"{p['over_mj_step']:.2f}")
+        for p in sorted(
+            points, key=lambda p: (MODELS.index(p["model"]) if p["model"] in MODELS else 99, p["method"], p["batch"])
+        )
+    ]
+    return markdown(("model", "method", "B", "µs per simulation-step", "× mj_step"), body, "lllrr")
+
+
 def before_after(doc: Document, baseline: Document) -> list[str]:
     """The medians of ``baseline`` against ``doc``'s, with the speed-up."""
     rows, before = Rows(doc["results"]), Rows(baseline["results"])
