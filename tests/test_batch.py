@@ -146,7 +146,7 @@ def test_spectral_norms_match_the_scalar_closed_forms(m: int, n: int) -> None:
 
 
 def test_runs_are_grouped_by_what_they_share() -> None:
-    """In the paper comparison mink runs alone, the others batch by experiment, method and limits."""
+    """In the paper comparison mink runs alone, the others batch by method and limits (across experiments)."""
     plan = load_plan(ROOT / "comparisons" / "paper" / "comparison.yaml")
     tasks = plan_tasks(plan.runs, "batched")
     assert sum(len(t) for t in tasks) == len(plan.runs)
@@ -157,10 +157,12 @@ def test_runs_are_grouped_by_what_they_share() -> None:
             assert len(task) == 1
             assert keys == {None}
         else:
-            assert {r.experiment for r in task} == {task[0].experiment}
             assert {r.config.outer.method for r in task} == {task[0].config.outer.method}
-    joint_limits_pinv = [t for t in tasks if t[0].name.startswith("joint_limits/pseudoinverse")]
-    assert [len(t) for t in joint_limits_pinv] == [2]
+            assert {str(r.config.outer.limits) for r in task} == {str(task[0].config.outer.limits)}
+    sizes = {(t[0].config.outer.method, len(t[0].config.outer.limits)): len(t) for t in tasks}
+    # pseudoinverse: all 9 runs; the QP loops: 4 with the position limit, 5 without
+    assert sizes == {("pseudoinverse", 0): 9, ("qp", 1): 4, ("qp", 0): 5, ("qp_soft", 1): 4, ("qp_soft", 0): 5,
+                     ("mink", 1): 1, ("mink", 0): 1}  # fmt: skip
     assert all(len(t) == 1 for t in plan_tasks(plan.runs, "serial"))
 
 
@@ -169,3 +171,20 @@ def test_big_groups_are_cut_so_that_every_worker_has_a_batch() -> None:
     plan_runs = [type("R", (), {"config": c, "name": f"r{i}"})() for i, c in enumerate(configs)]
     assert [len(t) for t in plan_tasks(plan_runs, "batched", jobs=1)] == [16]  # type: ignore[arg-type]
     assert [len(t) for t in plan_tasks(plan_runs, "batched", jobs=2)] == [8, 8]  # type: ignore[arg-type]
+
+
+def test_runs_with_different_costs_and_ranges_share_a_batch() -> None:
+    """The paper's three costs and the tightened range in one batch, each run as on its own."""
+    plan = load_plan(ROOT / "comparisons" / "paper" / "comparison.yaml")
+    runs = [r for r in plan.runs if r.config.outer.method == "pseudoinverse"]
+    assert len({batch_key(r.config) for r in runs}) == 1
+    assert {r.config.outer.cost for r in runs} == {"joint_limits", "potential_energy", "manipulability"}
+    _compare([r.config.model_copy(update={"duration": 0.5}) for r in runs])
+
+
+def test_plants_that_differ_in_their_dynamics_are_refused() -> None:
+    """A plant with other joint damping cannot share a batch (its run steps alone)."""
+    data = paper_run("joint_limits").model_dump()
+    other = RunConfig.model_validate({**data, "plant": {**data["plant"], "friction": {"viscous": 1.0}}})
+    with pytest.raises(InputError, match="share their dynamics"):
+        simulate_batch([build(paper_run("joint_limits")), build(other)], 0.01, 1e-3, transient=[0.0, 0.0])

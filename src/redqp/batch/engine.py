@@ -19,6 +19,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from redqp.batch.costs import BatchCosts
 from redqp.batch.models import ControllerBatch, PlantBatch
 from redqp.batch.outer import batch_outer_loop
 from redqp.batch.tally import BatchTally
@@ -145,7 +146,9 @@ class _Lockstep:
         self.q0 = np.stack([loop.q0 for loop in self.loops])
         self.sensors = [p.sensor for p in parts]
         self.ideal = np.array([s.ideal for s in self.sensors])
-        self.cost = parts[0].cost
+        self.costs = BatchCosts([p.cost for p in parts], [p.robot for p in parts])
+        self.lower = np.stack([p.robot.lower for p in parts])
+        self.upper = np.stack([p.robot.upper for p in parts])
         # one sample per distinct reference (runs that differ in α, gains or seeds share theirs)
         keys: dict[bytes, int] = {}
         self.references: list[Trajectory] = []
@@ -174,15 +177,14 @@ class _Lockstep:
         for loop in self.loops:
             loop.reset()
         self.plants.reset(self.q0)
-        task, cost, alive = robot.task, self.cost, self.alive
+        task, costs, alive = robot.task, self.costs, self.alive
         rec = self.rec = allocate_fields(-(-total // every), robot.n, robot.m, task.coord_dim, (nsim,))
         self.tally = tally = BatchTally(nsim, 0.0, self.transient, task.has_orientation)
         single = len(self.references) == 1
         x_d = np.empty((nsim, task.coord_dim))
         xd_dot = np.empty((nsim, robot.m))
         previous = np.zeros((nsim, robot.n))
-        no_cost = np.full(nsim, np.nan)
-        lower, upper = robot.lower, robot.upper
+        lower, upper = self.lower, self.upper
         all_ideal, any_passive = bool(self.ideal.all()), bool(self.passive.any())
         fields = [rec[name] for name in ("t", "q", "qd", "x", "x_d", "error_norm", "cost", "v_d", "limit_violation",
                                          "tau_cmd", "tau_applied", "saturated", "solve_time", "failed", "slack",
@@ -229,7 +231,7 @@ class _Lockstep:
             # the true state's task error, cost, limit violation and ‖J‖₂
             x_true = x if all_ideal else np.where(self.ideal[:, None], x, self.controller.positions(q_true))
             error, orientation = task.error_norms_stack(task.errors(x_d, x_true))
-            h = no_cost if cost is None else cost.values(robot, q_true)
+            h = costs.values(q_true)
             violation = np.maximum(0.0, np.maximum((lower - q_true).max(axis=1), (q_true - upper).max(axis=1)))
             jnorm = spectral_norms(jac)
             dv = v - qd_true

@@ -50,31 +50,55 @@ def dense_mass_map(model: mujoco.MjModel, dofs: NDArray[np.int_]) -> tuple[NDArr
     return np.array(rows), np.array(cols), np.array(entries)
 
 
+#: The model fields that decide a plant's dynamics, compared by :func:`plant_signature`.
+_PHYSICS_FIELDS = (
+    "body_mass", "body_inertia", "body_ipos", "body_iquat", "body_pos", "body_quat", "body_gravcomp", "jnt_axis",
+    "jnt_pos", "jnt_stiffness", "jnt_limited", "dof_damping", "dof_frictionloss", "dof_armature", "geom_contype",
+    "geom_conaffinity", "geom_size", "geom_pos",
+)  # fmt: skip
+
+
+def plant_signature(model: mujoco.MjModel) -> bytes:
+    """The bytes of what decides the dynamics of a plant model: sizes, options and :data:`_PHYSICS_FIELDS`.
+
+    Joint ranges count only for joints whose limits MuJoCo enforces (``jnt_limited``): the
+    ranges of the others are read by the controllers alone.
+    """
+    opt = model.opt
+    parts = [np.array([model.nq, model.nv, model.nbody, model.ngeom], dtype=float).tobytes()]
+    parts += [np.array([opt.timestep, opt.integrator, opt.disableflags, opt.enableflags, *opt.gravity]).tobytes()]
+    parts += [np.asarray(getattr(model, name)).tobytes() for name in _PHYSICS_FIELDS]
+    parts.append(np.asarray(model.jnt_range)[np.asarray(model.jnt_limited, dtype=bool)].tobytes())
+    return b"".join(parts)
+
+
 class PlantBatch:
     """``B`` copies of one plant, stepped together; the torque input of :class:`Plant`, vectorised.
 
-    Each plant of ``plants`` must be built from the same model with the same torque ranges and
-    saturation (the batch simulates a copy of the first plant's model): a run's own
-    :class:`Plant` stays the definition of what it simulates.
+    Each plant of ``plants`` must have the dynamics of the first (:func:`plant_signature`), its
+    torque ranges and saturation (the batch simulates a copy of the first plant's model): a run's
+    own :class:`Plant` stays the definition of what it simulates.
 
     Args:
         plants: One plant per simulation (the runs' own, as built for the per-run engine).
         nthread: Threads of MuJoCo's pool (0: all CPUs).
 
     Raises:
-        InputError: The plants differ in their torque ranges or saturation.
+        InputError: The plants differ in their dynamics, torque ranges or saturation.
     """
 
     def __init__(self, plants: Sequence[Plant], nthread: int = 1) -> None:
         first = plants[0]
+        signature = plant_signature(first.model)
         for plant in plants[1:]:
             same = (
-                plant.saturate == first.saturate
+                plant_signature(plant.model) == signature
+                and plant.saturate == first.saturate
                 and np.array_equal(plant.lower_torque, first.lower_torque)
                 and np.array_equal(plant.upper_torque, first.upper_torque)
             )
             if not same:
-                raise InputError("the plants of a batch must share their torque ranges and saturation")
+                raise InputError("the plants of a batch must share their dynamics, torque ranges and saturation")
         self.model = first.model
         self.nsim = len(plants)
         self.timestep = first.timestep

@@ -15,6 +15,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from redqp.batch.costs import BatchCosts
 from redqp.errors import RedqpError
 from redqp.resolvers.base import Resolver
 from redqp.resolvers.pseudoinverse import DampedPseudoinverseResolver, PseudoinverseResolver
@@ -90,19 +91,20 @@ class BatchPseudoinverse(BatchOuterLoop):
 
     with ``λ² = 0`` for :class:`~redqp.resolvers.pseudoinverse.PseudoinverseResolver` and the
     adaptive damping of :class:`~redqp.resolvers.pseudoinverse.DampedPseudoinverseResolver`
-    (``σ_min`` from a batched SVD). ``K`` (B, m) and ``α`` (B,) are the runs' own; the cost is
-    the first resolver's, evaluated by :meth:`~redqp.costs.base.Cost.gradients` (the runs of a
-    batch share their cost). When a Gram matrix is singular the step is taken per simulation
-    instead, so that the singular one alone gets the per-run engine's error.
+    (``σ_min`` from a batched SVD). ``K`` (B, m), ``α`` (B,) and the costs are the runs' own (the
+    gradients of equal costs in one call, :class:`~redqp.batch.costs.BatchCosts`). When a Gram
+    matrix is singular the step is taken per simulation instead, so that the singular one alone
+    gets the per-run engine's error.
     """
 
     def __init__(self, resolvers: Sequence[PseudoinverseResolver]) -> None:
         super().__init__(resolvers)
         first = resolvers[0]
-        self.robot, self.task, self.cost = first.robot, first.robot.task, first.cost
+        self.robot, self.task = first.robot, first.robot.task
+        self.costs = BatchCosts([r.cost for r in resolvers], [r.robot for r in resolvers])
         self.gain = np.stack([r.gain for r in resolvers])
         self.alpha = np.array([r.alpha for r in resolvers])
-        self.secondary = self.cost is not None and bool(np.any(self.alpha != 0.0))
+        self.secondary = bool(self.costs.groups) and bool(np.any(self.alpha != 0.0))
         damped = [r for r in resolvers if isinstance(r, DampedPseudoinverseResolver)]
         self.damped = len(damped) == len(resolvers)
         if self.damped:
@@ -132,8 +134,7 @@ class BatchPseudoinverse(BatchOuterLoop):
         u = xd_dot + self.gain * self.task.errors(x_d, x)
         v = np.einsum("bnm,bm->bn", j_pinv, u)
         if self.secondary:
-            assert self.cost is not None
-            q0 = self.alpha[:, None] * self.cost.gradients(self.robot, q)
+            q0 = self.alpha[:, None] * self.costs.gradients(q)
             v += q0 - np.einsum("bnm,bm->bn", j_pinv, np.einsum("bmn,bn->bm", jac, q0))
         share = (time.perf_counter() - t0) / max(1, len(active))
         zeros = np.zeros(self.nsim)

@@ -1,10 +1,12 @@
 """Which runs of a plan step together on the lockstep engine, and how a batch of them is executed.
 
 Runs share a batch when everything but what the lockstep engine varies per simulation is equal:
-their robot, plant, method (with its limits, solver and settings), cost, control period,
-duration and trace decimation. Per simulation may differ: the seed, ``α``, ``K``, ``K_v``, the
-inner loop's model (exact or perturbed), the sensor, the start configuration, the reference, the
-transient and the metric tolerances. Runs with an approach phase, the analytic inner model or a
+their robot, plant, method (with its limits, solver and settings), control period, duration and
+trace decimation. Per simulation may differ: the seed, ``α``, ``K``, ``K_v``, the secondary cost,
+the joint ranges (the plants' dynamics must still agree: joints whose limits MuJoCo enforces
+keep their ranges, see :func:`redqp.batch.models.plant_signature`), the inner loop's model
+(exact or perturbed), the sensor, the start configuration, the reference, the transient and the
+metric tolerances. Runs with an approach phase, the analytic inner model or a
 peer method (mink) run on the per-run engine, alone.
 """
 
@@ -29,8 +31,8 @@ ENGINES: tuple[str, ...] = ("batched", "serial")
 
 #: Config keys the lockstep engine lets differ between the simulations of one batch.
 PER_SIMULATION = (
-    "name", "experiment", "seed", "transient", "metrics", "initial", "trajectory", "outer.alpha", "outer.K",
-    "inner.kv", "inner.model", "inner.perturbation", "plant.sensor",
+    "name", "experiment", "seed", "transient", "metrics", "initial", "trajectory", "robot.limits_deg", "outer.alpha",
+    "outer.K", "outer.cost", "inner.kv", "inner.model", "inner.perturbation", "plant.sensor",
 )  # fmt: skip
 
 #: Memory the traces of one batch may take while it runs [bytes].
