@@ -11,6 +11,7 @@ from redqp.batch import simulate_batch
 from redqp.batch.tally import BatchTally
 from redqp.config.build import build
 from redqp.config.comparison import load_plan
+from redqp.config.plan import PlannedRun
 from redqp.config.schema import RunConfig
 from redqp.errors import InputError
 from redqp.experiments import paper_run
@@ -188,3 +189,25 @@ def test_plants_that_differ_in_their_dynamics_are_refused() -> None:
     other = RunConfig.model_validate({**data, "plant": {**data["plant"], "friction": {"viscous": 1.0}}})
     with pytest.raises(InputError, match="share their dynamics"):
         simulate_batch([build(paper_run("joint_limits")), build(other)], 0.01, 1e-3, transient=[0.0, 0.0])
+
+
+def test_a_run_that_cannot_be_built_leaves_its_batch(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """execute_batch: a run whose build raises is an error row; the others run in lockstep and are ok."""
+    import redqp.config.build as build_module
+    from redqp.results.batched import execute_batch
+
+    configs = [_variant("pseudoinverse", -1.0 * i, 0, False, False, 0.2) for i in range(5)]
+    runs = [PlannedRun(f"r{i}", "x", c.model_copy(update={"name": f"r{i}"})) for i, c in enumerate(configs)]
+    real = build_module.build
+
+    def flaky(config: RunConfig, base_dir: Path | None = None) -> object:
+        if config.name == "r2":
+            raise RuntimeError("boom")
+        return real(config, base_dir)
+
+    monkeypatch.setattr(build_module, "build", flaky)
+    rows = execute_batch(runs, [tmp_path / f"{r.name}.npz" for r in runs], [f"{r.name}.npz" for r in runs])
+    assert [(r["status"], r["engine"]) for r in rows] == [("ok", "batched")] * 2 + [("error", "")] + [
+        ("ok", "batched")
+    ] * 2
+    assert rows[2]["detail"] == "RuntimeError: boom"

@@ -223,7 +223,7 @@ def test_failed_run_is_a_row(
 ) -> None:
     """An exception inside one run becomes an `error` row with the message, the others run, and the exit code is 3.
 
-    The two runs share a batch of the lockstep engine: the one that fails leaves it.
+    (A failing run leaves its lockstep batch the same way: see tests/test_batch.py.)
     """
     import redqp.config.build as build_module
 

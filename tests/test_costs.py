@@ -547,3 +547,22 @@ def test_cost_from_name_checks_the_robot_early() -> None:
     """Given a robot, an incompatible cost fails when built, not in the control loop."""
     with pytest.raises(InputError, match="2 limits were given"):
         cost_from_name("joint_limits", paper_arm(), lower=[0.0, 0.0], upper=[1.0, 1.0])
+
+
+@pytest.mark.parametrize("name", ["joint_limits", "potential_energy", "manipulability"])
+@pytest.mark.parametrize("arm", ["paper_arm", "arm7"])
+def test_stacked_values_and_gradients_equal_the_single_ones(name: str, arm: str) -> None:
+    """Cost.values / gradients over a stack of configurations equal value / gradient one by one."""
+    from redqp.config.build import build
+    from redqp.experiments import paper_run
+    from redqp.robots import arm7
+
+    robot = build(paper_run("joint_limits")).robot if arm == "paper_arm" else arm7()
+    cost = cost_from_name(name, robot)
+    rng = np.random.default_rng(7)
+    q = rng.uniform(0.5 * robot.lower, 0.5 * robot.upper, (5, robot.n))
+    q[0] = 0.0 if arm == "arm7" else q[0]  # the stretched arm7 is singular: zero gradient there
+    np.testing.assert_allclose(cost.values(robot, q), [cost.value(robot, row) for row in q], rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(
+        cost.gradients(robot, q), np.stack([cost.gradient(robot, row) for row in q]), rtol=1e-10, atol=1e-12
+    )

@@ -125,13 +125,12 @@ def test_lost_worker_loses_and_duplicates_no_run(tmp_path: Path, capsys: pytest.
     assert f"{len(runs)} runs: {len(runs)} ran, 0 already complete; ok {len(runs)};" in capsys.readouterr().out
     rows = _rows(tmp_path / "out")
     assert [r["run"] for r in rows] == runs
-    # the tasks are the lockstep engine's batches (one per method here), keyed by their runs' configs
+    # the tasks (runs, or the lockstep engine's batches) are keyed by their runs' configs
     from redqp.config.comparison import load_plan
     from redqp.results.batched import plan_tasks
     from redqp.results.dask_executor import task_key
 
     tasks = plan_tasks(load_plan(config).runs, "batched")
-    assert [len(t) for t in tasks] == [len(alphas)] * 2
     assert {task_key(t) for t in tasks} >= set(killed)
     for row in rows:
         trace = Trace.load(tmp_path / "out" / row["trace"])

@@ -69,6 +69,19 @@ class Manipulability(Cost):
         dw_djac = (u * cofactors) @ vt
         return np.einsum("kab,ab->k", robot.jacobian_derivatives(q), dw_djac)
 
+    def values(self, robot: RobotModel, q: FloatArray) -> FloatArray:
+        return np.prod(np.linalg.svd(robot.stacked.jacobians(q), compute_uv=False), axis=1)
+
+    def gradients(self, robot: RobotModel, q: FloatArray) -> FloatArray:
+        jac, derivatives = robot.stacked.jacobians_and_derivatives(q)
+        u, s, vt = np.linalg.svd(jac, full_matrices=False)
+        m = s.shape[1]
+        cofactors = np.prod(np.where(np.eye(m, dtype=bool), 1.0, s[:, None, :]), axis=2)  # Π_{j≠i} σ_j
+        dw_djac = (u * cofactors[:, None, :]) @ vt
+        grads = np.einsum("skij,sij->sk", derivatives, dw_djac)
+        singular = s[:, -1] <= max(jac.shape[1:]) * _EPS * s[:, 0]
+        return np.where(singular[:, None], 0.0, grads)
+
     def __repr__(self) -> str:
         return "Manipulability()"
 

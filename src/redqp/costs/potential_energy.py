@@ -28,5 +28,11 @@ class PotentialEnergy(Cost):
     def gradient(self, robot: RobotModel, q: FloatArray) -> FloatArray:
         return robot.gravity(robot.check_q(q))
 
+    def values(self, robot: RobotModel, q: FloatArray) -> FloatArray:
+        return robot.stacked.potential_energy(q)
+
+    def gradients(self, robot: RobotModel, q: FloatArray) -> FloatArray:
+        return robot.stacked.gravity(q)
+
     def __repr__(self) -> str:
         return "PotentialEnergy()"

@@ -41,6 +41,10 @@ BATCH_MEMORY = 4 << 30
 _JOINTS_BOUND = 32
 #: Largest batch.
 MAX_BATCH = 512
+#: Smallest batch: smaller groups run on the per-run engine. The lockstep engine's fixed cost per
+#: step (~0.2 ms of numpy calls) equals the per-run loop's at about 4 simulations of the paper arm
+#: (pseudoinverse: 62 µs per step alone, 61 µs per simulation-step at B = 4, 28 at B = 8).
+MIN_BATCH = 4
 
 
 def batch_key(config: RunConfig) -> str | None:
@@ -60,7 +64,8 @@ def batch_key(config: RunConfig) -> str | None:
 def plan_tasks(runs: Sequence[PlannedRun], engine: Engine, jobs: int = 1) -> list[list[PlannedRun]]:
     """Split ``runs`` into tasks: batches of runs that share a :func:`batch_key`, and single runs.
 
-    Batches are at most :data:`MAX_BATCH` runs and :data:`BATCH_MEMORY` of traces; a group is cut
+    Groups of fewer than :data:`MIN_BATCH` runs are single runs. Batches are at most
+    :data:`MAX_BATCH` runs and :data:`BATCH_MEMORY` of traces; a group is cut
     into equal parts, more of them when there would be fewer tasks than ``jobs`` (so that every
     worker gets one). Tasks keep the plan's order of their first run.
     """
@@ -77,6 +82,11 @@ def plan_tasks(runs: Sequence[PlannedRun], engine: Engine, jobs: int = 1) -> lis
         else:
             groups[key] = [run]
             tasks.append(groups[key])
+    for key, group in list(groups.items()):
+        if len(group) < MIN_BATCH:  # not worth a batch: its runs alone, in place
+            del groups[key]
+            at = next(i for i, task in enumerate(tasks) if task is group)
+            tasks[at : at + 1] = [[run] for run in group]
     parts = {id(group): math.ceil(len(group) / _capacity(group[0].config)) for group in groups.values()}
     while groups and len(tasks) - len(groups) + sum(parts.values()) < jobs:
         group = max(groups.values(), key=lambda g: len(g) / parts[id(g)])

@@ -60,16 +60,24 @@ class JacobianDerivatives:
         For a pose task the rows are ``(∂Jp/∂q_k; ∂Jr/∂q_k)``: derivatives of the Jacobian, well
         defined although the pose coordinates are not a vector space.
         """
-        z = data.xaxis[self.joint_ids]
-        a = data.xanchor[self.joint_ids]
-        p = data.site_xpos[self.site_id]
-        col = np.where(self.chain[:, None], cross(z, p - a), 0.0)  # (n, 3): positional Jacobian columns
+        return self.of_frames(
+            data.xaxis[self.joint_ids], data.xanchor[self.joint_ids], data.site_xpos[self.site_id], task
+        )
+
+    def of_frames(self, z: FloatArray, a: FloatArray, p: FloatArray, task: TaskSpace) -> FloatArray:
+        """``∂J/∂q_k`` (..., n, m, n) from joint axes ``z``, anchors ``a`` (..., n, 3) and site position ``p`` (..., 3).
+
+        Leading dimensions are a stack of configurations.
+        """
+        col = np.where(self.chain[:, None], cross(z, p[..., None, :] - a), 0.0)  # (..., n, 3): positional columns
         # element [k, i] of each array below is a 3-vector: the derivative of column i w.r.t. q_k
-        before = cross(z[:, None, :], col[None, :, :])  # z_k × col_i
-        after = cross(z[None, :, :], col[:, None, :])  # z_i × (z_k × (p − a_k)) = z_i × col_k
-        dj_p = np.where(self.moves, np.where(self.anc, before, after), 0.0).transpose(0, 2, 1)  # (k, 3, i)
-        dj_r = np.where(self.strictly, cross(z[:, None, :], z[None, :, :]), 0.0).transpose(0, 2, 1)
-        return task.jacobians(dj_p, dj_r)
+        before = cross(z[..., :, None, :], col[..., None, :, :])  # z_k × col_i
+        after = cross(z[..., None, :, :], col[..., :, None, :])  # z_i × (z_k × (p − a_k)) = z_i × col_k
+        dj_p = np.swapaxes(np.where(self.moves, np.where(self.anc, before, after), 0.0), -1, -2)  # (..., k, 3, i)
+        dj_r = np.swapaxes(np.where(self.strictly, cross(z[..., :, None, :], z[..., None, :, :]), 0.0), -1, -2)
+        n = z.shape[-2]
+        flat = task.jacobians(dj_p.reshape(-1, 3, n), dj_r.reshape(-1, 3, n))
+        return flat.reshape(*z.shape[:-2], n, flat.shape[-2], n)
 
 
 def cross(a: FloatArray, b: FloatArray) -> FloatArray:

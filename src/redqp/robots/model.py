@@ -19,6 +19,7 @@ from redqp.errors import InputError, ModelError
 from redqp.numerics import all_finite
 from redqp.robots.drive import joint_drives
 from redqp.robots.jacobian_derivatives import JacobianDerivatives
+from redqp.robots.stacked import StackedQueries
 from redqp.robots.taskspace import TaskSpace
 from redqp.robots.toolframe import ToolFrame, compile_model
 
@@ -392,9 +393,18 @@ class RobotModel:
         constant masks are built on first use).
         """
         self._at(np.asarray(q, dtype=float))
+        return self.derivatives()(self.data, self.task)
+
+    def derivatives(self) -> JacobianDerivatives:
+        """The ``∂J/∂q`` formulas of this chain and site (built once)."""
         if self._derivatives is None:
             self._derivatives = JacobianDerivatives(self.mj_model, self.joint_ids, self.dof_adr, self.site_id)
-        return self._derivatives(self.data, self.task)
+        return self._derivatives
+
+    @functools.cached_property
+    def stacked(self) -> StackedQueries:
+        """The queries of this model at a stack of configurations (:mod:`redqp.robots.stacked`)."""
+        return StackedQueries(self)
 
     def within_limits(self, q: FloatArray) -> bool:
         """True when every joint is inside its MJCF range."""
