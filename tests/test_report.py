@@ -188,7 +188,8 @@ def test_optional_columns_and_drive(tiny: Path, tmp_path: Path) -> None:
          "lower": -150.0, "upper": 150.0, "source": "forcerange"},
         frozen_record("finger"),
     ]  # fmt: skip
-    summaries["joint_limits/qp"]["drive"] = drive
+    summaries["drives"].append(drive)  # each distinct list once; runs refer to it by index
+    summaries["runs"]["joint_limits/qp"]["drive"] = len(summaries["drives"]) - 1
     summary_path.write_text(json.dumps(summaries))
     render_report(clone, ReportSpec(sections=["metrics", "drive"]))
     md = (clone / "report.md").read_text()
@@ -232,3 +233,10 @@ def test_figure_kinds_named_in_the_comparison(tiny: Path, tmp_path: Path) -> Non
     )
     assert "(figures/joint_limits_error.png)" in md
     assert not (clone / "figures" / "joint_limits_torques.png").exists()
+
+
+def test_drive_records_are_stored_once_per_distinct_list(tiny: Path) -> None:
+    """runs.json holds each distinct drive list once; every run refers to it and loads it back whole."""
+    stored = json.loads((tiny / "plotdata" / "runs.json").read_text())
+    assert len(stored["drives"]) == len({json.dumps(d) for d in stored["drives"]})
+    assert {run["drive"] for run in stored["runs"].values()} == set(range(len(stored["drives"])))

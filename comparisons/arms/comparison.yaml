@@ -70,3 +70,8 @@ overrides:
     set: {outer.limits: [{type: position}]}
   - when: {outer.method: qp_soft}
     set: {outer.weights: {Wt: 1.0e6}}
+# The figures per arm: task error, manipulability, joint angles with their ranges and the arm's
+# path (the torque and difference panels of seven-joint arms are the bulk of the committed files;
+# the drive table gives the torque ranges).
+report:
+  figures: [error, cost, joints, strobe]

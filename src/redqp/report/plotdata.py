@@ -8,7 +8,8 @@ redraws the same figures byte for byte:
     DIR/plotdata/runs.json       per run (every row of results.csv that has a trace): the trace's
                                  status, the joint names, the plant's joint range reached during
                                  tracking (min/max of q [rad]), the joint-range violation at the
-                                 first tracking step [rad] and the plant's drive records
+                                 first tracking step [rad] and the plant's drive records (each
+                                 distinct list stored once, the runs refer to it by index)
     DIR/plotdata/<stem>.npz      per drawn run: the tracking rows of the fields the report's
                                  figure kinds draw (:func:`stored_fields`; types: :data:`STORED`),
                                  every :func:`stride`-th row, and the trace metadata the figures
@@ -272,7 +273,14 @@ def refresh(
             path = folder / f"{Path(row['trace']).stem}.npz"
             atomic_write(path, _npz_bytes(decimate(trace, reference, fields)))
             keep.add(path)
-    text = json.dumps(summaries, sort_keys=True, ensure_ascii=False, separators=(",", ":")) + "\n"
+    # the drive records are the same for every run of an arm: each distinct list stored once
+    drives: list[Any] = []
+    for summary in summaries.values():
+        if summary["drive"] not in drives:
+            drives.append(summary["drive"])
+        summary["drive"] = drives.index(summary["drive"])
+    document = {"drives": drives, "runs": summaries}
+    text = json.dumps(document, sort_keys=True, ensure_ascii=False, separators=(",", ":")) + "\n"
     atomic_write(folder / _SUMMARY, text.encode("utf-8"))
     for old in sorted(folder.glob("*.npz")):
         if old not in keep:
@@ -315,7 +323,11 @@ def load(root: Path, rows: Iterable[Mapping[str, str]]) -> PlotData:
         return PlotData({}, {})
     try:
         stored = json.loads(path.read_text(encoding="utf-8"))
-        summaries = {name: RunSummary.from_json(data) for name, data in stored.items()}
+        drives = stored["drives"]
+        summaries = {
+            name: RunSummary.from_json({**data, "drive": drives[data["drive"]]})
+            for name, data in stored["runs"].items()
+        }
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise ResultsError(f"plot data {str(path)!r} cannot be read: {exc}") from exc
     traces = {}
