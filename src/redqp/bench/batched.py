@@ -47,7 +47,7 @@ def measure_batched(
                 mujoco.mj_resetData(plant.model, data)
                 data.qpos[plant.robot.qpos_adr] = setups[0].q0
                 mujoco.mj_forward(plant.model, data)
-                block = max(1000, steps * 4)
+                block = steps  # the unforced arm falls from q0: as long as the timed run, before it can go unstable
                 t0 = time.perf_counter_ns()
                 for _ in range(block):
                     mujoco.mj_step(plant.model, data)
