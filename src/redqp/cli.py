@@ -42,6 +42,7 @@ from typing import Any, NoReturn
 
 from redqp.errors import RedqpError
 from redqp.interrupts import Interrupted, signals_raise
+from redqp.progress import RunProgress
 
 EXIT_OK = 0
 EXIT_CRASH = 1
@@ -110,52 +111,6 @@ def _plural(count: int, word: str) -> str:
     return f"{count} {word}{'' if count == 1 else 's'}"
 
 
-class _RunProgress:
-    """The run counter and, below it, the progress of the current run (simulated s, ×real time, ETA).
-
-    Both bars write to stderr and stay silent when it is not a terminal (``disable=None``).
-    """
-
-    def __init__(self) -> None:
-        self.runs: Any = None
-        self.steps: Any = None
-        self._run: str | None = None
-
-    def start(self, todo: int) -> None:
-        from tqdm import tqdm
-
-        self.runs = tqdm(total=todo, desc="redqp run", unit="run", disable=None, file=sys.stderr, position=0)
-
-    def finished(self, count: int) -> None:
-        self.runs.update(count - self.runs.n)
-
-    def step(self, run: Any, step: int, steps: int) -> None:
-        from tqdm import tqdm
-
-        if self._run != run.name:
-            if self.steps is not None:
-                self.steps.close()
-            period = run.config.control_period
-            self._run = run.name
-            self.steps = tqdm(
-                total=round(steps * period, 3),
-                desc=run.name,
-                unit="s",
-                disable=None,
-                file=sys.stderr,
-                position=1,
-                leave=False,
-                # simulated seconds per wall-clock second: the real-time factor
-                bar_format="{desc}: {n:.1f}/{total:.1f} s simulated, {rate_fmt} (× real time), ETA {remaining}",
-            )
-        self.steps.update(round(step * run.config.control_period, 3) - self.steps.n)
-
-    def close(self) -> None:
-        for bar in (self.steps, self.runs):
-            if bar is not None:
-                bar.close()
-
-
 def _run(args: argparse.Namespace) -> int:
     """Run every run of a config, write results and the report.
 
@@ -181,7 +136,7 @@ def _run(args: argparse.Namespace) -> int:
     store = ResultsStore(out)
     with store.lock():
         store.remove_temporaries()
-        bars = _RunProgress()
+        bars = RunProgress()
         started = time.perf_counter()
 
         def start(todo: int, skipped: int) -> None:

@@ -26,6 +26,8 @@ from redqp.config.build import build
 BATCH_SIZES = (1, 4, 16, 64, 256)
 #: The batch size of the ``batched_*`` ratios (the targets ask for 64 simulations or more).
 HEADLINE = 256
+#: Models measured only up to a smaller batch (their QP steps are slow enough at 64).
+LARGEST_BATCH = {"planar_30": 64}
 #: The methods measured: the closed form and the QP with the joint-position limit (daqp).
 BATCHED_METHODS = ("pseudoinverse", "qp")
 
@@ -34,6 +36,7 @@ def measure_batched(
     model: str, rows: Rows, *, steps: int = 300, rounds: int = 3, sizes: tuple[int, ...] = BATCH_SIZES
 ) -> None:
     """Add ``batched_step`` and ``batched_mj_step`` rows (``batch`` = size) for ``model``."""
+    sizes = tuple(s for s in sizes if s <= LARGEST_BATCH.get(model, s))
     for method in BATCHED_METHODS:
         for size in sizes:
             setups = [build(run_config(model, method, "daqp", duration=steps * PERIOD)) for _ in range(size)]

@@ -73,7 +73,7 @@ class BenchOptions:
         paper_runs: At most this many paper runs (``None``: all).
         comparison: The paper comparison's plan file.
         breakdown_models: Models whose full step is timed stage by stage.
-        batch_sizes: Batch sizes of the lockstep engine measured (planar_30: up to 64).
+        batch_sizes: Batch sizes of the lockstep engine measured (see :data:`~redqp.bench.batched.LARGEST_BATCH`).
         batch_steps: Control periods of each timed lockstep run.
         batch_rounds: Timed lockstep runs per model, method and batch size.
     """
@@ -411,14 +411,12 @@ def run_benchmark(opts: BenchOptions) -> dict[str, Any]:
             _measure_breakdown(model, opts, rows, states)
     for model in opts.models:
         _log(f"{model}: lockstep engine by batch size")
-        sizes = opts.batch_sizes if model != "planar_30" else tuple(s for s in opts.batch_sizes if s <= 64)
-        measure_batched(model, rows, steps=opts.batch_steps, rounds=opts.batch_rounds, sizes=sizes)
+        measure_batched(model, rows, steps=opts.batch_steps, rounds=opts.batch_rounds, sizes=opts.batch_sizes)
     _log("paper comparison (real-time factor)")
     realtime = _realtime(opts)
     values, what = ratios(rows, realtime)
-    extra, extra_what = batched_ratios(rows, opts.models)
-    values.update(extra)
-    what.update(extra_what)
+    lockstep, lockstep_what = batched_ratios(rows, opts.models)
+    values, what = values | lockstep, what | lockstep_what
     targets = [
         {
             "name": t.name,
