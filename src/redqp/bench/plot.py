@@ -54,8 +54,12 @@ def batch_scaling_figure(doc: Document) -> Figure:
     rows = Rows(doc["results"])
     names = [m for m in models(doc) if any(p["model"] == m for p in points)]
     with style():
-        fig = new_figure(4.0 * max(1, len(names)), 3.6)
-        axes = fig.subplots(1, max(1, len(names)), squeeze=False)[0]
+        cols = min(3, max(1, len(names)))
+        rows_of_panels = max(1, math.ceil(len(names) / cols))
+        fig = new_figure(4.2 * cols, 3.4 * rows_of_panels)
+        axes = fig.subplots(rows_of_panels, cols, squeeze=False).ravel()
+        for ax in axes[len(names) :]:
+            ax.set_visible(False)
         for ax, model in zip(axes, names, strict=False):
             for method, marker in (("pseudoinverse", "o"), ("qp", "s")):
                 mine = sorted((p["batch"], p["us"], p["us"] / p["over_mj_step"]) for p in points
