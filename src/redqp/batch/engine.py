@@ -13,6 +13,7 @@ per-run engine's status and detail) while the others go on.
 
 from __future__ import annotations
 
+import pickle
 from collections.abc import Callable, Sequence
 from typing import Protocol
 
@@ -154,7 +155,7 @@ class _Lockstep:
         self.references: list[Trajectory] = []
         index = []
         for p in parts:
-            key = repr(vars(p.trajectory)).encode()
+            key = pickle.dumps(p.trajectory)  # equal references pickle to equal bytes
             if key not in keys:
                 keys[key] = len(self.references)
                 self.references.append(p.trajectory)
@@ -247,9 +248,9 @@ class _Lockstep:
                 values = (t, q_true, qd_true, x_true, x_d, error, h, v, violation, tau, applied, saturated,
                           step.solve_time, step.failed, step.slack, jnorm)  # fmt: skip
                 for field, value in zip(fields, values, strict=True):
-                    field[r] = value
+                    field[:, r] = value
                 if task.has_orientation:
-                    rec["orientation_error"][r] = orientation
+                    rec["orientation_error"][:, r] = orientation
                 self.lengths[recorded] = r + 1
             tally.add(recorded, t, error, h, violation, saturated, step.failed, jnorm, dv_sq, orientation)
             self._faults(t, recorded, stepping)
@@ -287,7 +288,7 @@ class _Lockstep:
         traces = []
         for i, part in enumerate(self.parts):
             length = int(self.lengths[i])
-            data = {name: np.array(values[:length, i]) for name, values in self.rec.items()}
+            data = {name: values[i, :length].copy() for name, values in self.rec.items()}
             detail = "; ".join(filter(None, [self.detail[i], *self.plants.warnings(i)]))
             trace = Trace(data, length, 0.0, self.status[i], detail=detail, summary=self.tally.as_dict(i))
             trace.meta = trace_meta(part.robot, self.plants.timestep, part.resolver, part.inner, self.period, every)

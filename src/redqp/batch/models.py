@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from redqp.errors import InputError
+from redqp.robots.jacobian_derivatives import cross
 from redqp.robots.model import RobotModel
 from redqp.simulation.plant import MAX_TORQUE, Plant
 
@@ -174,9 +175,10 @@ class ControllerBatch:
     """The controllers' MuJoCo models at ``B`` measured states, evaluated in one pass.
 
     :meth:`evaluate` runs the position and velocity stages (``mj_fwdPosition``,
-    ``mj_fwdVelocity``) of every simulation at its ``(q_m, q̇_m)``, then ``mj_jac`` at the
-    end-effector site, and reads the task coordinates ``x`` and Jacobian ``J`` (from the
-    kinematic model, ``robot``), and ``M(q)`` [kg m²], ``C(q, q̇) q̇ + g(q)`` and the passive
+    ``mj_fwdVelocity``) of every simulation at its ``(q_m, q̇_m)`` and reads the task
+    coordinates ``x`` and Jacobian ``J`` of the kinematic model ``robot`` (hinge columns
+    ``(z_i × (p − a_i); z_i)`` from the joints' world axes ``z`` and anchors ``a``, zero for joints
+    that do not move the site: what ``mj_jac`` gives), and ``M(q)`` [kg m²], ``C(q, q̇) q̇ + g(q)`` and the passive
     torques ``τ_p`` [N m] (from each simulation's inner-loop model). The kinematics of a
     perturbed model equal the nominal one's (only inertial parameters change), so one pass serves
     both loops, as :class:`RobotModel` serves both when the inner model is the controller's own.
@@ -206,6 +208,9 @@ class ControllerBatch:
         self._xpos = self.batch.bind("site_xpos")
         self._xmat = self.batch.bind("site_xmat") if robot.task.has_orientation else None
         self._mass, self._bias = self.batch.bind("M"), self.batch.bind("qfrc_bias")
+        self._axis, self._anchor = self.batch.bind("xaxis"), self.batch.bind("xanchor")
+        self._joints = robot.joint_ids
+        self._chain = robot.derivatives().chain[:, None].astype(float)
         self.has_passive = any(d.has_passive_torque for d in dynamics)
         self._passive = self.batch.bind("qfrc_passive") if self.has_passive else None
         self._rows, self._cols, self._entries = dense_mass_map(robot.mj_model, robot.dof_adr)
@@ -218,9 +223,12 @@ class ControllerBatch:
         self._qvel[:, self._dof_adr] = qd
         self.batch.forward(stage=mujoco.mjtStage.mjSTAGE_VEL)
         xpos = self._xpos[:, self._site]
-        jac_p, jac_r = self.batch.jac(self._body, xpos)
+        # hinge joints: column i of J is (z_i × (p − a_i); z_i) for the joints that move the site
+        z, a = self._axis[:, self._joints], self._anchor[:, self._joints]
+        jac_p = np.swapaxes(cross(z, xpos[:, None, :] - a) * self._chain, 1, 2)
+        jac_r = np.swapaxes(z * self._chain, 1, 2)
         x = self.task.coordinates_stack(xpos, self._rotations())
-        jacobian = self.task.jacobians(jac_p[:, :, self._dof_adr], jac_r[:, :, self._dof_adr])
+        jacobian = self.task.jacobians(jac_p, jac_r)
         mass = np.empty((self.nsim, self.robot.n, self.robot.n))
         values = self._mass[:, self._entries]
         mass[:, self._rows, self._cols] = values

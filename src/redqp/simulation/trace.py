@@ -164,12 +164,12 @@ class StepTally:
 def allocate_fields(steps: int, n: int, m: int, coord_dim: int, batch: tuple[int, ...] = ()) -> dict[str, FloatArray]:
     """The arrays of :data:`FIELDS` for ``steps`` rows, zeroed (NaN for :data:`NAN_FIELDS`).
 
-    Each field is ``(steps, *batch, *shape)``: ``batch = (B,)`` holds the rows of ``B`` runs side
-    by side (the lockstep engine's traces, split per run afterwards).
+    Each field is ``(*batch, steps, *shape)``: ``batch = (B,)`` holds the rows of ``B`` runs, one
+    run's rows contiguous (the lockstep engine's traces, split per run afterwards).
     """
     sizes = {"": (), "n": (n,), "m": (m,), "c": (coord_dim,)}
     data = {
-        name: np.zeros((steps, *batch, *sizes[shape]), dtype=bool if unit == "bool" else float)
+        name: np.zeros((*batch, steps, *sizes[shape]), dtype=bool if unit == "bool" else float)
         for name, (shape, unit, _) in FIELDS.items()
     }
     for name in NAN_FIELDS:
