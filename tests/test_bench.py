@@ -5,6 +5,7 @@ Nothing here checks a timing: the benchmark's numbers live in comparisons/perfor
 
 import json
 import math
+from pathlib import Path
 
 import qpsolvers
 
@@ -134,3 +135,14 @@ def test_real_time_runs_are_summed_per_method():
         ]
     }
     assert per_method(realtime) == {"qp": (30.0, 2.0, 2), "pseudoinverse": (10.0, 0.2, 1)}
+
+
+def test_a_baseline_in_the_folder_gives_a_before_after_table() -> None:
+    """An earlier bench.json put in the folder as baseline.json is compared target by target."""
+    from redqp.bench.report import render
+
+    doc = json.loads((Path(__file__).resolve().parents[1] / "comparisons" / "performance" / "bench.json").read_text())
+    text = render(doc, baseline=doc)
+    assert "## Before and after" in text
+    assert "an earlier `bench.json` of this benchmark" in text
+    assert "## Before and after" not in render(doc)

@@ -1,8 +1,8 @@
-"""The performance report: ``README.md`` and ``step_time.png`` from the benchmark document alone.
+"""The performance report: ``README.md`` and its figures from the benchmark document alone.
 
 :func:`write_report` is a pure function of the JSON written by ``redqp bench --json`` (and, when
-the folder holds one, of ``baseline.json``, the same benchmark run on the code before the fast
-path, for a before/after table). Run ``make bench`` to regenerate both. The tables are
+the folder holds one, of ``baseline.json``: an earlier ``bench.json`` of the same benchmark, put
+there by hand, for a before/after table). Run ``make bench`` to regenerate both. The tables are
 :mod:`.tables`, the notes on targets not met :mod:`.obstacles`, the plot :mod:`.plot`.
 """
 
@@ -110,12 +110,9 @@ def render(doc: Document, baseline: Document | None = None) -> str:
         lines += [
             "## Before and after",
             "",
-            "`baseline.json` is this benchmark run on the code before the fast path (same machine, same "
-            f"benchmark, run just before `bench.json`; its date: {baseline['meta'].get('date', '?')}, its "
-            f"commit: {baseline['meta'].get('git_commit', '?')}): that commit's `src/` with this "
-            "benchmark's `src/redqp/bench/` and `cli.py` copied in, run as "
-            "`PYTHONPATH=<that src> python -m redqp bench --json baseline.json`. `make bench` leaves it as "
-            "it is.",
+            "`baseline.json` is an earlier `bench.json` of this benchmark, put in this folder by hand (its "
+            f"date: {baseline['meta'].get('date', '?')}, its commit: {baseline['meta'].get('git_commit', '?')}); "
+            "`make bench` leaves it as it is.",
             "",
             *tables.before_after(doc, baseline),
             "",
