@@ -211,3 +211,20 @@ def test_a_run_that_cannot_be_built_leaves_its_batch(tmp_path: Path, monkeypatch
         ("ok", "batched")
     ] * 2
     assert rows[2]["detail"] == "RuntimeError: boom"
+
+
+@pytest.mark.parametrize("method", ["pseudoinverse", "qp"])
+def test_a_run_does_not_depend_on_the_batch_it_is_in(method: str) -> None:
+    """The same runs in a batch of 3 and inside a batch of 6 give bit-identical traces and tallies.
+
+    So a batch cut differently (other ``--jobs``) or a retried Dask task gives the same results.
+    """
+    configs = [_variant(method, -5.0 * i, i, i % 2 == 1, i % 3 == 0, 0.5) for i in range(6)]
+    small = simulate_batch([build(c) for c in configs[:3]], 0.5, 1e-3, transient=[0.1] * 3)
+    large = simulate_batch([build(c) for c in configs], 0.5, 1e-3, transient=[0.1] * 6)
+    for one, other in zip(small, large[:3], strict=False):
+        for field in ("q", "qd", "tau_cmd", "v_d", "error_norm", "cost"):
+            np.testing.assert_array_equal(one[field], other[field])
+        assert one.summary.keys() == other.summary.keys()
+        for key, value in one.summary.items():
+            assert other.summary[key] == value or (np.isnan(value) and np.isnan(other.summary[key])), key
