@@ -228,3 +228,17 @@ def test_a_run_does_not_depend_on_the_batch_it_is_in(method: str) -> None:
         assert one.summary.keys() == other.summary.keys()
         for key, value in one.summary.items():
             assert other.summary[key] == value or (np.isnan(value) and np.isnan(other.summary[key])), key
+
+
+def test_estimated_cost_counts_steps_and_the_lockstep_share() -> None:
+    """Longer runs cost more; a batch of B runs costs less than B runs alone; mink more than the pseudoinverse."""
+    from redqp.results.batched import estimated_cost
+
+    plan = load_plan(ROOT / "comparisons" / "paper" / "comparison.yaml")
+    by_method = {m: [r for r in plan.runs if r.config.outer.method == m] for m in ("pseudoinverse", "mink")}
+    one = estimated_cost(by_method["pseudoinverse"][:1])
+    assert estimated_cost(by_method["pseudoinverse"]) < len(by_method["pseudoinverse"]) * one
+    assert estimated_cost(by_method["mink"][:1]) > one
+    short = by_method["pseudoinverse"][0]
+    half = PlannedRun(short.name, short.experiment, short.config.model_copy(update={"duration": 10.0}))
+    assert estimated_cost([half]) == pytest.approx(one / 2)

@@ -101,6 +101,21 @@ def plan_tasks(runs: Sequence[PlannedRun], engine: Engine, jobs: int = 1) -> lis
     return out
 
 
+#: Relative cost of a control step by method family on the per-run engine (measured on the paper
+#: arm: pseudoinverse about 50 µs, the QP loops about 80, mink about 170), and the lockstep
+#: engine's share of it per simulation.
+_STEP_COST = {"closed_form": 1.0, "qp": 1.6, "peer": 3.4}
+_LOCKSTEP_SHARE = {"closed_form": 0.4, "qp": 0.8, "peer": 1.0}
+
+
+def estimated_cost(task: Sequence[PlannedRun]) -> float:
+    """A task's expected compute time, in per-run pseudoinverse steps (for scheduling the longest first)."""
+    family = METHODS[task[0].config.outer.method].family
+    share = 1.0 if len(task) == 1 else _LOCKSTEP_SHARE[family]
+    steps = sum(round(r.config.duration / r.config.control_period) for r in task)
+    return steps * _STEP_COST[family] * share
+
+
 def _capacity(config: RunConfig) -> int:
     """How many runs like ``config`` fit in a batch (:data:`BATCH_MEMORY`, :data:`MAX_BATCH`)."""
     rows = math.ceil(round(config.duration / config.control_period) / config.trace.every)

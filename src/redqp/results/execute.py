@@ -27,7 +27,7 @@ from redqp.config.comparison import Plan, PlannedRun
 from redqp.errors import ConfigError, RedqpError
 from redqp.interrupts import Interrupted, signals_raise
 from redqp.registry import SOLVER_METHODS
-from redqp.results.batched import Engine, plan_tasks
+from redqp.results.batched import Engine, estimated_cost, plan_tasks
 from redqp.results.metrics import RunMetrics, compute_metrics, judge
 from redqp.results.store import COVERED_KEYS, ResultsStore
 from redqp.status import SEVERITY, RunStatus, format_flags, parse_flags, primary
@@ -351,7 +351,10 @@ def run_plan(
     args = [(r, str(store.trace_path(r.file_stem)), store.relative(store.trace_path(r.file_stem))) for r in todo]
     by_name = {a[0].name: a for a in args}
     with signals_raise():
-        tasks: list[Task] = [[by_name[r.name] for r in task] for task in plan_tasks(todo, engine, jobs)]
+        planned = plan_tasks(todo, engine, jobs)
+        if jobs > 1:  # the longest first, so that the workers finish together (rows keep the plan's order)
+            planned.sort(key=estimated_cost, reverse=True)
+        tasks: list[Task] = [[by_name[r.name] for r in task] for task in planned]
         if executor == "dask":
             from redqp.results.dask_executor import run_with_dask
 
