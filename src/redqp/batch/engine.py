@@ -65,7 +65,7 @@ def check_batchable(parts: Sequence[LoopParts]) -> None:
 
     Raises:
         InputError: An approach phase, an inner loop that is not eq. (11) on a MuJoCo model, or
-            runs whose robots, tasks or plants differ in size.
+            runs whose robots, tasks or methods differ.
     """
     first = parts[0]
     for p in parts:
@@ -76,12 +76,10 @@ def check_batchable(parts: Sequence[LoopParts]) -> None:
         same = (
             p.robot.n == first.robot.n
             and p.robot.task.describe() == first.robot.task.describe()
-            and p.plant.model.nq == first.plant.model.nq
-            and p.plant.timestep == first.plant.timestep
             and type(p.resolver) is type(first.resolver)
         )
-        if not same:
-            raise InputError("the runs of a batch must share robot, task, plant timestep and method")
+        if not same:  # (the plants' dynamics, timestep included, are PlantBatch's to compare)
+            raise InputError("the runs of a batch must share robot, task and method")
 
 
 def simulate_batch(
@@ -278,7 +276,7 @@ class _Lockstep:
         unstable = self.plants.unstable() & stepping
         if any(faults) or unstable.any():
             for i in np.flatnonzero(stepping).tolist():
-                if faults[i] and self.status[i] is RunStatus.OK:
+                if faults[i]:
                     self._stop([i], RunStatus.DIVERGED, f"{faults[i]} at t = {t:.3f} s")
                 elif unstable[i]:
                     self._stop([i], RunStatus.DIVERGED, f"MuJoCo reported unstable accelerations at t = {t:.3f} s")

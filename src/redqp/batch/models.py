@@ -19,7 +19,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from redqp.errors import InputError
-from redqp.robots.jacobian_derivatives import cross
 from redqp.robots.model import RobotModel
 from redqp.simulation.plant import MAX_TORQUE, Plant
 
@@ -203,14 +202,13 @@ class ControllerBatch:
         self._dof_adr: slice | NDArray[np.int_] = slice(0, n) if leading else robot.dof_adr
         self._qpos, self._qvel = self.batch.bind("qpos"), self.batch.bind("qvel")
         self._site = robot.site_id
-        self._body = int(robot.mj_model.site_bodyid[self._site])
         # bound outputs are copied out after every call: bind only what is read
         self._xpos = self.batch.bind("site_xpos")
         self._xmat = self.batch.bind("site_xmat") if robot.task.has_orientation else None
         self._mass, self._bias = self.batch.bind("M"), self.batch.bind("qfrc_bias")
         self._axis, self._anchor = self.batch.bind("xaxis"), self.batch.bind("xanchor")
         self._joints = robot.joint_ids
-        self._chain = robot.derivatives().chain[:, None].astype(float)
+        self._frames = robot.derivatives()
         self.has_passive = any(d.has_passive_torque for d in dynamics)
         self._passive = self.batch.bind("qfrc_passive") if self.has_passive else None
         self._rows, self._cols, self._entries = dense_mass_map(robot.mj_model, robot.dof_adr)
@@ -223,12 +221,9 @@ class ControllerBatch:
         self._qvel[:, self._dof_adr] = qd
         self.batch.forward(stage=mujoco.mjtStage.mjSTAGE_VEL)
         xpos = self._xpos[:, self._site]
-        # hinge joints: column i of J is (z_i × (p − a_i); z_i) for the joints that move the site
         z, a = self._axis[:, self._joints], self._anchor[:, self._joints]
-        jac_p = np.swapaxes(cross(z, xpos[:, None, :] - a) * self._chain, 1, 2)
-        jac_r = np.swapaxes(z * self._chain, 1, 2)
+        jacobian = self._frames.jacobian_of_frames(z, a, xpos, self.task)
         x = self.task.coordinates_stack(xpos, self._rotations())
-        jacobian = self.task.jacobians(jac_p, jac_r)
         mass = np.empty((self.nsim, self.robot.n, self.robot.n))
         values = self._mass[:, self._entries]
         mass[:, self._rows, self._cols] = values

@@ -109,8 +109,7 @@ def scaling(rows: Rows) -> list[dict[str, Any]]:
     out = []
     for row in rows.rows:
         if row["kind"] == "batched_step":
-            method = "qp" if row["method"] == "qp" else row["method"]
-            bare = _median(rows, row["model"], "batched_mj_step", row["batch"], method)
-            out.append({"model": row["model"], "method": method, "batch": row["batch"], "us": row["median_us"],
+            bare = _median(rows, row["model"], "batched_mj_step", row["batch"], row["method"])
+            out.append({"model": row["model"], "method": row["method"], "batch": row["batch"], "us": row["median_us"],
                         "over_mj_step": row["median_us"] / bare})  # fmt: skip
     return out

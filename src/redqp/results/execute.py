@@ -256,9 +256,6 @@ def execute_task(task: Task) -> list[dict[str, Any]]:
     """The rows of a task: one run on the per-run engine, or a batch on the lockstep engine."""
     from redqp.results.batched import execute_batch
 
-    if len(task) == 1:
-        run, path, ref = task[0]
-        return [execute_run(run, Path(path), ref)]
     return execute_batch([t[0] for t in task], [Path(t[1]) for t in task], [t[2] for t in task])
 
 

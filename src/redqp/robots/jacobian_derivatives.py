@@ -1,4 +1,4 @@
-"""Exact partial derivatives ``∂J/∂q`` of a site's task Jacobian on a chain of hinge joints.
+"""A site's task Jacobian on a chain of hinge joints, and its exact partial derivatives ``∂J/∂q``.
 
 They need only the joints' world axes and anchors and the site position, which MuJoCo's
 position stage leaves in ``MjData``, and which joints lie on the path from the root to each
@@ -47,6 +47,8 @@ class JacobianDerivatives:
         n = len(dof_adr)
         #: (n,): the joint moves the site.
         self.chain = site_chain[dof_adr]
+        #: Every joint moves the site (the usual serial arm): no column to zero.
+        self.whole_chain = bool(self.chain.all())
         #: (k, i, 1): joint k precedes or is joint i.
         self.anc = ancestor[np.ix_(dof_adr, dof_adr)][:, :, None]
         #: (k, i, 1): both joints move the site.
@@ -64,12 +66,29 @@ class JacobianDerivatives:
             data.xaxis[self.joint_ids], data.xanchor[self.joint_ids], data.site_xpos[self.site_id], task
         )
 
+    def _columns(self, z: FloatArray, a: FloatArray, p: FloatArray) -> FloatArray:
+        """The positional Jacobian columns ``z_i × (p − a_i)`` (..., n, 3), zero for joints off the site's path."""
+        col = cross(z, p[..., None, :] - a)
+        return col if self.whole_chain else np.where(self.chain[:, None], col, 0.0)
+
+    def jacobian_of_frames(self, z: FloatArray, a: FloatArray, p: FloatArray, task: TaskSpace) -> FloatArray:
+        """The task Jacobian ``J`` (..., m, n) from the same frames as :meth:`of_frames`.
+
+        Column i is ``(z_i × (p − a_i); z_i)`` for a joint on the path from the root to the site,
+        zero otherwise: what ``mj_jac`` gives for hinge joints, without a second kinematics pass.
+        """
+        jac_p = np.swapaxes(self._columns(z, a, p), -1, -2)
+        jac_r = np.swapaxes(z if self.whole_chain else np.where(self.chain[:, None], z, 0.0), -1, -2)
+        n = z.shape[-2]
+        flat = task.jacobians(jac_p.reshape(-1, 3, n), jac_r.reshape(-1, 3, n))
+        return flat.reshape(*z.shape[:-2], flat.shape[-2], n)
+
     def of_frames(self, z: FloatArray, a: FloatArray, p: FloatArray, task: TaskSpace) -> FloatArray:
         """``∂J/∂q_k`` (..., n, m, n) from joint axes ``z``, anchors ``a`` (..., n, 3) and site position ``p`` (..., 3).
 
         Leading dimensions are a stack of configurations.
         """
-        col = np.where(self.chain[:, None], cross(z, p[..., None, :] - a), 0.0)  # (..., n, 3): positional columns
+        col = self._columns(z, a, p)  # (..., n, 3): positional columns
         # element [k, i] of each array below is a 3-vector: the derivative of column i w.r.t. q_k
         before = cross(z[..., :, None, :], col[..., None, :, :])  # z_k × col_i
         after = cross(z[..., None, :, :], col[..., :, None, :])  # z_i × (z_k × (p − a_k)) = z_i × col_k

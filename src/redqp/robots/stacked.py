@@ -37,7 +37,6 @@ class StackedQueries:
         self.robot = robot
         self._batches: dict[int, mujoco.batch.Batch] = {}
         self._fields: dict[int, dict[str, FloatArray]] = {}
-        self._body = int(robot.mj_model.site_bodyid[robot.site_id])
 
     def _at(self, q: FloatArray, stage: mujoco.mjtStage = mujoco.mjtStage.mjSTAGE_POS) -> dict[str, FloatArray]:
         """The fields of a batch of ``len(q)`` simulations at ``q`` (k, n), at rest, its stages up to ``stage`` run."""
@@ -51,20 +50,19 @@ class StackedQueries:
         self._batches[len(q)].forward(stage=stage)
         return fields
 
+    def _frames(self, q: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """The joints' world axes and anchors (k, n, 3) and the site position (k, 3) at ``q``."""
+        fields, ids = self._at(q), self.robot.joint_ids
+        return fields["xaxis"][:, ids], fields["xanchor"][:, ids], fields["site_xpos"][:, self.robot.site_id]
+
     def jacobians(self, q: FloatArray) -> FloatArray:
         """Task Jacobians ``J(q_i)`` (k, m, n)."""
-        fields = self._at(q)
-        jac_p, jac_r = self._batches[len(q)].jac(self._body, fields["site_xpos"][:, self.robot.site_id])
-        dofs = self.robot.dof_adr
-        return self.robot.task.jacobians(jac_p[:, :, dofs], jac_r[:, :, dofs])
+        return self.robot.derivatives().jacobian_of_frames(*self._frames(q), self.robot.task)
 
     def jacobians_and_derivatives(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
         """``J(q_i)`` (k, m, n) and ``∂J/∂q_k`` (k, n, m, n) (see :meth:`RobotModel.jacobian_derivatives`)."""
-        jac = self.jacobians(q)  # leaves the position stage of q in the batch
-        fields = self._fields[len(q)]
-        ids = self.robot.joint_ids
-        z, a, p = fields["xaxis"][:, ids], fields["xanchor"][:, ids], fields["site_xpos"][:, self.robot.site_id]
-        return jac, self.robot.derivatives().of_frames(z, a, p, self.robot.task)
+        frames, chain = self._frames(q), self.robot.derivatives()
+        return chain.jacobian_of_frames(*frames, self.robot.task), chain.of_frames(*frames, self.robot.task)
 
     def gravity(self, q: FloatArray) -> FloatArray:
         """Gravity torques ``g(q_i)`` [N m] (k, n): the bias at rest."""
