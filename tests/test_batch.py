@@ -242,3 +242,53 @@ def test_estimated_cost_counts_steps_and_the_lockstep_share() -> None:
     short = by_method["pseudoinverse"][0]
     half = PlannedRun(short.name, short.experiment, short.config.model_copy(update={"duration": 10.0}))
     assert estimated_cost([half]) == pytest.approx(one / 2)
+
+
+def _tight(method: str, alpha: float, seed: int, noise: bool, limits_deg: dict[str, list[float]]) -> RunConfig:
+    data = _variant(method, alpha, seed, False, noise, 1.5).model_dump()
+    data["robot"]["limits_deg"] = limits_deg
+    return RunConfig.model_validate(data)
+
+
+@pytest.mark.parametrize("method", ["qp", "qp_soft", "qp_slack"])
+def test_the_stacked_qp_reproduces_the_per_run_engine_where_limits_bind(
+    method: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The vectorised QP path, with the joint limits binding, and a run whose problem has no solution.
+
+    The paper's tightened range (q1 sits at its 360° bound from 0.7 s on) in three runs; in the
+    fourth, q2 and q3 are held within ±0.001° of their start, so the strict task J v = u cannot be
+    met under the box and that run takes its own resolver's fallback at every step.
+    """
+    import redqp.batch.engine as engine_module
+    from redqp.batch.qp import BatchQP
+
+    built: list[object] = []
+    real = engine_module.batch_outer_loop
+
+    def spy(resolvers: list[object]) -> object:
+        built.append(real(resolvers))  # type: ignore[arg-type]
+        return built[-1]
+
+    monkeypatch.setattr(engine_module, "batch_outer_loop", spy)
+    tight = {"q3": [-150.0, 130.0]}
+    start = np.degrees(build(paper_run("joint_limits")).q0)
+    held = {**tight, "q2": [start[1] - 1e-3, start[1] + 1e-3], "q3": [start[2] - 1e-3, start[2] + 1e-3]}
+    configs = [
+        _tight(method, 0.0, 0, False, tight),
+        _tight(method, -20.0, 1, False, tight),
+        _tight(method, 0.0, 2, True, tight),
+        _tight(method, 0.0, 3, False, held),
+    ]
+    serial, batched = _compare(configs)
+    (outer,) = built
+    assert isinstance(outer, BatchQP)
+    counts = outer.solved_by
+    assert counts["first_iterate"] > 0, counts  # nothing binds: eq. (10)'s point, vectorised
+    assert counts["backend"] > 0, counts  # a bound binds: DAQP
+    assert max(serial[0]["limit_violation"]) == 0.0  # the binding run stays in its range
+    if method == "qp":  # only the strict task is infeasible: that run fell back at every step
+        assert batched[3]["failed"].all()
+        assert counts["resolver"] >= len(batched[3]["failed"])
+    else:
+        assert not batched[3]["failed"].any()

@@ -195,6 +195,38 @@ CONTINUOUS_XML = """
 """
 
 
+def test_stacked_limits_equal_each_row_evaluated_alone():
+    """evaluate_stack of (B, n) states, each row with its own ranges (some unbounded): evaluate_into per row."""
+    robot = paper_arm()
+    rng = np.random.default_rng(7)
+    nsim = 64
+    lower = robot.lower + rng.uniform(0.0, 0.5, size=(nsim, 3))
+    upper = robot.upper - rng.uniform(0.0, 0.5, size=(nsim, 3))
+    lower[::5, 0], upper[::5, 0] = -np.inf, np.inf  # a continuous joint in some rows
+    q = rng.uniform(lower.clip(-4.0) - 0.3, upper.clip(None, 7.0) + 0.3)
+    qd = rng.normal(scale=2.0, size=(nsim, 3))
+    limits = [AccelerationLimit(1.0), PositionLimit(gain=1.0, horizon=0.1), VelocityDamper(), VelocityLimit(2.0)]
+    pinned = 0
+    for order in (limits, limits[::-1]):
+        ls = LimitSet(order)
+        assert ls.stackable
+        lb, ub = np.empty((nsim, 3)), np.empty((nsim, 3))
+        ls.evaluate_stack(lower, upper, q, qd, 1e-3, lb, ub)
+        for i in range(nsim):
+            row = RobotModel.__new__(RobotModel)  # only the ranges and n are read by the limits
+            row.lower, row.upper, row.n = lower[i], upper[i], 3
+            one_lb, one_ub = np.empty(3), np.empty(3)
+            ls.evaluate_into(row, q[i], qd[i], 1e-3, one_lb, one_ub)
+            np.testing.assert_array_equal(lb[i], one_lb)
+            np.testing.assert_array_equal(ub[i], one_ub)
+        pinned += int(np.sum(lb == ub))
+    assert pinned > 10  # conflicts were part of it
+    with pytest.raises(InputError, match=r"FixedBox.* cannot evaluate stacked states \(only the built-in limits can\)"):
+        LimitSet([FixedBox(-np.ones(3), np.ones(3))]).evaluate_stack(lower, upper, q, qd, 1e-3, lb, ub)
+    with pytest.raises(InputError, match=r"stacked limits need \(B, n\) arrays of one shape"):
+        LimitSet(limits).evaluate_stack(lower, upper, q[:, :2], qd, 1e-3, lb, ub)
+
+
 def test_continuous_joints_get_no_position_constraint():
     """Joints without a range (lower = −inf, upper = +inf): unbounded velocity, no row, no box when all are."""
     robot = RobotModel.from_xml(CONTINUOUS_XML, "ee", PlanarPosition())

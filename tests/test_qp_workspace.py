@@ -36,7 +36,7 @@ from redqp.resolvers.qp import (
     weight_matrix,
 )
 from redqp.resolvers.qp.assembly import assembler_for
-from redqp.resolvers.qp.workspace import QPWorkspace
+from redqp.resolvers.qp.workspace import QPWorkspace, WorkspaceStack
 from redqp.robots.arm7 import arm7
 from redqp.robots.model import KinematicState
 from redqp.robots.paper_arm import paper_arm
@@ -281,3 +281,44 @@ def test_rows_and_pinned_joints_take_the_documented_paths():
     step = pinned.resolve(state, _ref(state, np.array([0.5, 0.5])), np.array([0.1, 0.2, 0.3]))
     assert step.status == "ok"
     np.testing.assert_allclose(step.v, [0.1, 0.2, 0.3], atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["qp", "qp_soft", "qp_slack"])
+@pytest.mark.parametrize("weights", [QPWeights(), QPWeights(joint=[[2.0, 0.5, 0.0], [0.5, 1.0, 0.0], [0.0, 0.0, 3.0]],
+                                                            task=[5.0, 7.0], damping=0.1)])  # fmt: skip
+def test_a_stack_holds_what_each_run_assembles_and_checks_it_as_each_would(name: str, weights: QPWeights) -> None:
+    """assemble_stack writes row i as start/prepare with row i's inputs; validate and feasible judge as each row."""
+    n, m, nsim = 3, 2, 12
+    rng = np.random.default_rng(3)
+    jac, u, s = rng.normal(size=(nsim, m, n)), rng.normal(size=(nsim, m)), rng.normal(size=(nsim, n))
+    lb, ub = -rng.uniform(0.1, 1.0, size=(nsim, n)), rng.uniform(0.1, 1.0, size=(nsim, n))
+    lb[1, 2] = ub[1, 2] = 0.3  # pinned
+    lb[2, 0], ub[2, 0] = 0.5, 0.4  # empty: invalid
+    jac[3, 0, 1] = np.nan  # invalid
+    stacked = assembler_for(FORMULATIONS[name], n, m, weights)
+    assert stacked is not None
+    assert stacked.stackable
+    stack = stacked.workspace_stack(0, True, nsim)
+    stack.head_lb[:], stack.head_ub[:] = lb, ub
+    stacked.assemble_stack(stack, jac, u, s, Bounds(stack.head_lb, stack.head_ub))
+    verdicts = stack.validate()
+    x = rng.normal(scale=0.5, size=(nsim, stack.nx))
+    feasible = stack.feasible(x, 1e-6)
+    names = {WorkspaceStack.VALID: "", WorkspaceStack.PINNED: "pinned", WorkspaceStack.INVALID: "invalid"}
+    for i in range(nsim):
+        one = assembler_for(FORMULATIONS[name], n, m, weights)
+        assert one is not None
+        one.start(jac[i], u[i], s[i], Bounds(lb[i].copy(), ub[i].copy()))
+        ws = one.prepare(0, None)
+        assert ws is not None
+        verdict = ws.validate()  # (which copies b into lo, unless the data is not finite)
+        assert names[int(verdicts[i])] == verdict
+        for field in ("P", "q", "C", "hi") if verdict == "invalid" else ("P", "q", "C", "lo", "hi"):
+            np.testing.assert_allclose(getattr(stack.workspaces[i], field), getattr(ws, field), rtol=1e-15, atol=0)
+        assert bool(feasible[i]) == (ws.residual(x[i]) <= 1e-6)
+    valid, pinned, invalid = WorkspaceStack.VALID, WorkspaceStack.PINNED, WorkspaceStack.INVALID
+    assert list(verdicts[:4]) == [valid, pinned, invalid, invalid]
+    v, slack = stacked.extract(x)
+    np.testing.assert_array_equal(v, x[:, :n])
+    if name == "qp_slack":
+        assert slack[5] == pytest.approx(np.linalg.norm(x[5, n:]))

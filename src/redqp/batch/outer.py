@@ -44,6 +44,35 @@ class BatchStep(NamedTuple):
     errors: list[tuple[str, str] | None]
 
 
+class BatchTaskLaw:
+    r"""The runs' own task law over a batch: ``u = ẋ_d + K x̃`` (B, m) [m/s] and ``s = α ∇H(q)`` (B, n) [rad/s].
+
+    ``K`` (B, m), ``α`` (B,) and the costs are each run's (the gradients of equal costs in one
+    call, :class:`~redqp.batch.costs.BatchCosts`), computed element-wise as
+    :func:`~redqp.resolvers.pseudoinverse.task_velocity` and
+    :meth:`~redqp.resolvers.base.Resolver.secondary_velocity` compute them for one run.
+
+    Args:
+        resolvers: One per simulation.
+    """
+
+    def __init__(self, resolvers: Sequence[Resolver]) -> None:
+        self.task = resolvers[0].robot.task
+        self.costs = BatchCosts([r.cost for r in resolvers], [r.robot for r in resolvers])
+        self.gain = np.stack([r.gain for r in resolvers])
+        self.alpha = np.array([r.alpha for r in resolvers])
+        #: Whether any run has a secondary objective (else ``s = 0`` for all).
+        self.secondary = bool(self.costs.groups) and bool(np.any(self.alpha != 0.0))
+
+    def command(self, x_d: FloatArray, xd_dot: FloatArray, x: FloatArray) -> FloatArray:
+        """``u = ẋ_d + K (x_d ⊖ x)`` (B, m)."""
+        return xd_dot + self.gain * self.task.errors(x_d, x)
+
+    def secondary_velocity(self, q: FloatArray) -> FloatArray | None:
+        """``s = α ∇H(q)`` (B, n), or ``None`` when it is zero for every run."""
+        return self.alpha[:, None] * self.costs.gradients(q) if self.secondary else None
+
+
 class BatchOuterLoop:
     """Calls each simulation's own resolver: the reference for every vectorised outer loop.
 
@@ -99,12 +128,8 @@ class BatchPseudoinverse(BatchOuterLoop):
 
     def __init__(self, resolvers: Sequence[PseudoinverseResolver]) -> None:
         super().__init__(resolvers)
-        first = resolvers[0]
-        self.robot, self.task = first.robot, first.robot.task
-        self.costs = BatchCosts([r.cost for r in resolvers], [r.robot for r in resolvers])
-        self.gain = np.stack([r.gain for r in resolvers])
-        self.alpha = np.array([r.alpha for r in resolvers])
-        self.secondary = bool(self.costs.groups) and bool(np.any(self.alpha != 0.0))
+        self.robot = resolvers[0].robot
+        self.law = BatchTaskLaw(resolvers)
         damped = [r for r in resolvers if isinstance(r, DampedPseudoinverseResolver)]
         self.damped = len(damped) == len(resolvers)
         if self.damped:
@@ -131,10 +156,9 @@ class BatchPseudoinverse(BatchOuterLoop):
             j_pinv = np.linalg.solve(self._gram(jac), jac).transpose(0, 2, 1)
         except np.linalg.LinAlgError:
             return super().resolve(t, q, x, jac, x_d, xd_dot, qd, active)
-        u = xd_dot + self.gain * self.task.errors(x_d, x)
-        v = np.einsum("bnm,bm->bn", j_pinv, u)
-        if self.secondary:
-            q0 = self.alpha[:, None] * self.costs.gradients(q)
+        v = np.einsum("bnm,bm->bn", j_pinv, self.law.command(x_d, xd_dot, x))
+        q0 = self.law.secondary_velocity(q)
+        if q0 is not None:
             v += q0 - np.einsum("bnm,bm->bn", j_pinv, np.einsum("bmn,bn->bm", jac, q0))
         share = (time.perf_counter() - t0) / max(1, len(active))
         zeros = np.zeros(self.nsim)
@@ -142,8 +166,17 @@ class BatchPseudoinverse(BatchOuterLoop):
 
 
 def batch_outer_loop(resolvers: Sequence[Resolver]) -> BatchOuterLoop:
-    """The batched outer loop of these resolvers: eq. (10) vectorised when all are (damped or not), else per run."""
+    """The batched outer loop of these resolvers.
+
+    Eq. (10) vectorised when all are pseudoinverse (damped or not), the stacked QP
+    (:class:`~redqp.batch.qp.BatchQP`) when they are :func:`~redqp.batch.qp.stackable`, else each
+    run's own resolver.
+    """
+    from redqp.batch.qp import BatchQP, stackable  # the QP layer builds on this module's classes
+
     kinds = {type(r) for r in resolvers}
     if kinds in ({PseudoinverseResolver}, {DampedPseudoinverseResolver}):
         return BatchPseudoinverse(resolvers)  # type: ignore[arg-type]
+    if stackable(resolvers):
+        return BatchQP(resolvers)  # type: ignore[arg-type]
     return BatchOuterLoop(resolvers)

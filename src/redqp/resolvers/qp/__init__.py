@@ -28,15 +28,14 @@ from redqp.resolvers.qp.formulations import (
     qp_soft,
 )
 from redqp.resolvers.qp.inputs import QPInputs, QPWeights, weight_matrix
+from redqp.resolvers.qp.limit_set import LimitSet, as_limit_set
 from redqp.resolvers.qp.limits import (
     AccelerationLimit,
     Bounds,
     Limit,
-    LimitSet,
     PositionLimit,
     VelocityDamper,
     VelocityLimit,
-    as_limit_set,
 )
 from redqp.resolvers.qp.plugins import (
     CustomFormulation,

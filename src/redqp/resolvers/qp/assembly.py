@@ -30,7 +30,7 @@ from redqp.numerics import all_finite
 from redqp.resolvers.qp.checks import check_structure, validate_problem
 from redqp.resolvers.qp.inputs import QPInputs, QPWeights
 from redqp.resolvers.qp.limits import Bounds
-from redqp.resolvers.qp.workspace import QPWorkspace
+from redqp.resolvers.qp.workspace import QPWorkspace, WorkspaceStack
 
 FloatArray = NDArray[np.float64]
 
@@ -103,8 +103,22 @@ class StructuredAssembler(Assembler):
     def workspace(self, stage: int, box: bool, n_in: int) -> QPWorkspace:
         """A new workspace for ``stage`` with or without a box and ``n_in`` rows, constants filled."""
         nx, n_eq = self.size(stage)
-        ws = QPWorkspace(nx, n_eq, n_in, box)
-        if box:  # the joint velocities' part of the box, where limits can be written directly
+        return self._filled(QPWorkspace(nx, n_eq, n_in, box), stage)
+
+    def workspace_stack(self, stage: int, box: bool, nsim: int) -> WorkspaceStack:
+        """:meth:`workspace` for ``nsim`` problems at once (no rows ``G``): each row's constants filled."""
+        nx, n_eq = self.size(stage)
+        stack = WorkspaceStack(nsim, nx, n_eq, 0, box)
+        for ws in stack.workspaces:
+            self._filled(ws, stage)
+        if box:
+            assert stack.lb is not None
+            assert stack.ub is not None
+            stack.head_lb, stack.head_ub = stack.lb[:, : self.n], stack.ub[:, : self.n]
+        return stack
+
+    def _filled(self, ws: QPWorkspace, stage: int) -> QPWorkspace:
+        if ws.box:  # the joint velocities' part of the box, where limits can be written directly
             assert ws.lb is not None
             assert ws.ub is not None
             ws.head_lb, ws.head_ub = ws.lb[: self.n], ws.ub[: self.n]
@@ -127,7 +141,31 @@ class StructuredAssembler(Assembler):
 
     @abstractmethod
     def assemble(self, ws: QPWorkspace, stage: int, previous: FloatArray | None) -> None:
-        """Write the problem of ``stage`` for the step begun by :meth:`start` into ``ws``."""
+        """Write the problem of ``stage`` for the step begun by :meth:`start` into ``ws``.
+
+        The single-stage formulations write element-wise over leading axes, so that the same
+        code fills a :class:`~.workspace.WorkspaceStack` (:meth:`assemble_stack`).
+        """
+
+    #: Whether :meth:`assemble` and :meth:`extract` also take stacked arrays (:meth:`assemble_stack`).
+    stackable = False
+
+    def assemble_stack(
+        self, stack: WorkspaceStack, jac: FloatArray, u: FloatArray, s: FloatArray, bounds: Bounds | None
+    ) -> None:
+        """Write the single-stage problems of ``B`` steps into ``stack``: ``J`` (B, m, n), ``u`` (B, m), ``s`` (B, n).
+
+        ``bounds`` holds (B, n) boxes (:meth:`~.limit_set.LimitSet.evaluate_stack`), ideally
+        written straight into ``stack.head_lb`` and ``stack.head_ub``. Row ``i`` of ``stack``
+        then holds what :meth:`start` and :meth:`prepare` with row ``i``'s inputs write.
+
+        Raises:
+            SolverError: The formulation is not :attr:`stackable`.
+        """
+        if not self.stackable:
+            raise SolverError(f"{type(self).__name__} cannot assemble stacked problems")
+        self.jac, self.u, self.s, self.bounds = jac, u, s, bounds
+        self.assemble(stack, 0, None)  # type: ignore[arg-type]  # the same arrays with a batch axis
 
     def start(self, jac: FloatArray, u: FloatArray, s: FloatArray, bounds: Bounds | None) -> None:
         self.jac, self.u, self.s, self.bounds = jac, u, s, bounds
@@ -146,8 +184,8 @@ class StructuredAssembler(Assembler):
         return ws
 
     def extract(self, x: FloatArray) -> tuple[FloatArray, float]:
-        """``(v, slack norm)``: ``x[:n]`` and no slack (as :func:`~.formulations.velocity_only`)."""
-        return x[: self.n], 0.0
+        """``(v, slack norm)``: ``x[:n]`` (per row of a stack) and no slack (:func:`~.formulations.velocity_only`)."""
+        return x[..., : self.n], 0.0
 
     def _box_and_rows(self, ws: QPWorkspace) -> None:
         """Copy the velocity limits into the first ``n`` variables' box and the rows ``G, h``."""

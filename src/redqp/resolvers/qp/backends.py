@@ -33,7 +33,9 @@ solves once more from cold, which is exactly a fresh solve. (On the degenerate s
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from ctypes import c_int
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -66,8 +68,16 @@ class DaqpWorkspace:
         self.sense[ws.hi.size - ws.n_eq :] = 5  # equality rows
 
     def solve(self, ws: QPWorkspace, initvals: FloatArray | None) -> FloatArray | None:
-        x, _, flag, _ = self._solve(ws.P, ws.q, ws.rows, ws.hi, ws.lo, self.sense, **self.settings)
+        x, _, flag, _ = self.bound(ws)()
         return x if flag > 0 else None
+
+    def bound(self, ws: QPWorkspace) -> Callable[[], tuple[FloatArray, float, int, dict[str, Any]]]:
+        """``daqp.solve`` bound to ``ws``'s arrays: called, it solves their current values.
+
+        Returns ``(x, f, exitflag, info)``, a solution when ``exitflag > 0``. For loops over many
+        workspaces (:class:`~redqp.batch.qp.BatchQP`), where the call is all that is left per problem.
+        """
+        return partial(self._solve, ws.P, ws.q, ws.rows, ws.hi, ws.lo, self.sense, **self.settings)
 
 
 def _dense_csc(mask: NDArray[np.bool_]) -> spa.csc_matrix:

@@ -38,8 +38,20 @@ def _diagonal(weight: FloatArray) -> FloatArray | None:
     return d if np.array_equal(weight, np.diag(d)) else None
 
 
+def matvec(matrix: FloatArray, vector: FloatArray, out: FloatArray) -> FloatArray:
+    """``out = M v`` for ``v`` (k,) or stacked rows ``v`` (B, k), with one ``M`` (r, k) or one per row (B, r, k)."""
+    if vector.ndim == 1:
+        return np.matmul(matrix, vector, out=out)
+    if matrix.ndim == 2:
+        return np.matmul(vector, matrix.T, out=out)
+    np.matmul(matrix, vector[..., None], out=out[..., None])
+    return out
+
+
 class StrictAssembler(StructuredAssembler):
     """:func:`qp`: ``P = W``, ``q = −W s``, ``A = J``, ``b = u`` (also level 2 of the hierarchy)."""
+
+    stackable = True
 
     def __init__(self, n: int, m: int, weights: QPWeights) -> None:
         super().__init__(n, m, weights)
@@ -60,9 +72,9 @@ class StrictAssembler(StructuredAssembler):
         if self._minus_w is not None:  # q = −W s
             np.multiply(self._minus_w, self.s, out=ws.q)
         else:
-            np.negative(np.matmul(self.W, self.s, out=ws.q), out=ws.q)
-        ws.A[:] = self.jac
-        ws.b[:] = b
+            np.negative(matvec(self.W, self.s, ws.q), out=ws.q)
+        ws.A[...] = self.jac
+        ws.b[...] = b
         self._box_and_rows(ws)
 
     def assemble(self, ws: QPWorkspace, stage: int, previous: FloatArray | None) -> None:
@@ -78,25 +90,24 @@ class SoftAssembler(StructuredAssembler):
         self.Wr = weight_matrix(weights.regularization, n, "QP weight 'regularization' (Wr)")
         self.damping = float(weights.damping)
         self._mu_eye = self.damping * np.eye(n) if self.damping > 0.0 else None
-        self._jt_wt = np.zeros((n, m))
-        self._sym = np.zeros((n, n))
-        self._wr_s = np.zeros(n)
+
+    stackable = True
 
     def size(self, stage: int) -> tuple[int, int]:
         return self.n, 0
 
     def assemble(self, ws: QPWorkspace, stage: int, previous: FloatArray | None) -> None:
-        jac = self.jac
-        jt_wt = np.matmul(jac.T, self.Wt, out=self._jt_wt)
-        P = np.matmul(jt_wt, jac, out=self._sym)
+        jac, n, m = self.jac, self.n, self.m
+        jt_wt = np.matmul(np.swapaxes(jac, -1, -2), self.Wt, out=ws.buffer("jt_wt", n, m))
+        P = np.matmul(jt_wt, jac, out=ws.buffer("sym", n, n))
         P += self.Wr
         if self._mu_eye is not None:
             P += self._mu_eye
-        np.add(P, P.T, out=ws.P)
+        np.add(P, np.swapaxes(P, -1, -2), out=ws.P)
         ws.P *= 0.5
-        np.matmul(jt_wt, self.u, out=ws.q)
+        matvec(jt_wt, self.u, ws.q)
         np.negative(ws.q, out=ws.q)
-        ws.q -= np.matmul(self.Wr, self.s, out=self._wr_s)
+        ws.q -= matvec(self.Wr, self.s, ws.buffer("wr_s", n))
         self._box_and_rows(ws)
 
 
@@ -127,25 +138,28 @@ class SlackAssembler(StrictAssembler):
         n = self.n
         assert ws.A is not None
         assert ws.b is not None
-        q = ws.q[:n]
+        q = ws.q[..., :n]
         if self._minus_w is not None:  # q = (−W s, 0)
             np.multiply(self._minus_w, self.s, out=q)
         else:
-            np.negative(np.matmul(self.W, self.s, out=q), out=q)
-        ws.q[n:] = 0.0
-        ws.A[:, :n] = self.jac
-        ws.b[:] = self.u
+            np.negative(matvec(self.W, self.s, q), out=q)
+        ws.q[..., n:] = 0.0
+        ws.A[..., :n] = self.jac
+        ws.b[...] = self.u
         self._box_and_rows(ws)
 
     def extract(self, x: FloatArray) -> tuple[FloatArray, float]:
-        """``v = x[:n]`` and ``‖w‖₂`` (as :func:`~.plugins.velocity_and_slack`)."""
-        return x[: self.n], float(np.linalg.norm(x[self.n :]))
+        """``v = x[:n]`` and ``‖w‖₂`` (as :func:`~.plugins.velocity_and_slack`), per row of a stack too."""
+        if x.ndim == 1:
+            return x[: self.n], float(np.linalg.norm(x[self.n :]))
+        return x[:, : self.n], np.linalg.norm(x[:, self.n :], axis=-1)
 
 
 class HierarchyAssembler(StrictAssembler):
     """:func:`qp_hierarchy_level1` (stage 0: ``P = JᵀJ + ε I``, ``q = −Jᵀu − ε s``) and level 2 (stage 1)."""
 
     stages = 2
+    stackable = False
 
     def __init__(self, n: int, m: int, weights: QPWeights) -> None:
         super().__init__(n, m, weights)

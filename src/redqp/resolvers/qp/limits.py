@@ -3,28 +3,13 @@ r"""Joint limits as constraints on the commanded joint velocity ``v`` [rad/s].
 Every limit maps the measured state ``(q, q̇)`` and the control period ``dt`` [s] to
 :class:`Bounds`: a box ``lb ≤ v ≤ ub`` (n,) and optional rows ``G v ≤ h``. Any formulation of
 :mod:`redqp.resolvers.qp.formulations` accepts the result, so limits and formulations combine
-freely. A :class:`LimitSet` intersects several limits into one :class:`Bounds`:
-
-.. math::
-    lb = \max_k lb_k, \qquad ub = \min_k ub_k, \qquad G = [G_1; G_2; \dots],\ h = [h_1; h_2; \dots]
-
-Conflict rule (documented, deterministic): limits are intersected in the order given, and the
-earlier ones have priority. When limit ``k``'s interval for joint ``i`` does not meet the interval
-accumulated so far, joint ``i`` is pinned (``lb_i = ub_i``) to the point of the accumulated
-interval nearest to limit ``k``'s: the earlier limits hold exactly and the later one is met as
-closely as they allow. A limit whose own interval is empty for a joint (``lb_i > ub_i``, e.g. a
-:class:`VelocityDamper` on a joint range narrower than twice its safety distance) contributes the
-midpoint ``(lb_i + ub_i)/2`` there. Hence a :class:`LimitSet` never emits ``lb > ub``; list the
-limits that must never be violated first (e.g. ``[AccelerationLimit, PositionLimit]`` keeps the
-acceleration bound and returns from beyond a position limit as fast as it allows;
-``[PositionLimit, AccelerationLimit]`` returns in one horizon whatever the acceleration).
+freely. A :class:`~.limit_set.LimitSet` intersects several limits into one :class:`Bounds`.
 """
 
 from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -78,7 +63,8 @@ class Bounds:
         return self.G is not None and self.G.shape[0] > 0
 
 
-def _positive_scalar(value: float, what: str, allow_zero: bool = False) -> float:
+def positive_scalar(value: float, what: str, allow_zero: bool = False) -> float:
+    """``value`` as a finite float ``> 0`` (``≥ 0`` with ``allow_zero``), or InputError naming ``what``."""
     try:
         out = float(value)
     except (TypeError, ValueError) as exc:
@@ -120,10 +106,28 @@ class Limit(ABC):
     """
 
     never_empty: ClassVar[bool] = False
+    #: True when :meth:`box_stack` evaluates the box of many states at once (the built-in limits).
+    stackable: ClassVar[bool] = False
 
     @abstractmethod
     def evaluate(self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float) -> Bounds:
         """Bounds on ``v`` at the measured ``q`` [rad], ``q̇`` [rad/s], for control period ``dt`` [s]."""
+
+    def box_stack(
+        self, lower: FloatArray, upper: FloatArray, q: FloatArray, qd: FloatArray, dt: float, lb: FloatArray,
+        ub: FloatArray,
+    ) -> None:  # fmt: skip
+        """The box of :meth:`evaluate` for states stacked along leading axes, written into ``lb``, ``ub``.
+
+        ``lower``, ``upper`` are the joint ranges [rad] and ``q``, ``q̇`` the states, all of the
+        shape of ``lb`` (…, n): each row is evaluated as :meth:`evaluate` would with a robot of
+        that row's ranges, by the same element-wise arithmetic. Only limits that are
+        :attr:`stackable` (without rows ``G v ≤ h``) have it.
+
+        Raises:
+            InputError: The limit is not stackable.
+        """
+        raise InputError(f"{self!r} cannot evaluate stacked states (only the built-in limits can)")
 
     def box_into(
         self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float, lb: FloatArray, ub: FloatArray
@@ -167,14 +171,16 @@ class PositionLimit(Limit):
     """
 
     def __init__(self, gain: float = 0.95, horizon: float | None = None) -> None:
-        self.gain = _positive_scalar(gain, "PositionLimit gain")
+        self.gain = positive_scalar(gain, "PositionLimit gain")
         if self.gain > 1.0:
             raise InputError(f"PositionLimit gain must be in (0, 1], got {self.gain}")
-        self.horizon = None if horizon is None else _positive_scalar(horizon, "PositionLimit horizon")
+        self.horizon = None if horizon is None else positive_scalar(horizon, "PositionLimit horizon")
         self._ranged: tuple[RobotModel, bool] | None = None
 
     #: ``q_min ≤ q_max`` and rounding is monotonic, so ``fl(r fl(q_min − q)) ≤ fl(r fl(q_max − q))``.
     never_empty = True
+
+    stackable = True
 
     def evaluate(self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float) -> Bounds:
         lb, ub = np.empty(robot.n), np.empty(robot.n)
@@ -185,18 +191,29 @@ class PositionLimit(Limit):
         self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float, lb: FloatArray, ub: FloatArray
     ) -> None:
         """The box in place; a joint without range (continuous, ``±inf``) stays unbounded: no constraint."""
-        rate = self.gain / (self.horizon if self.horizon is not None else dt)
         # inf − inf (an infinite q on a joint without range) is the one operation that warns
         if self._all_ranged(robot) or math.isfinite(np.dot(q, q)):
-            np.subtract(robot.lower, q, out=lb)
-            np.subtract(robot.upper, q, out=ub)
+            self._box(robot.lower, robot.upper, q, dt, lb, ub)
         else:
             with np.errstate(invalid="ignore"):
-                np.subtract(robot.lower, q, out=lb)
-                np.subtract(robot.upper, q, out=ub)
+                self._box(robot.lower, robot.upper, q, dt, lb, ub)
+        return None
+
+    def box_stack(
+        self, lower: FloatArray, upper: FloatArray, q: FloatArray, qd: FloatArray, dt: float, lb: FloatArray,
+        ub: FloatArray,
+    ) -> None:  # fmt: skip
+        with np.errstate(invalid="ignore"):
+            self._box(lower, upper, q, dt, lb, ub)
+
+    def _box(
+        self, lower: FloatArray, upper: FloatArray, q: FloatArray, dt: float, lb: FloatArray, ub: FloatArray
+    ) -> None:
+        rate = self.gain / (self.horizon if self.horizon is not None else dt)
+        np.subtract(lower, q, out=lb)
+        np.subtract(upper, q, out=ub)
         lb *= rate
         ub *= rate
-        return None
 
     def _all_ranged(self, robot: RobotModel) -> bool:
         """Whether every joint of ``robot`` has a finite range (cached for the last robot seen)."""
@@ -229,23 +246,32 @@ class VelocityDamper(Limit):
     """
 
     def __init__(self, influence: float = 0.3, safety: float = 0.05, gain: float = 0.5) -> None:
-        self.influence = _positive_scalar(influence, "VelocityDamper influence distance")
-        self.safety = _positive_scalar(safety, "VelocityDamper safety distance", allow_zero=True)
-        self.gain = _positive_scalar(gain, "VelocityDamper gain")
+        self.influence = positive_scalar(influence, "VelocityDamper influence distance")
+        self.safety = positive_scalar(safety, "VelocityDamper safety distance", allow_zero=True)
+        self.gain = positive_scalar(gain, "VelocityDamper gain")
         if self.safety >= self.influence:
             raise InputError(
                 f"VelocityDamper safety distance ({self.safety}) must be smaller than the influence "
                 f"distance ({self.influence})"
             )
 
+    stackable = True
+
     def evaluate(self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float) -> Bounds:
+        lb, ub = np.empty(robot.n), np.empty(robot.n)
+        self.box_stack(robot.lower, robot.upper, q, qd, dt, lb, ub)
+        return Bounds(lb, ub)
+
+    def box_stack(
+        self, lower: FloatArray, upper: FloatArray, q: FloatArray, qd: FloatArray, dt: float, lb: FloatArray,
+        ub: FloatArray,
+    ) -> None:  # fmt: skip
         scale = self.gain / (self.influence - self.safety)
         with np.errstate(invalid="ignore"):
-            d_low = q - robot.lower
-            d_up = robot.upper - q
-            lb = np.where(d_low < self.influence, -scale * (d_low - self.safety), -np.inf)
-            ub = np.where(d_up < self.influence, scale * (d_up - self.safety), np.inf)
-        return Bounds(lb, ub)
+            d_low = q - lower
+            d_up = upper - q
+            lb[...] = np.where(d_low < self.influence, -scale * (d_low - self.safety), -np.inf)
+            ub[...] = np.where(d_up < self.influence, scale * (d_up - self.safety), np.inf)
 
     def __repr__(self) -> str:
         return f"VelocityDamper(influence={self.influence}, safety={self.safety}, gain={self.gain})"
@@ -267,9 +293,19 @@ class VelocityLimit(Limit):
     def __init__(self, vmax: ArrayLike) -> None:
         self.vmax = _positive_vector(vmax, "VelocityLimit vmax")
 
+    stackable = True
+
     def evaluate(self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float) -> Bounds:
         vmax = _broadcast(self.vmax, robot.n, "VelocityLimit vmax")
         return Bounds(-vmax, vmax.copy())
+
+    def box_stack(
+        self, lower: FloatArray, upper: FloatArray, q: FloatArray, qd: FloatArray, dt: float, lb: FloatArray,
+        ub: FloatArray,
+    ) -> None:  # fmt: skip
+        vmax = _broadcast(self.vmax, lb.shape[-1], "VelocityLimit vmax")
+        lb[...] = -vmax
+        ub[...] = vmax
 
     def __repr__(self) -> str:
         return f"VelocityLimit(vmax={_fmt(self.vmax)})"
@@ -291,124 +327,24 @@ class AccelerationLimit(Limit):
 
     def __init__(self, amax: ArrayLike, period: float | None = None) -> None:
         self.amax = _positive_vector(amax, "AccelerationLimit amax")
-        self.period = None if period is None else _positive_scalar(period, "AccelerationLimit period")
+        self.period = None if period is None else positive_scalar(period, "AccelerationLimit period")
+
+    stackable = True
 
     def evaluate(self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float) -> Bounds:
-        step = _broadcast(self.amax, robot.n, "AccelerationLimit amax") * (
+        lb, ub = np.empty(robot.n), np.empty(robot.n)
+        self.box_stack(robot.lower, robot.upper, q, qd, dt, lb, ub)
+        return Bounds(lb, ub)
+
+    def box_stack(
+        self, lower: FloatArray, upper: FloatArray, q: FloatArray, qd: FloatArray, dt: float, lb: FloatArray,
+        ub: FloatArray,
+    ) -> None:  # fmt: skip
+        step = _broadcast(self.amax, lb.shape[-1], "AccelerationLimit amax") * (
             self.period if self.period is not None else dt
         )
-        return Bounds(qd - step, qd + step)
+        np.subtract(qd, step, out=lb)
+        np.add(qd, step, out=ub)
 
     def __repr__(self) -> str:
         return f"AccelerationLimit(amax={_fmt(self.amax)}, period={self.period})"
-
-
-def _checked_state(n: int, q: ArrayLike, qd: ArrayLike, dt: float) -> tuple[FloatArray, FloatArray, float]:
-    """``q``, ``q̇`` as float arrays of shape (n,) and a positive finite ``dt``, or InputError.
-
-    The common case (float64 arrays, a float period) costs three type tests.
-    """
-    if type(q) is not np.ndarray or q.dtype != np.float64:
-        q = np.asarray(q, dtype=float)
-    if type(qd) is not np.ndarray or qd.dtype != np.float64:
-        qd = np.asarray(qd, dtype=float)
-    if q.shape != (n,) or qd.shape != (n,):
-        raise InputError(f"q and qd must have shape ({n},), got {q.shape} and {qd.shape}")
-    if not (type(dt) is float and 0.0 < dt < math.inf):
-        dt = _positive_scalar(dt, "control period dt")
-    return q, qd, dt
-
-
-class LimitSet:
-    """An ordered collection of limits, intersected into one :class:`Bounds` (module docstring).
-
-    Args:
-        limits: The limits, highest priority first; empty for no constraint.
-    """
-
-    def __init__(self, limits: Iterable[Limit] = ()) -> None:
-        self.limits: tuple[Limit, ...] = tuple(limits)
-        #: The rows ``(G, h)`` of each limit that had some, in order, at the last :meth:`evaluate_into`.
-        self.rows: list[tuple[FloatArray, FloatArray]] = []
-        for limit in self.limits:
-            if not isinstance(limit, Limit):
-                raise InputError(f"LimitSet entries must be Limit instances, got {type(limit).__name__}")
-
-    def __iter__(self) -> Iterator[Limit]:
-        return iter(self.limits)
-
-    def __len__(self) -> int:
-        return len(self.limits)
-
-    def evaluate(self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float) -> Bounds:
-        """Intersect every limit at ``(q, q̇)`` for control period ``dt`` [s] (:meth:`evaluate_into`).
-
-        Non-finite ``q`` or ``q̇`` propagate as NaN bounds (which the solver layer rejects); wrong
-        shapes and a non-positive ``dt`` raise :class:`InputError`.
-        """
-        lb, ub = np.empty(robot.n), np.empty(robot.n)
-        if self.evaluate_into(robot, q, qd, dt, lb, ub):
-            return Bounds(lb, ub)
-        rows = self.rows
-        return Bounds(lb, ub, np.vstack([g for g, _ in rows]), np.concatenate([h for _, h in rows]))
-
-    def evaluate_into(
-        self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float, lb: FloatArray, ub: FloatArray
-    ) -> bool:
-        """The intersection's box written into ``lb``, ``ub`` (n,), without allocating in the usual case.
-
-        Returns ``True`` when no limit has rows ``G v ≤ h``; otherwise they are in :attr:`rows`.
-
-        Raises:
-            InputError: Wrong shapes of ``q``, ``q̇`` or of a limit's bounds or rows, or a
-                non-positive ``dt``.
-        """
-        n = robot.n
-        q, qd, dt = _checked_state(n, q, qd, dt)
-        limits = self.limits
-        if not limits:
-            lb[:] = -np.inf
-            ub[:] = np.inf
-            self.rows.clear()
-            return True
-        rows = self.rows
-        rows.clear()
-        first = True
-        for limit in limits:
-            lo, hi = (lb, ub) if first else (np.empty(n), np.empty(n))
-            part = limit.box_into(robot, q, qd, dt, lo, hi)
-            if part is not None:
-                rows.append(part)
-            if not limit.never_empty:
-                empty = lo > hi
-                if empty.any():
-                    mid = 0.5 * (lo + hi)
-                    lo[empty] = mid[empty]
-                    hi[empty] = mid[empty]
-            if first:
-                first = False
-                continue
-            new_lb = np.maximum(lb, lo)
-            new_ub = np.minimum(ub, hi)
-            conflict = new_lb > new_ub
-            if conflict.any():
-                pinned = np.where(hi < lb, lb, ub)
-                new_lb = np.where(conflict, pinned, new_lb)
-                new_ub = np.where(conflict, pinned, new_ub)
-            lb[:] = new_lb
-            ub[:] = new_ub
-        return not rows
-
-    def __repr__(self) -> str:
-        return f"LimitSet([{', '.join(repr(limit) for limit in self.limits)}])"
-
-
-def as_limit_set(limits: LimitSet | Limit | Iterable[Limit] | None) -> LimitSet:
-    """A :class:`LimitSet` from a set, one limit, a list of limits, or ``None`` (no limits)."""
-    if limits is None:
-        return LimitSet()
-    if isinstance(limits, LimitSet):
-        return limits
-    if isinstance(limits, Limit):
-        return LimitSet([limits])
-    return LimitSet(limits)

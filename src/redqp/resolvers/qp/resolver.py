@@ -19,7 +19,8 @@ from redqp.resolvers.qp.assembly import Assembler, bind
 from redqp.resolvers.qp.checks import check_solution, validate_problem
 from redqp.resolvers.qp.formulations import as_formulation
 from redqp.resolvers.qp.inputs import FloatArray, QPInputs, QPWeights
-from redqp.resolvers.qp.limits import Bounds, Limit, LimitSet, as_limit_set
+from redqp.resolvers.qp.limit_set import LimitSet, as_limit_set
+from redqp.resolvers.qp.limits import Bounds, Limit
 from redqp.resolvers.qp.plugins import Formulation
 from redqp.resolvers.qp.solvers import QPSolver, SolverSpec, as_solver
 from redqp.robots.model import KinematicState, RobotModel
@@ -200,6 +201,17 @@ class QPResolver(Resolver):
         if callable(reset):
             reset()
 
+    def warm_start_of(self, stage: int) -> FloatArray | None:
+        """The solution kept as the warm start of ``stage`` (its last successful solve), or ``None``."""
+        return self._previous.get(stage)
+
+    def keep_warm_start(self, stage: int, x: FloatArray | None) -> None:
+        """Keep ``x`` as the warm start of ``stage``, as a successful solve does (``None``: forget it)."""
+        if x is None:
+            self._previous.pop(stage, None)
+        else:
+            self._previous[stage] = x
+
     def _assembler(self) -> tuple[Assembler, tuple[FloatArray, FloatArray]]:
         """The assembler of the current formulation and weights (bound again when either changes).
 
@@ -335,7 +347,7 @@ class QPResolver(Resolver):
             except SolverError as exc:
                 self.last_error = f"backend {solver.name!r}: {exc}"
                 return None, "bad_solution"
-        self._previous[stage] = x
+        self.keep_warm_start(stage, x)
         return x, ""
 
     def __repr__(self) -> str:

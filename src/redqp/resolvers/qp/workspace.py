@@ -49,22 +49,30 @@ class QPWorkspace:
         n_eq: Number of equality rows (0 for none).
         n_in: Number of inequality rows (0 for none).
         box: Whether the problem has bounds ``lb ≤ x ≤ ub``.
+        buffers: ``(finite, lo, hi)`` to hold the arrays instead of new ones (one row of a
+            :class:`WorkspaceStack`), of sizes :meth:`sizes`; ``lo``, ``hi`` are reset.
     """
 
-    def __init__(self, nx: int, n_eq: int = 0, n_in: int = 0, box: bool = False) -> None:
+    def __init__(
+        self, nx: int, n_eq: int = 0, n_in: int = 0, box: bool = False,
+        buffers: tuple[FloatArray, FloatArray, FloatArray] | None = None,
+    ) -> None:  # fmt: skip
         self.nx, self.n_eq, self.n_in, self.box = nx, n_eq, n_in, box
         nb = self.n_box = nx if box else 0
         rows = nb + n_in + n_eq
         p_end = nx * nx
-        self._finite = np.zeros(p_end + nx + rows * nx)
+        finite, lo, hi = buffers if buffers is not None else (np.zeros(p_end + nx + rows * nx), None, None)
+        self._finite = finite
         self.P: FloatArray = self._finite[:p_end].reshape(nx, nx)
         self.q: FloatArray = self._finite[p_end : p_end + nx]
         #: All constraint rows ``[I; G; A]`` (rows, nx).
         self.C: FloatArray = self._finite[p_end + nx :].reshape(rows, nx)
         #: ``C`` without its identity block: ``[G; A]`` (what DAQP takes besides the bounds).
         self.rows: FloatArray = self.C[nb:]
-        self.lo = np.full(rows, -np.inf)
-        self.hi = np.full(rows, np.inf)
+        self.lo = np.full(rows, -np.inf) if lo is None else lo
+        self.hi = np.full(rows, np.inf) if hi is None else hi
+        self.lo[:] = -np.inf
+        self.hi[:] = np.inf
         eq = nb + n_in
         self.G: FloatArray | None = self.C[nb:eq] if n_in else None
         self.h: FloatArray | None = self.hi[nb:eq] if n_in else None
@@ -85,6 +93,7 @@ class QPWorkspace:
         self.constant_P = False
         #: ``(owner token, backend workspace)`` of the solver that last solved this workspace.
         self.backend: tuple[object, Any] | None = None
+        self._scratch: dict[str, FloatArray] = {}
         # differences hi − lo of the box and inequality rows (equality rows: b checked by a dot)
         self._gap = np.zeros(nb + n_in)
         self._hi_checked = self.hi[: nb + n_in]
@@ -95,6 +104,19 @@ class QPWorkspace:
         self._t = np.zeros(2 * rows)  # [C x − hi; lo − C x]
         self._t_above = self._t[:rows]
         self._t_below = self._t[rows:]
+
+    def buffer(self, name: str, *shape: int) -> FloatArray:
+        """An assembler's temporary array ``name`` of this shape, kept with the workspace it fills."""
+        buf = self._scratch.get(name)
+        if buf is None:
+            buf = self._scratch[name] = np.zeros(shape)
+        return buf
+
+    @staticmethod
+    def sizes(nx: int, n_eq: int, n_in: int, box: bool) -> tuple[int, int]:
+        """``(len(finite), rows)``: the sizes of the buffers of a workspace of this structure."""
+        rows = (nx if box else 0) + n_in + n_eq
+        return nx * nx + nx + rows * nx, rows
 
     @property
     def key(self) -> tuple[int, int, int, bool]:
@@ -210,3 +232,91 @@ class QPWorkspace:
 
     def __repr__(self) -> str:
         return f"QPWorkspace(nx={self.nx}, n_eq={self.n_eq}, n_in={self.n_in}, box={self.box})"
+
+
+class WorkspaceStack:
+    r"""``B`` workspaces of one structure whose arrays are the rows of stacked (B, …) arrays.
+
+    Each of :attr:`workspaces` is an ordinary :class:`QPWorkspace` (what a backend solves), and
+    :attr:`P` (B, nx, nx), :attr:`q` (B, nx), :attr:`C` (B, rows, nx), :attr:`A`, :attr:`b`,
+    :attr:`G`, :attr:`h`, :attr:`lb`, :attr:`ub`, :attr:`lo`, :attr:`hi` are the same memory seen
+    with a leading batch axis: an assembler writes the ``B`` problems of a control step with one
+    vectorised call (:meth:`~.assembly.StructuredAssembler.assemble_stack`), and
+    :meth:`validate` and :meth:`feasible` check them together by the tests of
+    :meth:`QPWorkspace.validate` and :meth:`QPWorkspace.residual`.
+
+    Args:
+        nsim: ``B``.
+        nx, n_eq, n_in, box: The structure, as :class:`QPWorkspace`.
+    """
+
+    #: :meth:`validate`'s verdicts, per workspace.
+    VALID, PINNED, INVALID = 0, 1, 2
+
+    def __init__(self, nsim: int, nx: int, n_eq: int = 0, n_in: int = 0, box: bool = False) -> None:
+        self.nsim, self.nx, self.n_eq, self.n_in, self.box = nsim, nx, n_eq, n_in, box
+        size, rows = QPWorkspace.sizes(nx, n_eq, n_in, box)
+        nb = self.n_box = nx if box else 0
+        self.finite = np.zeros((nsim, size))
+        self.lo = np.empty((nsim, rows))
+        self.hi = np.empty((nsim, rows))
+        self.workspaces = [
+            QPWorkspace(nx, n_eq, n_in, box, (self.finite[i], self.lo[i], self.hi[i])) for i in range(nsim)
+        ]
+        p_end, eq = nx * nx, nb + n_in
+        self.P: FloatArray = self.finite[:, :p_end].reshape(nsim, nx, nx)
+        self.q: FloatArray = self.finite[:, p_end : p_end + nx]
+        self.C: FloatArray = self.finite[:, p_end + nx :].reshape(nsim, rows, nx)
+        self.G: FloatArray | None = self.C[:, nb:eq] if n_in else None
+        self.h: FloatArray | None = self.hi[:, nb:eq] if n_in else None
+        self.A: FloatArray | None = self.C[:, eq:] if n_eq else None
+        self.b: FloatArray | None = self.hi[:, eq:] if n_eq else None
+        self.lb: FloatArray | None = self.lo[:, :nb] if box else None
+        self.ub: FloatArray | None = self.hi[:, :nb] if box else None
+        #: The joint velocities' part of the box (B, n), set by the assembler.
+        self.head_lb: FloatArray = self.lo[:, :0]
+        self.head_ub: FloatArray = self.hi[:, :0]
+        self._scratch: dict[str, FloatArray] = {}
+
+    def buffer(self, name: str, *shape: int) -> FloatArray:
+        """:meth:`QPWorkspace.buffer` with the leading batch axis: (B, *shape)."""
+        buf = self._scratch.get(name)
+        if buf is None:
+            buf = self._scratch[name] = np.zeros((self.nsim, *shape))
+        return buf
+
+    def validate(self) -> NDArray[np.int8]:
+        """Per workspace, :meth:`QPWorkspace.validate`'s verdict as :attr:`VALID`, :attr:`PINNED` or :attr:`INVALID`.
+
+        Also refreshes ``lo``'s copy of ``b``.
+        """
+        f = self.finite
+        total = np.einsum("ij,ij->i", f, f)
+        if self.b is not None:
+            total += np.einsum("ij,ij->i", self.b, self.b)
+            np.copyto(self.lo[:, self.n_box + self.n_in :], self.b)
+        verdict = np.where(np.isfinite(total), self.VALID, self.INVALID).astype(np.int8)
+        nb, checked = self.n_box, self.n_box + self.n_in
+        if checked:
+            gap = self.hi[:, :checked] - self.lo[:, :checked]
+            if self.n_in:
+                verdict[~(gap[:, nb:].min(axis=1) >= 0.0)] = self.INVALID
+            if nb:
+                low = gap[:, :nb].min(axis=1)
+                verdict[(low == 0.0) & (verdict == self.VALID)] = self.PINNED
+                verdict[~(low >= 0.0)] = self.INVALID
+        return verdict
+
+    def feasible(self, x: FloatArray, tol: FloatArray | float) -> NDArray[np.bool_]:
+        """Per workspace, whether ``x`` (B, nx) passes :meth:`QPWorkspace.residual` ``≤ tol`` (NaN fails).
+
+        Call after :meth:`validate`.
+        """
+        if not self.C.shape[1]:
+            return np.asarray(np.isfinite(np.einsum("ij,ij->i", x, x)))
+        r = np.einsum("brn,bn->br", self.C, x)
+        worst = np.maximum(r - self.hi, self.lo - r).max(axis=1)
+        return np.asarray(worst <= tol)
+
+    def __repr__(self) -> str:
+        return f"WorkspaceStack(nsim={self.nsim}, nx={self.nx}, n_eq={self.n_eq}, n_in={self.n_in}, box={self.box})"
