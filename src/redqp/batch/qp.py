@@ -117,6 +117,8 @@ class BatchQP(BatchOuterLoop):
         self._x = np.zeros((self.nsim, nx))
         n_eq = self.stack.n_eq
         self._kkt = np.zeros((self.nsim, nx + n_eq, nx + n_eq))
+        constant = self.stack.workspaces[0]
+        self._p_inv = np.linalg.inv(constant.P) if constant.constant_P and n_eq else None
         # each run's warm start as its resolver would keep it (its last successful solution)
         self._last = np.zeros((self.nsim, nx))
         self._kept = np.zeros(self.nsim, dtype=bool)
@@ -187,22 +189,38 @@ class BatchQP(BatchOuterLoop):
 
         and, ``P`` being positive definite on the null space of ``A``, it is the QP's unique
         solution whenever it satisfies the box ``lb ≤ x ≤ ub`` (no inequality is active, so no
-        multiplier can be negative): DAQP stops there. Those rows are written into ``_x``; the
-        others (a bound would be violated, or the systems are singular) are left to the backend.
+        multiplier can be negative): DAQP stops there. When ``P`` is the formulation's constant
+        (``qp``, ``qp_slack``: ``P⁻¹`` computed once) it is solved through the Schur complement,
+        an ``m × m`` system per run:
+
+        .. math::
+            y = -P^{-1} q, \qquad x = y + P^{-1} A^T (A P^{-1} A^T)^{-1} (b - A y)
+
+        else as the whole system. Those rows are written into ``_x``; the others (a bound would
+        be violated, or the systems are singular) are left to the backend.
         """
         accepted = np.zeros(self.nsim, dtype=bool)
         stack, nx = self.stack, self.stack.nx
-        kkt = self._kkt[sims]
-        kkt[:, :nx, :nx] = stack.P[sims]
-        rhs = np.empty((sims.size, kkt.shape[1], 1))
-        rhs[:, :nx, 0] = -stack.q[sims]
-        if stack.A is not None and stack.b is not None:
-            a = stack.A[sims]
-            kkt[:, :nx, nx:] = np.swapaxes(a, -1, -2)
-            kkt[:, nx:, :nx] = a
-            rhs[:, nx:, 0] = stack.b[sims]
         try:
-            x = np.linalg.solve(kkt, rhs)[:, :nx, 0]
+            if self._p_inv is not None and stack.A is not None and stack.b is not None:
+                a = stack.A[sims]
+                y = -(stack.q[sims] @ self._p_inv)  # P⁻¹ is symmetric
+                a_p = a @ self._p_inv
+                lam = np.linalg.solve(
+                    a_p @ np.swapaxes(a, -1, -2), (stack.b[sims] - np.einsum("bmn,bn->bm", a, y))[..., None]
+                )
+                x = y + np.einsum("bmn,bm->bn", a_p, lam[..., 0])
+            else:
+                kkt = self._kkt[sims]
+                kkt[:, :nx, :nx] = stack.P[sims]
+                rhs = np.empty((sims.size, kkt.shape[1], 1))
+                rhs[:, :nx, 0] = -stack.q[sims]
+                if stack.A is not None and stack.b is not None:
+                    a = stack.A[sims]
+                    kkt[:, :nx, nx:] = np.swapaxes(a, -1, -2)
+                    kkt[:, nx:, :nx] = a
+                    rhs[:, nx:, 0] = stack.b[sims]
+                x = np.linalg.solve(kkt, rhs)[:, :nx, 0]
         except np.linalg.LinAlgError:
             return accepted
         inside = np.isfinite(x).all(axis=1)

@@ -1,11 +1,12 @@
 """Per-step QP outer loops: formulations, velocity limits, the solver layer and the resolver.
 
 - :mod:`.inputs` holds what a formulation is built from (:class:`QPInputs`, :class:`QPWeights`);
-- :mod:`.limits` turns joint limits into velocity bounds;
+- :mod:`.limits` turns joint limits into velocity bounds, and :mod:`.limit_set` intersects them
+  (for one state, or for a stack of runs' states at once);
 - :mod:`.formulations` writes the built-in QPs into workspaces (and derives their
   :class:`qpsolvers.Problem`); :mod:`.plugins` is the interface for users' own;
-- :mod:`.workspace` holds one QP's preallocated arrays; :mod:`.assembly` brings any
-  formulation's problem into one;
+- :mod:`.workspace` holds one QP's preallocated arrays (or a stack of them, one per run of a
+  lockstep batch); :mod:`.assembly` brings any formulation's problem into one;
 - :mod:`.checks` validates problems and checks answers; :mod:`.solvers` and :mod:`.backends`
   call a backend;
 - :mod:`.resolver` runs them as :class:`QPResolver`, with a documented fallback.
@@ -32,6 +33,7 @@ from redqp.resolvers.qp.limit_set import LimitSet, as_limit_set
 from redqp.resolvers.qp.limits import (
     AccelerationLimit,
     Bounds,
+    ElementwiseLimit,
     Limit,
     PositionLimit,
     VelocityDamper,
@@ -70,6 +72,7 @@ __all__ = [
     "BuiltinFormulation",
     "CallableSolver",
     "CustomFormulation",
+    "ElementwiseLimit",
     "Formulation",
     "HierarchyFormulation",
     "InPlaceFormulation",

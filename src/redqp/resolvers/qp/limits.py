@@ -155,7 +155,29 @@ class Limit(ABC):
         return G, h
 
 
-class PositionLimit(Limit):
+class ElementwiseLimit(Limit):
+    """A limit whose box is element-wise in the ranges and the state: :meth:`box_stack` defines it.
+
+    :meth:`evaluate` is :meth:`box_stack` with the robot's ranges, so one expression serves a run
+    and a stack of runs (the built-in limits).
+    """
+
+    stackable = True
+
+    def evaluate(self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float) -> Bounds:
+        lb, ub = np.empty(robot.n), np.empty(robot.n)
+        self.box_stack(robot.lower, robot.upper, q, qd, dt, lb, ub)
+        return Bounds(lb, ub)
+
+    @abstractmethod
+    def box_stack(
+        self, lower: FloatArray, upper: FloatArray, q: FloatArray, qd: FloatArray, dt: float, lb: FloatArray,
+        ub: FloatArray,
+    ) -> None:  # fmt: skip
+        """As :meth:`Limit.box_stack` (every element-wise limit has it)."""
+
+
+class PositionLimit(ElementwiseLimit):
     r"""Joint position limits ``q_min ≤ q ≤ q_max`` (the MJCF ranges) as a velocity box.
 
     .. math::
@@ -179,13 +201,6 @@ class PositionLimit(Limit):
 
     #: ``q_min ≤ q_max`` and rounding is monotonic, so ``fl(r fl(q_min − q)) ≤ fl(r fl(q_max − q))``.
     never_empty = True
-
-    stackable = True
-
-    def evaluate(self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float) -> Bounds:
-        lb, ub = np.empty(robot.n), np.empty(robot.n)
-        self.box_into(robot, q, qd, dt, lb, ub)
-        return Bounds(lb, ub)
 
     def box_into(
         self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float, lb: FloatArray, ub: FloatArray
@@ -226,7 +241,7 @@ class PositionLimit(Limit):
         return f"PositionLimit(gain={self.gain}, horizon={self.horizon})"
 
 
-class VelocityDamper(Limit):
+class VelocityDamper(ElementwiseLimit):
     r"""Faverjon–Tournassoud velocity damper on the joint position limits.
 
     With ``d = q − q_min`` (resp. ``q_max − q``) the distance [rad] to a limit, a joint closer than
@@ -255,13 +270,6 @@ class VelocityDamper(Limit):
                 f"distance ({self.influence})"
             )
 
-    stackable = True
-
-    def evaluate(self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float) -> Bounds:
-        lb, ub = np.empty(robot.n), np.empty(robot.n)
-        self.box_stack(robot.lower, robot.upper, q, qd, dt, lb, ub)
-        return Bounds(lb, ub)
-
     def box_stack(
         self, lower: FloatArray, upper: FloatArray, q: FloatArray, qd: FloatArray, dt: float, lb: FloatArray,
         ub: FloatArray,
@@ -277,7 +285,7 @@ class VelocityDamper(Limit):
         return f"VelocityDamper(influence={self.influence}, safety={self.safety}, gain={self.gain})"
 
 
-class VelocityLimit(Limit):
+class VelocityLimit(ElementwiseLimit):
     r"""Joint speed limits ``|v| ≤ v_max``.
 
     .. math::
@@ -293,12 +301,6 @@ class VelocityLimit(Limit):
     def __init__(self, vmax: ArrayLike) -> None:
         self.vmax = _positive_vector(vmax, "VelocityLimit vmax")
 
-    stackable = True
-
-    def evaluate(self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float) -> Bounds:
-        vmax = _broadcast(self.vmax, robot.n, "VelocityLimit vmax")
-        return Bounds(-vmax, vmax.copy())
-
     def box_stack(
         self, lower: FloatArray, upper: FloatArray, q: FloatArray, qd: FloatArray, dt: float, lb: FloatArray,
         ub: FloatArray,
@@ -311,7 +313,7 @@ class VelocityLimit(Limit):
         return f"VelocityLimit(vmax={_fmt(self.vmax)})"
 
 
-class AccelerationLimit(Limit):
+class AccelerationLimit(ElementwiseLimit):
     r"""Joint acceleration limits, relative to the *measured* joint velocity ``q̇``.
 
     .. math::
@@ -328,13 +330,6 @@ class AccelerationLimit(Limit):
     def __init__(self, amax: ArrayLike, period: float | None = None) -> None:
         self.amax = _positive_vector(amax, "AccelerationLimit amax")
         self.period = None if period is None else positive_scalar(period, "AccelerationLimit period")
-
-    stackable = True
-
-    def evaluate(self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float) -> Bounds:
-        lb, ub = np.empty(robot.n), np.empty(robot.n)
-        self.box_stack(robot.lower, robot.upper, q, qd, dt, lb, ub)
-        return Bounds(lb, ub)
 
     def box_stack(
         self, lower: FloatArray, upper: FloatArray, q: FloatArray, qd: FloatArray, dt: float, lb: FloatArray,
