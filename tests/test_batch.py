@@ -283,12 +283,13 @@ def test_the_stacked_qp_reproduces_the_per_run_engine_where_limits_bind(
     serial, batched = _compare(configs)
     (outer,) = built
     assert isinstance(outer, BatchQP)
-    counts = outer.solved_by
-    assert counts["first_iterate"] > 0, counts  # nothing binds: eq. (10)'s point, vectorised
-    assert counts["backend"] > 0, counts  # a bound binds: DAQP
+    counts = {name: by_sim.tolist() for name, by_sim in outer.solved_by.items()}
+    assert min(counts["first_iterate"][:3]) > 0, counts  # nothing binds: the first iterate, vectorised
+    assert min(counts["backend"][0], counts["backend"][2]) > 0, counts  # α = 0: q1 binds (DAQP)
+    assert counts["backend"][1] == 0, counts  # α = −20 keeps every joint inside
     assert max(serial[0]["limit_violation"]) == 0.0  # the binding run stays in its range
     if method == "qp":  # only the strict task is infeasible: that run fell back at every step
         assert batched[3]["failed"].all()
-        assert counts["resolver"] >= len(batched[3]["failed"])
+        assert counts["resolver"] == [0, 0, 0, len(batched[3]["failed"])]
     else:
         assert not batched[3]["failed"].any()

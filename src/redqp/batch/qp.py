@@ -39,6 +39,9 @@ from redqp.resolvers.qp.workspace import WorkspaceStack
 
 FloatArray = NDArray[np.float64]
 
+#: How a step of :class:`BatchQP` was solved (:attr:`BatchQP.solved_by`).
+SOLVED_BY = ("first_iterate", "backend", "resolver")
+
 #: Backends whose solution depends on the problem alone (no state kept between solves, no warm
 #: start used), so that a run's solve on a row of the stack is the solve of its own workspace.
 STATELESS_BACKENDS = frozenset({"daqp"})
@@ -123,13 +126,16 @@ class BatchQP(BatchOuterLoop):
         self._last = np.zeros((self.nsim, nx))
         self._kept = np.zeros(self.nsim, dtype=bool)
         self._first = np.zeros(self.nsim, dtype=bool)
-        #: Simulation-steps so far by how they were solved: DAQP's first iterate (vectorised), the
-        #: backend, or the run's own resolver (a problem or solution that needed its checks).
-        self.solved_by = {"first_iterate": 0, "backend": 0, "resolver": 0}
+        #: Per simulation, its steps so far by how they were solved: DAQP's first iterate
+        #: (vectorised), the backend, or the run's own resolver (a problem or a solution that
+        #: needed its checks), each (B,).
+        self.solved_by = {name: np.zeros(self.nsim, dtype=np.int64) for name in SOLVED_BY}
 
     def reset(self) -> None:
         super().reset()
         self._kept[:] = False
+        for counts in self.solved_by.values():
+            counts[:] = 0
 
     def resolve(
         self, t: float, q: FloatArray, x: FloatArray, jac: FloatArray, x_d: FloatArray, xd_dot: FloatArray,
@@ -146,7 +152,7 @@ class BatchQP(BatchOuterLoop):
             s = self.law.secondary_velocity(q)
             self.assembler.assemble_stack(stack, jac, u, self._zero_s if s is None else s, bounds)
         except (RedqpError, np.linalg.LinAlgError, ValueError):
-            self.solved_by["resolver"] += int(active.size)
+            self.solved_by["resolver"][active] += 1
             return self._each(t, q, x, jac, x_d, xd_dot, qd, active)  # the runs' own errors, one by one
         plain = stack.validate() == WorkspaceStack.VALID
         if self.box:  # a run whose box is infinite everywhere solves a problem without one
@@ -154,9 +160,8 @@ class BatchQP(BatchOuterLoop):
         solved = self._solve(active[plain[active]].tolist())
         xs = self._x
         ok = solved & stack.feasible(xs, self.tol)
-        first = int((ok & self._first).sum())
-        self.solved_by["first_iterate"] += first
-        self.solved_by["backend"] += int(ok.sum()) - first
+        self.solved_by["first_iterate"] += ok & self._first
+        self.solved_by["backend"] += ok & ~self._first
         v_all, slack_all = self.assembler.extract(xs)
         v = np.where(ok[:, None], v_all, 0.0)
         slack = np.where(ok, slack_all, 0.0)
@@ -168,7 +173,7 @@ class BatchQP(BatchOuterLoop):
         errors: list[tuple[str, str] | None] = [None] * nsim
         rest = active[~ok[active]]
         if rest.size:
-            self.solved_by["resolver"] += int(rest.size)
+            self.solved_by["resolver"][rest] += 1
             step = self._each(t, q, x, jac, x_d, xd_dot, qd, rest)
             v[rest], failed[rest], solve_time[rest], slack[rest] = (
                 step.v[rest], step.failed[rest], step.solve_time[rest], step.slack[rest]
