@@ -13,7 +13,6 @@ from __future__ import annotations
 import fnmatch
 import math
 import multiprocessing
-import signal
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -25,7 +24,7 @@ import numpy as np
 
 from redqp.config.comparison import Plan, PlannedRun
 from redqp.errors import ConfigError, RedqpError
-from redqp.interrupts import Interrupted, signals_raise
+from redqp.interrupts import Interrupted, ignore_stop_signals, kill_workers, signals_raise
 from redqp.registry import SOLVER_METHODS
 from redqp.results.batched import Engine, estimated_cost, plan_tasks
 from redqp.results.metrics import RunMetrics, compute_metrics, judge
@@ -233,17 +232,6 @@ class Outcome:
         return {s: found.count(s) for s in order if s in found}
 
 
-def _ignore_stop_signals() -> None:
-    """Worker initializer: the parent handles SIGINT and SIGTERM and stops the workers itself.
-
-    Ctrl-C, or a SIGTERM sent to the whole process group, then reaches the parent alone, which
-    records every finished run before it kills the workers; a worker killed on its own would
-    turn its run into an error row instead.
-    """
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
-
-
 def _bind(callback: Callable[[PlannedRun, int, int], Any], run: PlannedRun) -> Callable[[int, int], Any]:
     return lambda step, steps: callback(run, step, steps)
 
@@ -266,9 +254,7 @@ def _stop(
     record: Callable[[dict[str, Any]], None],
 ) -> None:
     """Kill the workers, keep the rows of tasks they finished, and wait for them to exit."""
-    processes = list(getattr(pool, "_processes", {}).values())
-    for process in processes:
-        process.kill()  # they ignore SIGINT and SIGTERM (see _ignore_stop_signals)
+    processes = kill_workers(pool)
     for future in futures:  # finished in a worker, not yet recorded here
         if future.done() and not future.cancelled() and future.exception() is None:
             for row in future.result():
@@ -372,7 +358,7 @@ def run_plan(
             return outcome
         context = multiprocessing.get_context("spawn")
         pool = ProcessPoolExecutor(
-            max_workers=min(jobs, len(tasks)), mp_context=context, initializer=_ignore_stop_signals
+            max_workers=min(jobs, len(tasks)), mp_context=context, initializer=ignore_stop_signals
         )
         futures: dict[Future[list[dict[str, Any]]], Task] = {}
         try:
