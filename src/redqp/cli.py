@@ -5,7 +5,7 @@ Usage::
     redqp run CONFIG.yaml [--out DIR] [--only NAME ...] [--jobs N] [--rerun] [--no-report]
                           [--strict] [--allow-failures]
                           [--executor local|dask] [--scheduler tcp://HOST:PORT] [--engine batched|serial]
-    redqp report DIR
+    redqp report DIR [--jobs N]
     redqp validate CONFIG.yaml [CONFIG.yaml ...] [--strict]
     redqp list [--defaults]
     redqp bench [--json FILE] [--quick] [--report DIR]
@@ -102,6 +102,13 @@ def _run_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _workers(jobs: int) -> int:
+    """The worker processes ``--jobs`` asks for: ``jobs``, or one per CPU for 0."""
+    if jobs < 0:
+        raise _ArgumentError(f"--jobs {jobs}: must be >= 0 (0: one per CPU)")
+    return jobs or os.cpu_count() or 1
+
+
 def _warn(lines: Sequence[str]) -> None:
     for line in lines:
         print(f"warning: {line}", file=sys.stderr)
@@ -125,9 +132,7 @@ def _run(args: argparse.Namespace) -> int:
     from redqp.results.store import ResultsStore
     from redqp.status import RunStatus
 
-    if args.jobs < 0:
-        raise _ArgumentError(f"--jobs {args.jobs}: must be >= 0 (0: one per CPU)")
-    jobs = args.jobs or os.cpu_count() or 1
+    jobs = _workers(args.jobs)
     check_executor(args.executor, args.scheduler)
     plan = load_plan(args.config)
     selected = select(plan, args.only)
@@ -179,7 +184,7 @@ def _run(args: argparse.Namespace) -> int:
         if not args.no_report:
             from redqp.report.render import render_report  # matplotlib: imported only when needed
 
-            render_report(store.root, plan.report)
+            render_report(store.root, plan.report, jobs=jobs)
     counts = ", ".join(f"{status.value} {count}" for status, count in outcome.counts().items())
     print(
         f"{_plural(len(selected), 'run')}: {len(outcome.ran)} ran, {len(outcome.skipped)} already complete"
@@ -201,6 +206,9 @@ def _run(args: argparse.Namespace) -> int:
 
 def _report_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("dir", type=Path, help="results folder written by `redqp run`")
+    p.add_argument(
+        "--jobs", type=int, default=0, help="worker processes drawing the figures (0: one per CPU; default 0)"
+    )
 
 
 def _report(args: argparse.Namespace) -> int:
@@ -212,11 +220,12 @@ def _report(args: argparse.Namespace) -> int:
     from redqp.report.render import render_report
     from redqp.results.store import ResultsStore
 
+    jobs = _workers(args.jobs)
     store = ResultsStore(args.dir)
     if not store.results_csv.is_file():
         raise _ArgumentError(f"{args.dir}: no results.csv; allowed: a folder written by `redqp run`")
     with store.lock():
-        paths = render_report(store.root)
+        paths = render_report(store.root, jobs=jobs)
     print(f"wrote {paths[0]}, {paths[1]} and {len(paths) - 2} figures")
     return EXIT_OK
 

@@ -47,6 +47,16 @@ class RunProgress:
         self.steps.update(round(step * run.config.control_period, 3) - self.steps.n)
 
     def close(self) -> None:
+        """Close both bars and stop tqdm's monitor thread, which outlives its bars.
+
+        The process then runs one thread again: the report draws its figures in forked workers
+        only then (:func:`redqp.report.canvas.can_fork`).
+        """
+        from tqdm import tqdm
+
         for bar in (self.steps, self.runs):
             if bar is not None:
                 bar.close()
+        if tqdm.monitor is not None:
+            tqdm.monitor.exit()
+            tqdm.monitor = None

@@ -5,11 +5,19 @@ on its own Agg canvas, drawn under matplotlib's default style (so a user's ``mat
 not change the output; the font is the DejaVu Sans matplotlib ships), and saved at :data:`DPI`
 without the ``Software`` PNG chunk. Same inputs, same bytes. Every method has a fixed colour,
 dash pattern and marker (:func:`method_style`) in every figure of every report.
+
+:func:`draw_pngs` draws a report's figures in this process or in forked worker processes: a
+figure spec is a closure over the results in memory, which a forked worker inherits instead of
+receiving it pickled; only the PNG bytes come back, in order, so both ways write the same files.
 """
 
 from __future__ import annotations
 
 import io
+import multiprocessing
+import threading
+from collections.abc import Callable, Generator, Sequence
+from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
 import matplotlib as mpl
@@ -19,6 +27,7 @@ from matplotlib.figure import Figure
 from PIL import Image
 
 from redqp.config.schema import METHODS
+from redqp.interrupts import ignore_stop_signals, kill_workers
 
 #: Resolution of every figure [dots per inch].
 DPI = 150
@@ -101,4 +110,83 @@ def style() -> Any:
     return mpl.rc_context(rc=rc)
 
 
-__all__ = ["DPI", "PNG_COLORS", "method_color", "method_style", "new_figure", "png_bytes", "style"]
+#: A figure spec: draws its figure, or returns None when it has nothing to draw.
+Draw = Callable[[], Figure | None]
+
+
+def draw_png(draw: Draw) -> bytes | None:
+    """The PNG bytes (:func:`png_bytes`) of the figure ``draw`` draws under :func:`style`; None if it draws none."""
+    with style():
+        fig = draw()
+        return None if fig is None else png_bytes(fig)
+
+
+def can_fork() -> bool:
+    """Whether figures can be drawn in forked workers: the platform forks and this process runs one thread.
+
+    Forking a process that runs other threads (a notebook kernel, a Dask client) can deadlock the
+    child on a lock one of them held; such a process draws its figures itself.
+    """
+    return "fork" in multiprocessing.get_all_start_methods() and threading.active_count() == 1
+
+
+#: The figure specs a forked worker inherited from the parent (set in the worker only).
+_inherited: Sequence[Draw] = ()
+
+
+def _start_worker(draws: Sequence[Draw]) -> None:
+    global _inherited  # the worker's copy of the parent's specs
+    ignore_stop_signals()
+    _inherited = draws
+
+
+def _worker_png(k: int) -> bytes | None:
+    return draw_png(_inherited[k])
+
+
+def draw_pngs(draws: Sequence[Draw], jobs: int = 1) -> Generator[bytes | None, None, None]:
+    """The PNG bytes of every figure spec (:func:`draw_png`), in the order of ``draws``.
+
+    With ``jobs`` > 1 (and :func:`can_fork`) up to ``jobs`` forked worker processes, never more
+    than there are specs, draw spec ``k`` from the memory they inherited; spec ``k`` is yielded
+    once it and every spec before it are drawn. The workers ignore SIGINT and SIGTERM: the
+    parent's :class:`~redqp.interrupts.Interrupted` (or an error, or closing this generator) kills
+    them. The bytes do not depend on ``jobs``.
+
+    Raises:
+        Exception: The first error in the order of ``draws`` that a spec raises (the one the
+            serial pass would raise), re-raised here with the worker's traceback as its cause;
+            ``BrokenProcessPool`` if a worker died (killed, out of memory).
+    """
+    workers = min(jobs, len(draws))
+    if workers <= 1 or not can_fork():
+        for draw in draws:
+            yield draw_png(draw)
+        return
+    context = multiprocessing.get_context("fork")
+    pool = ProcessPoolExecutor(workers, mp_context=context, initializer=_start_worker, initargs=(draws,))
+    try:
+        futures = [pool.submit(_worker_png, k) for k in range(len(draws))]
+        for future in futures:
+            yield future.result()
+    except BaseException:
+        for process in kill_workers(pool):
+            process.join()
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
+
+
+__all__ = [
+    "DPI",
+    "PNG_COLORS",
+    "Draw",
+    "can_fork",
+    "draw_png",
+    "draw_pngs",
+    "method_color",
+    "method_style",
+    "new_figure",
+    "png_bytes",
+    "style",
+]

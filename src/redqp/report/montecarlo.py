@@ -25,7 +25,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import stats
 
 from redqp.report.blocks import Block, Heading, Paragraph, Table
 from redqp.report.runs import RunView
@@ -55,6 +54,8 @@ def t_quantile_975(df: int) -> float:
     """``t_{0.975, df}``, the two-sided 95 % quantile of Student's t with ``df`` degrees of freedom (scipy)."""
     if df < 1:
         raise ValueError(f"degrees of freedom must be >= 1, got {df}")
+    from scipy import stats  # half a second to import: only for reports with Monte Carlo groups
+
     return float(stats.t.ppf(0.975, df))
 
 

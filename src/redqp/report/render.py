@@ -8,13 +8,16 @@ traces redraws from the committed plot data. The report is a pure function of th
 :func:`render_report` run twice, or in a clone, writes the same bytes.
 
 Rendering is two passes: the sections (:data:`redqp.report.sections.SECTIONS`, in the order of
-``report.sections``) return blocks, figures as specs; then each figure is drawn and written. A
+``report.sections``) return blocks, figures as specs; then each figure is drawn (in this process or
+in forked workers, see :func:`redqp.report.canvas.draw_pngs`: the same bytes) and written, by
+this process alone and in order, so that an interrupt keeps every figure written before it. A
 figure that cannot be drawn (no plot data for its runs) is never deleted: figures are removed only
 when their experiment was drawn in this pass and no longer produces them.
 """
 
 from __future__ import annotations
 
+from contextlib import closing
 from fnmatch import fnmatch
 from pathlib import Path
 
@@ -39,21 +42,23 @@ def build_blocks(data: ResultsData) -> list[Block]:
     return blocks
 
 
-def _draw(data: ResultsData, blocks: list[Block]) -> tuple[list[Block], list[Path]]:
-    """Draw every figure spec into ``data.root``; drop the specs that draw nothing."""
-    kept: list[Block] = []
+def _draw(data: ResultsData, blocks: list[Block], jobs: int) -> tuple[list[Block], list[Path]]:
+    """Draw every figure spec into ``data.root`` (in ``jobs`` workers); drop the specs that draw nothing.
+
+    Only this process writes: each figure as soon as it and the ones before it are drawn.
+    """
+    specs = [(block, block.draw) for block in blocks if isinstance(block, FigureBlock) and block.draw is not None]
+    empty: set[int] = set()
     written: list[Path] = []
-    with canvas.style():
-        for block in blocks:
-            if isinstance(block, FigureBlock) and block.draw is not None:
-                fig = block.draw()
-                if fig is None:
-                    continue
-                path = data.root / block.path
-                atomic_write(path, canvas.png_bytes(fig))
-                written.append(path)
-            kept.append(block)
-    return kept, written
+    with closing(canvas.draw_pngs([draw for _, draw in specs], jobs)) as pngs:
+        for (block, _), png in zip(specs, pngs, strict=True):  # strict: reads pngs to its end (the pool's shutdown)
+            if png is None:
+                empty.add(id(block))
+                continue
+            path = data.root / block.path
+            atomic_write(path, png)
+            written.append(path)
+    return [block for block in blocks if id(block) not in empty], written
 
 
 def _remove_stale(data: ResultsData, written: list[Path]) -> None:
@@ -70,13 +75,15 @@ def _remove_stale(data: ResultsData, written: list[Path]) -> None:
             old.unlink()
 
 
-def render_report(root: str | Path, settings: ReportSpec | None = None) -> list[Path]:
+def render_report(root: str | Path, settings: ReportSpec | None = None, jobs: int = 1) -> list[Path]:
     """Write ``report.md``, ``report.html`` and the figures of a results folder; return the paths.
 
     Args:
         root: The results folder.
         settings: The comparison's ``report:`` settings; stored in ``plotdata/report.json`` when
             given, read from there when not (defaults when there is none).
+        jobs: Worker processes drawing the figures (:func:`redqp.report.canvas.draw_pngs`); 1
+            draws them in this process. The files do not depend on it.
 
     Raises:
         ResultsError: The folder holds no results, or a file is unreadable.
@@ -87,7 +94,7 @@ def render_report(root: str | Path, settings: ReportSpec | None = None) -> list[
     data = load_results(root, settings, plots=False)
     plotdata.refresh(data.root, data.rows, drawn_runs(data), plotdata.stored_fields(data.settings.figures))
     data = load_results(root, data.settings)
-    blocks, written = _draw(data, build_blocks(data))
+    blocks, written = _draw(data, build_blocks(data), jobs)
     title = f"redqp report: {data.metadata.get('comparison') or data.root.resolve().name}"
     md = data.root / "report.md"
     page = data.root / "report.html"

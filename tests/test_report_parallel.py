@@ -1,0 +1,221 @@
+"""Figures drawn in worker processes: the same bytes, the same first error, a prompt stop on a signal.
+
+``render_report(jobs=N)`` (``redqp report --jobs N``, ``redqp run --jobs N``) draws the figure
+specs in forked workers; only the parent writes. The report written with two workers is compared
+byte for byte with the one drawn in this process; an error raised by a figure is the one the
+serial pass raises; a worker that dies is an error, not a hang; SIGINT or SIGTERM during the
+drawing stops ``redqp report`` within a second, leaving the figures already written whole and no
+worker behind.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from concurrent.futures.process import BrokenProcessPool
+from pathlib import Path
+
+import matplotlib as mpl
+import pytest
+from matplotlib.figure import Figure
+
+from redqp.cli import main
+from redqp.errors import ResultsError
+from redqp.report import canvas
+from redqp.report.render import render_report
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIGS = ROOT / "src" / "redqp" / "experiments"
+PAPER = ROOT / "comparisons" / "paper"
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A two-run comparison (0.3 s each, pseudoinverse and qp): six figures, traces present."""
+    tmp = tmp_path_factory.mktemp("parallel")
+    config = tmp / "tiny.yaml"
+    config.write_text(
+        "name: tiny\n"
+        "experiments:\n"
+        "  joint_limits:\n"
+        f"    config: {CONFIGS / 'paper_joint_limits.yaml'}\n"
+        "    set: {duration: 0.3, transient: 0.1}\n"
+        "grid: {outer.method: [pseudoinverse, qp]}\n"
+    )
+    out = tmp / "out"
+    assert main(["run", str(config), "--out", str(out), "--no-report"]) == 0
+    return out
+
+
+def _files(root: Path) -> dict[str, bytes]:
+    paths = [root / "report.md", root / "report.html", *sorted((root / "figures").glob("*.png"))]
+    return {p.relative_to(root).as_posix(): p.read_bytes() for p in paths}
+
+
+def test_two_workers_write_the_bytes_of_the_serial_pass(
+    tiny: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """report.md, report.html and every PNG are byte-identical with 1 and 2 jobs; with 2, workers drew them."""
+    serial, parallel, pids = tmp_path / "serial", tmp_path / "parallel", tmp_path / "pids"
+    shutil.copytree(tiny, serial)
+    shutil.copytree(tiny, parallel)
+    pids.mkdir()
+    render_report(serial, jobs=1)
+    real = canvas.png_bytes
+
+    def recorded(fig: Figure) -> bytes:
+        (pids / str(os.getpid())).touch()  # a forked worker inherits this patch
+        return real(fig)
+
+    monkeypatch.setattr(canvas, "png_bytes", recorded)
+    render_report(parallel, jobs=2)
+    expected = _files(serial)
+    assert len([name for name in expected if name.endswith(".png")]) == 6
+    assert _files(parallel) == expected
+    drew = {int(p.name) for p in pids.iterdir()}
+    assert os.getpid() not in drew
+    assert 1 <= len(drew) <= 2
+    assert multiprocessing.active_children() == []
+
+
+def _line() -> Figure:
+    fig = canvas.new_figure(2.0, 1.5)
+    fig.add_subplot().plot([0.0, 1.0, 0.5])
+    return fig
+
+
+def _failing(message: str) -> Callable[[], Figure | None]:
+    def draw() -> Figure | None:
+        raise ResultsError(message)
+
+    return draw
+
+
+def _styled() -> Figure | None:
+    """Draws nothing under the report's style; raises anywhere else."""
+    if mpl.rcParams["font.size"] != 9 or mpl.rcParams["font.family"] != ["DejaVu Sans"]:
+        raise AssertionError(f"drawn without the report's style: font {mpl.rcParams['font.size']}")
+    return None
+
+
+def test_workers_draw_under_the_report_style() -> None:
+    """canvas.style() applies in every worker (the parent is not under it)."""
+    assert mpl.rcParams["font.size"] != 9
+    assert list(canvas.draw_pngs([_styled] * 4, jobs=2)) == [None] * 4
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_the_first_failing_figure_is_the_error(jobs: int) -> None:
+    """The error of the first failing spec in order (not the first to fail in time), after the figures before it."""
+    draws = [_line, _failing("plot data of run a: no field q"), _line, _failing("plot data of run b: no field q")]
+    drawn: list[bytes | None] = []
+
+    def draw_all() -> None:
+        for png in canvas.draw_pngs(draws, jobs=jobs):
+            drawn.append(png)
+
+    with pytest.raises(ResultsError) as caught:
+        draw_all()
+    assert str(caught.value) == "plot data of run a: no field q"
+    assert drawn == [canvas.draw_png(_line)]
+    assert multiprocessing.active_children() == []
+
+
+def _die() -> Figure | None:
+    os._exit(3)
+
+
+def test_a_worker_that_dies_is_an_error_not_a_hang() -> None:
+    """A worker killed while drawing (out of memory, SIGKILL) ends the pass with BrokenProcessPool."""
+    started = time.monotonic()
+    with pytest.raises(BrokenProcessPool):
+        list(canvas.draw_pngs([_line, _die, _line], jobs=2))
+    assert time.monotonic() - started < 30.0
+    assert multiprocessing.active_children() == []
+
+
+@pytest.mark.parametrize("command", ["run", "report"])
+def test_negative_jobs_is_refused(command: str, tiny: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """`--jobs -1` exits 2 with the same message for `redqp run` and `redqp report`."""
+    target = str(tiny) if command == "report" else str(CONFIGS / "paper_joint_limits.yaml")
+    assert main([command, target, "--jobs", "-1"]) == 2
+    assert capsys.readouterr().err == "error: --jobs -1: must be >= 0 (0: one per CPU)\n"
+
+
+def test_jobs_given_to_the_report(tiny: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """`redqp report` draws with one worker per CPU unless --jobs says otherwise; `redqp run` passes its --jobs."""
+    import redqp.report.render as render
+
+    asked: list[int] = []
+
+    def spy(root: Path, settings: object = None, jobs: int = 1) -> list[Path]:
+        asked.append(jobs)
+        return [root / "report.md", root / "report.html"]
+
+    monkeypatch.setattr(render, "render_report", spy)
+    assert main(["report", str(tiny)]) == 0
+    assert main(["report", str(tiny), "--jobs", "3"]) == 0
+    config = tiny.parent / "tiny.yaml"
+    assert main(["run", str(config), "--out", str(tiny), "--jobs", "2"]) == 0  # both runs complete: the report only
+    assert asked == [os.cpu_count() or 1, 3, 2]
+
+
+#: Longest time [s] from the signal to the exit of the interrupted `redqp report`.
+PROMPT_EXIT_S = 1.0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("signum", "group"), [(signal.SIGINT, True), (signal.SIGTERM, False)], ids=["ctrl-c", "kill-pid"]
+)
+def test_a_signal_stops_the_drawing(tmp_path: Path, signum: signal.Signals, group: bool) -> None:
+    """`redqp report --jobs 2` on the paper comparison, signalled mid-way: prompt exit 128 + signum, nothing left.
+
+    The figures written before the signal are whole (the committed bytes), no temporary file or
+    lock stays, and no worker outlives the command (its process group is empty).
+    """
+    out = tmp_path / "paper"
+    out.mkdir()
+    for name in ("results.csv", "metadata.json"):
+        shutil.copy(PAPER / name, out / name)
+    shutil.copytree(PAPER / "plotdata", out / "plotdata")
+    process = subprocess.Popen(
+        [sys.executable, "-m", "redqp", "report", str(out), "--jobs", "2"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    deadline = time.monotonic() + 60.0
+    while not list(out.glob("figures/*.png")):
+        assert process.poll() is None, process.communicate()
+        assert time.monotonic() < deadline, "no figure written"
+        time.sleep(0.01)
+    sent = time.monotonic()
+    if group:
+        os.killpg(process.pid, signum)
+    else:
+        process.send_signal(signum)
+    while process.poll() is None and time.monotonic() - sent < 30.0:
+        time.sleep(0.005)
+    exited_after = time.monotonic() - sent
+    _, err = process.communicate(timeout=60)
+
+    assert exited_after < PROMPT_EXIT_S
+    assert process.returncode == 128 + signum, err
+    assert err == f"\ninterrupted by {signum.name}\n"
+    written = sorted((out / "figures").glob("*.png"))
+    assert 1 <= len(written) < len(list((PAPER / "figures").glob("*.png"))), "the signal must arrive mid-way"
+    for path in written:
+        assert path.read_bytes() == (PAPER / "figures" / path.name).read_bytes()
+    assert not list(out.rglob("*.tmp"))
+    assert not (out / ".redqp.lock").exists()
+    assert not (out / "report.md").exists()
+    with pytest.raises(ProcessLookupError):
+        os.killpg(process.pid, 0)  # no worker left in the command's process group
