@@ -16,6 +16,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Callable
 from concurrent.futures.process import BrokenProcessPool
@@ -27,6 +28,7 @@ from matplotlib.figure import Figure
 
 from redqp.cli import main
 from redqp.errors import ResultsError
+from redqp.progress import RunProgress
 from redqp.report import canvas
 from redqp.report.render import render_report
 
@@ -138,6 +140,39 @@ def test_a_worker_that_dies_is_an_error_not_a_hang() -> None:
         list(canvas.draw_pngs([_line, _die, _line], jobs=2))
     assert time.monotonic() - started < 30.0
     assert multiprocessing.active_children() == []
+
+
+def test_a_process_running_threads_draws_its_figures_itself(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """With another thread alive (forking could deadlock the child) jobs=2 draws here, the same bytes."""
+    expected = canvas.draw_png(_line)
+    real, pids = canvas.png_bytes, []
+
+    def recorded(fig: Figure) -> bytes:
+        pids.append(os.getpid())
+        return real(fig)
+
+    monkeypatch.setattr(canvas, "png_bytes", recorded)
+    stop = threading.Event()
+    waiter = threading.Thread(target=stop.wait)
+    waiter.start()
+    try:
+        assert not canvas.can_fork()
+        pngs = list(canvas.draw_pngs([_line, _line], jobs=2))
+    finally:
+        stop.set()
+        waiter.join()
+    assert pids == [os.getpid()] * 2
+    assert pngs == [expected] * 2
+
+
+def test_the_run_progress_leaves_one_thread() -> None:
+    """`redqp run` closes its progress bars (and tqdm's monitor thread) before the report forks its workers."""
+    bars = RunProgress()
+    bars.start(2)
+    bars.finished(1)
+    bars.close()
+    assert threading.active_count() == 1
+    assert canvas.can_fork()
 
 
 @pytest.mark.parametrize("command", ["run", "report"])

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import io
 import multiprocessing
+import sys
 import threading
 from collections.abc import Callable, Generator, Sequence
 from concurrent.futures import ProcessPoolExecutor
@@ -122,12 +123,14 @@ def draw_png(draw: Draw) -> bytes | None:
 
 
 def can_fork() -> bool:
-    """Whether figures can be drawn in forked workers: the platform forks and this process runs one thread.
+    """Whether figures can be drawn in forked workers: a POSIX system but macOS, and one thread here.
 
     Forking a process that runs other threads (a notebook kernel, a Dask client) can deadlock the
-    child on a lock one of them held; such a process draws its figures itself.
+    child on a lock one of them held, and macOS's system libraries are not safe to use in a
+    forked child (Python's default there is spawn); such a process draws its figures itself.
     """
-    return "fork" in multiprocessing.get_all_start_methods() and threading.active_count() == 1
+    forks = "fork" in multiprocessing.get_all_start_methods() and sys.platform != "darwin"
+    return forks and threading.active_count() == 1
 
 
 #: The figure specs a forked worker inherited from the parent (set in the worker only).
