@@ -55,11 +55,23 @@ def tiny(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
+@pytest.fixture
+def forking(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Draw in forked workers even in this process, where earlier tests may leave threads running.
+
+    (The Dask tests leave Dask's and tqdm's idle threads behind; ``redqp`` itself then draws in
+    this process, see ``test_a_process_running_threads_draws_its_figures_itself``. These workers
+    only draw, touching nothing those threads hold.)
+    """
+    monkeypatch.setattr(canvas, "can_fork", lambda: True)
+
+
 def _files(root: Path) -> dict[str, bytes]:
     paths = [root / "report.md", root / "report.html", *sorted((root / "figures").glob("*.png"))]
     return {p.relative_to(root).as_posix(): p.read_bytes() for p in paths}
 
 
+@pytest.mark.usefixtures("forking")
 def test_two_workers_write_the_bytes_of_the_serial_pass(
     tiny: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -106,12 +118,14 @@ def _styled() -> Figure | None:
     return None
 
 
+@pytest.mark.usefixtures("forking")
 def test_workers_draw_under_the_report_style() -> None:
     """canvas.style() applies in every worker (the parent is not under it)."""
     assert mpl.rcParams["font.size"] != 9
     assert list(canvas.draw_pngs([_styled] * 4, jobs=2)) == [None] * 4
 
 
+@pytest.mark.usefixtures("forking")
 @pytest.mark.parametrize("jobs", [1, 2])
 def test_the_first_failing_figure_is_the_error(jobs: int) -> None:
     """The error of the first failing spec in order (not the first to fail in time), after the figures before it."""
@@ -133,6 +147,7 @@ def _die() -> Figure | None:
     os._exit(3)
 
 
+@pytest.mark.usefixtures("forking")
 def test_a_worker_that_dies_is_an_error_not_a_hang() -> None:
     """A worker killed while drawing (out of memory, SIGKILL) ends the pass with BrokenProcessPool."""
     started = time.monotonic()
@@ -165,14 +180,15 @@ def test_a_process_running_threads_draws_its_figures_itself(tmp_path: Path, monk
     assert pngs == [expected] * 2
 
 
-def test_the_run_progress_leaves_one_thread() -> None:
-    """`redqp run` closes its progress bars (and tqdm's monitor thread) before the report forks its workers."""
+def test_the_run_progress_leaves_no_thread() -> None:
+    """`redqp run` closes its progress bars and tqdm's monitor thread before the report forks its workers."""
+    before = set(threading.enumerate())
     bars = RunProgress()
     bars.start(2)
+    assert any(t.name == "tqdm_monitor" for t in threading.enumerate())
     bars.finished(1)
     bars.close()
-    assert threading.active_count() == 1
-    assert canvas.can_fork()
+    assert set(threading.enumerate()) <= before - {t for t in before if t.name == "tqdm_monitor"}
 
 
 @pytest.mark.parametrize("command", ["run", "report"])
