@@ -240,3 +240,21 @@ def test_drive_records_are_stored_once_per_distinct_list(tiny: Path) -> None:
     stored = json.loads((tiny / "plotdata" / "runs.json").read_text())
     assert len(stored["drives"]) == len({json.dumps(d) for d in stored["drives"]})
     assert {run["drive"] for run in stored["runs"].values()} == set(range(len(stored["drives"])))
+
+
+def test_refresh_reads_each_trace_once(tiny: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The pseudoinverse's trace serves its own row and the qp's difference: two runs, two reads, the same bytes."""
+    work = tmp_path / "work"
+    shutil.copytree(tiny, work)
+    before = {p.name: p.read_bytes() for p in sorted((work / "plotdata").iterdir())}
+    read: list[str] = []
+    real = Trace.load
+
+    def counted(path: Path) -> Trace:
+        read.append(Path(path).name)
+        return real(path)
+
+    monkeypatch.setattr(plotdata.Trace, "load", counted)
+    render_report(work)
+    assert sorted(read) == ["joint_limits__pseudoinverse.npz", "joint_limits__qp.npz"]
+    assert {p.name: p.read_bytes() for p in sorted((work / "plotdata").iterdir())} == before

@@ -26,6 +26,7 @@ import io
 import json
 import math
 import zipfile
+from collections import Counter
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -254,7 +255,8 @@ def refresh(
             name of its reference run for ``q_diff`` (or ``None``).
         fields: The fields stored for them (:func:`stored_fields` of the figure kinds drawn).
 
-    A folder without its traces (a clone) keeps its plot data untouched.
+    A folder without its traces (a clone) keeps its plot data untouched. Each trace file is read
+    once: a reference trace stays in memory from its first use to its last.
     """
     with_trace = [r for r in rows if r.get("trace")]
     if not with_trace or not all((root / r["trace"]).is_file() for r in with_trace):
@@ -264,12 +266,24 @@ def refresh(
     keep = {folder / _SUMMARY}
     traces = {r["run"]: root / r["trace"] for r in with_trace}
     fields = tuple(fields)
+    # how often each trace is read: for its own row, and as the reference of drawn runs
+    reads = Counter(r["run"] for r in with_trace)
+    reads.update(ref for r in with_trace if (ref := drawn.get(r["run"])) in traces and "q_diff" in fields)
+    kept: dict[str, Trace] = {}  # traces read and still to be read again
+
+    def load(name: str) -> Trace:
+        trace = kept.pop(name) if name in kept else Trace.load(traces[name])
+        reads[name] -= 1
+        if reads[name]:
+            kept[name] = trace
+        return trace
+
     for row in with_trace:
-        trace = Trace.load(traces[row["run"]])
+        trace = load(row["run"])
         summaries[row["run"]] = {"trace": row["trace"], **RunSummary.of(trace).to_json()}
         if row["run"] in drawn:
             ref_name = drawn[row["run"]]
-            reference = Trace.load(traces[ref_name]) if ref_name in traces and "q_diff" in fields else None
+            reference = load(ref_name) if ref_name in traces and "q_diff" in fields else None
             path = folder / f"{Path(row['trace']).stem}.npz"
             atomic_write(path, _npz_bytes(decimate(trace, reference, fields)))
             keep.add(path)
