@@ -217,6 +217,28 @@ def test_jobs_given_to_the_report(tiny: Path, monkeypatch: pytest.MonkeyPatch) -
     assert asked == [os.cpu_count() or 1, 3, 2]
 
 
+def _paper_inputs(out: Path) -> Path:
+    """The committed inputs of the paper comparison's report, copied into ``out``: no traces, no outputs."""
+    out.mkdir()
+    for name in ("results.csv", "metadata.json"):
+        shutil.copy(PAPER / name, out / name)
+    shutil.copytree(PAPER / "plotdata", out / "plotdata")
+    return out
+
+
+@pytest.mark.slow
+def test_the_committed_paper_report_with_two_workers(tmp_path: Path) -> None:
+    """`redqp report --jobs 2` on the committed inputs writes the committed report and its 24 figures byte for byte."""
+    out = _paper_inputs(tmp_path / "paper")
+    done = subprocess.run(
+        [sys.executable, "-m", "redqp", "report", str(out), "--jobs", "2"],
+        capture_output=True, text=True, check=False, timeout=300,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert done.stdout == f"wrote {out / 'report.md'}, {out / 'report.html'} and 24 figures\n"
+    assert _files(out) == _files(PAPER)
+
+
 #: Longest time [s] from the signal to the exit of the interrupted `redqp report`.
 PROMPT_EXIT_S = 1.0
 
@@ -231,11 +253,7 @@ def test_a_signal_stops_the_drawing(tmp_path: Path, signum: signal.Signals, grou
     The figures written before the signal are whole (the committed bytes), no temporary file or
     lock stays, and no worker outlives the command (its process group is empty).
     """
-    out = tmp_path / "paper"
-    out.mkdir()
-    for name in ("results.csv", "metadata.json"):
-        shutil.copy(PAPER / name, out / name)
-    shutil.copytree(PAPER / "plotdata", out / "plotdata")
+    out = _paper_inputs(tmp_path / "paper")
     process = subprocess.Popen(
         [sys.executable, "-m", "redqp", "report", str(out), "--jobs", "2"],
         stdout=subprocess.PIPE,
