@@ -13,6 +13,7 @@ per-run engine's status and detail) while the others go on.
 
 from __future__ import annotations
 
+import math
 import pickle
 from collections.abc import Callable, Sequence
 from typing import Protocol
@@ -21,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from redqp.batch.costs import BatchCosts
-from redqp.batch.models import ControllerBatch, PlantBatch
+from redqp.batch.models import ControllerBatch, PlantBatch, same_forward
 from redqp.batch.outer import batch_outer_loop
 from redqp.batch.tally import BatchTally
 from redqp.controllers.velocity import InnerLoop, ModelBasedVelocityController
@@ -134,17 +135,18 @@ class _Lockstep:
         inners: list[ModelBasedVelocityController] = [p.inner for p in parts]  # type: ignore[misc]
         own = all(inner.dynamics is p.robot for inner, p in zip(inners, parts, strict=True))
         models: list[RobotModel] = [robot] * nsim if own else [inner.dynamics for inner in inners]  # type: ignore[misc]
-        self.plants = PlantBatch([p.plant for p in parts], nthread)
-        self.controller = ControllerBatch(robot, models, nthread)
+        self.passive = np.array([inner.compensates_passive for inner in inners])
+        self.sensors = [p.sensor for p in parts]
+        self.ideal = np.array([s.ideal for s in self.sensors])
+        shared = self._shared(parts[0].plant, robot, models)
+        self.plants = PlantBatch([p.plant for p in parts], nthread, frames=bool(shared.any()))
+        self.controller = ControllerBatch(robot, models, nthread, self.plants.fields, shared)
         self.outer = batch_outer_loop([p.resolver for p in parts])
         self.kv = np.stack([inner.kv for inner in inners])
-        self.passive = np.array([inner.compensates_passive for inner in inners])
         self.implicit = np.stack([
             np.zeros(robot.n) if inner.implicit_damping is None else inner.implicit_damping for inner in inners
         ])  # fmt: skip
         self.q0 = np.stack([loop.q0 for loop in self.loops])
-        self.sensors = [p.sensor for p in parts]
-        self.ideal = np.array([s.ideal for s in self.sensors])
         self.costs = BatchCosts([p.cost for p in parts], [p.robot for p in parts])
         self.lower = np.stack([p.robot.lower for p in parts])
         self.upper = np.stack([p.robot.upper for p in parts])
@@ -165,6 +167,28 @@ class _Lockstep:
         self.alive = np.ones(nsim, dtype=bool)
         self.lengths = np.zeros(nsim, dtype=int)
 
+    def _shared(self, plant: Plant, robot: RobotModel, models: Sequence[RobotModel]) -> BoolArray:
+        """The simulations whose controllers can read the plants' pass (see :class:`ControllerBatch`).
+
+        Their sensor is ideal (the measured state is the plant's), their inner loop reads no
+        passive torques, and their model gives the plant's frames, ``M`` and bias
+        (:func:`~redqp.batch.models.same_forward`) on the same joints and site.
+        """
+        layout = (
+            np.array_equal(plant.robot.qpos_adr, robot.qpos_adr)
+            and np.array_equal(plant.robot.dof_adr, robot.dof_adr)
+            and np.array_equal(plant.robot.joint_ids, robot.joint_ids)
+            and plant.robot.site_id == robot.site_id
+        )
+        same: dict[int, bool] = {}
+        for model in models:
+            if layout and id(model.mj_model) not in same:
+                same[id(model.mj_model)] = same_forward(plant.model, model.mj_model)
+        return np.array([
+            layout and bool(ideal) and not passive and same[id(model.mj_model)]
+            for ideal, passive, model in zip(self.ideal, self.passive, models, strict=True)
+        ])  # fmt: skip
+
     def _stop(self, sims: IntArray | list[int], status: RunStatus, detail: str) -> None:
         for i in np.asarray(sims, dtype=int).tolist():
             self.alive[i] = False
@@ -174,18 +198,26 @@ class _Lockstep:
         """Reset every loop and run ``total`` control periods."""
         robot, nsim, period = self.robot, self.nsim, self.period
         for loop in self.loops:
-            loop.reset()
+            loop.reset(plant=False)  # (the plants are the batch's)
         self.plants.reset(self.q0)
         task, costs, alive = robot.task, self.costs, self.alive
-        rec = self.rec = allocate_fields(-(-total // every), robot.n, robot.m, task.coord_dim, (nsim,))
+        rows = -(-total // every)
+        # (rows, B, …): a period's row of every simulation is contiguous (one copy per field and row)
+        rec = self.rec = allocate_fields(nsim, robot.n, robot.m, task.coord_dim, (rows,))
+        rec["t"][:] = (np.arange(rows) * every * period)[:, None]  # = k · T of each recorded period k
         self.tally = tally = BatchTally(nsim, 0.0, self.transient, task.has_orientation)
-        single = len(self.references) == 1
+        per_step = every > 1  # else the tally counts the record's rows at the end
+        references = self.references
         x_d = np.empty((nsim, task.coord_dim))
         xd_dot = np.empty((nsim, robot.m))
+        samples_x, samples_xd = np.empty((len(references), task.coord_dim)), np.empty((len(references), robot.m))
         previous = np.zeros((nsim, robot.n))
         lower, upper = self.lower, self.upper
-        all_ideal, any_passive = bool(self.ideal.all()), bool(self.passive.any())
-        fields = [rec[name] for name in ("t", "q", "qd", "x", "x_d", "error_norm", "cost", "v_d", "limit_violation",
+        all_ideal, implicit = bool(self.ideal.all()), bool(self.implicit.any())
+        passive = np.flatnonzero(self.passive) if self.controller.has_passive else np.zeros(0, dtype=int)
+        unsaturated = np.zeros(nsim, dtype=bool)  # (applied is tau: an unsaturated plant stepped every command)
+        everyone = np.arange(nsim)
+        fields = [rec[name] for name in ("q", "qd", "x", "x_d", "error_norm", "cost", "v_d", "limit_violation",
                                          "tau_cmd", "tau_applied", "saturated", "solve_time", "failed", "slack",
                                          "jacobian_norm")]  # fmt: skip
         r = -1
@@ -194,66 +226,89 @@ class _Lockstep:
             q_true, qd_true = self.plants.measure()
             # finite sums of squares prove the states finite and bound the speeds (‖q̇‖∞ ≤ ‖q̇‖₂)
             speed_sq = np.einsum("ij,ij->i", qd_true, qd_true)
-            if not (np.isfinite(np.einsum("ij,ij->i", q_true, q_true)).all() and (speed_sq <= _SPEED_SQ).all()):
+            if not (math.isfinite(np.einsum("ij,ij->", q_true, q_true)) and speed_sq.max() <= _SPEED_SQ):
                 self._check_state(t, q_true, qd_true)
                 if not alive.any():
                     break
-            if not alive.all():  # the stopped simulations' rows: harmless stand-ins
+            all_alive = bool(alive.all())
+            if not all_alive:  # the stopped simulations' rows: harmless stand-ins
                 q_true[~alive], qd_true[~alive] = self.q0[~alive], 0.0
             q, qd = q_true, qd_true
             if not all_ideal:
                 q, qd = q_true.copy(), qd_true.copy()
                 for i in np.flatnonzero(alive & ~self.ideal):
                     q[i], qd[i] = self.sensors[i].measure(q_true[i], qd_true[i])
-            if single:
-                sample = self.references[0].sample(t)
+            if len(references) == 1:
+                sample = references[0].sample(t)
                 x_d[:], xd_dot[:] = sample.x_d, sample.xd_dot
-            else:
-                for j, reference in enumerate(self.references):
+            else:  # one sample per distinct reference, spread to its simulations
+                for j, reference in enumerate(references):
                     sample = reference.sample(t)
-                    x_d[self.reference_of == j], xd_dot[self.reference_of == j] = sample.x_d, sample.xd_dot
-            x, jac, mass, bias = self.controller.evaluate(q, qd)
-            step = self.outer.resolve(t, q, x, jac, x_d, xd_dot, qd, np.flatnonzero(alive))
+                    samples_x[j], samples_xd[j] = sample.x_d, sample.xd_dot
+                np.take(samples_x, self.reference_of, axis=0, out=x_d)
+                np.take(samples_xd, self.reference_of, axis=0, out=xd_dot)
+            x, jac, mass, bias = self.controller.evaluate(q, qd, alive)
+            step = self.outer.resolve(t, q, x, jac, x_d, xd_dot, qd, everyone if all_alive else np.flatnonzero(alive))
             if any(step.errors):
                 for sim, failure in enumerate(step.errors):
                     if failure is not None and alive[sim]:
                         self._stop([sim], RunStatus.ERROR, f"{failure[0]} at t = {t:.3f} s: {failure[1]}")
+                all_alive = bool(alive.all())
             v = step.v
             acc = self.kv * (v - qd)
             if k > 0:  # v̇_d by backward difference, zero at the first period (as the inner loop's)
                 acc += (v - previous) / period
             previous = v
-            tau = np.einsum("bij,bj->bi", mass, acc) + bias
-            if any_passive:
-                tau -= self.passive[:, None] * self.controller.passive()
-            tau += self.implicit * acc
+            tau = np.einsum("bij,bj->bi", mass, acc)
+            tau += bias
+            if passive.size:  # (the simulations that read the plants' pass compensate none)
+                tau[passive] -= self.controller.passive()[passive]
+            if implicit:
+                tau += self.implicit * acc
             # the true state's task error, cost, limit violation and ‖J‖₂
             x_true = x if all_ideal else np.where(self.ideal[:, None], x, self.controller.positions(q_true))
             error, orientation = task.error_norms_stack(task.errors(x_d, x_true))
             h = costs.values(q_true)
-            violation = np.maximum(0.0, np.maximum((lower - q_true).max(axis=1), (q_true - upper).max(axis=1)))
+            violation = np.maximum(lower - q_true, q_true - upper).max(axis=1, initial=0.0)
             jnorm = spectral_norms(jac)
-            dv = v - qd_true
-            dv_sq = np.einsum("ij,ij->i", dv, dv)
             recorded = alive.copy()
-            stepping = recorded & np.isfinite(np.einsum("ij,ij->i", tau, tau))
-            if not stepping.all():
+            # a finite sum of squares proves every command finite
+            stepping: BoolArray | None = None
+            if not (all_alive and math.isfinite(np.einsum("ij,ij->", tau, tau))):
+                stepping = recorded & np.isfinite(np.einsum("ij,ij->i", tau, tau))
                 stepping &= np.isfinite(tau).all(axis=1)  # a huge but finite command is the plant's to refuse
             applied = self.plants.step(tau, self.substeps, stepping)
-            saturated = (applied != tau).any(axis=1) & stepping
+            saturated = unsaturated if applied is tau else (applied != tau).any(axis=1)
+            if stepping is not None:
+                saturated = saturated & stepping
             if k % every == 0:
                 r += 1
-                values = (t, q_true, qd_true, x_true, x_d, error, h, v, violation, tau, applied, saturated,
+                values = (q_true, qd_true, x_true, x_d, error, h, v, violation, tau, applied, saturated,
                           step.solve_time, step.failed, step.slack, jnorm)  # fmt: skip
                 for field, value in zip(fields, values, strict=True):
-                    field[:, r] = value
+                    field[r] = value
                 if task.has_orientation:
-                    rec["orientation_error"][:, r] = orientation
+                    rec["orientation_error"][r] = orientation
                 self.lengths[recorded] = r + 1
-            tally.add(recorded, t, error, h, violation, saturated, step.failed, jnorm, dv_sq, orientation)
+            if per_step:
+                dv = v - qd_true
+                dv_sq = np.einsum("ij,ij->i", dv, dv)
+                tally.add(recorded, t, error, h, violation, saturated, step.failed, jnorm, dv_sq, orientation)
             self._faults(t, recorded, stepping)
             if progress is not None and k % 100 == 0:
                 progress(k, total)
+        if not per_step:
+            self._tally_record(r + 1)
+
+    def _tally_record(self, steps: int) -> None:
+        """Count the recorded rows of every simulation (every period recorded): its first ``lengths`` rows."""
+        rec = {name: values[:steps] for name, values in self.rec.items()}
+        dv = rec["v_d"] - rec["qd"]
+        self.tally.add_steps(
+            self.lengths, rec["t"][:, 0], rec["error_norm"], rec["cost"], rec["limit_violation"],
+            np.asarray(rec["saturated"], dtype=bool), np.asarray(rec["failed"], dtype=bool), rec["jacobian_norm"],
+            np.einsum("kbj,kbj->kb", dv, dv), rec["orientation_error"],
+        )  # fmt: skip
 
     def _check_state(self, t: float, q: FloatArray, qd: FloatArray) -> None:
         """Stop the simulations whose state is non-finite or faster than the divergence speed."""
@@ -266,16 +321,24 @@ class _Lockstep:
             f"joint speed above {DIVERGENCE_SPEED:g} rad/s at t = {t:.3f} s",
         )
 
-    def _faults(self, t: float, recorded: BoolArray, stepping: BoolArray) -> None:
-        """Stop the simulations whose period ended in a fault (after their record, as the per-run engine)."""
-        if not stepping.all():
+    def _faults(self, t: float, recorded: BoolArray, stepping: BoolArray | None) -> None:
+        """Stop the simulations whose period ended in a fault (after their record, as the per-run engine).
+
+        ``stepping``: the simulations the plants stepped (``None``: all).
+        """
+        if stepping is not None and not stepping.all():
             self._stop(
                 np.flatnonzero(recorded & ~stepping), RunStatus.DIVERGED, f"non-finite torque command at t = {t:.3f} s"
             )
+        if not self.plants.troubled():
+            return
         faults = self.plants.faults
-        unstable = self.plants.unstable() & stepping
+        unstable = self.plants.unstable()
+        if stepping is not None:
+            unstable &= stepping
         if any(faults) or unstable.any():
-            for i in np.flatnonzero(stepping).tolist():
+            stepped = np.ones(self.nsim, dtype=bool) if stepping is None else stepping
+            for i in np.flatnonzero(stepped).tolist():
                 if faults[i]:
                     self._stop([i], RunStatus.DIVERGED, f"{faults[i]} at t = {t:.3f} s")
                 elif unstable[i]:
@@ -286,7 +349,7 @@ class _Lockstep:
         traces = []
         for i, part in enumerate(self.parts):
             length = int(self.lengths[i])
-            data = {name: values[i, :length].copy() for name, values in self.rec.items()}
+            data = {name: values[:length, i].copy() for name, values in self.rec.items()}
             detail = "; ".join(filter(None, [self.detail[i], *self.plants.warnings(i)]))
             trace = Trace(data, length, 0.0, self.status[i], detail=detail, summary=self.tally.as_dict(i))
             trace.meta = trace_meta(part.robot, self.plants.timestep, part.resolver, part.inner, self.period, every)

@@ -7,6 +7,12 @@ saturation); :class:`ControllerBatch` evaluates what eq. (10) and eq. (11) read 
 controllers' models (task coordinates, task Jacobian, ``M``, ``C q̇ + g`` and the passive torques)
 at ``B`` measured states in one pass, each simulation on its own model when the inner models
 differ (perturbed masses, inertias, centres of mass).
+
+A simulation whose sensor is ideal measures the plant's own state, and when its inner model is
+the plant's model in everything the position and velocity stages read for those quantities
+(:func:`same_forward`), the plant's ``mj_step`` has already computed them at that state: the
+plants then finish each period with those stages (``mjSTAGE_VEL``, kept for the next step by a
+persistent batch) and the controllers read the plant's fields, with no pass of their own.
 """
 
 from __future__ import annotations
@@ -50,12 +56,55 @@ def dense_mass_map(model: mujoco.MjModel, dofs: NDArray[np.int_]) -> tuple[NDArr
     return np.array(rows), np.array(cols), np.array(entries)
 
 
+#: The ``MjData`` outputs :class:`ControllerBatch` reads (bound outputs are copied after every call).
+_FRAME_FIELDS = ("site_xpos", "site_xmat", "xaxis", "xanchor", "M", "qfrc_bias")
+
 #: The model fields that decide a plant's dynamics, compared by :func:`plant_signature`.
 _PHYSICS_FIELDS = (
     "body_mass", "body_inertia", "body_ipos", "body_iquat", "body_pos", "body_quat", "body_gravcomp", "jnt_axis",
     "jnt_pos", "jnt_stiffness", "jnt_limited", "dof_damping", "dof_frictionloss", "dof_armature", "geom_contype",
     "geom_conaffinity", "geom_size", "geom_pos",
 )  # fmt: skip
+
+
+#: What the position and velocity stages of :func:`same_forward` may differ in: joint ranges and
+#: friction loss make constraint rows, joint damping passive forces, and the actuation flag
+#: gates the actuator forces; none enters the frames, ``M`` or ``qfrc_bias``.
+_FORWARD_IGNORED = frozenset({"jnt_range", "dof_frictionloss", "dof_damping"})
+_ACTUATION = int(mujoco.mjtDisableBit.mjDSBL_ACTUATION)
+
+
+def same_forward(plant: mujoco.MjModel, model: mujoco.MjModel) -> bool:
+    """Whether ``model``'s position and velocity stages give the plant's frames, ``M`` and ``qfrc_bias``.
+
+    Exact: every size, option and array of the two models is compared byte for byte, except
+    :data:`_FORWARD_IGNORED` and the actuation flag (``mjDSBL_ACTUATION``, which a
+    :class:`~redqp.simulation.plant.Plant` sets), which those stages do not read for the site
+    and joint frames (``site_xpos``, ``site_xmat``, ``xaxis``, ``xanchor``), the joint-space
+    inertia ``M`` and ``qfrc_bias``; they do for the passive torques, which this does not cover.
+    """
+    if plant is model:
+        return True
+    for name in dir(plant):
+        if name.startswith("_") or name in _FORWARD_IGNORED or name in ("opt", "stat", "vis"):
+            continue
+        a, b = getattr(plant, name), getattr(model, name)
+        if isinstance(a, np.ndarray):
+            if a.shape != b.shape or a.dtype != b.dtype or a.tobytes() != b.tobytes():
+                return False
+        elif isinstance(a, int) and a != b:
+            return False
+    for name in dir(plant.opt):
+        if name.startswith("_"):
+            continue
+        a, b = getattr(plant.opt, name), getattr(model.opt, name)
+        if name == "disableflags":
+            a, b = a & ~_ACTUATION, b & ~_ACTUATION
+        if callable(a):
+            continue
+        if np.asarray(a).tobytes() != np.asarray(b).tobytes():
+            return False
+    return True
 
 
 def plant_signature(model: mujoco.MjModel) -> bytes:
@@ -72,6 +121,14 @@ def plant_signature(model: mujoco.MjModel) -> bytes:
     return b"".join(parts)
 
 
+def _coordinates(robot: RobotModel) -> tuple[slice | NDArray[np.int_], slice | NDArray[np.int_]]:
+    """The joints' ``qpos`` and ``qvel`` addresses: slices (no copies) when they are the leading, ordered ones."""
+    n = robot.n
+    if np.all(robot.qpos_adr == np.arange(n)) and np.all(robot.dof_adr == np.arange(n)):
+        return slice(0, n), slice(0, n)
+    return robot.qpos_adr, robot.dof_adr
+
+
 class PlantBatch:
     """``B`` copies of one plant, stepped together; the torque input of :class:`Plant`, vectorised.
 
@@ -79,15 +136,20 @@ class PlantBatch:
     torque ranges and saturation (the batch simulates a copy of the first plant's model): a run's
     own :class:`Plant` stays the definition of what it simulates.
 
+    With ``frames``, each :meth:`step` ends with the position and velocity stages at the new
+    state (a persistent batch, whose next step continues from them: the same integration, bit
+    for bit) and :attr:`fields` holds what :class:`ControllerBatch` reads of them.
+
     Args:
         plants: One plant per simulation (the runs' own, as built for the per-run engine).
         nthread: Threads of MuJoCo's pool (0: all CPUs).
+        frames: Compute and bind the stages the controllers read (see :func:`same_forward`).
 
     Raises:
         InputError: The plants differ in their dynamics, torque ranges or saturation.
     """
 
-    def __init__(self, plants: Sequence[Plant], nthread: int = 1) -> None:
+    def __init__(self, plants: Sequence[Plant], nthread: int = 1, frames: bool = False) -> None:
         first = plants[0]
         signature = plant_signature(first.model)
         for plant in plants[1:]:
@@ -104,9 +166,13 @@ class PlantBatch:
         self.timestep = first.timestep
         self.saturate = first.saturate
         self.lower_torque, self.upper_torque = first.lower_torque, first.upper_torque
-        self.batch = mujoco.batch.Batch(self.model, self.nsim, nthread=nthread)
-        self._qpos_adr, self._dof_adr = first.robot.qpos_adr, first.robot.dof_adr
+        self.batch = mujoco.batch.Batch(self.model, self.nsim, nthread=nthread, persistent=frames)
+        self._stage = int(mujoco.mjtStage.mjSTAGE_VEL if frames else mujoco.mjtStage.mjSTAGE_NONE)
+        #: The bound outputs :class:`ControllerBatch` reads (empty without ``frames``).
+        self.fields = {name: self.batch.bind(name) for name in _FRAME_FIELDS} if frames else {}
+        self._qpos_adr, self._dof_adr = _coordinates(first.robot)
         self._qpos, self._qvel = self.batch.bind("qpos"), self.batch.bind("qvel")
+        self._bad_qacc = self.batch.warning[:, _BAD_QACC, 1]
         self._force = self.batch.bind("qfrc_applied")
         #: Per simulation: why its last :meth:`step` failed (``""``: it did not).
         self.faults = [""] * self.nsim
@@ -121,7 +187,7 @@ class PlantBatch:
 
     def measure(self) -> tuple[FloatArray, FloatArray]:
         """True joint positions [rad] and velocities [rad/s], ``(B, n)`` copies."""
-        return self._qpos[:, self._qpos_adr], self._qvel[:, self._dof_adr]
+        return np.array(self._qpos[:, self._qpos_adr]), np.array(self._qvel[:, self._dof_adr])
 
     def applied_torque(self, tau: FloatArray) -> FloatArray:
         """The torque the motors deliver for commands ``τ`` (B, n) [N m]: clipped when saturating."""
@@ -129,8 +195,8 @@ class PlantBatch:
             return tau
         return np.minimum(np.maximum(tau, self.lower_torque), self.upper_torque)
 
-    def step(self, tau: FloatArray, substeps: int, stepping: BoolArray) -> FloatArray:
-        """Hold ``τ[i]`` for ``substeps`` integration steps in each simulation ``i`` where ``stepping``.
+    def step(self, tau: FloatArray, substeps: int, stepping: BoolArray | None = None) -> FloatArray:
+        """Hold ``τ[i]`` for ``substeps`` integration steps in each simulation ``i`` where ``stepping`` (all: ``None``).
 
         As :meth:`Plant.step`: a non-finite torque, or one above
         :data:`~redqp.simulation.plant.MAX_TORQUE` in magnitude, is not applied (zero instead,
@@ -139,20 +205,21 @@ class PlantBatch:
         """
         applied = self.applied_torque(tau)
         # a sum of squares ≤ MAX_TORQUE² proves every entry finite and within range
-        rejected = ~(np.einsum("ij,ij->i", applied, applied) <= MAX_TORQUE * MAX_TORQUE)
+        within = np.einsum("ij,ij->i", applied, applied) <= MAX_TORQUE * MAX_TORQUE
+        if stepping is None and within.all():  # the usual period: every simulation steps its command
+            self._force[:, self._dof_adr] = applied
+            self._advance(None, substeps)
+            return applied
+        every = np.ones(self.nsim, dtype=bool) if stepping is None else stepping
+        rejected = ~within
         if rejected.any():
             with np.errstate(invalid="ignore"):
                 rejected &= ~(np.abs(applied) <= MAX_TORQUE).all(axis=1)
-        blocked = rejected | ~stepping
+        blocked = rejected | ~every
         force = np.where(blocked[:, None], 0.0, applied) if blocked.any() else applied
         self._force[:, self._dof_adr] = force
-        ids = None if stepping.all() else np.flatnonzero(stepping)
-        try:
-            self.batch.step(ids, nstep=substeps)
-        except mujoco.batch.SimulationError as exc:
-            for i in exc.ids:
-                self.faults[int(i)] = f"MuJoCo: {self.batch.error(int(i))}"
-        for i in np.flatnonzero(rejected & stepping):
+        self._advance(None if every.all() else np.flatnonzero(every), substeps)
+        for i in np.flatnonzero(rejected & every):
             if not self.faults[i]:
                 self.faults[i] = (
                     "the plant rejected the torque command (non-finite or above 1e10 N m in magnitude) at "
@@ -160,9 +227,21 @@ class PlantBatch:
                 )
         return force
 
+    def _advance(self, ids: NDArray[np.int_] | None, substeps: int) -> None:
+        """``substeps`` integration steps of the simulations ``ids`` (all: ``None``); MuJoCo's errors are faults."""
+        try:
+            self.batch.step(ids, nstep=substeps, stage=self._stage)
+        except mujoco.batch.SimulationError as exc:
+            for i in exc.ids:
+                self.faults[int(i)] = f"MuJoCo: {self.batch.error(int(i))}"
+
+    def troubled(self) -> bool:
+        """Whether some simulation has a fault or has reported unstable accelerations (see :meth:`unstable`)."""
+        return any(self.faults) or bool(self._bad_qacc.any())
+
     def unstable(self) -> BoolArray:
         """Per simulation: MuJoCo has reported unstable accelerations (``mjWARN_BADQACC``)."""
-        return np.asarray(self.batch.warning[:, _BAD_QACC, 1] > 0)
+        return np.asarray(self._bad_qacc > 0)
 
     def warnings(self, sim: int) -> list[str]:
         """MuJoCo's warnings of simulation ``sim`` by name, with their counts."""
@@ -181,61 +260,100 @@ class ControllerBatch:
     torques ``τ_p`` [N m] (from each simulation's inner-loop model). The kinematics of a
     perturbed model equal the nominal one's (only inertial parameters change), so one pass serves
     both loops, as :class:`RobotModel` serves both when the inner model is the controller's own.
+    The ``shared`` simulations read those fields from the plants' pass instead (their measured
+    state is the plant's, their model the plant's: :func:`same_forward`), and only the others
+    run a pass of their own.
 
     Args:
         robot: The controllers' kinematic model.
         dynamics: Each simulation's inner-loop model (``robot`` itself, or a perturbed copy of
             it with the same layout).
         nthread: Threads of MuJoCo's pool (0: all CPUs).
+        plant: The plants' bound stages (:attr:`PlantBatch.fields`), read for ``shared``.
+        shared: (B,) The simulations whose fields are the plant's (none: ``None``).
     """
 
-    def __init__(self, robot: RobotModel, dynamics: Sequence[RobotModel], nthread: int = 1) -> None:
+    def __init__(
+        self, robot: RobotModel, dynamics: Sequence[RobotModel], nthread: int = 1,
+        plant: dict[str, FloatArray] | None = None, shared: BoolArray | None = None,
+    ) -> None:  # fmt: skip
         self.robot = robot
         self.nsim = len(dynamics)
         self.batch = mujoco.batch.Batch(robot.mj_model, self.nsim, nthread=nthread)
         if any(d.mj_model is not robot.mj_model for d in dynamics):
             self.batch.set_models([d.mj_model for d in dynamics])
-        n = robot.n
-        leading = bool(np.all(robot.qpos_adr == np.arange(n)) and np.all(robot.dof_adr == np.arange(n)))
-        # the joints' own slices when they are the leading, ordered coordinates (no copies)
-        self._qpos_adr: slice | NDArray[np.int_] = slice(0, n) if leading else robot.qpos_adr
-        self._dof_adr: slice | NDArray[np.int_] = slice(0, n) if leading else robot.dof_adr
+        self._qpos_adr, self._dof_adr = _coordinates(robot)
         self._qpos, self._qvel = self.batch.bind("qpos"), self.batch.bind("qvel")
         self._site = robot.site_id
         # bound outputs are copied out after every call: bind only what is read
-        self._xpos = self.batch.bind("site_xpos")
-        self._xmat = self.batch.bind("site_xmat") if robot.task.has_orientation else None
-        self._mass, self._bias = self.batch.bind("M"), self.batch.bind("qfrc_bias")
-        self._axis, self._anchor = self.batch.bind("xaxis"), self.batch.bind("xanchor")
+        names = [name for name in _FRAME_FIELDS if name != "site_xmat" or robot.task.has_orientation]
+        self._own = {name: self.batch.bind(name) for name in names}
+        self._plant = plant or {}
+        self.shared = np.zeros(self.nsim, dtype=bool) if shared is None or not plant else np.asarray(shared)
         self._joints = robot.joint_ids
         self._frames = robot.derivatives()
         self.has_passive = any(d.has_passive_torque for d in dynamics)
         self._passive = self.batch.bind("qfrc_passive") if self.has_passive else None
-        self._rows, self._cols, self._entries = dense_mass_map(robot.mj_model, robot.dof_adr)
+        rows, cols, entries = dense_mass_map(robot.mj_model, robot.dof_adr)
+        n = robot.n
+        index = np.full((n, n), -1)
+        index[rows, cols] = index[cols, rows] = entries
+        #: ``M[..., dense]`` is the dense inertia, flattened, when every entry is stored (a chain)
+        self._dense = index.ravel() if (index >= 0).all() else None
+        self._rows, self._cols, self._entries = rows, cols, entries
         self._no_rotation = np.zeros((self.nsim, 9))
         self.task = robot.task
 
-    def evaluate(self, q: FloatArray, qd: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-        """``(x (B, c), J (B, m, n), M (B, n, n), bias (B, n))`` at ``(q, q̇)`` (B, n) each."""
-        self._qpos[:, self._qpos_adr] = q
-        self._qvel[:, self._dof_adr] = qd
-        self.batch.forward(stage=mujoco.mjtStage.mjSTAGE_VEL)
-        xpos = self._xpos[:, self._site]
-        z, a = self._axis[:, self._joints], self._anchor[:, self._joints]
-        jacobian = self._frames.jacobian_of_frames(z, a, xpos, self.task)
-        x = self.task.coordinates_stack(xpos, self._rotations())
-        mass = np.empty((self.nsim, self.robot.n, self.robot.n))
-        values = self._mass[:, self._entries]
-        mass[:, self._rows, self._cols] = values
-        mass[:, self._cols, self._rows] = values
-        return x, jacobian, mass, np.array(self._bias[:, self._dof_adr])
+    def evaluate(
+        self, q: FloatArray, qd: FloatArray, alive: BoolArray
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """``(x (B, c), J (B, m, n), M (B, n, n), bias (B, n))`` at ``(q, q̇)`` (B, n) each.
 
-    def _rotations(self) -> FloatArray:
-        """The site's rotation matrices (B, 9) (zeros for tasks that read none)."""
-        return self._no_rotation if self._xmat is None else self._xmat[:, self._site]
+        The ``shared`` simulations that are ``alive`` read the plants' fields; the others (the
+        stopped ones at their stand-in state) are evaluated here.
+        """
+        own = ~(self.shared & alive)
+        if not own.any():
+            fields = self._read(self._plant)
+        else:
+            self._qpos[:, self._qpos_adr] = q
+            self._qvel[:, self._dof_adr] = qd
+            every = own.all()
+            self.batch.forward(None if every else np.flatnonzero(own), stage=mujoco.mjtStage.mjSTAGE_VEL)
+            fields = self._read(self._own)
+            if not every:
+                plant = self._read(self._plant)
+                fields = tuple(
+                    np.where(own.reshape(-1, *([1] * (mine.ndim - 1))), mine, theirs)
+                    for mine, theirs in zip(fields, plant, strict=True)
+                )
+        xpos, z, a, rot, values, bias = fields
+        jacobian = self._frames.jacobian_of_frames(z, a, xpos, self.task)
+        x = self.task.coordinates_stack(xpos, rot)
+        n = self.robot.n
+        if self._dense is not None:
+            mass = values.reshape(self.nsim, n, n)
+        else:
+            mass = np.zeros((self.nsim, n, n))
+            sparse = values[:, self._entries]
+            mass[:, self._rows, self._cols] = sparse
+            mass[:, self._cols, self._rows] = sparse
+        return x, jacobian, mass, bias
+
+    def _read(self, source: dict[str, FloatArray]) -> tuple[FloatArray, ...]:
+        """Site position (B, 3), joint axes and anchors (B, n, 3), site rotation (B, 9), ``M`` and bias (B, n)."""
+        rot = source["site_xmat"][:, self._site] if self.task.has_orientation else self._no_rotation
+        mass = source["M"]
+        return (
+            source["site_xpos"][:, self._site], source["xaxis"][:, self._joints], source["xanchor"][:, self._joints],
+            rot, mass if self._dense is None else mass[:, self._dense], source["qfrc_bias"][:, self._dof_adr],
+        )  # fmt: skip
 
     def passive(self) -> FloatArray:
-        """``τ_p`` (B, n) [N m] of the last :meth:`evaluate`: MuJoCo's ``qfrc_passive`` (0 without)."""
+        """``τ_p`` (B, n) [N m] of the last :meth:`evaluate`: MuJoCo's ``qfrc_passive`` (0 without).
+
+        Only the simulations :meth:`evaluate` evaluated itself have theirs (the shared ones read none).
+        """
         if self._passive is None:
             return np.zeros((self.nsim, self.robot.n))
         return np.array(self._passive[:, self._dof_adr])
@@ -244,4 +362,5 @@ class ControllerBatch:
         """Task coordinates ``x = f(q)`` (B, c) of the kinematic model at ``q`` (B, n)."""
         self._qpos[:, self._qpos_adr] = q
         self.batch.forward(stage=mujoco.mjtStage.mjSTAGE_POS)
-        return self.task.coordinates_stack(self._xpos[:, self._site], self._rotations())
+        rot = self._own["site_xmat"][:, self._site] if self.task.has_orientation else self._no_rotation
+        return self.task.coordinates_stack(self._own["site_xpos"][:, self._site], rot)

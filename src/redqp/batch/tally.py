@@ -9,10 +9,11 @@ from redqp.simulation.trace import TIME_TOLERANCE, StepTally
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
+IntArray = NDArray[np.int_]
 
 
 class BatchTally:
-    """``B`` :class:`StepTally` in arrays: the same statistics, one vectorised update per step.
+    """``B`` :class:`StepTally` in arrays: the same statistics, one vectorised update per step or per block of steps.
 
     Args:
         nsim: Simulations ``B``.
@@ -42,59 +43,57 @@ class BatchTally:
         saturated: BoolArray, failed: BoolArray, jnorm: FloatArray, dv_sq: FloatArray, orientation: FloatArray,
     ) -> None:  # fmt: skip
         """Count one tracking step at time ``t`` [s] for the simulations where ``rows`` (the arrays are (B,))."""
-        v = self.values
-        if not rows.all():  # some simulations have stopped: count the others alone
-            index = np.flatnonzero(rows)
-            sub = {name: values[index] for name, values in v.items()}
-            self._add(
-                sub, self.steady_from[index], t, error[index], cost[index], violation[index], saturated[index],
-                failed[index], jnorm[index], dv_sq[index], orientation[index],
-            )  # fmt: skip
-            for name, values in sub.items():
-                v[name][index] = values
-        else:
-            self._add(v, self.steady_from, t, error, cost, violation, saturated, failed, jnorm, dv_sq, orientation)
+        self.add_steps(
+            np.asarray(rows, dtype=int), np.array([t]), error[None], cost[None], violation[None], saturated[None],
+            failed[None], jnorm[None], dv_sq[None], orientation[None],
+        )  # fmt: skip
 
-    def _add(
-        self, v: dict[str, FloatArray], steady_from: FloatArray, t: float, error: FloatArray, cost: FloatArray,
-        violation: FloatArray, saturated: BoolArray, failed: BoolArray, jnorm: FloatArray, dv_sq: FloatArray,
-        orientation: FloatArray,
+    def add_steps(
+        self, counts: IntArray, t: FloatArray, error: FloatArray, cost: FloatArray, violation: FloatArray,
+        saturated: BoolArray, failed: BoolArray, jnorm: FloatArray, dv_sq: FloatArray, orientation: FloatArray,
     ) -> None:  # fmt: skip
-        first = v["tracking_steps"] == 0
-        if first.any():
-            initial = {"cost_initial": cost, "error_initial": error, "velocity_error_sq_initial": dv_sq}
-            if self.orientation:
-                initial["orientation_initial"] = orientation
-            for name, value in initial.items():
-                v[name] = np.where(first, value, v[name])
-        v["tracking_steps"] += 1
-        v["cost_final"][:] = cost
-        v["error_final"][:] = error
-        v["velocity_error_sq_final"][:] = dv_sq
+        """Count ``K`` tracking steps at times ``t`` (K,) [s], in order: the first ``counts[i]`` of simulation ``i``.
+
+        The arrays are (K, B), one row per step; as ``K`` calls of :meth:`add`, bit for bit (the
+        sums of squares are accumulated in step order).
+        """
+        v, nsim = self.values, len(counts)
+        valid = np.arange(len(t))[:, None] < counts
+        counted = counts > 0
+        first = counted & (v["tracking_steps"] == 0)
+        last = (np.maximum(counts - 1, 0), np.arange(nsim))
+        initial = {"cost_initial": cost, "error_initial": error, "velocity_error_sq_initial": dv_sq}
+        final = {"cost_final": cost, "error_final": error, "velocity_error_sq_final": dv_sq}
         if self.orientation:
-            v["orientation_final"][:] = orientation
-        steady = t >= steady_from
-        if steady.all():
-            v["steady_steps"] += 1
-            v["error_sum_sq"] += error * error
-            np.fmax(v["error_max"], error, out=v["error_max"])
-            if self.orientation:
-                v["orientation_sum_sq"] += orientation * orientation
-                np.fmax(v["orientation_max"], orientation, out=v["orientation_max"])
-        elif steady.any():
-            v["steady_steps"] += steady
-            v["error_sum_sq"] += np.where(steady, error * error, 0.0)
-            v["error_max"] = np.where(steady, np.fmax(v["error_max"], error), v["error_max"])
-            if self.orientation:
-                v["orientation_sum_sq"] += np.where(steady, orientation * orientation, 0.0)
-                v["orientation_max"] = np.where(
-                    steady, np.fmax(v["orientation_max"], orientation), v["orientation_max"]
-                )
-        np.fmax(v["limit_violation_max"], violation, out=v["limit_violation_max"])
-        np.fmax(v["jacobian_norm_max"], jnorm, out=v["jacobian_norm_max"])
-        v["saturated"] += saturated
-        v["failed"] += failed
+            initial["orientation_initial"] = orientation
+            final["orientation_final"] = orientation
+        if first.any():
+            for name, value in initial.items():
+                v[name] = np.where(first, value[0], v[name])
+        for name, value in final.items():
+            v[name] = np.where(counted, value[last], v[name])
+        v["tracking_steps"] += counts
+        steady = valid & (t[:, None] >= self.steady_from)
+        v["steady_steps"] += steady.sum(axis=0)
+        errors = [("error", error)] + ([("orientation", orientation)] if self.orientation else [])
+        for name, value in errors:
+            v[f"{name}_sum_sq"] = _sequential_sum(v[f"{name}_sum_sq"], np.where(steady, value * value, 0.0))
+            v[f"{name}_max"] = _largest(v[f"{name}_max"], steady, value)
+        v["limit_violation_max"] = _largest(v["limit_violation_max"], valid, violation)
+        v["jacobian_norm_max"] = _largest(v["jacobian_norm_max"], valid, jnorm)
+        v["saturated"] += (valid & saturated).sum(axis=0)
+        v["failed"] += (valid & failed).sum(axis=0)
 
     def as_dict(self, sim: int) -> dict[str, float]:
         """Simulation ``sim``'s statistics, as :meth:`StepTally.as_dict`."""
         return {name: float(values[sim]) for name, values in self.values.items()}
+
+
+def _sequential_sum(start: FloatArray, terms: FloatArray) -> FloatArray:
+    """``start + terms[0] + terms[1] + …`` (B,) added in that order, as a running sum does (``terms`` (K, B))."""
+    return np.add.accumulate(np.concatenate([start[None], terms]), axis=0)[-1]
+
+
+def _largest(start: FloatArray, rows: BoolArray, values: FloatArray) -> FloatArray:
+    """``fmax`` of ``start`` (B,) and the ``values`` (K, B) where ``rows``: NaN-ignoring, as ``np.fmax`` per step."""
+    return np.fmax(start, np.fmax.reduce(np.where(rows, values, np.nan), axis=0))

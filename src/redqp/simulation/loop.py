@@ -274,11 +274,17 @@ class ControlLoop:
         self._resolve, self._torque = resolver.resolve, inner.torque
         self.on_stage: Callable[[str], object] | None = None
 
-    def reset(self) -> None:
-        """Put the plant at rest at its start (the approach's start, else ``q0``); reset the controllers."""
+    def reset(self, plant: bool = True) -> None:
+        """Put the plant at rest at its start (the approach's start, else ``q0``); reset the controllers.
+
+        Args:
+            plant: Reset the plant too (``False``: the controllers alone, for a loop whose plant is
+                simulated elsewhere, as the lockstep engine's).
+        """
         robot, approach = self.robot, self.approach
         if approach is None:
-            self.plant.reset(self.q0)
+            if plant:
+                self.plant.reset(self.q0)
         else:
             self.plant.reset(robot.check_q(np.asarray(approach.start, dtype=float), "approach start"))
             self._pd = PDGravityController(self.inner.dynamics, self.q0, approach.kp, approach.kd)
