@@ -66,9 +66,12 @@ class JacobianDerivatives:
             data.xaxis[self.joint_ids], data.xanchor[self.joint_ids], data.site_xpos[self.site_id], task
         )
 
-    def _columns(self, z: FloatArray, a: FloatArray, p: FloatArray) -> FloatArray:
-        """The positional Jacobian columns ``z_i × (p − a_i)`` (..., n, 3), zero for joints off the site's path."""
-        col = cross(z, p[..., None, :] - a)
+    def _columns(self, z: Shifted, a: FloatArray, p: FloatArray) -> FloatArray:
+        """The positional Jacobian columns ``z_i × (p − a_i)`` (..., n, 3), zero for joints off the site's path.
+
+        ``z`` is the joints' axes as :func:`shifted` gives them.
+        """
+        col = cross_shifted(z, shifted(p[..., None, :] - a))
         return col if self.whole_chain else np.where(self.chain[:, None], col, 0.0)
 
     def jacobian_of_frames(self, z: FloatArray, a: FloatArray, p: FloatArray, task: TaskSpace) -> FloatArray:
@@ -77,8 +80,8 @@ class JacobianDerivatives:
         Column i is ``(z_i × (p − a_i); z_i)`` for a joint on the path from the root to the site,
         zero otherwise: what ``mj_jac`` gives for hinge joints, without a second kinematics pass.
         """
-        jac_p = np.swapaxes(self._columns(z, a, p), -1, -2)
-        jac_r = np.swapaxes(z if self.whole_chain else np.where(self.chain[:, None], z, 0.0), -1, -2)
+        jac_p = self._columns(shifted(z), a, p).swapaxes(-1, -2)
+        jac_r = (z if self.whole_chain else np.where(self.chain[:, None], z, 0.0)).swapaxes(-1, -2)
         n = z.shape[-2]
         flat = task.jacobians(jac_p.reshape(-1, 3, n), jac_r.reshape(-1, 3, n))
         return flat.reshape(*z.shape[:-2], flat.shape[-2], n)
@@ -88,36 +91,47 @@ class JacobianDerivatives:
 
         Leading dimensions are a stack of configurations.
         """
-        col = self._columns(z, a, p)  # (..., n, 3): positional columns
+        zs = shifted(z)
+        col = self._columns(zs, a, p)  # (..., n, 3): positional columns
+        cs = shifted(col)
         # element [k, i] of each array below is a 3-vector: the derivative of column i w.r.t. q_k
-        before = cross(z[..., :, None, :], col[..., None, :, :])  # z_k × col_i
-        after = cross(z[..., None, :, :], col[..., :, None, :])  # z_i × (z_k × (p − a_k)) = z_i × col_k
-        dj_p = np.swapaxes(np.where(self.moves, np.where(self.anc, before, after), 0.0), -1, -2)  # (..., k, 3, i)
-        dj_r = np.swapaxes(np.where(self.strictly, cross(z[..., :, None, :], z[..., None, :, :]), 0.0), -1, -2)
+        z_k, z_i = _pairs(zs, rows=True), _pairs(zs, rows=False)
+        before = cross_shifted(z_k, _pairs(cs, rows=False))  # z_k × col_i
+        after = cross_shifted(z_i, _pairs(cs, rows=True))  # z_i × (z_k × (p − a_k)) = z_i × col_k
+        dj_p = np.where(self.moves, np.where(self.anc, before, after), 0.0).swapaxes(-1, -2)  # (..., k, 3, i)
+        dj_r = np.where(self.strictly, cross_shifted(z_k, z_i), 0.0).swapaxes(-1, -2)
         n = z.shape[-2]
         flat = task.jacobians(dj_p.reshape(-1, 3, n), dj_r.reshape(-1, 3, n))
         return flat.reshape(*z.shape[:-2], n, flat.shape[-2], n)
 
 
-def cross(a: FloatArray, b: FloatArray) -> FloatArray:
-    """``np.cross(a, b)`` of (..., 3) arrays broadcast together, by the same arithmetic.
+#: A 3-vector's components shifted by one and by two: ``(v_{i+1}, v_{i+2})`` (indices mod 3).
+Shifted = tuple[FloatArray, FloatArray]
+_NEXT, _AFTER = np.array([1, 2, 0]), np.array([2, 0, 1])
 
-    :func:`numpy.cross` spends ~15 µs per call moving and normalising axes, more than the
-    products themselves for the small arrays of a control step.
+
+def shifted(v: FloatArray) -> Shifted:
+    """``(v_{i+1}, v_{i+2})`` of (..., 3) vectors (indices mod 3): the factors of :func:`cross_shifted`."""
+    return v[..., _NEXT], v[..., _AFTER]
+
+
+def _pairs(v: Shifted, rows: bool) -> Shifted:
+    """Both parts of per-joint ``v`` (..., n, 3) as pairs' rows ``k`` (..., n, 1, 3) or columns ``i`` (..., 1, n, 3)."""
+    if rows:
+        return v[0][..., :, None, :], v[1][..., :, None, :]
+    return v[0][..., None, :, :], v[1][..., None, :, :]
+
+
+def cross_shifted(a: Shifted, b: Shifted) -> FloatArray:
+    """``a × b`` from :func:`shifted` factors, broadcast together: ``(a × b)_i = a_{i+1} b_{i+2} − a_{i+2} b_{i+1}``.
+
+    ``np.cross``'s arithmetic, without its ~15 µs per call of moving and normalising axes (more
+    than the products themselves for the small arrays of a control step); factors shifted once
+    serve several products.
     """
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    c0 = a1 * b2
-    c0 -= a2 * b1
-    c1 = a2 * b0
-    c1 -= a0 * b2
-    c2 = a0 * b1
-    c2 -= a1 * b0
-    out = np.empty((*c0.shape, 3))
-    out[..., 0] = c0
-    out[..., 1] = c1
-    out[..., 2] = c2
-    return out
+    c = a[0] * b[1]
+    c -= a[1] * b[0]
+    return c
 
 
-__all__ = ["JacobianDerivatives", "cross"]
+__all__ = ["JacobianDerivatives", "cross_shifted", "shifted"]

@@ -5,6 +5,10 @@
 derivatives, the gravity torques and the potential energy. The position stage (and, for the
 gravity torques, the velocity stage at rest) runs for all of them in C; the formulas are the
 single-configuration ones on stacked arrays. The vectorised costs and the lockstep engine use it.
+
+Each stack size keeps its last configurations (by their bytes): a query at the same ``q`` (a
+cost's gradient and then its value within one control period) reuses the stages already run
+and the Jacobians already formed, which are the same numbers.
 """
 
 from __future__ import annotations
@@ -26,8 +30,22 @@ FloatArray = NDArray[np.float64]
 _OUTPUTS = ("site_xpos", "xaxis", "xanchor", "xipos", "qfrc_bias")
 
 
+class _Formed:
+    """What the queries formed from one stack's stages at one ``q``: its frames and Jacobians."""
+
+    __slots__ = ("derivatives", "frames", "jacobian")
+
+    def __init__(self) -> None:
+        self.frames: tuple[FloatArray, FloatArray, FloatArray] | None = None
+        self.jacobian: FloatArray | None = None
+        self.derivatives: FloatArray | None = None
+
+
 class StackedQueries:
     """The stacked queries of ``robot`` (one batch per stack size, made on first use).
+
+    The arrays returned are the caller's to read, not to modify (a query at the same ``q``
+    returns them again).
 
     Args:
         robot: The model queried (its own ``MjModel``; the batch works on a copy).
@@ -37,6 +55,8 @@ class StackedQueries:
         self.robot = robot
         self._batches: dict[int, mujoco.batch.Batch] = {}
         self._fields: dict[int, dict[str, FloatArray]] = {}
+        # per stack size: the bytes of the last q, the stage run there, and what was formed from it
+        self._last: dict[int, tuple[bytes, int, _Formed]] = {}
 
     def _at(self, q: FloatArray, stage: mujoco.mjtStage = mujoco.mjtStage.mjSTAGE_POS) -> dict[str, FloatArray]:
         """The fields of a batch of ``len(q)`` simulations at ``q`` (k, n), at rest, its stages up to ``stage`` run."""
@@ -45,24 +65,43 @@ class StackedQueries:
             batch = self._batches[len(q)] = mujoco.batch.Batch(self.robot.mj_model, len(q), nthread=1)
             # bound once: an output is filled by the calls after it is bound
             fields = self._fields[len(q)] = {name: batch.bind(name) for name in ("qpos", "qvel", *_OUTPUTS)}
+        key = q.tobytes()
+        last = self._last.get(len(q))
+        if last is not None and last[0] == key and last[1] >= int(stage):
+            return fields
         fields["qpos"][:, self.robot.qpos_adr] = q
         fields["qvel"][:] = 0.0
         self._batches[len(q)].forward(stage=stage)
+        self._last[len(q)] = (key, int(stage), last[2] if last is not None and last[0] == key else _Formed())
         return fields
 
-    def _frames(self, q: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """The joints' world axes and anchors (k, n, 3) and the site position (k, 3) at ``q``."""
-        fields, ids = self._at(q), self.robot.joint_ids
-        return fields["xaxis"][:, ids], fields["xanchor"][:, ids], fields["site_xpos"][:, self.robot.site_id]
+    def _frames(self, q: FloatArray) -> tuple[_Formed, tuple[FloatArray, FloatArray, FloatArray]]:
+        """What was formed at ``q``, and the joints' world axes and anchors (k, n, 3) and the site position (k, 3)."""
+        fields = self._at(q)
+        formed = self._last[len(q)][2]
+        if formed.frames is None:
+            ids = self.robot.joint_ids
+            formed.frames = (
+                fields["xaxis"][:, ids],
+                fields["xanchor"][:, ids],
+                fields["site_xpos"][:, self.robot.site_id],
+            )
+        return formed, formed.frames
 
     def jacobians(self, q: FloatArray) -> FloatArray:
         """Task Jacobians ``J(q_i)`` (k, m, n)."""
-        return self.robot.derivatives().jacobian_of_frames(*self._frames(q), self.robot.task)
+        formed, frames = self._frames(q)
+        if formed.jacobian is None:
+            formed.jacobian = self.robot.derivatives().jacobian_of_frames(*frames, self.robot.task)
+        return formed.jacobian
 
     def jacobians_and_derivatives(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
         """``J(q_i)`` (k, m, n) and ``∂J/∂q_k`` (k, n, m, n) (see :meth:`RobotModel.jacobian_derivatives`)."""
-        frames, chain = self._frames(q), self.robot.derivatives()
-        return chain.jacobian_of_frames(*frames, self.robot.task), chain.of_frames(*frames, self.robot.task)
+        jacobian = self.jacobians(q)
+        formed, frames = self._frames(q)
+        if formed.derivatives is None:
+            formed.derivatives = self.robot.derivatives().of_frames(*frames, self.robot.task)
+        return jacobian, formed.derivatives
 
     def gravity(self, q: FloatArray) -> FloatArray:
         """Gravity torques ``g(q_i)`` [N m] (k, n): the bias at rest."""
