@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 from pathlib import Path
 
 import numpy as np
@@ -242,3 +243,77 @@ def test_estimated_cost_counts_steps_and_the_lockstep_share() -> None:
     short = by_method["pseudoinverse"][0]
     half = PlannedRun(short.name, short.experiment, short.config.model_copy(update={"duration": 10.0}))
     assert estimated_cost([half]) == pytest.approx(one / 2)
+
+
+def test_batch_tally_counts_a_block_as_its_steps() -> None:
+    """add_steps over a block of steps gives the per-step add's statistics bit for bit (stops, transients)."""
+    rng = np.random.default_rng(5)
+    steps, nsim = 40, 4
+    data = {name: rng.uniform(0.0, 1.0, (steps, nsim)) for name in ("e", "h", "v", "j", "d", "o")}
+    sat, fail = rng.uniform(size=(steps, nsim)) > 0.5, rng.uniform(size=(steps, nsim)) > 0.8
+    counts = np.array([40, 12, 0, 27])
+    transient = np.array([0.0, 0.005, 0.02, 0.03])
+    t = np.arange(steps) * 1e-3
+    block, per_step = BatchTally(nsim, 0.0, transient, True), BatchTally(nsim, 0.0, transient, True)
+    block.add_steps(counts, t, data["e"], data["h"], data["v"], sat, fail, data["j"], data["d"], data["o"])
+    for k in range(steps):
+        per_step.add(k < counts, t[k], *(data[n][k] for n in ("e", "h", "v")), sat[k], fail[k],
+                     data["j"][k], data["d"][k], data["o"][k])  # fmt: skip
+    for i in range(nsim):
+        expected, got = per_step.as_dict(i), block.as_dict(i)
+        assert expected.keys() == got.keys()
+        for name, value in expected.items():
+            assert got[name] == value or (np.isnan(value) and np.isnan(got[name])), name
+    assert block.as_dict(2)["tracking_steps"] == 0.0
+    assert np.isnan(block.as_dict(2)["error_final"])
+
+
+def test_the_plants_pass_serves_only_the_runs_it_describes() -> None:
+    """Ideal sensors on the plant's own model read the plants' stages; perturbed or noisy runs evaluate their own."""
+    from redqp.batch.engine import _Lockstep
+
+    configs = [_variant("pseudoinverse", -20.0 * (i % 2), i, i == 2, i == 3, 0.3) for i in range(4)]
+    engine = _Lockstep([build(c) for c in configs], 1e-3, [0.0] * 4, 1)
+    assert engine.controller.shared.tolist() == [True, True, False, False]
+    assert engine.plants.batch.persistent
+
+
+@pytest.mark.parametrize("method", ["pseudoinverse", "qp"])
+def test_reading_the_plants_pass_changes_nothing(method: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Controllers that read the plants' stages give the traces and tallies of their own pass, bit for bit."""
+    import redqp.batch.engine as engine_module
+
+    configs = [_variant(method, -5.0 * i, i, i == 2, False, 0.4) for i in range(4)]
+    shared = simulate_batch([build(c) for c in configs], 0.4, 1e-3, transient=[0.1] * 4)
+    monkeypatch.setattr(engine_module, "same_forward", lambda plant, model: False)
+    own = simulate_batch([build(c) for c in configs], 0.4, 1e-3, transient=[0.1] * 4)
+    for one, other in zip(shared, own, strict=True):
+        assert one.length == other.length == 400
+        for name in one.data.keys() - {"solve_time"}:
+            np.testing.assert_array_equal(one[name], other[name], err_msg=name)
+        for key, value in one.summary.items():
+            assert other.summary[key] == value or (np.isnan(value) and np.isnan(other.summary[key])), key
+
+
+def test_same_forward_compares_what_the_stages_read() -> None:
+    """The plant's model (damping, friction loss, no actuation) matches its controller's; other inertias do not."""
+    from redqp.batch.models import same_forward
+
+    data = paper_run("joint_limits").model_dump()
+    data["plant"]["friction"] = {"viscous": 0.5, "coulomb": 0.2}
+    setup = build(RunConfig.model_validate(data))
+    plant, model = setup.plant.model, setup.robot.mj_model
+    assert not np.array_equal(plant.dof_damping, model.dof_damping)
+    assert not np.array_equal(plant.dof_frictionloss, model.dof_frictionloss)
+    assert plant.opt.disableflags != model.opt.disableflags
+    assert same_forward(plant, model)
+    ranged = copy.deepcopy(model)
+    ranged.jnt_range[2] = [-1.0, 1.0]
+    assert same_forward(plant, ranged)
+    for field in ("body_mass", "dof_armature", "body_ipos", "jnt_axis"):
+        other = copy.deepcopy(model)
+        getattr(other, field)[1] += 0.01
+        assert not same_forward(plant, other), field
+    other = copy.deepcopy(model)
+    other.opt.timestep = 2 * model.opt.timestep
+    assert not same_forward(plant, other)

@@ -566,3 +566,22 @@ def test_stacked_values_and_gradients_equal_the_single_ones(name: str, arm: str)
     np.testing.assert_allclose(
         cost.gradients(robot, q), np.stack([cost.gradient(robot, row) for row in q]), rtol=1e-10, atol=1e-12
     )
+
+
+def test_stacked_queries_reuse_a_configuration_and_follow_a_new_one() -> None:
+    """Queries at the same q reuse its stages and Jacobians; at another q or stage they are recomputed, bit for bit."""
+    from redqp.robots import arm7
+    from redqp.robots.stacked import StackedQueries
+
+    robot = arm7()
+    rng = np.random.default_rng(11)
+    q1, q2 = (rng.uniform(0.5 * robot.lower, 0.5 * robot.upper, (3, robot.n)) for _ in range(2))
+    cached = StackedQueries(robot)
+    for q in (q1, q1.copy(), q2, q1):
+        fresh = StackedQueries(robot)
+        jac, derivatives = cached.jacobians_and_derivatives(q)
+        assert cached.jacobians(q) is jac  # formed once per configuration
+        np.testing.assert_array_equal(jac, fresh.jacobians(q))
+        np.testing.assert_array_equal(derivatives, fresh.jacobians_and_derivatives(q)[1])
+        np.testing.assert_array_equal(cached.potential_energy(q), fresh.potential_energy(q))
+        np.testing.assert_array_equal(cached.gravity(q), StackedQueries(robot).gravity(q))  # the velocity stage

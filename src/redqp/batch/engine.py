@@ -139,7 +139,8 @@ class _Lockstep:
         self.sensors = [p.sensor for p in parts]
         self.ideal = np.array([s.ideal for s in self.sensors])
         shared = self._shared(parts[0].plant, robot, models)
-        self.plants = PlantBatch([p.plant for p in parts], nthread, frames=bool(shared.any()))
+        frames = ControllerBatch.fields_read(robot) if shared.any() else ()
+        self.plants = PlantBatch([p.plant for p in parts], nthread, frames)
         self.controller = ControllerBatch(robot, models, nthread, self.plants.fields, shared)
         self.outer = batch_outer_loop([p.resolver for p in parts])
         self.kv = np.stack([inner.kv for inner in inners])
@@ -165,6 +166,8 @@ class _Lockstep:
         self.status = [RunStatus.OK] * nsim
         self.detail = [""] * nsim
         self.alive = np.ones(nsim, dtype=bool)
+        #: Whether no simulation has stopped (stops are final).
+        self.all_alive = True
         self.lengths = np.zeros(nsim, dtype=int)
 
     def _shared(self, plant: Plant, robot: RobotModel, models: Sequence[RobotModel]) -> BoolArray:
@@ -191,12 +194,12 @@ class _Lockstep:
 
     def _stop(self, sims: IntArray | list[int], status: RunStatus, detail: str) -> None:
         for i in np.asarray(sims, dtype=int).tolist():
-            self.alive[i] = False
+            self.alive[i] = self.all_alive = False
             self.status[i], self.detail[i] = status, detail
 
     def run(self, total: int, every: int, progress: Callable[[int, int], None] | None) -> None:
         """Reset every loop and run ``total`` control periods."""
-        robot, nsim, period = self.robot, self.nsim, self.period
+        robot, nsim, period, n = self.robot, self.nsim, self.period, self.robot.n
         for loop in self.loops:
             loop.reset(plant=False)  # (the plants are the batch's)
         self.plants.reset(self.q0)
@@ -223,14 +226,14 @@ class _Lockstep:
         r = -1
         for k in range(total):
             t = k * period
-            q_true, qd_true = self.plants.measure()
-            # finite sums of squares prove the states finite and bound the speeds (‖q̇‖∞ ≤ ‖q̇‖₂)
-            speed_sq = np.einsum("ij,ij->i", qd_true, qd_true)
-            if not (math.isfinite(np.einsum("ij,ij->", q_true, q_true)) and speed_sq.max() <= _SPEED_SQ):
+            state = self.plants.measure()
+            q_true, qd_true = state[:, :n], state[:, n:]
+            # ‖(q, q̇)‖² ≤ v_max² proves the state finite and the speeds below v_max (‖q̇‖∞ ≤ ‖q̇‖₂)
+            if not np.einsum("ij,ij->i", state, state).max() <= _SPEED_SQ:
                 self._check_state(t, q_true, qd_true)
                 if not alive.any():
                     break
-            all_alive = bool(alive.all())
+            all_alive = self.all_alive
             if not all_alive:  # the stopped simulations' rows: harmless stand-ins
                 q_true[~alive], qd_true[~alive] = self.q0[~alive], 0.0
             q, qd = q_true, qd_true
@@ -253,7 +256,7 @@ class _Lockstep:
                 for sim, failure in enumerate(step.errors):
                     if failure is not None and alive[sim]:
                         self._stop([sim], RunStatus.ERROR, f"{failure[0]} at t = {t:.3f} s: {failure[1]}")
-                all_alive = bool(alive.all())
+                all_alive = self.all_alive
             v = step.v
             acc = self.kv * (v - qd)
             if k > 0:  # v̇_d by backward difference, zero at the first period (as the inner loop's)

@@ -56,7 +56,7 @@ def dense_mass_map(model: mujoco.MjModel, dofs: NDArray[np.int_]) -> tuple[NDArr
     return np.array(rows), np.array(cols), np.array(entries)
 
 
-#: The ``MjData`` outputs :class:`ControllerBatch` reads (bound outputs are copied after every call).
+#: The ``MjData`` outputs :class:`ControllerBatch` may read (bound outputs are copied after every call).
 _FRAME_FIELDS = ("site_xpos", "site_xmat", "xaxis", "xanchor", "M", "qfrc_bias")
 
 #: The model fields that decide a plant's dynamics, compared by :func:`plant_signature`.
@@ -143,13 +143,14 @@ class PlantBatch:
     Args:
         plants: One plant per simulation (the runs' own, as built for the per-run engine).
         nthread: Threads of MuJoCo's pool (0: all CPUs).
-        frames: Compute and bind the stages the controllers read (see :func:`same_forward`).
+        frames: The outputs of the stages the controllers read (:meth:`ControllerBatch.fields_read`), to
+            compute and bind (none: the plain integration).
 
     Raises:
         InputError: The plants differ in their dynamics, torque ranges or saturation.
     """
 
-    def __init__(self, plants: Sequence[Plant], nthread: int = 1, frames: bool = False) -> None:
+    def __init__(self, plants: Sequence[Plant], nthread: int = 1, frames: Sequence[str] = ()) -> None:
         first = plants[0]
         signature = plant_signature(first.model)
         for plant in plants[1:]:
@@ -166,12 +167,18 @@ class PlantBatch:
         self.timestep = first.timestep
         self.saturate = first.saturate
         self.lower_torque, self.upper_torque = first.lower_torque, first.upper_torque
-        self.batch = mujoco.batch.Batch(self.model, self.nsim, nthread=nthread, persistent=frames)
+        self.batch = mujoco.batch.Batch(self.model, self.nsim, nthread=nthread, persistent=bool(frames))
         self._stage = int(mujoco.mjtStage.mjSTAGE_VEL if frames else mujoco.mjtStage.mjSTAGE_NONE)
-        #: The bound outputs :class:`ControllerBatch` reads (empty without ``frames``).
-        self.fields = {name: self.batch.bind(name) for name in _FRAME_FIELDS} if frames else {}
+        #: The bound ``frames`` (empty without).
+        self.fields = {name: self.batch.bind(name) for name in frames}
         self._qpos_adr, self._dof_adr = _coordinates(first.robot)
         self._qpos, self._qvel = self.batch.bind("qpos"), self.batch.bind("qvel")
+        # the joints' positions and velocities as one slice of the state rows (the bound fields are
+        # views of them), when they are the model's whole qpos and qvel, adjacent
+        state, n = self.batch.state, first.robot.n
+        qpos, qvel = ((f.ctypes.data - state.ctypes.data) // state.itemsize for f in (self._qpos, self._qvel))
+        whole = isinstance(self._qpos_adr, slice) and self.model.nq == self.model.nv == n and qvel == qpos + n
+        self._state = state[:, qpos : qpos + 2 * n] if whole else None
         self._bad_qacc = self.batch.warning[:, _BAD_QACC, 1]
         self._force = self.batch.bind("qfrc_applied")
         #: Per simulation: why its last :meth:`step` failed (``""``: it did not).
@@ -185,9 +192,11 @@ class PlantBatch:
         self.batch.forward()
         self.faults = [""] * self.nsim
 
-    def measure(self) -> tuple[FloatArray, FloatArray]:
-        """True joint positions [rad] and velocities [rad/s], ``(B, n)`` copies."""
-        return np.array(self._qpos[:, self._qpos_adr]), np.array(self._qvel[:, self._dof_adr])
+    def measure(self) -> FloatArray:
+        """The true states ``(q, q̇)`` [rad, rad/s]: a (B, 2n) copy, the joint positions then the velocities."""
+        if self._state is not None:
+            return np.array(self._state)
+        return np.concatenate([self._qpos[:, self._qpos_adr], self._qvel[:, self._dof_adr]], axis=1)
 
     def applied_torque(self, tau: FloatArray) -> FloatArray:
         """The torque the motors deliver for commands ``τ`` (B, n) [N m]: clipped when saturating."""
@@ -286,8 +295,7 @@ class ControllerBatch:
         self._qpos, self._qvel = self.batch.bind("qpos"), self.batch.bind("qvel")
         self._site = robot.site_id
         # bound outputs are copied out after every call: bind only what is read
-        names = [name for name in _FRAME_FIELDS if name != "site_xmat" or robot.task.has_orientation]
-        self._own = {name: self.batch.bind(name) for name in names}
+        self._own = {name: self.batch.bind(name) for name in self.fields_read(robot)}
         self._plant = plant or {}
         self.shared = np.zeros(self.nsim, dtype=bool) if shared is None or not plant else np.asarray(shared)
         self._joints = robot.joint_ids
@@ -303,6 +311,11 @@ class ControllerBatch:
         self._rows, self._cols, self._entries = rows, cols, entries
         self._no_rotation = np.zeros((self.nsim, 9))
         self.task = robot.task
+
+    @staticmethod
+    def fields_read(robot: RobotModel) -> tuple[str, ...]:
+        """The ``MjData`` outputs :meth:`evaluate` reads for the task of ``robot`` (the site's rotation for a pose)."""
+        return tuple(name for name in _FRAME_FIELDS if name != "site_xmat" or robot.task.has_orientation)
 
     def evaluate(
         self, q: FloatArray, qd: FloatArray, alive: BoolArray
