@@ -317,3 +317,21 @@ def test_same_forward_compares_what_the_stages_read() -> None:
     other = copy.deepcopy(model)
     other.opt.timestep = 2 * model.opt.timestep
     assert not same_forward(plant, other)
+
+
+def test_a_decimated_trace_keeps_every_periods_tally() -> None:
+    """Every 7th period recorded, the tally still counts every period (in blocks), as with all recorded, bit for bit."""
+    configs = []
+    for alpha, gain, perturbed in ((0.0, 35.0, False), (0.0, 3000.0, False), (-20.0, 35.0, True)):  # 2nd diverges
+        data = _variant("pseudoinverse", alpha, 1, perturbed, perturbed, 1.2).model_dump()
+        data["plant"]["saturate"] = False
+        data["outer"]["K"] = gain
+        configs.append(RunConfig.model_validate(data))
+    full = simulate_batch([build(c) for c in configs], 1.2, 1e-3, transient=[0.1] * 3)
+    decimated = simulate_batch([build(c) for c in configs], 1.2, 1e-3, transient=[0.1] * 3, every=7)
+    assert [t.length for t in decimated] == [172, 2, 172]
+    for one, other in zip(full, decimated, strict=True):
+        np.testing.assert_array_equal(one["q"][::7], other["q"])
+        assert one.summary.keys() == other.summary.keys()
+        for key, value in one.summary.items():
+            assert other.summary[key] == value or (np.isnan(value) and np.isnan(other.summary[key])), key

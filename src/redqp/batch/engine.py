@@ -40,8 +40,13 @@ from redqp.trajectories.base import Trajectory
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int_]
+
+#: Periods the tally counts at once when not every period is recorded (the rows of its buffer).
+TALLY_BLOCK = 1000
+#: The record's fields the tally reads, in the order the loop writes them to the buffer.
+_TALLIED = ("t", "qd", "error_norm", "cost", "v_d", "limit_violation", "saturated", "failed", "jacobian_norm",
+            "orientation_error")  # fmt: skip
 BoolArray = NDArray[np.bool_]
-_SPEED_SQ = DIVERGENCE_SPEED * DIVERGENCE_SPEED
 
 
 class LoopParts(Protocol):
@@ -208,8 +213,13 @@ class _Lockstep:
         # (rows, B, …): a period's row of every simulation is contiguous (one copy per field and row)
         rec = self.rec = allocate_fields(nsim, robot.n, robot.m, task.coord_dim, (rows,))
         rec["t"][:] = (np.arange(rows) * every * period)[:, None]  # = k · T of each recorded period k
-        self.tally = tally = BatchTally(nsim, 0.0, self.transient, task.has_orientation)
-        per_step = every > 1  # else the tally counts the record's rows at the end
+        self.tally = BatchTally(nsim, 0.0, self.transient, task.has_orientation)
+        # the tally counts the record's rows at the end when every period is recorded, else the rows
+        # of a block of periods (the fields it reads, and which simulations recorded each row)
+        size = min(total, TALLY_BLOCK) if every > 1 else 0
+        block = {name: np.zeros((size, *rec[name].shape[1:]), dtype=rec[name].dtype) for name in _TALLIED}
+        block["recorded"] = np.zeros((size, nsim), dtype=bool)
+        block_fields = [block[name] for name in ("recorded", *_TALLIED)]
         references = self.references
         x_d = np.empty((nsim, task.coord_dim))
         xd_dot = np.empty((nsim, robot.m))
@@ -223,13 +233,13 @@ class _Lockstep:
         fields = [rec[name] for name in ("q", "qd", "x", "x_d", "error_norm", "cost", "v_d", "limit_violation",
                                          "tau_cmd", "tau_applied", "saturated", "solve_time", "failed", "slack",
                                          "jacobian_norm")]  # fmt: skip
-        r = -1
+        r = last = -1
         for k in range(total):
             t = k * period
             state = self.plants.measure()
             q_true, qd_true = state[:, :n], state[:, n:]
-            # ‖(q, q̇)‖² ≤ v_max² proves the state finite and the speeds below v_max (‖q̇‖∞ ≤ ‖q̇‖₂)
-            if not np.einsum("ij,ij->i", state, state).max() <= _SPEED_SQ:
+            # |q_i|, |q̇_i| ≤ v_max proves the state finite and the speeds below v_max (the exact check runs otherwise)
+            if not np.abs(state).max() <= DIVERGENCE_SPEED:
                 self._check_state(t, q_true, qd_true)
                 if not alive.any():
                     break
@@ -293,24 +303,31 @@ class _Lockstep:
                 if task.has_orientation:
                     rec["orientation_error"][r] = orientation
                 self.lengths[recorded] = r + 1
-            if per_step:
-                dv = v - qd_true
-                dv_sq = np.einsum("ij,ij->i", dv, dv)
-                tally.add(recorded, t, error, h, violation, saturated, step.failed, jnorm, dv_sq, orientation)
+            if size:
+                last = k % size
+                tallied = (recorded, t, qd_true, error, h, v, violation, saturated, step.failed, jnorm, orientation)
+                for field, value in zip(block_fields, tallied, strict=True):
+                    field[last] = value
+                if last == size - 1:
+                    self._count(block, block["recorded"].sum(axis=0))
             self._faults(t, recorded, stepping)
             if progress is not None and k % 100 == 0:
                 progress(k, total)
-        if not per_step:
-            self._tally_record(r + 1)
+        if not size:
+            self._count({name: values[: r + 1] for name, values in rec.items()}, self.lengths)
+        elif last != size - 1:  # the rows of the last block not yet counted
+            part = {name: values[: last + 1] for name, values in block.items()}
+            self._count(part, part["recorded"].sum(axis=0))
 
-    def _tally_record(self, steps: int) -> None:
-        """Count the recorded rows of every simulation (every period recorded): its first ``lengths`` rows."""
-        rec = {name: values[:steps] for name, values in self.rec.items()}
-        dv = rec["v_d"] - rec["qd"]
+    def _count(self, rows: dict[str, FloatArray], counts: IntArray) -> None:
+        """Count the tracking steps of ``rows`` (K, B, …): the first ``counts[i]`` rows of simulation ``i``."""
+        if not len(rows["t"]):
+            return
+        dv = rows["v_d"] - rows["qd"]
         self.tally.add_steps(
-            self.lengths, rec["t"][:, 0], rec["error_norm"], rec["cost"], rec["limit_violation"],
-            np.asarray(rec["saturated"], dtype=bool), np.asarray(rec["failed"], dtype=bool), rec["jacobian_norm"],
-            np.einsum("kbj,kbj->kb", dv, dv), rec["orientation_error"],
+            counts, rows["t"][:, 0], rows["error_norm"], rows["cost"], rows["limit_violation"],
+            np.asarray(rows["saturated"], dtype=bool), np.asarray(rows["failed"], dtype=bool), rows["jacobian_norm"],
+            np.einsum("kbj,kbj->kb", dv, dv), rows["orientation_error"],
         )  # fmt: skip
 
     def _check_state(self, t: float, q: FloatArray, qd: FloatArray) -> None:

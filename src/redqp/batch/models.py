@@ -213,17 +213,13 @@ class PlantBatch:
         (B, n) (zero where not ``stepping``).
         """
         applied = self.applied_torque(tau)
-        # a sum of squares ≤ MAX_TORQUE² proves every entry finite and within range
-        within = np.einsum("ij,ij->i", applied, applied) <= MAX_TORQUE * MAX_TORQUE
-        if stepping is None and within.all():  # the usual period: every simulation steps its command
+        if stepping is None and np.abs(applied).max() <= MAX_TORQUE:  # the usual period: every command applied
             self._force[:, self._dof_adr] = applied
             self._advance(None, substeps)
             return applied
         every = np.ones(self.nsim, dtype=bool) if stepping is None else stepping
-        rejected = ~within
-        if rejected.any():
-            with np.errstate(invalid="ignore"):
-                rejected &= ~(np.abs(applied) <= MAX_TORQUE).all(axis=1)
+        with np.errstate(invalid="ignore"):
+            rejected = ~(np.abs(applied) <= MAX_TORQUE).all(axis=1)
         blocked = rejected | ~every
         force = np.where(blocked[:, None], 0.0, applied) if blocked.any() else applied
         self._force[:, self._dof_adr] = force
