@@ -260,7 +260,7 @@ class _Lockstep:
                     samples_x[j], samples_xd[j] = sample.x_d, sample.xd_dot
                 np.take(samples_x, self.reference_of, axis=0, out=x_d)
                 np.take(samples_xd, self.reference_of, axis=0, out=xd_dot)
-            x, jac, mass, bias = self.controller.evaluate(q, qd, alive)
+            x, jac, mass, bias = self.controller.evaluate(q, qd, None if all_alive else alive)
             step = self.outer.resolve(t, q, x, jac, x_d, xd_dot, qd, everyone if all_alive else np.flatnonzero(alive))
             if any(step.errors):
                 for sim, failure in enumerate(step.errors):
@@ -285,9 +285,9 @@ class _Lockstep:
             violation = np.maximum(lower - q_true, q_true - upper).max(axis=1, initial=0.0)
             jnorm = spectral_norms(jac)
             recorded = alive.copy()
-            # a finite sum of squares proves every command finite
+            # a finite sum proves every command finite (an overflow only sends it to the exact test)
             stepping: BoolArray | None = None
-            if not (all_alive and math.isfinite(np.einsum("ij,ij->", tau, tau))):
+            if not (all_alive and math.isfinite(tau.sum())):
                 stepping = recorded & np.isfinite(np.einsum("ij,ij->i", tau, tau))
                 stepping &= np.isfinite(tau).all(axis=1)  # a huge but finite command is the plant's to refuse
             applied = self.plants.step(tau, self.substeps, stepping)

@@ -294,7 +294,10 @@ class ControllerBatch:
         self._own = {name: self.batch.bind(name) for name in self.fields_read(robot)}
         self._plant = plant or {}
         self.shared = np.zeros(self.nsim, dtype=bool) if shared is None or not plant else np.asarray(shared)
-        self._joints = robot.joint_ids
+        self._all_shared = bool(self.shared.all())
+        ids = robot.joint_ids
+        contiguous = bool(np.all(ids == np.arange(ids[0], ids[0] + len(ids))))
+        self._joints: slice | NDArray[np.int_] = slice(int(ids[0]), int(ids[0]) + len(ids)) if contiguous else ids
         self._frames = robot.derivatives()
         self.has_passive = any(d.has_passive_torque for d in dynamics)
         self._passive = self.batch.bind("qfrc_passive") if self.has_passive else None
@@ -314,15 +317,15 @@ class ControllerBatch:
         return tuple(name for name in _FRAME_FIELDS if name != "site_xmat" or robot.task.has_orientation)
 
     def evaluate(
-        self, q: FloatArray, qd: FloatArray, alive: BoolArray
+        self, q: FloatArray, qd: FloatArray, alive: BoolArray | None = None
     ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """``(x (B, c), J (B, m, n), M (B, n, n), bias (B, n))`` at ``(q, q̇)`` (B, n) each.
 
-        The ``shared`` simulations that are ``alive`` read the plants' fields; the others (the
-        stopped ones at their stand-in state) are evaluated here.
+        The ``shared`` simulations that are ``alive`` (``None``: all) read the plants' fields; the
+        others (the stopped ones at their stand-in state) are evaluated here.
         """
-        own = ~(self.shared & alive)
-        if not own.any():
+        own = ~self.shared if alive is None else ~(self.shared & alive)
+        if (alive is None and self._all_shared) or not own.any():
             fields = self._read(self._plant)
         else:
             self._qpos[:, self._qpos_adr] = q
@@ -350,12 +353,15 @@ class ControllerBatch:
         return x, jacobian, mass, bias
 
     def _read(self, source: dict[str, FloatArray]) -> tuple[FloatArray, ...]:
-        """Site position (B, 3), joint axes and anchors (B, n, 3), site rotation (B, 9), ``M`` and bias (B, n)."""
+        """Site position (B, 3), joint axes and anchors (B, n, 3), site rotation (B, 9), ``M`` and bias (B, n).
+
+        The frames may be views of ``source`` (read before its next call); the bias is a copy.
+        """
         rot = source["site_xmat"][:, self._site] if self.task.has_orientation else self._no_rotation
         mass = source["M"]
         return (
             source["site_xpos"][:, self._site], source["xaxis"][:, self._joints], source["xanchor"][:, self._joints],
-            rot, mass if self._dense is None else mass[:, self._dense], source["qfrc_bias"][:, self._dof_adr],
+            rot, mass if self._dense is None else mass[:, self._dense], np.array(source["qfrc_bias"][:, self._dof_adr]),
         )  # fmt: skip
 
     def passive(self) -> FloatArray:
