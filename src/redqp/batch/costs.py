@@ -43,6 +43,11 @@ class BatchCosts:
             members[keys[key]].append(i)
         self.groups = [(c, r, np.array(idx)) for (c, r, _), idx in zip(self.groups, members, strict=True)]
         self.whole = len(self.groups) == 1 and len(members[0]) == self.nsim
+        # a group of consecutive simulations is a slice of the rows (a view, not a copy)
+        self._rows: list[slice | NDArray[np.int_]] = [
+            slice(int(idx[0]), int(idx[-1]) + 1) if np.array_equal(idx, np.arange(idx[0], idx[-1] + 1)) else idx
+            for _, _, idx in self.groups
+        ]
 
     def values(self, q: FloatArray) -> FloatArray:
         """``H(q_i)`` (B,) at the rows of ``q`` (B, n)."""
@@ -50,8 +55,8 @@ class BatchCosts:
             cost, robot, _ = self.groups[0]
             return cost.values(robot, q)
         out = np.full(self.nsim, np.nan)
-        for cost, robot, idx in self.groups:
-            out[idx] = cost.values(robot, q[idx])
+        for (cost, robot, _), rows in zip(self.groups, self._rows, strict=True):
+            out[rows] = cost.values(robot, q[rows])
         return out
 
     def gradients(self, q: FloatArray) -> FloatArray:
@@ -60,6 +65,6 @@ class BatchCosts:
             cost, robot, _ = self.groups[0]
             return cost.gradients(robot, q)
         out = np.zeros((self.nsim, self.n))
-        for cost, robot, idx in self.groups:
-            out[idx] = cost.gradients(robot, q[idx])
+        for (cost, robot, _), rows in zip(self.groups, self._rows, strict=True):
+            out[rows] = cost.gradients(robot, q[rows])
         return out
