@@ -40,13 +40,13 @@ from redqp.trajectories.base import Trajectory
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int_]
+BoolArray = NDArray[np.bool_]
 
 #: Periods the tally counts at once when not every period is recorded (the rows of its buffer).
 TALLY_BLOCK = 1000
 #: The record's fields the tally reads, in the order the loop writes them to the buffer.
 _TALLIED = ("t", "qd", "error_norm", "cost", "v_d", "limit_violation", "saturated", "failed", "jacobian_norm",
             "orientation_error")  # fmt: skip
-BoolArray = NDArray[np.bool_]
 
 
 class LoopParts(Protocol):
