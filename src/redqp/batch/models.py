@@ -361,7 +361,10 @@ class ControllerBatch:
         mass = source["M"]
         return (
             source["site_xpos"][:, self._site], source["xaxis"][:, self._joints], source["xanchor"][:, self._joints],
-            rot, mass if self._dense is None else mass[:, self._dense], np.array(source["qfrc_bias"][:, self._dof_adr]),
+            # (np.take: a C-ordered copy; fancy indexing along axis 1 would lay it out by columns,
+            # and einsum's sums over M follow the layout)
+            rot, mass if self._dense is None else np.take(mass, self._dense, axis=1),
+            np.array(source["qfrc_bias"][:, self._dof_adr]),
         )  # fmt: skip
 
     def passive(self) -> FloatArray:
