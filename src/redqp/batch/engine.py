@@ -210,14 +210,14 @@ class _Lockstep:
         self.plants.reset(self.q0)
         task, costs, alive = robot.task, self.costs, self.alive
         rows = -(-total // every)
-        # (B, rows, …): each simulation's rows contiguous, its trace a view of them
-        rec = self.rec = allocate_fields(rows, robot.n, robot.m, task.coord_dim, (nsim,))
-        rec["t"][:] = np.arange(rows) * every * period  # = k · T of each recorded period k
+        # (rows, B, …): a period's row of every simulation contiguous, each trace a (strided) view
+        rec = self.rec = allocate_fields(nsim, robot.n, robot.m, task.coord_dim, (rows,))
+        rec["t"][:] = (np.arange(rows) * every * period)[:, None]  # = k · T of each recorded period k
         self.tally = BatchTally(nsim, 0.0, self.transient, task.has_orientation)
         # the tally counts the record's rows at the end when every period is recorded, else the rows
         # of a block of periods (the fields it reads, and which simulations recorded each row)
         size = min(total, TALLY_BLOCK) if every > 1 else 0
-        block = {name: np.zeros((size, nsim, *rec[name].shape[2:]), dtype=rec[name].dtype) for name in _TALLIED}
+        block = {name: np.zeros((size, *rec[name].shape[1:]), dtype=rec[name].dtype) for name in _TALLIED}
         block["recorded"] = np.zeros((size, nsim), dtype=bool)
         block_fields = [block[name] for name in ("recorded", *_TALLIED)]
         references = self.references
@@ -299,9 +299,9 @@ class _Lockstep:
                 values = (q_true, qd_true, x_true, x_d, error, h, v, violation, tau, applied, saturated,
                           step.solve_time, step.failed, step.slack, jnorm)  # fmt: skip
                 for field, value in zip(fields, values, strict=True):
-                    field[:, r] = value
+                    field[r] = value
                 if task.has_orientation:
-                    rec["orientation_error"][:, r] = orientation
+                    rec["orientation_error"][r] = orientation
                 self.lengths[recorded] = r + 1
             if size:
                 last = k % size
@@ -314,7 +314,7 @@ class _Lockstep:
             if progress is not None and k % 100 == 0:
                 progress(k, total)
         if not size:
-            self._count({name: values[:, : r + 1].swapaxes(0, 1) for name, values in rec.items()}, self.lengths)
+            self._count({name: values[: r + 1] for name, values in rec.items()}, self.lengths)
         elif last != size - 1:  # the rows of the last block not yet counted
             part = {name: values[: last + 1] for name, values in block.items()}
             self._count(part, part["recorded"].sum(axis=0))
@@ -369,7 +369,7 @@ class _Lockstep:
         traces = []
         for i, part in enumerate(self.parts):
             length = int(self.lengths[i])
-            data = {name: values[i, :length] for name, values in self.rec.items()}
+            data = {name: values[:length, i] for name, values in self.rec.items()}
             detail = "; ".join(filter(None, [self.detail[i], *self.plants.warnings(i)]))
             trace = Trace(data, length, 0.0, self.status[i], detail=detail, summary=self.tally.as_dict(i))
             trace.meta = trace_meta(part.robot, self.plants.timestep, part.resolver, part.inner, self.period, every)
