@@ -183,6 +183,7 @@ class PlantBatch:
         self._force = self.batch.bind("qfrc_applied")
         #: Per simulation: why its last :meth:`step` failed (``""``: it did not).
         self.faults = [""] * self.nsim
+        self._faulted = False  # some entry of faults is set
 
     def reset(self, q: FloatArray) -> None:
         """Place simulation ``i`` at rest at ``q[i]`` [rad], time 0 (as :meth:`Plant.reset`)."""
@@ -191,6 +192,7 @@ class PlantBatch:
         self._qvel[:, self._dof_adr] = 0.0
         self.batch.forward()
         self.faults = [""] * self.nsim
+        self._faulted = False
 
     def measure(self) -> FloatArray:
         """The true states ``(q, q̇)`` [rad, rad/s]: a (B, 2n) copy, the joint positions then the velocities."""
@@ -226,6 +228,7 @@ class PlantBatch:
         self._advance(None if every.all() else np.flatnonzero(every), substeps)
         for i in np.flatnonzero(rejected & every):
             if not self.faults[i]:
+                self._faulted = True
                 self.faults[i] = (
                     "the plant rejected the torque command (non-finite or above 1e10 N m in magnitude) at "
                     f"t = {self.batch.bind('time')[i]:.3f} s and applied none"
@@ -237,12 +240,13 @@ class PlantBatch:
         try:
             self.batch.step(ids, nstep=substeps, stage=self._stage)
         except mujoco.batch.SimulationError as exc:
+            self._faulted = True
             for i in exc.ids:
                 self.faults[int(i)] = f"MuJoCo: {self.batch.error(int(i))}"
 
     def troubled(self) -> bool:
         """Whether some simulation has a fault or has reported unstable accelerations (see :meth:`unstable`)."""
-        return any(self.faults) or bool(self._bad_qacc.any())
+        return self._faulted or bool(self._bad_qacc.any())
 
     def unstable(self) -> BoolArray:
         """Per simulation: MuJoCo has reported unstable accelerations (``mjWARN_BADQACC``)."""
