@@ -42,8 +42,9 @@ _JOINTS_BOUND = 32
 #: Largest batch.
 MAX_BATCH = 512
 #: Smallest batch: smaller groups run on the per-run engine. The lockstep engine's fixed cost per
-#: step (~0.2 ms of numpy calls) equals the per-run loop's at about 4 simulations of the paper arm
-#: (pseudoinverse: 62 µs per step alone, 61 µs per simulation-step at B = 4, 28 at B = 8).
+#: step (~0.1 ms of numpy calls) equals the per-run loop's at between 2 and 3 simulations of the
+#: paper arm (pseudoinverse: 47 µs per step alone; per simulation-step 58 µs at B = 2, 37 at
+#: B = 3, 29 at B = 4, 16.5 at B = 8).
 MIN_BATCH = 4
 
 
