@@ -228,7 +228,7 @@ class _Lockstep:
         lower, upper = self.lower, self.upper
         all_ideal, implicit = bool(self.ideal.all()), bool(self.implicit.any())
         passive = np.flatnonzero(self.passive) if self.controller.has_passive else np.zeros(0, dtype=int)
-        unsaturated = np.zeros(nsim, dtype=bool)  # (applied is tau: an unsaturated plant stepped every command)
+        unsaturated = np.zeros(nsim, dtype=bool)  # (applied is tau: every command stepped as it is, none clipped)
         everyone = np.arange(nsim)
         fields = [rec[name] for name in ("q", "qd", "x", "x_d", "error_norm", "cost", "v_d", "limit_violation",
                                          "tau_cmd", "tau_applied", "saturated", "solve_time", "failed", "slack",

@@ -167,6 +167,9 @@ class PlantBatch:
         self.timestep = first.timestep
         self.saturate = first.saturate
         self.lower_torque, self.upper_torque = first.lower_torque, first.upper_torque
+        # |τ| up to this is applied unclipped and accepted (negative: a range that excludes 0)
+        ranges = min(float(np.min(-self.lower_torque)), float(np.min(self.upper_torque))) if self.saturate else np.inf
+        self._unclipped = min(ranges, MAX_TORQUE)
         self.batch = mujoco.batch.Batch(self.model, self.nsim, nthread=nthread, persistent=bool(frames))
         self._stage = int(mujoco.mjtStage.mjSTAGE_VEL if frames else mujoco.mjtStage.mjSTAGE_NONE)
         #: The bound ``frames`` (empty without).
@@ -212,13 +215,13 @@ class PlantBatch:
         As :meth:`Plant.step`: a non-finite torque, or one above
         :data:`~redqp.simulation.plant.MAX_TORQUE` in magnitude, is not applied (zero instead,
         and :attr:`faults` says why); MuJoCo errors are faults too. Returns the applied torques
-        (B, n) (zero where not ``stepping``).
+        (B, n) (zero where not ``stepping``): ``tau`` itself when every command is applied as it is.
         """
-        applied = self.applied_torque(tau)
-        if stepping is None and np.abs(applied).max() <= MAX_TORQUE:  # the usual period: every command applied
-            self._force[:, self._dof_adr] = applied
+        if stepping is None and np.abs(tau).max() <= self._unclipped:  # the usual period: every command as it is
+            self._force[:, self._dof_adr] = tau
             self._advance(None, substeps)
-            return applied
+            return tau
+        applied = self.applied_torque(tau)
         every = np.ones(self.nsim, dtype=bool) if stepping is None else stepping
         with np.errstate(invalid="ignore"):
             rejected = ~(np.abs(applied) <= MAX_TORQUE).all(axis=1)
