@@ -167,9 +167,9 @@ class PlantBatch:
         self.timestep = first.timestep
         self.saturate = first.saturate
         self.lower_torque, self.upper_torque = first.lower_torque, first.upper_torque
-        # |τ| up to this is applied unclipped and accepted (negative: a range that excludes 0)
-        ranges = min(float(np.min(-self.lower_torque)), float(np.min(self.upper_torque))) if self.saturate else np.inf
-        self._unclipped = min(ranges, MAX_TORQUE)
+        # per joint, |τ| up to this is applied unclipped and accepted (negative: a range that excludes 0)
+        ranges = np.minimum(-self.lower_torque, self.upper_torque) if self.saturate else np.inf
+        self._unclipped = np.minimum(ranges, MAX_TORQUE)
         self.batch = mujoco.batch.Batch(self.model, self.nsim, nthread=nthread, persistent=bool(frames))
         self._stage = int(mujoco.mjtStage.mjSTAGE_VEL if frames else mujoco.mjtStage.mjSTAGE_NONE)
         #: The bound ``frames`` (empty without).
@@ -217,7 +217,7 @@ class PlantBatch:
         and :attr:`faults` says why); MuJoCo errors are faults too. Returns the applied torques
         (B, n) (zero where not ``stepping``): ``tau`` itself when every command is applied as it is.
         """
-        if stepping is None and np.abs(tau).max() <= self._unclipped:  # the usual period: every command as it is
+        if stepping is None and (np.abs(tau) <= self._unclipped).all():  # the usual period: every command as it is
             self._force[:, self._dof_adr] = tau
             self._advance(None, substeps)
             return tau
