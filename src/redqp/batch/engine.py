@@ -23,12 +23,14 @@ from numpy.typing import NDArray
 
 from redqp.batch.costs import BatchCosts
 from redqp.batch.models import ControllerBatch, PlantBatch, same_forward
-from redqp.batch.outer import batch_outer_loop
+from redqp.batch.outer import BatchOuterLoop, BatchPseudoinverse
+from redqp.batch.qp import BatchQP, stackable
 from redqp.batch.tally import BatchTally
 from redqp.controllers.velocity import InnerLoop, ModelBasedVelocityController
 from redqp.costs.base import Cost
 from redqp.errors import InputError
 from redqp.resolvers.base import Resolver
+from redqp.resolvers.pseudoinverse import DampedPseudoinverseResolver, PseudoinverseResolver
 from redqp.robots.model import RobotModel
 from redqp.simulation.loop import DIVERGENCE_SPEED, ApproachPhase, ControlLoop, spectral_norms, step_count
 from redqp.simulation.plant import Plant
@@ -86,6 +88,21 @@ def check_batchable(parts: Sequence[LoopParts]) -> None:
         )
         if not same:  # (the plants' dynamics, timestep included, are PlantBatch's to compare)
             raise InputError("the runs of a batch must share robot, task and method")
+
+
+def batch_outer_loop(resolvers: Sequence[Resolver]) -> BatchOuterLoop:
+    """The batched outer loop of these resolvers.
+
+    Eq. (10) vectorised when all are pseudoinverse (damped or not), the stacked QP
+    (:class:`~redqp.batch.qp.BatchQP`) when they are :func:`~redqp.batch.qp.stackable`, else each
+    run's own resolver.
+    """
+    kinds = {type(r) for r in resolvers}
+    if kinds in ({PseudoinverseResolver}, {DampedPseudoinverseResolver}):
+        return BatchPseudoinverse(resolvers)  # type: ignore[arg-type]
+    if stackable(resolvers):
+        return BatchQP(resolvers)  # type: ignore[arg-type]
+    return BatchOuterLoop(resolvers)
 
 
 def simulate_batch(
@@ -373,5 +390,7 @@ class _Lockstep:
             detail = "; ".join(filter(None, [self.detail[i], *self.plants.warnings(i)]))
             trace = Trace(data, length, 0.0, self.status[i], detail=detail, summary=self.tally.as_dict(i))
             trace.meta = trace_meta(part.robot, self.plants.timestep, part.resolver, part.inner, self.period, every)
+            if isinstance(self.outer, BatchQP):  # how the stacked QP solved this run's steps
+                trace.meta["qp_steps"] = {name: int(counts[i]) for name, counts in self.outer.solved_by.items()}
             traces.append(trace)
         return traces

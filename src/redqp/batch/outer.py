@@ -163,20 +163,3 @@ class BatchPseudoinverse(BatchOuterLoop):
         share = (time.perf_counter() - t0) / max(1, len(active))
         zeros = np.zeros(self.nsim)
         return BatchStep(v, np.zeros(self.nsim, dtype=bool), np.full(self.nsim, share), zeros, [None] * self.nsim)
-
-
-def batch_outer_loop(resolvers: Sequence[Resolver]) -> BatchOuterLoop:
-    """The batched outer loop of these resolvers.
-
-    Eq. (10) vectorised when all are pseudoinverse (damped or not), the stacked QP
-    (:class:`~redqp.batch.qp.BatchQP`) when they are :func:`~redqp.batch.qp.stackable`, else each
-    run's own resolver.
-    """
-    from redqp.batch.qp import BatchQP, stackable  # the QP layer builds on this module's classes
-
-    kinds = {type(r) for r in resolvers}
-    if kinds in ({PseudoinverseResolver}, {DampedPseudoinverseResolver}):
-        return BatchPseudoinverse(resolvers)  # type: ignore[arg-type]
-    if stackable(resolvers):
-        return BatchQP(resolvers)  # type: ignore[arg-type]
-    return BatchOuterLoop(resolvers)

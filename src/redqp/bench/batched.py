@@ -45,7 +45,7 @@ def measure_batched(
             batched, bare = [], []
             for _ in range(rounds):
                 t0 = time.perf_counter_ns()
-                simulate_batch(setups, steps * PERIOD, PERIOD, transient=[0.0] * size)
+                traces = simulate_batch(setups, steps * PERIOD, PERIOD, transient=[0.0] * size)
                 batched.append((time.perf_counter_ns() - t0) / (steps * size))
                 mujoco.mj_resetData(plant.model, data)
                 data.qpos[plant.robot.qpos_adr] = setups[0].q0
@@ -56,6 +56,10 @@ def measure_batched(
                     mujoco.mj_step(plant.model, data)
                 bare.append((time.perf_counter_ns() - t0) / block)
             n = setups[0].robot.n
+            extra = {}
+            if "qp_steps" in traces[0].meta:  # the share of QP steps DAQP had to solve (a bound binding)
+                counts = [t.meta["qp_steps"] for t in traces]
+                extra["backend_share"] = sum(c["backend"] + c["resolver"] for c in counts) / (steps * size)
             rows.add(
                 model,
                 n,
@@ -63,6 +67,7 @@ def measure_batched(
                 f"{method}/daqp" if method == "qp" else method,
                 Stats.of(np.array(batched)),
                 batch=size,
+                **extra,
             )
             rows.add(model, n, "batched_mj_step", "mj_step", Stats.of(np.array(bare)), batch=size, method_of=method)
 
@@ -105,11 +110,16 @@ def batched_ratios(rows: Rows, models: tuple[str, ...]) -> tuple[dict[str, float
 
 
 def scaling(rows: Rows) -> list[dict[str, Any]]:
-    """Per model, method and batch size: µs per simulation-step and its ratio to ``mj_step`` (the figure's data)."""
+    """Per model, method and batch size: µs per simulation-step and its ratio to ``mj_step`` (the figure's data).
+
+    For the QP also the share of its steps that DAQP solved (a bound binding; the others took the
+    vectorised first iterate).
+    """
     out = []
     for row in rows.rows:
         if row["kind"] == "batched_step":
             bare = _median(rows, row["model"], "batched_mj_step", row["batch"], row["method"])
             out.append({"model": row["model"], "method": row["method"], "batch": row["batch"], "us": row["median_us"],
-                        "over_mj_step": row["median_us"] / bare})  # fmt: skip
+                        "over_mj_step": row["median_us"] / bare,
+                        "backend_share": row.get("backend_share")})  # fmt: skip
     return out

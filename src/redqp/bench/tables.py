@@ -247,12 +247,14 @@ def batch_scaling(doc: Document) -> list[str]:
     if not points:
         return ["(not measured)"]
     body = [
-        (p["model"], p["method"], str(p["batch"]), us(p["us"], 2), f"{p['over_mj_step']:.2f}")
+        (p["model"], p["method"], str(p["batch"]), us(p["us"], 2), f"{p['over_mj_step']:.2f}",
+         "–" if p.get("backend_share") is None else f"{100 * p['backend_share']:.1f} %")
         for p in sorted(
             points, key=lambda p: (MODELS.index(p["model"]) if p["model"] in MODELS else 99, p["method"], p["batch"])
         )
-    ]
-    return markdown(("model", "method", "B", "µs per simulation-step", "× mj_step"), body, "lllrr")
+    ]  # fmt: skip
+    header = ("model", "method", "B", "µs per simulation-step", "× mj_step", "QP steps solved by DAQP")
+    return markdown(header, body, "lllrrr")
 
 
 def before_after(doc: Document, baseline: Document) -> list[str]:
