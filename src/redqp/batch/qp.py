@@ -201,7 +201,8 @@ class BatchQP(BatchOuterLoop):
         .. math::
             y = -P^{-1} q, \qquad x = y + P^{-1} A^T (A P^{-1} A^T)^{-1} (b - A y)
 
-        else as the whole system. Those rows are written into ``_x``; the others (a bound would
+        else as the whole system (without any constraint, ``P x = −q``: the solution the runs'
+        solvers compute by Cholesky). Those rows are written into ``_x``; the others (a bound would
         be violated, or the systems are singular) are left to the backend.
         """
         accepted = np.zeros(self.nsim, dtype=bool)
@@ -238,7 +239,7 @@ class BatchQP(BatchOuterLoop):
     def _solve(self, sims: list[int]) -> NDArray[np.bool_]:
         """Solve the rows ``sims`` of the stack into ``_x``; which were solved (B,)."""
         xs, calls = self._x, self._calls
-        if calls is not None and sims:
+        if sims:
             self._first = self._first_iterate(np.array(sims))
             solved = self._first.copy()
             sims = [i for i in sims if not solved[i]]
