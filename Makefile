@@ -24,7 +24,7 @@ demo: $(STAMP)
 robustness: $(STAMP)
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/redqp run comparisons/robustness/comparison.yaml --out comparisons/robustness --jobs 2 --allow-failures
 
-# 1008 runs (4 methods x 2 alpha x 2 model-error levels x 63 seeds), about 12 min on two cores; most lose tracking (> 1 mm) on purpose
+# 1008 runs (4 methods x 2 alpha x 2 model-error levels x 63 seeds), about 2 min on two cores; most lose tracking (> 1 mm) on purpose
 montecarlo: $(STAMP)
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/redqp run comparisons/montecarlo/comparison.yaml --out comparisons/montecarlo --jobs 2 --allow-failures
 
