@@ -44,7 +44,8 @@ MAX_BATCH = 512
 #: Smallest batch: smaller groups run on the per-run engine. The lockstep engine's fixed cost per
 #: step (~0.1 ms of numpy calls) equals the per-run loop's at between 2 and 3 simulations of the
 #: paper arm (pseudoinverse: 47 µs per step alone; per simulation-step 58 µs at B = 2, 37 at
-#: B = 3, 29 at B = 4, 16.5 at B = 8).
+#: B = 3, 29 at B = 4, 16.5 at B = 8). 4 rather than 3: a batch of runs with different costs and
+#: references costs more per period (the paper comparison's), which eats a 20 % gain.
 MIN_BATCH = 4
 
 
