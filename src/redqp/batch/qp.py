@@ -11,8 +11,10 @@ and the box from the runs' joint limits at ``(q_i, q̇_i)``. :class:`BatchQP` ev
 of all simulations at once (:meth:`~redqp.resolvers.qp.limit_set.LimitSet.evaluate_stack`), writes
 the ``B`` problems into one :class:`~redqp.resolvers.qp.workspace.WorkspaceStack` with the
 formulation's own assembler (the same code as a run's, on arrays with a batch axis), validates them
-together, calls each run's own solver on its row (DAQP: a stateless active-set solve, so the
-result is the run's), and checks the ``B`` solutions' feasibility together. A simulation whose
+together, solves DAQP's first iterate for all of them at once (:meth:`BatchQP._first_iterate`: the
+solution wherever it satisfies the box), calls each remaining run's own DAQP on its row (a
+stateless active-set solve, so the result is the run's), and checks the ``B`` solutions'
+feasibility together. A simulation whose
 problem is not plainly valid (pinned variables, non-finite data), whose solve fails or whose
 solution fails the check takes the step through its own resolver instead, which gives it the
 per-run engine's fallback, status and message.
@@ -111,21 +113,18 @@ class BatchQP(BatchOuterLoop):
             None
             if self.stack.C.shape[1] == 0  # unconstrained: the solvers' closed form
             else [
-                DaqpWorkspace(ws, solver.settings).bound(ws)  # type: ignore[attr-defined]
+                DaqpWorkspace(ws, solver.settings).call  # type: ignore[attr-defined]
                 for ws, solver in zip(self.stack.workspaces, self.solvers, strict=True)
             ]
         )
         nx = self.stack.nx
         self._zero_s = np.zeros((self.nsim, self.n))
         self._x = np.zeros((self.nsim, nx))
-        n_eq = self.stack.n_eq
-        self._kkt = np.zeros((self.nsim, nx + n_eq, nx + n_eq))
         constant = self.stack.workspaces[0]
-        self._p_inv = np.linalg.inv(constant.P) if constant.constant_P and n_eq else None
+        self._p_inv = np.linalg.inv(constant.P) if constant.constant_P and self.stack.n_eq else None
         # each run's warm start as its resolver would keep it (its last successful solution)
         self._last = np.zeros((self.nsim, nx))
         self._kept = np.zeros(self.nsim, dtype=bool)
-        self._first = np.zeros(self.nsim, dtype=bool)
         #: Per simulation, its steps so far by how they were solved: DAQP's first iterate
         #: (vectorised), the backend, or the run's own resolver (a problem or a solution that
         #: needed its checks), each (B,).
@@ -157,11 +156,11 @@ class BatchQP(BatchOuterLoop):
         plain = stack.validate() == WorkspaceStack.VALID
         if self.box:  # a run whose box is infinite everywhere solves a problem without one
             plain &= np.isfinite(stack.head_lb).any(axis=1) | np.isfinite(stack.head_ub).any(axis=1)
-        solved = self._solve(active[plain[active]].tolist())
+        solved, first = self._solve(active[plain[active]].tolist())
         xs = self._x
         ok = solved & stack.feasible(xs, self.tol)
-        self.solved_by["first_iterate"] += ok & self._first
-        self.solved_by["backend"] += ok & ~self._first
+        self.solved_by["first_iterate"] += ok & first
+        self.solved_by["backend"] += ok & ~first
         v_all, slack_all = self.assembler.extract(xs)
         v = np.where(ok[:, None], v_all, 0.0)
         slack = np.where(ok, slack_all, 0.0)
@@ -217,7 +216,8 @@ class BatchQP(BatchOuterLoop):
                 )
                 x = y + np.einsum("bmn,bm->bn", a_p, lam[..., 0])
             else:
-                kkt = self._kkt[sims]
+                size = nx + stack.n_eq
+                kkt = np.zeros((sims.size, size, size))
                 kkt[:, :nx, :nx] = stack.P[sims]
                 rhs = np.empty((sims.size, kkt.shape[1], 1))
                 rhs[:, :nx, 0] = -stack.q[sims]
@@ -236,16 +236,12 @@ class BatchQP(BatchOuterLoop):
         accepted[sims[inside]] = True
         return accepted
 
-    def _solve(self, sims: list[int]) -> NDArray[np.bool_]:
-        """Solve the rows ``sims`` of the stack into ``_x``; which were solved (B,)."""
+    def _solve(self, sims: list[int]) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+        """Solve the rows ``sims`` of the stack into ``_x``: which were solved, and which by the first iterate (B,)."""
         xs, calls = self._x, self._calls
-        if sims:
-            self._first = self._first_iterate(np.array(sims))
-            solved = self._first.copy()
-            sims = [i for i in sims if not solved[i]]
-        else:
-            solved = np.zeros(self.nsim, dtype=bool)
-            self._first[:] = False
+        first = self._first_iterate(np.array(sims, dtype=int))
+        solved = first.copy()
+        sims = [i for i in sims if not first[i]]
         if calls is None:
             nx, workspaces, solvers = self.stack.nx, self.stack.workspaces, self.solvers
             for i in sims:
@@ -256,7 +252,7 @@ class BatchQP(BatchOuterLoop):
                 if type(sol) is np.ndarray and sol.dtype == np.float64 and sol.shape == (nx,):
                     xs[i] = sol
                     solved[i] = True
-            return solved
+            return solved, first
         for i in sims:
             try:
                 sol, _, flag, _ = calls[i]()
@@ -265,7 +261,7 @@ class BatchQP(BatchOuterLoop):
             if flag > 0:
                 xs[i] = sol
                 solved[i] = True
-        return solved
+        return solved, first
 
     def _each(
         self, t: float, q: FloatArray, x: FloatArray, jac: FloatArray, x_d: FloatArray, xd_dot: FloatArray,

@@ -62,22 +62,19 @@ class DaqpWorkspace:
     def __init__(self, ws: QPWorkspace, settings: dict[str, Any]) -> None:
         import daqp
 
-        self._solve = daqp.solve
         self.settings = dict(settings)
         self.sense = np.zeros(ws.hi.size, dtype=c_int)
         self.sense[ws.hi.size - ws.n_eq :] = 5  # equality rows
+        #: ``daqp.solve`` bound to the workspace's arrays: called, it solves their current values and
+        #: returns ``(x, f, exitflag, info)``, a solution when ``exitflag > 0`` (loops over many
+        #: workspaces, :class:`~redqp.batch.qp.BatchQP`, call it directly).
+        self.call: Callable[[], tuple[FloatArray, float, int, dict[str, Any]]] = partial(
+            daqp.solve, ws.P, ws.q, ws.rows, ws.hi, ws.lo, self.sense, **self.settings
+        )
 
     def solve(self, ws: QPWorkspace, initvals: FloatArray | None) -> FloatArray | None:
-        x, _, flag, _ = self.bound(ws)()
+        x, _, flag, _ = self.call()  # (this backend is its workspace's: ws is the bound one)
         return x if flag > 0 else None
-
-    def bound(self, ws: QPWorkspace) -> Callable[[], tuple[FloatArray, float, int, dict[str, Any]]]:
-        """``daqp.solve`` bound to ``ws``'s arrays: called, it solves their current values.
-
-        Returns ``(x, f, exitflag, info)``, a solution when ``exitflag > 0``. For loops over many
-        workspaces (:class:`~redqp.batch.qp.BatchQP`), where the call is all that is left per problem.
-        """
-        return partial(self._solve, ws.P, ws.q, ws.rows, ws.hi, ws.lo, self.sense, **self.settings)
 
 
 def _dense_csc(mask: NDArray[np.bool_]) -> spa.csc_matrix:

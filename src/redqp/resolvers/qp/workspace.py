@@ -69,8 +69,8 @@ class QPWorkspace:
         self.C: FloatArray = self._finite[p_end + nx :].reshape(rows, nx)
         #: ``C`` without its identity block: ``[G; A]`` (what DAQP takes besides the bounds).
         self.rows: FloatArray = self.C[nb:]
-        self.lo = np.full(rows, -np.inf) if lo is None else lo
-        self.hi = np.full(rows, np.inf) if hi is None else hi
+        self.lo = np.empty(rows) if lo is None else lo
+        self.hi = np.empty(rows) if hi is None else hi
         self.lo[:] = -np.inf
         self.hi[:] = np.inf
         eq = nb + n_in
