@@ -1,13 +1,14 @@
-# The set-up commands: `make demo` (the paper comparison), `make robustness`, `make montecarlo` and `make arms` (the robustness,
-# Monte Carlo and real-arm comparisons)
+# The set-up commands: `make demo` (the paper comparison, written to results/paper/, which git does not track)
 # and `make test` (the test suite, with the optional Dask executor installed so that it is tested too).
-# Each creates or reuses .venv.
+# `make comparisons` regenerates every committed comparison in comparisons/ on purpose: `make paper`, `make robustness`,
+# `make montecarlo` and `make arms` (their figures and plot data carry the floating-point round-off of the CPU they
+# ran on). Each creates or reuses .venv.
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo robustness montecarlo arms test lint bench clean
+.PHONY: demo comparisons paper robustness montecarlo arms test lint bench clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -18,6 +19,11 @@ $(STAMP): pyproject.toml | $(BIN)/python
 	touch $(STAMP)
 
 demo: $(STAMP)
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/redqp run comparisons/paper/comparison.yaml --out results/paper --jobs 2
+
+comparisons: paper robustness montecarlo arms
+
+paper: $(STAMP)
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/redqp run comparisons/paper/comparison.yaml --out comparisons/paper --jobs 2
 
 # the robustness study is about runs that degrade: 173 of its 310 runs lose tracking (> 1 mm), on purpose

@@ -22,6 +22,7 @@ from redqp.config.checks import (
     reach,
 )
 from redqp.config.schema import RunConfig
+from redqp.experiments.paper import PAPER_EXPERIMENTS
 from redqp.robots import LinkParameters, planar_chain
 from redqp.robots.paper_arm import PaperArmParameters
 from redqp.simulation.trace import FIELDS, Trace
@@ -47,22 +48,23 @@ FAR = {
 }
 
 
-def test_the_paper_runs_pass_the_checks_but_one_start() -> None:
-    """The paper's experiments: K·T = 0.035, Kv·T ≤ 0.03, inside the workspace; the manipulability q0 is not.
+def test_the_paper_runs_pass_the_checks() -> None:
+    """The paper's experiments: K·T = 0.035, Kv·T ≤ 0.03, inside the workspace, every start inside its ranges.
 
-    Its q0 = [270°, 175°, 0°] is the paper's, the range [-150°, 150°] of q2 a reconstruction.
+    The manipulability q0 = [270°, 175°, 0°] is the paper's; the reconstructed [-150°, 150°] of q2
+    belongs to cost (4), and that experiment runs the arm without ranges. Given those ranges, its
+    start is outside them.
     """
     found = {}
-    for name in ("paper_joint_limits", "paper_potential_energy", "paper_manipulability"):
-        setup = build(RunConfig.model_validate(yaml.safe_load((CONFIGS / f"{name}.yaml").read_text())))
+    data = {name: yaml.safe_load((CONFIGS / f"paper_{name}.yaml").read_text()) for name in PAPER_EXPERIMENTS}
+    for name, config in data.items():
+        setup = build(RunConfig.model_validate(config))
         found[name] = [*check_gains(setup), *check_workspace(setup), *check_start(setup), *check_budget(setup)]
-    assert found == {
-        "paper_joint_limits": [],
-        "paper_potential_energy": [],
-        "paper_manipulability": [
-            Finding("initial.q_deg", "joint 'q2' starts at 175 deg, outside its range [-150, 150] deg")
-        ],
-    }
+    assert found == {name: [] for name in PAPER_EXPERIMENTS}
+    ranged = {**data["manipulability"], "robot": {"builtin": "paper_arm"}}
+    assert check_start(build(RunConfig.model_validate(ranged))) == [
+        Finding("initial.q_deg", "joint 'q2' starts at 175 deg, outside its range [-150, 150] deg")
+    ]
 
 
 def test_gain_half_the_period_warns_one_refuses() -> None:

@@ -287,15 +287,16 @@ def test_single_run_config(tmp_path: Path) -> None:
 
 
 def test_validate_and_list(capsys: pytest.CaptureFixture[str]) -> None:
-    """`redqp validate` lists the runs of the paper comparison; `redqp list` the choices."""
+    """`redqp validate --strict` accepts the paper comparison without a warning and lists its runs; `redqp list` the choices.
+
+    The manipulability experiment starts at q2 = 175°, outside the reconstructed [−150°, 150°] of
+    cost (4); it runs the arm without ranges, so nothing is outside.
+    """
     paper = Path(__file__).resolve().parents[1] / "comparisons" / "paper" / "comparison.yaml"
-    assert main(["validate", str(paper)]) == 0
+    assert main(["validate", "--strict", str(paper)]) == 0
     captured = capsys.readouterr()
     out = captured.out
-    assert captured.err == (  # one line for the eight runs that share the finding
-        f"warning: {paper}: run 'manipulability/pseudoinverse/alpha=0' (and 7 more): initial.q_deg: "
-        "joint 'q2' starts at 175 deg, outside its range [-150, 150] deg\n"
-    )
+    assert captured.err == ""
     assert "ok, 36 runs" in out
     assert "joint_limits_tight/qp/alpha=-20" in out
     assert main(["list", "--defaults"]) == 0
@@ -375,7 +376,7 @@ def test_out_that_is_a_file_or_read_only_is_one_line(tmp_path: Path) -> None:
 
 
 def test_validate_takes_many_files_and_strict_refuses(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    """`validate paper_*.yaml`: every file, its runs and estimates; the manipulability start warns; --strict: 2."""
+    """`validate paper_*.yaml`: every file, its runs and estimates; no warning, --strict accepts; a bad start: 2."""
     files = sorted(str(p) for p in CONFIGS.glob("paper_*.yaml"))
     assert main(["validate", *files]) == 0
     captured = capsys.readouterr()
@@ -384,10 +385,13 @@ def test_validate_takes_many_files_and_strict_refuses(tmp_path: Path, capsys: py
     assert f"  joint_limits  (~{steps * 50e-6:.3g} s, trace {steps * Trace.row_bytes(3, 2, 2) / 1e6:.3g} MB)\n" in (
         captured.out
     )
-    warning = f"{CONFIGS / 'paper_manipulability.yaml'}: initial.q_deg: joint 'q2' starts at 175 deg, outside its range"
-    assert captured.err == f"warning: {warning} [-150, 150] deg\n"
-    assert main(["validate", "--strict", *files]) == 2
-    assert capsys.readouterr().err == f"error: {warning} [-150, 150] deg\n"
+    assert captured.err == ""
+    assert main(["validate", "--strict", *files]) == 0
+    ranged = tmp_path / "ranged.yaml"  # the manipulability experiment on the arm with cost (4)'s ranges
+    ranged.write_text((CONFIGS / "paper_manipulability.yaml").read_text().replace("ranges: none", "ranges: reconstructed"))
+    assert main(["validate", "--strict", *files, str(ranged)]) == 2
+    warning = f"{ranged}: initial.q_deg: joint 'q2' starts at 175 deg, outside its range [-150, 150] deg"
+    assert capsys.readouterr().err == f"error: {warning}\n"
 
 
 def test_help_lists_the_exit_codes(capsys: pytest.CaptureFixture[str]) -> None:

@@ -13,8 +13,13 @@ from redqp.config.build import run as run_config
 from redqp.config.schema import RunConfig
 from redqp.results.metrics import compute_metrics
 from redqp.robots import paper_arm
+from redqp.robots.paper_arm import AnalyticPaperArm, PaperArmParameters
 from redqp.simulation.loop import spectral_norm
 from redqp.simulation.trace import Trace
+
+_PM = yaml.safe_load(
+    (Path(__file__).resolve().parents[1] / "src" / "redqp" / "experiments" / "paper_manipulability.yaml").read_text()
+)
 
 
 def _trace() -> Trace:
@@ -100,3 +105,34 @@ def test_lyapunov_along_the_paper_run() -> None:
     assert m.lyapunov_final < m.lyapunov_initial
     steady = trace["t"] >= config.transient - 1e-9
     assert m.lyapunov_rising_fraction == pytest.approx(np.mean(np.diff(v[steady]) > 0))
+
+
+@pytest.mark.parametrize(
+    ("lower", "upper", "ranged"),
+    [
+        ([-math.inf] * 3, [math.inf] * 3, False),  # no joint has a range
+        ([-math.inf, -2.6, -math.inf], [math.inf, 2.6, math.inf], True),  # one joint has one
+    ],
+)
+def test_the_violation_is_nan_without_ranges(lower: list[float], upper: list[float], ranged: bool) -> None:
+    """An arm whose joints have no range reports no violation (NaN), not 0; one range is enough for a number."""
+    trace = _trace()
+    trace.meta.update(lower=lower, upper=upper)
+    violation = compute_metrics(trace, transient=0.5).max_limit_violation
+    assert violation == pytest.approx(0.02) if ranged else math.isnan(violation)
+
+
+def test_the_paper_arm_without_ranges() -> None:
+    """`robot.params.ranges: none`: no joint has a range, the dynamics and the IK windows are unchanged."""
+    with_ranges = paper_arm()
+    without = paper_arm(PaperArmParameters(ranges=False))
+    assert np.all(np.isneginf(without.lower)) and np.all(np.isposinf(without.upper))
+    assert np.all(np.isfinite(with_ranges.lower))
+    q = np.radians([270.0, 175.0, 0.0])
+    np.testing.assert_array_equal(without.mass_matrix(q), with_ranges.mass_matrix(q))
+    assert without.limit_violation(q) == 0.0 < with_ranges.limit_violation(q)
+    ik = AnalyticPaperArm(PaperArmParameters(ranges=False)).inverse_kinematics(0.45, -0.30, -math.pi / 2)
+    np.testing.assert_array_equal(ik, AnalyticPaperArm().inverse_kinematics(0.45, -0.30, -math.pi / 2))
+    config = RunConfig.model_validate({**_PM, "duration": 0.05, "transient": 0.0})
+    assert config.robot.params is not None and config.robot.params.parameters().ranges is False
+    assert math.isnan(compute_metrics(run_config(config), transient=0.0).max_limit_violation)

@@ -67,7 +67,7 @@ def test_paper_run_rejects_bad_settings_with_the_key_path() -> None:
 def _documented_parameters() -> dict[str, str]:
     """``{name: value cell}`` of the rows ``| `name` | value | unit | ...`` of docs/reconstruction.md."""
     text = (ROOT / "docs" / "reconstruction.md").read_text(encoding="utf-8")
-    return dict(re.findall(r"^\| `(\w+)` \| ([-0-9., ]+?) \|", text, flags=re.M))
+    return dict(re.findall(r"^\| `(\w+)` \| ([-0-9., ]+?|true|false) \|", text, flags=re.M))
 
 
 def test_documented_parameters_are_the_defaults() -> None:
@@ -76,6 +76,9 @@ def test_documented_parameters_are_the_defaults() -> None:
     defaults = PaperArmParameters()
     assert sorted(rows) == sorted(f.name for f in dataclasses.fields(PaperArmParameters))
     for name, cell in rows.items():
+        if cell in ("true", "false"):
+            assert getattr(defaults, name) is (cell == "true"), name
+            continue
         documented = [float(v) for v in cell.split(",")]
         value = getattr(defaults, name)
         values = list(value) if isinstance(value, tuple) else [value]

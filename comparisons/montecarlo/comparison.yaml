@@ -19,6 +19,12 @@ base:
   # the metrics use every control step; the trace (not committed) keeps every 50th, 50 ms apart:
   # about 17 kB a run instead of 0.85 MB
   trace.every: 50
+  # The study's tracking tolerance: 1 cm, a tenth of the circle's 0.1 m radius, as in the
+  # robustness study. The default 1 mm judges the exact-model paper runs (micrometres); model errors
+  # of 10 % and 20 % exceed it by design (median largest error 1.4 and 2.6 mm in the committed
+  # results). Below 1 cm a run still follows the circle with a degraded error; the few runs above
+  # it (3 of 1008, 12 to 14 mm) leave the path for a moment, which the status table then says.
+  metrics.tracking_tolerance: 0.01
 experiments:
   # The inner loop's model with each body's mass, principal inertia and centre-of-mass offset
   # scaled by 1 + e·u, u ~ U(−1, 1) drawn per body and parameter from the seed.

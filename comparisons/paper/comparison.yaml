@@ -1,7 +1,8 @@
 # The paper comparison: Soto & Campa's three experiments, plus a tightened joint limit, under
 # four outer loops and the paper's α values, all on the reconstructed parameters of
 # docs/reconstruction.md. The experiments are the run configs packaged with redqp (the files
-# redqp.experiments.paper_run loads). Regenerate with `make demo`:
+# redqp.experiments.paper_run loads). `make demo` runs it into results/paper (not tracked by git);
+# `make paper` regenerates the committed results next to this file:
 #   redqp run comparisons/paper/comparison.yaml --out comparisons/paper --jobs 2
 name: paper
 description: >-
@@ -33,7 +34,8 @@ grid:
 overrides:
   # The reconstructed joint ranges belong to the joint-limit cost (4): in the two joint-limit
   # experiments the QP outer loops take the position limit as a constraint and mink its
-  # configuration limit. In the potential-energy and manipulability experiments nothing binds
-  # (the paper gives no ranges there), so the QP must reproduce the pseudoinverse.
+  # configuration limit. The potential-energy and manipulability experiments run the arm without
+  # joint ranges (`robot.params.ranges: none` in their run configs: the paper gives none there),
+  # so nothing binds and the QP must reproduce the pseudoinverse.
   - when: {experiment: [joint_limits, joint_limits_tight], outer.method: [qp, qp_soft, mink]}
     set: {outer.limits: [{type: position}]}

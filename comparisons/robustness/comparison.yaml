@@ -17,6 +17,14 @@ description: >-
   deterministic and run once.
 base:
   duration: 10.0
+  # The study's tracking tolerance: 1 cm, a tenth of the circle's 0.1 m radius. The default 1 mm
+  # (three orders above the micrometres of the exact model) judges the paper's runs; every model
+  # error, the Coulomb friction and the encoder here exceed it by design (0.2 to 6.3 mm in the
+  # committed results). 1 cm separates those runs, which still follow the circle with a degraded
+  # error, from the tightest torque limits, where the arm leaves the path: 18 to 19 mm under the
+  # pseudoinverse loops (the saturated joints fall behind and catch up), 374 mm under the QP loops
+  # and mink (they do not come back).
+  metrics.tracking_tolerance: 0.01
 experiments:
   nominal:
     config: ../../src/redqp/experiments/paper_joint_limits.yaml

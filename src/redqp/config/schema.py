@@ -88,10 +88,17 @@ class PaperArmParamsConfig(_Strict):
         _PAPER.inertias, description="moments of inertia I1, I2, I3 about the centres of mass [kg m²]"
     )
     torque_limits: Positive3 = Field(_PAPER.torque_limits, description="motor torque bounds [N m]")
+    ranges: Literal["reconstructed", "none"] = Field(
+        "reconstructed",
+        description="joint ranges: the reconstructed ones of cost (4) (q1 180..360, q2 and q3 -150..150 deg), or "
+        "none (joints without a range: no violation, no joint-limit term, no QP bound)",
+    )
 
     def parameters(self) -> PaperArmParameters:
         """These values as :class:`~redqp.robots.paper_arm.PaperArmParameters` (other fields: defaults)."""
-        return dataclasses.replace(_PAPER, **self.model_dump())
+        values = self.model_dump()
+        values["ranges"] = values["ranges"] == "reconstructed"
+        return dataclasses.replace(_PAPER, **values)
 
 
 class RobotConfig(_Strict):

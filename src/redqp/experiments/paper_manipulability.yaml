@@ -6,6 +6,8 @@ name: manipulability
 experiment: manipulability
 robot:
   builtin: paper_arm              # 3-dof direct-drive planar arm; parameters [RECON]
+  params:
+    ranges: none                  # [PAPER] no joint ranges here: the reconstructed ones are cost (4)'s
 trajectory:
   type: line
   start: initial                  # starts at f(q0) = (0.0546, 0.3110) m [PAPER, transposed to our axes]

@@ -6,6 +6,8 @@ name: potential_energy
 experiment: potential_energy
 robot:
   builtin: paper_arm              # 3-dof direct-drive planar arm; parameters [RECON]
+  params:
+    ranges: none                  # [PAPER] no joint ranges here: the reconstructed ones are cost (4)'s
 trajectory:                       # [RECON] the whole circle: the paper's definition is lost
   type: circle
   center: [0.35, -0.30]           # [m]

@@ -63,7 +63,7 @@ class RunMetrics:
         cost_initial: Secondary cost ``H(q)`` at the start of tracking (cost unit).
         cost_final: ``H(q)`` at the last recorded step.
         max_limit_violation: Largest distance of a joint beyond its range on the plant, over
-            tracking [rad]; 0 when the plant stays inside.
+            tracking [rad]; 0 when the plant stays inside; NaN when no joint has a range.
         saturation_fraction: Fraction of tracking steps with at least one motor saturated.
         solver_failures: Number of tracking steps where the outer loop failed and fell back.
         solve_time_median_us: Median outer-loop compute time per step [µs].
@@ -146,6 +146,12 @@ def _summary(trace: Trace, transient: float) -> dict[str, float]:
     return summary
 
 
+def has_ranges(trace: Trace) -> bool:
+    """Whether any joint of the run's arm has a range (``trace.meta`` lower/upper; True when not recorded)."""
+    bounds = [*trace.meta.get("lower", [0.0]), *trace.meta.get("upper", [0.0])]
+    return any(math.isfinite(float(b)) for b in bounds)
+
+
 def compute_metrics(trace: Trace, transient: float) -> RunMetrics:
     """Metrics of ``trace``, the error metrics skipping ``transient`` [s] of tracking.
 
@@ -181,7 +187,7 @@ def compute_metrics(trace: Trace, transient: float) -> RunMetrics:
         final_error=s["error_final"],
         cost_initial=s["cost_initial"],
         cost_final=s["cost_final"],
-        max_limit_violation=s["limit_violation_max"],
+        max_limit_violation=s["limit_violation_max"] if has_ranges(trace) else nan,
         saturation_fraction=s["saturated"] / steps,
         solver_failures=int(s["failed"]),
         solve_time_median_us=float(np.median(solve)),

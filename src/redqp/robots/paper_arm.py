@@ -48,6 +48,12 @@ class PaperArmParameters:
         torque_limits: Motor torque bounds ``|τᵢ| ≤ τᵢ,max`` [N m].
         q_lower: Lower joint limits [rad]: 180°, −150°, −150°.
         q_upper: Upper joint limits [rad]: 360°, 150°, 150°.
+        ranges: Whether the joints carry ``q_lower … q_upper`` as their ranges. These are the
+            operating ranges of the joint-limit cost (4), not hard stops of the direct-drive arm;
+            the paper gives no ranges for its potential-energy and manipulability experiments,
+            which run with ``False``: joints without a range (no violation, no joint-limit term,
+            no QP bound). Either way ``q_lower`` and ``q_upper`` centre the closed-form inverse
+            kinematics' angle windows (:meth:`AnalyticPaperArm.inverse_kinematics`).
     """
 
     lengths: Triple = (0.3134, 0.3134, 0.3134)
@@ -58,10 +64,16 @@ class PaperArmParameters:
     torque_limits: Triple = (200.0, 30.0, 4.0)
     q_lower: Triple = (math.radians(180.0), math.radians(-150.0), math.radians(-150.0))
     q_upper: Triple = (math.radians(360.0), math.radians(150.0), math.radians(150.0))
+    ranges: bool = True
 
     def links(self) -> tuple[LinkParameters, ...]:
         """The three links as :class:`~redqp.robots.planar.LinkParameters` (validates them)."""
-        columns = (self.lengths, self.masses, self.coms, self.inertias, self.torque_limits, self.q_lower, self.q_upper)
+        for lo, hi in zip(self.q_lower, self.q_upper, strict=True):  # the IK windows, with or without ranges
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+                raise InputError(f"joint window [{lo}, {hi}] rad must be finite with lower < upper")
+        none = (None, None, None)
+        lower, upper = (self.q_lower, self.q_upper) if self.ranges else (none, none)
+        columns = (self.lengths, self.masses, self.coms, self.inertias, self.torque_limits, lower, upper)
         return tuple(LinkParameters(*link) for link in zip(*columns, strict=True))
 
 
@@ -69,7 +81,7 @@ def paper_arm_xml(params: PaperArmParameters | None = None) -> str:
     """MJCF of the paper's arm: gravity ``(0, −g0, 0)``, timestep 1 ms, torque motors.
 
     Hinge joints ``q1, q2, q3`` about +z carry the joint limits as ``range`` with
-    ``limited="false"`` (not enforced); no damping, armature or friction; explicit inertials;
+    ``limited="false"`` (not enforced), or no range when ``params.ranges`` is false; no damping, armature or friction; explicit inertials;
     site ``ee`` at the tip of link 3; contacts disabled. See :func:`~redqp.robots.planar.planar_chain_xml`.
 
     Args:

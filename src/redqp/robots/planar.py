@@ -5,7 +5,7 @@ Conventions shared with the paper's arm (:mod:`redqp.robots.paper_arm`): joint `
 its body's +x axis, link ``i + 1`` is attached at ``(lᵢ, 0, 0)``, and the end-effector site ``ee``
 sits at the tip of the last link. Joint ranges are written to the MJCF (they become
 ``jnt_range``) but with ``limited="false"``: the plant never enforces them, redqp measures the
-violations. Each joint is driven by a torque motor of gear 1 whose ``ctrlrange`` is the torque
+violations; a link without one (``lower = upper = None``) gets a joint with no range at all. Each joint is driven by a torque motor of gear 1 whose ``ctrlrange`` is the torque
 limit. Contacts are disabled and the geoms are purely visual; every body's inertia is explicit.
 """
 
@@ -48,8 +48,9 @@ class LinkParameters:
         com: Distance from the joint to the centre of mass along the link [m].
         inertia: Moment of inertia about the z axis through the centre of mass [kg m²].
         torque_limit: Motor torque bound, ``|τ| ≤ torque_limit`` [N m].
-        lower: Lower joint limit [rad] (measured by redqp, not enforced by the plant).
-        upper: Upper joint limit [rad].
+        lower: Lower joint limit [rad] (measured by redqp, not enforced by the plant); ``None``
+            with ``upper`` for a joint without a range (no limit at all).
+        upper: Upper joint limit [rad], or ``None``.
     """
 
     length: float
@@ -57,8 +58,8 @@ class LinkParameters:
     com: float
     inertia: float
     torque_limit: float
-    lower: float
-    upper: float
+    lower: float | None
+    upper: float | None
 
     def __post_init__(self) -> None:
         positive = {"length": self.length, "mass": self.mass, "inertia": self.inertia}
@@ -66,7 +67,13 @@ class LinkParameters:
         for key, value in positive.items():
             if not (math.isfinite(value) and value > 0.0):
                 raise InputError(f"link {key} must be finite and positive, got {value}")
-        for key, value in {"com": self.com, "lower": self.lower, "upper": self.upper}.items():
+        if not math.isfinite(self.com):
+            raise InputError(f"link com must be finite, got {self.com}")
+        if self.lower is None and self.upper is None:
+            return
+        if self.lower is None or self.upper is None:
+            raise InputError(f"link joint range needs both bounds or neither, got [{self.lower}, {self.upper}]")
+        for key, value in {"lower": self.lower, "upper": self.upper}.items():
             if not math.isfinite(value):
                 raise InputError(f"link {key} must be finite, got {value}")
         if self.lower >= self.upper:
@@ -119,13 +126,20 @@ def _vec(*values: float) -> str:
     return " ".join(_num(v) for v in values)
 
 
+def _range(link: LinkParameters) -> str:
+    """The joint's ``range`` attribute (and a space), or nothing for a joint without a range."""
+    if link.lower is None or link.upper is None:
+        return ""
+    return f'range="{_vec(link.lower, link.upper)}" '
+
+
 def _link_body(index: int, link: LinkParameters, pos: float, inner: str, depth: int) -> str:
     pad = "  " * depth
     axial = _AXIAL_INERTIA_RATIO * link.inertia
     return (
         f'{pad}<body name="link{index}" pos="{_vec(pos, 0, 0)}">\n'
         f'{pad}  <joint name="q{index}" type="hinge" axis="0 0 1" limited="false" '
-        f'range="{_vec(link.lower, link.upper)}" damping="0" armature="0" frictionloss="0"/>\n'
+        f"{_range(link)}" 'damping="0" armature="0" frictionloss="0"/>\n'
         f'{pad}  <inertial pos="{_vec(link.com, 0, 0)}" mass="{_num(link.mass)}" '
         f'diaginertia="{_vec(axial, link.inertia, link.inertia)}"/>\n'
         f'{pad}  <geom type="capsule" fromto="{_vec(0, 0, 0, link.length, 0, 0)}" size="{_num(_GEOM_RADIUS)}" '
