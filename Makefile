@@ -26,11 +26,13 @@ comparisons: paper robustness montecarlo arms
 paper: $(STAMP)
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/redqp run comparisons/paper/comparison.yaml --out comparisons/paper --jobs 2
 
-# the robustness study is about runs that degrade: 173 of its 310 runs lose tracking (> 1 mm), on purpose
+# the robustness study is about runs that degrade: judged by its 1 cm tolerance (a tenth of the circle's radius), the
+# 10 runs of the tightest torque limits lose the path, so --allow-failures; the others track, degraded
 robustness: $(STAMP)
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/redqp run comparisons/robustness/comparison.yaml --out comparisons/robustness --jobs 2 --allow-failures
 
-# 1008 runs (4 methods x 2 alpha x 2 model-error levels x 63 seeds), about 2 min on two cores; most lose tracking (> 1 mm) on purpose
+# 1008 runs (4 methods x 2 alpha x 2 model-error levels x 63 seeds), about 2 min on two cores; judged by 1 cm, 3 runs
+# leave the path for a moment and 66 QP runs overshoot a joint limit, so --allow-failures
 montecarlo: $(STAMP)
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/redqp run comparisons/montecarlo/comparison.yaml --out comparisons/montecarlo --jobs 2 --allow-failures
 

@@ -388,7 +388,9 @@ def test_validate_takes_many_files_and_strict_refuses(tmp_path: Path, capsys: py
     assert captured.err == ""
     assert main(["validate", "--strict", *files]) == 0
     ranged = tmp_path / "ranged.yaml"  # the manipulability experiment on the arm with cost (4)'s ranges
-    ranged.write_text((CONFIGS / "paper_manipulability.yaml").read_text().replace("ranges: none", "ranges: reconstructed"))
+    ranged.write_text(
+        (CONFIGS / "paper_manipulability.yaml").read_text().replace("ranges: none", "ranges: reconstructed")
+    )
     assert main(["validate", "--strict", *files, str(ranged)]) == 2
     warning = f"{ranged}: initial.q_deg: joint 'q2' starts at 175 deg, outside its range [-150, 150] deg"
     assert capsys.readouterr().err == f"error: {warning}\n"

@@ -43,6 +43,41 @@ KNOWN_COLUMNS = frozenset(
 )
 
 
+#: The violation cell of a run whose arm has no joint range (``max_limit_violation`` NaN).
+NO_RANGES = "no ranges"
+
+
+def has_ranges(runs: Sequence[RunView]) -> bool:
+    """Whether any of ``runs`` measured a joint-range violation (a finite ``max_limit_violation``).
+
+    A run that tracked but has NaN there ran an arm without joint ranges; a run that never
+    tracked (``error``) has NaN everywhere and says nothing either way.
+    """
+    return any(math.isfinite(r.values.get("max_limit_violation", math.nan)) for r in runs)
+
+
+def violation_cell(run: RunView, spec: str = ".3g") -> str:
+    """``run``'s largest joint-range violation in degrees; :data:`NO_RANGES` when its arm has none."""
+    radians = float(run.values.get("max_limit_violation", math.nan))
+    if math.isnan(radians) and float(run.values.get("tracked_s", 0.0)) > 0:
+        return NO_RANGES
+    return num(math.degrees(radians), spec)
+
+
+#: What the timing columns of a batched run measure (``engine`` = ``batched``).
+BATCH_TIMING = (
+    "Runs of the lockstep engine (`engine` = `batched`) were stepped together with the others of their batch: "
+    "their solve times are the batch's vectorised step time shared equally among its runs (plus the run's own "
+    "solver on the steps it solved alone) and their wall time is their share of the batch's, batch-level figures "
+    "rather than measurements of the run alone."
+)
+
+
+def timing_note(runs: Sequence[RunView]) -> str:
+    """:data:`BATCH_TIMING` (with a leading space) when any of ``runs`` ran batched, else ''."""
+    return " " + BATCH_TIMING if any(r.row.get("engine") == "batched" for r in runs) else ""
+
+
 def num(value: float, spec: str) -> str:
     """A number for a table cell: ``—`` for NaN, ``0`` for zero, else ``format(value, spec)``."""
     if math.isnan(value):

@@ -11,7 +11,7 @@ import math
 from redqp.registry import QP_METHODS, cost_direction
 from redqp.report.blocks import Block, Heading, Paragraph, Table
 from redqp.report.claims import PAPER_METHOD
-from redqp.report.data import LIMIT_TOLERANCE_DEG, ResultsData, num
+from redqp.report.data import LIMIT_TOLERANCE_DEG, ResultsData, has_ranges, num, timing_note, violation_cell
 from redqp.report.figure_sections import cost_of
 from redqp.report.runs import RunView
 from redqp.robots.drive import FROZEN_ACTION
@@ -35,8 +35,10 @@ def comparison_section(data: ResultsData) -> list[Block]:
         if not others:
             continue
         rows = []
+        ranged = has_ranges(runs)
         for r in others:
-            a, b = r.values, reference[key(r)].values
+            pinv = reference[key(r)]
+            a, b = r.values, pinv.values
             e, e0 = a["max_error"], b["max_error"]
             v, v0 = math.degrees(a["max_limit_violation"]), math.degrees(b["max_limit_violation"])
             ratio = e / e0 if e0 > 0 else math.nan
@@ -47,7 +49,7 @@ def comparison_section(data: ResultsData) -> list[Block]:
                     f"{num(e, '.2e')} / {num(e0, '.2e')}",
                     num(ratio, ".3g"),
                     f"{num(a['cost_final'], '.4g')} ({num(a['cost_final'] - b['cost_final'], '+.3g')})",
-                    f"{num(v, '.3g')} / {num(v0, '.3g')}",
+                    *((f"{violation_cell(r)} / {violation_cell(pinv)}",) if ranged else ()),
                     f"{num(a['solve_time_median_us'], '.1f')} / {num(b['solve_time_median_us'], '.1f')}",
                 )
             )
@@ -67,14 +69,16 @@ def comparison_section(data: ResultsData) -> list[Block]:
                     "max error [m]: method / pinv",
                     "error ratio",
                     "H final (− pinv)",
-                    "max violation [deg]: method / pinv",
+                    *(("max violation [deg]: method / pinv",) if ranged else ()),
                     "solve median [µs]: method / pinv",
                 ),
                 tuple(rows),
-                "Each method against the pseudoinverse at the same α; an error ratio below 1 and a smaller "
-                f"violation are better; for H ({cost or 'none'}) {cost_direction(cost)}.",
+                "Each method against the pseudoinverse at the same α; an error ratio below 1 "
+                + ("and a smaller violation are better" if ranged else "is better (the arm has no joint ranges here)")
+                + f"; for H ({cost or 'none'}) {cost_direction(cost)}."
+                + timing_note(runs),
                 key_columns=2,
-                align="rlrrrrr",
+                align="rlrrrr" + "r" * ranged,
             ),
         ]
     if not blocks:

@@ -16,7 +16,7 @@ from redqp.config.report_spec import REPORT_SECTIONS
 from redqp.registry import cost_direction
 from redqp.report.blocks import Block, Heading, Paragraph, Table
 from redqp.report.claims import PAPER_COSTS, PAPER_METHOD, paper_claims
-from redqp.report.data import LIMIT_TOLERANCE_DEG, ResultsData, num
+from redqp.report.data import LIMIT_TOLERANCE_DEG, ResultsData, has_ranges, num, timing_note, violation_cell
 from redqp.report.distributions import distributions_section
 from redqp.report.execution import execution_section
 from redqp.report.figure_sections import cost_of, figures_section, transient_of
@@ -162,6 +162,7 @@ def metrics_section(data: ResultsData) -> list[Block]:
         runs = data.of(experiment)
         cost = cost_of(runs)
         oriented = any(math.isfinite(r.values.get("max_orientation_error", math.nan)) for r in runs)
+        ranged = has_ranges(runs)
         headers = (
             "run",
             "status",
@@ -172,7 +173,7 @@ def metrics_section(data: ResultsData) -> list[Block]:
             *(("max orientation error [rad]",) if oriented else ()),
             "H initial",
             "H final",
-            "max limit violation [deg]",
+            *(("max limit violation [deg]",) if ranged else ()),
             "saturated [%]",
             "solver failures",
             "solve median [µs]",
@@ -194,7 +195,7 @@ def metrics_section(data: ResultsData) -> list[Block]:
                     *((num(v["max_orientation_error"], ".2e"),) if oriented else ()),
                     num(v["cost_initial"], ".6g"),
                     num(v["cost_final"], ".6g"),
-                    num(math.degrees(v["max_limit_violation"]), ".3g"),
+                    *((violation_cell(r),) if ranged else ()),
                     num(100 * v["saturation_fraction"], ".1f"),
                     str(v["solver_failures"]),
                     num(v["solve_time_median_us"], ".1f"),
@@ -220,9 +221,16 @@ def metrics_section(data: ResultsData) -> list[Block]:
                 f"One row per run (name: experiment/method/α). Errors are taken after the first "
                 f"{transient_of(runs):g} s of tracking"
                 f"{' (the error columns in m are the position error; orientation in rad)' if oriented else ''}; "
-                f"lower is better for errors, limit violation (0 = the plant "
-                f"stayed inside its joint ranges), saturation, failures and times. H is the secondary cost "
-                f"({cost or 'none'}): {cost_direction(cost) or 'see the cost definition'}.",
+                "lower is better for errors, "
+                + (
+                    "limit violation (0 = the plant stayed inside its joint ranges; 'no ranges': its arm has none), "
+                    if ranged
+                    else ""
+                )
+                + "saturation, failures and times."
+                + ("" if ranged else " The arm has no joint ranges in this experiment: no violation to show.")
+                + f" H is the secondary cost ({cost or 'none'}): {cost_direction(cost) or 'see the cost definition'}."
+                + timing_note(runs),
                 align="lll" + "r" * (len(headers) - 3 - len(extra)) + "l" * len(extra),
             )
         )

@@ -139,7 +139,8 @@ def _link_body(index: int, link: LinkParameters, pos: float, inner: str, depth: 
     return (
         f'{pad}<body name="link{index}" pos="{_vec(pos, 0, 0)}">\n'
         f'{pad}  <joint name="q{index}" type="hinge" axis="0 0 1" limited="false" '
-        f"{_range(link)}" 'damping="0" armature="0" frictionloss="0"/>\n'
+        f"{_range(link)}"
+        'damping="0" armature="0" frictionloss="0"/>\n'
         f'{pad}  <inertial pos="{_vec(link.com, 0, 0)}" mass="{_num(link.mass)}" '
         f'diaginertia="{_vec(axial, link.inertia, link.inertia)}"/>\n'
         f'{pad}  <geom type="capsule" fromto="{_vec(0, 0, 0, link.length, 0, 0)}" size="{_num(_GEOM_RADIUS)}" '
