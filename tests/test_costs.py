@@ -585,3 +585,35 @@ def test_stacked_queries_reuse_a_configuration_and_follow_a_new_one() -> None:
         np.testing.assert_array_equal(derivatives, fresh.jacobians_and_derivatives(q)[1])
         np.testing.assert_array_equal(cached.potential_energy(q), fresh.potential_energy(q))
         np.testing.assert_array_equal(cached.gravity(q), StackedQueries(robot).gravity(q))  # the velocity stage
+
+
+def test_the_manipulability_unit_comes_from_the_task_space() -> None:
+    """w carries one metre per position row: m² in a plane, m³ in space and for a pose; lengths × 2 → w × 2^k."""
+    from redqp.costs.manipulability import manipulability_unit
+    from redqp.robots.planar import LinkParameters, default_planar_links
+    from redqp.robots.taskspace import PlanarPosition, Pose, Position3D
+
+    assert [manipulability_unit(t) for t in (PlanarPosition(), Position3D(), Pose())] == ["m²", "m³", "m³"]
+    assert Manipulability().unit_for(Pose()) == "m³" and JointLimitDistance().unit_for(Pose()) == "1"
+    links = default_planar_links(3)
+    doubled = [
+        LinkParameters(2 * k.length, k.mass, 2 * k.com, k.inertia, k.torque_limit, k.lower, k.upper) for k in links
+    ]
+    q = np.radians([20.0, 40.0, -30.0])
+    ratio = Manipulability().value(planar_chain(doubled), q) / Manipulability().value(planar_chain(links), q)
+    assert ratio == pytest.approx(2.0**PlanarPosition.position_rows, rel=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("config", "unit"),
+    [("src/redqp/experiments/paper_manipulability.yaml", "m²"), ("comparisons/arms/gen3.yaml", "m³")],
+    ids=["planar", "pose"],
+)
+def test_a_run_records_the_manipulability_unit_of_its_task(config: str, unit: str) -> None:
+    """The trace's cost unit (the report's axis label) is the task's: m² on the paper arm, m³ on the Gen3 pose."""
+    from redqp.config.build import run
+    from redqp.config.loader import load_run_config
+
+    path = Path(__file__).resolve().parents[1] / config
+    settings = load_run_config(path).model_copy(update={"duration": 0.01, "transient": 0.0})
+    assert run(settings, base_dir=path.parent).meta["cost_unit"] == unit

@@ -384,7 +384,7 @@ def describe_setup(trace: Trace, setup: RunSetup, engine: str = "serial") -> Non
             "drive": [drive.as_record() for drive in setup.plant.drive]
             + [frozen_record(j) for j in setup.robot.frozen_joints],
             "joint_names": list(setup.robot.joint_names),
-            "cost_unit": "" if setup.cost is None else setup.cost.unit,
+            "cost_unit": "" if setup.cost is None else setup.cost.unit_for(setup.robot.task),
             "engine": engine,
         }
     )

@@ -8,6 +8,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from redqp.robots.model import RobotModel
+from redqp.robots.taskspace import TaskSpace
 
 FloatArray = NDArray[np.float64]
 
@@ -23,6 +24,10 @@ class Cost(ABC):
     name: str
     #: Unit of the value, for reports (e.g. ``"J"``, ``"m²"``, ``"1"``).
     unit: str = "1"
+
+    def unit_for(self, task: TaskSpace) -> str:
+        """The unit of ``H`` on the task space ``task``: :attr:`unit`, for costs whose unit does not depend on it."""
+        return self.unit
 
     @abstractmethod
     def value(self, robot: RobotModel, q: FloatArray) -> float:

@@ -8,8 +8,21 @@ from numpy.typing import ArrayLike
 from redqp.costs.base import Cost, FloatArray
 from redqp.errors import InputError
 from redqp.robots.model import RobotModel
+from redqp.robots.taskspace import TaskSpace
 
 _EPS = float(np.finfo(float).eps)
+_SUPERSCRIPTS = str.maketrans("0123456789", "⁰¹²³⁴⁵⁶⁷⁸⁹")
+
+
+def manipulability_unit(task: TaskSpace) -> str:
+    """The unit of ``w = sqrt(det(J Jᵀ))`` on ``task``: ``m^k``, ``k`` its position rows.
+
+    Each term of ``det(J Jᵀ)`` takes every task row twice, and a position row [m/rad] carries
+    metres where an orientation row [rad/rad] carries none, so ``w`` is in ``m^k``: ``m²`` for a
+    planar task, ``m³`` for a 3-D position task and for a pose (the product of the six singular
+    values of ``[J_p; J_r]``).
+    """
+    return "m" + str(task.position_rows).translate(_SUPERSCRIPTS)
 
 
 class Manipulability(Cost):
@@ -53,6 +66,10 @@ class Manipulability(Cost):
 
     name = "manipulability"
     unit = "m^k"
+
+    def unit_for(self, task: TaskSpace) -> str:
+        """``m²`` on a planar task, ``m³`` on a 3-D position or a pose task (:func:`manipulability_unit`)."""
+        return manipulability_unit(task)
 
     def value(self, robot: RobotModel, q: FloatArray) -> float:
         q = robot.check_q(q)

@@ -86,9 +86,14 @@ def _figures(runs: Sequence[RunView]) -> dict[str, tuple[Callable[[], Figure | N
     cost = cost_of(runs)
     if cost:
         unit = str(runs[0].trace.meta.get("cost_unit", "")) if runs[0].trace is not None else ""
+        pose = any(r.config is not None and r.config.robot.task == "pose" for r in runs)
+        product = " (on a pose task: the product of the six singular values of [J_p; J_r])"
         out["cost"] = (
             partial(figures.cost_figure, runs, cost, unit),
-            f"Secondary cost H(q) = {cost} against tracking time, one panel per α; {cost_direction(cost)}.",
+            f"Secondary cost H(q) = {cost}"
+            + (f" [{unit}]" if unit else "")
+            + (product if pose and cost == "manipulability" else "")
+            + f" against tracking time, one panel per α; {cost_direction(cost)}.",
         )
     out["joints"] = (
         partial(figures.joints_figure, runs),

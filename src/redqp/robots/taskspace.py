@@ -29,12 +29,16 @@ class TaskSpace(ABC):
         dim: Number of task rows ``m`` (rows of the task Jacobian).
         coord_dim: Length of the coordinate vector ``x`` (7 for a pose: position + quaternion).
         has_orientation: Whether the error ends in orientation rows (a rotation vector [rad]).
+        position_rows: Number of task rows that are positions [m] (the others are angles [rad]):
+            2 in a plane, 3 in space and for a pose. A product over the task rows, like the
+            manipulability ``sqrt(det(J Jᵀ))``, carries ``m^position_rows``.
     """
 
     dim: int
     coord_dim: int
     name: ClassVar[str]
     has_orientation: ClassVar[bool] = False
+    position_rows: ClassVar[int]
 
     @abstractmethod
     def coordinates(self, p: FloatArray, rot: FloatArray) -> FloatArray:
@@ -83,6 +87,7 @@ class PlanarPosition(TaskSpace):
     """Position of the site in a coordinate plane: two rows, e.g. ``(x, y)`` for plane ``"xy"``."""
 
     name = "planar"
+    position_rows = 2
 
     def __init__(self, plane: str = "xy") -> None:
         if len(plane) != 2 or any(c not in _AXES for c in plane) or plane[0] == plane[1]:
@@ -121,6 +126,7 @@ class Position3D(TaskSpace):
     """3-D position of the site: three rows ``(x, y, z)`` [m]."""
 
     name = "position"
+    position_rows = 3
 
     def __init__(self) -> None:
         self.dim = 3
@@ -159,6 +165,7 @@ class Pose(TaskSpace):
 
     name = "pose"
     has_orientation = True
+    position_rows = 3
 
     def __init__(self) -> None:
         self.dim = 6
