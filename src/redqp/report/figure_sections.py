@@ -19,8 +19,9 @@ from redqp.report import figures, strobe
 from redqp.report.blocks import Block, FigureBlock, Heading, Paragraph
 from redqp.report.data import ResultsData
 from redqp.report.figures import REFERENCE_METHOD
-from redqp.report.plotdata import KIND_FIELDS
+from redqp.report.plotdata import KIND_FIELDS, OPTIONAL
 from redqp.report.runs import RunView
+from redqp.results.metrics import has_ranges
 
 
 def cost_of(runs: Sequence[RunView]) -> str:
@@ -60,7 +61,7 @@ def _strobe_caption(runs: Sequence[RunView]) -> str:
     span = f"t = {times[0]:.3g} … {times[-1]:.3g} s" if len(times) else "no samples"
     return (
         f"The arm at {len(times)} instants of tracking time ({span}; light to dark in time), one panel per method "
-        "(rows) and α (columns): each pose is drawn from the joint axes to the end-effector (dots) with the base as "
+        "(rows, named at the left) and α (columns), drawn in the plane named above the panels: each pose is drawn from the joint axes to the end-effector (dots) with the base as "
         "a black square. Under it the reference path (thick light grey) and the measured end-effector path (thin, "
         "the method's colour), which covers the reference wherever the task error is below the line width."
     )
@@ -68,10 +69,16 @@ def _strobe_caption(runs: Sequence[RunView]) -> str:
 
 def _figures(runs: Sequence[RunView]) -> dict[str, tuple[Callable[[], Figure | None], str]]:
     """Every figure kind the runs of one experiment can show: its drawing and its caption."""
+    what = (
+        "Position error ‖p_d − p‖ [m] (top row) and orientation error ‖ω‖ [rad], the rotation vector of R_d Rᵀ "
+        "(bottom row),"
+        if figures.oriented(runs)
+        else "Task error norm ‖x̃‖ [m]"
+    )
     out: dict[str, tuple[Callable[[], Figure | None], str]] = {
         "error": (
             partial(figures.error_figure, runs, transient_of(runs)),
-            "Task error norm ‖x̃‖ [m] against tracking time (log scale), one panel per α, every method (colour, "
+            f"{what} against tracking time (log scale), one panel per α, every method (colour, "
             "dash pattern and marker); lower is better; the grey band is the transient left out of the metrics.",
         )
     }
@@ -95,10 +102,17 @@ def _figures(runs: Sequence[RunView]) -> dict[str, tuple[Callable[[], Figure | N
             + (product if pose and cost == "manipulability" else "")
             + f" against tracking time, one panel per α; {cost_direction(cost)}.",
         )
+    ranged = any(r.trace is not None and has_ranges(r.trace) for r in runs)
     out["joints"] = (
         partial(figures.joints_figure, runs),
-        "Joint angles [deg] against tracking time, one column per α; outside the joint range shaded red: "
-        "a curve in the red band is a limit violation on the plant (staying out of it is better).",
+        "Joint angles [deg] against tracking time, one column per α, each panel scaled to the motion; "
+        + (
+            "each title gives the joint's range, whose bounds are drawn (red line, beyond it shaded) where they "
+            f"lie within {figures.NEAR_BOUND_SPANS:g}× the motion's span of it: a curve in the red band is a limit "
+            "violation on the plant (staying out of it is better)."
+            if ranged
+            else "the arm has no joint ranges in this experiment, so no bound is drawn."
+        ),
     )
     out["torques"] = (
         partial(figures.torques_figure, runs),
@@ -110,8 +124,17 @@ def _figures(runs: Sequence[RunView]) -> dict[str, tuple[Callable[[], Figure | N
     return out
 
 
+def _needs(run: RunView, name: str) -> bool:
+    """Whether ``run``'s plot data must hold ``name``: every field, the optional ones only where the run has them."""
+    if name not in OPTIONAL:
+        return True
+    return math.isfinite(float(run.values.get("max_orientation_error", math.nan)))  # the one optional field
+
+
 def _has_fields(runs: Sequence[RunView], kind: str) -> bool:
-    return all(name in r.trace.data for r in runs if r.trace is not None for name in KIND_FIELDS[kind])
+    return all(
+        name in r.trace.data for r in runs if r.trace is not None for name in KIND_FIELDS[kind] if _needs(r, name)
+    )
 
 
 def figures_section(data: ResultsData) -> list[Block]:

@@ -97,9 +97,34 @@ def _joint_field(
     return lambda trace, j: scale(np.asarray(trace[name][:, j], dtype=float))
 
 
+def oriented(runs: Sequence[RunView]) -> bool:
+    """Whether the runs' plot data hold an orientation error (pose tasks; NaN or absent otherwise)."""
+    return any(
+        r.trace is not None
+        and "orientation_error" in r.trace.data
+        and bool(np.isfinite(r.trace["orientation_error"]).any())
+        for r in runs
+    )
+
+
+#: The y labels of the error figure's rows: the whole task error, or a pose task's two parts.
+ERROR_LABELS = ("task error norm ‖x̃‖ [m]",)
+POSE_ERROR_LABELS = ("position error ‖p_d − p‖ [m]", "orientation error ‖ω‖ [rad]")
+
+
 def error_figure(runs: Sequence[RunView], transient: float) -> Figure:
-    """Task error norm [m] against tracking time, log scale, one panel per α, transient shaded."""
-    fig, axes, panels = _panels(runs, 1, 3.0, _field("error_norm"))
+    """Task error norm against tracking time, log scale, one panel per α, transient shaded.
+
+    A pose task gets two rows: the position error [m] and, under it, the orientation error ‖ω‖
+    [rad] (the rotation vector of R_d Rᵀ), each with its own scale.
+    """
+    labels = POSE_ERROR_LABELS if oriented(runs) else ERROR_LABELS
+    fields = ("error_norm", "orientation_error")
+
+    def curve(trace: Trace, row: int) -> FloatArray:
+        return np.asarray(trace[fields[row]], dtype=float)
+
+    fig, axes, panels = _panels(runs, len(labels), 3.0 if len(labels) == 1 else 2.2, curve)
     for panel in panels:
         steady = [
             e[(tracking_time(tr) >= transient) & (e > 0)] for tr, e in zip(panel.traces, panel.curves, strict=True)
@@ -110,7 +135,7 @@ def error_figure(runs: Sequence[RunView], transient: float) -> Figure:
             panel.ax.set_ylim(bottom=0.2 * min(steady_min))
         panel.ax.axvspan(0.0, transient, color="0.5", alpha=0.12, lw=0, label="transient (not in metrics)")
         if panel.column == 0:
-            panel.ax.set_ylabel("task error norm ‖x̃‖ [m]")
+            panel.ax.set_ylabel(labels[panel.row])
     _legend(axes[0, -1])
     return fig
 
@@ -162,29 +187,74 @@ def _meta(panel: _Panel) -> dict[str, Any]:
     return panel.traces[0].meta if panel.traces else {}
 
 
+#: A joint panel spans at least this much [deg] (a joint that barely moves is not drawn as noise).
+MIN_JOINT_SPAN_DEG = 1.0
+#: A joint range's bound is drawn when it lies within this many motion spans of the motion.
+NEAR_BOUND_SPANS = 1.0
+
+
+@dataclass(frozen=True)
+class JointView:
+    """What a joint panel shows: its y-range [deg] and which bounds of the joint's range it draws."""
+
+    bottom: float
+    top: float
+    lower: bool
+    upper: bool
+
+
+def joint_view(lo: float, hi: float, lower: float, upper: float) -> JointView:
+    """The y-range [deg] of a joint panel showing the motion ``lo … hi`` and the bounds near it.
+
+    The panel is scaled to the motion, whose span is ``s = max(hi − lo, MIN_JOINT_SPAN_DEG)``: a
+    bound of the joint's range ``[lower, upper]`` [deg] (infinite: none) is drawn when it lies at
+    most ``NEAR_BOUND_SPANS · s`` beyond the motion, or inside it (a violation), and the panel then
+    reaches it; farther bounds are left out, so a 7-dof arm's few degrees of motion are not a flat
+    line in a ±170° range. The panel adds 8 % of its span on both sides.
+    """
+    span = max(hi - lo, MIN_JOINT_SPAN_DEG)
+    near = NEAR_BOUND_SPANS * span
+    draw_lower = math.isfinite(lower) and lower >= lo - near
+    draw_upper = math.isfinite(upper) and upper <= hi + near
+    shown = [lo, hi, *([lower] if draw_lower else []), *([upper] if draw_upper else [])]
+    bottom, top = min(shown), max(shown)
+    centre = 0.5 * (bottom + top)
+    half = 0.5 * max(top - bottom, MIN_JOINT_SPAN_DEG)
+    pad = 0.16 * half
+    return JointView(centre - half - pad, centre + half + pad, draw_lower, draw_upper)
+
+
+def range_text(lower: float, upper: float) -> str:
+    """A joint range [deg] for a panel title: ``range −150 … 150°``, or ``no range``."""
+    if not (math.isfinite(lower) or math.isfinite(upper)):
+        return "no range"
+    return f"range {lower:.4g} … {upper:.4g}°"
+
+
 def joints_figure(runs: Sequence[RunView]) -> Figure:
-    """Joint angles [deg] against tracking time; outside the joint range shaded red."""
+    """Joint angles [deg] against tracking time, scaled to the motion (:func:`joint_view`), beyond bounds red."""
     names = _joint_names(runs)
     fig, axes, panels = _panels(
         runs, len(names), 1.6, lambda trace, j: np.degrees(np.asarray(trace["q"][:, j], dtype=float))
     )
     for panel in panels:
         j, ax, meta = panel.row, panel.ax, _meta(panel)
-        lo = min((float(q.min()) for q in panel.curves), default=math.inf)
-        hi = max((float(q.max()) for q in panel.curves), default=-math.inf)
+        lo = min((float(q.min()) for q in panel.curves), default=0.0)
+        hi = max((float(q.max()) for q in panel.curves), default=0.0)
         lower = math.degrees(meta["lower"][j]) if "lower" in meta else -math.inf
         upper = math.degrees(meta["upper"][j]) if "upper" in meta else math.inf
-        finite = [v for v in (lower, upper) if math.isfinite(v)]
-        span_lo, span_hi = min([lo, *finite]), max([hi, *finite])
-        pad = 0.08 * max(span_hi - span_lo, 1.0)
-        ax.set_ylim(span_lo - pad, span_hi + pad)
-        if math.isfinite(upper):
-            ax.axhspan(upper, span_hi + pad, color=_LIMIT_COLOR, alpha=0.15, lw=0)
+        view = joint_view(lo, hi, lower, upper)
+        ax.set_ylim(view.bottom, view.top)
+        if view.upper:
+            ax.axhspan(upper, view.top, color=_LIMIT_COLOR, alpha=0.15, lw=0)
             ax.axhline(upper, color=_LIMIT_COLOR, lw=0.8)
-        if math.isfinite(lower):
-            ax.axhspan(span_lo - pad, lower, color=_LIMIT_COLOR, alpha=0.15, lw=0)
+        if view.lower:
+            ax.axhspan(view.bottom, lower, color=_LIMIT_COLOR, alpha=0.15, lw=0)
             ax.axhline(lower, color=_LIMIT_COLOR, lw=0.8)
         ax.set_ylabel(f"{names[j]} [deg]")
+        ax.set_title(
+            (f"α = {panel.alpha:g}; " if j == 0 else "") + f"{names[j]}: {range_text(lower, upper)}", fontsize=8
+        )
     _legend(axes[0, -1])
     return fig
 
@@ -215,11 +285,19 @@ def torques_figure(runs: Sequence[RunView]) -> Figure:
 
 __all__ = [
     "DIFFERENCE_FLOOR_DEG",
+    "ERROR_LABELS",
+    "MIN_JOINT_SPAN_DEG",
+    "NEAR_BOUND_SPANS",
+    "POSE_ERROR_LABELS",
     "REFERENCE_METHOD",
+    "JointView",
     "cost_figure",
     "difference_figure",
     "error_figure",
+    "joint_view",
     "joints_figure",
+    "oriented",
+    "range_text",
     "torques_figure",
     "tracking_time",
 ]

@@ -49,15 +49,18 @@ FIELDS: dict[str, type[np.floating[Any]]] = {
     "x": np.float16,
     "x_d": np.float16,
     "error_norm": np.float32,
+    "orientation_error": np.float32,
     "cost": np.float32,
     "tau_applied": np.float16,
 }
+#: Fields stored only for the runs that have them: a pose task's orientation error (NaN otherwise).
+OPTIONAL = ("orientation_error",)
 #: The stored fields: :data:`FIELDS` and ``q_diff``, ‖q − q_ref‖ [rad] against the reference run
 #: (the pseudoinverse at the same α), computed at full resolution; NaN where there is none.
 STORED: dict[str, type[np.floating[Any]]] = {**FIELDS, "q_diff": np.float32}
 #: The stored fields each figure kind draws against ``t`` (:data:`redqp.config.report_spec.FIGURE_KINDS`).
 KIND_FIELDS: dict[str, tuple[str, ...]] = {
-    "error": ("error_norm",),
+    "error": ("error_norm", "orientation_error"),
     "difference": ("q_diff",),
     "cost": ("cost",),
     "joints": ("q",),
@@ -159,12 +162,14 @@ def decimate(trace: Trace, reference: Trace | None = None, fields: Iterable[str]
 
     ``q_diff`` is ‖q − q_ref‖ [rad] against ``reference`` row for row over their common tracking
     steps (NaN beyond them, or everywhere without a reference). Each field is cast to its type in
-    :data:`STORED` (float32 instead of float16 when its values exceed the float16 range). The
+    :data:`STORED` (float32 instead of float16 when its values exceed the float16 range); an
+    :data:`OPTIONAL` field that is NaN throughout (a task without orientation) is left out. The
     result is a :class:`Trace` whose every row is tracking.
     """
     mask = trace.tracking()
     rows = int(np.count_nonzero(mask))
     names = [name for name in STORED if name in set(fields)]
+    names = [n for n in names if n not in OPTIONAL or (n in trace.data and np.isfinite(trace[n][mask]).any())]
     full = {name: trace[name][mask] for name in names if name in FIELDS}
     if "q_diff" in names:
         q = trace["q"][mask]
@@ -358,6 +363,7 @@ __all__ = [
     "FOLDER",
     "KIND_FIELDS",
     "MAX_POINTS",
+    "OPTIONAL",
     "STORED",
     "PlotData",
     "RunSummary",

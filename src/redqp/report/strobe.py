@@ -2,13 +2,15 @@
 
 The arm is rebuilt from each run's config (kept in its plot data) and its joint axes and
 end-effector site placed by MuJoCo's forward kinematics at the decimated joint angles; a planar
-arm is drawn in its task plane, any other in the principal plane of the points drawn. Lengths in
-metres.
+arm is drawn in its task plane, any other in the principal plane of the points drawn, snapped to
+two world axes when it lies near them (:func:`projection`); the figure's title names the plane.
+Lengths in metres.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import matplotlib as mpl
@@ -45,21 +47,73 @@ def arm_points(robot: Any, q: FloatArray) -> FloatArray:
     return np.vstack([anchors, data.site_xpos[robot.site_id]])
 
 
-def _projection(robot: Any, points: FloatArray) -> tuple[FloatArray, tuple[str, str]]:
-    """A 3×2 map onto the drawing plane: the task plane of a planar arm, else the principal plane."""
-    plane = getattr(robot.task, "plane", None)
-    if isinstance(plane, str):
-        axes = np.zeros((3, 2))
-        for k, c in enumerate(plane):
-            axes["xyz".index(c), k] = 1.0
-        return axes, (f"{plane[0]} [m]", f"{plane[1]} [m]")
+#: A principal axis within this angle [deg] of a world axis is drawn as that axis.
+SNAP_DEG = 10.0
+_WORLD = "xyz"
+
+
+@dataclass(frozen=True)
+class Projection:
+    """The plane the stroboscopic figure is drawn in.
+
+    Attributes:
+        basis: (3, 2) orthonormal columns: the world directions of the drawing's horizontal and
+            vertical axes.
+        names: The two axes' names: world axes (``"y"``, ``"z"``) or ``"u"``, ``"v"``.
+        plane: The plane in words, for the figure's title, e.g. ``"y–z plane"`` or the principal
+            plane with the world directions of ``u`` and ``v``.
+    """
+
+    basis: FloatArray
+    names: tuple[str, str]
+    plane: str
+
+    @property
+    def labels(self) -> tuple[str, str]:
+        """The axis labels: ``"y [m]"``, ``"z [m]"``."""
+        return (f"{self.names[0]} [m]", f"{self.names[1]} [m]")
+
+
+def _world_axis(direction: FloatArray) -> int | None:
+    """The world axis (0, 1, 2) within :data:`SNAP_DEG` of ``direction`` (a unit vector, either sign), else ``None``."""
+    k = int(np.argmax(np.abs(direction)))
+    return k if abs(float(direction[k])) >= np.cos(np.radians(SNAP_DEG)) else None
+
+
+def _axes_plane(axes: tuple[int, int]) -> Projection:
+    """The world axes ``axes`` (horizontal, vertical) as a :class:`Projection`."""
+    basis = np.zeros((3, 2))
+    basis[axes[0], 0] = basis[axes[1], 1] = 1.0
+    names = (_WORLD[axes[0]], _WORLD[axes[1]])
+    return Projection(basis, names, f"{names[0]}–{names[1]} plane")
+
+
+def projection(points: FloatArray, plane: str | None = None) -> Projection:
+    """The drawing plane: a planar task's own ``plane`` (e.g. ``"xy"``), else the principal plane of ``points``.
+
+    The principal plane is spanned by the two leading right singular vectors of the centred points
+    (n, 3), each signed so that its largest component is positive. When both lie within
+    :data:`SNAP_DEG` of two world axes, the plane is those axes' (``"y–z plane"``), z vertical
+    when it is one of them; otherwise its axes are ``u`` and ``v`` and the title states their
+    world directions.
+    """
+    if plane is not None:
+        return _axes_plane((_WORLD.index(plane[0]), _WORLD.index(plane[1])))
     centred = points - points.mean(axis=0)
     _, _, vt = np.linalg.svd(centred, full_matrices=False)
     basis = vt[:2].T.copy()
     for k in range(2):  # a deterministic sign: the largest component positive
         if basis[np.argmax(np.abs(basis[:, k])), k] < 0:
             basis[:, k] *= -1
-    return basis, ("principal axis 1 [m]", "principal axis 2 [m]")
+    snapped = (_world_axis(basis[:, 0]), _world_axis(basis[:, 1]))
+    if snapped[0] is not None and snapped[1] is not None and snapped[0] != snapped[1]:
+        first, second = snapped
+        return _axes_plane((second, first) if first == 2 else (first, second))
+
+    def direction(k: int) -> str:
+        return "(" + ", ".join(f"{v:.2f}" for v in np.round(basis[:, k], 2) + 0.0) + ")"  # no "-0.00"
+
+    return Projection(basis, ("u", "v"), f"principal plane: u = {direction(0)}, v = {direction(1)} in world x, y, z")
 
 
 def strobe_times(runs: Sequence[RunView]) -> FloatArray:
@@ -106,7 +160,9 @@ def strobe_figure(runs: Sequence[RunView]) -> Figure | None:
         picks: list[int] = np.searchsorted(t, times - 1e-9).clip(0, max(len(t) - 1, 0)).tolist() if len(t) else []
         poses[r.name] = [arm_points(arm, q[k]) for k in picks]
     every = np.vstack([p for ps in poses.values() for p in ps])
-    basis, labels = _projection(robot, every)
+    plane = getattr(robot.task, "plane", None)
+    drawn = projection(every, plane if isinstance(plane, str) else None)
+    basis, labels = drawn.basis, drawn.labels
     flat = every @ basis
     lo, hi = flat.min(axis=0), flat.max(axis=0)
     pad = 0.06 * float(np.max(hi - lo))
@@ -133,11 +189,13 @@ def strobe_figure(runs: Sequence[RunView]) -> Figure | None:
         ax.set_aspect("equal")
         ax.set_xlim(lo[0] - pad, hi[0] + pad)
         ax.set_ylim(lo[1] - pad, hi[1] + pad)
-        ax.set_title(r.label)
+    for j, alpha in enumerate(alphas):  # α over the columns, the method beside the rows: no title collides
+        axes[0, j].set_title(f"α = {alpha:g}")
     for ax in axes[-1, :]:
         ax.set_xlabel(labels[0])
-    for ax in axes[:, 0]:
-        ax.set_ylabel(labels[1])
+    for i, method in enumerate(methods):
+        axes[i, 0].set_ylabel(f"{method}\n{labels[1]}")
+    fig.suptitle(drawn.plane, fontsize=8)
     for i, m in enumerate(methods):
         for j, a in enumerate(alphas):
             if not any(r.method == m and r.alpha == a for r in usable):
@@ -145,4 +203,4 @@ def strobe_figure(runs: Sequence[RunView]) -> Figure | None:
     return fig
 
 
-__all__ = ["STROBE_POSES", "arm_points", "strobe_figure", "strobe_times"]
+__all__ = ["SNAP_DEG", "STROBE_POSES", "Projection", "arm_points", "projection", "strobe_figure", "strobe_times"]
