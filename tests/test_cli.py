@@ -287,7 +287,7 @@ def test_single_run_config(tmp_path: Path) -> None:
 
 
 def test_validate_and_list(capsys: pytest.CaptureFixture[str]) -> None:
-    """`redqp validate --strict` accepts the paper comparison without a warning and lists its runs; `redqp list` the choices.
+    """`redqp validate --strict` accepts the paper comparison, no warning, and lists its runs; `redqp list` the choices.
 
     The manipulability experiment starts at q2 = 175°, outside the reconstructed [−150°, 150°] of
     cost (4); it runs the arm without ranges, so nothing is outside.

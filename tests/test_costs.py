@@ -588,13 +588,14 @@ def test_stacked_queries_reuse_a_configuration_and_follow_a_new_one() -> None:
 
 
 def test_the_manipulability_unit_comes_from_the_task_space() -> None:
-    """w carries one metre per position row: m² in a plane, m³ in space and for a pose; lengths × 2 → w × 2^k."""
+    """Manipulability has one metre per position row: m² planar, m³ spatial and pose; lengths × 2 → w × 2^k."""
     from redqp.costs.manipulability import manipulability_unit
     from redqp.robots.planar import LinkParameters, default_planar_links
     from redqp.robots.taskspace import PlanarPosition, Pose, Position3D
 
     assert [manipulability_unit(t) for t in (PlanarPosition(), Position3D(), Pose())] == ["m²", "m³", "m³"]
-    assert Manipulability().unit_for(Pose()) == "m³" and JointLimitDistance().unit_for(Pose()) == "1"
+    assert Manipulability().unit_for(Pose()) == "m³"
+    assert JointLimitDistance().unit_for(Pose()) == "1"
     links = default_planar_links(3)
     doubled = [
         LinkParameters(2 * k.length, k.mass, 2 * k.com, k.inertia, k.torque_limit, k.lower, k.upper) for k in links

@@ -32,7 +32,7 @@ def test_a_small_motion_in_a_wide_range_fills_its_panel() -> None:
 
 
 def test_the_nearer_bound_is_drawn_and_reached() -> None:
-    """Motion 120° … 145° in [−150°, 150°]: the upper bound, 5° beyond it, is drawn; the lower one, 270° away, is not."""
+    """Motion 120° … 145° in [−150°, 150°]: the upper bound, 5° beyond, is drawn; the lower one, 270° away, is not."""
     view = figures.joint_view(120.0, 145.0, -150.0, 150.0)
     assert (view.lower, view.upper) == (False, True)
     assert view.bottom == pytest.approx(120.0 - 0.08 * 30.0)
@@ -134,7 +134,8 @@ def test_a_pose_task_gets_an_orientation_error_row() -> None:
     assert [ax.get_ylabel() for ax in plain.axes if ax.get_ylabel()] == list(figures.ERROR_LABELS)
     assert [ax.get_ylabel() for ax in pose.axes if ax.get_ylabel()] == list(figures.POSE_ERROR_LABELS)
     assert len(pose.axes) == 2 * len(plain.axes)
-    assert figures.oriented(_runs(oriented=True)) and not figures.oriented(_runs())
+    assert figures.oriented(_runs(oriented=True))
+    assert not figures.oriented(_runs())
 
 
 def test_the_joint_panels_title_their_ranges() -> None:
@@ -149,7 +150,7 @@ def test_the_joint_panels_title_their_ranges() -> None:
 
 
 def test_the_violation_cell_says_when_there_is_no_range() -> None:
-    """NaN after tracking: the arm has no range ('no ranges'); NaN without tracking (an error row): '—'; else degrees."""
+    """NaN after tracking: the arm has no range ('no ranges'); NaN untracked (an error row): '—'; else degrees."""
 
     def run(violation: float, tracked: float) -> RunView:
         values = {"max_limit_violation": violation, "tracked_s": tracked}

@@ -126,7 +126,8 @@ def test_the_paper_arm_without_ranges() -> None:
     """`robot.params.ranges: none`: no joint has a range, the dynamics and the IK windows are unchanged."""
     with_ranges = paper_arm()
     without = paper_arm(PaperArmParameters(ranges=False))
-    assert np.all(np.isneginf(without.lower)) and np.all(np.isposinf(without.upper))
+    assert np.all(np.isneginf(without.lower))
+    assert np.all(np.isposinf(without.upper))
     assert np.all(np.isfinite(with_ranges.lower))
     q = np.radians([270.0, 175.0, 0.0])
     np.testing.assert_array_equal(without.mass_matrix(q), with_ranges.mass_matrix(q))
@@ -134,5 +135,6 @@ def test_the_paper_arm_without_ranges() -> None:
     ik = AnalyticPaperArm(PaperArmParameters(ranges=False)).inverse_kinematics(0.45, -0.30, -math.pi / 2)
     np.testing.assert_array_equal(ik, AnalyticPaperArm().inverse_kinematics(0.45, -0.30, -math.pi / 2))
     config = RunConfig.model_validate({**_PM, "duration": 0.05, "transient": 0.0})
-    assert config.robot.params is not None and config.robot.params.parameters().ranges is False
+    assert config.robot.params is not None
+    assert config.robot.params.parameters().ranges is False
     assert math.isnan(compute_metrics(run_config(config), transient=0.0).max_limit_violation)

@@ -67,4 +67,5 @@ def test_the_monte_carlo_study_loses_a_few_brief_excursions() -> None:
     assert 0 < len(lost) < 0.01 * len(judged)
     assert all(table.loc[name, "rms_error"] < 0.3 * 0.01 for name in lost)
     limit_violated = [name for name, flags in judged.items() if flags == {RunStatus.LIMIT_VIOLATED}]
-    assert limit_violated and all("/qp" in name for name in limit_violated)  # now visible: the QP loops' overshoot
+    assert limit_violated
+    assert all("/qp" in name for name in limit_violated)

@@ -61,9 +61,10 @@ def _strobe_caption(runs: Sequence[RunView]) -> str:
     span = f"t = {times[0]:.3g} … {times[-1]:.3g} s" if len(times) else "no samples"
     return (
         f"The arm at {len(times)} instants of tracking time ({span}; light to dark in time), one panel per method "
-        "(rows, named at the left) and α (columns), drawn in the plane named above the panels: each pose is drawn from the joint axes to the end-effector (dots) with the base as "
-        "a black square. Under it the reference path (thick light grey) and the measured end-effector path (thin, "
-        "the method's colour), which covers the reference wherever the task error is below the line width."
+        "(rows, named at the left) and α (columns), drawn in the plane named above the panels: each pose is drawn "
+        "from the joint axes to the end-effector (dots) with the base as a black square. Under it the reference "
+        "path (thick light grey) and the measured end-effector path (thin, the method's colour), which covers the "
+        "reference wherever the task error is below the line width."
     )
 
 

@@ -105,9 +105,8 @@ def projection(points: FloatArray, plane: str | None = None) -> Projection:
     for k in range(2):  # a deterministic sign: the largest component positive
         if basis[np.argmax(np.abs(basis[:, k])), k] < 0:
             basis[:, k] *= -1
-    snapped = (_world_axis(basis[:, 0]), _world_axis(basis[:, 1]))
-    if snapped[0] is not None and snapped[1] is not None and snapped[0] != snapped[1]:
-        first, second = snapped
+    first, second = _world_axis(basis[:, 0]), _world_axis(basis[:, 1])
+    if first is not None and second is not None and first != second:
         return _axes_plane((second, first) if first == 2 else (first, second))
 
     def direction(k: int) -> str:

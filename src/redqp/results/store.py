@@ -46,10 +46,14 @@ COLUMN_DOCS: dict[str, str] = {
     "final_error": "position error norm at the last step [m]",
     "cost_initial": "secondary cost H(q) at the start of tracking",
     "cost_final": "secondary cost H(q) at the last step",
-    "max_limit_violation": "largest joint-range violation on the plant during tracking [rad]; 0 when inside; nan when no joint has a range",
+    "max_limit_violation": (
+        "largest joint-range violation on the plant during tracking [rad]; 0 when inside; nan when no joint has a range"
+    ),
     "saturation_fraction": "fraction of tracking steps with a motor at its torque limit",
     "solver_failures": "tracking steps where the outer loop failed and used its fallback",
-    "solve_time_median_us": "median outer-loop compute time per step [µs] (batched: the batch's step time shared equally)",
+    "solve_time_median_us": (
+        "median outer-loop compute time per step [µs] (batched: the batch's step time shared equally)"
+    ),
     "solve_time_p99_us": "99th percentile of the outer-loop compute time per step [µs] (batched: likewise shared)",
     "tracked_s": "tracking time simulated [s] (less than the duration if the run diverged)",
     "lyapunov_initial": "Lyapunov function V = ½‖x̃‖² + ½γ‖v_d − q̇‖² at the start of tracking (γ = 2 γ_min; whole x̃)",

@@ -81,7 +81,8 @@ def paper_arm_xml(params: PaperArmParameters | None = None) -> str:
     """MJCF of the paper's arm: gravity ``(0, −g0, 0)``, timestep 1 ms, torque motors.
 
     Hinge joints ``q1, q2, q3`` about +z carry the joint limits as ``range`` with
-    ``limited="false"`` (not enforced), or no range when ``params.ranges`` is false; no damping, armature or friction; explicit inertials;
+    ``limited="false"`` (not enforced), or no range when ``params.ranges`` is false; no damping,
+    armature or friction; explicit inertials;
     site ``ee`` at the tip of link 3; contacts disabled. See :func:`~redqp.robots.planar.planar_chain_xml`.
 
     Args:

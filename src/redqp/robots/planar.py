@@ -5,7 +5,8 @@ Conventions shared with the paper's arm (:mod:`redqp.robots.paper_arm`): joint `
 its body's +x axis, link ``i + 1`` is attached at ``(lᵢ, 0, 0)``, and the end-effector site ``ee``
 sits at the tip of the last link. Joint ranges are written to the MJCF (they become
 ``jnt_range``) but with ``limited="false"``: the plant never enforces them, redqp measures the
-violations; a link without one (``lower = upper = None``) gets a joint with no range at all. Each joint is driven by a torque motor of gear 1 whose ``ctrlrange`` is the torque
+violations; a link without one (``lower = upper = None``) gets a joint with no range at all.
+Each joint is driven by a torque motor of gear 1 whose ``ctrlrange`` is the torque
 limit. Contacts are disabled and the geoms are purely visual; every body's inertia is explicit.
 """
 
