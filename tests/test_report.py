@@ -15,7 +15,7 @@ from redqp.cli import main
 from redqp.config.report_spec import ReportSpec
 from redqp.errors import ResultsError
 from redqp.report import plotdata
-from redqp.report.blocks import Table
+from redqp.report.blocks import Block, Heading, Table
 from redqp.report.render import render_report
 from redqp.results.store import COLUMNS
 from redqp.results.table import read_table
@@ -258,3 +258,43 @@ def test_refresh_reads_each_trace_once(tiny: Path, tmp_path: Path, monkeypatch: 
     render_report(work)
     assert sorted(read) == ["joint_limits__pseudoinverse.npz", "joint_limits__qp.npz"]
     assert {p.name: p.read_bytes() for p in sorted((work / "plotdata").iterdir())} == before
+
+
+def test_experiments_without_ranges_show_no_violation_and_batched_timing_is_named(tmp_path: Path) -> None:
+    """The paper comparison as `make demo` writes it: no violation column where the arm has no ranges, a note on timing.
+
+    The committed rows with the potential-energy and manipulability violations made NaN, as the
+    arm without ranges records them; the joint-limit experiments keep their column; every table
+    holding batched rows says their solve and wall times are batch-level.
+    """
+    from redqp.report.data import BATCH_TIMING, load_results
+    from redqp.report.pairs import comparison_section
+    from redqp.report.sections import metrics_section
+
+    source = Path(__file__).resolve().parents[1] / "comparisons" / "paper"
+    rows = list(csv.DictReader((source / "results.csv").open(encoding="utf-8")))
+    for row in rows:
+        if row["experiment"] in ("potential_energy", "manipulability"):
+            row["max_limit_violation"] = "nan"
+    _write_csv(tmp_path / "results.csv", rows)
+    shutil.copy(source / "metadata.json", tmp_path / "metadata.json")
+    data = load_results(tmp_path, plots=False)
+
+    def tables(blocks: list[Block]) -> dict[str, list[Table]]:
+        out: dict[str, list[Table]] = {}
+        heading = ""
+        for block in blocks:
+            if isinstance(block, Heading):
+                heading = block.text
+            if isinstance(block, Table):
+                out.setdefault(heading, []).append(block)
+        return out
+
+    for section, column in ((metrics_section, "max limit violation [deg]"), (comparison_section, "max violation")):
+        by_experiment = tables(section(data))
+        for experiment, shown in by_experiment.items():
+            headers = [h for table in shown for part in table.parts() for h in part.headers]
+            ranged = experiment.startswith("joint_limits")
+            assert any(h.startswith(column) for h in headers) is ranged, (section.__name__, experiment)
+            assert all(BATCH_TIMING in table.caption for table in shown)
+        assert set(by_experiment) == {"joint_limits", "potential_energy", "manipulability", "joint_limits_tight"}

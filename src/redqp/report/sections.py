@@ -16,7 +16,15 @@ from redqp.config.report_spec import REPORT_SECTIONS
 from redqp.registry import cost_direction
 from redqp.report.blocks import Block, Heading, Paragraph, Table
 from redqp.report.claims import PAPER_COSTS, PAPER_METHOD, paper_claims
-from redqp.report.data import LIMIT_TOLERANCE_DEG, ResultsData, has_ranges, num, timing_note, violation_cell
+from redqp.report.data import (
+    LIMIT_TOLERANCE_DEG,
+    NO_RANGES,
+    ResultsData,
+    has_ranges,
+    num,
+    timing_note,
+    violation_cell,
+)
 from redqp.report.distributions import distributions_section
 from redqp.report.execution import execution_section
 from redqp.report.figure_sections import cost_of, figures_section, transient_of
@@ -223,7 +231,9 @@ def metrics_section(data: ResultsData) -> list[Block]:
                 f"{' (the error columns in m are the position error; orientation in rad)' if oriented else ''}; "
                 "lower is better for errors, "
                 + (
-                    "limit violation (0 = the plant stayed inside its joint ranges; 'no ranges': its arm has none), "
+                    "limit violation (0 = the plant stayed inside its joint ranges"
+                    + ("; 'no ranges': its arm has none" if any(violation_cell(r) == NO_RANGES for r in runs) else "")
+                    + "), "
                     if ranged
                     else ""
                 )
