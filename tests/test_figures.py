@@ -56,6 +56,7 @@ def test_a_joint_without_a_range_or_motion() -> None:
     assert 0.5 * (view.top + view.bottom) == pytest.approx(42.0)
     assert figures.range_text(-math.inf, math.inf) == "no range"
     assert figures.range_text(-150.0, 150.0) == "range -150 … 150°"
+    assert figures.range_text(-175.97, -3.9999) == "range -176 … -4°"  # to 0.1°
 
 
 def test_a_planar_arm_is_drawn_in_its_task_plane() -> None:
@@ -81,7 +82,7 @@ def test_a_tilted_plane_states_its_directions() -> None:
     points = np.outer(a, [1, 1, 0]) / math.sqrt(2) + np.outer(b, [0, 0, 1])
     drawn = strobe.projection(points)
     assert drawn.names == ("u", "v")
-    assert drawn.plane == "principal plane: u = (0.71, 0.71, 0.00), v = (0.00, 0.00, 1.00) in world x, y, z"
+    assert drawn.plane == "principal plane, in world x, y, z:\nu = (0.71, 0.71, 0.00), v = (0.00, 0.00, 1.00)"
     np.testing.assert_allclose(drawn.basis.T @ drawn.basis, np.eye(2), atol=1e-12)
 
 

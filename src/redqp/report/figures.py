@@ -225,10 +225,10 @@ def joint_view(lo: float, hi: float, lower: float, upper: float) -> JointView:
 
 
 def range_text(lower: float, upper: float) -> str:
-    """A joint range [deg] for a panel title: ``range −150 … 150°``, or ``no range``."""
+    """A joint range [deg] for a panel title, to 0.1°: ``range -150 … 150°``, or ``no range``."""
     if not (math.isfinite(lower) or math.isfinite(upper)):
         return "no range"
-    return f"range {lower:.4g} … {upper:.4g}°"
+    return f"range {round(lower, 1) + 0.0:g} … {round(upper, 1) + 0.0:g}°"
 
 
 def joints_figure(runs: Sequence[RunView]) -> Figure:

@@ -112,7 +112,7 @@ def projection(points: FloatArray, plane: str | None = None) -> Projection:
     def direction(k: int) -> str:
         return "(" + ", ".join(f"{v:.2f}" for v in np.round(basis[:, k], 2) + 0.0) + ")"  # no "-0.00"
 
-    return Projection(basis, ("u", "v"), f"principal plane: u = {direction(0)}, v = {direction(1)} in world x, y, z")
+    return Projection(basis, ("u", "v"), f"principal plane, in world x, y, z:\nu = {direction(0)}, v = {direction(1)}")
 
 
 def strobe_times(runs: Sequence[RunView]) -> FloatArray:
