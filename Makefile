@@ -27,7 +27,7 @@ paper: $(STAMP)
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/redqp run comparisons/paper/comparison.yaml --out comparisons/paper --jobs 2
 
 # the robustness study is about runs that degrade: judged by its 1 cm tolerance (a tenth of the circle's radius), the
-# 10 runs of the tightest torque limits lose the path, so --allow-failures; the others track, degraded
+# 10 runs of the tightest torque limits lose the path, so --allow-failures; every other scenario still tracks
 robustness: $(STAMP)
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/redqp run comparisons/robustness/comparison.yaml --out comparisons/robustness --jobs 2 --allow-failures
 
