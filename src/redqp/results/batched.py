@@ -3,8 +3,9 @@
 Runs share a batch when everything but what the lockstep engine varies per simulation is equal:
 their robot, plant, method (with its limits, solver and settings), control period, duration and
 trace decimation. Per simulation may differ: the seed, ``α``, ``K``, ``K_v``, the secondary cost,
-the joint ranges (the plants' dynamics must still agree: joints whose limits MuJoCo enforces
-keep their ranges, see :func:`redqp.batch.models.plant_signature`), the inner loop's model
+the joint ranges (``robot.limits_deg``, the paper arm's ``robot.params.ranges``; the plants'
+dynamics must still agree: joints whose limits MuJoCo enforces keep their ranges, see
+:func:`redqp.batch.models.plant_signature`), the inner loop's model
 (exact or perturbed), the sensor, the start configuration, the reference, the transient and the
 metric tolerances. Runs with an approach phase, the analytic inner model or a
 peer method (mink) run on the per-run engine, alone.
@@ -20,7 +21,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from redqp.config.comparison import PlannedRun
-from redqp.config.schema import RunConfig
+from redqp.config.schema import PaperArmParamsConfig, RunConfig
 from redqp.registry import METHODS
 from redqp.results.metrics import compute_metrics, judge
 from redqp.simulation.trace import Trace
@@ -35,6 +36,8 @@ PER_SIMULATION = (
     "outer.K", "outer.cost", "inner.kv", "inner.model", "inner.perturbation", "plant.sensor",
 )  # fmt: skip
 
+#: The paper arm's default ``robot.params`` but its ranges, as :func:`batch_key` compares them.
+_DEFAULT_PARAMS = {k: v for k, v in PaperArmParamsConfig().model_dump(mode="json").items() if k != "ranges"}
 #: Memory the traces of one batch may take while it runs [bytes].
 BATCH_MEMORY = 4 << 30
 #: Joints assumed when bounding a batch's memory before its runs are built.
@@ -60,6 +63,11 @@ def batch_key(config: RunConfig) -> str | None:
         for parent in parents:
             node = node[parent]
         node.pop(last, None)
+    robot = shared["robot"]
+    if robot["params"] is not None:  # the paper arm's ranges, like robot.limits_deg, are per simulation
+        robot["params"].pop("ranges", None)
+        if robot["params"] == _DEFAULT_PARAMS:  # the defaults given are the defaults left out
+            robot["params"] = None
     return json.dumps(shared, sort_keys=True)
 
 
