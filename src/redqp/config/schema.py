@@ -353,7 +353,9 @@ class MetricsConfig(_Strict):
     model leaves on the Gen3 pose circle of comparisons/arms (as 1 mm is against its 1.5e-5 m of
     position error) and below any orientation error one would call holding a pose; a joint-range
     violation of 1e-3 rad (0.06°) is far below a joint's range yet above the integration error of a plant held at its
-    limit; 1 % of fallback steps is where a solver stops being an occasional hiccup.
+    limit; 1 % of fallback steps is where a solver stops being an occasional hiccup. A study whose
+    disturbances degrade tracking by design states its own tracking tolerance (the robustness and
+    Monte Carlo studies: 1 cm, a tenth of their circle's radius, with the reason in their files).
     """
 
     tracking_tolerance: PositiveFloat = Field(
