@@ -136,6 +136,19 @@ def _acceleration(lc: LimitConfig, period: float, where: str) -> Limit:
     return AccelerationLimit(_bound_max(lc, where, "[rad/s²]"), period)
 
 
+#: The forms of the collision limit (:mod:`redqp.resolvers.qp.collision`).
+COLLISION_FORMS = ("damper", "discrete_cbf", "cbf")
+
+
+def _collision(lc: LimitConfig, period: float, where: str) -> Limit:
+    from redqp.resolvers.qp.collision import CollisionLimit
+
+    values = _given(distance=lc.distance, influence=lc.influence, gain=lc.gain)
+    pairs = {} if lc.pairs is None else {"pairs": lc.pairs}
+    form = {} if lc.form is None else {"form": lc.form}
+    return CollisionLimit(**pairs, **values, **form, period=lc.horizon, where=where)  # type: ignore[arg-type]
+
+
 LIMITS: dict[str, LimitSpec] = {
     spec.name: spec
     for spec in (
@@ -143,6 +156,7 @@ LIMITS: dict[str, LimitSpec] = {
         LimitSpec("velocity_damper", _velocity_damper, True, "slow joints down near their range's ends"),
         LimitSpec("velocity", _velocity, False, "bound |q̇| [rad/s]"),
         LimitSpec("acceleration", _acceleration, False, "bound the change of q̇ per period [rad/s²]"),
+        LimitSpec("collision", _collision, False, "keep geom pairs apart: bound how fast their distance closes"),
     )
 }
 RANGE_LIMITS = tuple(name for name, spec in LIMITS.items() if spec.keeps_ranges)
@@ -186,6 +200,19 @@ def _mink(robot: RobotModel, oc: OuterConfig, cost: Cost | None, dt: float) -> R
 
     position = [lc for lc in oc.limits if lc.type == "position"]
     velocity = [lc for lc in oc.limits if lc.type == "velocity"]
+    collision = []
+    for i, lc in enumerate(oc.limits):
+        if lc.type != "collision":
+            continue
+        where = f"outer.limits[{i}]"
+        if lc.form not in (None, "discrete_cbf"):
+            from redqp.errors import InputError
+
+            raise InputError(
+                f"{where}.form: mink's CollisionAvoidanceLimit has its own form, not {lc.form!r}; "
+                "allowed: discrete_cbf or no form with mink"
+            )
+        collision.append(_collision(lc.model_copy(update={"form": "discrete_cbf"}), dt, where))
     return MinkResolver(
         robot,
         gain=oc.K,
@@ -195,6 +222,7 @@ def _mink(robot: RobotModel, oc: OuterConfig, cost: Cost | None, dt: float) -> R
         solver=oc.solver,
         configuration_limit_gain=(position[0].gain or 0.95) if position else None,
         velocity_limit=velocity[0].max if velocity else None,
+        collision=collision,  # type: ignore[arg-type]
     )
 
 
@@ -220,7 +248,7 @@ METHODS: dict[str, MethodSpec] = {
             factory=_mink,
             family="peer",
             takes_solver=True,
-            accepted_limits=("position", "velocity"),
+            accepted_limits=("position", "velocity", "collision"),
             promises_limits=("position",),
             description="mink's differential IK, as a peer",
         ),
@@ -298,6 +326,7 @@ def cost_direction(name: str | None) -> str:
 
 __all__ = [
     "CLOSED_FORM",
+    "COLLISION_FORMS",
     "COSTS",
     "LIMITS",
     "METHODS",

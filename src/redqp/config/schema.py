@@ -276,12 +276,32 @@ class ApproachConfig(_Strict):
     kd: PositiveFloat = 40.0
 
 
+#: A group of geoms in a collision pair: robot, obstacles, a body or geom name, or a list of them.
+GeomGroup = str | list[str]
+
+
 class LimitConfig(_Strict):
-    """One limit constraint of the QP outer loops."""
+    """One limit constraint of the QP outer loops (and of mink: position, velocity, collision)."""
 
     type: Literal[LIMIT_TYPES]  # type: ignore[valid-type]
-    gain: PositiveFloat | None = Field(None, description="position: fraction of the gap closed per horizon")
-    horizon: PositiveFloat | None = Field(None, description="position: horizon [s] (default: control period)")
+    gain: PositiveFloat | None = Field(
+        None,
+        description="position: fraction of the gap closed per horizon; collision: ξ [m/s] (damper, default 1), "
+        "γ in (0, 1] (discrete_cbf) or γ [1/s] (cbf)",
+    )
+    horizon: PositiveFloat | None = Field(
+        None, description="position, collision (discrete_cbf): horizon [s] (default: control period)"
+    )
+    pairs: list[tuple[GeomGroup, GeomGroup]] | None = Field(
+        None, description="collision: geom groups [[A, B], ...] (default [[robot, obstacles]])"
+    )
+    distance: NonNegativeFloat | None = Field(None, description="collision: safety distance d_s [m] (default 0.02)")
+    influence: PositiveFloat | None = Field(
+        None, description="collision: influence distance d_i [m], > distance (default 0.10)"
+    )
+    form: Literal[registry.COLLISION_FORMS] | None = Field(  # type: ignore[valid-type]
+        None, description="collision: damper (default), discrete_cbf or cbf"
+    )
     influence_deg: PositiveFloat | None = Field(None, description="velocity_damper: influence distance [deg]")
     safety_deg: NonNegativeFloat | None = Field(None, description="velocity_damper: safety distance [deg]")
     max: PositiveFloat | list[PositiveFloat] | None = Field(

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import copy
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import mink
@@ -32,6 +32,7 @@ from redqp.numerics import all_finite, finite_scalar
 from redqp.resolvers.base import OuterStep, Resolver
 from redqp.resolvers.gains import positive_gain
 from redqp.resolvers.pseudoinverse import task_velocity
+from redqp.resolvers.qp.collision import CollisionLimit
 from redqp.robots.model import KinematicState, RobotModel
 from redqp.robots.taskspace import PlanarPosition, Pose
 from redqp.trajectories.base import TrajectorySample
@@ -137,6 +138,16 @@ class MinkResolver(Resolver):
     ``limited``); when the model leaves some ranged joint unlimited, mink is given a private copy
     of the ``MjModel`` with those joints marked limited (the plant is unaffected).
 
+    **Collisions.** Each :class:`~redqp.resolvers.qp.collision.CollisionLimit` of ``collision``
+    becomes mink's own :class:`mink.CollisionAvoidanceLimit` on the same geom pairs (as the limit
+    resolved them on the robot's model, which holds the scene's obstacles), with
+    ``minimum_distance_from_collisions`` = ``distance`` ``d_s``, ``collision_detection_distance`` =
+    ``influence`` ``d_i`` and ``gain`` = ``gain`` ``γ``. mink (1.3) bounds the QP's displacement
+    ``Δq = v T`` by ``−∂d/∂q Δq ≤ γ (d − d_s)/T`` (and ``≤ 0`` once ``d ≤ d_s``), i.e.
+    ``ḋ ≥ −γ (d − d_s)/T²``: redqp's ``discrete_cbf`` with the fraction ``γ/T`` instead of ``γ``
+    per period, so until the pair reaches ``d_s`` it hardly binds, and there it stops the approach
+    rather than separate; moving obstacles' velocity does not enter it.
+
     **Failures.** A mink or qpsolvers exception (``NoSolutionFound`` included), or a non-finite
     answer or input, returns the fallback velocity (zero, or the last good ``v`` with
     ``fallback="hold"``) with ``failed=True`` and ``status="fallback:<reason>"``; ``v`` is never
@@ -164,6 +175,7 @@ class MinkResolver(Resolver):
             ``1e-4`` gives a residual of ~1e-6 m/s on the paper's arm.
         fallback: ``"zero"`` or ``"hold"`` (the last successful ``v``).
         solver_options: Keyword arguments forwarded to the backend.
+        collision: Collision limits, each given to mink as its own limit (see **Collisions**).
     """
 
     method = "mink"
@@ -183,6 +195,7 @@ class MinkResolver(Resolver):
         secondary_weight: float = 1e-4,
         fallback: str = "zero",
         solver_options: Mapping[str, Any] | None = None,
+        collision: Sequence[CollisionLimit] = (),
     ) -> None:
         super().__init__(robot)
         self._set_task_law(gain, alpha, cost)
@@ -217,6 +230,9 @@ class MinkResolver(Resolver):
         if velocity_limit is not None:
             vmax = positive_gain(velocity_limit, robot.n, "velocity_limit")
             self.limits.append(mink.VelocityLimit(model, dict(zip(robot.joint_names, vmax.tolist(), strict=True))))
+        for limit in collision:
+            if limit.geom_pairs(robot):  # mink's limit needs at least one pair
+                self.limits.append(mink_collision_limit(robot, model, limit))
 
         self._pose = isinstance(robot.task, Pose)
         self.frame_task = mink.FrameTask(
@@ -340,6 +356,18 @@ class MinkResolver(Resolver):
         if self.configuration_limit_gain is not None:
             parts.append(f"configuration_limit_gain={self.configuration_limit_gain}")
         return f"MinkResolver({', '.join(parts)})"
+
+
+def mink_collision_limit(robot: RobotModel, model: mujoco.MjModel, limit: CollisionLimit) -> mink.CollisionAvoidanceLimit:
+    """mink's :class:`mink.CollisionAvoidanceLimit` on ``limit``'s pairs, distances and gain (see :class:`MinkResolver`)."""
+    pairs = [([pair.geom1], [pair.geom2]) for pair in limit.geom_pairs(robot)]
+    return mink.CollisionAvoidanceLimit(
+        model,
+        pairs,
+        gain=limit.gain,
+        minimum_distance_from_collisions=limit.distance,
+        collision_detection_distance=limit.influence,
+    )
 
 
 def _model_with_robot_limits(robot: RobotModel) -> mujoco.MjModel:

@@ -113,6 +113,17 @@ class Limit(ABC):
     def evaluate(self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float) -> Bounds:
         """Bounds on ``v`` at the measured ``q`` [rad], ``q̇`` [rad/s], for control period ``dt`` [s]."""
 
+    def bind(self, robot: RobotModel) -> None:
+        """Check the limit against the robot it will constrain, once, before the first step.
+
+        A resolver calls it when it is built, so that a limit that cannot serve ``robot`` (e.g. a
+        collision pair naming a body the model does not have) fails then rather than in the loop.
+        The joint limits need nothing.
+
+        Raises:
+            InputError: The limit cannot constrain ``robot``.
+        """
+
     def box_stack(
         self, lower: FloatArray, upper: FloatArray, q: FloatArray, qd: FloatArray, dt: float, lb: FloatArray,
         ub: FloatArray,

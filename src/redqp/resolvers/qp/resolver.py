@@ -17,7 +17,7 @@ from redqp.resolvers.gains import positive_gain
 from redqp.resolvers.pseudoinverse import task_velocity
 from redqp.resolvers.qp.assembly import Assembler, bind
 from redqp.resolvers.qp.checks import check_solution, validate_problem
-from redqp.resolvers.qp.formulations import as_formulation
+from redqp.resolvers.qp.formulations import FORMULATIONS, as_formulation
 from redqp.resolvers.qp.inputs import FloatArray, QPInputs, QPWeights
 from redqp.resolvers.qp.limit_set import LimitSet, as_limit_set
 from redqp.resolvers.qp.limits import Bounds, Limit
@@ -121,7 +121,10 @@ class QPResolver(Resolver):
     ``solver_error``, ``no_solution``, ``bad_solution``): when the first stage's problem fails
     validation, the backend raises or finds nothing, or its answer fails the check, ``v`` is
     :func:`fallback_velocity` (damped least squares with ``λ = fallback_damping``, clipped to the
-    limits' box). When a later stage fails, the previous stage's ``v`` is kept with status
+    limits' box). When the limits have rows ``G v ≤ h`` (collision limits), which that clipping
+    cannot keep, the fallback first solves the task in least squares under every limit
+    (:func:`~.formulations.qp_hierarchy_level1`: always feasible when the limits are, e.g. a strict
+    ``qp`` whose task a collision row forbids); the step still counts as a fallback. When a later stage fails, the previous stage's ``v`` is kept with status
     ``"partial:<reason>"`` and ``failed=False`` (for ``qp_hierarchy``: level 1 only, which tracks
     as well as the limits allow). A user formulation's extraction returning a non-finite ``v`` or
     one of the wrong shape is ``fallback:bad_solution``. The message of the last failure is in
@@ -176,6 +179,8 @@ class QPResolver(Resolver):
         self.method = self.formulation.name  # type: ignore[misc]  # per-instance method name
         self._set_task_law(gain, alpha, cost)
         self.limits = as_limit_set(limits)
+        for limit in self.limits:
+            limit.bind(robot)
         self.dt = float(positive_gain(dt, 1, "control period dt")[0])
         self.solver: QPSolver = as_solver(solver, dict(solver_settings) if solver_settings else None)
         if weights is None:
@@ -192,6 +197,7 @@ class QPResolver(Resolver):
         self.on_stage: Callable[[str], object] | None = None
         self._previous: dict[int, FloatArray] = {}
         self._bound: tuple[Formulation, QPWeights, Assembler, tuple[FloatArray, FloatArray]] | None = None
+        self._relaxed: Assembler | None = None  # the fallback's problem (see _fallback)
 
     def reset(self) -> None:
         """Forget the warm-start solutions and the last error."""
@@ -282,7 +288,7 @@ class QPResolver(Resolver):
             self._previous.pop(stage, None)
             if stage == 0:
                 self._previous.clear()
-                v = fallback_velocity(QPInputs(jac, u, s, bounds, self.weights), self.fallback_damping)
+                v = self._fallback(QPInputs(jac, u, s, bounds, self.weights))
                 return OuterStep(v=v, status=f"fallback:{reason}", solve_time=time.perf_counter() - t0, failed=True)
             status = f"partial:{reason}"
             break
@@ -290,6 +296,30 @@ class QPResolver(Resolver):
             mark("check and result")
         assert v is not None
         return OuterStep(v=v, status=status, solve_time=time.perf_counter() - t0, slack=slack)
+
+    def _fallback(self, inputs: QPInputs) -> FloatArray:
+        """The failed step's command: under rows ``G v ≤ h``, the task in least squares under every limit.
+
+        With rows (collision limits), :func:`~.formulations.qp_hierarchy_level1` (the task as well
+        as the limits allow) solved by this resolver's backend, its answer checked; when it has no
+        rows, or that solve fails too, :func:`fallback_velocity` (which does not enforce rows:
+        :attr:`last_error` then says so).
+        """
+        bounds = inputs.bounds
+        if bounds is not None and bounds.has_rows:
+            if self._relaxed is None:
+                self._relaxed = bind(FORMULATIONS["qp_hierarchy"], self.robot.n, self.robot.m, self.weights)
+            try:
+                self._relaxed.start(inputs.jacobian, inputs.u, inputs.secondary, bounds)
+                ws = self._relaxed.prepare(0, None)
+                if ws is not None and ws.validate() != "invalid":
+                    x = self.solver.solve(ws.problem(copy=True), None)
+                    if x is not None:
+                        return check_solution(ws, x, self.feasibility_tol)
+            except (SolverError, *_BUILD_ERRORS):
+                pass
+            self.last_error = f"{self.last_error}; the fallback could not keep the limits' rows G v <= h"
+        return fallback_velocity(inputs, self.fallback_damping)
 
     def _stage(
         self, assembler: Assembler, stage: int, previous: FloatArray | None, mark: Callable[[str], object] | None

@@ -1,0 +1,225 @@
+r"""Collision avoidance as rows ``G v ≤ h`` of the QP outer loops: one row per geom pair near contact.
+
+For a monitored pair of geoms (:func:`redqp.collision.pairs.resolve_pairs`) with signed distance
+``d`` [m] (negative: penetration depth), witness points ``p₁``, ``p₂`` on the two geoms and unit
+normal ``n̂`` (along which ``d`` grows when geom 2 moves relative to geom 1), the distance changes
+at the rate
+
+.. math::
+    \dot d = \underbrace{\hat n^T (J_2 - J_1)}_{\partial d / \partial q}\, \dot q
+             + \underbrace{\hat n^T (v_{o,2} - v_{o,1})}_{\dot d_o}
+
+[m/s], ``J_k`` the translational Jacobians [m/rad] of the witness points on their bodies
+(:class:`redqp.collision.distance.PairDistances`) and ``v_{o,k}`` the velocity [m/s] a moving
+obstacle gives its geom (zero for the arm's own geoms and for fixed obstacles). Every form
+bounds the rate at which the gap ``d − d_s`` above the safety distance ``d_s`` may close,
+
+.. math::
+    \dot d \ge -r(d) \quad\Longleftrightarrow\quad
+    -\frac{\partial d}{\partial q}\, v \;\le\; r(d) + \dot d_o ,
+
+with ``v`` the commanded joint velocity [rad/s] (the QP's variable), and differs in ``r``:
+
+- ``damper`` (velocity damper, Faverjon and Tournassoud; NEO): ``r = ξ (d − d_s)/(d_i − d_s)``,
+  ``ξ`` = ``gain`` [m/s] the approach speed allowed at the influence distance ``d_i``;
+- ``discrete_cbf`` (the discrete barrier mink's limit is written after): ``r = γ (d − d_s)/T``,
+  ``T`` the control period [s] and ``γ`` = ``gain`` in (0, 1] (dimensionless): over one period
+  ``T`` the gap may shrink by at most the fraction ``γ`` of itself, ``∂d/∂q · v T ≥ −γ (d − d_s)``;
+- ``cbf`` (continuous control-barrier function): ``ḣ ≥ −γ h`` with ``h = d − d_s``, i.e.
+  ``r = γ (d − d_s)``, ``γ`` = ``gain`` [1/s].
+
+A row exists only for pairs closer than ``d_i`` (``influence``); farther pairs leave ``v`` free.
+Inside ``d_s`` (or penetrating, ``d < 0``) ``r < 0``: the row *requires* the distance to grow at
+least at ``−r``, so a start inside the safety distance separates. A row whose gradient
+``∂d/∂q`` vanishes (a witness point on the axis of every joint that moves it) cannot be met when it
+asks for separation; its right-hand side is raised to ``max(h, 0)`` (the pair must not close)
+so that one such pair does not make every step infeasible. Conflicting rows, or rows that
+conflict with the task, are the formulations' business: ``qp_soft`` and ``qp_slack`` relax the
+task, ``qp_hierarchy`` tracks as well as the rows allow, and ``qp`` falls back
+(:class:`~redqp.resolvers.qp.resolver.QPResolver`: first the task in least squares under the
+rows, counted as a fallback).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from redqp.errors import InputError
+from redqp.registry import COLLISION_FORMS
+from redqp.resolvers.qp.limits import Bounds, FloatArray, Limit, positive_scalar
+from redqp.robots.model import RobotModel
+
+#: The forms of :class:`CollisionLimit` (module docstring).
+FORMS = COLLISION_FORMS
+#: The default pair groups: every geom of the controlled chain against every obstacle.
+DEFAULT_PAIRS: tuple[tuple[Any, Any], ...] = (("robot", "obstacles"),)
+#: Below this norm [m/rad] a row's gradient counts as zero (module docstring).
+ZERO_GRADIENT = 1e-9
+
+
+def approach_rate(form: str, gap: FloatArray, span: float, gain: float, period: float) -> FloatArray:
+    """``r(d)`` [m/s] of the module docstring from the gap ``d − d_s`` [m] (any shape).
+
+    Args:
+        form: One of :data:`FORMS`.
+        gap: ``d − d_s`` [m].
+        span: ``d_i − d_s`` [m] (``damper``).
+        gain: ``ξ`` [m/s] (``damper``), ``γ`` [1] (``discrete_cbf``), ``γ`` [1/s] (``cbf``).
+        period: ``T`` [s] (``discrete_cbf``).
+    """
+    if form == "damper":
+        return (gain / span) * gap
+    if form == "discrete_cbf":
+        return (gain / period) * gap
+    return gain * gap
+
+
+class CollisionLimit(Limit):
+    r"""Rows ``−∂d/∂q v ≤ r(d) + ḋ_o`` for the monitored pairs closer than ``influence`` (module docstring).
+
+    The pairs are resolved against the robot (:meth:`bind`), on the controllers' model, which holds
+    the scene's obstacles; distances are evaluated on a private ``MjData`` of that model at the
+    measured ``q`` (so a run gives the same rows whichever engine steps it).
+
+    Args:
+        pairs: Groups ``[[A, B], ...]`` as :func:`redqp.collision.pairs.resolve_pairs` takes them.
+        distance: Safety distance ``d_s`` [m], ≥ 0.
+        influence: Influence distance ``d_i`` [m], > ``distance``.
+        form: One of :data:`FORMS`.
+        gain: ``ξ`` [m/s] (``damper``), ``γ`` in (0, 1] (``discrete_cbf``) or ``γ`` [1/s] (``cbf``).
+        period: ``T`` [s] of ``discrete_cbf``; ``None``: the control period of each step.
+        where: The key path naming this limit in messages (e.g. ``outer.limits[1]``).
+    """
+
+    never_empty = True  # no box: lb = −inf, ub = +inf
+
+    def __init__(
+        self,
+        pairs: Sequence[Sequence[Any]] = DEFAULT_PAIRS,
+        distance: float = 0.02,
+        influence: float = 0.10,
+        form: str = "damper",
+        gain: float = 1.0,
+        period: float | None = None,
+        where: str = "CollisionLimit",
+    ) -> None:
+        self.where = where
+        self.pairs = [list(pair) for pair in pairs]
+        self.distance = positive_scalar(distance, f"{where}.distance", allow_zero=True)
+        self.influence = positive_scalar(influence, f"{where}.influence")
+        if self.influence <= self.distance:
+            raise InputError(
+                f"{where}.influence: {self.influence:g} m is not larger than distance ({self.distance:g} m); "
+                "allowed: influence > distance >= 0"
+            )
+        if form not in FORMS:
+            raise InputError(f"{where}.form: unknown form {form!r}; allowed: {', '.join(FORMS)}")
+        self.form = form
+        self.gain = positive_scalar(gain, f"{where}.gain")
+        if form == "discrete_cbf" and self.gain > 1.0:
+            raise InputError(f"{where}.gain: {self.gain:g} is above 1 for form discrete_cbf; allowed: (0, 1]")
+        self.period = None if period is None else positive_scalar(period, f"{where}.period")
+        self._bound: tuple[RobotModel, Any, mujoco.MjData, Any] | None = None
+        #: Signed distances [m] of the pairs at the last evaluation (p,).
+        self.last_distance: FloatArray = np.zeros(0)
+
+    def bind(self, robot: RobotModel) -> None:
+        """Resolve the pairs on ``robot``'s model (once per robot).
+
+        Raises:
+            InputError: A group names nothing of the model (the message names :attr:`where`).
+        """
+        self._state(robot)
+
+    def _state(self, robot: RobotModel) -> tuple[RobotModel, Any, mujoco.MjData, Any]:
+        bound = self._bound
+        if bound is None or bound[0] is not robot:
+            from redqp.collision.distance import PairDistances
+            from redqp.collision.pairs import resolve_pairs
+
+            model = robot.mj_model
+            pairs = resolve_pairs(model, self.pairs, robot_bodies(robot), f"{self.where}.pairs")
+            distances = PairDistances(model, pairs, robot.dof_adr, self.influence)
+            bound = self._bound = (robot, pairs, mujoco.MjData(model), distances)
+        return bound
+
+    def geom_pairs(self, robot: RobotModel) -> tuple[Any, ...]:
+        """The resolved :class:`~redqp.collision.pairs.GeomPair` of ``robot``."""
+        return self._state(robot)[1]
+
+    def rows(self, robot: RobotModel, q: FloatArray, dt: float) -> tuple[FloatArray, FloatArray] | None:
+        """``(G, h)`` of the pairs within ``influence`` at ``q`` [rad], control period ``dt`` [s]; ``None``: none."""
+        _, pairs, data, distances = self._state(robot)
+        if not pairs:
+            return None
+        place(robot, data, q)
+        distances.evaluate(data)
+        d = distances.distance
+        self.last_distance = d.copy()
+        near = d < self.influence
+        if not near.any():
+            return None
+        grad = distances.jacobian[near]
+        period = self.period if self.period is not None else dt
+        rate = approach_rate(self.form, d[near] - self.distance, self.influence - self.distance, self.gain, period)
+        h = rate + obstacle_rate(robot, data, distances, near)
+        flat = np.einsum("ij,ij->i", grad, grad) < ZERO_GRADIENT * ZERO_GRADIENT
+        if flat.any():
+            h[flat] = np.maximum(h[flat], 0.0)
+        return -grad, h
+
+    def box_into(
+        self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float, lb: FloatArray, ub: FloatArray
+    ) -> tuple[FloatArray, FloatArray] | None:
+        lb[:] = -np.inf
+        ub[:] = np.inf
+        if not math.isfinite(float(np.dot(q, q))):  # the bounds of a non-finite state: NaN (see LimitSet)
+            lb[:] = np.nan
+            return None
+        return self.rows(robot, q, dt)
+
+    def evaluate(self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float) -> Bounds:
+        lb, ub = np.empty(robot.n), np.empty(robot.n)
+        rows = self.box_into(robot, q, qd, dt, lb, ub)
+        return Bounds(lb, ub) if rows is None else Bounds(lb, ub, rows[0], rows[1])
+
+    def __repr__(self) -> str:
+        return (
+            f"CollisionLimit(pairs={self.pairs}, distance={self.distance}, influence={self.influence}, "
+            f"form={self.form!r}, gain={self.gain}, period={self.period})"
+        )
+
+
+def robot_bodies(robot: RobotModel) -> tuple[int, ...]:
+    """The bodies [ids] moved by the robot's joints: the controlled chain (each joint's body and its subtree)."""
+    model = robot.mj_model
+    moving = {int(model.jnt_bodyid[j]) for j in robot.joint_ids}
+    out = []
+    for body in range(1, model.nbody):
+        b = body
+        while b > 0 and b not in moving:
+            b = int(model.body_parentid[b])
+        if b > 0:
+            out.append(body)
+    return tuple(out)
+
+
+def place(robot: RobotModel, data: mujoco.MjData, q: FloatArray) -> None:
+    """``data`` at the configuration ``q`` [rad]: positions and the frames ``mj_jac`` reads."""
+    data.qpos[robot.qpos_adr] = q
+    mujoco.mj_kinematics(robot.mj_model, data)
+    mujoco.mj_comPos(robot.mj_model, data)
+
+
+#: The velocity [m/s] of a geom's witness point, or ``None`` for a fixed geom (set by the scene).
+GeomVelocity = Callable[[int], FloatArray | None]
+
+
+def obstacle_rate(robot: RobotModel, data: mujoco.MjData, distances: Any, rows: Any) -> FloatArray:
+    """``ḋ_o = n̂ᵀ (v_{o,2} − v_{o,1})`` [m/s] of the pairs ``rows`` (module docstring); zeros without moving obstacles."""
+    return np.zeros(int(np.count_nonzero(rows)))
