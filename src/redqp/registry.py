@@ -295,7 +295,13 @@ def _manipulability(**params: Any) -> Cost:
     return PlanarManipulability3(params["link_lengths"]) if "link_lengths" in params else Manipulability()
 
 
-#: In the paper's order (4), (5), (6).
+def _obstacle_distance(**params: Any) -> Cost:
+    from redqp.costs.obstacle_distance import ObstacleDistance
+
+    return ObstacleDistance(**params)
+
+
+#: In the paper's order (4), (5), (6), then the obstacle barrier.
 COSTS: dict[str, CostSpec] = {
     spec.name: spec
     for spec in (
@@ -306,6 +312,8 @@ COSTS: dict[str, CostSpec] = {
                  "gravitational potential energy (5)"),
         CostSpec("manipulability", _manipulability, ("link_lengths",), "higher", "m^k", "farther from singularities",
                  "Yoshikawa's manipulability sqrt(det(J Jᵀ)) (6)"),
+        CostSpec("obstacle_distance", _obstacle_distance, ("pairs", "influence"), "lower", "1",
+                 "farther from the obstacles", "smooth barrier of the monitored pairs' distances"),
     )
 }  # fmt: skip
 

@@ -327,6 +327,21 @@ def _initial(config: RunConfig, robot: RobotModel, trajectory: Trajectory) -> Fl
         raise InputError(f"initial.ik: {exc}") from None
 
 
+def _cost(config: RunConfig, robot: RobotModel) -> Cost | None:
+    """The secondary cost ``outer.cost`` with ``outer.cost_params``, checked on the robot."""
+    oc = config.outer
+    if oc.cost is None:
+        if oc.cost_params:
+            raise InputError("outer.cost_params: is set but outer.cost is not; allowed: cost_params with a cost")
+        return None
+    if not oc.cost_params:
+        return cost_from_name(oc.cost, robot)
+    try:
+        return cost_from_name(oc.cost, robot, **oc.cost_params)
+    except InputError as exc:
+        raise InputError(f"outer.cost_params: {exc}") from None
+
+
 def _resolver(config: RunConfig, robot: RobotModel, cost: Cost | None) -> Resolver:
     oc = config.outer
     positive_gain(oc.K, robot.m, "outer.K")  # named by its key; the resolvers check it again
@@ -346,7 +361,7 @@ def build(config: RunConfig, base_dir: Path | None = None) -> RunSetup:
     q_start = _ik_seed(config, robot) if q_given is None else q_given
     trajectory = _trajectory(config, robot, q_start)
     q0 = _initial(config, robot, trajectory)
-    cost = None if config.outer.cost is None else cost_from_name(config.outer.cost, robot)
+    cost = _cost(config, robot)
     resolver = _resolver(config, robot, cost)
     kv = positive_gain(config.inner.kv, robot.n, "inner.kv")
     inner = ModelBasedVelocityController(

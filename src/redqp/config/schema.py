@@ -316,6 +316,9 @@ class OuterConfig(_Strict):
     K: PositiveFloat | list[PositiveFloat] = Field(35.0, description="task gain [1/s]")
     alpha: float = Field(0.0, allow_inf_nan=False, description="gradient-projection gain")
     cost: Literal[COSTS] | None = None  # type: ignore[valid-type]
+    cost_params: dict[str, Any] = Field(
+        {}, description="parameters of the cost, e.g. obstacle_distance: {influence: 0.1, pairs: [[robot, obstacles]]}"
+    )
     limits: list[LimitConfig] = Field([])
     solver: str = Field("daqp", description="qpsolvers backend name")
     solver_settings: dict[str, Any] = Field({})

@@ -46,9 +46,11 @@ import math
 from collections.abc import Callable, Sequence
 from typing import Any
 
-import mujoco
 import numpy as np
+from numpy.typing import NDArray
 
+from redqp.collision.pairs import GeomPair
+from redqp.collision.robot_pairs import RobotPairs
 from redqp.errors import InputError
 from redqp.registry import COLLISION_FORMS
 from redqp.resolvers.qp.limits import Bounds, FloatArray, Limit, positive_scalar
@@ -124,7 +126,7 @@ class CollisionLimit(Limit):
         if form == "discrete_cbf" and self.gain > 1.0:
             raise InputError(f"{where}.gain: {self.gain:g} is above 1 for form discrete_cbf; allowed: (0, 1]")
         self.period = None if period is None else positive_scalar(period, f"{where}.period")
-        self._bound: tuple[RobotModel, Any, mujoco.MjData, Any] | None = None
+        self._pairs: RobotPairs | None = None
         #: Signed distances [m] of the pairs at the last evaluation (p,).
         self.last_distance: FloatArray = np.zeros(0)
 
@@ -136,29 +138,22 @@ class CollisionLimit(Limit):
         """
         self._state(robot)
 
-    def _state(self, robot: RobotModel) -> tuple[RobotModel, Any, mujoco.MjData, Any]:
-        bound = self._bound
-        if bound is None or bound[0] is not robot:
-            from redqp.collision.distance import PairDistances
-            from redqp.collision.pairs import resolve_pairs
+    def _state(self, robot: RobotModel) -> RobotPairs:
+        pairs = self._pairs
+        if pairs is None or pairs.robot is not robot:
+            pairs = self._pairs = RobotPairs(robot, self.pairs, self.influence, f"{self.where}.pairs")
+        return pairs
 
-            model = robot.mj_model
-            pairs = resolve_pairs(model, self.pairs, robot_bodies(robot), f"{self.where}.pairs")
-            distances = PairDistances(model, pairs, robot.dof_adr, self.influence)
-            bound = self._bound = (robot, pairs, mujoco.MjData(model), distances)
-        return bound
-
-    def geom_pairs(self, robot: RobotModel) -> tuple[Any, ...]:
-        """The resolved :class:`~redqp.collision.pairs.GeomPair` of ``robot``."""
-        return self._state(robot)[1]
+    def geom_pairs(self, robot: RobotModel) -> tuple[GeomPair, ...]:
+        """The resolved pairs on ``robot``."""
+        return self._state(robot).pairs
 
     def rows(self, robot: RobotModel, q: FloatArray, dt: float) -> tuple[FloatArray, FloatArray] | None:
         """``(G, h)`` of the pairs within ``influence`` at ``q`` [rad], control period ``dt`` [s]; ``None``: none."""
-        _, pairs, data, distances = self._state(robot)
-        if not pairs:
+        pairs = self._state(robot)
+        if not len(pairs):
             return None
-        place(robot, data, q)
-        distances.evaluate(data)
+        distances = pairs.at(q)
         d = distances.distance
         self.last_distance = d.copy()
         near = d < self.influence
@@ -167,7 +162,7 @@ class CollisionLimit(Limit):
         grad = distances.jacobian[near]
         period = self.period if self.period is not None else dt
         rate = approach_rate(self.form, d[near] - self.distance, self.influence - self.distance, self.gain, period)
-        h = rate + obstacle_rate(robot, data, distances, near)
+        h = rate + obstacle_rate(pairs, near)
         flat = np.einsum("ij,ij->i", grad, grad) < ZERO_GRADIENT * ZERO_GRADIENT
         if flat.any():
             h[flat] = np.maximum(h[flat], 0.0)
@@ -195,31 +190,10 @@ class CollisionLimit(Limit):
         )
 
 
-def robot_bodies(robot: RobotModel) -> tuple[int, ...]:
-    """The bodies [ids] moved by the robot's joints: the controlled chain (each joint's body and its subtree)."""
-    model = robot.mj_model
-    moving = {int(model.jnt_bodyid[j]) for j in robot.joint_ids}
-    out = []
-    for body in range(1, model.nbody):
-        b = body
-        while b > 0 and b not in moving:
-            b = int(model.body_parentid[b])
-        if b > 0:
-            out.append(body)
-    return tuple(out)
-
-
-def place(robot: RobotModel, data: mujoco.MjData, q: FloatArray) -> None:
-    """``data`` at the configuration ``q`` [rad]: positions and the frames ``mj_jac`` reads."""
-    data.qpos[robot.qpos_adr] = q
-    mujoco.mj_kinematics(robot.mj_model, data)
-    mujoco.mj_comPos(robot.mj_model, data)
-
-
 #: The velocity [m/s] of a geom's witness point, or ``None`` for a fixed geom (set by the scene).
 GeomVelocity = Callable[[int], FloatArray | None]
 
 
-def obstacle_rate(robot: RobotModel, data: mujoco.MjData, distances: Any, rows: Any) -> FloatArray:
+def obstacle_rate(pairs: RobotPairs, rows: NDArray[np.bool_]) -> FloatArray:
     """``ḋ_o = n̂ᵀ (v_{o,2} − v_{o,1})`` [m/s] of the pairs ``rows`` (module docstring); zeros without moving obstacles."""
     return np.zeros(int(np.count_nonzero(rows)))

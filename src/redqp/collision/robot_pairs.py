@@ -1,0 +1,57 @@
+"""The monitored pairs of one robot model, evaluated at a joint configuration on a private ``MjData``.
+
+The collision limit of the QP outer loops and the ``obstacle_distance`` cost both ask the same
+question of the controllers' model (which holds the scene's obstacles): at the measured ``q``,
+how far apart are the pairs, and how does each distance change with ``q``.
+:class:`RobotPairs` answers it without touching the robot model's own ``MjData``, so the
+answer depends on ``q`` alone, whichever engine steps the run.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from redqp.collision.distance import PairDistances
+from redqp.collision.pairs import GeomPair, chain_bodies, resolve_pairs
+
+FloatArray = NDArray[np.float64]
+
+
+class RobotPairs:
+    """The pairs of ``spec`` on ``robot``'s model, with distances up to ``cutoff``.
+
+    Args:
+        robot: A :class:`~redqp.robots.model.RobotModel` (its ``mj_model``, joints and dofs).
+        spec: Pair groups ``[[A, B], ...]`` (:func:`~redqp.collision.pairs.resolve_pairs`).
+        cutoff: Distances beyond it [m] are reported as ``cutoff`` with a zero Jacobian row.
+        where: The key path of ``spec`` for messages.
+
+    Raises:
+        InputError: A group names nothing of the model (the message names ``where``).
+    """
+
+    def __init__(self, robot: Any, spec: Sequence[Sequence[Any]], cutoff: float, where: str) -> None:
+        model = robot.mj_model
+        self.robot = robot
+        self.pairs: tuple[GeomPair, ...] = resolve_pairs(model, spec, chain_bodies(model, robot.joint_ids), where)
+        self.distances = PairDistances(model, self.pairs, robot.dof_adr, cutoff)
+        self.data = mujoco.MjData(model)
+        self._qpos_adr = robot.qpos_adr
+
+    def __len__(self) -> int:
+        return len(self.pairs)
+
+    def at(self, q: FloatArray, jacobian: bool = True) -> PairDistances:
+        """The distances (and with ``jacobian`` their gradients ``∂d/∂q`` [m/rad]) at ``q`` [rad]."""
+        model, data = self.robot.mj_model, self.data
+        data.qpos[self._qpos_adr] = q
+        mujoco.mj_kinematics(model, data)
+        if jacobian:
+            mujoco.mj_comPos(model, data)  # the frames mj_jac reads
+        self.distances.evaluate(data, jacobian)
+        return self.distances
