@@ -18,6 +18,7 @@ class RunStatus(str, Enum):
     LOST_TRACKING = "lost_tracking"
     LIMIT_VIOLATED = "limit_violated"
     SOLVER_DEGRADED = "solver_degraded"
+    COLLIDED = "collided"
     DIVERGED = "diverged"
     ERROR = "error"
 
@@ -39,6 +40,10 @@ _MEANINGS = {
     RunStatus.SOLVER_DEGRADED: (
         "the outer loop fell back (solver failure) on more than metrics.fallback_fraction of the tracking steps"
     ),
+    RunStatus.COLLIDED: (
+        "on the plant, a monitored pair penetrated deeper than metrics.penetration_tolerance, or the robot "
+        "touched an obstacle or itself"
+    ),
     RunStatus.DIVERGED: (
         "the simulation stopped early: non-finite state, joint speed above the divergence bound, "
         "or MuJoCo reported an instability or rejected a command"
@@ -52,6 +57,7 @@ _MEANINGS = {
 SEVERITY: tuple[RunStatus, ...] = (
     RunStatus.ERROR,
     RunStatus.DIVERGED,
+    RunStatus.COLLIDED,
     RunStatus.LOST_TRACKING,
     RunStatus.LIMIT_VIOLATED,
     RunStatus.SOLVER_DEGRADED,

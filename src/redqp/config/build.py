@@ -10,7 +10,10 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from redqp.config.schema import ConstantOrientationConfig, LineConfig, RunConfig
+from redqp.collision.audit import CollisionAudit
+from redqp.collision.pairs import GeomPair, chain_bodies, resolve_pairs
+from redqp.collision.scene import Obstacle, Scene, add_scene
+from redqp.config.schema import ConstantOrientationConfig, LineConfig, ObstacleConfig, RunConfig
 from redqp.controllers.dynamics import DynamicsSource, perturbed_model
 from redqp.controllers.velocity import ModelBasedVelocityController
 from redqp.costs import Cost, cost_from_name
@@ -52,6 +55,9 @@ class RunSetup:
     approach: ApproachPhase | None
     cost: Cost | None
     sensor: JointSensor
+    #: The scene's obstacles on the controllers' model (``robot``), placed at time t by
+    #: ``scene.place(robot.data, t)``; ``None`` without obstacles.
+    scene: Scene | None = None
 
     def simulate(
         self,
@@ -126,15 +132,75 @@ def _robot(config: RunConfig, base_dir: Path | None) -> RobotModel:
             if task is None:
                 raise
             raise ModelError(f"robot.task {rc.task!r}: {exc}") from None
+    robot = _with_scene(config, robot)
     for name, (lo, hi) in (rc.limits_deg or {}).items():
         if name not in robot.joint_names:
             raise ModelError(f"robot.limits_deg names joint {name!r}; the robot's joints are {list(robot.joint_names)}")
         robot.mj_model.jnt_range[robot.joint_ids[robot.joint_names.index(name)]] = np.radians([lo, hi])
     if rc.limits_deg:
-        frozen = robot.frozen_joints
+        frozen, source = robot.frozen_joints, robot.source
         robot = RobotModel(robot.mj_model, robot.site, robot.task, robot.joint_names, robot.name)
-        robot.frozen_joints = frozen
+        robot.frozen_joints, robot.source = frozen, source
     return robot
+
+
+def obstacle(oc: ObstacleConfig) -> Obstacle:
+    """The :class:`~redqp.collision.scene.Obstacle` of one ``scene.obstacles`` entry."""
+    velocity = tuple(oc.velocity or (0.0, 0.0, 0.0))
+    if oc.type in ("capsule", "cylinder"):
+        assert oc.fromto is not None  # ObstacleConfig's validator
+        assert oc.radius is not None
+        return Obstacle.segment(oc.name, oc.type, oc.fromto, oc.radius, velocity)
+    assert oc.pos is not None
+    size = (oc.radius,) if oc.type == "sphere" else tuple(oc.size or ())
+    quat = tuple(oc.quat or (1.0, 0.0, 0.0, 0.0))
+    return Obstacle(oc.name, oc.type, tuple(oc.pos), size, quat, velocity)  # type: ignore[arg-type]
+
+
+def _with_scene(config: RunConfig, robot: RobotModel) -> RobotModel:
+    """The robot compiled again with the scene's obstacles and ``plant.exclude_contacts`` (unchanged without).
+
+    The built-in arms' link geoms are visual only; with obstacles they are made to collide.
+    """
+    obstacles = [obstacle(oc) for oc in config.scene.obstacles]
+    exclude = config.plant.exclude_contacts
+    if not obstacles and not exclude:
+        return robot
+    builtin = config.robot.mjcf is None
+    return robot.rebuilt(lambda spec: add_scene(spec, obstacles, exclude, links_collide=builtin))
+
+
+def monitored_pairs(config: RunConfig, robot: RobotModel) -> tuple[GeomPair, ...]:
+    """The pairs the plant's audit watches.
+
+    Robot–obstacles always, each collision limit's pairs, and the robot's own pairs with
+    ``metrics.self_collision``; none of ``plant.exclude_contacts``.
+    """
+    model = robot.mj_model
+    chain = chain_bodies(model, robot.joint_ids)
+    exclude = config.plant.exclude_contacts
+    found = dict.fromkeys(resolve_pairs(model, [["robot", "obstacles"]], chain, "scene", exclude))
+    if config.metrics.self_collision:
+        own = resolve_pairs(model, [["robot", "robot"]], chain, "metrics.self_collision", exclude)
+        found.update(dict.fromkeys(own))
+    for i, spec in config.collision_limits():
+        found.update(dict.fromkeys(resolve_pairs(model, spec, chain, f"outer.limits[{i}].pairs", exclude)))
+    return tuple(sorted(found, key=lambda p: (p.geom1, p.geom2)))
+
+
+def _audit(config: RunConfig, plant: Plant) -> Scene | None:
+    """Make the plant audit every integration step when the run has obstacles or a collision limit.
+
+    Returns the scene on the plant's model (``None`` without obstacles).
+    """
+    if not config.audited:
+        return None
+    robot = plant.robot
+    scene = Scene(plant.model, [obstacle(oc) for oc in config.scene.obstacles]) if config.scene.obstacles else None
+    chain = chain_bodies(plant.model, robot.joint_ids)
+    audit = CollisionAudit(plant.model, chain, monitored_pairs(config, robot), config.metrics.penetration_tolerance)
+    plant.watch(audit, scene)
+    return scene
 
 
 def _per_joint(value: float | list[float], robot: RobotModel, key: str) -> FloatArray:
@@ -342,6 +408,9 @@ def build(config: RunConfig, base_dir: Path | None = None) -> RunSetup:
     """
     robot = _robot(config, base_dir)
     plant = _plant(config, robot)
+    _audit(config, plant)
+    scene = Scene(robot.mj_model, [obstacle(oc) for oc in config.scene.obstacles]) if config.scene.obstacles else None
+    robot.scene = scene
     q_given = _given_start(config, robot)
     q_start = _ik_seed(config, robot) if q_given is None else q_given
     trajectory = _trajectory(config, robot, q_start)
@@ -370,7 +439,7 @@ def build(config: RunConfig, base_dir: Path | None = None) -> RunSetup:
         sc.delay_steps,
         config.seed,
     )
-    return RunSetup(config, plant, robot, resolver, inner, trajectory, q0, approach, cost, sensor)
+    return RunSetup(config, plant, robot, resolver, inner, trajectory, q0, approach, cost, sensor, scene)
 
 
 def describe_setup(trace: Trace, setup: RunSetup, engine: str = "serial") -> None:

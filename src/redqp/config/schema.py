@@ -160,6 +160,64 @@ class PlantConfig(_Strict):
     torque_limits: list[PositiveFloat] | None = Field(None, description="override [N m] per joint")
     friction: FrictionConfig = FrictionConfig()
     sensor: SensorConfig = SensorConfig()
+    exclude_contacts: list[tuple[str, str]] = Field(
+        [], description="body pairs [a, b] whose contacts the plant ignores (and the collision audit does not watch)"
+    )
+
+
+Fromto = Annotated[list[float], Field(min_length=6, max_length=6)]
+_SHAPE_KEYS = {
+    "sphere": ({"pos", "radius"}, {"size", "quat", "fromto"}),
+    "box": ({"pos", "size"}, {"radius", "fromto"}),
+    "capsule": ({"fromto", "radius"}, {"pos", "size", "quat"}),
+    "cylinder": ({"fromto", "radius"}, {"pos", "size", "quat"}),
+}
+
+
+class ObstacleConfig(_Strict):
+    """One obstacle of the scene, fixed or moving at a constant ``velocity``.
+
+    A sphere takes pos and radius, a box pos, size (half-sizes) and quat, a capsule or a cylinder
+    fromto and radius.
+    """
+
+    name: str = Field(min_length=1, description="name of the obstacle's body and geom (unique)")
+    type: Literal["sphere", "box", "capsule", "cylinder"]
+    pos: Vector3 | None = Field(None, description="sphere, box: centre [m] (at t = 0)")
+    radius: PositiveFloat | None = Field(None, description="sphere, capsule, cylinder: radius [m]")
+    size: Positive3 | None = Field(None, description="box: half-sizes [m], as MJCF")
+    quat: UnitQuaternion = Field(None, description="box: orientation [w, x, y, z] (normalised; default identity)")
+    fromto: Fromto | None = Field(None, description="capsule, cylinder: the segment's end points [m] (at t = 0)")
+    velocity: Vector3 | None = Field(None, description="constant velocity [m/s]; the obstacle moves as pos + v t")
+
+    @model_validator(mode="after")
+    def _shape_keys(self) -> ObstacleConfig:
+        needed, refused = _SHAPE_KEYS[self.type]
+        missing = sorted(k for k in needed if getattr(self, k) is None)
+        extra = sorted(k for k in refused if getattr(self, k) is not None)
+        if missing or extra:
+            what = f"needs {', '.join(missing)}" if missing else f"takes no {', '.join(extra)}"
+            raise ValueError(f"a {self.type} obstacle {what}; allowed: {', '.join(sorted(needed))} (and velocity)")
+        if self.fromto is not None and self.fromto[:3] == self.fromto[3:]:
+            raise ValueError(f"fromto must name two distinct points, got {self.fromto}")
+        return self
+
+
+class SceneConfig(_Strict):
+    """Obstacles added to the plant and to the controllers' model (contacts on; see redqp.collision)."""
+
+    obstacles: list[ObstacleConfig] = Field([], description="the obstacles, each with a unique name")
+
+    @field_validator("obstacles")
+    @classmethod
+    def _unique(cls, value: list[ObstacleConfig]) -> list[ObstacleConfig]:
+        names = [o.name for o in value]
+        for i, name in enumerate(names):
+            if name in names[:i]:
+                raise ValueError(
+                    f"obstacle name {name!r} repeats (entries {names.index(name)} and {i}); allowed: unique names"
+                )
+        return value
 
 
 class ConstantOrientationConfig(_Strict):
@@ -363,6 +421,12 @@ class MetricsConfig(_Strict):
     fallback_fraction: float = Field(
         0.01, ge=0, le=1, description="solver_degraded above this fraction of tracking steps that fell back"
     )
+    penetration_tolerance: NonNegativeFloat = Field(
+        5e-4, description="collided when a monitored pair's signed distance goes below minus this [m]"
+    )
+    self_collision: bool = Field(
+        False, description="audit the robot's own pairs [robot, robot] too (always when a collision limit names them)"
+    )
 
 
 class TraceConfig(_Strict):
@@ -378,6 +442,7 @@ class RunConfig(_Strict):
     experiment: str = Field("custom", description="label grouping runs in reports")
     robot: RobotConfig = RobotConfig()
     plant: PlantConfig = PlantConfig()
+    scene: SceneConfig = SceneConfig()
     trajectory: TrajectoryConfig
     initial: InitialConfig
     approach: ApproachConfig = ApproachConfig()
@@ -389,6 +454,23 @@ class RunConfig(_Strict):
     seed: int = Field(0, ge=0, description="seed of every random draw of the run (sensor noise)")
     metrics: MetricsConfig = MetricsConfig()
     trace: TraceConfig = TraceConfig()
+
+    def collision_limits(self) -> list[tuple[int, list[list[Any]]]]:
+        """``(index, pairs)`` of every ``outer.limits`` entry of type ``collision``.
+
+        ``pairs`` is the entry's own (default ``[[robot, obstacles]]``).
+        """
+        out = []
+        for i, limit in enumerate(self.outer.limits):
+            if limit.type == "collision":
+                pairs = getattr(limit, "pairs", None)
+                out.append((i, [list(p) for p in pairs] if pairs else [["robot", "obstacles"]]))
+        return out
+
+    @property
+    def audited(self) -> bool:
+        """Whether the plant is audited for collisions: the run has obstacles or a collision limit."""
+        return bool(self.scene.obstacles) or any(limit.type == "collision" for limit in self.outer.limits)
 
     @model_validator(mode="after")
     def _rules(self, info: ValidationInfo) -> RunConfig:

@@ -23,7 +23,7 @@ from redqp.report import plotdata
 from redqp.report.montecarlo import has_seed_axis
 from redqp.report.robustness import read_notes
 from redqp.report.runs import RunView
-from redqp.results.store import COLUMNS, ResultsStore
+from redqp.results.store import COLUMNS, OPTIONAL_COLUMNS, ResultsStore
 from redqp.results.table import read_table
 
 #: A plant within this much of its joint range [deg] counts as respecting it in the summaries.
@@ -121,7 +121,7 @@ def load_results(root: str | Path, settings: ReportSpec | None = None, plots: bo
     if not store.results_csv.is_file():
         raise ResultsError(f"{store.root}: no results.csv; run `redqp run CONFIG --out {store.root}` first")
     rows = store.read_rows()
-    missing = [c for c in COLUMNS if c not in store.columns()]
+    missing = [c for c in COLUMNS if c not in store.columns() and c not in OPTIONAL_COLUMNS]
     if missing:
         raise ResultsError(
             f"{store.results_csv}: columns {missing} are missing; allowed: a results.csv written by `redqp run`"

@@ -6,8 +6,9 @@ trace decimation. Per simulation may differ: the seed, ``α``, ``K``, ``K_v``, t
 the joint ranges (the plants' dynamics must still agree: joints whose limits MuJoCo enforces
 keep their ranges, see :func:`redqp.batch.models.plant_signature`), the inner loop's model
 (exact or perturbed), the sensor, the start configuration, the reference, the transient and the
-metric tolerances. Runs with an approach phase, the analytic inner model or a
-peer method (mink) run on the per-run engine, alone.
+metric tolerances. Runs with an approach phase, the analytic inner model, a
+peer method (mink) or a collision audit (obstacles or a collision limit: the plant is checked at
+every integration step, see :mod:`redqp.collision.audit`) run on the per-run engine, alone.
 """
 
 from __future__ import annotations
@@ -52,6 +53,8 @@ MIN_BATCH = 4
 def batch_key(config: RunConfig) -> str | None:
     """What runs of one batch share, as canonical JSON; ``None``: the run cannot be batched."""
     if METHODS[config.outer.method].family == "peer" or config.inner.model == "analytic" or config.approach.enabled:
+        return None
+    if config.audited:
         return None
     shared = config.model_dump(mode="json")
     for key in PER_SIMULATION:
@@ -172,6 +175,6 @@ def execute_batch(
         except Exception as exc:
             rows[run.name] = error_row(run, exc, share)
             continue
-        flags, detail = judge(metrics, run.config, trace.status, trace.detail)
+        flags, detail = judge(metrics, run.config, trace.status, trace.detail, trace.meta.get("collision"))
         rows[run.name] = finished_row(run, metrics, flags, detail, share, ref, "batched")
     return [rows[run.name] for run in runs]

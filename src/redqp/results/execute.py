@@ -101,7 +101,7 @@ def execute_run(
         metrics = compute_metrics(trace, run.config.transient)
     except Exception as exc:  # a failed run is a row, not a crash
         return error_row(run, exc, time.perf_counter() - start)
-    flags, detail = judge(metrics, run.config, trace.status, trace.detail)
+    flags, detail = judge(metrics, run.config, trace.status, trace.detail, trace.meta.get("collision"))
     return finished_row(run, metrics, flags, detail, time.perf_counter() - start, trace_ref, "serial")
 
 

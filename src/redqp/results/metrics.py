@@ -79,6 +79,10 @@ class RunMetrics:
             (NaN for tasks without orientation).
         max_orientation_error: Largest ``‖ω‖`` after the transient [rad].
         final_orientation_error: ``‖ω‖`` at the last tracking step [rad].
+        min_distance: Smallest signed distance of the audited pairs on the plant over the whole
+            run, at every integration step [m] (negative: penetration; NaN when nothing is
+            audited; see :mod:`redqp.collision.audit`).
+        contact_time: Simulated time with a contact of the robot [s] (NaN when not audited).
     """
 
     rms_error: float
@@ -100,6 +104,8 @@ class RunMetrics:
     rms_orientation_error: float = math.nan
     max_orientation_error: float = math.nan
     final_orientation_error: float = math.nan
+    min_distance: float = math.nan
+    contact_time: float = math.nan
 
     @classmethod
     def empty(cls) -> RunMetrics:
@@ -160,8 +166,13 @@ def compute_metrics(trace: Trace, transient: float) -> RunMetrics:
     tracking = trace.tracking()
     s = _summary(trace, transient)
     steps = int(s["tracking_steps"])
+    audit = trace.meta.get("collision") or {}
+    collision = {
+        "min_distance": float(audit.get("min_distance", nan)),
+        "contact_time": float(audit.get("contact_time", nan)),
+    }
     if steps == 0 or not np.any(tracking):
-        return RunMetrics.empty()
+        return RunMetrics(**{**RunMetrics.empty().as_dict(), **collision})  # type: ignore[arg-type]
     steady = int(s["steady_steps"])
     solve = trace["solve_time"][tracking] * 1e6
     period = float(trace.meta.get("control_period", 0.0))
@@ -195,6 +206,7 @@ def compute_metrics(trace: Trace, transient: float) -> RunMetrics:
         rms_orientation_error=math.sqrt(s["orientation_sum_sq"] / steady) if oriented and steady else nan,
         max_orientation_error=s["orientation_max"] if oriented and steady else nan,
         final_orientation_error=s["orientation_final"] if oriented else nan,
+        **collision,
     )
 
 
@@ -230,7 +242,11 @@ def _length(metres: float) -> str:
 
 
 def judge(
-    metrics: RunMetrics, config: RunConfig, ended: RunStatus = RunStatus.OK, why: str = ""
+    metrics: RunMetrics,
+    config: RunConfig,
+    ended: RunStatus = RunStatus.OK,
+    why: str = "",
+    collision: dict[str, Any] | None = None,
 ) -> tuple[frozenset[RunStatus], str]:
     """Every status a run earns, and the human text of why (empty when ``ok``).
 
@@ -239,6 +255,8 @@ def judge(
         config: Its config (``metrics:`` thresholds, method and limits).
         ended: How the simulation ended (:attr:`Trace.status`).
         why: The simulation's own detail (:attr:`Trace.detail`), e.g. a divergence or MuJoCo warning.
+        collision: The plant audit's record (``trace.meta["collision"]``,
+            :meth:`redqp.collision.audit.CollisionAudit.summary`), or ``None`` when not audited.
 
     Returns:
         The flags (see :func:`redqp.status.format_flags`) and the detail text.
@@ -246,6 +264,9 @@ def judge(
     mc = config.metrics
     flags: set[RunStatus] = set() if ended is RunStatus.OK else {ended}
     details = [why] if why else []
+    if collision and collision.get("collided"):
+        flags.add(RunStatus.COLLIDED)
+        details.append(str(collision.get("detail", "collided")))
     oriented = not math.isnan(metrics.max_orientation_error)
     if metrics.max_error > mc.tracking_tolerance:
         flags.add(RunStatus.LOST_TRACKING)

@@ -60,6 +60,9 @@ COLUMN_DOCS: dict[str, str] = {
     "rms_orientation_error": "RMS orientation error norm ‖ω‖ after the transient [rad] (pose tasks; else nan)",
     "max_orientation_error": "largest orientation error norm after the transient [rad] (pose tasks; else nan)",
     "final_orientation_error": "orientation error norm at the last step [rad] (pose tasks; else nan)",
+    "min_distance": "smallest signed distance of the audited geom pairs on the plant, every integration step [m] "
+    "(negative: penetration; nan when nothing is audited)",
+    "contact_time": "simulated time with a contact of the robot on the plant [s] (audited runs; else nan)",
     "transient_s": "tracking time skipped by the error metrics [s] (`transient`)",
     "wall_s": "wall-clock time of the run: build, simulate, save [s] (batched: its share of its batch's)",
     "engine": "`batched` (stepped in lockstep with the other runs of its batch) or `serial` (its own loop)",
@@ -67,6 +70,8 @@ COLUMN_DOCS: dict[str, str] = {
     "trace": "trace file, relative to the results folder",
 }
 COLUMNS: tuple[str, ...] = tuple(COLUMN_DOCS)
+#: Columns of :data:`COLUMNS` that results written before them lack (read as NaN when absent).
+OPTIONAL_COLUMNS: tuple[str, ...] = ("min_distance", "contact_time")
 #: Swept keys already covered by a fixed column (not repeated as their own column).
 COVERED_KEYS: dict[str, str] = {"outer.method": "method", "outer.alpha": "alpha", "outer.solver": "solver"}
 

@@ -50,6 +50,8 @@ OPTIONAL_FLOAT_COLUMNS: tuple[str, ...] = (
     "rms_orientation_error",
     "max_orientation_error",
     "final_orientation_error",
+    "min_distance",
+    "contact_time",
 )
 #: Columns read as integers.
 INT_COLUMNS: tuple[str, ...] = ("solver_failures",)

@@ -7,9 +7,10 @@ controller's model and the plant may differ (see :mod:`redqp.simulation.plant`).
 from __future__ import annotations
 
 import functools
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
@@ -22,6 +23,9 @@ from redqp.robots.jacobian_derivatives import JacobianDerivatives
 from redqp.robots.stacked import StackedQueries
 from redqp.robots.taskspace import TaskSpace
 from redqp.robots.toolframe import ToolFrame, compile_model
+
+if TYPE_CHECKING:
+    from redqp.collision.scene import Scene
 
 FloatArray = NDArray[np.float64]
 
@@ -113,6 +117,11 @@ class RobotModel:
                 "RobotModel.from_xml freezes the joints not named"
             )
         self.joint_names = tuple(names)
+        #: What :meth:`from_xml` compiled (file or text, tool frame, joints), for :meth:`rebuilt`.
+        self.source: tuple[str | Path, ToolFrame, tuple[str, ...] | None] | None = None
+        #: The obstacles compiled into this model (moved by ``scene.place(self.data, t)``), or
+        #: ``None``; set by :func:`redqp.config.build.build`.
+        self.scene: Scene | None = None
         #: Joints of the file frozen by :meth:`from_xml` (see :mod:`redqp.robots.freeze`).
         self.frozen_joints: tuple[str, ...] = ()
         self.joint_ids = np.array(ids)
@@ -173,9 +182,26 @@ class RobotModel:
                 Every other joint of the file is frozen (:mod:`redqp.robots.freeze`).
             name: Label used in reports; default: the file's stem (``robot`` for text).
         """
-        model, site_name, label, frozen = compile_model(xml, ToolFrame.of(site), joints)
+        tool = ToolFrame.of(site)
+        model, site_name, label, frozen = compile_model(xml, tool, joints)
         robot = cls(model, site_name, task, joints, name or label)
         robot.frozen_joints = frozen
+        robot.source = (xml, tool, None if joints is None else tuple(joints))
+        return robot
+
+    def rebuilt(self, edit: Callable[[mujoco.MjSpec], None]) -> RobotModel:
+        """The same robot compiled again from its source with ``edit`` applied to the spec last.
+
+        Raises:
+            ModelError: The robot was not built by :meth:`from_xml`, or the edited spec does not compile.
+        """
+        if self.source is None:
+            raise ModelError(f"robot {self.name!r} was not built from a file or MJCF text and cannot be rebuilt")
+        xml, tool, joints = self.source
+        model, site_name, _, frozen = compile_model(xml, tool, joints, edit)
+        robot = RobotModel(model, site_name, self.task, self.joint_names, self.name)
+        robot.frozen_joints = frozen
+        robot.source = self.source
         return robot
 
     def _torque_limits(self) -> FloatArray:
@@ -184,8 +210,10 @@ class RobotModel:
         return np.array([drive.limit for drive in drives])
 
     def copy(self) -> RobotModel:
-        """An independent model (own ``MjData``) sharing the same ``MjModel``."""
-        return RobotModel(self.mj_model, self.site, self.task, self.joint_names, self.name)
+        """An independent model (own ``MjData``) sharing the same ``MjModel`` (and scene)."""
+        robot = RobotModel(self.mj_model, self.site, self.task, self.joint_names, self.name)
+        robot.scene, robot.source, robot.frozen_joints = self.scene, self.source, self.frozen_joints
+        return robot
 
     def keyframe(self, name: str) -> FloatArray:
         """The joint angles [rad] (n,) of the model's keyframe ``name`` (its ``qpos``).

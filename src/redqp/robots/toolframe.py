@@ -9,7 +9,7 @@ see one site, whatever the description.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from redqp.errors import InputError, ModelError
+from redqp.errors import InputError, ModelError, RedqpError
 from redqp.robots.freeze import freeze, frozen_joints
 
 FloatArray = NDArray[np.float64]
@@ -113,14 +113,18 @@ class ToolFrame:
 
 
 def compile_model(
-    source: str | Path, tool: ToolFrame, joints: Sequence[str] | None = None
+    source: str | Path,
+    tool: ToolFrame,
+    joints: Sequence[str] | None = None,
+    edit: Callable[[mujoco.MjSpec], None] | None = None,
 ) -> tuple[mujoco.MjModel, str, str, tuple[str, ...]]:
     """Compile an MJCF or URDF file (or MJCF text starting with ``<``) with its tool site.
 
     URDF files are recognised by the ``.urdf`` extension; MuJoCo's compiler reads them (as fixed-
     base models). Plain-site tool frames compile the file unchanged; other tool frames add the
     site :data:`TOOL_SITE` through :class:`mujoco.MjSpec`. When ``joints`` is given, every other
-    joint of the file is frozen (see :mod:`redqp.robots.freeze`).
+    joint of the file is frozen (see :mod:`redqp.robots.freeze`). ``edit``, when given, edits the
+    spec last (a scene's obstacles, see :func:`redqp.collision.scene.add_scene`).
 
     Returns:
         The model, the tool site's name, a label (the file's stem, ``robot`` for text) and the
@@ -143,6 +147,11 @@ def compile_model(
         if frozen:
             freeze(spec, model, frozen)
             model = spec.compile()
+        if edit is not None:
+            edit(spec)
+            model = spec.compile()
+    except RedqpError:  # the edit's own message, as it is
+        raise
     except ValueError as exc:  # MuJoCo's parse/compile errors
         raise ModelError(f"{kind} could not be compiled: {_missing_asset(str(exc).strip())}") from exc
     return model, site, "robot" if is_text else Path(text).stem, frozen

@@ -8,6 +8,8 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from redqp.collision.audit import CollisionAudit
+from redqp.collision.scene import Scene
 from redqp.errors import InputError
 from redqp.robots.drive import JointDrive, joint_drives
 from redqp.robots.model import RobotModel
@@ -85,6 +87,20 @@ class Plant:
         self._force_view = self.data.qfrc_applied[:n] if leading else None
         #: Why the last :meth:`step` did not apply its torque, or ``None`` (see :meth:`step`).
         self.fault: str | None = None
+        #: The obstacles the plant moves, and the audit it runs after every integration step
+        #: (see :meth:`watch`); both ``None`` for an unaudited plant.
+        self.scene: Scene | None = None
+        self.audit: CollisionAudit | None = None
+
+    def watch(self, audit: CollisionAudit, scene: Scene | None = None) -> None:
+        """Audit every integration step with ``audit``, moving ``scene``'s obstacles before each.
+
+        The plant then steps one ``mj_step`` at a time: before each, the moving obstacles are put
+        at ``p₀ + v t`` for the step's start time ``t``; after each, ``audit.check`` reads the
+        distances and contacts of the state the step started from.
+        """
+        self.audit = audit
+        self.scene = scene
 
     @property
     def torque_limits(self) -> FloatArray:
@@ -102,6 +118,10 @@ class Plant:
         self.fault = None
         self.data.qpos[self._qpos] = q
         self.data.qvel[self._dof] = 0.0 if qd is None else qd
+        if self.scene is not None:
+            self.scene.place(self.data, 0.0)
+        if self.audit is not None:
+            self.audit.reset()
         mujoco.mj_forward(self.model, self.data)
 
     def measure(self) -> tuple[FloatArray, FloatArray]:
@@ -136,7 +156,9 @@ class Plant:
             self._force_view[:] = force
         else:
             self.data.qfrc_applied[self._dof] = force
-        if substeps == 1:
+        if self.audit is not None:
+            self._audited_steps(self.audit, substeps)
+        elif substeps == 1:
             mujoco.mj_step(self.model, self.data)
         else:
             mujoco.mj_step(self.model, self.data, nstep=substeps)
@@ -146,3 +168,13 @@ class Plant:
                 f"t = {self.data.time:.3f} s and applied none"
             )
         return force
+
+    def _audited_steps(self, audit: CollisionAudit, substeps: int) -> None:
+        """``substeps`` single ``mj_step`` calls, the obstacles placed before and the audit run after each."""
+        model, data, scene = self.model, self.data, self.scene
+        audit.start_period()
+        for _ in range(substeps):
+            if scene is not None:
+                scene.place(data, data.time)
+            mujoco.mj_step(model, data)
+            audit.check(data)

@@ -131,6 +131,8 @@ def _record(
     rec_cmd, rec_applied, rec_sat = rec["tau_cmd"], rec["tau_applied"], rec["saturated"]
     rec_solve, rec_failed, rec_slack = rec["solve_time"], rec["failed"], rec["slack"]
     rec_jnorm, rec_orient = rec["jacobian_norm"], rec["orientation_error"]
+    audit = loop.plant.audit
+    rec_dist = rec["min_distance"]
     step, add = loop.step, tally.add
     r = -1  # the row of the last recorded step
     for k in range(total):
@@ -162,6 +164,8 @@ def _record(
             if applied is not None:  # the plant was stepped
                 rec_applied[r] = applied
                 rec_sat[r] = saturated
+                if audit is not None and audit.pairs:
+                    rec_dist[r] = audit.period_min
             trace.length = r + 1
         if tracking:
             add(t, error, h, violation, saturated, failed, jnorm, dv_sq, orientation)
@@ -171,4 +175,6 @@ def _record(
         if progress is not None and k % 100 == 0:
             progress(k, total)
     trace.summary = tally.as_dict()
+    if audit is not None:
+        trace.meta["collision"] = audit.summary()
     return trace

@@ -41,10 +41,11 @@ FIELDS: dict[str, tuple[str, str, str]] = {
     "slack": ("", "m/s", "task slack norm (qp_slack)"),
     "limit_violation": ("", "rad", "largest joint-range violation on the plant"),
     "jacobian_norm": ("", "m/rad", "spectral norm ‖J(q)‖₂ of the task Jacobian"),
+    "min_distance": ("", "m", "smallest signed distance of the audited pairs over the period (NaN: not audited)"),
 }
 
 #: Per-step fields that stay NaN unless the task writes them (tasks without orientation never do).
-NAN_FIELDS = ("orientation_error",)
+NAN_FIELDS = ("orientation_error", "min_distance")
 
 #: Tolerance on the sample times [s] when splitting a run at the transient.
 TIME_TOLERANCE = 1e-9
@@ -254,6 +255,6 @@ class Trace:
         detail = header.get("detail", detail)
         if "jacobian_norm" not in data:
             data["jacobian_norm"] = np.full(length, np.nan)
-        for name in NAN_FIELDS:  # traces written before the orientation error was recorded
+        for name in NAN_FIELDS:  # traces written before the orientation error or the distance was recorded
             data.setdefault(name, np.full(length, np.nan))
         return cls(data, length, header["tracking_start"], status, header["meta"], detail, header.get("summary", {}))

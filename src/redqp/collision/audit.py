@@ -1,0 +1,146 @@
+r"""The plant as the judge: signed distances and contacts checked at every integration step.
+
+A :class:`CollisionAudit` is called by the plant after each ``mj_step``; at that point the
+plant's ``MjData`` holds the kinematics and the contacts of the state the step started from, at
+``t = data.time − Δt``. Per check it
+
+- evaluates the signed distance of every monitored pair (``mj_geomDistance``, capped at
+  :data:`AUDIT_CUTOFF`) and keeps the smallest one seen, with its pair and time, and the smallest
+  of the current control period (:attr:`CollisionAudit.period_min`, for the trace);
+- scans MuJoCo's contacts (``data.contact``) for one that involves a geom of the robot's chain;
+  a step with one adds ``Δt`` to the contact time, and the first and the deepest are kept.
+
+A run *collided* when a monitored pair went below ``−tolerance`` (the penetration tolerance) or
+when the robot touched an obstacle or itself (any contact of the robot: contacts MuJoCo filters,
+parent–child and ``<exclude>``, never occur).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from redqp.collision.distance import PairDistances
+from redqp.collision.pairs import GeomPair, geom_label
+
+#: Distances are evaluated up to this [m]: a run whose pairs all stay farther reports it.
+AUDIT_CUTOFF = 10.0
+
+
+def _length(metres: float) -> str:
+    for unit, scale in (("m", 1.0), ("mm", 1e-3), ("µm", 1e-6)):
+        if abs(metres) >= scale:
+            return f"{metres / scale:.3g} {unit}"
+    return f"{metres / 1e-9:.3g} nm"
+
+
+class CollisionAudit:
+    """Distances of monitored pairs and the robot's contacts, over a run (see the module docstring).
+
+    Args:
+        model: The plant's model.
+        robot_bodies: Ids of the bodies of the controlled chain.
+        pairs: The monitored pairs.
+        tolerance: Penetration [m] a monitored pair may reach before the run collided (≥ 0).
+    """
+
+    def __init__(
+        self, model: mujoco.MjModel, robot_bodies: Sequence[int] | frozenset[int], pairs: Sequence[GeomPair],
+        tolerance: float,
+    ) -> None:  # fmt: skip
+        self.model = model
+        self.pairs = tuple(pairs)
+        self.tolerance = float(tolerance)
+        self.timestep = float(model.opt.timestep)
+        self._distances = PairDistances(model, self.pairs, np.zeros(0, dtype=np.intp), AUDIT_CUTOFF)
+        chain = np.zeros(model.nbody, dtype=bool)
+        chain[list(robot_bodies)] = True
+        self._robot_geom = chain[model.geom_bodyid]
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget everything seen (a new run)."""
+        self.min_distance = math.nan if not self.pairs else math.inf
+        self.min_pair = -1
+        self.min_time = math.nan
+        self.contact_steps = 0
+        self.first_contact: tuple[str, str, float, float] | None = None  # labels, depth [m], t [s]
+        self.deepest_contact: tuple[str, str, float, float] | None = None
+        self.period_min = math.inf
+
+    def start_period(self) -> None:
+        """Start a control period: :attr:`period_min` restarts."""
+        self.period_min = math.inf
+
+    def check(self, data: mujoco.MjData) -> None:
+        """Audit the state the last ``mj_step`` started from (its kinematics and contacts)."""
+        t = data.time - self.timestep
+        if self.pairs:
+            dist = self._distances
+            dist.evaluate(data, jacobian=False)
+            k = int(np.argmin(dist.distance))
+            d = float(dist.distance[k])
+            if d < self.period_min:
+                self.period_min = d
+            if d < self.min_distance:
+                self.min_distance, self.min_pair, self.min_time = d, k, t
+        ncon = data.ncon
+        if ncon:
+            geoms = data.contact.geom[:ncon]
+            robot = self._robot_geom[geoms].any(axis=1)
+            if robot.any():
+                self.contact_steps += 1
+                hits = np.flatnonzero(robot)
+                depths = data.contact.dist[:ncon][hits]
+                j = int(np.argmin(depths))
+                g1, g2 = (int(g) for g in geoms[hits[j]])
+                record = (geom_label(self.model, g1), geom_label(self.model, g2), float(depths[j]), t)
+                if self.first_contact is None:
+                    self.first_contact = record
+                if self.deepest_contact is None or record[2] < self.deepest_contact[2]:
+                    self.deepest_contact = record
+
+    @property
+    def contact_time(self) -> float:
+        """Simulated time [s] during which the robot had a contact."""
+        return self.contact_steps * self.timestep
+
+    def collided(self) -> bool:
+        """A monitored pair below ``−tolerance``, or a contact of the robot."""
+        return self.min_distance < -self.tolerance or self.first_contact is not None
+
+    def detail(self) -> str:
+        """Why the run collided, naming the pair, the depth and the time (empty when it did not)."""
+        parts = []
+        if self.min_distance < -self.tolerance:
+            pair = self.pairs[self.min_pair]
+            parts.append(
+                f"pair {pair.label} penetrated {_length(-self.min_distance)} at t = {self.min_time:.3f} s "
+                f"(tolerance {_length(self.tolerance)})"
+            )
+        if self.first_contact is not None and self.deepest_contact is not None:
+            a, b, depth, t = self.first_contact
+            _, _, deepest, _ = self.deepest_contact
+            parts.append(
+                f"contact {a} – {b} from t = {t:.3f} s (depth {_length(max(-depth, 0.0))}, deepest contact "
+                f"{_length(max(-deepest, 0.0))}, {self.contact_time:.3g} s in contact)"
+            )
+        return "collided: " + "; ".join(parts) if parts else ""
+
+    def summary(self) -> dict[str, Any]:
+        """What the trace records: the smallest distance [m], its pair and time [s], the contact time [s]."""
+        pair = self.pairs[self.min_pair].label if self.min_pair >= 0 else ""
+        min_distance = self.min_distance if math.isfinite(self.min_distance) else math.nan
+        return {
+            "min_distance": min_distance,
+            "min_pair": pair,
+            "min_time": self.min_time,
+            "contact_time": self.contact_time,
+            "collided": self.collided(),
+            "detail": self.detail(),
+            "pairs": [p.label for p in self.pairs],
+        }
