@@ -42,16 +42,40 @@ class RobotPairs:
         self.distances = PairDistances(model, self.pairs, robot.dof_adr, cutoff)
         self.data = mujoco.MjData(model)
         self._qpos_adr = robot.qpos_adr
+        self._geom_bodies = np.array([(model.geom_bodyid[p.geom1], model.geom_bodyid[p.geom2]) for p in self.pairs])
+        self._geom_bodies = self._geom_bodies.reshape(-1, 2).astype(np.intp)
 
     def __len__(self) -> int:
         return len(self.pairs)
 
     def at(self, q: FloatArray, jacobian: bool = True) -> PairDistances:
-        """The distances (and with ``jacobian`` their gradients ``∂d/∂q`` [m/rad]) at ``q`` [rad]."""
+        """The distances (and with ``jacobian`` their gradients ``∂d/∂q`` [m/rad]) at ``q`` [rad].
+
+        Moving obstacles are where the robot model's own ``MjData`` has them (its ``mocap_pos``,
+        which the control loop sets to ``p₀ + v t`` each period, see
+        :class:`~redqp.collision.scene.Scene`).
+        """
         model, data = self.robot.mj_model, self.data
+        if model.nmocap:
+            data.mocap_pos[:] = self.robot.data.mocap_pos
         data.qpos[self._qpos_adr] = q
         mujoco.mj_kinematics(model, data)
         if jacobian:
             mujoco.mj_comPos(model, data)  # the frames mj_jac reads
         self.distances.evaluate(data, jacobian)
         return self.distances
+
+    def drift(self, rows: NDArray[np.bool_]) -> FloatArray:
+        """``ḋ_o = n̂ᵀ (v_{o,2} − v_{o,1})`` [m/s] of the pairs ``rows`` at the last :meth:`at`.
+
+        The rate at which the scene's moving obstacles alone change each distance: ``v_{o,k}``
+        the velocity [m/s] of geom ``k``'s body (obstacles translate at constant velocity, so
+        every point of one moves alike; zero for the arm and for fixed obstacles).
+        """
+        scene = self.robot.scene
+        if scene is None or not scene.moving:
+            return np.zeros(int(np.count_nonzero(rows)))
+        velocity = scene.body_velocity()
+        bodies = self._geom_bodies[rows]
+        relative = velocity[bodies[:, 1]] - velocity[bodies[:, 0]]
+        return np.einsum("ij,ij->i", self.distances.normal[rows], relative)

@@ -224,6 +224,7 @@ class MinkResolver(Resolver):
             model = _model_with_robot_limits(robot)
         self.configuration = mink.Configuration(model)
         self._qpos = model.qpos0.copy()
+        self._mocap = bool(model.nmocap)
         self.limits: list[mink.Limit] = []
         if configuration_limit_gain is not None:
             self.limits.append(mink.ConfigurationLimit(model, gain=lim_gain))
@@ -311,6 +312,8 @@ class MinkResolver(Resolver):
         if not (all_finite(q) and all_finite(u)):
             return self._fallback("nonfinite_input", time.perf_counter() - t0)
         self._qpos[robot.qpos_adr] = q
+        if self._mocap:  # the scene's moving obstacles, where the control loop put them
+            self.configuration.data.mocap_pos[:] = robot.data.mocap_pos
         self.configuration.update(self._qpos)
         self.frame_task.set_target(self.frame_target(u))
         if self._gradient_task is not None:
@@ -358,8 +361,10 @@ class MinkResolver(Resolver):
         return f"MinkResolver({', '.join(parts)})"
 
 
-def mink_collision_limit(robot: RobotModel, model: mujoco.MjModel, limit: CollisionLimit) -> mink.CollisionAvoidanceLimit:
-    """mink's :class:`mink.CollisionAvoidanceLimit` on ``limit``'s pairs, distances and gain (see :class:`MinkResolver`)."""
+def mink_collision_limit(
+    robot: RobotModel, model: mujoco.MjModel, limit: CollisionLimit
+) -> mink.CollisionAvoidanceLimit:
+    """The :class:`mink.CollisionAvoidanceLimit` of ``limit``: its pairs, distances and gain (see MinkResolver)."""
     pairs = [([pair.geom1], [pair.geom2]) for pair in limit.geom_pairs(robot)]
     return mink.CollisionAvoidanceLimit(
         model,

@@ -208,8 +208,9 @@ class ControlLoop:
 
     __slots__ = (
         "_bad_qacc", "_cost", "_ideal", "_kinematics", "_lower", "_measure", "_pd", "_plant_step", "_position",
-        "_resolve", "_sample", "_sense", "_sensor", "_torque", "_upper", "_zero_v", "approach", "approach_steps",
-        "inner", "on_stage", "period", "plant", "q0", "resolver", "robot", "substeps", "task", "tracking_start",
+        "_resolve", "_sample", "_scene", "_sense", "_sensor", "_torque", "_upper", "_zero_v", "approach",
+        "approach_steps", "inner", "on_stage", "period", "plant", "q0", "resolver", "robot", "substeps", "task",
+        "tracking_start",
     )  # fmt: skip
 
     def __init__(
@@ -272,6 +273,8 @@ class ControlLoop:
         self._measure, self._plant_step, self._sense = plant.measure, plant.step, sensor.measure
         self._sample, self._kinematics, self._position = trajectory.sample, robot.kinematics, robot.position
         self._resolve, self._torque = resolver.resolve, inner.torque
+        # moving obstacles of a scene: on the controllers' model, where they are at each period
+        self._scene = robot.scene if robot.scene is not None and robot.scene.moving else None
         self.on_stage: Callable[[str], object] | None = None
 
     def reset(self, plant: bool = True) -> None:
@@ -322,6 +325,8 @@ class ControlLoop:
             mark("reference")
         tracking = k >= self.approach_steps
         failed, solve_time, slack = False, 0.0, 0.0
+        if self._scene is not None:
+            self._scene.place(self.robot.data, t)
         try:
             state = self._kinematics(q)
             if mark is not None:

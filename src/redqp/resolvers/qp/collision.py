@@ -43,11 +43,10 @@ rows, counted as a fallback).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from redqp.collision.pairs import GeomPair
 from redqp.collision.robot_pairs import RobotPairs
@@ -162,7 +161,7 @@ class CollisionLimit(Limit):
         grad = distances.jacobian[near]
         period = self.period if self.period is not None else dt
         rate = approach_rate(self.form, d[near] - self.distance, self.influence - self.distance, self.gain, period)
-        h = rate + obstacle_rate(pairs, near)
+        h = rate + pairs.drift(near)
         flat = np.einsum("ij,ij->i", grad, grad) < ZERO_GRADIENT * ZERO_GRADIENT
         if flat.any():
             h[flat] = np.maximum(h[flat], 0.0)
@@ -188,12 +187,3 @@ class CollisionLimit(Limit):
             f"CollisionLimit(pairs={self.pairs}, distance={self.distance}, influence={self.influence}, "
             f"form={self.form!r}, gain={self.gain}, period={self.period})"
         )
-
-
-#: The velocity [m/s] of a geom's witness point, or ``None`` for a fixed geom (set by the scene).
-GeomVelocity = Callable[[int], FloatArray | None]
-
-
-def obstacle_rate(pairs: RobotPairs, rows: NDArray[np.bool_]) -> FloatArray:
-    """``ḋ_o = n̂ᵀ (v_{o,2} − v_{o,1})`` [m/s] of the pairs ``rows`` (module docstring); zeros without moving obstacles."""
-    return np.zeros(int(np.count_nonzero(rows)))

@@ -113,7 +113,7 @@ class Limit(ABC):
     def evaluate(self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float) -> Bounds:
         """Bounds on ``v`` at the measured ``q`` [rad], ``q̇`` [rad/s], for control period ``dt`` [s]."""
 
-    def bind(self, robot: RobotModel) -> None:
+    def bind(self, robot: RobotModel) -> None:  # noqa: B027 - optional hook, nothing to check by default
         """Check the limit against the robot it will constrain, once, before the first step.
 
         A resolver calls it when it is built, so that a limit that cannot serve ``robot`` (e.g. a

@@ -124,14 +124,14 @@ class QPResolver(Resolver):
     limits' box). When the limits have rows ``G v ≤ h`` (collision limits), which that clipping
     cannot keep, the fallback first solves the task in least squares under every limit
     (:func:`~.formulations.qp_hierarchy_level1`: always feasible when the limits are, e.g. a strict
-    ``qp`` whose task a collision row forbids); the step still counts as a fallback. When a later stage fails, the previous stage's ``v`` is kept with status
-    ``"partial:<reason>"`` and ``failed=False`` (for ``qp_hierarchy``: level 1 only, which tracks
-    as well as the limits allow). A user formulation's extraction returning a non-finite ``v`` or
-    one of the wrong shape is ``fallback:bad_solution``. The message of the last failure is in
-    :attr:`last_error`. ``v`` is never NaN. Bad inputs are not failures of the QP and still raise:
-    a wrong-shaped ``q̇``, or a cost rejecting a non-finite ``q``
-    (:class:`~redqp.errors.InputError`); a non-finite ``q̇`` only makes the bounds NaN and so
-    falls back (``v`` = 0 clipped).
+    ``qp`` whose task a collision row forbids); the step still counts as a fallback. When a later
+    stage fails, the previous stage's ``v`` is kept with status ``"partial:<reason>"`` and
+    ``failed=False`` (for ``qp_hierarchy``: level 1 only, which tracks as well as the limits
+    allow). A user formulation's extraction returning a non-finite ``v`` or one of the wrong shape
+    is ``fallback:bad_solution``. The message of the last failure is in :attr:`last_error`. ``v``
+    is never NaN. Bad inputs are not failures of the QP and still raise: a wrong-shaped ``q̇``, or a
+    cost rejecting a non-finite ``q`` (:class:`~redqp.errors.InputError`); a non-finite ``q̇`` only
+    makes the bounds NaN and so falls back (``v`` = 0 clipped).
 
     Args:
         robot: Model used for the kinematics, the limits and the cost.
