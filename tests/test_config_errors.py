@@ -20,7 +20,7 @@ duration: 2
 OUTER_KEYS = ", ".join(OuterConfig.model_fields)  # the schema may grow; the message lists what it has
 PLANT_KEYS = ", ".join(PlantConfig.model_fields)
 METHODS = "pseudoinverse, damped_pseudoinverse, qp, qp_soft, qp_slack, qp_hierarchy, mink"
-COSTS = "['joint_limits', 'potential_energy', 'manipulability']"
+COSTS = "['joint_limits', 'potential_energy', 'manipulability', 'obstacle_distance']"
 
 MENAGERIE = Path(__file__).resolve().parents[1] / "robots" / "menagerie"
 GEN3 = MENAGERIE / "gen3_nomesh.xml"
@@ -150,11 +150,13 @@ RUN_CASES: dict[str, tuple[str, str]] = {
     ),
     "mink_limit_type": (
         RUN + "outer: {method: mink, limits: [{type: acceleration, max: 10}]}\n",
-        "{f}: outer.limits[0].type: mink has no 'acceleration' limit; allowed: with mink: position, velocity",
+        "{f}: outer.limits[0].type: mink has no 'acceleration' limit; allowed: with mink: position, velocity, "
+        "collision",
     ),
     "limit_type": (
         RUN + "outer: {method: qp, limits: [{type: pos}]}\n",
-        "{f}: outer.limits[0].type: 'pos' is not allowed; allowed: position, velocity_damper, velocity, acceleration",
+        "{f}: outer.limits[0].type: 'pos' is not allowed; allowed: position, velocity_damper, velocity, acceleration, "
+        "collision",
     ),
     "not_finite": (
         RUN + "outer: {alpha: .inf, cost: joint_limits}\n",

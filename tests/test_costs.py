@@ -145,7 +145,7 @@ def assert_gradient_matches(cost: Cost, robot: RobotModel, q: np.ndarray, rtol: 
 # -- gradients against finite differences --------------------------------------------------------
 
 
-@pytest.mark.parametrize("make_cost", [JointLimitDistance, PotentialEnergy, Manipulability], ids=COST_NAMES)
+@pytest.mark.parametrize("make_cost", [JointLimitDistance, PotentialEnergy, Manipulability], ids=COST_NAMES[:3])
 def test_gradient_matches_central_differences(make_cost: Callable[[], Cost], robot: RobotModel) -> None:
     """Every cost's gradient equals central finite differences of its value at seeded states."""
     cost = make_cost()
@@ -517,7 +517,7 @@ def test_custom_cost_rejects_bad_gradients(gradient_fn: Callable[[np.ndarray], o
 
 def test_cost_from_name_builds_each_cost() -> None:
     robot = paper_arm()
-    assert COST_NAMES == ("joint_limits", "potential_energy", "manipulability")
+    assert COST_NAMES == ("joint_limits", "potential_energy", "manipulability", "obstacle_distance")
     assert isinstance(cost_from_name("joint_limits", robot), JointLimitDistance)
     assert isinstance(cost_from_name("potential_energy", robot), PotentialEnergy)
     assert isinstance(cost_from_name("manipulability", robot), Manipulability)
@@ -533,7 +533,8 @@ def test_cost_from_name_rejects_unknown_names() -> None:
     with pytest.raises(InputError) as info:
         cost_from_name("manipulabilty")
     assert str(info.value) == (
-        "unknown cost 'manipulabilty'; allowed: 'joint_limits', 'potential_energy', 'manipulability'"
+        "unknown cost 'manipulabilty'; allowed: 'joint_limits', 'potential_energy', 'manipulability', "
+        "'obstacle_distance'"
     )
 
 

@@ -22,6 +22,7 @@ _LIMIT_SETTINGS = {
     "velocity_damper": {"type": "velocity_damper", "influence_deg": 20.0},
     "velocity": {"type": "velocity", "max": 2.0},
     "acceleration": {"type": "acceleration", "max": 50.0},
+    "collision": {"type": "collision", "distance": 0.01},
 }
 
 
@@ -103,6 +104,7 @@ def test_cost_directions_in_words() -> None:
         "joint_limits": "lower is farther from the joint limits (better)",
         "potential_energy": "neither way is better: the sign of α chooses the direction",
         "manipulability": "higher is farther from singularities (better)",
+        "obstacle_distance": "lower is farther from the obstacles (better)",
     }
     assert cost_direction(None) == ""
     assert cost_direction("custom") == ""

@@ -28,7 +28,7 @@ def test_a_broken_rule_is_one_error_with_its_key_path_in_the_context() -> None:
     assert error["loc"] == ()
     assert error["ctx"]["path"] == ("outer", "limits", 1, "type")
     assert error["msg"] == "mink has no 'acceleration' limit"
-    assert error["ctx"]["allowed"] == "with mink: position, velocity"
+    assert error["ctx"]["allowed"] == "with mink: position, velocity, collision"
 
 
 def test_rules_in_order_robot_then_timing_then_outer_loop() -> None:

@@ -146,7 +146,10 @@ class MinkResolver(Resolver):
     ``Δq = v T`` by ``−∂d/∂q Δq ≤ γ (d − d_s)/T`` (and ``≤ 0`` once ``d ≤ d_s``), i.e.
     ``ḋ ≥ −γ (d − d_s)/T²``: redqp's ``discrete_cbf`` with the fraction ``γ/T`` instead of ``γ``
     per period, so until the pair reaches ``d_s`` it hardly binds, and there it stops the approach
-    rather than separate; moving obstacles' velocity does not enter it.
+    rather than separate; moving obstacles' velocity does not enter it. mink filters the pairs
+    again, and drops the first link against any obstacle welded to the world (it takes that
+    obstacle for the link's parent, the world): those pairs are in :attr:`collision_pairs_dropped`
+    and go unwatched by mink (the plant's audit still watches them).
 
     **Failures.** A mink or qpsolvers exception (``NoSolutionFound`` included), or a non-finite
     answer or input, returns the fallback velocity (zero, or the last good ``v`` with
@@ -231,9 +234,16 @@ class MinkResolver(Resolver):
         if velocity_limit is not None:
             vmax = positive_gain(velocity_limit, robot.n, "velocity_limit")
             self.limits.append(mink.VelocityLimit(model, dict(zip(robot.joint_names, vmax.tolist(), strict=True))))
+        #: The collision limits' pairs mink's own filter left out (see **Collisions**), as labels.
+        self.collision_pairs_dropped: tuple[str, ...] = ()
         for limit in collision:
-            if limit.geom_pairs(robot):  # mink's limit needs at least one pair
-                self.limits.append(mink_collision_limit(robot, model, limit))
+            pairs = limit.geom_pairs(robot)
+            if not pairs:  # mink's limit needs at least one pair
+                continue
+            mink_limit = mink_collision_limit(robot, model, limit)
+            kept = set(mink_limit.geom_id_pairs)
+            self.collision_pairs_dropped += tuple(p.label for p in pairs if (p.geom1, p.geom2) not in kept)
+            self.limits.append(mink_limit)
 
         self._pose = isinstance(robot.task, Pose)
         self.frame_task = mink.FrameTask(
