@@ -10,6 +10,8 @@ from redqp.experiments import paper_run
 #: A post (a vertical cylinder) that link 3 sweeps into from about 3 s on the circle under eq. (10)
 #: at α = 0: centre x, y and radius [m].
 POST = (0.55, 0.30, 0.03)
+#: Where the circle starts (IK (15) at φ = 135°, elbow up, as the experiment's `initial.ik`) [deg].
+Q0_DEG = [355.71148762, 13.80751044, 125.48100194]
 
 
 def post(x: float, y: float, radius: float, name: str = "post", **extra: Any) -> dict[str, Any]:

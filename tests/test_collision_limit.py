@@ -12,10 +12,10 @@ import yaml
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from collision_scenes import POST, post, scene_run
+from collision_scenes import POST, Q0_DEG, post, scene_run
 from redqp.cli import main
 from redqp.collision.scene import Obstacle, Scene, add_scene
-from redqp.config.build import build, run
+from redqp.config.build import build
 from redqp.config.schema import FixedConfig
 from redqp.errors import InputError
 from redqp.resolvers.mink_peer import MinkResolver
@@ -223,8 +223,9 @@ def test_bad_collision_settings_are_one_line_with_the_key_path(
 # -- on the plant ---------------------------------------------------------------------------------
 
 
-def _judged(config) -> tuple[Trace, frozenset[RunStatus], float]:
-    trace = run(config)
+def _judged(config, setup=None) -> tuple[Trace, frozenset[RunStatus], float]:
+    """Run ``config`` (on ``setup`` when given, its build) and judge it as ``redqp run`` does."""
+    trace = (setup or build(config)).simulate()
     metrics = compute_metrics(trace, config.transient)
     flags, _ = judge(metrics, config, trace.status, trace.detail, trace.meta.get("collision"))
     return trace, flags, metrics.min_distance
@@ -274,7 +275,8 @@ def test_a_target_behind_the_post_is_lost_tracking_not_collided() -> None:
     """
     limits = [{"type": "velocity", "max": 2.0}, {"type": "collision"}]
     config = scene_run("qp", limits, obstacles=[post(0.30, 0.25, 0.03)], duration=2.0, transient=0.1,
-                       trajectory={"type": "line", "end": [0.20, 0.25], "duration": 1.5})  # fmt: skip
+                       trajectory={"type": "line", "end": [0.20, 0.25], "duration": 1.5},
+                       initial={"q_deg": Q0_DEG})  # fmt: skip
     trace, flags, min_distance = _judged(config)
     assert min_distance >= 0.02 - 1e-3
     assert RunStatus.COLLIDED not in flags
@@ -293,20 +295,16 @@ def test_a_target_behind_the_post_is_lost_tracking_not_collided() -> None:
 def test_random_spheres_and_targets_never_collide_silently(x, y, radius, tx, ty) -> None:
     """A sphere anywhere, a target anywhere: either the plant stays clear (≥ d_s − 1 mm), or the status says so."""
     ball = {"name": "ball", "type": "sphere", "pos": [x, y, 0.0], "radius": radius}
-    config = scene_run("qp_soft", [{"type": "collision"}], obstacles=[ball], duration=1.0, transient=0.5,
+    config = scene_run("qp_soft", [{"type": "velocity", "max": 3.0}, {"type": "collision"}], obstacles=[ball],
+                       duration=1.0, transient=0.5, initial={"q_deg": Q0_DEG},
                        trajectory={"type": "line", "end": [tx, ty], "duration": 0.5})  # fmt: skip
-    try:
-        trace, flags, min_distance = _judged(config)
-    except InputError:  # the sphere overlaps the arm at the start: refused before the run
-        assume(False)
-        return
-    assume(trace["min_distance"][0] > 0.02)  # started outside the safety distance
+    setup = build(config)
+    assume(_distances(CollisionLimit(), setup.robot, setup.q0).min() > 0.02)  # starts outside d_s
+    trace, flags, min_distance = _judged(config, setup)
     audit = trace.meta["collision"]
-    if audit["collided"]:
+    if min_distance < -config.metrics.penetration_tolerance or audit["contact_time"] > 0.0:
         assert RunStatus.COLLIDED in flags
-    if not flags:
-        assert min_distance >= 0.02 - 1e-3
-        assert audit["contact_time"] == 0.0
+    assert min_distance >= 0.02 - 1e-3 or flags
 
 
 @pytest.mark.slow
@@ -318,7 +316,7 @@ def test_collision_runs_give_the_same_traces_on_either_engine(tmp_path: Path) ->
                                   for f, g in (("damper", 1.0), ("discrete_cbf", 0.02), ("cbf", 20.0))},
                  "outer.method": ["qp", "qp_soft"]},
     }  # fmt: skip
-    run_config = scene_run("qp", duration=0.5).model_dump(mode="json")
+    run_config = scene_run("qp", duration=0.5, transient=0.2).model_dump(mode="json")
     (tmp_path / "run.yaml").write_text(yaml.safe_dump(run_config))
     (tmp_path / "c.yaml").write_text(yaml.safe_dump(comparison))
     traces = {}
