@@ -19,19 +19,21 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import mujoco
 import numpy as np
 
 from redqp.collision.distance import PairDistances
-from redqp.collision.pairs import GeomPair, geom_label
+from redqp.collision.pairs import GeomPair, adjacent, geom_label
 
 #: Distances are evaluated up to this [m]: a run whose pairs all stay farther reports it.
 AUDIT_CUTOFF = 10.0
 
 
-def _length(metres: float) -> str:
+def length_text(metres: float) -> str:
+    """A length in the unit that reads best: ``1.85 m``, ``3.2 mm``, ``41 µm``."""
     for unit, scale in (("m", 1.0), ("mm", 1e-3), ("µm", 1e-6)):
         if abs(metres) >= scale:
             return f"{metres / scale:.3g} {unit}"
@@ -119,15 +121,15 @@ class CollisionAudit:
         if self.min_distance < -self.tolerance:
             pair = self.pairs[self.min_pair]
             parts.append(
-                f"pair {pair.label} penetrated {_length(-self.min_distance)} at t = {self.min_time:.3f} s "
-                f"(tolerance {_length(self.tolerance)})"
+                f"pair {pair.label} penetrated {length_text(-self.min_distance)} at t = {self.min_time:.3f} s "
+                f"(tolerance {length_text(self.tolerance)})"
             )
         if self.first_contact is not None and self.deepest_contact is not None:
             a, b, depth, t = self.first_contact
             _, _, deepest, _ = self.deepest_contact
             parts.append(
-                f"contact {a} – {b} from t = {t:.3f} s (depth {_length(max(-depth, 0.0))}, deepest contact "
-                f"{_length(max(-deepest, 0.0))}, {self.contact_time:.3g} s in contact)"
+                f"contact {a} – {b} from t = {t:.3f} s (depth {length_text(max(-depth, 0.0))}, deepest contact "
+                f"{length_text(max(-deepest, 0.0))}, {self.contact_time:.3g} s in contact)"
             )
         return "collided: " + "; ".join(parts) if parts else ""
 
@@ -144,3 +146,42 @@ class CollisionAudit:
             "detail": self.detail(),
             "pairs": [p.label for p in self.pairs],
         }
+
+
+@dataclass(frozen=True)
+class Touch:
+    """Two bodies in contact: their names, the deepest penetration [m] and how many contacts."""
+
+    body1: str
+    body2: str
+    depth: float
+    contacts: int
+    adjacent: bool
+
+
+def robot_contacts(
+    model: mujoco.MjModel, data: mujoco.MjData, robot_bodies: Sequence[int] | frozenset[int]
+) -> list[Touch]:
+    """The body pairs in contact in ``data`` (after ``mj_forward``) that involve the robot's chain.
+
+    Only penetrating contacts count (``dist < 0``; a margin's contacts at positive distance do
+    not). ``adjacent`` says whether the pair is one the collision pairs leave out (the same rigid
+    body or parent and child, :func:`redqp.collision.pairs.adjacent`), i.e. one no collision
+    constraint can keep apart. Ordered by body names.
+    """
+    chain = frozenset(int(b) for b in robot_bodies)
+    found: dict[tuple[int, int], list[float]] = {}
+    for k in range(data.ncon):
+        contact = data.contact[k]
+        if contact.dist >= 0:
+            continue
+        b1, b2 = (int(model.geom_bodyid[g]) for g in contact.geom)
+        if b1 not in chain and b2 not in chain:
+            continue
+        key = (min(b1, b2), max(b1, b2))
+        found.setdefault(key, []).append(float(contact.dist))
+    out = []
+    for (b1, b2), dists in found.items():
+        names = sorted((model.body(b1).name or "world", model.body(b2).name or "world"))
+        out.append(Touch(names[0], names[1], -min(dists), len(dists), adjacent(model, b1, b2)))
+    return sorted(out, key=lambda t: (t.body1, t.body2))

@@ -167,7 +167,7 @@ def _parent_links(model: mujoco.MjModel, body: int) -> set[int]:
     return out
 
 
-def _adjacent(model: mujoco.MjModel, body1: int, body2: int) -> bool:
+def adjacent(model: mujoco.MjModel, body1: int, body2: int) -> bool:
     """Same rigid body (welded together), or parent and child links (see :func:`_parent_links`)."""
     if int(model.body_weldid[body1]) == int(model.body_weldid[body2]) != 0 or body1 == body2:
         return True
@@ -223,7 +223,7 @@ def resolve_pairs(
                 b1, b2 = int(model.geom_bodyid[pair[0]]), int(model.geom_bodyid[pair[1]])
                 if b1 not in chain and b2 not in chain:
                     continue
-                if _adjacent(model, b1, b2) or not compatible(model, *pair):
+                if adjacent(model, b1, b2) or not compatible(model, *pair):
                     continue
                 if frozenset((b1, b2)) in excluded:
                     continue

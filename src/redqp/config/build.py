@@ -7,10 +7,12 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from redqp.collision.audit import CollisionAudit
+from redqp.collision.audit import CollisionAudit, length_text
+from redqp.collision.distance import PairDistances
 from redqp.collision.pairs import GeomPair, chain_bodies, resolve_pairs
 from redqp.collision.scene import Obstacle, Scene, add_scene
 from redqp.config.schema import ConstantOrientationConfig, LineConfig, ObstacleConfig, RunConfig
@@ -186,6 +188,36 @@ def monitored_pairs(config: RunConfig, robot: RobotModel) -> tuple[GeomPair, ...
     for i, spec in config.collision_limits():
         found.update(dict.fromkeys(resolve_pairs(model, spec, chain, f"outer.limits[{i}].pairs", exclude)))
     return tuple(sorted(found, key=lambda p: (p.geom1, p.geom2)))
+
+
+def _check_clear(config: RunConfig, robot: RobotModel, scene: Scene, starts: list[FloatArray]) -> None:
+    """Refuse a scene obstacle that overlaps the robot where the plant starts.
+
+    Raises:
+        InputError: ``scene.obstacles[i]: ...`` naming the robot geom and the depth.
+    """
+    model = robot.mj_model
+    data = mujoco.MjData(model)
+    chain = chain_bodies(model, robot.joint_ids)
+    for i, ob in enumerate(scene.obstacles):
+        pairs = resolve_pairs(
+            model, [["robot", ob.name]], chain, f"scene.obstacles[{i}]", config.plant.exclude_contacts
+        )
+        if not pairs:
+            continue
+        distances = PairDistances(model, pairs, robot.dof_adr, cutoff=1.0)
+        for q in starts:
+            data.qpos[robot.qpos_adr] = q
+            scene.place(data, 0.0)
+            mujoco.mj_kinematics(model, data)
+            distances.evaluate(data, jacobian=False)
+            k = distances.closest()
+            if distances.distance[k] < 0:
+                raise InputError(
+                    f"scene.obstacles[{i}]: obstacle {ob.name!r} overlaps the robot at the start "
+                    f"({pairs[k].label}: {length_text(-float(distances.distance[k]))} deep); allowed: an obstacle "
+                    "clear of the robot where the run starts (move it, or start elsewhere)"
+                )
 
 
 def _audit(config: RunConfig, plant: Plant) -> Scene | None:
@@ -431,6 +463,8 @@ def build(config: RunConfig, base_dir: Path | None = None) -> RunSetup:
         else:
             start = np.zeros(robot.n)
         approach = ApproachPhase(start, ac.duration, ac.kp, ac.kd)
+    if scene is not None:
+        _check_clear(config, robot, scene, [q0] if approach is None else [np.asarray(approach.start), q0])
     sc = config.plant.sensor
     sensor = JointSensor(
         np.radians(sc.resolution_deg),

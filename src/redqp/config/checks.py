@@ -23,6 +23,8 @@ from typing import TYPE_CHECKING, Literal
 import mujoco
 import numpy as np
 
+from redqp.collision.audit import length_text, robot_contacts
+from redqp.collision.pairs import chain_bodies
 from redqp.simulation.trace import Trace
 
 if TYPE_CHECKING:
@@ -155,12 +157,8 @@ def check_workspace(setup: RunSetup) -> list[Finding]:
 def check_start(setup: RunSetup) -> list[Finding]:
     """The initial configuration (and the approach's start) inside the joint ranges."""
     robot = setup.robot
-    key = "initial.q_deg" if setup.config.initial.q_deg is not None else "initial.ik"
-    starts = [(key, setup.q0)]
-    if setup.approach is not None:
-        starts.append(("approach.start_deg", setup.approach.start))
     out = []
-    for where, q in starts:
+    for where, q in start_states(setup):
         outside = [i for i in range(robot.n) if not robot.lower[i] <= q[i] <= robot.upper[i]]
         if outside:
             i = outside[0]
@@ -169,6 +167,55 @@ def check_start(setup: RunSetup) -> list[Finding]:
                     where,
                     f"joint {robot.joint_names[i]!r} starts at {np.degrees(q[i]):.4g} deg, outside its range "
                     f"[{np.degrees(robot.lower[i]):.4g}, {np.degrees(robot.upper[i]):.4g}] deg",
+                )
+            )
+    return out
+
+
+def start_states(setup: RunSetup) -> list[tuple[str, np.ndarray]]:
+    """Where the plant starts (the approach's start when there is one) and where tracking starts, by key path."""
+    key = "initial.q_deg" if setup.config.initial.q_deg is not None else "initial.ik"
+    starts = [(key, setup.q0)]
+    if setup.approach is not None:
+        starts.append(("approach.start_deg", np.asarray(setup.approach.start, dtype=float)))
+    return starts
+
+
+def check_contacts(setup: RunSetup) -> list[Finding]:
+    """Contacts of the robot on the plant at the start, naming the two bodies and the depth.
+
+    The plant simulates every contact of the file (a stock URDF's base and first link often
+    overlap), and a parent–child pair is one no collision constraint watches; each pair in
+    contact is a warning with the fix, ``plant.exclude_contacts``. (An obstacle of the scene
+    overlapping the robot is an error of :func:`redqp.config.build.build`.)
+    """
+    plant = setup.plant
+    model = plant.model
+    data = mujoco.MjData(model)
+    chain = chain_bodies(model, plant.robot.joint_ids)
+    scene = {o.name for o in setup.config.scene.obstacles}
+    out = []
+    for where, q in start_states(setup):
+        data.qpos[plant.robot.qpos_adr] = q
+        if plant.scene is not None:
+            plant.scene.place(data, 0.0)
+        mujoco.mj_forward(model, data)
+        for touch in robot_contacts(model, data, chain):
+            if touch.body1 in scene or touch.body2 in scene:
+                continue
+            why = (
+                "an adjacent pair that no collision constraint watches"
+                if touch.adjacent
+                else "the run starts in contact"
+            )
+            out.append(
+                Finding(
+                    "plant.exclude_contacts",
+                    f"at the start ({where}) bodies {touch.body1!r} and {touch.body2!r} overlap by "
+                    f"{length_text(touch.depth)} ({touch.contacts} contacts), which the plant simulates ({why}); "
+                    f"if the model means them to overlap: plant.exclude_contacts: "
+                    f"[[{touch.body1}, {touch.body2}]]",
+                    "warn",
                 )
             )
     return out
@@ -221,5 +268,5 @@ def check_budget(setup: RunSetup) -> list[Finding]:
 
 
 def check_run(setup: RunSetup) -> list[Finding]:
-    """Every finding of :func:`check_gains`, :func:`check_workspace` and :func:`check_start`."""
-    return [*check_gains(setup), *check_workspace(setup), *check_start(setup)]
+    """Every finding of :func:`check_gains`, :func:`check_workspace`, :func:`check_start` and :func:`check_contacts`."""
+    return [*check_gains(setup), *check_workspace(setup), *check_start(setup), *check_contacts(setup)]

@@ -45,6 +45,7 @@ from typing import Any
 
 import numpy as np
 
+from redqp.collision.audit import length_text
 from redqp.config.schema import RunConfig
 from redqp.errors import ResultsError
 from redqp.registry import METHODS
@@ -233,14 +234,6 @@ def promises_limits(config: RunConfig) -> bool:
     return any(lc.type in promised for lc in oc.limits)
 
 
-def _length(metres: float) -> str:
-    """A length in the unit that reads best: ``1.85 m``, ``1 mm``, ``3.2 µm``."""
-    for unit, scale in (("m", 1.0), ("mm", 1e-3), ("µm", 1e-6)):
-        if abs(metres) >= scale:
-            return f"{metres / scale:.3g} {unit}"
-    return f"{metres / 1e-9:.3g} nm"
-
-
 def judge(
     metrics: RunMetrics,
     config: RunConfig,
@@ -271,7 +264,7 @@ def judge(
     if metrics.max_error > mc.tracking_tolerance:
         flags.add(RunStatus.LOST_TRACKING)
         what = "max position error" if oriented else "max error"
-        details.append(f"{what} {_length(metrics.max_error)} > tolerance {_length(mc.tracking_tolerance)}")
+        details.append(f"{what} {length_text(metrics.max_error)} > tolerance {length_text(mc.tracking_tolerance)}")
     if oriented and metrics.max_orientation_error > mc.orientation_tolerance:
         flags.add(RunStatus.LOST_TRACKING)
         details.append(
