@@ -273,3 +273,23 @@ def test_bad_pair_specifications_name_the_key_path(arm: mujoco.MjModel, spec, ex
         resolve_pairs(arm, spec, _chain(arm), "outer.limits[1].pairs", exclude=exclude)
     assert "allowed" in str(info.value)
     assert "\n" not in str(info.value)
+
+
+def test_a_link_hanging_from_the_world_body_is_the_child_of_its_geoms_but_not_of_the_floor() -> None:
+    """MuJoCo's URDF import makes a URDF's root link the world body: its geoms are the first link's parent."""
+    model = mujoco.MjModel.from_xml_string(
+        """
+        <mujoco><worldbody>
+          <geom name="floor" type="plane" size="1 1 0.1"/>
+          <geom name="root_mesh" type="box" size="0.05 0.05 0.05"/>
+          <body name="link1"><joint type="hinge" axis="0 0 1"/>
+            <geom name="l1" type="capsule" fromto="0 0 0 0 0 0.3" size="0.03"/>
+            <body name="link2" pos="0 0 0.3"><joint type="hinge" axis="0 1 0"/>
+              <geom name="l2" type="capsule" fromto="0 0 0 0.3 0 0" size="0.03"/>
+            </body>
+          </body>
+        </worldbody></mujoco>
+        """
+    )
+    pairs = resolve_pairs(model, [["robot", "obstacles"]], _chain(model), "pairs")
+    assert _names(model, pairs) == {("floor", "l1"), ("floor", "l2"), ("root_mesh", "l2")}

@@ -26,7 +26,7 @@ import mujoco
 import numpy as np
 
 from redqp.collision.distance import PairDistances
-from redqp.collision.pairs import GeomPair, adjacent, geom_label
+from redqp.collision.pairs import GeomPair, adjacent_geoms, geom_label
 
 #: Distances are evaluated up to this [m]: a run whose pairs all stay farther reports it.
 AUDIT_CUTOFF = 10.0
@@ -166,22 +166,24 @@ def robot_contacts(
 
     Only penetrating contacts count (``dist < 0``; a margin's contacts at positive distance do
     not). ``adjacent`` says whether the pair is one the collision pairs leave out (the same rigid
-    body or parent and child, :func:`redqp.collision.pairs.adjacent`), i.e. one no collision
+    body or parent and child, :func:`redqp.collision.pairs.adjacent_geoms`), i.e. one no collision
     constraint can keep apart. Ordered by body names.
     """
     chain = frozenset(int(b) for b in robot_bodies)
-    found: dict[tuple[int, int], list[float]] = {}
+    found: dict[tuple[int, int], list[tuple[float, bool]]] = {}
     for k in range(data.ncon):
         contact = data.contact[k]
         if contact.dist >= 0:
             continue
-        b1, b2 = (int(model.geom_bodyid[g]) for g in contact.geom)
+        g1, g2 = (int(g) for g in contact.geom)
+        b1, b2 = int(model.geom_bodyid[g1]), int(model.geom_bodyid[g2])
         if b1 not in chain and b2 not in chain:
             continue
         key = (min(b1, b2), max(b1, b2))
-        found.setdefault(key, []).append(float(contact.dist))
+        found.setdefault(key, []).append((float(contact.dist), adjacent_geoms(model, g1, g2)))
     out = []
-    for (b1, b2), dists in found.items():
+    for (b1, b2), hits in found.items():
         names = sorted((model.body(b1).name or "world", model.body(b2).name or "world"))
-        out.append(Touch(names[0], names[1], -min(dists), len(dists), adjacent(model, b1, b2)))
+        depth = -min(dist for dist, _ in hits)
+        out.append(Touch(names[0], names[1], depth, len(hits), all(adj for _, adj in hits)))
     return sorted(out, key=lambda t: (t.body1, t.body2))

@@ -16,8 +16,9 @@ as a user expects, when
 - the bodies are parent and child (adjacent links, whose geoms meet at the joint by design);
   bodies welded together count as one, and a first link is the child of the fixed base body it
   hangs from (MuJoCo's own contact filter keeps that pair, since the base is welded to the world:
-  that is how a stock URDF's overlapping base and first link touch on the plant), not of the
-  world body's own geoms (a floor);
+  that is how a stock URDF's overlapping base and first link touch on the plant), and a link
+  hanging from the world body the child of its geoms (a URDF's root link becomes the world
+  body), except its planes and height fields (a floor is nobody's parent);
 - neither geom is on the robot's chain (nothing the controller does changes their distance);
 - their ``contype``/``conaffinity`` bits are incompatible (neither ``contype₁ & conaffinity₂`` nor
   ``contype₂ & conaffinity₁``: MuJoCo would never let them touch, as for visual-only meshes);
@@ -151,7 +152,9 @@ def _parent_links(model: mujoco.MjModel, body: int) -> set[int]:
 
     For a link whose joint hangs from another moving link, every body welded to that link; for a
     link hanging from a body welded to the world (a fixed base), that body and its static
-    ancestors short of the world body itself (a floor in the world body is no parent link).
+    ancestors short of the world body; for a link hanging from the world body itself, the world
+    body (MuJoCo's URDF import turns a URDF's root link into the world body's geoms). The world
+    body's planes and height fields are no parent link (see :func:`adjacent`).
     """
     root = int(model.body_weldid[body])
     if root == 0:
@@ -161,6 +164,8 @@ def _parent_links(model: mujoco.MjModel, body: int) -> set[int]:
     if weld:
         return {b for b in range(model.nbody) if int(model.body_weldid[b]) == weld}
     out = set()
+    if parent == 0:
+        out.add(0)
     while parent > 0:
         out.add(parent)
         parent = int(model.body_parentid[parent])
@@ -172,6 +177,17 @@ def adjacent(model: mujoco.MjModel, body1: int, body2: int) -> bool:
     if int(model.body_weldid[body1]) == int(model.body_weldid[body2]) != 0 or body1 == body2:
         return True
     return body1 in _parent_links(model, body2) or body2 in _parent_links(model, body1)
+
+
+_GROUND = (mujoco.mjtGeom.mjGEOM_PLANE, mujoco.mjtGeom.mjGEOM_HFIELD)
+
+
+def adjacent_geoms(model: mujoco.MjModel, geom1: int, geom2: int) -> bool:
+    """:func:`adjacent` for the geoms' bodies, but a ground (plane, height field) is nobody's parent link."""
+    if int(model.geom_type[geom1]) in _GROUND or int(model.geom_type[geom2]) in _GROUND:
+        b1, b2 = int(model.geom_bodyid[geom1]), int(model.geom_bodyid[geom2])
+        return b1 == b2
+    return adjacent(model, int(model.geom_bodyid[geom1]), int(model.geom_bodyid[geom2]))
 
 
 def compatible(model: mujoco.MjModel, geom1: int, geom2: int) -> bool:
@@ -223,7 +239,7 @@ def resolve_pairs(
                 b1, b2 = int(model.geom_bodyid[pair[0]]), int(model.geom_bodyid[pair[1]])
                 if b1 not in chain and b2 not in chain:
                     continue
-                if adjacent(model, b1, b2) or not compatible(model, *pair):
+                if adjacent_geoms(model, *pair) or not compatible(model, *pair):
                     continue
                 if frozenset((b1, b2)) in excluded:
                     continue
