@@ -30,6 +30,7 @@ REPORT_SECTIONS = (
     "comparison",
     "tight",
     "drive",
+    "collisions",
     "figures",
 )
 #: Sections shown only when ``report.sections`` names them (the default list leaves them out).

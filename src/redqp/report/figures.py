@@ -49,7 +49,7 @@ class _Panel:
     curves: list[FloatArray]
 
 
-def _legend(ax: Axes) -> None:
+def legend_outside(ax: Axes) -> None:
     """The legend of ``ax``, one entry per label, outside on the right (many runs: the curves stay clear)."""
     handles, labels = ax.get_legend_handles_labels()
     if handles:
@@ -57,7 +57,7 @@ def _legend(ax: Axes) -> None:
         ax.legend(unique.values(), unique.keys(), loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
 
 
-def _panels(
+def panels_per_alpha(
     runs: Sequence[RunView], rows: int, height: float, curve: Callable[[Trace, int], FloatArray]
 ) -> tuple[Figure, NDArray[Any], list[_Panel]]:
     """One column per α, ``rows`` rows; in the panel of row j every run's ``curve(trace, j)``.
@@ -99,7 +99,7 @@ def _joint_field(
 
 def error_figure(runs: Sequence[RunView], transient: float) -> Figure:
     """Task error norm [m] against tracking time, log scale, one panel per α, transient shaded."""
-    fig, axes, panels = _panels(runs, 1, 3.0, _field("error_norm"))
+    fig, axes, panels = panels_per_alpha(runs, 1, 3.0, _field("error_norm"))
     for panel in panels:
         steady = [
             e[(tracking_time(tr) >= transient) & (e > 0)] for tr, e in zip(panel.traces, panel.curves, strict=True)
@@ -111,7 +111,7 @@ def error_figure(runs: Sequence[RunView], transient: float) -> Figure:
         panel.ax.axvspan(0.0, transient, color="0.5", alpha=0.12, lw=0, label="transient (not in metrics)")
         if panel.column == 0:
             panel.ax.set_ylabel("task error norm ‖x̃‖ [m]")
-    _legend(axes[0, -1])
+    legend_outside(axes[0, -1])
     return fig
 
 
@@ -129,19 +129,19 @@ def difference_figure(runs: Sequence[RunView]) -> Figure | None:
     def floored(trace: Trace, _: int) -> FloatArray:
         return np.maximum(np.degrees(np.asarray(trace["q_diff"], dtype=float)), DIFFERENCE_FLOOR_DEG)
 
-    fig, axes, panels = _panels(paired, 1, 2.6, floored)
+    fig, axes, panels = panels_per_alpha(paired, 1, 2.6, floored)
     for panel in panels:
         panel.ax.set_yscale("log")
         panel.ax.set_ylim(bottom=0.5 * DIFFERENCE_FLOOR_DEG)
         if panel.column == 0:
             panel.ax.set_ylabel("‖q − q_pinv‖ [deg]")
-    _legend(axes[0, -1])
+    legend_outside(axes[0, -1])
     return fig
 
 
 def cost_figure(runs: Sequence[RunView], cost: str, unit: str) -> Figure:
     """Secondary cost against tracking time, one panel per α; log scale when positive and spanning > 20×."""
-    fig, axes, panels = _panels(runs, 1, 2.8, _field("cost"))
+    fig, axes, panels = panels_per_alpha(runs, 1, 2.8, _field("cost"))
     for panel in panels:
         values = [c[np.isfinite(c)] for c in panel.curves]
         every = np.concatenate(values) if values else np.array([])
@@ -149,7 +149,7 @@ def cost_figure(runs: Sequence[RunView], cost: str, unit: str) -> Figure:
             panel.ax.set_yscale("log")
         if panel.column == 0:
             panel.ax.set_ylabel(f"{cost} H(q)" + (f" [{unit}]" if unit else ""))
-    _legend(axes[0, -1])
+    legend_outside(axes[0, -1])
     return fig
 
 
@@ -165,7 +165,7 @@ def _meta(panel: _Panel) -> dict[str, Any]:
 def joints_figure(runs: Sequence[RunView]) -> Figure:
     """Joint angles [deg] against tracking time; outside the joint range shaded red."""
     names = _joint_names(runs)
-    fig, axes, panels = _panels(
+    fig, axes, panels = panels_per_alpha(
         runs, len(names), 1.6, lambda trace, j: np.degrees(np.asarray(trace["q"][:, j], dtype=float))
     )
     for panel in panels:
@@ -185,14 +185,14 @@ def joints_figure(runs: Sequence[RunView]) -> Figure:
             ax.axhspan(span_lo - pad, lower, color=_LIMIT_COLOR, alpha=0.15, lw=0)
             ax.axhline(lower, color=_LIMIT_COLOR, lw=0.8)
         ax.set_ylabel(f"{names[j]} [deg]")
-    _legend(axes[0, -1])
+    legend_outside(axes[0, -1])
     return fig
 
 
 def torques_figure(runs: Sequence[RunView]) -> Figure:
     """Applied torques [N m] against tracking time; beyond the motor limits shaded red."""
     names = _joint_names(runs)
-    fig, axes, panels = _panels(
+    fig, axes, panels = panels_per_alpha(
         runs, len(names), 1.6, lambda trace, j: np.asarray(trace["tau_applied"][:, j], dtype=float)
     )
     for panel in panels:
@@ -209,7 +209,7 @@ def torques_figure(runs: Sequence[RunView]) -> Figure:
         limit_text = f"limit ±{limit:g} N m" if math.isfinite(limit) else "no limit"
         ax.set_ylabel(f"τ{j + 1} [N m]")
         ax.set_title((f"α = {panel.alpha:g}; " if j == 0 else "") + f"{names[j]}: {limit_text}", fontsize=8)
-    _legend(axes[0, -1])
+    legend_outside(axes[0, -1])
     return fig
 
 

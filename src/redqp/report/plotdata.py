@@ -51,6 +51,7 @@ FIELDS: dict[str, type[np.floating[Any]]] = {
     "error_norm": np.float32,
     "cost": np.float32,
     "tau_applied": np.float16,
+    "min_distance": np.float32,
 }
 #: The stored fields: :data:`FIELDS` and ``q_diff``, ‖q − q_ref‖ [rad] against the reference run
 #: (the pseudoinverse at the same α), computed at full resolution; NaN where there is none.
@@ -77,9 +78,17 @@ _SUMMARY = "runs.json"
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 
 
+#: Fields stored whatever the figure kinds, for the sections that draw them, and only for the runs
+#: that recorded them (not all NaN): the collisions section's distance (audited runs).
+SECTION_FIELDS = ("min_distance",)
+
+
 def stored_fields(kinds: Iterable[str]) -> tuple[str, ...]:
-    """The fields of :data:`STORED` that figures of ``kinds`` draw, ``t`` first, in :data:`STORED` order."""
-    wanted = {"t", *(name for kind in kinds for name in KIND_FIELDS[kind])}
+    """The fields of :data:`STORED` that figures of ``kinds`` (and :data:`SECTION_FIELDS`) draw, ``t`` first.
+
+    In :data:`STORED` order.
+    """
+    wanted = {"t", *SECTION_FIELDS, *(name for kind in kinds for name in KIND_FIELDS[kind])}
     return tuple(name for name in STORED if name in wanted)
 
 
@@ -164,7 +173,9 @@ def decimate(trace: Trace, reference: Trace | None = None, fields: Iterable[str]
     """
     mask = trace.tracking()
     rows = int(np.count_nonzero(mask))
-    names = [name for name in STORED if name in set(fields)]
+    names = [
+        name for name in STORED if name in set(fields) and not (name in SECTION_FIELDS and np.isnan(trace[name]).all())
+    ]
     full = {name: trace[name][mask] for name in names if name in FIELDS}
     if "q_diff" in names:
         q = trace["q"][mask]

@@ -16,6 +16,7 @@ from redqp.config.report_spec import REPORT_SECTIONS
 from redqp.registry import cost_direction
 from redqp.report.blocks import Block, Heading, Paragraph, Table
 from redqp.report.claims import PAPER_COSTS, PAPER_METHOD, paper_claims
+from redqp.report.collisions import collisions_section
 from redqp.report.data import LIMIT_TOLERANCE_DEG, ResultsData, num
 from redqp.report.distributions import distributions_section
 from redqp.report.execution import execution_section
@@ -284,6 +285,7 @@ SECTIONS: dict[str, Callable[[ResultsData], list[Block]]] = {
     "comparison": comparison_section,
     "tight": tight_section,
     "drive": drive_section,
+    "collisions": collisions_section,
     "figures": figures_section,
 }
 if tuple(SECTIONS) != REPORT_SECTIONS:  # one list of names: the config's, checked where the functions are

@@ -1,0 +1,122 @@
+"""The collisions section: what the plant's audit measured, per experiment and method.
+
+Shown only when some run was audited (a finite ``min_distance``: the run had obstacles or a
+collision limit, see :mod:`redqp.collision.audit`). Per experiment, a table of every run's
+smallest signed distance on the plant, its contact time and its status, and a figure of the
+per-period minimum distance against tracking time (from the plot data's ``min_distance``), with
+each collision limit's safety distance ``d_s`` where the runs' configs give one.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from functools import partial
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from redqp.report.blocks import Block, FigureBlock, Heading, Paragraph, Table
+from redqp.report.data import ResultsData, num
+from redqp.report.figures import legend_outside, panels_per_alpha
+from redqp.report.runs import RunView
+
+#: The per-step field the distance figure draws (the plot data keeps it for audited runs).
+DISTANCE_FIELD = "min_distance"
+_SAFETY_COLOR = "#2ca02c"
+_CONTACT_COLOR = "#d62728"
+
+
+def audited(runs: Sequence[RunView]) -> list[RunView]:
+    """The runs whose plant was audited (a finite ``min_distance``)."""
+    return [r for r in runs if not math.isnan(float(r.values.get("min_distance", math.nan)))]
+
+
+def safety_distances(run: RunView) -> list[float]:
+    """The safety distances ``d_s`` [m] of the run's collision limits (their ``distance`` key), if known."""
+    if run.config is None:
+        return []
+    out = []
+    for limit in run.config.outer.limits:
+        distance = getattr(limit, "distance", None)
+        if limit.type == "collision" and distance is not None:
+            out.append(float(distance))
+    return out
+
+
+def distance_figure(runs: Sequence[RunView]) -> Figure | None:
+    """Smallest signed distance on the plant per control period [mm] against tracking time, one panel per α."""
+    drawn = [r for r in runs if r.trace is not None and DISTANCE_FIELD in r.trace.data]
+    if not drawn:
+        return None
+    fig, axes, panels = panels_per_alpha(
+        drawn, 1, 3.0, lambda trace, _: 1e3 * np.asarray(trace[DISTANCE_FIELD], dtype=float)
+    )
+    for panel in panels:
+        group = [r for r in drawn if r.alpha == panel.alpha]
+        for d_s in sorted({d for r in group for d in safety_distances(r)}):
+            panel.ax.axhline(1e3 * d_s, color=_SAFETY_COLOR, lw=1.0, ls="--", label=f"d_s = {1e3 * d_s:g} mm")
+        panel.ax.axhline(0.0, color=_CONTACT_COLOR, lw=0.8, label="contact (0)")
+        if panel.column == 0:
+            panel.ax.set_ylabel("smallest signed distance [mm]")
+    legend_outside(axes[0, -1])
+    return fig
+
+
+def _row(r: RunView, swept: Sequence[str]) -> tuple[str, ...]:
+    contact = float(r.values.get("contact_time", math.nan))
+    return (
+        r.method,
+        f"{r.alpha:g}",
+        *(r.row.get(c, "") for c in swept),
+        num(1e3 * float(r.values["min_distance"]), ".3g"),
+        num(contact, ".3g"),
+        r.status.value,
+    )
+
+
+def collisions_section(data: ResultsData) -> list[Block]:
+    """Per experiment with audited runs: the minimum-distance table and the distance figure."""
+    if not audited(data.runs):
+        return []
+    swept = data.swept_columns()
+    blocks: list[Block] = [
+        Heading(2, "Collisions"),
+        Paragraph(
+            "The plant's audit: at every integration step the signed distance of every watched geom pair "
+            "(robot–obstacles, and the robot's own pairs where asked; negative: penetration) and every contact of "
+            "the robot. A run is `collided` below −`metrics.penetration_tolerance` or at any contact of the robot."
+        ),
+    ]
+    for experiment in data.experiments():
+        runs = audited(data.of(experiment))
+        if not runs:
+            continue
+        blocks.append(Heading(3, experiment))
+        blocks.append(
+            Table(
+                ("method", "α", *swept, "min distance [mm]", "contact time [s]", "status"),
+                tuple(_row(r, swept) for r in runs),
+                "Smallest signed distance of the watched pairs on the plant over the whole run (higher is safer; "
+                "below 0 the geoms interpenetrate) and the simulated time with a contact of the robot (less is "
+                "better, 0 is none).",
+                key_columns=2 + len(swept),
+                align="ll" + "l" * len(swept) + "rrl",
+            )
+        )
+        figure_runs = [r for r in data.first_samples(runs) if r.trace is not None]
+        if figure_runs:
+            blocks.append(
+                FigureBlock(
+                    f"figures/{experiment}_distance.png",
+                    f"{experiment}: distance",
+                    "Smallest signed distance of the watched pairs on the plant in each control period [mm] against "
+                    "tracking time, one panel per α, every method; the red line is contact, the dashed green lines "
+                    "the collision limits' safety distances d_s; higher is safer.",
+                    draw=partial(distance_figure, figure_runs),
+                )
+            )
+    return blocks
+
+
+__all__ = ["collisions_section", "distance_figure"]
