@@ -1,5 +1,5 @@
-# The set-up commands: `make demo` (the paper comparison), `make robustness`, `make montecarlo` and `make arms` (the robustness,
-# Monte Carlo and real-arm comparisons)
+# The set-up commands: `make demo` (the paper comparison), `make robustness`, `make montecarlo`, `make arms` and `make obstacles` (the robustness,
+# Monte Carlo, real-arm and obstacle comparisons)
 # and `make test` (the test suite, with the optional Dask executor installed so that it is tested too).
 # Each creates or reuses .venv.
 PYTHON ?= python3
@@ -7,7 +7,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo robustness montecarlo arms test lint bench clean
+.PHONY: demo robustness montecarlo arms obstacles test lint bench clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -30,6 +30,10 @@ montecarlo: $(STAMP)
 
 arms: $(STAMP)
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/redqp run comparisons/arms/comparison.yaml --out comparisons/arms --jobs 2
+
+# the obstacle comparison's negative controls collide and its target behind a post loses tracking, on purpose
+obstacles: $(STAMP)
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/redqp run comparisons/obstacles/comparison.yaml --out comparisons/obstacles --jobs 2 --allow-failures
 
 test: $(STAMP)
 	$(BIN)/python -m pytest
