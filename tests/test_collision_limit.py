@@ -13,6 +13,8 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from collision_scenes import POST, Q0_DEG, post, scene_run
+from redqp.bench.collision import collision_values, measure_collision
+from redqp.bench.rows import Rows, label_of
 from redqp.cli import main
 from redqp.collision.scene import Obstacle, Scene, add_scene
 from redqp.config.build import build
@@ -328,3 +330,15 @@ def test_collision_runs_give_the_same_traces_on_either_engine(tmp_path: Path) ->
     assert traces["serial"].keys() == traces["batched"].keys()
     for name, one in traces["serial"].items():
         np.testing.assert_allclose(traces["batched"][name]["q"], one["q"], rtol=0, atol=1e-9)
+
+
+def test_the_bench_times_each_form_beside_minks_limit_on_the_same_pairs() -> None:
+    rows = Rows()
+    measure_collision(rows, steps=20, rounds=2, block=5)
+    values, what = collision_values(rows)
+    labels = {label_of(row) for row in rows.rows if row["kind"] == "collision_limit"}
+    assert labels == {"collision/damper", "collision/discrete_cbf", "collision/cbf", "mink"}
+    assert {row["pairs"] for row in rows.rows} == {3}
+    for key in ("collision_limit_us", "mink_collision_limit_us"):
+        assert 0.0 < values[key] < 1e5
+        assert "3 pairs" in what[key]

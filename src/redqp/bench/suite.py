@@ -21,6 +21,8 @@ What each quantity times:
   configuration limit) with mink's configuration already updated; ``mink_outer`` the whole
   :class:`~redqp.resolvers.mink_peer.MinkResolver` step; ``mink_problem`` redqp's ``qp`` outer
   loop on the same problem (same limit, no secondary task) and backend;
+- ``collision_limit``: the collision limit's rows per step and mink's ``CollisionAvoidanceLimit``
+  on the same pairs (:mod:`redqp.bench.collision`);
 - ``stage``: the parts of one full step (:data:`~redqp.simulation.loop.STAGES`, the loop's
   ``on_stage`` hook) and of one QP outer step, measured inside it.
 """
@@ -43,6 +45,7 @@ import qpsolvers
 
 from redqp.bench.batched import BATCH_SIZES, batched_ratios, measure_batched, scaling
 from redqp.bench.cases import GAIN, MODELS, PERIOD, mink_problem_resolvers, outer_cases, run_config
+from redqp.bench.collision import collision_values, measure_collision
 from redqp.bench.rows import TARGETS, Rows, ratios
 from redqp.bench.timing import StageClock, Stats, Timed, interleaved, staged
 from redqp.config.build import RunSetup, build
@@ -412,11 +415,14 @@ def run_benchmark(opts: BenchOptions) -> dict[str, Any]:
     for model in opts.models:
         _log(f"{model}: lockstep engine by batch size")
         measure_batched(model, rows, steps=opts.batch_steps, rounds=opts.batch_rounds, sizes=opts.batch_sizes)
+    _log("paper_arm: the collision limit and mink's")
+    measure_collision(rows, steps=opts.record_steps, rounds=opts.rounds, block=opts.block)
     _log("paper comparison (real-time factor)")
     realtime = _realtime(opts)
     values, what = ratios(rows, realtime)
     lockstep, lockstep_what = batched_ratios(rows, opts.models)
-    values, what = values | lockstep, what | lockstep_what
+    collision, collision_what = collision_values(rows)
+    values, what = values | lockstep | collision, what | lockstep_what | collision_what
     targets = [
         {
             "name": t.name,

@@ -65,8 +65,14 @@ class RobotPairs:
         self.distances.evaluate(data, jacobian)
         return self.distances
 
-    def drift(self, rows: NDArray[np.bool_]) -> FloatArray:
-        """``ḋ_o = n̂ᵀ (v_{o,2} − v_{o,1})`` [m/s] of the pairs ``rows`` at the last :meth:`at`.
+    @property
+    def moving(self) -> bool:
+        """Whether the robot's scene moves some obstacle (then :meth:`drift` can be nonzero)."""
+        scene = self.robot.scene
+        return scene is not None and scene.moving
+
+    def drift(self, rows: NDArray[np.intp]) -> FloatArray:
+        """``ḋ_o = n̂ᵀ (v_{o,2} − v_{o,1})`` [m/s] of the pairs ``rows`` (indices) at the last :meth:`at`.
 
         The rate at which the scene's moving obstacles alone change each distance: ``v_{o,k}``
         the velocity [m/s] of geom ``k``'s body (obstacles translate at constant velocity, so
@@ -74,7 +80,7 @@ class RobotPairs:
         """
         scene = self.robot.scene
         if scene is None or not scene.moving:
-            return np.zeros(int(np.count_nonzero(rows)))
+            return np.zeros(len(rows))
         velocity = scene.body_velocity()
         bodies = self._geom_bodies[rows]
         relative = velocity[bodies[:, 1]] - velocity[bodies[:, 0]]

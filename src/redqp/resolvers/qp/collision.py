@@ -63,21 +63,20 @@ DEFAULT_PAIRS: tuple[tuple[Any, Any], ...] = (("robot", "obstacles"),)
 ZERO_GRADIENT = 1e-9
 
 
-def approach_rate(form: str, gap: FloatArray, span: float, gain: float, period: float) -> FloatArray:
-    """``r(d)`` [m/s] of the module docstring from the gap ``d − d_s`` [m] (any shape).
+def rate_gain(form: str, span: float, gain: float, period: float) -> float:
+    """``k`` [1/s] with ``r(d) = k (d − d_s)`` (module docstring): every form is linear in the gap.
 
     Args:
         form: One of :data:`FORMS`.
-        gap: ``d − d_s`` [m].
-        span: ``d_i − d_s`` [m] (``damper``).
-        gain: ``ξ`` [m/s] (``damper``), ``γ`` [1] (``discrete_cbf``), ``γ`` [1/s] (``cbf``).
+        span: ``d_i − d_s`` [m] (``damper``: ``k = ξ/(d_i − d_s)``).
+        gain: ``ξ`` [m/s] (``damper``), ``γ`` [1] (``discrete_cbf``: ``k = γ/T``), ``γ`` [1/s] (``cbf``: ``k = γ``).
         period: ``T`` [s] (``discrete_cbf``).
     """
     if form == "damper":
-        return (gain / span) * gap
+        return gain / span
     if form == "discrete_cbf":
-        return (gain / period) * gap
-    return gain * gap
+        return gain / period
+    return gain
 
 
 class CollisionLimit(Limit):
@@ -126,7 +125,7 @@ class CollisionLimit(Limit):
             raise InputError(f"{where}.gain: {self.gain:g} is above 1 for form discrete_cbf; allowed: (0, 1]")
         self.period = None if period is None else positive_scalar(period, f"{where}.period")
         self._pairs: RobotPairs | None = None
-        #: Signed distances [m] of the pairs at the last evaluation (p,).
+        #: Signed distances [m] of the pairs at the last evaluation (p,); overwritten by the next one.
         self.last_distance: FloatArray = np.zeros(0)
 
     def bind(self, robot: RobotModel) -> None:
@@ -153,19 +152,22 @@ class CollisionLimit(Limit):
         if not len(pairs):
             return None
         distances = pairs.at(q)
-        d = distances.distance
-        self.last_distance = d.copy()
-        near = d < self.influence
-        if not near.any():
+        d = self.last_distance = distances.distance
+        near = np.flatnonzero(d < self.influence)
+        if not near.size:
             return None
         grad = distances.jacobian[near]
-        period = self.period if self.period is not None else dt
-        rate = approach_rate(self.form, d[near] - self.distance, self.influence - self.distance, self.gain, period)
-        h = rate + pairs.drift(near)
-        flat = np.einsum("ij,ij->i", grad, grad) < ZERO_GRADIENT * ZERO_GRADIENT
-        if flat.any():
+        k = rate_gain(self.form, self.influence - self.distance, self.gain, self.period or dt)
+        h = d[near]
+        h -= self.distance
+        h *= k
+        if pairs.moving:
+            h += pairs.drift(near)
+        if h.min() < 0.0:  # separation required: not of a pair no joint can move apart
+            flat = np.einsum("ij,ij->i", grad, grad) < ZERO_GRADIENT * ZERO_GRADIENT
             h[flat] = np.maximum(h[flat], 0.0)
-        return -grad, h
+        np.negative(grad, out=grad)
+        return grad, h
 
     def box_into(
         self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float, lb: FloatArray, ub: FloatArray
