@@ -21,12 +21,13 @@ from redqp.config.build import build
 from redqp.config.schema import FixedConfig
 from redqp.errors import InputError
 from redqp.resolvers.mink_peer import MinkResolver
-from redqp.resolvers.qp import QPResolver
+from redqp.resolvers.qp import QPInputs, QPResolver, VelocityLimit, fallback_velocity
 from redqp.resolvers.qp.collision import CollisionLimit
 from redqp.results.metrics import compute_metrics, judge
 from redqp.robots.paper_arm import paper_arm
 from redqp.simulation.trace import Trace
 from redqp.status import RunStatus
+from redqp.trajectories.base import TrajectorySample
 
 #: Where links 2 and 3 are 8.3 and 3.1 cm from the post, inside the default influence distance (0.10 m) [deg].
 NEAR_DEG = (367.38, 18.02, 121.65)
@@ -342,3 +343,24 @@ def test_the_bench_times_each_form_beside_minks_limit_on_the_same_pairs() -> Non
     for key in ("collision_limit_us", "mink_collision_limit_us"):
         assert 0.0 < values[key] < 1e5
         assert "3 pairs" in what[key]
+
+
+def test_the_strict_qp_falls_back_under_the_collision_rows() -> None:
+    """A task the speed bound forbids: the fallback tracks as well as the limits allow and keeps the rows.
+
+    The plain fallback (damped least squares clipped to the box) would cross a row here.
+    """
+    robot, q = _near(CollisionLimit())
+    resolver = QPResolver(robot, "qp", limits=[VelocityLimit(0.5), CollisionLimit(distance=0.02)], dt=DT)
+    state = robot.kinematics(q)
+    u = np.array([3.0, 3.0])
+    step = resolver.resolve(state, TrajectorySample(0.0, state.x, u), np.zeros(3))
+    bounds = resolver.limits.evaluate(robot, q, np.zeros(3), DT)
+    assert bounds.G is not None
+    assert bounds.h is not None
+    assert step.failed
+    assert step.status == "fallback:no_solution"
+    assert (bounds.G @ step.v - bounds.h).max() <= 1e-9
+    assert np.abs(step.v).max() <= 0.5 + 1e-9
+    plain = fallback_velocity(QPInputs(state.jacobian, u, np.zeros(3), bounds), resolver.fallback_damping)
+    assert (bounds.G @ plain - bounds.h).max() > 0.01
