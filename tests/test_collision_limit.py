@@ -301,7 +301,14 @@ def test_random_spheres_and_targets_never_collide_silently(x, y, radius, tx, ty)
     config = scene_run("qp_soft", [{"type": "velocity", "max": 3.0}, {"type": "collision"}], obstacles=[ball],
                        duration=1.0, transient=0.5, initial={"q_deg": Q0_DEG},
                        trajectory={"type": "line", "end": [tx, ty], "duration": 0.5})  # fmt: skip
-    setup = build(config)
+    try:
+        setup = build(config)
+    except InputError as exc:  # refused before it runs: the one way a sphere may not be used
+        overlap = "overlaps the robot at the start" in str(exc)
+        if not overlap:
+            raise
+        assume(False)
+        return
     assume(_distances(CollisionLimit(), setup.robot, setup.q0).min() > 0.02)  # starts outside d_s
     trace, flags, min_distance = _judged(config, setup)
     audit = trace.meta["collision"]
