@@ -371,3 +371,21 @@ def test_the_strict_qp_falls_back_under_the_collision_rows() -> None:
     assert np.abs(step.v).max() <= 0.5 + 1e-9
     plain = fallback_velocity(QPInputs(state.jacobian, u, np.zeros(3), bounds), resolver.fallback_damping)
     assert (bounds.G @ plain - bounds.h).max() > 0.01
+
+
+@pytest.mark.slow
+def test_the_arm_backs_away_from_a_ball_moving_toward_it() -> None:
+    """A ball approaches link 2 at 5 cm/s, the tool holds still: `qp` keeps d_s by the self-motion; eq. (10) is hit."""
+    mid, normal = np.array([0.4675, 0.0025]), np.array([-0.163, 0.987])  # link 2's middle and normal at q0
+    start = mid - normal * (0.02 + 0.03 + 0.07)  # 7 cm below link 2
+    ball = {"name": "ball", "type": "sphere", "pos": [*start, 0.0], "radius": 0.03, "velocity": [*(0.05 * normal), 0]}
+    config = scene_run("qp", [{"type": "collision"}], obstacles=[ball], duration=1.6, transient=0.5,
+                       initial={"q_deg": Q0_DEG}, trajectory={"type": "fixed", "point": [0.4, 0.25]})  # fmt: skip
+    trace, flags, min_distance = _judged(config)
+    assert min_distance >= 0.02 - 1e-3
+    assert not flags
+    assert np.ptp(trace["q"][:, 0]) > np.radians(5.0)  # it moved out of the way
+    _, flags, _ = _judged(
+        config.model_copy(update={"outer": config.outer.model_copy(update={"method": "pseudoinverse", "limits": []})})
+    )
+    assert RunStatus.COLLIDED in flags
