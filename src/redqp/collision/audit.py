@@ -82,14 +82,11 @@ class CollisionAudit:
         """Audit the state the last ``mj_step`` started from (its kinematics and contacts)."""
         t = data.time - self.timestep
         if self.pairs:
-            dist = self._distances
-            dist.evaluate(data, jacobian=False)
-            k = int(np.argmin(dist.distance))
-            d = float(dist.distance[k])
+            d = self._distances.distances(data)
             if d < self.period_min:
                 self.period_min = d
             if d < self.min_distance:
-                self.min_distance, self.min_pair, self.min_time = d, k, t
+                self.min_distance, self.min_pair, self.min_time = d, self._distances.closest(), t
         ncon = data.ncon
         if ncon:
             geoms = data.contact.geom[:ncon]

@@ -24,6 +24,7 @@ zero row: it is outside every constraint's influence.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import mujoco
@@ -102,13 +103,28 @@ class PairDistances:
                 continue
             touching = abs(dist) <= NORMAL_EPS
             normal = data.geom_xpos[g2] - data.geom_xpos[g1] if touching else (p2 - p1) / dist
-            normal /= max(float(np.linalg.norm(normal)), 1e-300)
+            normal /= max(math.sqrt(normal.dot(normal)), 1e-300)
             self.normal[k] = normal
             if jacobian:
                 b1, b2 = self._bodies[k]
                 mujoco.mj_jac(m, data, self._jac1, None, self.points[k, 0], b1)
                 mujoco.mj_jac(m, data, self._jac2, None, self.points[k, 1], b2)
                 self.jacobian[k] = normal @ (self._jac2[:, self.dof_adr] - self._jac1[:, self.dof_adr])
+
+    def distances(self, data: mujoco.MjData) -> float:
+        """Fill :attr:`distance` alone (no witness points, normals or Jacobian); the smallest [m].
+
+        The audit's per-step call: one ``mj_geomDistance`` per pair and nothing else (``inf`` for
+        no pairs).
+        """
+        m, cutoff, out = self.model, self.cutoff, self.distance
+        smallest = math.inf
+        for k, (g1, g2) in enumerate(self._geoms):
+            dist = mujoco.mj_geomDistance(m, data, g1, g2, cutoff, None)
+            out[k] = dist
+            if dist < smallest:
+                smallest = dist
+        return smallest
 
     def closest(self) -> int:
         """Index of the pair with the smallest distance of the last :meth:`evaluate` (−1 for no pairs)."""
