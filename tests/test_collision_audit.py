@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 import yaml
 
+from redqp.batch.engine import check_batchable
 from redqp.config.build import build, run
 from redqp.config.checks import check_contacts
 from redqp.config.loader import load_run_config
@@ -71,7 +72,10 @@ def test_the_same_run_without_a_scene_is_not_audited() -> None:
     assert np.isnan(trace["min_distance"]).all()
     assert "collision" not in trace.meta
     assert batch_key(config) is not None
-    assert batch_key(_paper(scene={"obstacles": [BALL]})) is None  # audited runs go to the per-run engine
+    audited = _paper(scene={"obstacles": [BALL]})
+    assert batch_key(audited) is None  # audited runs go to the per-run engine
+    with pytest.raises(InputError, match="does not audit collisions"):
+        check_batchable([build(audited)])
 
 
 def test_a_clear_obstacle_leaves_the_run_ok_with_its_distance() -> None:

@@ -72,13 +72,15 @@ def check_batchable(parts: Sequence[LoopParts]) -> None:
     """Refuse runs the lockstep engine cannot step together (the per-run engine runs them).
 
     Raises:
-        InputError: An approach phase, an inner loop that is not eq. (11) on a MuJoCo model, or
-            runs whose robots, tasks or methods differ.
+        InputError: An approach phase, a plant audited for collisions, an inner loop that is not
+            eq. (11) on a MuJoCo model, or runs whose robots, tasks or methods differ.
     """
     first = parts[0]
     for p in parts:
         if p.approach is not None:
             raise InputError("the lockstep engine runs no approach phase; use the per-run engine")
+        if p.plant.audit is not None:
+            raise InputError("the lockstep engine does not audit collisions on its plants; use the per-run engine")
         if not isinstance(p.inner, ModelBasedVelocityController) or not isinstance(p.inner.dynamics, RobotModel):
             raise InputError("the lockstep engine needs eq. (11) on a MuJoCo model (inner.model mujoco or perturbed)")
         same = (
