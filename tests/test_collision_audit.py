@@ -14,7 +14,7 @@ import yaml
 
 from redqp.batch.engine import check_batchable
 from redqp.config.build import build, run
-from redqp.config.checks import check_contacts
+from redqp.config.checks import check_contacts, check_watched
 from redqp.config.loader import load_run_config
 from redqp.config.schema import RunConfig
 from redqp.errors import ConfigError, InputError
@@ -233,3 +233,18 @@ def test_self_collision_pairs_are_audited_on_request(tmp_path: Path) -> None:
     # link_a–link_c is the arm's one non-adjacent pair
     added = set(own.plant.audit.pairs) - set(plain.plant.audit.pairs)
     assert {p.label for p in added} == {"link_a/#0 – link_c/#0"}
+
+
+def test_a_scene_no_robot_geom_can_touch_is_a_warning(tmp_path: Path) -> None:
+    ball = {"name": "ball", "type": "sphere", "pos": [0.3, 0.3, 0.3], "radius": 0.02}
+    (tmp_path / "plain").mkdir()
+    assert check_watched(build(_overlap(tmp_path / "plain", scene={"obstacles": [ball]}))) == []
+    (tmp_path / "visual").mkdir()
+    config = _overlap(tmp_path / "visual", scene={"obstacles": [ball]})
+    # the arm's geoms made visual only: nothing of the robot can touch the ball
+    visual = OVERLAP_XML.replace('mass="', 'contype="0" conaffinity="0" mass="')
+    (tmp_path / "visual" / "overlap.xml").write_text(visual)
+    setup = build(config)
+    assert setup.plant.audit is not None
+    assert setup.plant.audit.pairs == ()
+    assert [f.key for f in check_watched(setup)] == ["scene.obstacles"]

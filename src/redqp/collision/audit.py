@@ -7,8 +7,9 @@ plant's ``MjData`` holds the kinematics and the contacts of the state the step s
 - evaluates the signed distance of every monitored pair (``mj_geomDistance``, capped at
   :data:`AUDIT_CUTOFF`) and keeps the smallest one seen, with its pair and time, and the smallest
   of the current control period (:attr:`CollisionAudit.period_min`, for the trace);
-- scans MuJoCo's contacts (``data.contact``) for one that involves a geom of the robot's chain;
-  a step with one adds ``Δt`` to the contact time, and the first and the deepest are kept.
+- scans MuJoCo's contacts (``data.contact``) for a penetrating one (``dist < 0``; a margin's
+  contacts at positive distance do not count) that involves a geom of the robot's chain; a step
+  with one adds ``Δt`` to the contact time, and the first and the deepest are kept.
 
 A run *collided* when a monitored pair went below ``−tolerance`` (the penetration tolerance) or
 when the robot touched an obstacle or itself (any contact of the robot: contacts MuJoCo filters,
@@ -89,12 +90,14 @@ class CollisionAudit:
                 self.min_distance, self.min_pair, self.min_time = d, self._distances.closest(), t
         ncon = data.ncon
         if ncon:
-            geoms = data.contact.geom[:ncon]
-            robot = self._robot_geom[geoms].any(axis=1)
+            contacts = data.contact
+            geoms = contacts.geom[:ncon]
+            depths = contacts.dist[:ncon]
+            robot = self._robot_geom[geoms].any(axis=1) & (depths < 0)
             if robot.any():
                 self.contact_steps += 1
                 hits = np.flatnonzero(robot)
-                depths = data.contact.dist[:ncon][hits]
+                depths = depths[hits]
                 j = int(np.argmin(depths))
                 g1, g2 = (int(g) for g in geoms[hits[j]])
                 record = (geom_label(self.model, g1), geom_label(self.model, g2), float(depths[j]), t)

@@ -127,7 +127,7 @@ def add_scene(
     geoms = [g.name for g in spec.geoms]
     if links_collide and obstacles:
         for geom in spec.geoms:
-            if geom.parent.name != "world" and geom.parent != spec.worldbody:
+            if geom.parent.name != "world":
                 geom.contype = 1
                 geom.conaffinity = 1
     for i, obstacle in enumerate(obstacles):

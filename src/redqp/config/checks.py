@@ -221,6 +221,25 @@ def check_contacts(setup: RunSetup) -> list[Finding]:
     return out
 
 
+def check_watched(setup: RunSetup) -> list[Finding]:
+    """An audited run whose audit watches no pair: no geom of the robot can touch an obstacle.
+
+    (Every candidate pair was filtered out, usually by ``contype``/``conaffinity``: visual-only
+    link geoms.) The contacts are still audited, but ``min_distance`` stays NaN.
+    """
+    audit = setup.plant.audit
+    if audit is None or audit.pairs:
+        return []
+    return [
+        Finding(
+            "scene.obstacles" if setup.config.scene.obstacles else "outer.limits",
+            "no geom pair is watched: no geom of the robot can touch an obstacle (their contype/conaffinity "
+            "bits never match, or the pairs are excluded), so min_distance stays nan",
+            "warn",
+        )
+    ]
+
+
 def control_steps(config: RunConfig) -> int:
     """Control steps a run of ``config`` simulates to its end (approach included)."""
     approach = config.approach.duration if config.approach.enabled else 0.0
@@ -268,5 +287,11 @@ def check_budget(setup: RunSetup) -> list[Finding]:
 
 
 def check_run(setup: RunSetup) -> list[Finding]:
-    """Every finding of :func:`check_gains`, :func:`check_workspace`, :func:`check_start` and :func:`check_contacts`."""
-    return [*check_gains(setup), *check_workspace(setup), *check_start(setup), *check_contacts(setup)]
+    """Every finding of the checks: gains, workspace, start, contacts at the start, watched pairs."""
+    return [
+        *check_gains(setup),
+        *check_workspace(setup),
+        *check_start(setup),
+        *check_contacts(setup),
+        *check_watched(setup),
+    ]
