@@ -101,6 +101,15 @@ def test_moving_obstacles_move_on_the_plant_and_in_the_controllers_model() -> No
     config = _paper(duration=0.1, scene={"obstacles": [mover]})
     setup = build(config)
     assert setup.scene is not None
+    # the capsule lies along its fromto: centre ± half-length along the geom's z axis
+    model = setup.plant.model
+    start = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, start)
+    g = model.geom("mover").id
+    axis = start.geom_xmat[g].reshape(3, 3)[:, 2] * model.geom_size[g][1]
+    ends = np.concatenate([start.geom_xpos[g] - axis, start.geom_xpos[g] + axis])
+    assert ends == pytest.approx(mover["fromto"], abs=1e-12)
+    assert model.geom_size[g][0] == 0.02
     setup.simulate()
     data = setup.plant.data
     # the last integration step started at t - Δt, where the obstacle was placed
