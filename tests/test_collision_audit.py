@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 import yaml
 
+from redqp.batch.engine import check_batchable
 from redqp.config.build import build, run
-from redqp.config.checks import check_contacts
+from redqp.config.checks import check_contacts, check_watched
 from redqp.config.loader import load_run_config
 from redqp.config.schema import RunConfig
 from redqp.errors import ConfigError, InputError
@@ -71,7 +72,10 @@ def test_the_same_run_without_a_scene_is_not_audited() -> None:
     assert np.isnan(trace["min_distance"]).all()
     assert "collision" not in trace.meta
     assert batch_key(config) is not None
-    assert batch_key(_paper(scene={"obstacles": [BALL]})) is None  # audited runs go to the per-run engine
+    audited = _paper(scene={"obstacles": [BALL]})
+    assert batch_key(audited) is None  # audited runs go to the per-run engine
+    with pytest.raises(InputError, match="does not audit collisions"):
+        check_batchable([build(audited)])
 
 
 def test_a_clear_obstacle_leaves_the_run_ok_with_its_distance() -> None:
@@ -97,6 +101,15 @@ def test_moving_obstacles_move_on_the_plant_and_in_the_controllers_model() -> No
     config = _paper(duration=0.1, scene={"obstacles": [mover]})
     setup = build(config)
     assert setup.scene is not None
+    # the capsule lies along its fromto: centre ± half-length along the geom's z axis
+    model = setup.plant.model
+    start = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, start)
+    g = model.geom("mover").id
+    axis = start.geom_xmat[g].reshape(3, 3)[:, 2] * model.geom_size[g][1]
+    ends = np.concatenate([start.geom_xpos[g] - axis, start.geom_xpos[g] + axis])
+    assert ends == pytest.approx(mover["fromto"], abs=1e-12)
+    assert model.geom_size[g][0] == 0.02
     setup.simulate()
     data = setup.plant.data
     # the last integration step started at t - Δt, where the obstacle was placed
@@ -229,3 +242,18 @@ def test_self_collision_pairs_are_audited_on_request(tmp_path: Path) -> None:
     # link_a–link_c is the arm's one non-adjacent pair
     added = set(own.plant.audit.pairs) - set(plain.plant.audit.pairs)
     assert {p.label for p in added} == {"link_a/#0 – link_c/#0"}
+
+
+def test_a_scene_no_robot_geom_can_touch_is_a_warning(tmp_path: Path) -> None:
+    ball = {"name": "ball", "type": "sphere", "pos": [0.3, 0.3, 0.3], "radius": 0.02}
+    (tmp_path / "plain").mkdir()
+    assert check_watched(build(_overlap(tmp_path / "plain", scene={"obstacles": [ball]}))) == []
+    (tmp_path / "visual").mkdir()
+    config = _overlap(tmp_path / "visual", scene={"obstacles": [ball]})
+    # the arm's geoms made visual only: nothing of the robot can touch the ball
+    visual = OVERLAP_XML.replace('mass="', 'contype="0" conaffinity="0" mass="')
+    (tmp_path / "visual" / "overlap.xml").write_text(visual)
+    setup = build(config)
+    assert setup.plant.audit is not None
+    assert setup.plant.audit.pairs == ()
+    assert [f.key for f in check_watched(setup)] == ["scene.obstacles"]
