@@ -342,7 +342,7 @@ CASES: dict[str, tuple[Callable[[], object], type[RedqpError], str]] = {
     "cost_unknown": (
         lambda: cost_from_name("effort"),
         InputError,
-        "unknown cost 'effort'; allowed: 'joint_limits', 'potential_energy', 'manipulability'",
+        "unknown cost 'effort'; allowed: 'joint_limits', 'potential_energy', 'manipulability', 'obstacle_distance'",
     ),
     "cost_parameter_unknown": (
         lambda: cost_from_name("potential_energy", scale=2.0),
