@@ -21,6 +21,10 @@ from redqp.collision.pairs import GeomPair, chain_bodies, resolve_pairs
 
 FloatArray = NDArray[np.float64]
 
+#: The default pair groups of a collision limit or cost: every geom of the controlled chain
+#: against every obstacle.
+DEFAULT_PAIRS: tuple[tuple[str, str], ...] = (("robot", "obstacles"),)
+
 
 class RobotPairs:
     """The pairs of ``spec`` on ``robot``'s model, with distances up to ``cutoff``.

@@ -7,13 +7,10 @@ from typing import Any
 
 import numpy as np
 
-from redqp.collision.robot_pairs import RobotPairs
+from redqp.collision.robot_pairs import DEFAULT_PAIRS, RobotPairs
 from redqp.costs.base import Cost, FloatArray
 from redqp.errors import InputError
 from redqp.robots.model import RobotModel
-
-#: The default pair groups: every geom of the controlled chain against every obstacle.
-DEFAULT_PAIRS: tuple[tuple[str, str], ...] = (("robot", "obstacles"),)
 
 
 class ObstacleDistance(Cost):

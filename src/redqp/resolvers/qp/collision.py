@@ -49,7 +49,7 @@ from typing import Any
 import numpy as np
 
 from redqp.collision.pairs import GeomPair
-from redqp.collision.robot_pairs import RobotPairs
+from redqp.collision.robot_pairs import DEFAULT_PAIRS, RobotPairs
 from redqp.errors import InputError
 from redqp.registry import COLLISION_FORMS
 from redqp.resolvers.qp.limits import Bounds, FloatArray, Limit, positive_scalar
@@ -57,8 +57,6 @@ from redqp.robots.model import RobotModel
 
 #: The forms of :class:`CollisionLimit` (module docstring).
 FORMS = COLLISION_FORMS
-#: The default pair groups: every geom of the controlled chain against every obstacle.
-DEFAULT_PAIRS: tuple[tuple[Any, Any], ...] = (("robot", "obstacles"),)
 #: Below this norm [m/rad] a row's gradient counts as zero (module docstring).
 ZERO_GRADIENT = 1e-9
 
