@@ -104,7 +104,8 @@ def collision_values(rows: Rows) -> tuple[dict[str, float], dict[str, str]]:
     """``collision_limit_us`` (the damper's rows per step), each form's, and mink's, with what they time."""
     out: dict[str, float] = {}
     what: dict[str, str] = {}
-    scene = "paper_arm beside a post, 3 pairs"
+    row = rows.get("paper_arm", "collision_limit", "mink")
+    scene = f"paper_arm beside a post, {row['pairs'] if row else '?'} pairs"
     out["collision_limit_us"] = rows.median("paper_arm", "collision_limit", "collision/damper")
     what["collision_limit_us"] = f"{scene}: CollisionLimit rows per step (damper; kinematics included) [µs]"
     for form in COLLISION_FORMS:
