@@ -389,3 +389,16 @@ def test_the_arm_backs_away_from_a_ball_moving_toward_it() -> None:
         config.model_copy(update={"outer": config.outer.model_copy(update={"method": "pseudoinverse", "limits": []})})
     )
     assert RunStatus.COLLIDED in flags
+
+
+def test_mink_sees_a_moving_obstacle_where_the_control_loop_put_it() -> None:
+    ball = post(*POST, velocity=[-0.2, -0.1, 0.0])
+    setup = build(scene_run("mink", [{"type": "collision"}], obstacles=[ball], duration=1.0))
+    resolver, robot = setup.resolver, setup.robot
+    assert isinstance(resolver, MinkResolver)
+    assert robot.scene is not None
+    robot.scene.place(robot.data, 0.5)  # as ControlLoop.step does at t = 0.5 s
+    state = robot.kinematics(setup.q0)
+    resolver.resolve(state, TrajectorySample(0.5, state.x, np.zeros(2)), np.zeros(3))
+    moved = np.array(POST[:2]) + 0.5 * np.array([-0.2, -0.1])
+    np.testing.assert_allclose(resolver.configuration.data.mocap_pos[0, :2], moved, atol=1e-12)
