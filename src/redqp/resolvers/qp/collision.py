@@ -37,7 +37,9 @@ so that one such pair does not make every step infeasible. Conflicting rows, or 
 conflict with the task, are the formulations' business: ``qp_soft`` and ``qp_slack`` relax the
 task, ``qp_hierarchy`` tracks as well as the rows allow, and ``qp`` falls back
 (:class:`~redqp.resolvers.qp.resolver.QPResolver`: first the task in least squares under the
-rows, counted as a fallback).
+rows, counted as a fallback). The rows are the linearisation at the measured state, once per
+control period: a pair that crosses the whole band ``d_i − d_s`` within one period is not caught,
+so bound the joint speed (a velocity limit) where the arm may move that fast.
 """
 
 from __future__ import annotations
