@@ -838,8 +838,8 @@ def _results_cases(tmp: Path) -> dict[str, tuple[Callable[[], object], type[Redq
         "trace_over_budget": (
             preflight_of(long_run, strict=False),
             ConfigError,
-            f"{long_run}: trace.every: the trace would take 203 GiB in memory, over the budget of 2 GiB; "
-            "allowed: a shorter duration or trace.every >= 102",
+            f"{long_run}: trace.every: the trace would take 210 GiB in memory, over the budget of 2 GiB; "
+            "allowed: a shorter duration or trace.every >= 106",
         ),
         "strict_gain": (
             preflight_of(fast_gain),

@@ -94,7 +94,8 @@ def test_params_reproduce_a_hand_made_mjcf(hand_made: Path) -> None:
     b = compute_metrics(from_file.simulate(), 0.5).as_dict()
     assert a.keys() == b.keys()
     for key in a.keys() - timing:
-        if key.endswith("orientation_error"):  # a planar task has no orientation: NaN in both
+        # a planar task has no orientation, a run without obstacles no collision audit: NaN in both
+        if key.endswith("orientation_error") or key in ("min_distance", "contact_time"):
             assert math.isnan(a[key]), key
             assert math.isnan(b[key]), key
         else:
