@@ -207,6 +207,10 @@ BAD = {
         "outer.limits[0].form: mink's CollisionAvoidanceLimit has its own form, not 'damper'; allowed: "
         "discrete_cbf or no form with mink"
     ),
+    "outer: {cost: obstacle_distance, alpha: -1, cost_params: {pairs: [[robot, shelf]]}}": (
+        "outer.cost_params: obstacle_distance: pairs[0][1]: 'shelf' is not a group, body or geom of the model; "
+        "allowed: ['robot', 'obstacles'], a body of ['link1', 'link2', 'link3', 'post'] or a geom of ['base', 'post']"
+    ),
     "outer: {cost: obstacle_distance, alpha: -1, cost_params: {influence: 0}}": (
         "outer.cost_params: obstacle_distance: influence must be finite and > 0 [m], got 0.0"
     ),

@@ -55,7 +55,7 @@ class ObstacleDistance(Cost):
     def _pairs(self, robot: RobotModel) -> RobotPairs:
         monitor = self._monitor
         if monitor is None or monitor.robot is not robot:
-            monitor = self._monitor = RobotPairs(robot, self.pairs, self.influence, "obstacle_distance pairs")
+            monitor = self._monitor = RobotPairs(robot, self.pairs, self.influence, "obstacle_distance: pairs")
         return monitor
 
     def value(self, robot: RobotModel, q: FloatArray) -> float:
