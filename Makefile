@@ -1,14 +1,14 @@
 # The set-up commands: `make demo` (the paper comparison, written to results/paper/, which git does not track)
 # and `make test` (the test suite, with the optional Dask executor installed so that it is tested too).
 # `make comparisons` regenerates every committed comparison in comparisons/ on purpose: `make paper`, `make robustness`,
-# `make montecarlo` and `make arms` (their figures and plot data carry the floating-point round-off of the CPU they
+# `make montecarlo`, `make arms` and `make obstacles` (their figures and plot data carry the floating-point round-off of the CPU they
 # ran on). Each creates or reuses .venv.
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo comparisons paper robustness montecarlo arms test lint bench clean
+.PHONY: demo comparisons paper robustness montecarlo arms obstacles test lint bench clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -21,7 +21,7 @@ $(STAMP): pyproject.toml | $(BIN)/python
 demo: $(STAMP)
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/redqp run comparisons/paper/comparison.yaml --out results/paper --jobs 2
 
-comparisons: paper robustness montecarlo arms
+comparisons: paper robustness montecarlo arms obstacles
 
 paper: $(STAMP)
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/redqp run comparisons/paper/comparison.yaml --out comparisons/paper --jobs 2
@@ -38,6 +38,10 @@ montecarlo: $(STAMP)
 
 arms: $(STAMP)
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/redqp run comparisons/arms/comparison.yaml --out comparisons/arms --jobs 2
+
+# the obstacle comparison's negative controls collide and its target behind a post loses tracking, on purpose
+obstacles: $(STAMP)
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/redqp run comparisons/obstacles/comparison.yaml --out comparisons/obstacles --jobs 2 --allow-failures
 
 test: $(STAMP)
 	$(BIN)/python -m pytest

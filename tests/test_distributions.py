@@ -80,10 +80,11 @@ def test_status_counts_keep_every_status_in_order() -> None:
         RunStatus.SOLVER_DEGRADED,
         LIMIT,
         LOST,
+        RunStatus.COLLIDED,
         DIVERGED,
         RunStatus.ERROR,
     ]
-    assert list(counts.values()) == [2, 0, 0, 1, 1, 0]
+    assert list(counts.values()) == [2, 0, 0, 1, 0, 1, 0]
 
 
 def test_ecdf_steps() -> None:
@@ -135,7 +136,7 @@ def test_distribution_section_tables() -> None:
     )
     assert statuses.rows[0] == ("model_10", "-20", "pseudoinverse", "6", "3", "1", "1", "1")
     assert statuses.rows[3] == ("model_10", "0", "qp", "6", "6", "0", "0", "0")
-    assert statuses.caption.endswith("no run is `solver_degraded`, `error`.")
+    assert statuses.caption.endswith("no run is `solver_degraded`, `collided`, `error`.")
     figures = [b for b in blocks if isinstance(b, FigureBlock)]
     assert [f.path for f in figures] == [
         "figures/distribution_max_error.png",

@@ -52,6 +52,7 @@ FIELDS: dict[str, type[np.floating[Any]]] = {
     "orientation_error": np.float32,
     "cost": np.float32,
     "tau_applied": np.float16,
+    "min_distance": np.float32,
 }
 #: Fields stored only for the runs that have them: a pose task's orientation error (NaN otherwise).
 OPTIONAL = ("orientation_error",)
@@ -80,9 +81,17 @@ _SUMMARY = "runs.json"
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 
 
+#: Fields stored whatever the figure kinds, for the sections that draw them, and only for the runs
+#: that recorded them (not all NaN): the collisions section's distance (audited runs).
+SECTION_FIELDS = ("min_distance",)
+
+
 def stored_fields(kinds: Iterable[str]) -> tuple[str, ...]:
-    """The fields of :data:`STORED` that figures of ``kinds`` draw, ``t`` first, in :data:`STORED` order."""
-    wanted = {"t", *(name for kind in kinds for name in KIND_FIELDS[kind])}
+    """The fields of :data:`STORED` that figures of ``kinds`` (and :data:`SECTION_FIELDS`) draw, ``t`` first.
+
+    In :data:`STORED` order.
+    """
+    wanted = {"t", *SECTION_FIELDS, *(name for kind in kinds for name in KIND_FIELDS[kind])}
     return tuple(name for name in STORED if name in wanted)
 
 
@@ -168,8 +177,12 @@ def decimate(trace: Trace, reference: Trace | None = None, fields: Iterable[str]
     """
     mask = trace.tracking()
     rows = int(np.count_nonzero(mask))
-    names = [name for name in STORED if name in set(fields)]
-    names = [n for n in names if n not in OPTIONAL or (n in trace.data and np.isfinite(trace[n][mask]).any())]
+    sparse = (*OPTIONAL, *SECTION_FIELDS)  # kept only where the run recorded them (not all NaN)
+    names = [
+        n
+        for n in STORED
+        if n in set(fields) and (n not in sparse or (n in trace.data and np.isfinite(trace[n][mask]).any()))
+    ]
     full = {name: trace[name][mask] for name in names if name in FIELDS}
     if "q_diff" in names:
         q = trace["q"][mask]

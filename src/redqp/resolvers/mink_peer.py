@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import copy
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import mink
@@ -32,6 +32,7 @@ from redqp.numerics import all_finite, finite_scalar
 from redqp.resolvers.base import OuterStep, Resolver
 from redqp.resolvers.gains import positive_gain
 from redqp.resolvers.pseudoinverse import task_velocity
+from redqp.resolvers.qp.collision import CollisionLimit
 from redqp.robots.model import KinematicState, RobotModel
 from redqp.robots.taskspace import PlanarPosition, Pose
 from redqp.trajectories.base import TrajectorySample
@@ -137,6 +138,19 @@ class MinkResolver(Resolver):
     ``limited``); when the model leaves some ranged joint unlimited, mink is given a private copy
     of the ``MjModel`` with those joints marked limited (the plant is unaffected).
 
+    **Collisions.** Each :class:`~redqp.resolvers.qp.collision.CollisionLimit` of ``collision``
+    becomes mink's own :class:`mink.CollisionAvoidanceLimit` on the same geom pairs (as the limit
+    resolved them on the robot's model, which holds the scene's obstacles), with
+    ``minimum_distance_from_collisions`` = ``distance`` ``d_s``, ``collision_detection_distance`` =
+    ``influence`` ``d_i`` and ``gain`` = ``gain`` ``γ``. mink (1.3) bounds the QP's displacement
+    ``Δq = v T`` by ``−∂d/∂q Δq ≤ γ (d − d_s)/T`` (and ``≤ 0`` once ``d ≤ d_s``), i.e.
+    ``ḋ ≥ −γ (d − d_s)/T²``: redqp's ``discrete_cbf`` with the fraction ``γ/T`` instead of ``γ``
+    per period, so until the pair reaches ``d_s`` it hardly binds, and there it stops the approach
+    rather than separate; moving obstacles' velocity does not enter it. mink filters the pairs
+    again, and drops the first link against any obstacle welded to the world (it takes that
+    obstacle for the link's parent, the world): those pairs are in :attr:`collision_pairs_dropped`
+    and go unwatched by mink (the plant's audit still watches them).
+
     **Failures.** A mink or qpsolvers exception (``NoSolutionFound`` included), or a non-finite
     answer or input, returns the fallback velocity (zero, or the last good ``v`` with
     ``fallback="hold"``) with ``failed=True`` and ``status="fallback:<reason>"``; ``v`` is never
@@ -164,6 +178,7 @@ class MinkResolver(Resolver):
             ``1e-4`` gives a residual of ~1e-6 m/s on the paper's arm.
         fallback: ``"zero"`` or ``"hold"`` (the last successful ``v``).
         solver_options: Keyword arguments forwarded to the backend.
+        collision: Collision limits, each given to mink as its own limit (see **Collisions**).
     """
 
     method = "mink"
@@ -183,6 +198,7 @@ class MinkResolver(Resolver):
         secondary_weight: float = 1e-4,
         fallback: str = "zero",
         solver_options: Mapping[str, Any] | None = None,
+        collision: Sequence[CollisionLimit] = (),
     ) -> None:
         super().__init__(robot)
         self._set_task_law(gain, alpha, cost)
@@ -211,12 +227,23 @@ class MinkResolver(Resolver):
             model = _model_with_robot_limits(robot)
         self.configuration = mink.Configuration(model)
         self._qpos = model.qpos0.copy()
+        self._mocap = bool(model.nmocap)
         self.limits: list[mink.Limit] = []
         if configuration_limit_gain is not None:
             self.limits.append(mink.ConfigurationLimit(model, gain=lim_gain))
         if velocity_limit is not None:
             vmax = positive_gain(velocity_limit, robot.n, "velocity_limit")
             self.limits.append(mink.VelocityLimit(model, dict(zip(robot.joint_names, vmax.tolist(), strict=True))))
+        #: The collision limits' pairs mink's own filter left out (see **Collisions**), as labels.
+        self.collision_pairs_dropped: tuple[str, ...] = ()
+        for limit in collision:
+            pairs = limit.geom_pairs(robot)
+            if not pairs:  # mink's limit needs at least one pair
+                continue
+            mink_limit = mink_collision_limit(robot, model, limit)
+            kept = set(mink_limit.geom_id_pairs)
+            self.collision_pairs_dropped += tuple(p.label for p in pairs if (p.geom1, p.geom2) not in kept)
+            self.limits.append(mink_limit)
 
         self._pose = isinstance(robot.task, Pose)
         self.frame_task = mink.FrameTask(
@@ -295,6 +322,8 @@ class MinkResolver(Resolver):
         if not (all_finite(q) and all_finite(u)):
             return self._fallback("nonfinite_input", time.perf_counter() - t0)
         self._qpos[robot.qpos_adr] = q
+        if self._mocap:  # the scene's moving obstacles, where the control loop put them
+            self.configuration.data.mocap_pos[:] = robot.data.mocap_pos
         self.configuration.update(self._qpos)
         self.frame_task.set_target(self.frame_target(u))
         if self._gradient_task is not None:
@@ -340,6 +369,20 @@ class MinkResolver(Resolver):
         if self.configuration_limit_gain is not None:
             parts.append(f"configuration_limit_gain={self.configuration_limit_gain}")
         return f"MinkResolver({', '.join(parts)})"
+
+
+def mink_collision_limit(
+    robot: RobotModel, model: mujoco.MjModel, limit: CollisionLimit
+) -> mink.CollisionAvoidanceLimit:
+    """The :class:`mink.CollisionAvoidanceLimit` of ``limit``: its pairs, distances and gain (see MinkResolver)."""
+    pairs = [([pair.geom1], [pair.geom2]) for pair in limit.geom_pairs(robot)]
+    return mink.CollisionAvoidanceLimit(
+        model,
+        pairs,
+        gain=limit.gain,
+        minimum_distance_from_collisions=limit.distance,
+        collision_detection_distance=limit.influence,
+    )
 
 
 def _model_with_robot_limits(robot: RobotModel) -> mujoco.MjModel:
