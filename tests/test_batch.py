@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -10,12 +11,14 @@ import pytest
 
 from redqp.batch import simulate_batch
 from redqp.batch.tally import BatchTally
-from redqp.config.build import build
+from redqp.config.build import RunSetup, build
 from redqp.config.comparison import load_plan
 from redqp.config.plan import PlannedRun
 from redqp.config.schema import RunConfig
+from redqp.costs import CustomCost
 from redqp.errors import InputError
 from redqp.experiments import paper_run
+from redqp.resolvers.qp.solvers import as_solver
 from redqp.results.batched import batch_key, plan_tasks
 from redqp.results.metrics import compute_metrics
 from redqp.simulation.loop import spectral_norm, spectral_norms
@@ -44,10 +47,24 @@ def _variant(method: str, alpha: float, seed: int, perturbed: bool, noise: bool,
     return RunConfig.model_validate(data)
 
 
-def _compare(configs: list[RunConfig]) -> tuple[list[Trace], list[Trace]]:
-    serial = [build(c).simulate() for c in configs]
+def _compare(
+    configs: list[RunConfig], adjust: Callable[[int, RunSetup], None] | None = None
+) -> tuple[list[Trace], list[Trace]]:
+    """Each run alone and all in one lockstep batch: equal statuses, lengths, states and metrics.
+
+    ``adjust(i, setup)``, when given, changes run ``i``'s built components (the same way for both engines).
+    """
+
+    def setups() -> list[RunSetup]:
+        built = [build(c) for c in configs]
+        for i, setup in enumerate(built):
+            if adjust is not None:
+                adjust(i, setup)
+        return built
+
+    serial = [setup.simulate() for setup in setups()]
     batched = simulate_batch(
-        [build(c) for c in configs], configs[0].duration, configs[0].control_period,
+        setups(), configs[0].duration, configs[0].control_period,
         transient=[c.transient for c in configs], every=configs[0].trace.every,
     )  # fmt: skip
     for one, many, config in zip(serial, batched, configs, strict=True):
@@ -75,10 +92,72 @@ def test_a_batch_reproduces_the_per_run_engine(method: str) -> None:
 
 
 def test_the_damped_pseudoinverse_batch_damps_near_a_singularity() -> None:
-    """The batched SVD damping equals the per-run law where σ_min < ε (a stretched arm)."""
-    configs = [_variant("damped_pseudoinverse", 0.0, 0, False, False, 0.5) for _ in range(2)]
-    configs = [c.model_copy(update={"outer": c.outer.model_copy(update={"epsilon": 0.5})}) for c in configs]
-    _compare(configs)
+    """The batched SVD damping equals the per-run law where it binds (σ_min < ε on the whole path).
+
+    The paper arm's smallest singular value over the first half second of the joint-limit circle
+    is about 0.354 m/rad; with ε = 0.7 and 0.8 m/rad (each run its own) the damping acts at every
+    step, and it changes
+    the motion (the undamped run differs by far more than the engines' round-off).
+    """
+    epsilons, damping = (0.7, 0.8), (0.2, 0.3)
+    configs = []
+    for eps, lam in zip(epsilons, damping, strict=True):
+        data = _variant("damped_pseudoinverse", 0.0, 0, False, False, 0.5).model_dump()
+        data["outer"].update(damping_epsilon=eps, damping_max=lam)
+        configs.append(RunConfig.model_validate(data))
+    serial, _ = _compare(configs)
+    robot = build(configs[0]).robot
+    sigma_min = np.array([np.linalg.svd(robot.jacobian(q), compute_uv=False)[-1] for q in serial[0]["q"]])
+    assert sigma_min.max() < min(epsilons)
+    undamped = build(_variant("pseudoinverse", 0.0, 0, False, False, 0.5)).simulate()
+    assert np.abs(undamped["q"] - serial[0]["q"]).max() > 1e-6
+
+
+def _weighted_cosine(weight: float) -> CustomCost:
+    """``H(q) = w Σ cos q_i`` with ``∇H = −w sin q``: one function per weight, all named ``custom``."""
+    return CustomCost(lambda q: weight * float(np.cos(q).sum()), lambda q: -weight * np.sin(q))
+
+
+@pytest.mark.parametrize("method", ["pseudoinverse", "qp"])
+def test_different_custom_costs_in_one_batch_are_each_runs_own(method: str) -> None:
+    """Two custom costs alike in name and unit, two runs each: every run follows its own ``H``."""
+    costs = [_weighted_cosine(0.1), _weighted_cosine(0.5)] * 2
+
+    def own_cost(i: int, setup: RunSetup) -> None:
+        setup.cost = setup.resolver.cost = costs[i]
+
+    configs = [_variant(method, 2.0, i, False, False, 0.3) for i in range(4)]
+    serial, batched = _compare(configs, own_cost)
+    q0 = build(configs[0]).q0
+    assert batched[1]["cost"][0] == pytest.approx(0.5 * np.cos(q0).sum())
+    assert batched[0]["cost"][0] == pytest.approx(0.1 * np.cos(q0).sum())
+    assert np.abs(serial[1]["q"] - serial[0]["q"]).max() > 1e-6  # the two costs move the arm differently
+
+
+def test_different_custom_solvers_in_one_batch_each_solve_their_own_runs() -> None:
+    """Two callable solvers in one QP batch: each is called for its own run's steps only, as alone."""
+    import qpsolvers
+
+    calls = [0, 0]
+
+    def counting(index: int) -> Callable[[qpsolvers.Problem, object], object]:
+        def solve(problem: qpsolvers.Problem, initvals: object) -> object:
+            calls[index] += 1
+            return qpsolvers.solve_problem(problem, solver="daqp").x
+
+        return solve
+
+    solvers = [counting(0), counting(1), None, None]
+
+    def own_solver(i: int, setup: RunSetup) -> None:
+        if solvers[i] is not None:
+            setup.resolver.solver = as_solver(solvers[i])  # type: ignore[attr-defined]
+
+    configs = [_tight("qp", 0.0, i, False, {"q3": [-150.0, 130.0]}) for i in range(4)]
+    configs = [c.model_copy(update={"duration": 0.3}) for c in configs]
+    _, batched = _compare(configs, own_solver)
+    steps = len(batched[0]["t"])
+    assert calls == [2 * steps, 2 * steps]  # once per step alone, once per step in the batch
 
 
 def test_real_arms_with_damping_pose_tasks_and_body_frames() -> None:
@@ -297,7 +376,7 @@ def test_the_stacked_qp_reproduces_the_per_run_engine_where_limits_bind(
 
 
 def test_batch_tally_counts_a_block_as_its_steps() -> None:
-    """add_steps over a block of steps gives the per-step add's statistics bit for bit (stops, transients)."""
+    """add_steps over blocks of steps gives StepTally's statistics step by step (stops, transients)."""
     rng = np.random.default_rng(5)
     steps, nsim = 40, 4
     data = {name: rng.uniform(0.0, 1.0, (steps, nsim)) for name in ("e", "h", "v", "j", "d", "o")}
@@ -305,16 +384,23 @@ def test_batch_tally_counts_a_block_as_its_steps() -> None:
     counts = np.array([40, 12, 0, 27])
     transient = np.array([0.0, 0.005, 0.02, 0.03])
     t = np.arange(steps) * 1e-3
-    block, per_step = BatchTally(nsim, 0.0, transient, True), BatchTally(nsim, 0.0, transient, True)
-    block.add_steps(counts, t, data["e"], data["h"], data["v"], sat, fail, data["j"], data["d"], data["o"])
-    for k in range(steps):
-        per_step.add(k < counts, t[k], *(data[n][k] for n in ("e", "h", "v")), sat[k], fail[k],
-                     data["j"][k], data["d"][k], data["o"][k])  # fmt: skip
+    block = BatchTally(nsim, 0.0, transient, True)
+    fields = [data["e"], data["h"], data["v"], sat, fail, data["j"], data["d"], data["o"]]
+    cut = 15  # two blocks: the second continues the first's sums, maxima and final values
+    block.add_steps(np.minimum(counts, cut), t[:cut], *(f[:cut] for f in fields))
+    block.add_steps(np.maximum(counts - cut, 0), t[cut:], *(f[cut:] for f in fields))
+    singles = [StepTally(0.0, transient[i], True) for i in range(nsim)]
     for i in range(nsim):
-        expected, got = per_step.as_dict(i), block.as_dict(i)
+        for k in range(counts[i]):
+            singles[i].add(t[k], *(float(f[k, i]) for f in fields[:3]), bool(sat[k, i]), bool(fail[k, i]),
+                           *(float(f[k, i]) for f in fields[5:]))  # fmt: skip
+        expected, got = singles[i].as_dict(), block.as_dict(i)
         assert expected.keys() == got.keys()
         for name, value in expected.items():
-            assert got[name] == value or (np.isnan(value) and np.isnan(got[name])), name
+            assert got[name] == pytest.approx(value, rel=1e-12, nan_ok=True), name
+    steady = t[: counts[1]] >= transient[1] - 1e-12  # run 1: 12 steps, the last 7 after its transient
+    assert block.as_dict(1)["steady_steps"] == np.count_nonzero(steady) == 7
+    assert block.as_dict(1)["error_max"] == data["e"][: counts[1], 1][steady].max()
     assert block.as_dict(2)["tracking_steps"] == 0.0
     assert np.isnan(block.as_dict(2)["error_final"])
 

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Hashable, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
 
 from redqp.costs.base import Cost
+from redqp.identity import freeze
 from redqp.robots.model import RobotModel
 
 FloatArray = NDArray[np.float64]
@@ -16,8 +17,9 @@ FloatArray = NDArray[np.float64]
 class BatchCosts:
     """``H`` and ``∇H`` of ``B`` simulations, one vectorised call per group of equal costs.
 
-    Simulations whose costs are equal (same kind and parameters, :func:`repr`) on robots with the
-    same joint ranges form a group, evaluated by :meth:`~redqp.costs.base.Cost.values` and
+    Simulations whose costs have equal :meth:`~redqp.identity.Identified.identity` (the same kind
+    and parameters; a cost without declared parameters, such as a plugin's, only itself) on robots
+    with the same joint ranges form a group, evaluated by :meth:`~redqp.costs.base.Cost.values` and
     :meth:`~redqp.costs.base.Cost.gradients` of its first member on the rows of the group; a
     simulation without a cost has ``H = nan`` and ``∇H = 0``.
 
@@ -29,13 +31,13 @@ class BatchCosts:
     def __init__(self, costs: Sequence[Cost | None], robots: Sequence[RobotModel]) -> None:
         self.nsim = len(costs)
         self.n = robots[0].n
-        keys: dict[tuple[str, bytes, bytes], int] = {}
+        keys: dict[Hashable, int] = {}
         self.groups: list[tuple[Cost, RobotModel, NDArray[np.int_]]] = []
         members: list[list[int]] = []
         for i, (cost, robot) in enumerate(zip(costs, robots, strict=True)):
             if cost is None:
                 continue
-            key = (repr(cost), robot.lower.tobytes(), robot.upper.tobytes())
+            key = (cost.identity(), freeze(robot.lower), freeze(robot.upper))
             if key not in keys:
                 keys[key] = len(members)
                 members.append([])

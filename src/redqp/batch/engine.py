@@ -14,8 +14,7 @@ per-run engine's status and detail) while the others go on.
 from __future__ import annotations
 
 import math
-import pickle
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Hashable, Sequence
 from typing import Protocol
 
 import numpy as np
@@ -174,11 +173,11 @@ class _Lockstep:
         self.lower = np.stack([p.robot.lower for p in parts])
         self.upper = np.stack([p.robot.upper for p in parts])
         # one sample per distinct reference (runs that differ in α, gains or seeds share theirs)
-        keys: dict[bytes, int] = {}
+        keys: dict[Hashable, int] = {}
         self.references: list[Trajectory] = []
         index = []
         for p in parts:
-            key = pickle.dumps(p.trajectory)  # equal references pickle to equal bytes
+            key = p.trajectory.identity()  # equal type and parameters (or the same object)
             if key not in keys:
                 keys[key] = len(self.references)
                 self.references.append(p.trajectory)

@@ -22,7 +22,6 @@ per-run engine's fallback, status and message.
 
 from __future__ import annotations
 
-import pickle
 import time
 from collections.abc import Sequence
 
@@ -58,8 +57,9 @@ def stackable(resolvers: Sequence[Resolver]) -> bool:
     """Whether :class:`BatchQP` can step these resolvers: one stackable QP method, on stateless backends.
 
     All must be :class:`QPResolver` with the same built-in single-stage formulation (``qp``,
-    ``qp_soft``, ``qp_slack``) and weights, the same built-in limits and control period, no stage
-    timing, and a persistent :class:`~redqp.resolvers.qp.solvers.QpsolversSolver` on a
+    ``qp_soft``, ``qp_slack``) and weights, the same built-in limits (equal
+    :meth:`~redqp.identity.Identified.identity` of the weights and of the limit sets) and
+    control period, no stage timing, and a persistent :class:`~redqp.resolvers.qp.solvers.QpsolversSolver` on a
     :data:`STATELESS_BACKENDS` backend. Gains, ``α``, costs, joint ranges, tolerances and the
     fallback's damping are each run's own.
     """
@@ -69,15 +69,15 @@ def stackable(resolvers: Sequence[Resolver]) -> bool:
     assembler = _assembler(first)
     if assembler is None or not assembler.stackable or not first.limits.stackable:
         return False
-    weights, limits = pickle.dumps(first.weights), repr(first.limits)
+    weights, limits = first.weights.identity(), first.limits.identity()
     for r in resolvers:
         if not (
             isinstance(r, QPResolver)
             and r.formulation is first.formulation
             and r.on_stage is None
             and r.dt == first.dt
-            and repr(r.limits) == limits
-            and pickle.dumps(r.weights) == weights
+            and r.limits.identity() == limits
+            and r.weights.identity() == weights
             and isinstance(r.solver, QpsolversSolver)
             and r.solver.persistent
             and r.solver.name in STATELESS_BACKENDS

@@ -7,17 +7,22 @@ from abc import ABC, abstractmethod
 import numpy as np
 from numpy.typing import NDArray
 
+from redqp.identity import Identified
 from redqp.robots.model import RobotModel
 
 FloatArray = NDArray[np.float64]
 
 
-class Cost(ABC):
+class Cost(Identified, ABC):
     """A scalar secondary objective ``H(q)`` and its exact gradient ``∇H(q)`` (n,).
 
     The sign convention is the paper's: the resolvers add ``α ∇H``, so ``α > 0`` increases
     ``H`` and ``α < 0`` decreases it. Costs never change the robot's state beyond its own
     scratch ``MjData``.
+
+    The lockstep engine evaluates costs of equal :meth:`~redqp.identity.Identified.identity` in
+    one call: a cost class with parameters declares them in ``identity_fields``; one that does not
+    is evaluated on its own rows (object identity).
     """
 
     name: str

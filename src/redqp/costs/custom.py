@@ -35,6 +35,8 @@ class CustomCost(Cost):
 
     name = "custom"
     unit = "1"
+    #: The functions by object identity: two costs share an evaluation only if they call the same ones.
+    identity_fields = ("value_fn", "gradient_fn", "name", "unit")
 
     def __init__(
         self,

@@ -41,6 +41,7 @@ class JointLimitDistance(Cost):
 
     name = "joint_limits"
     unit = "1"
+    identity_fields = ("_limits",)
 
     def __init__(self, lower: ArrayLike | None = None, upper: ArrayLike | None = None) -> None:
         if (lower is None) != (upper is None):

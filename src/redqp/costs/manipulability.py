@@ -53,6 +53,7 @@ class Manipulability(Cost):
 
     name = "manipulability"
     unit = "m^k"
+    identity_fields = ()
 
     def value(self, robot: RobotModel, q: FloatArray) -> float:
         q = robot.check_q(q)
@@ -115,6 +116,7 @@ class PlanarManipulability3(Cost):
 
     name = "manipulability"
     unit = "m²"
+    identity_fields = ("link_lengths",)
 
     def __init__(self, link_lengths: ArrayLike) -> None:
         lengths = np.asarray(link_lengths, dtype=float)

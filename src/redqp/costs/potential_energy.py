@@ -21,6 +21,7 @@ class PotentialEnergy(Cost):
 
     name = "potential_energy"
     unit = "J"
+    identity_fields = ()
 
     def value(self, robot: RobotModel, q: FloatArray) -> float:
         return robot.potential_energy(robot.check_q(q))

@@ -6,6 +6,7 @@ by joint, and the drive records say what each plant's drive replaced.
 
 from __future__ import annotations
 
+import json
 import math
 
 from redqp.registry import QP_METHODS, cost_direction
@@ -194,7 +195,7 @@ def drive_section(data: ResultsData) -> list[Block]:
     rows: list[tuple[str, ...]] = []
     for r in recorded:
         assert r.summary is not None
-        key = (r.experiment, repr(r.summary.drive))
+        key = (r.experiment, json.dumps(r.summary.drive, sort_keys=True))  # the records as they were read
         if key in seen:
             continue
         seen[key] = None

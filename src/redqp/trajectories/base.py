@@ -8,6 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from redqp.identity import Identified
+
 FloatArray = NDArray[np.float64]
 
 
@@ -26,13 +28,17 @@ class TrajectorySample:
     xd_dot: FloatArray
 
 
-class Trajectory(ABC):
+class Trajectory(Identified, ABC):
     """A reference for the task coordinates, defined for all ``t``.
 
     ``x_d`` has the task's coordinates (``dim``, e.g. 7 for a pose: position and quaternion) and
     ``ẋ_d`` the task's rows (``velocity_dim``, 6 for a pose: linear and angular velocity).
 
     Before ``start_time`` the reference holds its initial value with zero velocity.
+
+    The lockstep engine samples references of equal :meth:`~redqp.identity.Identified.identity`
+    once per period (a trajectory class declares its parameters in ``identity_fields``; one that
+    does not is sampled for its own runs).
     """
 
     start_time: float = 0.0

@@ -54,6 +54,8 @@ class FixedPoint(Trajectory):
         self.point = _vector(point, "fixed point")
         self._vdim = self.point.size if velocity_dim is None else velocity_dim
 
+    identity_fields = ("point", "_vdim")
+
     @property
     def dim(self) -> int:
         return self.point.size
@@ -108,6 +110,8 @@ class Circle(Trajectory):
             e2 = e2 / np.linalg.norm(e2)
         self.e1, self.e2 = e1, e2
 
+    identity_fields = ("center", "radius", "period", "start_angle", "start_time", "e1", "e2")
+
     @property
     def dim(self) -> int:
         return self.center.size
@@ -148,6 +152,8 @@ class Line(Trajectory):
         self.start_time = finite_scalar(start_time, "line start time")
         _check_time_law(time_law)
         self.time_law = time_law
+
+    identity_fields = ("start", "end", "duration", "start_time", "time_law")
 
     @property
     def dim(self) -> int:

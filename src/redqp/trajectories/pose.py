@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from redqp.errors import InputError
+from redqp.identity import Identified
 from redqp.numerics import finite_scalar
 from redqp.trajectories.base import FloatArray, Trajectory, TrajectorySample
 from redqp.trajectories.curves import time_law
@@ -31,7 +32,7 @@ def unit_quaternion(value: ArrayLike, what: str) -> FloatArray:
     return quat / norm
 
 
-class Orientation(ABC):
+class Orientation(Identified, ABC):
     """An orientation reference ``q_d(t)`` with its world angular velocity ``ω_d(t)``."""
 
     @abstractmethod
@@ -44,6 +45,8 @@ class ConstantOrientation(Orientation):
 
     def __init__(self, quat: ArrayLike) -> None:
         self.quat = unit_quaternion(quat, "constant orientation")
+
+    identity_fields = ("quat",)
 
     def sample(self, t: float) -> tuple[FloatArray, FloatArray]:
         return self.quat.copy(), np.zeros(3)
@@ -80,6 +83,8 @@ class SlerpOrientation(Orientation):
         mujoco.mju_rotVecQuat(world, local, self.start)
         self._world = world
 
+    identity_fields = ("start", "end", "duration", "start_time", "law")
+
     def sample(self, t: float) -> tuple[FloatArray, FloatArray]:
         raw = (t - self.start_time) / self.duration
         sigma, dsigma = time_law(self.law, min(max(raw, 0.0), 1.0))
@@ -103,6 +108,8 @@ class PoseTrajectory(Trajectory):
         self.position = position
         self.orientation = orientation
         self.start_time = position.start_time
+
+    identity_fields = ("position", "orientation")
 
     @property
     def dim(self) -> int:

@@ -8,11 +8,13 @@ Notation: ``J`` (m, n) the task Jacobian, ``u = ẋ_d + K x̃`` (m,) [m/s] the C
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from redqp.errors import InputError
+from redqp.identity import Identified
 from redqp.resolvers.qp.limits import Bounds
 
 FloatArray = NDArray[np.float64]
@@ -51,7 +53,7 @@ def weight_matrix(value: WeightLike, size: int, what: str) -> FloatArray:
 
 
 @dataclass(frozen=True)
-class QPWeights:
+class QPWeights(Identified):
     """Weights of the QP formulations (each formulation's docstring says which it uses).
 
     Matrix weights accept a scalar (times identity), a vector (diagonal) or an SPD matrix.
@@ -76,6 +78,10 @@ class QPWeights:
     damping: float = 0.0
     level1_regularization: float = 1e-8
     level1_snap: float = 1e-6
+
+    identity_fields: ClassVar[tuple[str, ...] | None] = (
+        "joint", "task", "regularization", "slack", "damping", "level1_regularization", "level1_snap",
+    )  # fmt: skip
 
     def __post_init__(self) -> None:
         for name in ("slack", "level1_regularization", "level1_snap"):

@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from redqp.errors import InputError
+from redqp.identity import Identified
 from redqp.resolvers.qp.limits import Bounds, FloatArray, Limit, positive_scalar
 from redqp.robots.model import RobotModel
 
@@ -44,12 +45,15 @@ def _checked_state(n: int, q: ArrayLike, qd: ArrayLike, dt: float) -> tuple[Floa
     return q, qd, dt
 
 
-class LimitSet:
+class LimitSet(Identified):
     """An ordered collection of limits, intersected into one :class:`Bounds` (module docstring).
 
     Args:
         limits: The limits, highest priority first; empty for no constraint.
     """
+
+    #: Equal sets: equal limits (each by its own identity) in the same order.
+    identity_fields = ("limits",)
 
     def __init__(self, limits: Iterable[Limit] = ()) -> None:
         self.limits: tuple[Limit, ...] = tuple(limits)

@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from redqp.errors import InputError
+from redqp.identity import Identified
 from redqp.robots.model import RobotModel
 
 FloatArray = NDArray[np.float64]
@@ -97,12 +98,16 @@ def _fmt(arr: FloatArray) -> str:
     return str(float(arr)) if arr.ndim == 0 else str(arr.tolist())
 
 
-class Limit(ABC):
+class Limit(Identified, ABC):
     """A constraint on the joint velocity command, evaluated at each control step.
 
     Attributes:
         never_empty: True when :meth:`evaluate` provably returns ``lb ≤ ub`` wherever neither is
             NaN (a :class:`LimitSet` then skips its empty-interval repair for this limit).
+
+    Runs share one stacked QP only when their limits have equal
+    :meth:`~redqp.identity.Identified.identity` (a limit class with parameters declares them in
+    ``identity_fields``).
     """
 
     never_empty: ClassVar[bool] = False
@@ -199,6 +204,8 @@ class PositionLimit(ElementwiseLimit):
         self.horizon = None if horizon is None else positive_scalar(horizon, "PositionLimit horizon")
         self._ranged: tuple[RobotModel, bool] | None = None
 
+    identity_fields = ("gain", "horizon")
+
     #: ``q_min ≤ q_max`` and rounding is monotonic, so ``fl(r fl(q_min − q)) ≤ fl(r fl(q_max − q))``.
     never_empty = True
 
@@ -270,6 +277,8 @@ class VelocityDamper(ElementwiseLimit):
                 f"distance ({self.influence})"
             )
 
+    identity_fields = ("influence", "safety", "gain")
+
     def box_stack(
         self, lower: FloatArray, upper: FloatArray, q: FloatArray, qd: FloatArray, dt: float, lb: FloatArray,
         ub: FloatArray,
@@ -301,6 +310,8 @@ class VelocityLimit(ElementwiseLimit):
     def __init__(self, vmax: ArrayLike) -> None:
         self.vmax = _positive_vector(vmax, "VelocityLimit vmax")
 
+    identity_fields = ("vmax",)
+
     def box_stack(
         self, lower: FloatArray, upper: FloatArray, q: FloatArray, qd: FloatArray, dt: float, lb: FloatArray,
         ub: FloatArray,
@@ -330,6 +341,8 @@ class AccelerationLimit(ElementwiseLimit):
     def __init__(self, amax: ArrayLike, period: float | None = None) -> None:
         self.amax = _positive_vector(amax, "AccelerationLimit amax")
         self.period = None if period is None else positive_scalar(period, "AccelerationLimit period")
+
+    identity_fields = ("amax", "period")
 
     def box_stack(
         self, lower: FloatArray, upper: FloatArray, q: FloatArray, qd: FloatArray, dt: float, lb: FloatArray,
