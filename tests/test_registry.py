@@ -2,16 +2,19 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from redqp.config.build import build
+from redqp.config.build import build, run
 from redqp.config.loader import Problem, schema_problem
 from redqp.config.rules import RULES_CONTEXT
 from redqp.config.schema import RunConfig
 from redqp.costs import cost_from_name
-from redqp.registry import COSTS, LIMITS, METHODS, RANGE_LIMITS, SOLVER_METHODS, cost_direction
+from redqp.experiments import paper_run
+from redqp.registry import COSTS, LIMITS, METHODS, RANGE_LIMITS, cost_direction
 from redqp.resolvers.pseudoinverse import DampedPseudoinverseResolver, PseudoinverseResolver
 from redqp.resolvers.qp import QPResolver
 from redqp.results.metrics import promises_limits
@@ -56,8 +59,23 @@ def test_every_method_builds_with_every_limit_it_accepts(name: str) -> None:
         assert len(resolver.limits) == len(spec.accepted_limits)
     elif name in expected:
         assert type(resolver) is expected[name]
-    assert spec.takes_solver == (name in SOLVER_METHODS)
     assert set(spec.promises_limits) <= set(spec.accepted_limits) & set(RANGE_LIMITS)
+
+
+@pytest.mark.parametrize("name", list(METHODS))
+def test_a_method_that_takes_a_solver_calls_the_one_named(name: str) -> None:
+    """``outer.solver`` reaches the resolver of a method that takes one and is checked; the others never read it."""
+    settings = _settings(name, [])
+    settings["outer"]["solver"] = "no_such_backend"  # type: ignore[index]
+    if not METHODS[name].takes_solver:
+        RunConfig.model_validate(settings, context=RULES_CONTEXT)
+        return
+    with pytest.raises(ValidationError) as caught:
+        RunConfig.model_validate(settings, context=RULES_CONTEXT)
+    assert schema_problem(RunConfig, caught.value).loc == ("outer", "solver")
+    settings["outer"]["solver"] = "osqp"  # type: ignore[index]
+    solver = build(RunConfig.model_validate(settings, context=RULES_CONTEXT)).resolver.solver  # type: ignore[attr-defined]
+    assert getattr(solver, "name", solver) == "osqp"
 
 
 @pytest.mark.parametrize("name", [m for m in METHODS if set(METHODS[m].accepted_limits) != set(LIMITS)])
@@ -72,12 +90,40 @@ def test_a_limit_a_method_cannot_express_is_refused_where_it_is_written(name: st
         assert problem.loc == ("outer", "limits")
 
 
-@pytest.mark.parametrize("name", list(METHODS))
-def test_promises_limits_follows_the_registry(name: str) -> None:
-    spec = METHODS[name]
-    for limit in spec.accepted_limits:
-        assert promises_limits(_config(name, [limit])) == (limit in spec.promises_limits)
-    assert not promises_limits(_config(name, []))
+def _tightened(method: str, limit: str | None) -> RunConfig:
+    """The paper's joint-limit circle at α = 0 with q3's upper limit at 130°: eq. (10) takes q3 to 135°."""
+    data = paper_run("joint_limits", alpha=0.0).model_dump()
+    data["duration"] = 1.5
+    data["robot"]["limits_deg"] = {"q3": [-150.0, 130.0]}
+    data["outer"].update(method=method, limits=[] if limit is None else [_LIMIT_SETTINGS[limit]])
+    return RunConfig.model_validate(data, context=RULES_CONTEXT)
+
+
+@functools.cache
+def _unlimited_violation() -> float:
+    return float(run(_tightened("pseudoinverse", None))["limit_violation"].max())
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("method", "limit"), [(m, limit) for m, spec in METHODS.items() for limit in spec.accepted_limits]
+)
+def test_a_method_keeps_the_joint_ranges_exactly_where_it_promises_to(method: str, limit: str) -> None:
+    """On a case where the range binds, a promised limit keeps q inside it, and an unpromised one does not.
+
+    The status follows the promise: a run that promises the ranges and left them would be
+    ``limit_violated``; a run that never promised them is not judged by them.
+    """
+    unlimited = _unlimited_violation()
+    assert unlimited > 0.05  # the case binds: eq. (10) leaves the range by ~5°
+    config = _tightened(method, limit)
+    violation = run(config)["limit_violation"].max()
+    promised = limit in METHODS[method].promises_limits
+    assert promises_limits(config) == promised
+    if promised:
+        assert violation <= config.metrics.limit_tolerance
+    else:
+        assert violation > 0.5 * unlimited
 
 
 def test_limit_bounds_without_max_name_their_key() -> None:
