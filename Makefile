@@ -1,13 +1,14 @@
 # The set-up commands: `make demo` (the paper comparison), `make robustness`, `make montecarlo` and `make arms` (the robustness,
 # Monte Carlo and real-arm comparisons)
-# and `make test` (the test suite, with the optional Dask executor installed so that it is tested too).
+# and `make test` (the test suite, with the optional Dask executor installed so that it is tested too; `make check`:
+# the same without the slow tests).
 # Each creates or reuses .venv.
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo robustness montecarlo arms test lint bench clean
+.PHONY: demo robustness montecarlo arms test check lint bench clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -31,8 +32,13 @@ montecarlo: $(STAMP)
 arms: $(STAMP)
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/redqp run comparisons/arms/comparison.yaml --out comparisons/arms --jobs 2
 
+# the full suite (what CI runs)
 test: $(STAMP)
 	$(BIN)/python -m pytest
+
+# the edit loop: the suite without the tests marked slow (closed loops of seconds, subprocesses, signals)
+check: $(STAMP)
+	$(BIN)/python -m pytest -m "not slow" -q
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests

@@ -26,6 +26,7 @@ RATIO_KEYS = (
     "realtime_factor_paper",
     "batched_pinv_step_over_mj_step",
     "batched_qp_step_over_mj_step",
+    "batched_qp_binding_step_over_mj_step",
     "batched_over_serial_pinv",
 )
 PERSISTENT = [b for b in ("daqp", "osqp", "proxqp") if b in qpsolvers.available_solvers]
@@ -46,6 +47,8 @@ def test_bench_quick_writes_the_documented_json_and_report(tmp_path, capsys):
         assert math.isfinite(value)
         assert value > 0, key
     assert [t["name"] for t in doc["targets"]] == list(RATIO_KEYS)
+    # the binding case binds: q1 on its bound from 0.7 s of 2 s, DAQP solving those steps
+    assert 0.6 < doc["ratios"]["batched_qp_binding_backend_share"] < 0.7
     for target in doc["targets"]:
         assert isinstance(target["met"], bool)
         assert target["value"] == doc["ratios"][target["name"]]

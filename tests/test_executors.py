@@ -17,7 +17,9 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
@@ -26,6 +28,9 @@ from redqp.cli import main
 from redqp.results import dask_executor
 from redqp.results.dask_executor import MISSING_DASK
 from redqp.simulation.trace import Trace
+
+if TYPE_CHECKING:
+    from conftest import RedqpProcess
 
 ROOT = Path(__file__).resolve().parents[1]
 #: Columns that are measured on the machine (timings), not computed from the simulation.
@@ -142,26 +147,21 @@ def test_lost_worker_loses_and_duplicates_no_run(tmp_path: Path, capsys: pytest.
 
 
 @pytest.mark.slow
-def test_ctrl_c_keeps_finished_runs_and_closes_the_cluster(tmp_path: Path) -> None:
+def test_ctrl_c_keeps_finished_runs_and_closes_the_cluster(
+    tmp_path: Path, redqp_process: Callable[..., RedqpProcess], results_rows: Callable[[Path], list[dict[str, str]]]
+) -> None:
     """Ctrl-C (SIGINT to the process group) after the first row: exit 130, finished runs kept, resumable."""
     pytest.importorskip("distributed")
     duration, alphas = 2.0, (0, -5, -10, -15)
     config, out = _comparison(tmp_path, duration, alphas), tmp_path / "out"
-    command = [sys.executable, "-m", "redqp", "run", str(config), "--out", str(out), "--no-report"]
-    command += ["--executor", "dask", "--jobs", "2", "--engine", "serial"]  # a task per run: one finishes first
-    process = subprocess.Popen(
-        command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
-    )
-    deadline = time.monotonic() + 120.0
-    while not ((out / "results.csv").is_file() and _rows(out)):
-        assert process.poll() is None, process.communicate()
-        assert time.monotonic() < deadline, "no run finished"
-        time.sleep(0.02)
-    os.killpg(process.pid, signal.SIGINT)
-    _, err = process.communicate(timeout=60.0)
-    assert process.returncode == 130, err
-    assert "Traceback" not in err
-    kept = _rows(out)
+    args = ["run", str(config), "--out", str(out), "--no-report"]
+    args += ["--executor", "dask", "--jobs", "2", "--engine", "serial"]  # a task per run: one finishes first
+    process = redqp_process(*args)
+    process.wait_for(lambda: results_rows(out), "the first finished run")
+    stopped = process.stop(signal.SIGINT, group=True)
+    assert stopped.returncode == 130, stopped.stderr
+    assert "Traceback" not in stopped.stderr
+    kept = results_rows(out)
     assert 1 <= len(kept) < 2 * len(alphas)
     for row in kept:
         trace = Trace.load(out / row["trace"])
@@ -169,7 +169,9 @@ def test_ctrl_c_keeps_finished_runs_and_closes_the_cluster(tmp_path: Path) -> No
     assert sorted(p.name for p in out.rglob("*") if p.is_file()) == sorted(
         ["metadata.json", "results.csv"] + [r["trace"].removeprefix("traces/") for r in kept]
     )
-    resumed = subprocess.run(command, capture_output=True, text=True, timeout=120.0, check=True)
+    resumed = subprocess.run(
+        [sys.executable, "-m", "redqp", *args], capture_output=True, text=True, timeout=120.0, check=True
+    )
     total = 2 * len(alphas)
     assert f"{total} runs: {total - len(kept)} ran, {len(kept)} already complete; ok {total};" in resumed.stdout
 

@@ -13,20 +13,24 @@ is writing is refused.
 
 from __future__ import annotations
 
-import csv
-import os
 import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import pytest
 
 from redqp.cli import main
 from redqp.simulation.trace import Trace
 
+if TYPE_CHECKING:
+    from conftest import RedqpProcess
+
 CONFIGS = Path(__file__).resolve().parents[1] / "src" / "redqp" / "experiments"
+
 ALPHAS = (0, -3, -6, -9, -12, -15, -18, -21)
 DURATION = 3.0
 STEPS = round(DURATION / 1e-3)
@@ -47,38 +51,13 @@ def _comparison(tmp_path: Path) -> Path:
     return path
 
 
-def _rows(out: Path) -> list[dict[str, str]]:
-    if not (out / "results.csv").is_file():
-        return []
-    with (out / "results.csv").open(newline="") as fh:
-        return list(csv.DictReader(fh))
-
-
 #: Longest time [s] from the signal to the exit of the interrupted process.
 PROMPT_EXIT_S = 1.0
 
 
-def _start(config: Path, out: Path, jobs: int = 2, engine: str = "serial") -> subprocess.Popen[str]:
-    """`python -m redqp run CONFIG --out OUT --jobs JOBS --engine ENGINE` in its own session (process group)."""
-    command = [sys.executable, "-m", "redqp", "run", str(config), "--out", str(out), "--jobs", str(jobs)]
-    return subprocess.Popen(
-        [*command, "--no-report", "--engine", engine],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,
-    )
-
-
-def _wait_for(condition: object, what: str, process: subprocess.Popen[str], timeout: float = 120.0) -> None:
-    deadline = time.monotonic() + timeout
-    while not condition():  # type: ignore[operator]
-        if process.poll() is not None:
-            raise AssertionError(f"redqp exited ({process.returncode}) before {what}: {process.stderr.read()}")  # type: ignore[union-attr]
-        if time.monotonic() > deadline:
-            process.kill()
-            raise AssertionError(f"timed out waiting for {what}")
-        time.sleep(0.02)
+def _run_args(config: Path, out: Path, jobs: int = 2, engine: str = "serial") -> tuple[str, ...]:
+    """`redqp run CONFIG --out OUT --jobs JOBS --engine ENGINE --no-report`."""
+    return ("run", str(config), "--out", str(out), "--jobs", str(jobs), "--no-report", "--engine", engine)
 
 
 @pytest.mark.parametrize("jobs", [1, 2], ids=["jobs1", "jobs2"])
@@ -88,29 +67,22 @@ def _wait_for(condition: object, what: str, process: subprocess.Popen[str], time
     ids=["ctrl-c", "kill-pid", "kill-group"],
 )
 def test_interrupt_keeps_finished_runs_and_rerun_resumes(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str], signum: signal.Signals, group: bool, jobs: int
-) -> None:
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], signum: signal.Signals, group: bool, jobs: int,
+    redqp_process: Callable[..., RedqpProcess], results_rows: Callable[[Path], list[dict[str, str]]],
+) -> None:  # fmt: skip
     """Signal during the runs: prompt exit 128 + signum, complete rows only, no temporaries; the rerun runs the rest."""
     config, out = _comparison(tmp_path), tmp_path / "out"
-    process = _start(config, out, jobs)
-    _wait_for(lambda: len(_rows(out)) >= 1, "the first recorded run", process)
-    sent = time.monotonic()
-    if group:
-        os.killpg(process.pid, signum)
-    else:
-        process.send_signal(signum)
-    while process.poll() is None and time.monotonic() - sent < 30.0:
-        time.sleep(0.005)
-    exited_after = time.monotonic() - sent
-    _, err = process.communicate(timeout=60)
+    process = redqp_process(*_run_args(config, out, jobs))
+    process.wait_for(lambda: len(results_rows(out)) >= 1, "the first recorded run")
+    stopped = process.stop(signum, group)
 
-    assert exited_after < PROMPT_EXIT_S
-    assert process.returncode == 128 + signum
-    assert err.rstrip().endswith(
+    assert stopped.seconds < PROMPT_EXIT_S
+    assert stopped.returncode == 128 + signum
+    assert stopped.stderr.rstrip().endswith(
         f"interrupted by {signum.name}: finished runs are kept in {out / 'results.csv'}; "
         "run the same command again to resume"
     )
-    rows = _rows(out)
+    rows = results_rows(out)
     assert 1 <= len(rows) < len(ALPHAS), "the signal must arrive while runs are still pending"
     for row in rows:  # every recorded run is complete: ok, full length, trace readable
         assert row["status"] == "ok"
@@ -126,25 +98,26 @@ def test_interrupt_keeps_finished_runs_and_rerun_resumes(
     missing = len(ALPHAS) - len(rows)
     summary = f"{len(ALPHAS)} runs: {missing} ran, {len(rows)} already complete; ok {len(ALPHAS)}; results in"
     assert summary in capsys.readouterr().out
-    final = _rows(out)
+    final = results_rows(out)
     assert [r["run"] for r in final] == [f"joint_limits/alpha={a}" for a in ALPHAS]
     assert all(r["status"] == "ok" for r in final)
     assert {t: (out / t).stat().st_mtime_ns for t in kept} == kept  # the finished runs were not recomputed
 
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "kill-pid"])
-def test_interrupting_a_batch_keeps_nothing_of_it_and_rerun_completes(tmp_path: Path, signum: signal.Signals) -> None:
+def test_interrupting_a_batch_keeps_nothing_of_it_and_rerun_completes(
+    tmp_path: Path, signum: signal.Signals, redqp_process: Callable[..., RedqpProcess],
+    results_rows: Callable[[Path], list[dict[str, str]]],
+) -> None:  # fmt: skip
     """Signal while one lockstep batch (every run) steps: prompt exit 128 + signum, no row, no temporaries."""
     config, out = _comparison(tmp_path), tmp_path / "out"
-    process = _start(config, out, jobs=1, engine="batched")
-    _wait_for(lambda: (out / "results.csv").is_file(), "the results file", process)
+    process = redqp_process(*_run_args(config, out, jobs=1, engine="batched"))
+    process.wait_for(lambda: (out / "results.csv").is_file(), "the results file")
     time.sleep(0.5)  # the batch is stepping
-    sent = time.monotonic()
-    process.send_signal(signum)
-    _, err = process.communicate(timeout=60)
-    assert time.monotonic() - sent < PROMPT_EXIT_S
-    assert process.returncode == 128 + signum, err
-    assert _rows(out) == []
+    stopped = process.stop(signum)
+    assert stopped.seconds < PROMPT_EXIT_S
+    assert stopped.returncode == 128 + signum, stopped.stderr
+    assert results_rows(out) == []
     assert not list(out.rglob("*.tmp"))
     assert not (out / ".redqp.lock").exists()
     resumed = subprocess.run(
@@ -152,14 +125,16 @@ def test_interrupting_a_batch_keeps_nothing_of_it_and_rerun_completes(tmp_path: 
         capture_output=True, text=True, check=True, timeout=120,
     )  # fmt: skip
     assert f"{len(ALPHAS)} runs: {len(ALPHAS)} ran, 0 already complete; ok {len(ALPHAS)}" in resumed.stdout
-    assert [r["engine"] for r in _rows(out)] == ["batched"] * len(ALPHAS)
+    assert [r["engine"] for r in results_rows(out)] == ["batched"] * len(ALPHAS)
 
 
-def test_second_writer_is_refused_while_the_first_runs(tmp_path: Path) -> None:
+def test_second_writer_is_refused_while_the_first_runs(
+    tmp_path: Path, redqp_process: Callable[..., RedqpProcess], results_rows: Callable[[Path], list[dict[str, str]]]
+) -> None:
     """Two `redqp run` into one folder: the second exits 2 naming the first one's pid; the first is unharmed."""
     config, out = _comparison(tmp_path), tmp_path / "out"
-    first = _start(config, out)
-    _wait_for(lambda: (out / ".redqp.lock").is_file() and (out / "results.csv").is_file(), "the lock", first)
+    first = redqp_process(*_run_args(config, out))
+    first.wait_for(lambda: (out / ".redqp.lock").is_file() and (out / "results.csv").is_file(), "the lock")
     second = subprocess.run(
         [sys.executable, "-m", "redqp", "run", str(config), "--out", str(out), "--jobs", "2"],
         capture_output=True,
@@ -172,8 +147,6 @@ def test_second_writer_is_refused_while_the_first_runs(tmp_path: Path) -> None:
         f"error: {out}: another redqp process (pid {first.pid}) is writing into this folder; "
         f"wait for it to finish or choose another --out (lock file {out / '.redqp.lock'})\n"
     )
-    first.send_signal(signal.SIGINT)
-    first.communicate(timeout=60)
-    assert first.returncode in (0, 130)
-    assert all(row["status"] == "ok" for row in _rows(out))
+    assert first.stop(signal.SIGINT).returncode in (0, 130)
+    assert all(row["status"] == "ok" for row in results_rows(out))
     assert not (out / ".redqp.lock").exists()

@@ -21,6 +21,7 @@ import time
 from collections.abc import Callable
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import matplotlib as mpl
 import pytest
@@ -31,6 +32,9 @@ from redqp.errors import ResultsError
 from redqp.progress import RunProgress
 from redqp.report import canvas
 from redqp.report.render import render_report
+
+if TYPE_CHECKING:
+    from conftest import RedqpProcess
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "src" / "redqp" / "experiments"
@@ -247,38 +251,22 @@ PROMPT_EXIT_S = 1.0
 @pytest.mark.parametrize(
     ("signum", "group"), [(signal.SIGINT, True), (signal.SIGTERM, False)], ids=["ctrl-c", "kill-pid"]
 )
-def test_a_signal_stops_the_drawing(tmp_path: Path, signum: signal.Signals, group: bool) -> None:
+def test_a_signal_stops_the_drawing(
+    tmp_path: Path, signum: signal.Signals, group: bool, redqp_process: Callable[..., RedqpProcess]
+) -> None:
     """`redqp report --jobs 2` on the paper comparison, signalled mid-way: prompt exit 128 + signum, nothing left.
 
     The figures written before the signal are whole (the committed bytes), no temporary file or
     lock stays, and no worker outlives the command (its process group is empty).
     """
     out = _paper_inputs(tmp_path / "paper")
-    process = subprocess.Popen(
-        [sys.executable, "-m", "redqp", "report", str(out), "--jobs", "2"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,
-    )
-    deadline = time.monotonic() + 60.0
-    while not list(out.glob("figures/*.png")):
-        assert process.poll() is None, process.communicate()
-        assert time.monotonic() < deadline, "no figure written"
-        time.sleep(0.01)
-    sent = time.monotonic()
-    if group:
-        os.killpg(process.pid, signum)
-    else:
-        process.send_signal(signum)
-    while process.poll() is None and time.monotonic() - sent < 30.0:
-        time.sleep(0.005)
-    exited_after = time.monotonic() - sent
-    _, err = process.communicate(timeout=60)
+    process = redqp_process("report", str(out), "--jobs", "2")
+    process.wait_for(lambda: list(out.glob("figures/*.png")), "the first figure", timeout=60.0)
+    stopped = process.stop(signum, group)
 
-    assert exited_after < PROMPT_EXIT_S
-    assert process.returncode == 128 + signum, err
-    assert err == f"\ninterrupted by {signum.name}\n"
+    assert stopped.seconds < PROMPT_EXIT_S
+    assert stopped.returncode == 128 + signum, stopped.stderr
+    assert stopped.stderr == f"\ninterrupted by {signum.name}\n"
     written = sorted((out / "figures").glob("*.png"))
     assert 1 <= len(written) < len(list((PAPER / "figures").glob("*.png"))), "the signal must arrive mid-way"
     for path in written:

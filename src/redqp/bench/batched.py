@@ -6,6 +6,11 @@ by ``steps · B`` (as ``runner_step`` divides a whole :func:`~redqp.simulation.s
 steps: trace recording and tally included). Each round times, back to back, that batch run and a
 block of bare ``mj_step`` calls of the same plant model from the same start, so the two are
 measured side by side under the same load. MuJoCo's pool runs one thread: the ratios are per core.
+
+On that path the position limit never binds, so the QP steps take the vectorised first iterate.
+The binding case (:func:`measure_binding`) is the paper's tightened-limit experiment at α = 0 for
+2 s: q1 sits on its bound on about 65 % of the steps, each of which DAQP solves on its row; its
+ratio ``batched_qp_binding_step_over_mj_step`` is reported with that share of DAQP steps.
 """
 
 from __future__ import annotations
@@ -20,7 +25,9 @@ from redqp.batch import simulate_batch
 from redqp.bench.cases import PERIOD, run_config
 from redqp.bench.rows import Rows
 from redqp.bench.timing import Stats
-from redqp.config.build import build
+from redqp.config.build import RunSetup, build
+from redqp.config.schema import RunConfig
+from redqp.simulation.trace import Trace
 
 #: Batch sizes measured (the headline ratios use :data:`HEADLINE`).
 BATCH_SIZES = (1, 4, 16, 64, 256)
@@ -32,6 +39,45 @@ LARGEST_BATCH = {"planar_30": 64}
 BATCHED_METHODS = ("pseudoinverse", "qp")
 
 
+#: The binding case: the paper's tightened-limit experiment (q3's upper limit at 130°) at α = 0,
+#: where q1 sits on its 360° bound from 0.7 s of tracking on, i.e. on 65 % of the steps of a 2 s run.
+BINDING_LIMITS_DEG = {"q3": [-150.0, 130.0]}
+#: Control periods of a timed binding run (2 s).
+BINDING_STEPS = 2000
+#: The most ``mj_step`` calls timed per round: the unforced arm falls from q0, and a block this
+#: long ends before it can go unstable.
+_BARE_BLOCK = 500
+
+
+def _time_batch(setups: list[RunSetup], steps: int, rounds: int) -> tuple[list[float], list[float], list[Trace]]:
+    """Per round, a whole lockstep run [ns per simulation-step] and bare ``mj_step`` [ns] back to back."""
+    size, plant = len(setups), setups[0].plant
+    data = mujoco.MjData(plant.model)
+    batched, bare = [], []
+    traces: list[Trace] = []
+    for _ in range(rounds):
+        t0 = time.perf_counter_ns()
+        traces = simulate_batch(setups, steps * PERIOD, PERIOD, transient=[0.0] * size)
+        batched.append((time.perf_counter_ns() - t0) / (steps * size))
+        mujoco.mj_resetData(plant.model, data)
+        data.qpos[plant.robot.qpos_adr] = setups[0].q0
+        mujoco.mj_forward(plant.model, data)
+        block = min(steps, _BARE_BLOCK)
+        t0 = time.perf_counter_ns()
+        for _ in range(block):
+            mujoco.mj_step(plant.model, data)
+        bare.append((time.perf_counter_ns() - t0) / block)
+    return batched, bare, traces
+
+
+def _backend_share(traces: list[Trace], steps: int) -> dict[str, float]:
+    """The share of the QP steps DAQP (or the run's own resolver) solved: a bound binding; empty without QP."""
+    if "qp_steps" not in traces[0].meta:
+        return {}
+    counts = [t.meta["qp_steps"] for t in traces]
+    return {"backend_share": sum(c["backend"] + c["resolver"] for c in counts) / (steps * len(traces))}
+
+
 def measure_batched(
     model: str, rows: Rows, *, steps: int = 300, rounds: int = 3, sizes: tuple[int, ...] = BATCH_SIZES
 ) -> None:
@@ -40,36 +86,50 @@ def measure_batched(
     for method in BATCHED_METHODS:
         for size in sizes:
             setups = [build(run_config(model, method, "daqp", duration=steps * PERIOD)) for _ in range(size)]
-            plant = setups[0].plant
-            data = mujoco.MjData(plant.model)
-            batched, bare = [], []
-            for _ in range(rounds):
-                t0 = time.perf_counter_ns()
-                traces = simulate_batch(setups, steps * PERIOD, PERIOD, transient=[0.0] * size)
-                batched.append((time.perf_counter_ns() - t0) / (steps * size))
-                mujoco.mj_resetData(plant.model, data)
-                data.qpos[plant.robot.qpos_adr] = setups[0].q0
-                mujoco.mj_forward(plant.model, data)
-                block = steps  # the unforced arm falls from q0: as long as the timed run, before it can go unstable
-                t0 = time.perf_counter_ns()
-                for _ in range(block):
-                    mujoco.mj_step(plant.model, data)
-                bare.append((time.perf_counter_ns() - t0) / block)
+            batched, bare, traces = _time_batch(setups, steps, rounds)
             n = setups[0].robot.n
-            extra = {}
-            if "qp_steps" in traces[0].meta:  # the share of QP steps DAQP had to solve (a bound binding)
-                counts = [t.meta["qp_steps"] for t in traces]
-                extra["backend_share"] = sum(c["backend"] + c["resolver"] for c in counts) / (steps * size)
-            rows.add(
-                model,
-                n,
-                "batched_step",
-                f"{method}/daqp" if method == "qp" else method,
-                Stats.of(np.array(batched)),
-                batch=size,
-                **extra,
-            )
+            label = f"{method}/daqp" if method == "qp" else method
+            extra = _backend_share(traces, steps)
+            rows.add(model, n, "batched_step", label, Stats.of(np.array(batched)), batch=size, **extra)
             rows.add(model, n, "batched_mj_step", "mj_step", Stats.of(np.array(bare)), batch=size, method_of=method)
+
+
+def binding_config() -> RunConfig:
+    """The binding case's run: the bench's paper-arm ``qp`` (position limit, daqp) at α = 0, q3 ≤ 130°."""
+    data = run_config("paper_arm", "qp", "daqp", duration=BINDING_STEPS * PERIOD).model_dump()
+    data["robot"]["limits_deg"] = BINDING_LIMITS_DEG
+    data["outer"]["alpha"] = 0.0
+    data["name"] = "bench-paper_arm-qp-binding"
+    return RunConfig.model_validate(data)
+
+
+def measure_binding(rows: Rows, *, size: int = HEADLINE, rounds: int = 3, steps: int = BINDING_STEPS) -> None:
+    """Add ``batched_binding_step`` (with its ``backend_share``) and ``batched_binding_mj_step`` rows (paper arm)."""
+    config = binding_config().model_copy(update={"duration": steps * PERIOD})
+    setups = [build(config) for _ in range(size)]
+    batched, bare, traces = _time_batch(setups, steps, rounds)
+    n = setups[0].robot.n
+    extra = _backend_share(traces, steps)
+    rows.add("paper_arm", n, "batched_binding_step", "qp/daqp", Stats.of(np.array(batched)), batch=size, **extra)
+    rows.add("paper_arm", n, "batched_binding_mj_step", "mj_step", Stats.of(np.array(bare)), batch=size, method_of="qp")
+
+
+def binding_ratio(rows: Rows) -> tuple[dict[str, float], dict[str, str]]:
+    """``batched_qp_binding_step_over_mj_step`` and ``…_backend_share`` from :func:`measure_binding`'s rows."""
+    step = next((r for r in rows.rows if r["kind"] == "batched_binding_step"), None)
+    if step is None:
+        return {}, {}
+    bare = next(r for r in rows.rows if r["kind"] == "batched_binding_mj_step")
+    size, share = step["batch"], step.get("backend_share", float("nan"))
+    key = "batched_qp_binding_step_over_mj_step"
+    return (
+        {key: step["median_us"] / bare["median_us"], "batched_qp_binding_backend_share": share},
+        {
+            key: f"paper_arm, q3 ≤ 130°, α = 0: batched_binding_step[qp/daqp, B={size}] per simulation / mj_step "
+            f"(same rounds); DAQP solved {share:.0%} of the steps",
+            "batched_qp_binding_backend_share": "share of the binding case's QP steps a bound made DAQP solve",
+        },
+    )
 
 
 def _median(rows: Rows, model: str, kind: str, size: int, method: str) -> float:

@@ -97,6 +97,11 @@ TARGETS = (
     Target(
         "batched_qp_step_over_mj_step", "lockstep qp step (position limit) per simulation / mj_step, paper arm", 6.0
     ),
+    Target(
+        "batched_qp_binding_step_over_mj_step",
+        "lockstep qp step per simulation / mj_step, paper arm, position limit binding (q3 ≤ 130°, α = 0)",
+        4.0,
+    ),
     Target("batched_over_serial_pinv", "per-run engine step / lockstep step per simulation, pseudoinverse", 8.0, True),
 )
 

@@ -41,7 +41,15 @@ import mujoco
 import numpy as np
 import qpsolvers
 
-from redqp.bench.batched import BATCH_SIZES, batched_ratios, measure_batched, scaling
+from redqp.bench.batched import (
+    BATCH_SIZES,
+    HEADLINE,
+    batched_ratios,
+    binding_ratio,
+    measure_batched,
+    measure_binding,
+    scaling,
+)
 from redqp.bench.cases import GAIN, MODELS, PERIOD, mink_problem_resolvers, outer_cases, run_config
 from redqp.bench.rows import TARGETS, Rows, ratios
 from redqp.bench.timing import StageClock, Stats, Timed, interleaved, staged
@@ -76,6 +84,7 @@ class BenchOptions:
         batch_sizes: Batch sizes of the lockstep engine measured (see :data:`~redqp.bench.batched.LARGEST_BATCH`).
         batch_steps: Control periods of each timed lockstep run.
         batch_rounds: Timed lockstep runs per model, method and batch size.
+        binding_batch: Batch size of the binding case (:func:`~redqp.bench.batched.measure_binding`).
     """
 
     quick: bool = False
@@ -92,6 +101,7 @@ class BenchOptions:
     batch_sizes: tuple[int, ...] = BATCH_SIZES
     batch_steps: int = 500
     batch_rounds: int = 3
+    binding_batch: int = HEADLINE
 
 
 def default_comparison() -> Path:
@@ -122,6 +132,7 @@ def options(quick: bool = False, comparison: Path | None = None) -> BenchOptions
             batch_sizes=(4, 64),
             batch_steps=100,
             batch_rounds=1,
+            binding_batch=64,
         )
     preferred = [b for b in PERSISTENT_BACKENDS if b in installed]
     return BenchOptions(backends=(*preferred, *sorted(set(installed) - set(preferred))), comparison=comparison)
@@ -412,11 +423,14 @@ def run_benchmark(opts: BenchOptions) -> dict[str, Any]:
     for model in opts.models:
         _log(f"{model}: lockstep engine by batch size")
         measure_batched(model, rows, steps=opts.batch_steps, rounds=opts.batch_rounds, sizes=opts.batch_sizes)
+    _log(f"paper arm: lockstep qp with a binding limit, B = {opts.binding_batch}")
+    measure_binding(rows, size=opts.binding_batch, rounds=opts.batch_rounds)
     _log("paper comparison (real-time factor)")
     realtime = _realtime(opts)
     values, what = ratios(rows, realtime)
     lockstep, lockstep_what = batched_ratios(rows, opts.models)
-    values, what = values | lockstep, what | lockstep_what
+    binding, binding_what = binding_ratio(rows)
+    values, what = values | lockstep | binding, what | lockstep_what | binding_what
     targets = [
         {
             "name": t.name,
