@@ -60,7 +60,7 @@ RUN_CASES: dict[str, tuple[str, str]] = {
     ),
     "unknown_method": (
         RUN + "outer: {method: foo}\n",
-        "{f}: outer.method: 'foo' is not allowed; allowed: " + METHODS,
+        "{f}: outer.method: 'foo' is not allowed; allowed: " + METHODS + " or a mapping with keys python, params, path",
     ),
     "gain_out_of_range": (
         RUN + "outer: {K: -1}\n",
@@ -306,10 +306,13 @@ def test_missing_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> Non
 
 
 def test_solver_not_installed(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    """A QP method naming a backend that is not installed lists the installed ones."""
+    """A QP method naming a backend that is not installed lists the installed ones, and the plugin form."""
     path = tmp_path / "solver.yaml"
     path.write_text(RUN + "outer: {method: qp, solver: nosuch}\n")
-    expected = f"{path}: outer.solver: 'nosuch' is not installed; allowed: {', '.join(installed_solvers())}"
+    expected = (
+        f"{path}: outer.solver: 'nosuch' is not installed; allowed: {', '.join(installed_solvers())}, "
+        "or 'module:attribute' of a solver function (QP methods)"
+    )
     assert _validate(path, capsys) == (2, f"error: {expected}\n")
 
 

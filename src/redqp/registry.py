@@ -53,8 +53,8 @@ class MethodSpec:
     Attributes:
         name: Its name in a config.
         factory: Builds the resolver (see :data:`MethodFactory`).
-        family: ``closed_form`` (no constraint, no backend), ``qp`` (a QP per step) or ``peer``
-            (another library's solver).
+        family: ``closed_form`` (no constraint, no backend), ``qp`` (a QP per step), ``peer``
+            (another library's solver) or ``plugin`` (named by import path, :mod:`redqp.plugins`).
         takes_solver: Whether it calls a qpsolvers backend (``outer.solver``).
         accepted_limits: The ``outer.limits`` types it can express (empty: it takes none).
         promises_limits: Those of them with which it promises to keep the joint ranges.
@@ -63,7 +63,7 @@ class MethodSpec:
 
     name: str
     factory: MethodFactory
-    family: Literal["closed_form", "qp", "peer"]
+    family: Literal["closed_form", "qp", "peer", "plugin"]
     takes_solver: bool
     accepted_limits: tuple[str, ...]
     promises_limits: tuple[str, ...]
@@ -164,18 +164,19 @@ def _damped(robot: RobotModel, oc: OuterConfig, cost: Cost | None, dt: float) ->
 
 
 def _qp(robot: RobotModel, oc: OuterConfig, cost: Cost | None, dt: float) -> Resolver:
+    from redqp.plugins import load_solver
     from redqp.resolvers.qp import QPResolver
 
     limits = [LIMITS[lc.type].factory(lc, dt, f"outer.limits[{i}]") for i, lc in enumerate(oc.limits)]
     return QPResolver(
         robot,
-        formulation=oc.method,
+        formulation=str(oc.method),  # a built-in QP method: its formulation's name
         gain=oc.K,
         alpha=oc.alpha,
         cost=cost,
         limits=limits,
         dt=dt,
-        solver=oc.solver,
+        solver=oc.solver if isinstance(oc.solver, str) else load_solver(oc.solver),
         solver_settings=oc.solver_settings,
         weights=oc.weights,
     )
@@ -192,7 +193,7 @@ def _mink(robot: RobotModel, oc: OuterConfig, cost: Cost | None, dt: float) -> R
         alpha=oc.alpha,
         cost=cost,
         dt=dt,
-        solver=oc.solver,
+        solver=str(oc.solver),  # the rules allow mink a backend name only
         configuration_limit_gain=(position[0].gain or 0.95) if position else None,
         velocity_limit=velocity[0].max if velocity else None,
     )
@@ -234,6 +235,22 @@ CLOSED_FORM = tuple(name for name, spec in METHODS.items() if spec.family == "cl
 SOLVER_METHODS = tuple(name for name, spec in METHODS.items() if spec.takes_solver)
 #: Backends with a persistent, warm-started workspace in redqp (the rest go through qpsolvers).
 PERSISTENT_BACKENDS = ("daqp", "osqp", "proxqp")
+
+
+def method_spec(method: str | Any) -> MethodSpec:
+    """The spec of ``outer.method``: a built-in's, or for a ``python:`` plugin its own.
+
+    A plugin method is built by :func:`redqp.plugins.build_resolver`, takes no ``outer.limits``
+    (its own parameters say what it keeps), no ``outer.solver``, and promises nothing.
+    """
+    if isinstance(method, str):
+        return METHODS[method]
+    from redqp.plugins import build_resolver
+
+    def factory(robot: RobotModel, oc: OuterConfig, cost: Cost | None, dt: float) -> Resolver:
+        return build_resolver(method, robot, oc, cost, dt)
+
+    return MethodSpec(method.label, factory, "plugin", False, (), (), f"the plugin {method.label}")
 
 
 def installed_solvers() -> list[str]:
@@ -311,4 +328,5 @@ __all__ = [
     "MethodSpec",
     "cost_direction",
     "installed_solvers",
+    "method_spec",
 ]

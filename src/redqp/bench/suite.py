@@ -54,6 +54,7 @@ from redqp.bench.cases import GAIN, MODELS, PERIOD, mink_problem_resolvers, oute
 from redqp.bench.rows import TARGETS, Rows, ratios
 from redqp.bench.timing import StageClock, Stats, Timed, interleaved, staged
 from redqp.config.build import RunSetup, build
+from redqp.config.schema import setting_name
 from redqp.controllers.velocity import ModelBasedVelocityController
 from redqp.registry import CLOSED_FORM, PERSISTENT_BACKENDS, QP_METHODS
 from redqp.resolvers.pseudoinverse import task_velocity
@@ -368,7 +369,7 @@ def _realtime(opts: BenchOptions) -> dict[str, Any]:
     if opts.paper_runs is not None:  # one run per method first: a representative subset
         by_method: dict[str, Any] = {}
         for r in runs:
-            by_method.setdefault(r.config.outer.method, r)
+            by_method.setdefault(setting_name(r.config.outer.method), r)
         runs = list(by_method.values())[: opts.paper_runs]
     simulated = 0.0
     wall = 0.0
@@ -383,7 +384,9 @@ def _realtime(opts: BenchOptions) -> dict[str, Any]:
         sim = trace.length * config.control_period
         simulated += sim
         wall += elapsed
-        per_run.append({"run": r.name, "method": config.outer.method, "simulated_s": sim, "wall_s": elapsed})
+        per_run.append(
+            {"run": r.name, "method": setting_name(config.outer.method), "simulated_s": sim, "wall_s": elapsed}
+        )
     return {
         "comparison": str(opts.comparison),
         "runs": len(runs),

@@ -10,12 +10,14 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from redqp.config.schema import ConstantOrientationConfig, LineConfig, RunConfig
+from redqp.config.schema import ConstantOrientationConfig, CostConfig, LineConfig, RunConfig
 from redqp.controllers.dynamics import DynamicsSource, perturbed_model
 from redqp.controllers.velocity import ModelBasedVelocityController
 from redqp.costs import Cost, cost_from_name
+from redqp.costs.factory import check_cost
 from redqp.errors import InputError, ModelError
-from redqp.registry import METHODS
+from redqp.plugins import build_cost
+from redqp.registry import method_spec
 from redqp.resolvers.base import Resolver
 from redqp.resolvers.gains import positive_gain
 from redqp.robots.drive import frozen_record
@@ -327,10 +329,41 @@ def _initial(config: RunConfig, robot: RobotModel, trajectory: Trajectory) -> Fl
         raise InputError(f"initial.ik: {exc}") from None
 
 
+def _cost(config: RunConfig, robot: RobotModel) -> Cost | None:
+    """``outer.cost``: a built-in by name (with its ``params``), or a ``python:`` plugin.
+
+    Either is evaluated once on ``robot`` (:func:`~redqp.costs.factory.check_cost`), so that a
+    cost the robot cannot serve fails here rather than in the control loop.
+    """
+    spec = config.outer.cost
+    if spec is None:
+        return None
+    if isinstance(spec, str):
+        return cost_from_name(spec, robot)
+    if isinstance(spec, CostConfig):
+        try:
+            return cost_from_name(spec.name, robot, **spec.params)
+        except InputError as exc:
+            raise InputError(f"outer.cost.params: {exc}") from None
+    cost = build_cost(spec, robot)
+    try:
+        gradient = check_cost(cost, robot)
+    except Exception as exc:  # the plugin's own code: whatever it raises is a one-line input error
+        raise InputError(
+            f"outer.cost: {spec.label}: ∇H at the middle of the joint ranges raised {type(exc).__name__}: {exc}"
+        ) from None
+    if np.shape(gradient) != (robot.n,) or not np.all(np.isfinite(gradient)):
+        raise InputError(
+            f"outer.cost: {spec.label}: ∇H at the middle of the joint ranges is {np.asarray(gradient).tolist()}; "
+            f"allowed: {robot.n} finite numbers"
+        )
+    return cost
+
+
 def _resolver(config: RunConfig, robot: RobotModel, cost: Cost | None) -> Resolver:
     oc = config.outer
     positive_gain(oc.K, robot.m, "outer.K")  # named by its key; the resolvers check it again
-    return METHODS[oc.method].factory(robot, oc, cost, config.control_period)  # see redqp.registry
+    return method_spec(oc.method).factory(robot, oc, cost, config.control_period)  # see redqp.registry
 
 
 def build(config: RunConfig, base_dir: Path | None = None) -> RunSetup:
@@ -346,7 +379,7 @@ def build(config: RunConfig, base_dir: Path | None = None) -> RunSetup:
     q_start = _ik_seed(config, robot) if q_given is None else q_given
     trajectory = _trajectory(config, robot, q_start)
     q0 = _initial(config, robot, trajectory)
-    cost = None if config.outer.cost is None else cost_from_name(config.outer.cost, robot)
+    cost = _cost(config, robot)
     resolver = _resolver(config, robot, cost)
     kv = positive_gain(config.inner.kv, robot.n, "inner.kv")
     inner = ModelBasedVelocityController(

@@ -165,14 +165,20 @@ def _walk(schema: Schema, loc: Loc) -> _Walk:
             if member is not None:  # pydantic puts the tag into the location
                 node = member
                 continue
-        if schema.is_union(node) and not schema.models(node) and isinstance(part, str):
-            # pydantic names the member tried, e.g. 'constrained-float' or 'list[constrained-float]'
+        if schema.is_union(node) and isinstance(part, str) and part not in schema.fields(node):
+            # pydantic names the member tried, e.g. 'constrained-float', 'list[constrained-float]'
+            # or a model's name ('PluginConfig')
             union_path = tuple(path)
             nxt = items[i + 1] if i + 1 < len(items) else None
             if nxt is None:
                 break
             members = [schema.non_null(m) for m in schema.members(node) if m.get("type") != "null"]
-            wanted = [m for m in members if (schema.container(m) is not None) == isinstance(nxt, int)]
+            named = [m for m in members if schema.is_model(m) and m.get("title") == part]
+            wanted = named or [
+                m
+                for m in members
+                if not schema.is_model(m) and (schema.container(m) is not None) == isinstance(nxt, int)
+            ]
             node = wanted[0] if wanted else node
             continue
         path.append(part)
@@ -279,12 +285,36 @@ def key_path_problem(parts: Sequence[str], root: type[BaseModel] = RunConfig) ->
 
 
 def resolve_paths(data: dict[str, Any], base_dir: Path) -> dict[str, Any]:
-    """A copy of raw settings with a relative ``robot.mjcf`` made absolute against ``base_dir``."""
+    """A copy of raw settings with the paths of ``base_dir``'s file made absolute.
+
+    A relative ``robot.mjcf`` is resolved against ``base_dir``; a ``python:`` plugin of
+    ``outer.method``, ``outer.cost`` or ``outer.solver`` (there also the string
+    ``"module:attribute"``) imports from ``base_dir`` (its ``path``, resolved against it when given).
+    """
     robot = data.get("robot")
     if isinstance(robot, dict) and isinstance(robot.get("mjcf"), str) and not Path(robot["mjcf"]).is_absolute():
         robot = {**robot, "mjcf": str((base_dir / robot["mjcf"]).resolve())}
-        return {**data, "robot": robot}
+        data = {**data, "robot": robot}
+    outer = data.get("outer")
+    if isinstance(outer, dict):
+        plugins = {key: _plugin_at(outer[key], base_dir) for key in ("method", "cost", "solver") if key in outer}
+        if any(plugins[key] is not outer[key] for key in plugins):
+            data = {**data, "outer": {**outer, **plugins}}
     return data
+
+
+def _plugin_at(value: Any, base_dir: Path) -> Any:
+    """``value`` with its plugin's ``path`` made absolute (``"module:attribute"`` as a plugin mapping)."""
+    if isinstance(value, str) and ":" in value:
+        value = {"python": value}
+    if not isinstance(value, dict) or "python" not in value:
+        return value
+    path = value.get("path")
+    if path is None:
+        return {**value, "path": str(base_dir.resolve())}
+    if isinstance(path, str) and not Path(path).is_absolute():
+        return {**value, "path": str((base_dir / path).resolve())}
+    return value
 
 
 def validate_run(data: dict[str, Any], locate: Locator) -> RunConfig:

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 from pydantic_core import PydanticCustomError
 
-from redqp.registry import METHODS, installed_solvers
+from redqp.registry import METHODS, installed_solvers, method_spec
 
 if TYPE_CHECKING:
     from redqp.config.schema import RunConfig
@@ -88,7 +88,7 @@ def _timing(config: RunConfig) -> Iterator[PydanticCustomError]:
 
 def _outer(config: RunConfig) -> Iterator[PydanticCustomError]:
     outer = config.outer
-    spec = METHODS[outer.method]
+    spec = method_spec(outer.method)
     if outer.limits and not spec.accepted_limits:
         qp = [name for name, m in METHODS.items() if m.accepted_limits and m.family == "qp"]
         peers = [name for name, m in METHODS.items() if m.accepted_limits and m.family != "qp"]
@@ -106,8 +106,17 @@ def _outer(config: RunConfig) -> Iterator[PydanticCustomError]:
             )
     if spec.takes_solver:
         installed = installed_solvers()
-        if outer.solver not in installed:
-            yield rule_error(("outer", "solver"), f"{outer.solver!r} is not installed", ", ".join(installed))
+        if not isinstance(outer.solver, str):
+            if spec.family != "qp":
+                yield rule_error(
+                    ("outer", "solver"), f"{spec.name} calls a qpsolvers backend, not a solver plugin",
+                    ", ".join(installed),
+                )  # fmt: skip
+        elif outer.solver not in installed:
+            yield rule_error(
+                ("outer", "solver"), f"{outer.solver!r} is not installed",
+                f"{', '.join(installed)}, or 'module:attribute' of a solver function (QP methods)",
+            )  # fmt: skip
 
 
 def first_broken(config: RunConfig) -> PydanticCustomError | None:

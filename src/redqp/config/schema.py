@@ -289,15 +289,51 @@ class LimitConfig(_Strict):
     )
 
 
+class PluginConfig(_Strict):
+    """An object named by import path (:mod:`redqp.plugins`): a method, a cost or a solver of your own."""
+
+    python: str = Field(
+        pattern=r"^[A-Za-z_][\w.]*(:[A-Za-z_][\w.]*)?$",
+        description="'module:attribute', or the name of an installed plugin (entry-point group redqp.plugins)",
+    )
+    params: dict[str, Any] = Field({}, description="keyword arguments of the class or factory")
+    path: Path | None = Field(None, description="folder the module is imported from first (default: the config's)")
+
+    @property
+    def label(self) -> str:
+        """The name of the plugin in results and reports (its ``python`` reference)."""
+        return self.python
+
+
+class CostConfig(_Strict):
+    """A built-in secondary cost with parameters (:func:`redqp.costs.cost_from_name`)."""
+
+    name: Literal[COSTS]  # type: ignore[valid-type]
+    params: dict[str, Any] = Field({}, description="the cost's parameters, e.g. link_lengths for manipulability")
+
+
+def setting_name(value: str | PluginConfig | CostConfig | None) -> str:
+    """The name a method, cost or solver setting goes by in results and reports (``''``: none)."""
+    if value is None:
+        return ""
+    if isinstance(value, PluginConfig):
+        return value.label
+    if isinstance(value, CostConfig):
+        return value.name
+    return value
+
+
 class OuterConfig(_Strict):
     """The outer kinematic loop: method, gains, secondary task, and the QP's settings."""
 
-    method: Literal[METHODS] = "pseudoinverse"  # type: ignore[valid-type]
+    method: Literal[METHODS] | PluginConfig = "pseudoinverse"  # type: ignore[valid-type]
     K: PositiveFloat | list[PositiveFloat] = Field(35.0, description="task gain [1/s]")
     alpha: float = Field(0.0, allow_inf_nan=False, description="gradient-projection gain")
-    cost: Literal[COSTS] | None = None  # type: ignore[valid-type]
+    cost: Literal[COSTS] | CostConfig | PluginConfig | None = None  # type: ignore[valid-type]
     limits: list[LimitConfig] = Field([])
-    solver: str = Field("daqp", description="qpsolvers backend name")
+    solver: str | PluginConfig = Field(
+        "daqp", description="qpsolvers backend name, or 'module:attribute' of a solver function"
+    )
     solver_settings: dict[str, Any] = Field({})
     weights: dict[str, float] = Field({}, description="formulation weights, e.g. Wt, rho")
     damping_epsilon: PositiveFloat = 0.02

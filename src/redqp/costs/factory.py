@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from redqp.costs.base import Cost
+from redqp.costs.base import Cost, FloatArray
 from redqp.errors import InputError
 from redqp.registry import COSTS
 from redqp.robots.model import RobotModel
@@ -50,8 +50,17 @@ def cost_from_name(name: str, robot: RobotModel | None = None, **params: Any) ->
         raise InputError(f"unknown parameter(s) {unknown} for cost {name!r}; allowed: {list(spec.params)}")
     cost = spec.factory(**params)
     if robot is not None:
-        finite = np.isfinite(robot.lower) & np.isfinite(robot.upper)
-        q_ref = np.clip(np.zeros(robot.n), robot.lower, robot.upper)
-        q_ref[finite] = 0.5 * (robot.lower[finite] + robot.upper[finite])
-        cost.gradient(robot, q_ref)
+        check_cost(cost, robot)
     return cost
+
+
+def check_cost(cost: Cost, robot: RobotModel) -> FloatArray:
+    """``∇H`` evaluated once at the middle of the robot's joint ranges (0 for an unlimited joint).
+
+    Raises:
+        InputError: The cost cannot be evaluated on ``robot`` (its own message).
+    """
+    finite = np.isfinite(robot.lower) & np.isfinite(robot.upper)
+    q_ref = np.clip(np.zeros(robot.n), robot.lower, robot.upper)
+    q_ref[finite] = 0.5 * (robot.lower[finite] + robot.upper[finite])
+    return cost.gradient(robot, q_ref)

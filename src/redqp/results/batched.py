@@ -21,7 +21,7 @@ from typing import Any, Literal
 
 from redqp.config.comparison import PlannedRun
 from redqp.config.schema import RunConfig
-from redqp.registry import METHODS
+from redqp.registry import method_spec
 from redqp.results.metrics import compute_metrics, judge
 from redqp.simulation.trace import Trace
 
@@ -51,7 +51,7 @@ MIN_BATCH = 4
 
 def batch_key(config: RunConfig) -> str | None:
     """What runs of one batch share, as canonical JSON; ``None``: the run cannot be batched."""
-    if METHODS[config.outer.method].family == "peer" or config.inner.model == "analytic" or config.approach.enabled:
+    if method_spec(config.outer.method).family == "peer" or config.inner.model == "analytic" or config.approach.enabled:
         return None
     shared = config.model_dump(mode="json")
     for key in PER_SIMULATION:
@@ -106,13 +106,13 @@ def plan_tasks(runs: Sequence[PlannedRun], engine: Engine, jobs: int = 1) -> lis
 #: Relative cost of a control step by method family on the per-run engine (measured on the paper
 #: arm: pseudoinverse about 50 µs, the QP loops about 80, mink about 170), and the lockstep
 #: engine's share of it per simulation.
-_STEP_COST = {"closed_form": 1.0, "qp": 1.6, "peer": 3.4}
-_LOCKSTEP_SHARE = {"closed_form": 0.4, "qp": 0.8, "peer": 1.0}
+_STEP_COST = {"closed_form": 1.0, "qp": 1.6, "peer": 3.4, "plugin": 1.6}
+_LOCKSTEP_SHARE = {"closed_form": 0.4, "qp": 0.8, "peer": 1.0, "plugin": 1.0}
 
 
 def estimated_cost(task: Sequence[PlannedRun]) -> float:
     """A task's expected compute time, in per-run pseudoinverse steps (for scheduling the longest first)."""
-    family = METHODS[task[0].config.outer.method].family
+    family = method_spec(task[0].config.outer.method).family
     share = 1.0 if len(task) == 1 else _LOCKSTEP_SHARE[family]
     steps = sum(round(r.config.duration / r.config.control_period) for r in task)
     return steps * _STEP_COST[family] * share

@@ -23,9 +23,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from redqp.config.comparison import Plan, PlannedRun
+from redqp.config.schema import setting_name
 from redqp.errors import ConfigError, RedqpError
 from redqp.interrupts import Interrupted, ignore_stop_signals, kill_workers, signals_raise
-from redqp.registry import SOLVER_METHODS
+from redqp.registry import method_spec
 from redqp.results.batched import Engine, estimated_cost, plan_tasks
 from redqp.results.metrics import RunMetrics, compute_metrics, judge
 from redqp.results.store import COVERED_KEYS, ResultsStore
@@ -43,10 +44,10 @@ def base_row(run: PlannedRun) -> dict[str, Any]:
     row: dict[str, Any] = {
         "run": run.name,
         "experiment": run.experiment,
-        "method": oc.method,
-        "solver": oc.solver if oc.method in SOLVER_METHODS else "",
+        "method": setting_name(oc.method),
+        "solver": setting_name(oc.solver) if method_spec(oc.method).takes_solver else "",
         "alpha": float(oc.alpha),
-        "cost": oc.cost or "",
+        "cost": setting_name(oc.cost),
         "transient_s": float(run.config.transient),
         "config_hash": run.config_hash,
     }

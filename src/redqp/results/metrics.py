@@ -47,7 +47,7 @@ import numpy as np
 
 from redqp.config.schema import RunConfig
 from redqp.errors import ResultsError
-from redqp.registry import METHODS
+from redqp.registry import method_spec
 from redqp.simulation.trace import TIME_TOLERANCE, StepTally, Trace
 from redqp.status import RunStatus
 
@@ -217,7 +217,7 @@ def promises_limits(config: RunConfig) -> bool:
     acceleration bounds alone do not (mink takes only the ``position`` one).
     """
     oc = config.outer
-    promised = METHODS[oc.method].promises_limits  # see redqp.registry
+    promised = method_spec(oc.method).promises_limits  # see redqp.registry
     return any(lc.type in promised for lc in oc.limits)
 
 
