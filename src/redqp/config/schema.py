@@ -326,10 +326,14 @@ def setting_name(value: str | PluginConfig | CostConfig | None) -> str:
 class OuterConfig(_Strict):
     """The outer kinematic loop: method, gains, secondary task, and the QP's settings."""
 
-    method: Literal[METHODS] | PluginConfig = "pseudoinverse"  # type: ignore[valid-type]
+    method: Literal[METHODS] | PluginConfig = Field(  # type: ignore[valid-type]
+        "pseudoinverse", description="a built-in method, or a plugin {python: 'module:attribute', params: {...}}"
+    )
     K: PositiveFloat | list[PositiveFloat] = Field(35.0, description="task gain [1/s]")
     alpha: float = Field(0.0, allow_inf_nan=False, description="gradient-projection gain")
-    cost: Literal[COSTS] | CostConfig | PluginConfig | None = None  # type: ignore[valid-type]
+    cost: Literal[COSTS] | CostConfig | PluginConfig | None = Field(  # type: ignore[valid-type]
+        None, description="a built-in cost (its name, or {name: ..., params: {...}}), or a plugin {python: ...}"
+    )
     limits: list[LimitConfig] = Field([])
     solver: str | PluginConfig = Field(
         "daqp", description="qpsolvers backend name, or 'module:attribute' of a solver function"

@@ -8,7 +8,6 @@ Notation: ``J`` (m, n) the task Jacobian, ``u = ẋ_d + K x̃`` (m,) [m/s] the C
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -79,7 +78,7 @@ class QPWeights(Identified):
     level1_regularization: float = 1e-8
     level1_snap: float = 1e-6
 
-    identity_fields: ClassVar[tuple[str, ...] | None] = (
+    identity_fields = (  # (not annotated: a class attribute, not a dataclass field)
         "joint", "task", "regularization", "slack", "damping", "level1_regularization", "level1_snap",
     )  # fmt: skip
 
