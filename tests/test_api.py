@@ -42,7 +42,9 @@ def test_simulate_on_a_setup_takes_the_configs_period_and_transient() -> None:
 def test_run_config_takes_a_file_and_records_the_run(tmp_path: Path) -> None:
     """``run_config(path)`` loads, builds and simulates; the trace's metadata names the config and the engine."""
     path = tmp_path / "short.yaml"
-    path.write_text(paper_config_path("joint_limits").read_text().replace("duration: 20.0", "duration: 0.05\ntransient: 0.01"))
+    path.write_text(
+        paper_config_path("joint_limits").read_text().replace("duration: 20.0", "duration: 0.05\ntransient: 0.01")
+    )
     trace = run_config(path)
     assert trace.length == 50
     assert trace.meta["engine"] == "serial"

@@ -21,7 +21,8 @@ What the attribute must be:
   (``None``: none) and the control period ``dt`` [s] (the built-in methods' factories get the same);
 - **a solver** (``outer.solver`` of a QP method): a callable ``f(problem, initvals) -> x | None``
   on a ``qpsolvers.Problem``, or an object with ``name`` and ``solve(problem, initvals)``, as
-  :class:`~redqp.resolvers.qp.QPResolver` takes them.
+  :class:`~redqp.resolvers.qp.QPResolver` takes them (with ``params``: a factory returning one,
+  called as ``factory(**params)``).
 
 A plugin method runs on the lockstep engine through its own ``resolve`` per simulation; a
 plugin cost is evaluated for its own runs (it declares no identity of parameters, see

@@ -343,6 +343,12 @@ class OuterConfig(_Strict):
     damping_epsilon: PositiveFloat = 0.02
     damping_max: PositiveFloat = 0.05
 
+    @field_validator("solver", mode="before")
+    @classmethod
+    def _solver_function(cls, value: Any) -> Any:
+        """``"module:attribute"`` is a solver plugin (imported from the environment unless the loader set its path)."""
+        return {"python": value} if isinstance(value, str) and ":" in value else value
+
     @model_validator(mode="after")
     def _cost_for_alpha(self) -> OuterConfig:
         if self.alpha != 0.0 and self.cost is None:
