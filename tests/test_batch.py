@@ -274,7 +274,7 @@ def test_plants_that_differ_in_their_dynamics_are_refused() -> None:
 def test_a_run_that_cannot_be_built_leaves_its_batch(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """execute_batch: a run whose build raises is an error row; the others run in lockstep and are ok."""
     import redqp.config.build as build_module
-    from redqp.results.batched import execute_batch
+    from redqp.results.execute import execute_batch
 
     configs = [_variant("pseudoinverse", -1.0 * i, 0, False, False, 0.2) for i in range(5)]
     runs = [PlannedRun(f"r{i}", "x", c.model_copy(update={"name": f"r{i}"})) for i, c in enumerate(configs)]

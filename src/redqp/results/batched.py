@@ -1,4 +1,4 @@
-"""Which runs of a plan step together on the lockstep engine, and how a batch of them is executed.
+"""Which runs of a plan step together on the lockstep engine (:func:`redqp.results.execute.execute_batch` runs them).
 
 Runs share a batch when everything but what the lockstep engine varies per simulation is equal:
 their robot, plant, method (with its limits, solver and settings), control period, duration and
@@ -14,15 +14,12 @@ from __future__ import annotations
 
 import json
 import math
-import time
 from collections.abc import Sequence
-from pathlib import Path
-from typing import Any, Literal
+from typing import Literal
 
 from redqp.config.comparison import PlannedRun
 from redqp.config.schema import RunConfig
 from redqp.registry import method_spec
-from redqp.results.metrics import compute_metrics, judge
 from redqp.simulation.trace import Trace
 
 #: The engines ``redqp run --engine`` chooses from.
@@ -123,55 +120,3 @@ def _capacity(config: RunConfig) -> int:
     rows = math.ceil(round(config.duration / config.control_period) / config.trace.every)
     per_run = max(1, rows * Trace.row_bytes(_JOINTS_BOUND, 6, 7))
     return max(1, min(MAX_BATCH, BATCH_MEMORY // per_run))
-
-
-def execute_batch(
-    runs: Sequence[PlannedRun], trace_paths: Sequence[Path], trace_refs: Sequence[str]
-) -> list[dict[str, Any]]:
-    """Build the runs of one task, simulate them in lockstep, save their traces and measure them.
-
-    A run that cannot be built is an error row and leaves the batch; a batch of one, or one the
-    lockstep engine refuses or fails on, runs on the per-run engine, run by run (so that a run
-    that raises is an error row of its own). Each row's ``wall_s`` is its share of the
-    batch's wall time.
-
-    Returns:
-        The rows, in the order of ``runs``.
-    """
-    from redqp.batch import simulate_batch
-    from redqp.config.build import build, describe_setup
-    from redqp.results.execute import error_row, execute_run, finished_row
-
-    if len(runs) == 1:
-        return [execute_run(runs[0], trace_paths[0], trace_refs[0])]
-    start = time.perf_counter()
-    rows: dict[str, dict[str, Any]] = {}
-    built = []
-    for run, path, ref in zip(runs, trace_paths, trace_refs, strict=True):
-        try:
-            built.append((run, path, ref, build(run.config)))
-        except Exception as exc:  # a failed run is a row, not a crash
-            rows[run.name] = error_row(run, exc)
-    first = runs[0].config
-    try:
-        traces = simulate_batch(
-            [b[3] for b in built], first.duration, first.control_period,
-            transient=[b[0].config.transient for b in built], every=first.trace.every,
-        )  # fmt: skip
-    except Exception:  # not steppable together after all: one at a time, each failing alone
-        return [
-            rows.get(run.name) or execute_run(run, path, ref)
-            for run, path, ref in zip(runs, trace_paths, trace_refs, strict=True)
-        ]
-    share = (time.perf_counter() - start) / len(runs)
-    for (run, path, ref, setup), trace in zip(built, traces, strict=True):
-        describe_setup(trace, setup, engine="batched")
-        try:
-            trace.save(path)
-            metrics = compute_metrics(trace, run.config.transient)
-        except Exception as exc:
-            rows[run.name] = error_row(run, exc, share)
-            continue
-        flags, detail = judge(metrics, run.config, trace.status, trace.detail)
-        rows[run.name] = finished_row(run, metrics, flags, detail, share, ref, "batched")
-    return [rows[run.name] for run in runs]

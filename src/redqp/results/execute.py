@@ -35,7 +35,7 @@ from redqp.status import SEVERITY, RunStatus, format_flags, parse_flags, primary
 if TYPE_CHECKING:
     from redqp.config.build import RunSetup
 
-__all__ = ["Interrupted", "Outcome", "execute_run", "execute_task", "preflight", "run_plan", "select"]
+__all__ = ["Interrupted", "Outcome", "execute_batch", "execute_run", "execute_task", "preflight", "run_plan", "select"]
 
 
 def base_row(run: PlannedRun) -> dict[str, Any]:
@@ -243,9 +243,58 @@ Task = list[tuple[PlannedRun, str, str]]
 
 def execute_task(task: Task) -> list[dict[str, Any]]:
     """The rows of a task: one run on the per-run engine, or a batch on the lockstep engine."""
-    from redqp.results.batched import execute_batch
-
     return execute_batch([t[0] for t in task], [Path(t[1]) for t in task], [t[2] for t in task])
+
+
+def execute_batch(
+    runs: Sequence[PlannedRun], trace_paths: Sequence[Path], trace_refs: Sequence[str]
+) -> list[dict[str, Any]]:
+    """Build the runs of one task, simulate them in lockstep, save their traces and measure them.
+
+    A run that cannot be built is an error row and leaves the batch; a batch of one, or one the
+    lockstep engine refuses or fails on, runs on the per-run engine, run by run (so that a run
+    that raises is an error row of its own). Each row's ``wall_s`` is its share of the
+    batch's wall time.
+
+    Returns:
+        The rows, in the order of ``runs``.
+    """
+    from redqp.batch import simulate_batch
+    from redqp.config.build import build, describe_setup
+
+    if len(runs) == 1:
+        return [execute_run(runs[0], trace_paths[0], trace_refs[0])]
+    start = time.perf_counter()
+    rows: dict[str, dict[str, Any]] = {}
+    built = []
+    for run, path, ref in zip(runs, trace_paths, trace_refs, strict=True):
+        try:
+            built.append((run, path, ref, build(run.config)))
+        except Exception as exc:  # a failed run is a row, not a crash
+            rows[run.name] = error_row(run, exc)
+    first = runs[0].config
+    try:
+        traces = simulate_batch(
+            [b[3] for b in built], first.duration, first.control_period,
+            transient=[b[0].config.transient for b in built], every=first.trace.every,
+        )  # fmt: skip
+    except Exception:  # not steppable together after all: one at a time, each failing alone
+        return [
+            rows.get(run.name) or execute_run(run, path, ref)
+            for run, path, ref in zip(runs, trace_paths, trace_refs, strict=True)
+        ]
+    share = (time.perf_counter() - start) / len(runs)
+    for (run, path, ref, setup), trace in zip(built, traces, strict=True):
+        describe_setup(trace, setup, engine="batched")
+        try:
+            trace.save(path)
+            metrics = compute_metrics(trace, run.config.transient)
+        except Exception as exc:
+            rows[run.name] = error_row(run, exc, share)
+            continue
+        flags, detail = judge(metrics, run.config, trace.status, trace.detail)
+        rows[run.name] = finished_row(run, metrics, flags, detail, share, ref, "batched")
+    return [rows[run.name] for run in runs]
 
 
 def _stop(
