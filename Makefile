@@ -38,7 +38,7 @@ test: $(STAMP)
 
 # the edit loop: the suite without the tests marked slow (closed loops of seconds, subprocesses, signals)
 check: $(STAMP)
-	$(BIN)/python -m pytest -m "not slow" -q
+	$(BIN)/python -m pytest -m "not slow"
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests
