@@ -7,7 +7,9 @@ config's folder is), or made known as an installed plugin (entry-point group ``r
 from __future__ import annotations
 
 import csv
+import sys
 import textwrap
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -81,6 +83,14 @@ METHOD = "{python: 'my_lab.resolvers:DampedLeastSquares', params: {damping: 0.00
 COST = "{python: 'my_costs:Centering', params: {target_deg: [350, 20, 110]}}"
 
 
+@pytest.fixture(autouse=True)
+def _forget_the_modules() -> Iterator[None]:
+    """Each test imports its own copies of the plugin modules (from its own folder)."""
+    yield
+    for name in [m for m in sys.modules if m.split(".")[0] in ("my_lab", "my_costs", "my_solvers")]:
+        del sys.modules[name]
+
+
 def _write(folder: Path, outer: str, alphas: str = "[0, -1, -2, -3]", grid: str = "") -> Path:
     for name, text in MODULES.items():
         (folder / name).parent.mkdir(parents=True, exist_ok=True)
@@ -146,6 +156,24 @@ def test_a_solver_function_named_in_yaml_solves_the_qp(tmp_path: Path) -> None:
     assert main(["run", str(reference), "--out", str(tmp_path / "daqp"), "--no-report", "--jobs", "1"]) == 0
     for mine, theirs in zip(rows, _rows(tmp_path / "daqp"), strict=True):
         assert float(mine["rms_error"]) == pytest.approx(float(theirs["rms_error"]), rel=1e-9)
+
+
+def test_a_module_name_imported_from_another_folder_is_refused(tmp_path: Path) -> None:
+    """Two folders with their own ``my_costs.py`` in one process: the second is refused, not silently replaced."""
+    first, second = tmp_path / "first", tmp_path / "second"
+    for folder in (first, second):
+        folder.mkdir()
+        _write(folder, f"{{cost: {COST}}}", "[0]")
+    assert type(build(load_run_config(_single(first))).cost).__name__ == "Centering"
+    with pytest.raises(Exception, match=r"^outer\.cost: module 'my_costs' of .*second has the name of a module"):
+        build(load_run_config(_single(second)))
+
+
+def _single(folder: Path) -> Path:
+    """A run config in ``folder`` with the centring cost (imported from ``folder``)."""
+    path = folder / "one.yaml"
+    path.write_text((CONFIGS / "paper_joint_limits.yaml").read_text().replace("cost: joint_limits", f"cost: {COST}"))
+    return path
 
 
 def test_an_installed_plugin_is_found_by_its_name(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

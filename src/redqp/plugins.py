@@ -77,6 +77,8 @@ def load_object(ref: str, folder: Path | None, key: str) -> Any:
         ref = plugins[ref]
     module_name, _, attribute = ref.partition(":")
     where = f"{folder} or the environment" if folder is not None else "the environment"
+    if folder is not None:
+        _check_not_shadowed(module_name.split(".")[0], folder, key)
     added = folder is not None and str(folder) not in sys.path
     if added:
         sys.path.insert(0, str(folder))
@@ -95,6 +97,26 @@ def load_object(ref: str, folder: Path | None, key: str) -> Any:
             raise InputError(f"{key}: module {module_name!r} has no attribute {attribute!r}")
         obj = getattr(obj, part)
     return obj
+
+
+def _check_not_shadowed(top: str, folder: Path, key: str) -> None:
+    """Refuse a module of ``folder`` whose name is already imported from elsewhere in this process.
+
+    Python keeps one module per name: importing it again would silently give the other folder's
+    code (two configs in different folders, each with its own ``my_costs.py``).
+
+    Raises:
+        InputError: ``top`` is in ``folder`` and was imported from another file.
+    """
+    loaded = sys.modules.get(top)
+    if loaded is None or not ((folder / f"{top}.py").is_file() or (folder / top / "__init__.py").is_file()):
+        return
+    source = getattr(loaded, "__file__", None)
+    if source is None or not Path(source).resolve().is_relative_to(folder.resolve()):
+        raise InputError(
+            f"{key}: module {top!r} of {folder} has the name of a module already imported from "
+            f"{source or 'elsewhere'}; allowed: one module per name in a process (rename one of them)"
+        )
 
 
 def _call(make: Any, key: str, what: str, *args: Any, **params: Any) -> Any:
