@@ -1,4 +1,4 @@
-"""What several test modules share: the results table of an output folder, and the signal harness.
+"""What several test modules share: a tiny comparison, the results table of an output folder, the signal harness.
 
 The harness starts ``python -m redqp ARGS`` in a session of its own (its own process group, as a
 shell job), waits for something to appear, signals the process alone or its whole group (Ctrl-C
@@ -20,6 +20,36 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+
+#: The packaged paper run configs.
+_CONFIGS = Path(__file__).resolve().parents[1] / "src" / "redqp" / "experiments"
+
+
+@pytest.fixture(scope="module")
+def tiny_comparison() -> Callable[..., Path]:
+    """``make(folder, *options, report="")``: run the tiny comparison into ``folder/out`` and return that folder.
+
+    Two runs of the paper's joint-limit experiment (0.3 s each, transient 0.1 s), pseudoinverse and
+    qp at α = 0, written as ``folder/tiny.yaml`` with ``report`` appended (e.g. a ``report:`` key),
+    run by ``redqp run`` with ``options`` (e.g. ``--no-report``).
+    """
+    from redqp.cli import main
+
+    def make(folder: Path, *options: str, report: str = "") -> Path:
+        config = folder / "tiny.yaml"
+        config.write_text(
+            "name: tiny\n"
+            "experiments:\n"
+            "  joint_limits:\n"
+            f"    config: {_CONFIGS / 'paper_joint_limits.yaml'}\n"
+            "    set: {duration: 0.3, transient: 0.1}\n"
+            "grid: {outer.method: [pseudoinverse, qp]}\n" + report
+        )
+        out = folder / "out"
+        assert main(["run", str(config), "--out", str(out), *options]) == 0
+        return out
+
+    return make
 
 
 def read_rows(out: Path) -> list[dict[str, str]]:

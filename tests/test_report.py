@@ -6,6 +6,7 @@ import csv
 import json
 import math
 import shutil
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -123,22 +124,10 @@ def test_byte_planes_round_trip() -> None:
 
 
 @pytest.fixture(scope="module")
-def tiny(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A two-run comparison (0.3 s each): pseudoinverse and qp, both α = 0."""
-    tmp = tmp_path_factory.mktemp("report")
-    config = tmp / "tiny.yaml"
-    config.write_text(
-        "name: tiny\n"
-        "experiments:\n"
-        "  joint_limits:\n"
-        f"    config: {CONFIGS / 'paper_joint_limits.yaml'}\n"
-        "    set: {duration: 0.3, transient: 0.1}\n"
-        "grid: {outer.method: [pseudoinverse, qp]}\n"
-        "report: {sections: [summary, status, metrics, figures]}\n"
-    )
-    out = tmp / "out"
-    assert main(["run", str(config), "--out", str(out)]) == 0
-    return out
+def tiny(tmp_path_factory: pytest.TempPathFactory, tiny_comparison: Callable[..., Path]) -> Path:
+    """A two-run comparison (0.3 s each): pseudoinverse and qp, both α = 0, with the sections it names."""
+    report = "report: {sections: [summary, status, metrics, figures]}\n"
+    return tiny_comparison(tmp_path_factory.mktemp("report"), report=report)
 
 
 def test_sections_named_in_the_comparison(tiny: Path) -> None:

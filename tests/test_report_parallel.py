@@ -42,21 +42,9 @@ PAPER = ROOT / "comparisons" / "paper"
 
 
 @pytest.fixture(scope="module")
-def tiny(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A two-run comparison (0.3 s each, pseudoinverse and qp): six figures, traces present."""
-    tmp = tmp_path_factory.mktemp("parallel")
-    config = tmp / "tiny.yaml"
-    config.write_text(
-        "name: tiny\n"
-        "experiments:\n"
-        "  joint_limits:\n"
-        f"    config: {CONFIGS / 'paper_joint_limits.yaml'}\n"
-        "    set: {duration: 0.3, transient: 0.1}\n"
-        "grid: {outer.method: [pseudoinverse, qp]}\n"
-    )
-    out = tmp / "out"
-    assert main(["run", str(config), "--out", str(out), "--no-report"]) == 0
-    return out
+def tiny(tmp_path_factory: pytest.TempPathFactory, tiny_comparison: Callable[..., Path]) -> Path:
+    """A two-run comparison (0.3 s each, pseudoinverse and qp): six figures, traces present, no report yet."""
+    return tiny_comparison(tmp_path_factory.mktemp("parallel"), "--no-report")
 
 
 @pytest.fixture
