@@ -1,14 +1,15 @@
 # The set-up commands: `make demo` (the paper comparison, written to results/paper/, which git does not track)
-# and `make test` (the test suite, with the optional Dask executor installed so that it is tested too).
+# and `make test` (the test suite, with the optional Dask executor installed so that it is tested too; `make check`:
+# the same without the slow tests).
 # `make comparisons` regenerates every committed comparison in comparisons/ on purpose: `make paper`, `make robustness`,
-# `make montecarlo`, `make arms` and `make obstacles` (their figures and plot data carry the floating-point round-off of the CPU they
-# ran on). Each creates or reuses .venv.
+# `make montecarlo`, `make arms` and `make obstacles` (their figures and plot data carry the floating-point round-off of
+# the CPU they ran on). Each creates or reuses .venv.
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo comparisons paper robustness montecarlo arms obstacles test lint bench clean
+.PHONY: demo comparisons paper robustness montecarlo arms obstacles test check lint bench clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -43,8 +44,13 @@ arms: $(STAMP)
 obstacles: $(STAMP)
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/redqp run comparisons/obstacles/comparison.yaml --out comparisons/obstacles --jobs 2 --allow-failures
 
+# the full suite (what CI runs)
 test: $(STAMP)
 	$(BIN)/python -m pytest
+
+# the edit loop: the suite without the tests marked slow (closed loops of seconds, subprocesses, signals)
+check: $(STAMP)
+	$(BIN)/python -m pytest -m "not slow"
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests

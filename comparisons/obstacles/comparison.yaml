@@ -21,8 +21,8 @@ experiments:
     grid:
       outer:
         pseudoinverse: {method: pseudoinverse, limits: []}
-        pseudoinverse_cost: {method: pseudoinverse, limits: [], cost: obstacle_distance, alpha: -1.0,
-                             cost_params: {influence: 0.10}}
+        pseudoinverse_cost: {method: pseudoinverse, limits: [], alpha: -1.0,
+                             cost: {name: obstacle_distance, params: {influence: 0.10}}}
         qp_damper: {method: qp, limits: [{type: collision, form: damper, gain: 1.0}]}
         qp_discrete_cbf: {method: qp, limits: [{type: collision, form: discrete_cbf, gain: 0.02}]}
         qp_cbf: {method: qp, limits: [{type: collision, form: cbf, gain: 20.0}]}

@@ -43,12 +43,21 @@ import mujoco
 import numpy as np
 import qpsolvers
 
-from redqp.bench.batched import BATCH_SIZES, batched_ratios, measure_batched, scaling
+from redqp.bench.batched import (
+    BATCH_SIZES,
+    HEADLINE,
+    batched_ratios,
+    binding_ratio,
+    measure_batched,
+    measure_binding,
+    scaling,
+)
 from redqp.bench.cases import GAIN, MODELS, PERIOD, mink_problem_resolvers, outer_cases, run_config
 from redqp.bench.collision import collision_values, measure_collision
 from redqp.bench.rows import TARGETS, Rows, ratios
 from redqp.bench.timing import StageClock, Stats, Timed, interleaved, staged
 from redqp.config.build import RunSetup, build
+from redqp.config.schema import setting_name
 from redqp.controllers.velocity import ModelBasedVelocityController
 from redqp.registry import CLOSED_FORM, PERSISTENT_BACKENDS, QP_METHODS
 from redqp.resolvers.pseudoinverse import task_velocity
@@ -79,6 +88,7 @@ class BenchOptions:
         batch_sizes: Batch sizes of the lockstep engine measured (see :data:`~redqp.bench.batched.LARGEST_BATCH`).
         batch_steps: Control periods of each timed lockstep run.
         batch_rounds: Timed lockstep runs per model, method and batch size.
+        binding_batch: Batch size of the binding case (:func:`~redqp.bench.batched.measure_binding`).
     """
 
     quick: bool = False
@@ -95,6 +105,7 @@ class BenchOptions:
     batch_sizes: tuple[int, ...] = BATCH_SIZES
     batch_steps: int = 500
     batch_rounds: int = 3
+    binding_batch: int = HEADLINE
 
 
 def default_comparison() -> Path:
@@ -125,6 +136,7 @@ def options(quick: bool = False, comparison: Path | None = None) -> BenchOptions
             batch_sizes=(4, 64),
             batch_steps=100,
             batch_rounds=1,
+            binding_batch=64,
         )
     preferred = [b for b in PERSISTENT_BACKENDS if b in installed]
     return BenchOptions(backends=(*preferred, *sorted(set(installed) - set(preferred))), comparison=comparison)
@@ -360,7 +372,7 @@ def _realtime(opts: BenchOptions) -> dict[str, Any]:
     if opts.paper_runs is not None:  # one run per method first: a representative subset
         by_method: dict[str, Any] = {}
         for r in runs:
-            by_method.setdefault(r.config.outer.method, r)
+            by_method.setdefault(setting_name(r.config.outer.method), r)
         runs = list(by_method.values())[: opts.paper_runs]
     simulated = 0.0
     wall = 0.0
@@ -375,7 +387,9 @@ def _realtime(opts: BenchOptions) -> dict[str, Any]:
         sim = trace.length * config.control_period
         simulated += sim
         wall += elapsed
-        per_run.append({"run": r.name, "method": config.outer.method, "simulated_s": sim, "wall_s": elapsed})
+        per_run.append(
+            {"run": r.name, "method": setting_name(config.outer.method), "simulated_s": sim, "wall_s": elapsed}
+        )
     return {
         "comparison": str(opts.comparison),
         "runs": len(runs),
@@ -417,12 +431,16 @@ def run_benchmark(opts: BenchOptions) -> dict[str, Any]:
         measure_batched(model, rows, steps=opts.batch_steps, rounds=opts.batch_rounds, sizes=opts.batch_sizes)
     _log("paper_arm: the collision limit and mink's")
     measure_collision(rows, steps=opts.record_steps, rounds=opts.rounds, block=opts.block)
+    _log(f"paper arm: lockstep qp with a binding limit, B = {opts.binding_batch}")
+    measure_binding(rows, size=opts.binding_batch, rounds=opts.batch_rounds)
     _log("paper comparison (real-time factor)")
     realtime = _realtime(opts)
     values, what = ratios(rows, realtime)
     lockstep, lockstep_what = batched_ratios(rows, opts.models)
     collision, collision_what = collision_values(rows)
-    values, what = values | lockstep | collision, what | lockstep_what | collision_what
+    binding, binding_what = binding_ratio(rows)
+    values = values | lockstep | collision | binding
+    what = what | lockstep_what | collision_what | binding_what
     targets = [
         {
             "name": t.name,

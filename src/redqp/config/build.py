@@ -15,12 +15,14 @@ from redqp.collision.audit import CollisionAudit, length_text
 from redqp.collision.distance import PairDistances
 from redqp.collision.pairs import GeomPair, chain_bodies, resolve_pairs
 from redqp.collision.scene import Obstacle, Scene, add_scene
-from redqp.config.schema import ConstantOrientationConfig, LineConfig, ObstacleConfig, RunConfig
+from redqp.config.schema import ConstantOrientationConfig, CostConfig, LineConfig, ObstacleConfig, RunConfig
 from redqp.controllers.dynamics import DynamicsSource, perturbed_model
 from redqp.controllers.velocity import ModelBasedVelocityController
 from redqp.costs import Cost, cost_from_name
+from redqp.costs.factory import check_cost
 from redqp.errors import InputError, ModelError
-from redqp.registry import METHODS
+from redqp.plugins import build_cost
+from redqp.registry import method_spec
 from redqp.resolvers.base import Resolver
 from redqp.resolvers.gains import positive_gain
 from redqp.robots.drive import frozen_record
@@ -426,24 +428,40 @@ def _initial(config: RunConfig, robot: RobotModel, trajectory: Trajectory) -> Fl
 
 
 def _cost(config: RunConfig, robot: RobotModel) -> Cost | None:
-    """The secondary cost ``outer.cost`` with ``outer.cost_params``, checked on the robot."""
-    oc = config.outer
-    if oc.cost is None:
-        if oc.cost_params:
-            raise InputError("outer.cost_params: is set but outer.cost is not; allowed: cost_params with a cost")
+    """``outer.cost``: a built-in by name (with its ``params``), or a ``python:`` plugin.
+
+    Either is evaluated once on ``robot`` (:func:`~redqp.costs.factory.check_cost`), so that a
+    cost the robot cannot serve fails here rather than in the control loop.
+    """
+    spec = config.outer.cost
+    if spec is None:
         return None
-    if not oc.cost_params:
-        return cost_from_name(oc.cost, robot)
+    if isinstance(spec, str):
+        return cost_from_name(spec, robot)
+    if isinstance(spec, CostConfig):
+        try:
+            return cost_from_name(spec.name, robot, **spec.params)
+        except InputError as exc:
+            raise InputError(f"outer.cost.params: {exc}") from None
+    cost = build_cost(spec, robot)
     try:
-        return cost_from_name(oc.cost, robot, **oc.cost_params)
-    except InputError as exc:
-        raise InputError(f"outer.cost_params: {exc}") from None
+        gradient = check_cost(cost, robot)
+    except Exception as exc:  # the plugin's own code: whatever it raises is a one-line input error
+        raise InputError(
+            f"outer.cost: {spec.label}: ∇H at the middle of the joint ranges raised {type(exc).__name__}: {exc}"
+        ) from None
+    if np.shape(gradient) != (robot.n,) or not np.all(np.isfinite(gradient)):
+        raise InputError(
+            f"outer.cost: {spec.label}: ∇H at the middle of the joint ranges is {np.asarray(gradient).tolist()}; "
+            f"allowed: {robot.n} finite numbers"
+        )
+    return cost
 
 
 def _resolver(config: RunConfig, robot: RobotModel, cost: Cost | None) -> Resolver:
     oc = config.outer
     positive_gain(oc.K, robot.m, "outer.K")  # named by its key; the resolvers check it again
-    return METHODS[oc.method].factory(robot, oc, cost, config.control_period)  # see redqp.registry
+    return method_spec(oc.method).factory(robot, oc, cost, config.control_period)  # see redqp.registry
 
 
 def build(config: RunConfig, base_dir: Path | None = None) -> RunSetup:

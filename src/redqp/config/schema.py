@@ -374,22 +374,65 @@ class LimitConfig(_Strict):
     )
 
 
+class PluginConfig(_Strict):
+    """An object named by import path (:mod:`redqp.plugins`): a method, a cost or a solver of your own."""
+
+    python: str = Field(
+        pattern=r"^[A-Za-z_][\w.]*(:[A-Za-z_][\w.]*)?$",
+        description="'module:attribute', or the name of an installed plugin (entry-point group redqp.plugins)",
+    )
+    params: dict[str, Any] = Field({}, description="keyword arguments of the class or factory")
+    path: Path | None = Field(None, description="folder the module is imported from first (default: the config's)")
+
+    @property
+    def label(self) -> str:
+        """The name of the plugin in results and reports (its ``python`` reference)."""
+        return self.python
+
+
+class CostConfig(_Strict):
+    """A built-in secondary cost with parameters (:func:`redqp.costs.cost_from_name`)."""
+
+    name: Literal[COSTS]  # type: ignore[valid-type]
+    params: dict[str, Any] = Field({}, description="the cost's parameters, e.g. link_lengths for manipulability")
+
+
+def setting_name(value: str | PluginConfig | CostConfig | None) -> str:
+    """The name a method, cost or solver setting goes by in results and reports (``''``: none)."""
+    if value is None:
+        return ""
+    if isinstance(value, PluginConfig):
+        return value.label
+    if isinstance(value, CostConfig):
+        return value.name
+    return value
+
+
 class OuterConfig(_Strict):
     """The outer kinematic loop: method, gains, secondary task, and the QP's settings."""
 
-    method: Literal[METHODS] = "pseudoinverse"  # type: ignore[valid-type]
+    method: Literal[METHODS] | PluginConfig = Field(  # type: ignore[valid-type]
+        "pseudoinverse", description="a built-in method, or a plugin {python: 'module:attribute', params: {...}}"
+    )
     K: PositiveFloat | list[PositiveFloat] = Field(35.0, description="task gain [1/s]")
     alpha: float = Field(0.0, allow_inf_nan=False, description="gradient-projection gain")
-    cost: Literal[COSTS] | None = None  # type: ignore[valid-type]
-    cost_params: dict[str, Any] = Field(
-        {}, description="parameters of the cost, e.g. obstacle_distance: {influence: 0.1, pairs: [[robot, obstacles]]}"
+    cost: Literal[COSTS] | CostConfig | PluginConfig | None = Field(  # type: ignore[valid-type]
+        None, description="a built-in cost (its name, or {name: ..., params: {...}}), or a plugin {python: ...}"
     )
     limits: list[LimitConfig] = Field([])
-    solver: str = Field("daqp", description="qpsolvers backend name")
+    solver: str | PluginConfig = Field(
+        "daqp", description="qpsolvers backend name, or 'module:attribute' of a solver function"
+    )
     solver_settings: dict[str, Any] = Field({})
     weights: dict[str, float] = Field({}, description="formulation weights, e.g. Wt, rho")
     damping_epsilon: PositiveFloat = 0.02
     damping_max: PositiveFloat = 0.05
+
+    @field_validator("solver", mode="before")
+    @classmethod
+    def _solver_function(cls, value: Any) -> Any:
+        """``"module:attribute"`` is a solver plugin (imported from the environment unless the loader set its path)."""
+        return {"python": value} if isinstance(value, str) and ":" in value else value
 
     @model_validator(mode="after")
     def _cost_for_alpha(self) -> OuterConfig:

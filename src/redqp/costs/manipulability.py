@@ -66,6 +66,7 @@ class Manipulability(Cost):
 
     name = "manipulability"
     unit = "m^k"
+    identity_fields = ()
 
     def unit_for(self, task: TaskSpace) -> str:
         """``m²`` on a planar task, ``m³`` on a 3-D position or a pose task (:func:`manipulability_unit`)."""
@@ -132,6 +133,7 @@ class PlanarManipulability3(Cost):
 
     name = "manipulability"
     unit = "m²"
+    identity_fields = ("link_lengths",)
 
     def __init__(self, link_lengths: ArrayLike) -> None:
         lengths = np.asarray(link_lengths, dtype=float)

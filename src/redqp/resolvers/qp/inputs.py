@@ -13,6 +13,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from redqp.errors import InputError
+from redqp.identity import Identified
 from redqp.resolvers.qp.limits import Bounds
 
 FloatArray = NDArray[np.float64]
@@ -51,7 +52,7 @@ def weight_matrix(value: WeightLike, size: int, what: str) -> FloatArray:
 
 
 @dataclass(frozen=True)
-class QPWeights:
+class QPWeights(Identified):
     """Weights of the QP formulations (each formulation's docstring says which it uses).
 
     Matrix weights accept a scalar (times identity), a vector (diagonal) or an SPD matrix.
@@ -76,6 +77,10 @@ class QPWeights:
     damping: float = 0.0
     level1_regularization: float = 1e-8
     level1_snap: float = 1e-6
+
+    identity_fields = (  # (not annotated: a class attribute, not a dataclass field)
+        "joint", "task", "regularization", "slack", "damping", "level1_regularization", "level1_snap",
+    )  # fmt: skip
 
     def __post_init__(self) -> None:
         for name in ("slack", "level1_regularization", "level1_snap"):
