@@ -387,7 +387,12 @@ def test_validate_takes_many_files_and_strict_refuses(tmp_path: Path, capsys: py
     warning = f"{CONFIGS / 'paper_manipulability.yaml'}: initial.q_deg: joint 'q2' starts at 175 deg, outside its range"
     assert captured.err == f"warning: {warning} [-150, 150] deg\n"
     assert main(["validate", "--strict", *files]) == 2
-    assert capsys.readouterr().err == f"error: {warning} [-150, 150] deg\n"
+    refused = capsys.readouterr()
+    assert refused.err == f"error: {warning} [-150, 150] deg\n1 of 3 files failed\n"
+    assert [line.split(":")[0] for line in refused.out.splitlines() if not line.startswith(" ")] == [
+        files[0],
+        files[2],
+    ]  # the files after the refused one are still checked
 
 
 def test_help_lists_the_exit_codes(capsys: pytest.CaptureFixture[str]) -> None:

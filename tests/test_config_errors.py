@@ -17,6 +17,7 @@ trajectory: {type: circle, center: [0.3, 0.25], radius: 0.1, period: 10}
 initial: {q_deg: [350, 20, 120]}
 duration: 2
 """
+RUN_WITHOUT_START = RUN.replace("initial: {q_deg: [350, 20, 120]}\n", "")
 OUTER_KEYS = ", ".join(OuterConfig.model_fields)  # the schema may grow; the message lists what it has
 PLANT_KEYS = ", ".join(PlantConfig.model_fields)
 METHODS = "pseudoinverse, damped_pseudoinverse, qp, qp_soft, qp_slack, qp_hierarchy, mink"
@@ -137,7 +138,7 @@ RUN_CASES: dict[str, tuple[str, str]] = {
     "mjcf_missing": (
         RUN + "robot: {mjcf: arm.xml, task: planar}\n",
         "{f}: robot.mjcf: file '{d}/arm.xml' does not exist; "
-        "allowed: an MJCF file (relative paths are relative to the config file)",
+        "allowed: an MJCF or URDF file (relative paths are relative to the config file)",
     ),
     "transient_too_long": (
         RUN + "transient: 2.5\n",
@@ -177,6 +178,28 @@ RUN_CASES: dict[str, tuple[str, str]] = {
     "unknown_joint_at_build": (
         RUN + "robot: {limits_deg: {q9: [-10, 10]}}\n",
         "{f}: robot.limits_deg names joint 'q9'; the robot's joints are ['q1', 'q2', 'q3']",
+    ),
+    "mjcf_directory": (
+        RUN + "robot: {mjcf: ., task: planar}\n",
+        "{f}: robot.mjcf: '{d}' is a directory, not a file; "
+        "allowed: an MJCF or URDF file (relative paths are relative to the config file)",
+    ),
+    "mjcf_without_task": (
+        RUN + f"robot: {{mjcf: {GEN3}, site: pinch_site}}\ncontrol_period: 0.002\n",
+        "{f}: robot.task: required with robot.mjcf (a file has no task of its own; the built-in robots do); "
+        "allowed: planar, position, pose",
+    ),
+    "circle_center_short": (  # the centre is what is short, not the axes that fit the task
+        RUN_WITHOUT_START.replace("radius: 0.1", "radius: 0.1, axes: [[0, 1, 0], [0, 0, 1]]")
+        + f"robot: {{mjcf: {GEN3}, site: pinch_site, task: position}}\ncontrol_period: 0.002\n"
+        + "initial: {keyframe: home}\n",
+        "{f}: trajectory.center has 2 coordinates but the task position of robot 'gen3_nomesh' has 3",
+    ),
+    "circle_axis_short": (
+        RUN_WITHOUT_START.replace("center: [0.3, 0.25]", "center: [0.3, 0.25, 0.4], axes: [[0, 1, 0], [0, 1]]")
+        + f"robot: {{mjcf: {GEN3}, site: pinch_site, task: position}}\ncontrol_period: 0.002\n"
+        + "initial: {keyframe: home}\n",
+        "{f}: trajectory.axes[1] has 2 coordinates but the task position of robot 'gen3_nomesh' has 3",
     ),
 }
 
@@ -297,6 +320,47 @@ def test_bad_comparison(case: str, tmp_path: Path, capsys: pytest.CaptureFixture
     code, err = _validate(path, capsys)
     assert code == 2
     assert err == "error: " + expected.format(f=path, d=tmp_path) + "\n"
+
+
+def test_every_problem_of_a_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """All the schema's problems of a file are reported, one line each, in the order they are found."""
+    path = tmp_path / "three.yaml"
+    path.write_text(RUN.replace("radius: 0.1", "radius: -0.1") + "outer: {method: foo}\nplant: {saturate: maybe}\n")
+    code, err = _validate(path, capsys)
+    assert code == 2
+    assert err.splitlines() == [
+        f"error: {path}: plant.saturate: 'maybe' is not allowed; allowed: true or false",
+        f"error: {path}: trajectory.radius: -0.1 is out of range; allowed: a number > 0",
+        f"error: {path}: outer.method: 'foo' is not allowed; allowed: " + METHODS,
+    ]
+
+
+def test_every_broken_rule(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """With the schema satisfied, every broken cross-field rule is reported."""
+    path = tmp_path / "rules.yaml"
+    path.write_text(RUN + "transient: 2.5\nrobot: {joints: [q1]}\n")
+    code, err = _validate(path, capsys)
+    assert code == 2
+    assert err.splitlines() == [
+        f"error: {path}: robot.joints: is set but the built-in robots have fixed joints; "
+        "allowed: robot.joints only with robot.mjcf",
+        f"error: {path}: transient: 2.5 s is not shorter than duration (2 s); allowed: 0 <= transient < duration",
+    ]
+
+
+def test_validate_goes_past_a_bad_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Every file given is checked: the good one after a bad one is reported ok, and the exit code is 2."""
+    bad, good = tmp_path / "bad.yaml", tmp_path / "good.yaml"
+    bad.write_text(RUN + "outer: {method: foo}\n")
+    good.write_text(RUN)
+    code = main(["validate", str(bad), str(good)])
+    out, err = capsys.readouterr()
+    assert code == 2
+    assert out.startswith(f"{good}: ok, 1 run\n")
+    assert err.splitlines() == [
+        f"error: {bad}: outer.method: 'foo' is not allowed; allowed: " + METHODS,
+        "1 of 2 files failed",
+    ]
 
 
 def test_missing_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

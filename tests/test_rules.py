@@ -46,7 +46,7 @@ def test_rules_need_the_context_so_code_may_name_files_relative_to_build() -> No
     problem = schema_problem(RunConfig, caught.value)
     assert problem.message("run.yaml", dotted(problem.loc)) == (
         "run.yaml: robot.mjcf: file 'arm.xml' does not exist; "
-        "allowed: an MJCF file (relative paths are relative to the config file)"
+        "allowed: an MJCF or URDF file (relative paths are relative to the config file)"
     )
 
 

@@ -62,7 +62,9 @@ SubParsers = Any  # argparse._SubParsersAction, private in typeshed
 
 
 def _error(message: str) -> None:
-    print(f"error: {message}", file=sys.stderr)
+    """Print ``message`` to stderr, each of its lines (one problem each) led by ``error:``."""
+    for line in message.splitlines() or [""]:
+        print(f"error: {line}", file=sys.stderr)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -241,21 +243,30 @@ def _validate(args: argparse.Namespace) -> int:
     Load and validate comparison or run configs, expand them and build every run; print the run
     names with the estimated wall time and trace size, warnings about settings that cannot work as
     intended (gains against the control period, the reachable workspace, the start in the joint
-    ranges), or the first problem (exit code 2).
+    ranges and on the path, unbounded torques), or every problem of each file. Every file is
+    checked, past a bad one; exit code 2 if any failed.
     """
     from redqp.config.build import build
     from redqp.config.checks import estimate
     from redqp.config.comparison import load_plan
     from redqp.results.execute import preflight
 
+    failed = 0
     for path in args.config:
-        plan = load_plan(path)
-        _warn(preflight(plan, plan.runs, strict=args.strict))
+        try:
+            plan = load_plan(path)
+            _warn(preflight(plan, plan.runs, strict=args.strict))
+            estimates = [(run.name, *estimate(build(run.config))) for run in plan.runs]
+        except RedqpError as exc:
+            _error(str(exc))
+            failed += 1
+            continue
         print(f"{path}: ok, {_plural(len(plan.runs), 'run')}")
-        for run in plan.runs:
-            wall, size = estimate(build(run.config))
-            print(f"  {run.name}  (~{wall:.3g} s, trace {size / 1e6:.3g} MB)")
-    return EXIT_OK
+        for name, wall, size in estimates:
+            print(f"  {name}  (~{wall:.3g} s, trace {size / 1e6:.3g} MB)")
+    if failed and len(args.config) > 1:
+        print(f"{failed} of {len(args.config)} files failed", file=sys.stderr)
+    return EXIT_BAD_INPUT if failed else EXIT_OK
 
 
 def _list_arguments(p: argparse.ArgumentParser) -> None:

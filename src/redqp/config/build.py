@@ -107,7 +107,10 @@ def _robot(config: RunConfig, base_dir: Path | None) -> RobotModel:
     if rc.mjcf is not None:
         path = rc.mjcf if rc.mjcf.is_absolute() or base_dir is None else base_dir / rc.mjcf
         if task is None:
-            raise InputError("robot.task is required with robot.mjcf: one of 'planar', 'position', 'pose'")
+            raise InputError(
+                "robot.task: required with robot.mjcf (a file has no task of its own; the built-in robots "
+                "do); allowed: planar, position, pose"
+            )
         try:
             robot = RobotModel.from_xml(path, _tool(config), task, rc.joints)
         except ModelError as exc:  # the file, its tool frame or its joints: say which keys led there
@@ -255,11 +258,11 @@ def _trajectory(config: RunConfig, robot: RobotModel, q_start: FloatArray) -> Tr
     """
     tc = config.trajectory
     pose = isinstance(robot.task, Pose)
+    _check_trajectory(config, robot)
     try:
         path = _path(config, robot, q_start, 3 if pose else robot.m)
     except InputError as exc:
         raise InputError(f"trajectory: {exc}") from None
-    _check_trajectory(config, robot, path)
     if not pose:
         if tc.orientation is not None:
             raise InputError(
@@ -290,16 +293,29 @@ def _path(config: RunConfig, robot: RobotModel, q_start: FloatArray, dim: int) -
     return FixedPoint(tc.point)
 
 
-def _check_trajectory(config: RunConfig, robot: RobotModel, path: Trajectory) -> None:
-    """The path must have the task's coordinates (2 for a planar task, 3 for the position of a pose)."""
+def _check_trajectory(config: RunConfig, robot: RobotModel) -> None:
+    """The path's points must have the task's coordinates (2 for a planar task, 3 for the position of a pose).
+
+    Checked on the config's lists before the path is built, so that the message names the key
+    that is wrong (a circle's ``center``, not its ``axes``).
+    """
+    tc = config.trajectory
     want = 3 if isinstance(robot.task, Pose) else robot.task.coord_dim
-    if path.dim != want:
-        key = {"circle": "center", "line": "end", "fixed": "point"}[config.trajectory.type]
-        what = "the position of the task" if isinstance(robot.task, Pose) else "the task"
-        raise InputError(
-            f"trajectory.{key} has {path.dim} coordinates but {what} {robot.task.describe()} of robot "
-            f"{robot.name!r} has {want}"
-        )
+    points = {"center": getattr(tc, "center", None), "end": getattr(tc, "end", None)}
+    points.update(start=getattr(tc, "start", None), point=getattr(tc, "point", None))
+    what = "the position of the task" if isinstance(robot.task, Pose) else "the task"
+    for key, point in points.items():
+        if isinstance(point, list) and len(point) != want:
+            raise InputError(
+                f"trajectory.{key} has {len(point)} coordinates but {what} {robot.task.describe()} of robot "
+                f"{robot.name!r} has {want}"
+            )
+    for index, axis in enumerate(getattr(tc, "axes", None) or ()):
+        if len(axis) != want:
+            raise InputError(
+                f"trajectory.axes[{index}] has {len(axis)} coordinates but {what} {robot.task.describe()} of "
+                f"robot {robot.name!r} has {want}"
+            )
 
 
 def _initial(config: RunConfig, robot: RobotModel, trajectory: Trajectory) -> FloatArray:

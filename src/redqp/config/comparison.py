@@ -69,12 +69,12 @@ from redqp.config.expand import (
 )
 from redqp.config.loader import (
     Loc,
-    Problem,
+    config_error,
     dotted,
     key_path_problem,
     read_yaml,
     resolve_paths,
-    schema_problem,
+    schema_problems,
     validate_run,
 )
 from redqp.config.plan import UNSAFE, Plan, PlannedRun
@@ -249,8 +249,7 @@ def _comparison_model(data: dict[str, Any], source: str) -> ComparisonConfig:
     try:
         model = ComparisonConfig.model_validate(data)
     except ValidationError as exc:
-        problem: Problem = schema_problem(ComparisonConfig, exc)
-        raise ConfigError(problem.message(source, dotted(problem.loc))) from None
+        raise config_error(schema_problems(ComparisonConfig, exc), lambda loc: (source, dotted(loc))) from None
     if not model.experiments and not model.runs:
         raise ConfigError(f"{source}: no runs; allowed: an 'experiments' mapping and/or a 'runs' list")
     check_report(model.report, source)

@@ -8,10 +8,11 @@ example::
     bad.yaml: line 3, column 7: YAML syntax error: mapping values are not allowed here
 
 Key paths are dotted, with list positions in brackets (``outer.limits[0].type``). Checks happen in
-two stages, each stopping at its first problem: the YAML itself (syntax, duplicate keys, top
-level a mapping), then the pydantic schema of :mod:`redqp.config.schema` (unknown keys, types,
-ranges, and last the cross-field rules of :mod:`redqp.config.rules`: files exist, durations fit,
-settings apply to the chosen method).
+three stages: the YAML itself (syntax, duplicate keys, top level a mapping; the first problem
+stops), then the pydantic schema of :mod:`redqp.config.schema` (unknown keys, types, ranges:
+every problem is reported, one line each), and when the schema holds the cross-field rules of
+:mod:`redqp.config.rules` (files exist, durations fit, settings apply to the chosen method;
+every broken rule, one line each).
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ import yaml
 from pydantic import BaseModel, ValidationError
 
 from redqp.config.describe import Node, Schema, root_node, show, unknown_key
-from redqp.config.rules import RULE_ERROR, RULES_CONTEXT
+from redqp.config.rules import RULE_ERROR, broken
 from redqp.config.schema import RunConfig
 from redqp.errors import ConfigError
 
@@ -230,27 +231,53 @@ def _problem(schema: Schema, error: Any) -> tuple[Problem, _Walk]:
     return Problem(path, f"{show(value)} is not allowed", describe(walk.node)), walk
 
 
-def schema_problem(root: type[BaseModel], exc: ValidationError) -> Problem:
-    """The first problem of a pydantic error, in words.
+def _union_problem(schema: Schema, errors: list[tuple[Any, _Walk]], union_path: Loc) -> list[Problem]:
+    """The problems of the errors from the members of one undiscriminated union at ``union_path``.
 
-    Errors from the members of an undiscriminated union (``K: 35`` or ``K: [35, 35]``) are merged:
-    the deepest one is reported when it reaches into a member (``outer.K[1]``), otherwise one
-    problem says the value matches none of the members.
+    The errors that reach into a member (``outer.K[1]``) are reported, one per key path; else the
+    first range error; else one problem saying the value matches none of the members.
+    """
+    deeper: dict[Loc, Any] = {}
+    for error, walk in errors:
+        if len(walk.path) > len(union_path):
+            deeper.setdefault(walk.path, error)
+    if deeper:
+        return [_problem(schema, error)[0] for error in deeper.values()]
+    ranged = [error for error, _ in errors if error["type"] in _RANGE_ERRORS]
+    if ranged:
+        return [_problem(schema, ranged[0])[0]]
+    union = _walk(schema, union_path).node if union_path else errors[0][1].node
+    return [Problem(union_path, f"{show(errors[0][0].get('input'))} is not allowed", schema.describe(union))]
+
+
+def schema_problems(root: type[BaseModel], exc: ValidationError) -> list[Problem]:
+    """Every problem of a pydantic error, in words, in the order pydantic found them.
+
+    Errors from the members of an undiscriminated union (``K: 35`` or ``K: [35, 35]``) are merged
+    per union (:func:`_union_problem`); a problem repeated word for word is given once.
     """
     schema = Schema(root)
-    errors = exc.errors(include_url=False)
-    first, walk = _problem(schema, errors[0])
-    if walk.union_path is None:
-        return first
-    same = [e for e in errors if _walk(schema, tuple(e["loc"])).union_path == walk.union_path]
-    deeper = [e for e in same if len(_walk(schema, tuple(e["loc"])).path) > len(walk.union_path)]
-    if deeper:
-        return _problem(schema, deeper[0])[0]
-    ranged = [e for e in same if e["type"] in _RANGE_ERRORS]
-    if ranged:
-        return _problem(schema, ranged[0])[0]
-    union = _walk(schema, walk.union_path).node if walk.union_path else walk.node
-    return Problem(walk.union_path, f"{show(errors[0].get('input'))} is not allowed", schema.describe(union))
+    errors = [(error, _walk(schema, tuple(error["loc"]))) for error in exc.errors(include_url=False)]
+    problems: list[Problem] = []
+    unions: set[Loc] = set()
+    for error, walk in errors:
+        if walk.union_path is None:
+            problems.append(_problem(schema, error)[0])
+        elif walk.union_path not in unions:
+            unions.add(walk.union_path)
+            same = [(e, w) for e, w in errors if w.union_path == walk.union_path]
+            problems.extend(_union_problem(schema, same, walk.union_path))
+    return list(dict.fromkeys(problems))
+
+
+def schema_problem(root: type[BaseModel], exc: ValidationError) -> Problem:
+    """The first problem of :func:`schema_problems`."""
+    return schema_problems(root, exc)[0]
+
+
+def config_error(problems: Sequence[Problem], locate: Locator) -> ConfigError:
+    """One :class:`ConfigError` holding every problem, one line each, placed by ``locate``."""
+    return ConfigError("\n".join(problem.message(*locate(problem.loc)) for problem in problems))
 
 
 def key_path_problem(parts: Sequence[str], root: type[BaseModel] = RunConfig) -> Problem | None:
@@ -293,12 +320,18 @@ def validate_run(data: dict[str, Any], locate: Locator) -> RunConfig:
     Args:
         data: The settings (relative paths already resolved, see :func:`resolve_paths`).
         locate: Maps a problem's key path to the file and key path to name in the message.
+
+    Every problem is reported, one line each: all those of the schema, or, when the schema
+    holds, every broken cross-field rule of :mod:`redqp.config.rules`.
     """
     try:
-        return RunConfig.model_validate(data, context=RULES_CONTEXT)
+        config = RunConfig.model_validate(data)
     except ValidationError as exc:
-        problem = schema_problem(RunConfig, exc)
-        raise ConfigError(problem.message(*locate(problem.loc))) from None
+        raise config_error(schema_problems(RunConfig, exc), locate) from None
+    problems = [Problem(tuple(e.context["path"]), e.context["what"], e.context["allowed"]) for e in broken(config)]
+    if problems:
+        raise config_error(problems, locate)
+    return config
 
 
 def load_run_config(path: str | Path) -> RunConfig:
@@ -310,11 +343,13 @@ def load_run_config(path: str | Path) -> RunConfig:
 
 __all__ = [
     "Problem",
+    "config_error",
     "dotted",
     "key_path_problem",
     "load_run_config",
     "read_yaml",
     "resolve_paths",
     "schema_problem",
+    "schema_problems",
     "validate_run",
 ]

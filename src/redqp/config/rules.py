@@ -36,10 +36,12 @@ def rule_error(path: tuple[str | int, ...], what: str, allowed: str) -> Pydantic
 def _robot(config: RunConfig) -> Iterator[PydanticCustomError]:
     robot = config.robot
     if robot.mjcf is not None and not robot.mjcf.is_file():
+        path = str(robot.mjcf)
+        what = f"{path!r} is a directory, not a file" if robot.mjcf.is_dir() else f"file {path!r} does not exist"
         yield rule_error(
             ("robot", "mjcf"),
-            f"file {str(robot.mjcf)!r} does not exist",
-            "an MJCF file (relative paths are relative to the config file)",
+            what,
+            "an MJCF or URDF file (relative paths are relative to the config file)",
         )
     if robot.mjcf is None:
         if robot.site not in (None, "ee"):
@@ -97,7 +99,7 @@ def _outer(config: RunConfig) -> Iterator[PydanticCustomError]:
             f"method {spec.name!r} does not use limits",
             f"limits only with the QP methods {', '.join(qp)} and {' and '.join(peers)}",
         )
-    for index, limit in enumerate(outer.limits):
+    for index, limit in enumerate(outer.limits if spec.accepted_limits else ()):  # none: said above
         if limit.type not in spec.accepted_limits:
             yield rule_error(
                 ("outer", "limits", index, "type"),
@@ -110,12 +112,9 @@ def _outer(config: RunConfig) -> Iterator[PydanticCustomError]:
             yield rule_error(("outer", "solver"), f"{outer.solver!r} is not installed", ", ".join(installed))
 
 
-def first_broken(config: RunConfig) -> PydanticCustomError | None:
-    """The first broken rule, in the order robot, timing, outer loop; ``None`` when all hold."""
-    for rules in (_robot, _timing, _outer):
-        for error in rules(config):
-            return error
-    return None
+def broken(config: RunConfig) -> list[PydanticCustomError]:
+    """Every broken rule, in the order robot, timing, outer loop; empty when all hold."""
+    return [error for rules in (_robot, _timing, _outer) for error in rules(config)]
 
 
-__all__ = ["RULES_CONTEXT", "RULE_ERROR", "first_broken", "rule_error"]
+__all__ = ["RULES_CONTEXT", "RULE_ERROR", "broken", "rule_error"]

@@ -109,7 +109,9 @@ class RobotConfig(_Strict):
     )
     params: PaperArmParamsConfig | None = Field(None, description="parameters of the built-in paper_arm")
     joints: list[str] | None = None
-    task: Literal["planar", "position", "pose"] | None = Field(None, description="default: the robot's own")
+    task: Literal["planar", "position", "pose"] | None = Field(
+        None, description="required with robot.mjcf; default for a built-in robot: its own"
+    )
     plane: str = "xy"
     limits_deg: dict[str, tuple[float, float]] | None = Field(
         None, description="override joint ranges [deg] by joint name, e.g. {q2: [-150, 60]}"
@@ -393,7 +395,7 @@ class RunConfig(_Strict):
     @model_validator(mode="after")
     def _rules(self, info: ValidationInfo) -> RunConfig:
         """The cross-field rules of :mod:`redqp.config.rules`, under its validation context."""
-        error = rules.first_broken(self) if info.context and info.context.get("rules") else None
-        if error is not None:
-            raise error
+        errors = rules.broken(self) if info.context and info.context.get("rules") else []
+        if errors:
+            raise errors[0]  # the loader reports them all (redqp.config.loader.validate_run)
         return self
