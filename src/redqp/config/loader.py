@@ -213,7 +213,8 @@ def _problem(schema: Schema, error: Any) -> tuple[Problem, _Walk]:
         disc = schema.discriminator(walk.node) or "type"
         return Problem((*path, disc), "required key is missing", ", ".join(schema.tags(walk.node))), walk
     if kind == RULE_ERROR:
-        return Problem((*path, *ctx["path"]), ctx["what"], ctx["allowed"]), walk
+        rule = _rule_problem(ctx)
+        return Problem((*path, *rule.loc), rule.what, rule.allowed), walk
     if kind in ("value_error", "assertion_error"):
         exc = ctx.get("error")
         return Problem(path, str(exc) if exc is not None else error["msg"]), walk
@@ -314,6 +315,11 @@ def resolve_paths(data: dict[str, Any], base_dir: Path) -> dict[str, Any]:
     return data
 
 
+def _rule_problem(ctx: dict[str, Any]) -> Problem:
+    """The problem of a broken rule, from its error's context (see :mod:`redqp.config.rules`)."""
+    return Problem(tuple(ctx["path"]), ctx["what"], ctx["allowed"])
+
+
 def validate_run(data: dict[str, Any], locate: Locator) -> RunConfig:
     """Validate raw settings into a :class:`RunConfig`, or raise a one-line :class:`ConfigError`.
 
@@ -328,7 +334,7 @@ def validate_run(data: dict[str, Any], locate: Locator) -> RunConfig:
         config = RunConfig.model_validate(data)
     except ValidationError as exc:
         raise config_error(schema_problems(RunConfig, exc), locate) from None
-    problems = [Problem(tuple(e.context["path"]), e.context["what"], e.context["allowed"]) for e in broken(config)]
+    problems = [_rule_problem(error.context or {}) for error in broken(config)]
     if problems:
         raise config_error(problems, locate)
     return config
