@@ -16,7 +16,9 @@ from redqp.config.checks import (
     Finding,
     check_budget,
     check_gains,
+    check_path_start,
     check_start,
+    check_torques,
     check_workspace,
     estimate,
     reach,
@@ -169,3 +171,68 @@ def test_trace_budget_refuses_a_million_seconds_and_names_the_decimation_that_fi
     )
     decimated = build(_config(duration=1e6, trace={"every": every}))
     assert [f.key for f in check_budget(decimated)] == ["duration"]
+
+
+GEN3 = Path(__file__).resolve().parents[1] / "robots" / "menagerie" / "gen3_nomesh.xml"
+#: The tool (pinch_site) of the Gen3 at its keyframe ``home`` [m] and its orientation there.
+GEN3_HOME = [0.45666519, 0.0013501, 0.43372431]
+GEN3_HOME_QUAT = [0.5, 0.5, 0.5, 0.5]
+
+
+def _gen3(mjcf: Path = GEN3, **settings: Any) -> RunConfig:
+    """A Gen3 pose run starting at ``home`` on a 5 cm circle through the tool's home position."""
+    centre = [GEN3_HOME[0], GEN3_HOME[1] - 0.05, GEN3_HOME[2]]
+    data: dict[str, Any] = {
+        "robot": {"mjcf": str(mjcf), "site": "pinch_site", "task": "pose"},
+        "trajectory": {"type": "circle", "center": centre, "radius": 0.05, "period": 2.0,
+                       "axes": [[0, 1, 0], [0, 0, 1]], "orientation": {"type": "constant", "quat": GEN3_HOME_QUAT}},
+        "initial": {"keyframe": "home"},
+        "control_period": 0.002,
+        "duration": 1.0,
+    }  # fmt: skip
+    return RunConfig.model_validate(data | settings)
+
+
+def test_a_start_on_the_path_is_quiet_and_one_off_it_names_the_distance_and_initial_ik() -> None:
+    """The tool 2 cm and 120° off x_d(0): one warning on initial.keyframe with both, and the IK as the fix.
+
+    120° is the angle between the identity and the tool's [0.5, 0.5, 0.5, 0.5] at home.
+    """
+    on = build(_gen3())
+    assert check_path_start(on) == []
+    trajectory = on.config.trajectory.model_dump() | {"center": [GEN3_HOME[0], GEN3_HOME[1] - 0.07, GEN3_HOME[2]]}
+    trajectory["orientation"] = {"type": "constant", "rpy_deg": [0.0, 0.0, 0.0]}
+    off = build(_gen3(trajectory=trajectory))
+    assert check_path_start(off) == [
+        Finding(
+            "initial.keyframe",
+            "the tool starts 0.02 m from the path's start x_d(0) (more than 0.01 m) and 120 deg from its "
+            "orientation (more than 1 deg), so tracking begins with a jump; start on the path with "
+            "initial: {ik: {seed_keyframe: home}}, or move the path to the tool",
+            "warn",
+        )
+    ]
+    # the fix it names: the IK seeded at home puts the tool on x_d(0)
+    fixed = build(_gen3(trajectory=trajectory, initial={"ik": {"seed_keyframe": "home"}}))
+    assert check_path_start(fixed) == []
+
+
+def test_unbounded_torques_are_named_with_plant_torque_limits(tmp_path: Path) -> None:
+    """Servos without forcerange (as Menagerie's iiwa14): a warning naming plant.torque_limits; bounds silence it."""
+    assert check_torques(build(_gen3())) == []  # the Gen3's servos have force ranges
+    free = tmp_path / "gen3_free.xml"
+    text = GEN3.read_text()
+    free.write_text(text.replace('forcerange="-105 105"', "").replace('forcerange="-52 52"', ""))
+    assert free.read_text() != text
+    assert check_torques(build(_gen3(free))) == [
+        Finding(
+            "plant.torque_limits",
+            "the torque inputs of all 7 joints are unbounded (the file gives no forcerange or "
+            "actuatorfrcrange), so the plant never saturates; bound them with plant.torque_limits: "
+            "[7 numbers, N m, one per joint]",
+            "warn",
+        )
+    ]
+    bounded = _gen3(free, plant={"torque_limits": [105, 105, 105, 105, 52, 52, 52]})
+    assert check_torques(build(bounded)) == []
+    assert check_torques(build(_gen3(free, plant={"saturate": False}))) == []  # nothing to bound

@@ -17,6 +17,7 @@ that is a warning; ``K T ≥ 1`` is refused under ``--strict``.
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal
 
@@ -47,6 +48,13 @@ LONG_RUN_S = 600.0
 WORKSPACE_SAMPLES = 200
 #: Slack on the reach bounds [m] (a reference exactly on the boundary is still reachable).
 REACH_TOLERANCE = 1e-9
+#: Distance of the tool at q0 from the path's start x_d(0) above which the start is reported [m]:
+#: ten times the 1 mm tracking tolerance, far above the IK's residual (nanometres), below any offset
+#: one would start tracking from on purpose.
+START_DISTANCE = 0.01
+#: Angle of the tool's orientation at q0 from the path's at t = 0 above which a pose task's start
+#: is reported [rad] (1°).
+START_ANGLE = math.radians(1.0)
 
 Level = Literal["warn", "refuse"]
 
@@ -152,10 +160,16 @@ def check_workspace(setup: RunSetup) -> list[Finding]:
     return []
 
 
+def _start_key(config: RunConfig) -> str:
+    """The key that sets the start: ``initial.q_deg``, ``initial.keyframe`` or ``initial.ik``."""
+    initial = config.initial
+    return "initial.q_deg" if initial.q_deg is not None else "initial.keyframe" if initial.keyframe else "initial.ik"
+
+
 def check_start(setup: RunSetup) -> list[Finding]:
     """The initial configuration (and the approach's start) inside the joint ranges."""
     robot = setup.robot
-    key = "initial.q_deg" if setup.config.initial.q_deg is not None else "initial.ik"
+    key = _start_key(setup.config)
     starts = [(key, setup.q0)]
     if setup.approach is not None:
         starts.append(("approach.start_deg", setup.approach.start))
@@ -172,6 +186,64 @@ def check_start(setup: RunSetup) -> list[Finding]:
                 )
             )
     return out
+
+
+def check_path_start(setup: RunSetup) -> list[Finding]:
+    """The tool at ``q0`` against the path's start ``x_d(0)`` (a warning above :data:`START_DISTANCE`).
+
+    The distance is ``‖p_d(0) − p(q0)‖`` [m] of the task's position rows; for a pose task also the
+    angle ``‖ω‖`` [rad] of the rotation from the tool's orientation to the path's, warned about
+    above :data:`START_ANGLE`. A start off the path makes tracking begin with a jump of that size,
+    which the error after the transient no longer shows.
+    """
+    robot = setup.robot
+    task = robot.task
+    distance, angle = task.error_norms(task.error(setup.trajectory.sample(0.0).x_d, robot.position(setup.q0)))
+    parts = []
+    if distance > START_DISTANCE:
+        parts.append(f"{distance:.3g} m from the path's start x_d(0) (more than {START_DISTANCE:g} m)")
+    if math.isfinite(angle) and angle > START_ANGLE:
+        parts.append(
+            f"{math.degrees(angle):.3g} deg from its orientation (more than {math.degrees(START_ANGLE):g} deg)"
+        )
+    if not parts:
+        return []
+    initial = setup.config.initial
+    seed = f"seed_keyframe: {initial.keyframe}" if initial.keyframe else "seed_deg: [...]"
+    return [
+        Finding(
+            _start_key(setup.config),
+            f"the tool starts {' and '.join(parts)}, so tracking begins with a jump; start on the path "
+            f"with initial: {{ik: {{{seed}}}}}, or move the path to the tool",
+            "warn",
+        )
+    ]
+
+
+def check_torques(setup: RunSetup) -> list[Finding]:
+    """Joints whose torque input is unbounded while the plant saturates (a warning naming ``plant.torque_limits``).
+
+    A file whose servos have no ``forcerange`` (and whose joints no ``actuatorfrcrange``) gives
+    the plant inputs without bound (:mod:`redqp.robots.drive`): it never saturates, so a run
+    asking torques no motor delivers still ends ``ok``.
+    """
+    plant = setup.plant
+    if not setup.config.plant.saturate:
+        return []
+    unbounded = [drive.joint for drive in plant.drive if not math.isfinite(drive.limit)]
+    if not unbounded:
+        return []
+    names = ", ".join(repr(name) for name in unbounded)
+    which = f"all {len(unbounded)} joints" if len(unbounded) == len(plant.drive) else f"joints {names}"
+    return [
+        Finding(
+            "plant.torque_limits",
+            f"the torque inputs of {which} are unbounded (the file gives no forcerange or actuatorfrcrange), "
+            f"so the plant never saturates; bound them with plant.torque_limits: [{len(plant.drive)} numbers, "
+            "N m, one per joint]",
+            "warn",
+        )
+    ]
 
 
 def control_steps(config: RunConfig) -> int:
@@ -221,5 +293,15 @@ def check_budget(setup: RunSetup) -> list[Finding]:
 
 
 def check_run(setup: RunSetup) -> list[Finding]:
-    """Every finding of :func:`check_gains`, :func:`check_workspace` and :func:`check_start`."""
-    return [*check_gains(setup), *check_workspace(setup), *check_start(setup)]
+    """Every finding of the checks of a built run, in this order.
+
+    :func:`check_gains`, :func:`check_workspace`, :func:`check_start`, :func:`check_path_start`,
+    :func:`check_torques`.
+    """
+    return [
+        *check_gains(setup),
+        *check_workspace(setup),
+        *check_start(setup),
+        *check_path_start(setup),
+        *check_torques(setup),
+    ]
