@@ -357,7 +357,7 @@ def test_validate_goes_past_a_bad_file(tmp_path: Path, capsys: pytest.CaptureFix
     out, err = capsys.readouterr()
     assert code == 2
     assert out.startswith(f"{good}: ok, 1 run\n")
-    assert err.splitlines() == [
+    assert [line for line in err.splitlines() if not line.startswith("warning: ")] == [
         f"error: {bad}: outer.method: 'foo' is not allowed; allowed: " + METHODS,
         "1 of 2 files failed",
     ]

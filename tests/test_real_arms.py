@@ -14,10 +14,11 @@ import numpy as np
 import pytest
 
 from redqp.config.build import build
+from redqp.config.loader import load_run_config
 from redqp.config.schema import RunConfig
 from redqp.controllers.velocity import ModelBasedVelocityController
 from redqp.costs import CustomCost, JointLimitDistance, Manipulability
-from redqp.errors import InputError, ModelError
+from redqp.errors import ConfigError, InputError, ModelError
 from redqp.resolvers.pseudoinverse import PseudoinverseResolver
 from redqp.resolvers.qp import PositionLimit, QPResolver
 from redqp.robots import PlanarPosition, Pose, Position3D, RobotModel, arm7
@@ -396,3 +397,54 @@ def test_urdf_with_a_missing_mesh_names_the_file(tmp_path: Path) -> None:
         ModelError, match=r"^URDF could not be compiled: missing mesh or asset file 'meshes/upper\.stl'"
     ):
         RobotModel.from_xml(path, ToolFrame(body="lower"), PlanarPosition("xy"))
+
+
+def _stl_tetrahedron(path: Path) -> None:
+    """A binary STL of a 5 cm tetrahedron (4 vertices, 4 faces) at ``path``."""
+    vertices = np.array([[0, 0, 0], [0.05, 0, 0], [0, 0.05, 0], [0, 0, 0.05]], dtype="<f4")
+    faces = [(0, 2, 1), (0, 1, 3), (0, 3, 2), (1, 2, 3)]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("wb") as out:
+        out.write(b"\0" * 80 + np.uint32(len(faces)).tobytes())
+        for face in faces:
+            out.write(np.zeros(3, dtype="<f4").tobytes() + vertices[list(face)].tobytes() + b"\0\0")
+
+
+_PACKAGE_MESH = '<collision><geometry><mesh filename="package://two_link/meshes/upper.stl"/></geometry></collision>'
+
+
+def test_urdf_package_paths_resolve_from_the_files_own_package(tmp_path: Path) -> None:
+    """A URDF in a ROS package (``src/two_link/urdf/``) finds ``package://two_link/...`` two levels up."""
+    package = tmp_path / "ws" / "src" / "two_link"
+    _stl_tetrahedron(package / "meshes" / "upper.stl")
+    urdf = package / "urdf" / "two_link.urdf"
+    urdf.parent.mkdir()
+    urdf.write_text(_URDF.format(mesh=_PACKAGE_MESH))
+    robot = RobotModel.from_xml(urdf, ToolFrame(body="lower"), PlanarPosition("xy"))
+    assert (robot.mj_model.nmesh, int(robot.mj_model.mesh_vertnum[0])) == (1, 4)
+
+
+def test_urdf_package_paths_outside_their_package_need_package_dirs(tmp_path: Path) -> None:
+    """Copied out of its package the URDF fails naming robot.package_dirs; the key given, the run builds."""
+    _stl_tetrahedron(tmp_path / "ws" / "src" / "two_link" / "meshes" / "upper.stl")
+    (tmp_path / "robot").mkdir()
+    urdf = tmp_path / "robot" / "two_link.urdf"
+    urdf.write_text(_URDF.format(mesh=_PACKAGE_MESH))
+    with pytest.raises(ModelError) as info:
+        RobotModel.from_xml(urdf, ToolFrame(body="lower"), PlanarPosition("xy"))
+    assert str(info.value) == (
+        "'package://two_link/meshes/upper.stl' not found: no folder 'two_link' (the package) holding it in the "
+        "file's folder or its parents; allowed: robot.package_dirs: [FOLDER, ...] naming folders that contain "
+        "two_link/ (or are it)"
+    )
+    config = tmp_path / "robot" / "run.yaml"
+    config.write_text(
+        "robot: {mjcf: two_link.urdf, body: lower, task: planar, package_dirs: [../ws/src]}\n"
+        "trajectory: {type: fixed, point: [0.5, 0.3]}\ninitial: {q_deg: [10, 20]}\n"
+        "duration: 0.1\ntransient: 0\ncontrol_period: 0.002\n"
+    )
+    setup = build(load_run_config(config))
+    assert int(setup.robot.mj_model.mesh_vertnum[0]) == 4
+    config.write_text(config.read_text().replace("../ws/src", "../ws/nothere"))
+    with pytest.raises(ConfigError, match=r"robot\.package_dirs\[0\]: '.*/ws/nothere' is not a folder"):
+        load_run_config(config)

@@ -90,7 +90,7 @@ def _paper_params(config: RunConfig) -> PaperArmParameters | None:
     return PaperArmParameters() if rc.params is None else rc.params.parameters()
 
 
-def _tool(config: RunConfig) -> ToolFrame:
+def tool_frame(config: RunConfig) -> ToolFrame:
     """The tool frame of ``robot.site`` / ``robot.body`` with ``robot.offset`` / ``robot.offset_quat``."""
     rc = config.robot
     offset = (0.0, 0.0, 0.0) if rc.offset is None else tuple(rc.offset)
@@ -112,7 +112,8 @@ def _robot(config: RunConfig, base_dir: Path | None) -> RobotModel:
                 "do); allowed: planar, position, pose"
             )
         try:
-            robot = RobotModel.from_xml(path, _tool(config), task, rc.joints)
+            folders = [d if d.is_absolute() or base_dir is None else base_dir / d for d in rc.package_dirs or ()]
+            robot = RobotModel.from_xml(path, tool_frame(config), task, rc.joints, package_dirs=folders)
         except ModelError as exc:  # the file, its tool frame or its joints: say which keys led there
             raise ModelError(f"robot.mjcf {str(rc.mjcf)!r}: {exc}") from None
     elif params is not None:

@@ -307,12 +307,26 @@ def key_path_problem(parts: Sequence[str], root: type[BaseModel] = RunConfig) ->
 
 
 def resolve_paths(data: dict[str, Any], base_dir: Path) -> dict[str, Any]:
-    """A copy of raw settings with a relative ``robot.mjcf`` made absolute against ``base_dir``."""
+    """A copy of raw settings with relative file paths made absolute against ``base_dir``.
+
+    The paths are ``robot.mjcf`` and each folder of ``robot.package_dirs``; anything else (or a
+    value of the wrong type, left for the schema to name) is kept as it is.
+    """
     robot = data.get("robot")
-    if isinstance(robot, dict) and isinstance(robot.get("mjcf"), str) and not Path(robot["mjcf"]).is_absolute():
-        robot = {**robot, "mjcf": str((base_dir / robot["mjcf"]).resolve())}
-        return {**data, "robot": robot}
-    return data
+    if not isinstance(robot, dict):
+        return data
+
+    def absolute(value: Any) -> Any:
+        if isinstance(value, str) and not Path(value).is_absolute():
+            return str((base_dir / value).resolve())
+        return value
+
+    resolved = dict(robot)
+    if "mjcf" in robot:
+        resolved["mjcf"] = absolute(robot["mjcf"])
+    if isinstance(robot.get("package_dirs"), list):
+        resolved["package_dirs"] = [absolute(folder) for folder in robot["package_dirs"]]
+    return {**data, "robot": resolved} if resolved != robot else data
 
 
 def _rule_problem(ctx: dict[str, Any]) -> Problem:

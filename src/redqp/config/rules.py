@@ -43,6 +43,13 @@ def _robot(config: RunConfig) -> Iterator[PydanticCustomError]:
             what,
             "an MJCF or URDF file (relative paths are relative to the config file)",
         )
+    for index, folder in enumerate(robot.package_dirs or ()):
+        if not folder.is_dir():
+            yield rule_error(
+                ("robot", "package_dirs", index),
+                f"{str(folder)!r} is not a folder",
+                "existing folders (relative paths are relative to the config file)",
+            )
     if robot.mjcf is None:
         if robot.site not in (None, "ee"):
             yield rule_error(
@@ -57,6 +64,12 @@ def _robot(config: RunConfig) -> Iterator[PydanticCustomError]:
                     "is set but the built-in robots have the fixed tool frame, site 'ee'",
                     f"robot.{key} only with robot.mjcf",
                 )
+        if robot.package_dirs is not None:
+            yield rule_error(
+                ("robot", "package_dirs"),
+                "is set but the built-in robots have no mesh files",
+                "robot.package_dirs only with robot.mjcf",
+            )
         if robot.joints is not None:
             yield rule_error(
                 ("robot", "joints"),

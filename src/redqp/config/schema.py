@@ -101,6 +101,11 @@ class RobotConfig(_Strict):
     mjcf: Path | None = Field(
         None, description="MJCF or URDF (.urdf) file (relative paths: to the config file); overrides builtin"
     )
+    package_dirs: list[Path] | None = Field(
+        None,
+        description="folders holding the packages of a URDF's package:// mesh paths (relative paths: to the "
+        "config file); searched before the file's folder and its parents",
+    )
     site: str | None = Field(None, description="tool frame: a site (default 'ee'); exclusive with body")
     body: str | None = Field(None, description="tool frame: a body's origin (robot.mjcf only)")
     offset: Vector3 | None = Field(None, description="fixed tool offset [m] in the site or body frame")

@@ -161,6 +161,7 @@ class RobotModel:
         task: TaskSpace,
         joints: Sequence[str] | None = None,
         name: str | None = None,
+        package_dirs: Sequence[str | Path] = (),
     ) -> RobotModel:
         """Build a robot from an MJCF or URDF file path, or an MJCF string (anything starting with ``<``).
 
@@ -172,8 +173,10 @@ class RobotModel:
             joints: Names of the joints in the order of ``q``; default: all joints of the model.
                 Every other joint of the file is frozen (:mod:`redqp.robots.freeze`).
             name: Label used in reports; default: the file's stem (``robot`` for text).
+            package_dirs: Folders searched first for ``package://`` mesh paths (then the file's
+                folder and its parents; see :func:`~redqp.robots.toolframe.load_spec`).
         """
-        model, site_name, label, frozen = compile_model(xml, ToolFrame.of(site), joints)
+        model, site_name, label, frozen = compile_model(xml, ToolFrame.of(site), joints, package_dirs)
         robot = cls(model, site_name, task, joints, name or label)
         robot.frozen_joints = frozen
         return robot

@@ -112,15 +112,98 @@ class ToolFrame:
         return TOOL_SITE
 
 
+#: The URI scheme of ROS package paths (``package://PACKAGE/relative/path``) in URDF mesh names.
+PACKAGE_SCHEME = "package://"
+
+
+def package_search_dirs(source: Path, package_dirs: Sequence[str | Path] = ()) -> list[Path]:
+    """Where ``package://`` paths of the file ``source`` are looked up, in order.
+
+    ``package_dirs`` first (as given), then the file's own folder and each of its parents up to
+    the filesystem root (a URDF in ``PACKAGE/urdf/`` finds its package two levels up).
+    """
+    own = source.resolve().parent
+    return [Path(d) for d in package_dirs] + [own, *own.parents]
+
+
+def resolve_package_path(uri: str, search: Sequence[Path]) -> Path | None:
+    """The file a ``package://PACKAGE/REL`` path names, or ``None`` when no folder of ``search`` holds it.
+
+    A folder ``D`` holds it as ``D/PACKAGE/REL`` (``D`` contains the package) or as ``D/REL`` when
+    ``D`` is itself named ``PACKAGE``; the first match in ``search`` order wins.
+    """
+    package, _, rel = uri.removeprefix(PACKAGE_SCHEME).partition("/")
+    for folder in search:
+        for candidate in (folder / package / rel, folder / rel if folder.name == package else None):
+            if candidate is not None and candidate.is_file():
+                return candidate
+    return None
+
+
+def _resolve_packages(spec: mujoco.MjSpec, source: Path, package_dirs: Sequence[str | Path]) -> None:
+    """Rewrite every ``package://`` mesh, texture, height field and skin file of ``spec`` to its path.
+
+    Raises:
+        ModelError: A ``package://`` path found in no folder; the message names the package and
+            ``robot.package_dirs``.
+    """
+    search = package_search_dirs(source, package_dirs)
+    for kind in ("meshes", "textures", "hfields", "skins"):
+        for asset in getattr(spec, kind, ()):
+            uri = str(asset.file)
+            if not uri.startswith(PACKAGE_SCHEME):
+                continue
+            found = resolve_package_path(uri, search)
+            if found is None:
+                package = uri.removeprefix(PACKAGE_SCHEME).partition("/")[0]
+                raise ModelError(
+                    f"{uri!r} not found: no folder {package!r} (the package) holding it in "
+                    f"{', '.join(str(d) for d in package_dirs) + ', ' if package_dirs else ''}the file's "
+                    f"folder or its parents; allowed: robot.package_dirs: [FOLDER, ...] naming folders "
+                    f"that contain {package}/ (or are it)"
+                )
+            asset.file = str(found)
+
+
+def load_spec(source: str | Path, package_dirs: Sequence[str | Path] = ()) -> tuple[mujoco.MjSpec, str, str]:
+    """Parse an MJCF or URDF file (or MJCF text starting with ``<``) into an :class:`mujoco.MjSpec`.
+
+    URDF files are recognised by the ``.urdf`` extension; MuJoCo's compiler reads them (as fixed-
+    base models). ``package://PACKAGE/REL`` asset paths (ROS packages, common in URDF) are
+    resolved by :func:`resolve_package_path` over :func:`package_search_dirs`.
+
+    Returns:
+        The spec, the kind (``"MJCF"`` or ``"URDF"``) and a label (the file's stem, ``robot`` for text).
+
+    Raises:
+        ModelError: The file does not exist or cannot be parsed, or a package path is not found.
+    """
+    text = str(source)
+    is_text = text.lstrip().startswith("<")
+    kind = "URDF" if not is_text and text.lower().endswith(".urdf") else "MJCF"
+    if not is_text and not Path(text).is_file():
+        what = "is a directory, not a file" if Path(text).is_dir() else "does not exist"
+        raise ModelError(f"{kind} file {text!r} {what}")
+    try:
+        spec = mujoco.MjSpec.from_string(text) if is_text else mujoco.MjSpec.from_file(text)
+    except ValueError as exc:  # MuJoCo's parse errors
+        raise ModelError(f"{kind} could not be compiled: {_missing_asset(str(exc).strip())}") from exc
+    if not is_text:
+        _resolve_packages(spec, Path(text), package_dirs)
+    return spec, kind, "robot" if is_text else Path(text).stem
+
+
 def compile_model(
-    source: str | Path, tool: ToolFrame, joints: Sequence[str] | None = None
+    source: str | Path,
+    tool: ToolFrame,
+    joints: Sequence[str] | None = None,
+    package_dirs: Sequence[str | Path] = (),
 ) -> tuple[mujoco.MjModel, str, str, tuple[str, ...]]:
     """Compile an MJCF or URDF file (or MJCF text starting with ``<``) with its tool site.
 
-    URDF files are recognised by the ``.urdf`` extension; MuJoCo's compiler reads them (as fixed-
-    base models). Plain-site tool frames compile the file unchanged; other tool frames add the
-    site :data:`TOOL_SITE` through :class:`mujoco.MjSpec`. When ``joints`` is given, every other
-    joint of the file is frozen (see :mod:`redqp.robots.freeze`).
+    The file is read by :func:`load_spec`. Plain-site tool frames compile the file unchanged;
+    other tool frames add the site :data:`TOOL_SITE` through :class:`mujoco.MjSpec`. When
+    ``joints`` is given, every other joint of the file is frozen (see :mod:`redqp.robots.freeze`).
 
     Returns:
         The model, the tool site's name, a label (the file's stem, ``robot`` for text) and the
@@ -130,22 +213,17 @@ def compile_model(
         ModelError: The file does not exist, does not compile (the message names a missing mesh
             file), or the tool frame is not in it.
     """
-    text = str(source)
-    is_text = text.lstrip().startswith("<")
-    kind = "URDF" if not is_text and text.lower().endswith(".urdf") else "MJCF"
-    if not is_text and not Path(text).is_file():
-        raise ModelError(f"{kind} file {text!r} does not exist")
+    spec, kind, label = load_spec(source, package_dirs)
     try:
-        spec = mujoco.MjSpec.from_string(text) if is_text else mujoco.MjSpec.from_file(text)
         site = tool.attach(spec)
         model = spec.compile()
         frozen = () if joints is None else tuple(frozen_joints(model, joints))
         if frozen:
             freeze(spec, model, frozen)
             model = spec.compile()
-    except ValueError as exc:  # MuJoCo's parse/compile errors
+    except ValueError as exc:  # MuJoCo's compile errors
         raise ModelError(f"{kind} could not be compiled: {_missing_asset(str(exc).strip())}") from exc
-    return model, site, "robot" if is_text else Path(text).stem, frozen
+    return model, site, label, frozen
 
 
 def _missing_asset(message: str) -> str:
