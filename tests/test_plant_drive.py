@@ -83,7 +83,7 @@ def test_drive_records_of_a_servo_and_an_unactuated_joint() -> None:
     plant = Plant(RobotModel.from_xml(_two_link(SERVO), "ee", PlanarPosition()))
     assert [d.describe() for d in plant.drive] == [
         "a: replaced position servo 'servo' kp=50 kv=5; ±20 N m (forcerange)",
-        "b: added torque input; no torque limit",
+        "b: added torque input; unbounded (no forcerange or actuatorfrcrange)",
     ]
     np.testing.assert_array_equal(plant.torque_limits, [20.0, np.inf])
     np.testing.assert_array_equal(plant.robot.torque_limits, [20.0, np.inf])
@@ -106,7 +106,11 @@ def test_drive_records_of_a_servo_and_an_unactuated_joint() -> None:
             "",
             "a: replaced geared motor 'm' gear=2; ±20 N m (ctrlrange)",
         ),
-        ("<velocity name='v' joint='a' kv='8'/>", "", "a: replaced velocity servo 'v' kv=8; no torque limit"),
+        (
+            "<velocity name='v' joint='a' kv='8'/>",
+            "",
+            "a: replaced velocity servo 'v' kv=8; unbounded (no forcerange or actuatorfrcrange)",
+        ),
         (
             "<position name='p' joint='a' kp='10' ctrlrange='-1 1'/>",
             "actuatorfrclimited='true' actuatorfrcrange='-6 6'",
@@ -120,7 +124,8 @@ def test_drive_records_of_a_servo_and_an_unactuated_joint() -> None:
         (
             "<intvelocity name='i' joint='a' kp='10' actrange='-1 1'/>",
             "",
-            "a: replaced actuator 'i' gaintype=fixed biastype=affine dyntype=integrator; no torque limit",
+            "a: replaced actuator 'i' gaintype=fixed biastype=affine dyntype=integrator; "
+            "unbounded (no forcerange or actuatorfrcrange)",
         ),
     ],
 )

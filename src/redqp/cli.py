@@ -7,6 +7,8 @@ Usage::
                           [--executor local|dask] [--scheduler tcp://HOST:PORT] [--engine batched|serial]
     redqp report DIR [--jobs N]
     redqp validate CONFIG.yaml [CONFIG.yaml ...] [--strict]
+    redqp inspect CONFIG_OR_MODEL [--keyframe NAME | --q-deg DEG ...] [--site NAME | --body NAME]
+                  [--joints NAME ...] [--package-dir DIR ...] [--run NAME] [--json]
     redqp list [--defaults]
     redqp bench [--json FILE] [--quick] [--report DIR]
 
@@ -38,11 +40,14 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
 
 from redqp.errors import RedqpError
 from redqp.interrupts import Interrupted, signals_raise
 from redqp.progress import RunProgress
+
+if TYPE_CHECKING:
+    from redqp.robots.inspection import Inspection
 
 EXIT_OK = 0
 EXIT_CRASH = 1
@@ -269,6 +274,99 @@ def _validate(args: argparse.Namespace) -> int:
     return EXIT_BAD_INPUT if failed else EXIT_OK
 
 
+def _inspect_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("source", type=Path, help="a run config or comparison (YAML), or an MJCF/URDF file")
+    start = p.add_mutually_exclusive_group()
+    start.add_argument("--keyframe", metavar="NAME", help="start at this keyframe of the file")
+    start.add_argument("--q-deg", type=float, nargs="+", metavar="DEG", help="start at these joint angles [deg]")
+    tool = p.add_mutually_exclusive_group()
+    tool.add_argument("--site", help="model file: the tool frame is this site")
+    tool.add_argument("--body", help="model file: the tool frame is this body's origin")
+    p.add_argument("--joints", nargs="+", metavar="NAME", help="model file: the joints a run controls (robot.joints)")
+    p.add_argument(
+        "--package-dir", type=Path, action="append", default=[], metavar="DIR", help="URDF: as robot.package_dirs"
+    )
+    p.add_argument("--run", metavar="NAME", help="comparison: the run to inspect (default: its first)")
+    p.add_argument("--json", action="store_true", help="print JSON (angles in degrees) for scripts")
+
+
+#: Suffixes of the files ``redqp inspect`` reads as model files (anything else: a config).
+MODEL_SUFFIXES = (".xml", ".mjcf", ".urdf")
+
+
+def _inspect(args: argparse.Namespace) -> int:
+    """What a robot file holds, to write a config for it.
+
+    Print the joints (type, range, continuous), what the plant makes of the actuators (the drive:
+    kept, replaced or added torque inputs and their bounds), sites, bodies, keyframes, cameras,
+    the contacts at the start and the tool's position and orientation (quaternion [w, x, y, z]
+    and roll-pitch-yaw, R = Rz Ry Rx) at the start configuration: for a config its initial one
+    (the first run of a comparison, or --run), for a model file a keyframe, --q-deg or qpos0.
+    A model file also gets a run config to start from.
+    """
+    import json
+
+    from redqp.robots.inspection import inspect_file
+    from redqp.robots.toolframe import ToolFrame
+
+    if not args.source.exists():
+        raise _ArgumentError(f"{args.source}: no such file; allowed: a run config, a comparison or an MJCF/URDF file")
+    if args.source.suffix.lower() in MODEL_SUFFIXES:
+        tool = None
+        if args.site is not None or args.body is not None:
+            tool = ToolFrame(site=args.site, body=args.body)
+        found = inspect_file(args.source, tool, args.joints, args.keyframe, args.q_deg, args.package_dir)
+    else:
+        for flag in ("site", "body", "joints"):
+            if getattr(args, flag):
+                raise _ArgumentError(f"--{flag} is for model files; a config sets robot.{flag}")
+        if args.package_dir:
+            raise _ArgumentError("--package-dir is for model files; a config sets robot.package_dirs")
+        found = _inspect_config(args)
+    if args.json:
+        print(json.dumps(found.as_dict(), indent=1))
+        return EXIT_OK
+    print(found.text(), end="")
+    if args.source.suffix.lower() in MODEL_SUFFIXES:
+        print("\na run config to start from (its path as given here: save it in this folder, then `redqp validate`")
+        print("and `redqp run` it):")
+        print("".join(f"  {line}\n" for line in found.starter(str(args.source)).splitlines()), end="")
+    return EXIT_OK
+
+
+def _inspect_config(args: argparse.Namespace) -> Inspection:
+    """:func:`_inspect` for a config: its run built, at its start or the one asked for."""
+    import numpy as np
+
+    from redqp.config.build import build, tool_frame
+    from redqp.config.comparison import load_plan
+    from redqp.robots.inspection import inspect_robot
+
+    plan = load_plan(args.source)
+    names = [run.name for run in plan.runs]
+    if args.run is not None and args.run not in names:
+        raise _ArgumentError(f"--run {args.run!r}: no such run in {args.source}; allowed: {', '.join(names)}")
+    run = plan.runs[names.index(args.run) if args.run is not None else 0]
+    setup = build(run.config)
+    robot, initial = setup.robot, run.config.initial
+    keyframe = args.keyframe if args.q_deg is None else None
+    if args.q_deg is not None:
+        q, start = robot.check_q(np.radians(args.q_deg), "--q-deg"), "--q-deg"
+    elif args.keyframe is not None:
+        q, start = robot.keyframe(args.keyframe), f"keyframe {args.keyframe!r}"
+    else:
+        q, keyframe = setup.q0, initial.keyframe
+        start = (
+            f"initial.keyframe {keyframe!r}"
+            if keyframe
+            else "initial.q_deg"
+            if initial.q_deg
+            else "initial.ik on x_d(0)"
+        )
+    source = f"{args.source}" + (f", run {run.name!r}" if plan.is_comparison else "")
+    return inspect_robot(robot, q, setup.plant.drive, (start, keyframe), tool_frame(run.config), source)
+
+
 def _list_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--defaults", action="store_true", help="print the config keys and defaults (Markdown)")
 
@@ -374,6 +472,7 @@ COMMANDS = (
     Command("run", _run_arguments, _run),
     Command("report", _report_arguments, _report),
     Command("validate", _validate_arguments, _validate),
+    Command("inspect", _inspect_arguments, _inspect),
     Command("list", _list_arguments, _list),
     Command("bench", _bench_arguments, _bench),
 )

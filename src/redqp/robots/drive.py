@@ -91,7 +91,7 @@ class JointDrive:
         if self.detail:
             what += f" {self.detail}"
         if self.source == "none":
-            bound = "no torque limit"
+            bound = "unbounded (no forcerange or actuatorfrcrange)"
         elif -self.lower == self.upper:
             bound = f"±{self.upper:g} N m ({self.source})"
         else:
