@@ -83,6 +83,11 @@ def test_panda_fingers_are_listed_frozen_and_the_starter_names_the_arm_joints(
     text = capsys.readouterr().out
     assert "  finger_joint1  slide  [0, 0.04] m  frozen (not in robot.joints)\n" in text
     assert "joints: [joint1, joint2, joint3, joint4, joint5, joint6, joint7]" in text
+    # the run of comparisons/arms/panda.yaml has them frozen out of its model: still named
+    assert _inspect(capsys, str(ROOT / "comparisons" / "arms" / "panda.yaml"))["frozen"] == [
+        "finger_joint1",
+        "finger_joint2",
+    ]
 
 
 @pytest.mark.parametrize("arm", sorted(ARMS))

@@ -15,6 +15,7 @@ convention of ``trajectory.orientation.rpy_deg`` and of
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 import textwrap
@@ -105,6 +106,8 @@ class Inspection:
         tool_note: Why this tool frame (empty when it was asked for).
         tool_position: The tool's position at the start [m] (world frame).
         tool_quat: Its orientation, unit quaternion ``[w, x, y, z]``.
+        removed: Joints of the file already frozen out of the model (a built run's; see
+            :mod:`redqp.robots.freeze`), by name.
     """
 
     source: str
@@ -125,6 +128,7 @@ class Inspection:
     tool_note: str
     tool_position: FloatArray
     tool_quat: FloatArray
+    removed: tuple[str, ...] = ()
 
     @property
     def tool_rpy_deg(self) -> FloatArray:
@@ -165,6 +169,7 @@ class Inspection:
                 }
                 for j in self.joints
             ],
+            "frozen": [j.name for j in self.joints if not j.controlled] + list(self.removed),
             "drive": [d.as_record() for d in self.drive],
             "drive_error": self.drive_error,
             "unbounded_torques": self.unbounded,
@@ -186,12 +191,14 @@ class Inspection:
     def text(self) -> str:
         """The inspection for a reader: one block per topic, names aligned, units given."""
         width = max((len(j.name) for j in self.joints), default=0)
-        frozen = [j.name for j in self.joints if not j.controlled]
+        frozen = [j.name for j in self.joints if not j.controlled] + list(self.removed)
         lines = [f"{self.source}: timestep {self.timestep:g} s, integrator {self.integrator}", ""]
         lines.append(f"joints ({len(self.controlled)} controlled" + (f", {len(frozen)} frozen)" if frozen else ")"))
         for j in self.joints:
             role = "" if j.controlled else "  frozen (not in robot.joints)"
             lines.append(f"  {j.name:<{width}}  {j.type:<6} {j.describe()}{role}")
+        if self.removed:
+            lines.append(f"  frozen (not in robot.joints): {', '.join(self.removed)}")
         lines += ["", "drive (each controlled joint gets one torque input)"]
         if self.drive_error is not None:
             lines.append(f"  refused: {self.drive_error}")
@@ -487,7 +494,8 @@ def inspect_robot(
     """
     qpos = robot.mj_model.qpos0.copy()
     qpos[robot.qpos_adr] = robot.check_q(q, "q")
-    return inspect_model(robot.mj_model, qpos, robot.site, robot.joint_names, drive, start, (tool, ""), source)
+    found = inspect_model(robot.mj_model, qpos, robot.site, robot.joint_names, drive, start, (tool, ""), source)
+    return dataclasses.replace(found, removed=robot.frozen_joints)
 
 
 __all__ = ["Contact", "Inspection", "JointInfo", "default_tool", "inspect_file", "inspect_model", "inspect_robot"]
