@@ -83,8 +83,8 @@ def test_panda_fingers_are_listed_frozen_and_the_starter_names_the_arm_joints(
     text = capsys.readouterr().out
     assert "  finger_joint1  slide  [0, 0.04] m  frozen (not in robot.joints)\n" in text
     assert "joints: [joint1, joint2, joint3, joint4, joint5, joint6, joint7]" in text
-    # the run of comparisons/arms/panda.yaml has them frozen out of its model: still named
-    assert _inspect(capsys, str(ROOT / "comparisons" / "arms" / "panda.yaml"))["frozen"] == [
+    # the run of configs/panda_position.yaml has them frozen out of its model: still named
+    assert _inspect(capsys, str(ROOT / "configs" / "panda_position.yaml"))["frozen"] == [
         "finger_joint1",
         "finger_joint2",
     ]
@@ -149,13 +149,13 @@ def test_contacts_at_the_start_are_mujocos(tmp_path: Path, capsys: pytest.Captur
 
 
 def test_a_config_is_inspected_at_its_own_start(capsys: pytest.CaptureFixture[str]) -> None:
-    """comparisons/arms/gen3.yaml starts at home: the same tool pose as the file at home, and the run's drive."""
-    config = _inspect(capsys, str(ROOT / "comparisons" / "arms" / "gen3.yaml"))
+    """configs/gen3_pose.yaml starts at home: the same tool pose as the file at home, and the run's drive."""
+    config = _inspect(capsys, str(ROOT / "configs" / "gen3_pose.yaml"))
     model = _inspect(capsys, str(MENAGERIE / "gen3_nomesh.xml"), "--keyframe", "home")
     assert config["start"] == "initial.keyframe 'home'"
     assert config["tool"] == model["tool"]
     assert config["drive"] == model["drive"]
-    angles = _inspect(capsys, str(ROOT / "comparisons" / "arms" / "gen3.yaml"), "--q-deg", *["0"] * 7)
+    angles = _inspect(capsys, str(ROOT / "configs" / "gen3_pose.yaml"), "--q-deg", *["0"] * 7)
     assert angles["start"] == "--q-deg"
     assert angles["q_deg"] == [0.0] * 7
 
@@ -168,7 +168,7 @@ def test_bad_arguments_exit_2_with_what_is_allowed(capsys: pytest.CaptureFixture
     )
     assert main(["inspect", gen3, "--q-deg", "0", "0"]) == 2
     assert capsys.readouterr().err.startswith("error: --q-deg has 2 angles; allowed: one per controlled joint, 7: ")
-    assert main(["inspect", str(ROOT / "comparisons" / "arms" / "gen3.yaml"), "--site", "x"]) == 2
+    assert main(["inspect", str(ROOT / "configs" / "gen3_pose.yaml"), "--site", "x"]) == 2
     assert capsys.readouterr().err == "error: --site is for model files; a config sets robot.site\n"
     assert main(["inspect", gen3, "--site", "nope"]) == 2
     assert "site 'nope' not found" in capsys.readouterr().err

@@ -17,7 +17,7 @@ from redqp.results.metrics import RunMetrics, compute_metrics, judge
 from redqp.simulation.trace import Trace
 from redqp.status import RunStatus
 
-GEN3_POSE = Path(__file__).resolve().parents[1] / "comparisons" / "arms" / "gen3.yaml"
+GEN3_POSE = Path(__file__).resolve().parents[1] / "configs" / "gen3_pose.yaml"
 
 
 def _gen3_pose(**changes: Any) -> RunConfig:

@@ -1,7 +1,7 @@
 # Three published arms from MuJoCo Menagerie, unmodified but for their meshes: the UR5e
 # (robots/menagerie/ur5e_nomesh.xml), the Kinova Gen3 (robots/menagerie/gen3_nomesh.xml) and
 # the Franka Panda with its hand (robots/menagerie/panda_nomesh.xml; its two finger joints are
-# frozen, see panda.yaml).
+# frozen, see configs/panda_position.yaml).
 # Regenerate with `make arms`:
 #   redqp run comparisons/arms/comparison.yaml --out comparisons/arms --jobs 2
 #
@@ -11,8 +11,9 @@
 #   turns; the error metrics skip the first second). UR5e: the origin of `wrist_3_link` (the file
 #   has no site), 3-D position, in the horizontal plane; 6 joints, 3 redundant. Gen3: the file's
 #   `pinch_site`, in the vertical y-z plane, as a 3-D position task (4 redundant) and as a pose
-#   task holding the home orientation (6 rows, 1 redundant). The two run configs (ur5e.yaml,
-#   gen3.yaml) hold everything else; this file only sweeps them.
+#   task holding the home orientation (6 rows, 1 redundant). The run configs (configs/ur5e_position.yaml,
+#   configs/gen3_pose.yaml, configs/panda_position.yaml) hold everything else; this file only
+#   sweeps them.
 # - The plant. The files' own physics: their damping (UR5e 200 and 15 N m s/rad; the Gen3 has
 #   none), armature, integrator (UR5e Euler, Gen3 implicitfast) and 2 ms timestep. Their position
 #   servos are not simulated: each joint gets a torque input bounded by the servo's forcerange
@@ -54,14 +55,14 @@ description: >-
   limit, mink with its configuration limit), without and with a manipulability secondary task.
 experiments:
   ur5e_position:
-    config: ur5e.yaml
+    config: ../../configs/ur5e_position.yaml
   gen3_position:
-    config: gen3.yaml
+    config: ../../configs/gen3_pose.yaml
     set: {experiment: gen3_position, robot.task: position, trajectory.orientation: null}
   gen3_pose:
-    config: gen3.yaml
+    config: ../../configs/gen3_pose.yaml
   panda_position:
-    config: panda.yaml
+    config: ../../configs/panda_position.yaml
 grid:
   outer.method: [pseudoinverse, damped_pseudoinverse, qp, qp_soft, mink]
   outer.alpha: [0, 100]

@@ -4,10 +4,10 @@
 # seven arm joints (robot.joints); the fingers are frozen at their reference position (closed),
 # their tendon, equality and actuator removed, their masses kept. 3-D position task: 4 redundant
 # degrees of freedom.
-name: panda
+name: panda_position
 experiment: panda_position
 robot:
-  mjcf: ../../robots/menagerie/panda_nomesh.xml
+  mjcf: ../robots/menagerie/panda_nomesh.xml
   joints: [joint1, joint2, joint3, joint4, joint5, joint6, joint7]
   body: hand                      # tool frame: the hand's origin moved along its z axis ...
   offset: [0.0, 0.0, 0.1034]      # ... by 0.1034 m, between the fingertips (the file has no site)

@@ -1,9 +1,9 @@
 # Kinova Gen3 (7 dof) from MuJoCo Menagerie (robots/menagerie/gen3_nomesh.xml): joints 1, 3, 5, 7
 # are continuous (no range), 2, 4, 6 have one. Pose task (6 rows): 1 redundant degree of freedom.
-name: gen3
+name: gen3_pose
 experiment: gen3_pose
 robot:
-  mjcf: ../../robots/menagerie/gen3_nomesh.xml
+  mjcf: ../robots/menagerie/gen3_nomesh.xml
   site: pinch_site                # the file's tool site, between the (absent) gripper's fingers
   task: pose                      # position [m] and orientation (rotation-vector error [rad])
 trajectory:

@@ -1,10 +1,10 @@
 # Universal Robots UR5e from MuJoCo Menagerie (robots/menagerie/ur5e_nomesh.xml, the published
 # file without its meshes): 6 joints, 3-D position task, so 3 redundant degrees of freedom
 # (2 that move the tool point: the wrist_3_link origin lies on the last joint's axis).
-name: ur5e
+name: ur5e_position
 experiment: ur5e_position
 robot:
-  mjcf: ../../robots/menagerie/ur5e_nomesh.xml
+  mjcf: ../robots/menagerie/ur5e_nomesh.xml
   body: wrist_3_link              # tool frame: the origin of the last link (the file has no site)
   task: position                  # (x, y, z) of the tool point [m]
 trajectory:

@@ -1,0 +1,89 @@
+"""The run configs of configs/, a user's starting points: each loads, builds and runs, briefly."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+from types import ModuleType
+
+import numpy as np
+import pytest
+
+from redqp.config.build import build
+from redqp.config.comparison import load_plan
+from redqp.experiments import paper_config_path
+from redqp.robots.registry import builtin_robot
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+FILES = sorted(p.name for p in CONFIGS.glob("*.yaml"))
+#: Tracking time of the brief runs [s]: long enough to leave the first period and settle.
+BRIEF = 0.3
+
+
+def test_configs_has_the_paper_the_tight_case_each_shipped_arm_twice_and_a_custom_cost() -> None:
+    """The folder's promise (configs/README.md): the paper's three, the tight case, 3 arms x 2 tasks."""
+    assert FILES == [
+        "gen3_pose.yaml",
+        "gen3_position.yaml",
+        "joint_limits_tight.yaml",
+        "panda_pose.yaml",
+        "panda_position.yaml",
+        "paper_joint_limits.yaml",
+        "paper_manipulability.yaml",
+        "paper_potential_energy.yaml",
+        "ur5e_pose.yaml",
+        "ur5e_position.yaml",
+    ]
+    assert (CONFIGS / "custom_cost.py").is_file()
+    arms = {path.stem.split("_")[0] for path in (CONFIGS.parent / "robots" / "menagerie").glob("*_nomesh.xml")}
+    assert {f"{arm}_{task}.yaml" for arm in arms for task in ("position", "pose")} <= set(FILES)
+
+
+@pytest.mark.parametrize("name", FILES)
+def test_each_config_runs_briefly_and_ok(name: str) -> None:
+    """Every run of the file, cut to BRIEF seconds of tracking, builds and ends ok."""
+    plan = load_plan(CONFIGS / name)
+    assert plan.runs
+    for run in plan.runs:
+        config = run.config.model_copy(update={"duration": BRIEF, "transient": BRIEF / 2})
+        trace = build(config).simulate()
+        assert trace.status == "ok", (run.name, trace.status)
+        assert trace["error_norm"].shape[0] > 0
+
+
+@pytest.mark.parametrize("experiment", ["joint_limits", "potential_energy", "manipulability"])
+def test_paper_configs_refer_to_the_packaged_definition(experiment: str) -> None:
+    """A paper config is thin: its runs are the packaged file's run with only α swept."""
+    runs = load_plan(CONFIGS / f"paper_{experiment}.yaml").runs
+    packaged = load_plan(paper_config_path(experiment)).runs[0].config.model_dump()
+    for run in runs:
+        dump = run.config.model_dump()
+        assert {k: v for k, v in dump.items() if k not in ("name", "outer")} == {
+            k: v for k, v in packaged.items() if k not in ("name", "outer")
+        }
+        assert {k: v for k, v in dump["outer"].items() if k != "alpha"} == {
+            k: v for k, v in packaged["outer"].items() if k != "alpha"
+        }
+
+
+def _custom_cost_script() -> ModuleType:
+    spec = importlib.util.spec_from_file_location("custom_cost_example", CONFIGS / "custom_cost.py")
+    assert spec is not None
+    assert spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_custom_cost_example_climbs_its_cost() -> None:
+    """configs/custom_cost.py: H = −½ (q₂ − π/2)² rises as q2 moves toward 90° while the tool tracks."""
+    script = _custom_cost_script()
+    cost, robot = script.elbow_cost(), builtin_robot("paper_arm", None)
+    q = np.array([6.2, 0.3, 2.2])
+    numeric = [(cost.value(robot, q + e) - cost.value(robot, q - e)) / 2e-6 for e in 1e-6 * np.eye(3)]
+    np.testing.assert_allclose(cost.gradient(robot, q), numeric, atol=1e-8)
+    trace = script.run(1.0)
+    assert trace.status == "ok"
+    assert trace["cost"][-1] > trace["cost"][0] + 0.1  # -0.88 → about -0.6 rad² in one second
+    assert abs(trace["q"][-1, 1] - np.pi / 2) < abs(trace["q"][0, 1] - np.pi / 2)
+    assert trace.meta["cost_unit"] == "rad²"
