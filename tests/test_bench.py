@@ -11,6 +11,7 @@ import qpsolvers
 
 from redqp.bench.obstacles import obstacles
 from redqp.bench.rows import TARGETS, Rows
+from redqp.bench.suite import options, unjudged
 from redqp.bench.tables import per_method
 from redqp.bench.timing import Stats
 from redqp.cli import main
@@ -69,7 +70,25 @@ def test_bench_quick_writes_the_documented_json_and_report(tmp_path, capsys):
     assert doc["realtime"]["wall_s"] > 0
     assert (tmp_path / "report" / "README.md").read_text().startswith("# Performance")
     assert (tmp_path / "report" / "step_time.png").read_bytes()[:4] == b"\x89PNG"
-    assert "full_step_over_mj_step_3dof" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "full_step_over_mj_step_3dof" in printed
+    assert printed.startswith("--quick: indicative numbers (8 rounds of 20 calls, models paper_arm, planar_30)")
+    lines = {line.split()[0]: line for line in printed.splitlines()[1:]}
+    for name in ("realtime_factor_paper", "batched_pinv_step_over_mj_step", "batched_over_serial_pinv"):
+        assert ": not judged: " in lines[name], name
+    assert "target is at B = 256" in lines["batched_qp_step_over_mj_step"]
+    assert "not judged" not in lines["full_step_over_mj_step_3dof"]
+
+
+def test_the_full_benchmark_judges_every_target():
+    """Only --quick leaves targets unjudged: the full benchmark runs at the conditions they are set on."""
+    assert unjudged(options()) == {}
+    assert set(unjudged(options(quick=True))) == {
+        "realtime_factor_paper",
+        "batched_pinv_step_over_mj_step",
+        "batched_qp_step_over_mj_step",
+        "batched_over_serial_pinv",
+    }
 
 
 def test_bench_without_the_paper_comparison_is_a_usage_error(tmp_path, capsys):

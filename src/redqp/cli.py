@@ -422,6 +422,7 @@ def _bench(args: argparse.Namespace) -> int:
 
     from redqp.bench import options, run_benchmark
     from redqp.bench.report import write_report
+    from redqp.bench.suite import unjudged
 
     opts = options(quick=args.quick, comparison=args.comparison)
     if not opts.comparison.is_file():
@@ -433,9 +434,18 @@ def _bench(args: argparse.Namespace) -> int:
     if args.report is not None:
         write_report(document, args.report)
     width = max(len(name) for name in document["ratios"])
+    cannot = unjudged(opts)
+    if opts.quick:
+        print(
+            f"--quick: indicative numbers ({opts.rounds} rounds of {opts.block} calls, models "
+            f"{', '.join(opts.models)}); the targets are set on `make bench`, and --quick cannot judge "
+            f"{len(cannot)} of them (marked)"
+        )
     for target in document["targets"]:
         sign = ">=" if target["at_least"] else "<="
         verdict = "met" if target["met"] else f"NOT met; it compares {target['description']}"
+        if target["name"] in cannot:
+            verdict = f"not judged: {cannot[target['name']]}"
         print(f"{target['name']:<{width}}  {target['value']:8.2f}  (target {sign} {target['bound']:g}: {verdict})")
     return EXIT_OK
 

@@ -41,7 +41,7 @@ import mujoco
 import numpy as np
 import qpsolvers
 
-from redqp.bench.batched import BATCH_SIZES, batched_ratios, measure_batched, scaling
+from redqp.bench.batched import BATCH_SIZES, HEADLINE, batched_ratios, measure_batched, scaling
 from redqp.bench.cases import GAIN, MODELS, PERIOD, mink_problem_resolvers, outer_cases, run_config
 from redqp.bench.rows import TARGETS, Rows, ratios
 from redqp.bench.timing import StageClock, Stats, Timed, interleaved, staged
@@ -125,6 +125,28 @@ def options(quick: bool = False, comparison: Path | None = None) -> BenchOptions
         )
     preferred = [b for b in PERSISTENT_BACKENDS if b in installed]
     return BenchOptions(backends=(*preferred, *sorted(set(installed) - set(preferred))), comparison=comparison)
+
+
+def unjudged(opts: BenchOptions) -> dict[str, str]:
+    """The targets of :data:`TARGETS` a benchmark with ``opts`` measures but cannot judge, and why.
+
+    A target is set on the full benchmark's conditions: the real-time factor on the whole paper
+    comparison (a few runs of a fraction of a second are dominated by building them), the
+    lockstep ratios at B = :data:`~redqp.bench.batched.HEADLINE` (smaller batches spread the
+    lockstep period's fixed cost over fewer simulations). Empty for the full benchmark.
+    """
+    out: dict[str, str] = {}
+    if opts.paper_duration is not None or opts.paper_runs is not None:
+        runs = "all" if opts.paper_runs is None else str(opts.paper_runs)
+        length = "" if opts.paper_duration is None else f" of {opts.paper_duration:g} s"
+        out["realtime_factor_paper"] = (
+            f"{runs} paper runs{length}, where building each run weighs; the target is the whole comparison"
+        )
+    if max(opts.batch_sizes) < HEADLINE:
+        why = f"batches of up to {max(opts.batch_sizes)}; the target is at B = {HEADLINE}"
+        for name in ("batched_pinv_step_over_mj_step", "batched_qp_step_over_mj_step", "batched_over_serial_pinv"):
+            out[name] = why
+    return out
 
 
 def _log(message: str) -> None:
