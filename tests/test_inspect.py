@@ -172,3 +172,21 @@ def test_bad_arguments_exit_2_with_what_is_allowed(capsys: pytest.CaptureFixture
     assert capsys.readouterr().err == "error: --site is for model files; a config sets robot.site\n"
     assert main(["inspect", gen3, "--site", "nope"]) == 2
     assert "site 'nope' not found" in capsys.readouterr().err
+
+
+def test_a_config_that_does_not_build_is_named_with_its_key(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """As validate says it: the file, then the key and what is wrong; a folder is refused as such."""
+    path = tmp_path / "short.yaml"
+    path.write_text(
+        f"robot: {{mjcf: {MENAGERIE / 'gen3_nomesh.xml'}, site: pinch_site, task: position}}\n"
+        "trajectory: {type: circle, center: [0.3, 0.25], radius: 0.1, period: 10}\n"
+        "initial: {keyframe: home}\ncontrol_period: 0.002\n"
+    )
+    assert main(["inspect", str(path)]) == 2
+    assert capsys.readouterr().err == (
+        f"error: {path}: trajectory.center has 2 coordinates but the task position of robot 'gen3_nomesh' has 3\n"
+    )
+    assert main(["inspect", str(tmp_path)]) == 2
+    assert capsys.readouterr().err == (
+        f"error: {tmp_path}: a directory; allowed: a run config, a comparison or an MJCF/URDF file\n"
+    )

@@ -309,8 +309,9 @@ def _inspect(args: argparse.Namespace) -> int:
     from redqp.robots.inspection import inspect_file
     from redqp.robots.toolframe import ToolFrame
 
-    if not args.source.exists():
-        raise _ArgumentError(f"{args.source}: no such file; allowed: a run config, a comparison or an MJCF/URDF file")
+    if not args.source.is_file():
+        what = "a directory" if args.source.is_dir() else "no such file"
+        raise _ArgumentError(f"{args.source}: {what}; allowed: a run config, a comparison or an MJCF/URDF file")
     if args.source.suffix.lower() in MODEL_SUFFIXES:
         tool = None
         if args.site is not None or args.body is not None:
@@ -347,7 +348,11 @@ def _inspect_config(args: argparse.Namespace) -> Inspection:
     if args.run is not None and args.run not in names:
         raise _ArgumentError(f"--run {args.run!r}: no such run in {args.source}; allowed: {', '.join(names)}")
     run = plan.runs[names.index(args.run) if args.run is not None else 0]
-    setup = build(run.config)
+    where = f"{args.source}: " + (f"run {run.name!r}: " if plan.is_comparison else "")
+    try:
+        setup = build(run.config)
+    except RedqpError as exc:  # as `validate` says it: the file, the run, then the key
+        raise _ArgumentError(f"{where}{exc}") from None
     robot, initial = setup.robot, run.config.initial
     keyframe = args.keyframe if args.q_deg is None else None
     if args.q_deg is not None:

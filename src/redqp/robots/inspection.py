@@ -224,23 +224,27 @@ class Inspection:
                 items or "(none)", 110, initial_indent=f"{title + ':':<11}", subsequent_indent=" " * 11,
                 break_on_hyphens=False,
             )  # fmt: skip
-        lines += ["", f"start: {self.start}, q = [{_degrees(self.q)}] deg"]
-        pairs: dict[tuple[str, str], list[Contact]] = {}
-        for contact in self.contacts:
-            pairs.setdefault((contact.geom1, contact.geom2), []).append(contact)
-        contacts = [
-            min(group, key=lambda c: c.distance).describe() + (f" ({len(group)} points)" if len(group) > 1 else "")
-            for group in pairs.values()
-        ]  # each pair of geoms once, at its deepest point
-        lines.append(f"contacts at the start: {'; '.join(contacts) if contacts else 'none'}")
+        lines += ["", f"start: {self.start}", f"  q [deg]         [{_degrees(self.q)}]"]
         lines += [
             f"tool: {self.tool.describe()}" + (f" ({self.tool_note})" if self.tool_note else ""),
             f"  position [m]    {_numbers(self.tool_position, 6)}",
             f"  quat [w,x,y,z]  {_numbers(self.tool_quat, 6)}",
             f"  rpy [deg]       {_numbers(np.round(self.tool_rpy_deg, 4), 7)}"
             "  (R = Rz(yaw) Ry(pitch) Rx(roll), fixed axes)",
+            f"contacts at the start: {self._contacts()}",
         ]
         return "\n".join(lines) + "\n"
+
+    def _contacts(self) -> str:
+        """Each pair of geoms in contact once, at its deepest point, with its number of points."""
+        pairs: dict[tuple[str, str], list[Contact]] = {}
+        for contact in self.contacts:
+            pairs.setdefault((contact.geom1, contact.geom2), []).append(contact)
+        shown = [
+            min(group, key=lambda c: c.distance).describe() + (f" ({len(group)} points)" if len(group) > 1 else "")
+            for group in pairs.values()
+        ]
+        return "; ".join(shown) if shown else "none"
 
     def starter(self, mjcf: str, radius: float = 0.05) -> str:
         """A run config to start from: this file and tool, the start, and a circle through the tool.
@@ -469,8 +473,7 @@ def _start(
         return model.key_qpos[names.index(keyframe)].copy(), f"keyframe {keyframe!r}"
     qpos = model.qpos0.copy()
     if q_deg is None:
-        more = " (--keyframe NAME or --q-deg for another)"
-        return qpos, "qpos0, the file's reference configuration" + more
+        return qpos, "qpos0, the file's reference configuration (--keyframe NAME or --q-deg for another)"
     if len(q_deg) != len(controlled):
         raise InputError(
             f"--q-deg has {len(q_deg)} angles; allowed: one per controlled joint, {len(controlled)}: {list(controlled)}"
