@@ -190,3 +190,17 @@ def test_a_config_that_does_not_build_is_named_with_its_key(tmp_path: Path, caps
     assert capsys.readouterr().err == (
         f"error: {tmp_path}: a directory; allowed: a run config, a comparison or an MJCF/URDF file\n"
     )
+
+
+def test_joints_a_run_cannot_control_are_refused_in_the_drive(capsys: pytest.CaptureFixture[str]) -> None:
+    """--joints naming a finger slide: the drive says why it is refused; an unknown joint is bad input."""
+    panda = str(MENAGERIE / "panda_nomesh.xml")
+    arm = [f"joint{k}" for k in range(1, 8)]
+    found = _inspect(capsys, panda, "--joints", *arm, "finger_joint1")
+    assert found["drive"] == []
+    assert found["drive_error"] == (
+        "joint 'finger_joint1' is not a hinge; only hinge joints are controlled: leave it out of robot.joints "
+        "(it is then frozen)"
+    )
+    assert main(["inspect", panda, "--joints", "joint1", "nope"]) == 2
+    assert capsys.readouterr().err.startswith("error: joints ['nope'] not found in the model; available joints: ")

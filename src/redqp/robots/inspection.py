@@ -205,11 +205,10 @@ class Inspection:
         for d in self.drive:
             lines.append(f"  {d.describe()}")
         if self.unbounded:
-            text = (
-                f"unbounded: {', '.join(self.unbounded)}: the plant never saturates them; bound them with "
+            lines.append(
+                f"  unbounded: {', '.join(self.unbounded)}: the plant never saturates them; bound them with "
                 f"plant.torque_limits: [{len(self.drive)} numbers, N m, one per joint]"
             )
-            lines += textwrap.wrap(text, 110, initial_indent="  ", subsequent_indent="    ")
         chain = list(self.bodies)
         is_chain = all(self.bodies[b] == a for a, b in itertools.pairwise(chain))
         named = {
@@ -361,11 +360,9 @@ def inspect_model(
         Contact(_geom(model, int(c.geom1)), _geom(model, int(c.geom2)), float(c.dist))
         for c in data.contact[: data.ncon]
     )
+    body = mujoco.mjtObj.mjOBJ_BODY
     bodies = {
-        _name(model, mujoco.mjtObj.mjOBJ_BODY, b) or f"#{b}": _name(
-            model, mujoco.mjtObj.mjOBJ_BODY, int(model.body_parentid[b])
-        )
-        or "world"
+        _name(model, body, b) or f"#{b}": _name(model, body, int(model.body_parentid[b])) or "world"
         for b in range(1, model.nbody)
     }
     return Inspection(
@@ -445,14 +442,20 @@ def inspect_file(
         raise ModelError(f"{kind} could not be compiled: {' '.join(str(exc).split())}") from exc
     tool, note = (tool, "") if tool is not None else default_tool(bare)
     model, site, _, _ = compile_model(path, tool, None, package_dirs)
-    hinge = mujoco.mjtJoint.mjJNT_HINGE
-    names = (
-        list(joints)
-        if joints is not None
-        else [model.joint(j).name for j in range(model.njnt) if model.jnt_type[j] == hinge]
-    )
+    every = [model.joint(j).name for j in range(model.njnt)]
+    hinges = [name for j, name in enumerate(every) if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE]
+    names = list(joints) if joints is not None else hinges
+    unknown = [name for name in names if name not in every]
+    if unknown:
+        raise ModelError(f"joints {unknown} not found in the model; available joints: {every}")
     drive: tuple[JointDrive, ...] | ModelError
+    others = [name for name in names if name not in hinges]
     try:
+        if others:  # as RobotModel refuses them
+            raise ModelError(
+                f"joint {others[0]!r} is not a hinge; only hinge joints are controlled: leave it out of "
+                "robot.joints (it is then frozen)"
+            )
         driven, *_ = compile_model(path, tool, names if len(names) < model.njnt else None, package_dirs)
         drive = joint_drives(driven, [driven.joint(n).id for n in names], names)
     except ModelError as exc:
