@@ -89,7 +89,9 @@ def _load(folder: Path, content: str | bytes) -> Plan | None:
     except ConfigError as exc:
         text = str(exc)
         assert text.startswith(str(path)) or text.startswith(str(folder)), text
-        assert "\n" not in text.rstrip() or "MJCF could not be compiled" in text
+        if "MJCF could not be compiled" not in text:  # (MuJoCo's own message may span lines)
+            for line in text.rstrip().split("\n"):  # one problem per line, each naming its file
+                assert line.startswith(str(path)) or line.startswith(str(folder)), text
         event("refused")
         return None
     assert plan.runs
@@ -107,7 +109,7 @@ def _dump(data: Any) -> str | None:
 @FUZZ
 @given(values)
 def test_random_documents(folder: Path, data: Any) -> None:
-    """Any YAML document loads as a plan or is refused with a one-line ConfigError."""
+    """Any YAML document loads as a plan or is refused with a ConfigError of one line per problem."""
     text = _dump(data)
     if text is not None:
         _load(folder, text)
@@ -318,7 +320,6 @@ def test_python_mappings(data: dict[str, Any]) -> None:
     except ConfigError as exc:
         message = str(exc)
     if config is None:
-        assert message.startswith("settings: ")
-        assert "\n" not in message
+        assert all(line.startswith("settings: ") for line in message.split("\n")), message  # one per problem
     else:
         assert all(math.isfinite(v) for v in (config.duration, config.control_period, config.outer.alpha))
