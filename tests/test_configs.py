@@ -21,8 +21,11 @@ BRIEF = 0.3
 
 
 def test_configs_has_the_paper_the_tight_case_each_shipped_arm_twice_and_a_custom_cost() -> None:
-    """The folder's promise (configs/README.md): the paper's three, the tight case, 3 arms x 2 tasks."""
-    assert FILES == [
+    """The folder's promise (configs/README.md): the paper's three, the tight case, 3 arms x 2 tasks.
+
+    Each file says what it runs in a header comment and is listed in configs/README.md.
+    """
+    assert set(FILES) >= {
         "gen3_pose.yaml",
         "gen3_position.yaml",
         "joint_limits_tight.yaml",
@@ -33,8 +36,12 @@ def test_configs_has_the_paper_the_tight_case_each_shipped_arm_twice_and_a_custo
         "paper_potential_energy.yaml",
         "ur5e_pose.yaml",
         "ur5e_position.yaml",
-    ]
+    }
     assert (CONFIGS / "custom_cost.py").is_file()
+    listed = (CONFIGS / "README.md").read_text()
+    for name in [*FILES, "custom_cost.py"]:
+        assert (CONFIGS / name).read_text().startswith(("#", '"""')), name
+        assert f"`{name}`" in listed, name
     arms = {path.stem.split("_")[0] for path in (CONFIGS.parent / "robots" / "menagerie").glob("*_nomesh.xml")}
     assert {f"{arm}_{task}.yaml" for arm in arms for task in ("position", "pose")} <= set(FILES)
 
