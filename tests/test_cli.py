@@ -387,13 +387,17 @@ def test_validate_takes_many_files_and_strict_refuses(tmp_path: Path, capsys: py
     )
     assert captured.err == ""
     assert main(["validate", "--strict", *files]) == 0
+    capsys.readouterr()
     ranged = tmp_path / "ranged.yaml"  # the manipulability experiment on the arm with cost (4)'s ranges
     ranged.write_text(
         (CONFIGS / "paper_manipulability.yaml").read_text().replace("ranges: none", "ranges: reconstructed")
     )
-    assert main(["validate", "--strict", *files, str(ranged)]) == 2
+    assert main(["validate", "--strict", str(ranged), *files]) == 2
+    refused = capsys.readouterr()
     warning = f"{ranged}: initial.q_deg: joint 'q2' starts at 175 deg, outside its range [-150, 150] deg"
-    assert capsys.readouterr().err == f"error: {warning}\n"
+    assert refused.err == f"error: {warning}\n1 of 4 files failed\n"
+    # the files after the refused one are still checked
+    assert [line.split(":")[0] for line in refused.out.splitlines() if not line.startswith(" ")] == files
 
 
 def test_help_lists_the_exit_codes(capsys: pytest.CaptureFixture[str]) -> None:

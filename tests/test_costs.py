@@ -608,7 +608,7 @@ def test_the_manipulability_unit_comes_from_the_task_space() -> None:
 
 @pytest.mark.parametrize(
     ("config", "unit"),
-    [("src/redqp/experiments/paper_manipulability.yaml", "m²"), ("comparisons/arms/gen3.yaml", "m³")],
+    [("src/redqp/experiments/paper_manipulability.yaml", "m²"), ("configs/gen3_pose.yaml", "m³")],
     ids=["planar", "pose"],
 )
 def test_a_run_records_the_manipulability_unit_of_its_task(config: str, unit: str) -> None:

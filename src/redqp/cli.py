@@ -7,6 +7,8 @@ Usage::
                           [--executor local|dask] [--scheduler tcp://HOST:PORT] [--engine batched|serial]
     redqp report DIR [--jobs N]
     redqp validate CONFIG.yaml [CONFIG.yaml ...] [--strict]
+    redqp inspect CONFIG_OR_MODEL [--keyframe NAME | --q-deg DEG ...] [--site NAME | --body NAME]
+                  [--joints NAME ...] [--package-dir DIR ...] [--run NAME] [--json]
     redqp list [--defaults]
     redqp bench [--json FILE] [--quick] [--report DIR]
 
@@ -38,11 +40,14 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
 
 from redqp.errors import RedqpError
 from redqp.interrupts import Interrupted, signals_raise
 from redqp.progress import RunProgress
+
+if TYPE_CHECKING:
+    from redqp.robots.inspection import Inspection
 
 EXIT_OK = 0
 EXIT_CRASH = 1
@@ -62,7 +67,9 @@ SubParsers = Any  # argparse._SubParsersAction, private in typeshed
 
 
 def _error(message: str) -> None:
-    print(f"error: {message}", file=sys.stderr)
+    """Print ``message`` to stderr, each of its lines (one problem each) led by ``error:``."""
+    for line in message.splitlines() or [""]:
+        print(f"error: {line}", file=sys.stderr)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -241,21 +248,128 @@ def _validate(args: argparse.Namespace) -> int:
     Load and validate comparison or run configs, expand them and build every run; print the run
     names with the estimated wall time and trace size, warnings about settings that cannot work as
     intended (gains against the control period, the reachable workspace, the start in the joint
-    ranges), or the first problem (exit code 2).
+    ranges and on the path, unbounded torques), or every problem of each file. Every file is
+    checked, past a bad one; exit code 2 if any failed.
     """
     from redqp.config.build import build
     from redqp.config.checks import estimate
     from redqp.config.comparison import load_plan
     from redqp.results.execute import preflight
 
+    failed = 0
     for path in args.config:
-        plan = load_plan(path)
-        _warn(preflight(plan, plan.runs, strict=args.strict))
+        try:
+            plan = load_plan(path)
+            _warn(preflight(plan, plan.runs, strict=args.strict))
+            estimates = [(run.name, *estimate(build(run.config))) for run in plan.runs]
+        except RedqpError as exc:
+            _error(str(exc))
+            failed += 1
+            continue
         print(f"{path}: ok, {_plural(len(plan.runs), 'run')}")
-        for run in plan.runs:
-            wall, size = estimate(build(run.config))
-            print(f"  {run.name}  (~{wall:.3g} s, trace {size / 1e6:.3g} MB)")
+        for name, wall, size in estimates:
+            print(f"  {name}  (~{wall:.3g} s, trace {size / 1e6:.3g} MB)")
+    if failed and len(args.config) > 1:
+        print(f"{failed} of {len(args.config)} files failed", file=sys.stderr)
+    return EXIT_BAD_INPUT if failed else EXIT_OK
+
+
+def _inspect_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("source", type=Path, help="a run config or comparison (YAML), or an MJCF/URDF file")
+    start = p.add_mutually_exclusive_group()
+    start.add_argument("--keyframe", metavar="NAME", help="start at this keyframe of the file")
+    start.add_argument("--q-deg", type=float, nargs="+", metavar="DEG", help="start at these joint angles [deg]")
+    tool = p.add_mutually_exclusive_group()
+    tool.add_argument("--site", help="model file: the tool frame is this site")
+    tool.add_argument("--body", help="model file: the tool frame is this body's origin")
+    p.add_argument("--joints", nargs="+", metavar="NAME", help="model file: the joints a run controls (robot.joints)")
+    p.add_argument(
+        "--package-dir", type=Path, action="append", default=[], metavar="DIR", help="URDF: as robot.package_dirs"
+    )
+    p.add_argument("--run", metavar="NAME", help="comparison: the run to inspect (default: its first)")
+    p.add_argument("--json", action="store_true", help="print JSON (angles in degrees) for scripts")
+
+
+#: Suffixes of the files ``redqp inspect`` reads as model files (anything else: a config).
+MODEL_SUFFIXES = (".xml", ".mjcf", ".urdf")
+
+
+def _inspect(args: argparse.Namespace) -> int:
+    """What a robot file holds, to write a config for it.
+
+    Print the joints (type, range, continuous), what the plant makes of the actuators (the drive:
+    kept, replaced or added torque inputs and their bounds), sites, bodies, keyframes, cameras,
+    the contacts at the start and the tool's position and orientation (quaternion [w, x, y, z]
+    and roll-pitch-yaw, R = Rz Ry Rx) at the start configuration: for a config its initial one
+    (the first run of a comparison, or --run), for a model file a keyframe, --q-deg or qpos0.
+    A model file also gets a run config to start from.
+    """
+    import json
+
+    from redqp.robots.inspection import inspect_file
+    from redqp.robots.toolframe import ToolFrame
+
+    if not args.source.is_file():
+        what = "a directory" if args.source.is_dir() else "no such file"
+        raise _ArgumentError(f"{args.source}: {what}; allowed: a run config, a comparison or an MJCF/URDF file")
+    if args.source.suffix.lower() in MODEL_SUFFIXES:
+        tool = None
+        if args.site is not None or args.body is not None:
+            tool = ToolFrame(site=args.site, body=args.body)
+        found = inspect_file(args.source, tool, args.joints, args.keyframe, args.q_deg, args.package_dir)
+    else:
+        for flag in ("site", "body", "joints"):
+            if getattr(args, flag):
+                raise _ArgumentError(f"--{flag} is for model files; a config sets robot.{flag}")
+        if args.package_dir:
+            raise _ArgumentError("--package-dir is for model files; a config sets robot.package_dirs")
+        found = _inspect_config(args)
+    if args.json:
+        print(json.dumps(found.as_dict(), indent=1))
+        return EXIT_OK
+    print(found.text(), end="")
+    if args.source.suffix.lower() in MODEL_SUFFIXES:
+        print("\na run config to start from (its path as given here: save it in this folder, then `redqp validate`")
+        print("and `redqp run` it):")
+        print("".join(f"  {line}\n" for line in found.starter(str(args.source)).splitlines()), end="")
     return EXIT_OK
+
+
+def _inspect_config(args: argparse.Namespace) -> Inspection:
+    """:func:`_inspect` for a config: its run built, at its start or the one asked for."""
+    import numpy as np
+
+    from redqp.config.build import build, tool_frame
+    from redqp.config.comparison import load_plan
+    from redqp.robots.inspection import inspect_robot
+
+    plan = load_plan(args.source)
+    names = [run.name for run in plan.runs]
+    if args.run is not None and args.run not in names:
+        raise _ArgumentError(f"--run {args.run!r}: no such run in {args.source}; allowed: {', '.join(names)}")
+    run = plan.runs[names.index(args.run) if args.run is not None else 0]
+    where = f"{args.source}: " + (f"run {run.name!r}: " if plan.is_comparison else "")
+    try:
+        setup = build(run.config)
+    except RedqpError as exc:  # as `validate` says it: the file, the run, then the key
+        raise _ArgumentError(f"{where}{exc}") from None
+    robot, initial = setup.robot, run.config.initial
+    keyframe = args.keyframe if args.q_deg is None else None
+    if args.q_deg is not None:
+        q, start = robot.check_q(np.radians(args.q_deg), "--q-deg"), "--q-deg"
+    elif args.keyframe is not None:
+        q, start = robot.keyframe(args.keyframe), f"keyframe {args.keyframe!r}"
+    else:
+        q, keyframe = setup.q0, initial.keyframe
+        start = (
+            f"initial.keyframe {keyframe!r}"
+            if keyframe
+            else "initial.q_deg"
+            if initial.q_deg
+            else "initial.ik on x_d(0)"
+        )
+    source = f"{args.source}" + (f", run {run.name!r}" if plan.is_comparison else "")
+    return inspect_robot(robot, q, setup.plant.drive, (start, keyframe), tool_frame(run.config), source)
 
 
 def _list_arguments(p: argparse.ArgumentParser) -> None:
@@ -313,6 +427,7 @@ def _bench(args: argparse.Namespace) -> int:
 
     from redqp.bench import options, run_benchmark
     from redqp.bench.report import write_report
+    from redqp.bench.suite import unjudged
 
     opts = options(quick=args.quick, comparison=args.comparison)
     if not opts.comparison.is_file():
@@ -324,9 +439,18 @@ def _bench(args: argparse.Namespace) -> int:
     if args.report is not None:
         write_report(document, args.report)
     width = max(len(name) for name in document["ratios"])
+    cannot = unjudged(opts)
+    if opts.quick:
+        print(
+            f"--quick: indicative numbers ({opts.rounds} rounds of {opts.block} calls, models "
+            f"{', '.join(opts.models)}); the targets are set on `make bench`, and --quick cannot judge "
+            f"{len(cannot)} of them (marked)"
+        )
     for target in document["targets"]:
         sign = ">=" if target["at_least"] else "<="
         verdict = "met" if target["met"] else f"NOT met; it compares {target['description']}"
+        if target["name"] in cannot:
+            verdict = f"not judged: {cannot[target['name']]}"
         print(f"{target['name']:<{width}}  {target['value']:8.2f}  (target {sign} {target['bound']:g}: {verdict})")
     return EXIT_OK
 
@@ -363,6 +487,7 @@ COMMANDS = (
     Command("run", _run_arguments, _run),
     Command("report", _report_arguments, _report),
     Command("validate", _validate_arguments, _validate),
+    Command("inspect", _inspect_arguments, _inspect),
     Command("list", _list_arguments, _list),
     Command("bench", _bench_arguments, _bench),
 )

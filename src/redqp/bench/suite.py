@@ -142,6 +142,28 @@ def options(quick: bool = False, comparison: Path | None = None) -> BenchOptions
     return BenchOptions(backends=(*preferred, *sorted(set(installed) - set(preferred))), comparison=comparison)
 
 
+def unjudged(opts: BenchOptions) -> dict[str, str]:
+    """The targets of :data:`TARGETS` a benchmark with ``opts`` measures but cannot judge, and why.
+
+    A target is set on the full benchmark's conditions: the real-time factor on the whole paper
+    comparison (a few runs of a fraction of a second are dominated by building them), the
+    lockstep ratios at B = :data:`~redqp.bench.batched.HEADLINE` (smaller batches spread the
+    lockstep period's fixed cost over fewer simulations). Empty for the full benchmark.
+    """
+    out: dict[str, str] = {}
+    if opts.paper_duration is not None or opts.paper_runs is not None:
+        runs = "all" if opts.paper_runs is None else str(opts.paper_runs)
+        length = "" if opts.paper_duration is None else f" of {opts.paper_duration:g} s"
+        out["realtime_factor_paper"] = (
+            f"{runs} paper runs{length}, where building each run weighs; the target is the whole comparison"
+        )
+    if max(opts.batch_sizes) < HEADLINE:
+        why = f"batches of up to {max(opts.batch_sizes)}; the target is at B = {HEADLINE}"
+        for name in ("batched_pinv_step_over_mj_step", "batched_qp_step_over_mj_step", "batched_over_serial_pinv"):
+            out[name] = why
+    return out
+
+
 def _log(message: str) -> None:
     print(f"[bench] {message}", file=sys.stderr, flush=True)
 

@@ -100,7 +100,7 @@ def _paper_params(config: RunConfig) -> PaperArmParameters | None:
     return PaperArmParameters() if rc.params is None else rc.params.parameters()
 
 
-def _tool(config: RunConfig) -> ToolFrame:
+def tool_frame(config: RunConfig) -> ToolFrame:
     """The tool frame of ``robot.site`` / ``robot.body`` with ``robot.offset`` / ``robot.offset_quat``."""
     rc = config.robot
     offset = (0.0, 0.0, 0.0) if rc.offset is None else tuple(rc.offset)
@@ -117,9 +117,13 @@ def _robot(config: RunConfig, base_dir: Path | None) -> RobotModel:
     if rc.mjcf is not None:
         path = rc.mjcf if rc.mjcf.is_absolute() or base_dir is None else base_dir / rc.mjcf
         if task is None:
-            raise InputError("robot.task is required with robot.mjcf: one of 'planar', 'position', 'pose'")
+            raise InputError(
+                "robot.task: required with robot.mjcf (a file has no task of its own; the built-in robots "
+                "do); allowed: planar, position, pose"
+            )
         try:
-            robot = RobotModel.from_xml(path, _tool(config), task, rc.joints)
+            folders = [d if d.is_absolute() or base_dir is None else base_dir / d for d in rc.package_dirs or ()]
+            robot = RobotModel.from_xml(path, tool_frame(config), task, rc.joints, package_dirs=folders)
         except ModelError as exc:  # the file, its tool frame or its joints: say which keys led there
             raise ModelError(f"robot.mjcf {str(rc.mjcf)!r}: {exc}") from None
     elif params is not None:
@@ -355,11 +359,11 @@ def _trajectory(config: RunConfig, robot: RobotModel, q_start: FloatArray) -> Tr
     """
     tc = config.trajectory
     pose = isinstance(robot.task, Pose)
+    _check_trajectory(config, robot)
     try:
         path = _path(config, robot, q_start, 3 if pose else robot.m)
     except InputError as exc:
         raise InputError(f"trajectory: {exc}") from None
-    _check_trajectory(config, robot, path)
     if not pose:
         if tc.orientation is not None:
             raise InputError(
@@ -390,16 +394,29 @@ def _path(config: RunConfig, robot: RobotModel, q_start: FloatArray, dim: int) -
     return FixedPoint(tc.point)
 
 
-def _check_trajectory(config: RunConfig, robot: RobotModel, path: Trajectory) -> None:
-    """The path must have the task's coordinates (2 for a planar task, 3 for the position of a pose)."""
+def _check_trajectory(config: RunConfig, robot: RobotModel) -> None:
+    """The path's points must have the task's coordinates (2 for a planar task, 3 for the position of a pose).
+
+    Checked on the config's lists before the path is built, so that the message names the key
+    that is wrong (a circle's ``center``, not its ``axes``).
+    """
+    tc = config.trajectory
     want = 3 if isinstance(robot.task, Pose) else robot.task.coord_dim
-    if path.dim != want:
-        key = {"circle": "center", "line": "end", "fixed": "point"}[config.trajectory.type]
-        what = "the position of the task" if isinstance(robot.task, Pose) else "the task"
-        raise InputError(
-            f"trajectory.{key} has {path.dim} coordinates but {what} {robot.task.describe()} of robot "
-            f"{robot.name!r} has {want}"
-        )
+    points = {"center": getattr(tc, "center", None), "end": getattr(tc, "end", None)}
+    points.update(start=getattr(tc, "start", None), point=getattr(tc, "point", None))
+    what = "the position of the task" if isinstance(robot.task, Pose) else "the task"
+    for key, point in points.items():
+        if isinstance(point, list) and len(point) != want:
+            raise InputError(
+                f"trajectory.{key} has {len(point)} coordinates but {what} {robot.task.describe()} of robot "
+                f"{robot.name!r} has {want}"
+            )
+    for index, axis in enumerate(getattr(tc, "axes", None) or ()):
+        if len(axis) != want:
+            raise InputError(
+                f"trajectory.axes[{index}] has {len(axis)} coordinates but {what} {robot.task.describe()} of "
+                f"robot {robot.name!r} has {want}"
+            )
 
 
 def _initial(config: RunConfig, robot: RobotModel, trajectory: Trajectory) -> FloatArray:
@@ -464,12 +481,15 @@ def _resolver(config: RunConfig, robot: RobotModel, cost: Cost | None) -> Resolv
     return method_spec(oc.method).factory(robot, oc, cost, config.control_period)  # see redqp.registry
 
 
-def build(config: RunConfig, base_dir: Path | None = None) -> RunSetup:
+def build(config: RunConfig, base_dir: Path | None = None, cost: Cost | None = None) -> RunSetup:
     """Assemble plant, controller model, resolver, inner loop, trajectory and start state.
 
     Args:
         config: A validated run configuration.
         base_dir: Directory relative MJCF paths are resolved against (the config file's).
+        cost: A secondary cost ``H(q)`` used instead of ``outer.cost`` (e.g. a
+            :class:`~redqp.costs.CustomCost` of your own), weighed by ``outer.alpha`` and recorded
+            in the trace like a named one; ``None``: the one ``outer.cost`` names.
     """
     robot = _robot(config, base_dir)
     plant = _plant(config, robot)
@@ -480,7 +500,8 @@ def build(config: RunConfig, base_dir: Path | None = None) -> RunSetup:
     q_start = _ik_seed(config, robot) if q_given is None else q_given
     trajectory = _trajectory(config, robot, q_start)
     q0 = _initial(config, robot, trajectory)
-    cost = _cost(config, robot)
+    if cost is None:
+        cost = _cost(config, robot)
     resolver = _resolver(config, robot, cost)
     kv = positive_gain(config.inner.kv, robot.n, "inner.kv")
     inner = ModelBasedVelocityController(

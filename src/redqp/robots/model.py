@@ -117,8 +117,8 @@ class RobotModel:
                 "RobotModel.from_xml freezes the joints not named"
             )
         self.joint_names = tuple(names)
-        #: What :meth:`from_xml` compiled (file or text, tool frame, joints), for :meth:`rebuilt`.
-        self.source: tuple[str | Path, ToolFrame, tuple[str, ...] | None] | None = None
+        #: What :meth:`from_xml` compiled (file or text, tool frame, joints, package folders), for :meth:`rebuilt`.
+        self.source: tuple[str | Path, ToolFrame, tuple[str, ...] | None, tuple[str | Path, ...]] | None = None
         #: The obstacles compiled into this model (moved by ``scene.place(self.data, t)``), or
         #: ``None``; set by :func:`redqp.config.build.build`.
         self.scene: Scene | None = None
@@ -170,6 +170,7 @@ class RobotModel:
         task: TaskSpace,
         joints: Sequence[str] | None = None,
         name: str | None = None,
+        package_dirs: Sequence[str | Path] = (),
     ) -> RobotModel:
         """Build a robot from an MJCF or URDF file path, or an MJCF string (anything starting with ``<``).
 
@@ -181,12 +182,14 @@ class RobotModel:
             joints: Names of the joints in the order of ``q``; default: all joints of the model.
                 Every other joint of the file is frozen (:mod:`redqp.robots.freeze`).
             name: Label used in reports; default: the file's stem (``robot`` for text).
+            package_dirs: Folders searched first for ``package://`` mesh paths (then the file's
+                folder and its parents; see :func:`~redqp.robots.toolframe.load_spec`).
         """
         tool = ToolFrame.of(site)
-        model, site_name, label, frozen = compile_model(xml, tool, joints)
+        model, site_name, label, frozen = compile_model(xml, tool, joints, package_dirs)
         robot = cls(model, site_name, task, joints, name or label)
         robot.frozen_joints = frozen
-        robot.source = (xml, tool, None if joints is None else tuple(joints))
+        robot.source = (xml, tool, None if joints is None else tuple(joints), tuple(package_dirs))
         return robot
 
     def rebuilt(self, edit: Callable[[mujoco.MjSpec], None]) -> RobotModel:
@@ -197,8 +200,8 @@ class RobotModel:
         """
         if self.source is None:
             raise ModelError(f"robot {self.name!r} was not built from a file or MJCF text and cannot be rebuilt")
-        xml, tool, joints = self.source
-        model, site_name, _, frozen = compile_model(xml, tool, joints, edit)
+        xml, tool, joints, package_dirs = self.source
+        model, site_name, _, frozen = compile_model(xml, tool, joints, package_dirs, edit)
         robot = RobotModel(model, site_name, self.task, self.joint_names, self.name)
         robot.frozen_joints = frozen
         robot.source = self.source
