@@ -329,8 +329,8 @@ def _inspect(args: argparse.Namespace) -> int:
         return EXIT_OK
     print(found.text(), end="")
     if args.source.suffix.lower() in MODEL_SUFFIXES:
-        print("\na run config to start from (its path as given here: save it in this folder, then `redqp validate`")
-        print("and `redqp run` it):")
+        print("\na run config to start from (save it in the current folder: robot.mjcf is relative to the config")
+        print("file; then `redqp validate` and `redqp run` it):")
         print("".join(f"  {line}\n" for line in found.starter(str(args.source)).splitlines()), end="")
     return EXIT_OK
 

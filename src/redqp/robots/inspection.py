@@ -265,7 +265,7 @@ class Inspection:
         lines = [
             f"robot: {{mjcf: {mjcf}, {frame}, task: position}}   # or task: pose",
             f"initial: {initial}",
-            f"trajectory: {{type: circle, center: {_numbers(centre, 6)}, radius: {radius:g}, period: 2.0, "
+            f"trajectory: {{type: circle, center: {_numbers(centre, 9)}, radius: {radius:g}, period: 2.0, "
             "axes: [[0, 1, 0], [0, 0, 1]]}",
             f"control_period: {self.timestep:g}   # the file's timestep, or a whole multiple of it",
             "duration: 4.0",
