@@ -55,6 +55,7 @@ def test_tool_pose_at_home_is_mj_forward_at_that_keyframe(arm: str, capsys: pyte
     assert tool["frame"] == f"{kind} {name!r}"
     np.testing.assert_allclose(tool["position"], position, rtol=0, atol=1e-12)
     np.testing.assert_allclose(_matrix(tool["quat"]), rotation, rtol=0, atol=1e-12)
+    assert tool["quat"][0] >= 0  # of q and −q, the one with w >= 0 (the UR5e's mat2Quat gives w < 0)
     # rpy in the README's convention R = Rz(yaw) Ry(pitch) Rx(roll), the one of trajectory.orientation.rpy_deg
     np.testing.assert_allclose(_matrix(list(quat_from_rpy(np.radians(tool["rpy_deg"])))), rotation, atol=1e-12)
     key = mujoco.MjModel.from_xml_path(str(MENAGERIE / arm)).key("home")

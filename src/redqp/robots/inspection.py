@@ -105,7 +105,7 @@ class Inspection:
         tool: The tool frame.
         tool_note: Why this tool frame (empty when it was asked for).
         tool_position: The tool's position at the start [m] (world frame).
-        tool_quat: Its orientation, unit quaternion ``[w, x, y, z]``.
+        tool_quat: Its orientation, unit quaternion ``[w, x, y, z]`` with ``w >= 0``.
         removed: Joints of the file already frozen out of the model (a built run's; see
             :mod:`redqp.robots.freeze`), by name.
     """
@@ -354,6 +354,7 @@ def inspect_model(
     site = model.site(tool_site).id
     quat = np.empty(4)
     mujoco.mju_mat2Quat(quat, data.site_xmat[site])
+    quat *= -1.0 if quat[0] < 0 else 1.0  # q and −q are one rotation: the one with w >= 0
     ids = [model.joint(name).id for name in controlled]
     adr = model.jnt_qposadr[ids]
     contacts = tuple(
