@@ -33,6 +33,21 @@ _STANDARD_GRAVITY = 9.81
 # Principal inertia about the link's own axis relative to the planar one: a slender link.
 _AXIAL_INERTIA_RATIO = 0.1
 _GEOM_RADIUS = 0.02
+#: Joint-axis marks: a dark disc on the joint axis, this many link radii wide and thick [-].
+_JOINT_MARK_RADIUS = 1.75
+_JOINT_MARK_HALF_LENGTH = 1.25
+_JOINT_MARK_RGBA = "0.2 0.2 0.22 1"
+#: Link colours, cycled from the base (a colour-blind-safe set: blue, orange, green, vermilion,
+#: purple, sky blue, yellow), so that neighbouring links are told apart in a rendered video.
+LINK_RGBA = (
+    "0.0 0.45 0.7 1",
+    "0.9 0.6 0.0 1",
+    "0.0 0.62 0.45 1",
+    "0.84 0.37 0.0 1",
+    "0.8 0.47 0.65 1",
+    "0.34 0.71 0.91 1",
+    "0.94 0.89 0.26 1",
+)
 
 
 @dataclass(frozen=True)
@@ -122,6 +137,7 @@ def _vec(*values: float) -> str:
 def _link_body(index: int, link: LinkParameters, pos: float, inner: str, depth: int) -> str:
     pad = "  " * depth
     axial = _AXIAL_INERTIA_RATIO * link.inertia
+    mark = _vec(_JOINT_MARK_RADIUS * _GEOM_RADIUS, _JOINT_MARK_HALF_LENGTH * _GEOM_RADIUS)
     return (
         f'{pad}<body name="link{index}" pos="{_vec(pos, 0, 0)}">\n'
         f'{pad}  <joint name="q{index}" type="hinge" axis="0 0 1" limited="false" '
@@ -129,7 +145,9 @@ def _link_body(index: int, link: LinkParameters, pos: float, inner: str, depth: 
         f'{pad}  <inertial pos="{_vec(link.com, 0, 0)}" mass="{_num(link.mass)}" '
         f'diaginertia="{_vec(axial, link.inertia, link.inertia)}"/>\n'
         f'{pad}  <geom type="capsule" fromto="{_vec(0, 0, 0, link.length, 0, 0)}" size="{_num(_GEOM_RADIUS)}" '
-        f'contype="0" conaffinity="0" rgba="0.7 0.7 0.75 1"/>\n'
+        f'contype="0" conaffinity="0" rgba="{LINK_RGBA[(index - 1) % len(LINK_RGBA)]}"/>\n'
+        f'{pad}  <geom type="cylinder" size="{mark}" '
+        f'contype="0" conaffinity="0" rgba="{_JOINT_MARK_RGBA}"/>\n'
         f"{inner}"
         f"{pad}</body>\n"
     )
@@ -145,7 +163,8 @@ def planar_chain_xml(
     Link ``i`` gets an explicit ``<inertial>`` at ``(comᵢ, 0, 0)`` with principal inertia
     ``(0.1 Iᵢ, Iᵢ, Iᵢ)`` (``Izz = Iᵢ``; the other two satisfy the triangle inequality and do not
     affect planar motion). Geoms are visual only (``contype = conaffinity = 0``) and, with
-    ``inertiafromgeom="false"``, add no mass.
+    ``inertiafromgeom="false"``, add no mass: each link is a capsule of its own colour
+    (:data:`LINK_RGBA`) and each joint axis a dark disc, so that a rendered video tells them apart.
 
     Args:
         links: The links, base first (at least one).
