@@ -3,12 +3,15 @@
 Usage::
 
     redqp run CONFIG.yaml [--out DIR] [--only NAME ...] [--jobs N] [--rerun] [--no-report]
-                          [--strict] [--allow-failures]
+                          [--strict] [--allow-failures] [--no-video]
                           [--executor local|dask] [--scheduler tcp://HOST:PORT] [--engine batched|serial]
-    redqp report DIR [--jobs N]
+    redqp report DIR [--jobs N] [--no-video]
     redqp validate CONFIG.yaml [CONFIG.yaml ...] [--strict]
     redqp list [--defaults]
     redqp bench [--json FILE] [--quick] [--report DIR]
+    redqp render DIR --run RUN [--run ...] [--out FILE.mp4|FILE.gif] [--fps F] [--size WxH] [--camera NAME]
+                 [--start S] [--end S] [--speed X]
+    redqp view DIR --run RUN [--speed X]
 
 ``python -m redqp`` is the same program. Exit codes (:data:`EXIT_CODES`, also in ``--help``):
 
@@ -76,6 +79,7 @@ def _run_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--jobs", type=int, default=1, help="worker processes (0: one per CPU; default 1)")
     p.add_argument("--rerun", action="store_true", help="recompute runs that are already complete")
     p.add_argument("--no-report", action="store_true", help="do not (re)write the report")
+    p.add_argument("--no-video", action="store_true", help="write the report without rendering its videos")
     p.add_argument("--strict", action="store_true", help="refuse configs the control checks warn about (exit 2)")
     p.add_argument(
         "--allow-failures", action="store_true", help="exit 0 even when some run is not ok (default: exit 3)"
@@ -111,7 +115,11 @@ def _workers(jobs: int) -> int:
 
 def _warn(lines: Sequence[str]) -> None:
     for line in lines:
-        print(f"warning: {line}", file=sys.stderr)
+        _warn_one(line)
+
+
+def _warn_one(line: str) -> None:
+    print(f"warning: {line}", file=sys.stderr)
 
 
 def _plural(count: int, word: str) -> str:
@@ -184,7 +192,7 @@ def _run(args: argparse.Namespace) -> int:
         if not args.no_report:
             from redqp.report.render import render_report  # matplotlib: imported only when needed
 
-            render_report(store.root, plan.report, jobs=jobs)
+            render_report(store.root, plan.report, jobs=jobs, videos=not args.no_video, warn=_warn_one)
     counts = ", ".join(f"{status.value} {count}" for status, count in outcome.counts().items())
     print(
         f"{_plural(len(selected), 'run')}: {len(outcome.ran)} ran, {len(outcome.skipped)} already complete"
@@ -209,6 +217,7 @@ def _report_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--jobs", type=int, default=0, help="worker processes drawing the figures (0: one per CPU; default 0)"
     )
+    p.add_argument("--no-video", action="store_true", help="do not render the report's videos (existing ones stay)")
 
 
 def _report(args: argparse.Namespace) -> int:
@@ -225,7 +234,7 @@ def _report(args: argparse.Namespace) -> int:
     if not store.results_csv.is_file():
         raise _ArgumentError(f"{args.dir}: no results.csv; allowed: a folder written by `redqp run`")
     with store.lock():
-        paths = render_report(store.root, jobs=jobs)
+        paths = render_report(store.root, jobs=jobs, videos=not args.no_video, warn=_warn_one)
     print(f"wrote {paths[0]}, {paths[1]} and {len(paths) - 2} figures")
     return EXIT_OK
 
@@ -332,6 +341,92 @@ def _bench(args: argparse.Namespace) -> int:
 
 
 # ---------------------------------------------------------------------------------------------
+# render, view
+
+
+def _size(text: str) -> tuple[int, int]:
+    """``WxH`` as (width, height) [px]."""
+    width, sep, height = text.lower().partition("x")
+    if not (sep and width.isdigit() and height.isdigit()):
+        raise argparse.ArgumentTypeError(f"{text!r} is not WIDTHxHEIGHT in pixels, e.g. 640x480")
+    return int(width), int(height)
+
+
+def _render_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("dir", type=Path, help="results folder written by `redqp run` (with its traces/)")
+    p.add_argument(
+        "--run",
+        action="append",
+        required=True,
+        metavar="RUN",
+        help="a run name or glob pattern of results.csv; repeat (or match several) for tiles side by side",
+    )
+    p.add_argument("--out", type=Path, help="the video, .mp4 or .gif (default: DIR/videos/<first run>.mp4)")
+    p.add_argument("--fps", type=float, default=30.0, help="frames per second (default 30)")
+    p.add_argument(
+        "--size", type=_size, default=(640, 480), metavar="WxH", help="size of one tile [px] (default 640x480)"
+    )
+    p.add_argument(
+        "--camera", metavar="NAME", help="a camera of the model's file (default: one framing the arm and path)"
+    )
+    p.add_argument("--start", type=float, help="first instant shown [s] of the run's time (default: its start)")
+    p.add_argument("--end", type=float, help="last instant shown [s] (default: the end of the longest run)")
+    p.add_argument("--speed", type=float, default=1.0, help="simulated seconds per second of video (default 1)")
+
+
+def _render(args: argparse.Namespace) -> int:
+    """Render runs of a results folder into a video.
+
+    Replay each run's trace on its own model (rebuilt from the run's config) offscreen, with the
+    reference path, the tool's path and, for pose tasks, the desired and actual tool frames; several
+    runs are tiles of one video, each labelled with its method and α. The same traces and options
+    give the same bytes on one machine. Headless, it needs libEGL or OSMesa (see README).
+    """
+    from redqp.config.plan import UNSAFE
+    from redqp.render.replay import load_replays
+    from redqp.render.video import VideoOptions, write_video
+
+    width, height = args.size
+    options = VideoOptions(args.fps, width, height, args.camera, args.start, args.end, args.speed)
+    replays = load_replays(args.dir, args.run)
+    out = args.out or args.dir / "videos" / f"{UNSAFE.sub('_', replays[0].name.replace('/', '__'))}.mp4"
+    options.check(out.suffix.lower())
+    summary = write_video(replays, out, options)
+    print(
+        f"wrote {summary.path}: {_plural(summary.frames, 'frame')} of {summary.width}x{summary.height} at "
+        f"{args.fps:g} fps, {_plural(len(replays), 'run')}"
+    )
+    return EXIT_OK
+
+
+def _view_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("dir", type=Path, help="results folder written by `redqp run` (with its traces/)")
+    p.add_argument("--run", required=True, metavar="RUN", help="the run's name in results.csv")
+    p.add_argument("--speed", type=float, default=1.0, help="simulated seconds per second (default 1)")
+
+
+def _view(args: argparse.Namespace) -> int:
+    """Replay a run in MuJoCo's interactive viewer.
+
+    Open the run's model in MuJoCo's viewer and replay its trace with the reference and tool paths:
+    space plays or pauses, the right and left arrow keys step one second forward or back, Home goes
+    to the start. Needs a display; headless, use `redqp render`.
+    """
+    from redqp.render.backend import has_display
+
+    if not has_display():
+        raise _ArgumentError(
+            "redqp view needs a display (DISPLAY and WAYLAND_DISPLAY are unset); headless, use `redqp render` "
+            "for a video"
+        )
+    from redqp.render.replay import load_replays
+    from redqp.render.viewer import view
+
+    view(load_replays(args.dir, [args.run])[0], speed=args.speed)
+    return EXIT_OK
+
+
+# ---------------------------------------------------------------------------------------------
 
 Handler = Callable[[argparse.Namespace], int]
 
@@ -365,6 +460,8 @@ COMMANDS = (
     Command("validate", _validate_arguments, _validate),
     Command("list", _list_arguments, _list),
     Command("bench", _bench_arguments, _bench),
+    Command("render", _render_arguments, _render),
+    Command("view", _view_arguments, _view),
 )
 
 
@@ -391,6 +488,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code (see the module docstring)."""
+    from redqp.render.backend import choose_backend
+
+    choose_backend()  # before anything imports MuJoCo: its GL backend is fixed at import
     parser = build_parser()
     try:
         args = parser.parse_args(argv)

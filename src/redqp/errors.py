@@ -33,3 +33,7 @@ class ResultsError(RedqpError):
 
 class ExecutorError(RedqpError):
     """The runs cannot be given to the executor asked for: Dask missing, a scheduler unreachable."""
+
+
+class RenderError(RedqpError):
+    """A video or a viewer cannot be had: no OpenGL backend, no display, a bad render option."""

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from redqp.config.schema import ConstantOrientationConfig, LineConfig, RunConfig
+from redqp.config.schema import ConstantOrientationConfig, LineConfig, OuterConfig, RunConfig
 from redqp.controllers.dynamics import DynamicsSource, perturbed_model
 from redqp.controllers.velocity import ModelBasedVelocityController
 from redqp.costs import Cost, cost_from_name
@@ -371,6 +371,16 @@ def build(config: RunConfig, base_dir: Path | None = None) -> RunSetup:
         config.seed,
     )
     return RunSetup(config, plant, robot, resolver, inner, trajectory, q0, approach, cost, sensor)
+
+
+def rebuild_robot(config: RunConfig) -> RobotModel:
+    """The arm of a recorded run (its model is the plant's), rebuilt from the run's config.
+
+    The outer loop is left at its default, so that nothing but the robot, its tool frame, the
+    plant and the start is built; the report's stroboscopic figure and the rendered videos draw
+    with it.
+    """
+    return build(config.model_copy(update={"outer": OuterConfig()})).robot
 
 
 def describe_setup(trace: Trace, setup: RunSetup, engine: str = "serial") -> None:

@@ -9,6 +9,7 @@ match these names.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -56,6 +57,11 @@ class ReportSpec(BaseModel):
     distributions: DistributionOptions = Field(
         default_factory=DistributionOptions, description="what the distributions section shows"
     )
+    video: Literal["auto"] | list[str] | None = Field(
+        None,
+        description="videos in figures/: auto (one per experiment, its methods side by side) or run names and "
+        "glob patterns (one video each, the runs it matches side by side); default none",
+    )
 
 
 def _check_names(names: Sequence[str], allowed: Sequence[str], source: str, key: str, what: str) -> None:
@@ -67,13 +73,23 @@ def _check_names(names: Sequence[str], allowed: Sequence[str], source: str, key:
 
 
 def check_report(spec: ReportSpec, source: str) -> None:
-    """Refuse unknown or repeated section and figure names (one line: file, key path, what is allowed).
+    """Refuse unknown or repeated section and figure names, and empty or repeated video entries.
 
     Raises:
-        ConfigError: A name of ``report.sections`` or ``report.figures`` is unknown or listed twice.
+        ConfigError: A name of ``report.sections`` or ``report.figures`` is unknown or listed twice,
+            or ``report.video`` is an empty list or lists an empty or repeated entry (one line: file,
+            key path, what is allowed).
     """
     _check_names(spec.sections, REPORT_SECTIONS, source, "report.sections", "a report section")
     _check_names(spec.figures, FIGURE_KINDS, source, "report.figures", "a figure kind")
+    if isinstance(spec.video, list):
+        if not spec.video:
+            raise ConfigError(f"{source}: report.video: an empty list; allowed: auto, or run names and glob patterns")
+        for i, pattern in enumerate(spec.video):
+            if not pattern.strip():
+                raise ConfigError(f"{source}: report.video[{i}]: an empty name; allowed: a run name or a glob pattern")
+            if pattern in spec.video[:i]:
+                raise ConfigError(f"{source}: report.video[{i}]: {pattern!r} is listed twice; allowed: each once")
 
 
 __all__ = ["FIGURE_KINDS", "OPT_IN_SECTIONS", "REPORT_SECTIONS", "ReportSpec", "check_report"]

@@ -81,7 +81,20 @@ class FigureBlock:
     draw: Callable[[], Figure | None] | None = field(default=None, compare=False, repr=False)
 
 
-Block = Heading | Paragraph | Table | FigureBlock
+@dataclass(frozen=True)
+class VideoBlock:
+    """A video (relative to the results folder) shown by its poster frame (a PNG), with alt text and caption.
+
+    Markdown links the poster to the video; the HTML page plays it in a ``<video>`` element.
+    """
+
+    path: str
+    poster: str
+    alt: str
+    caption: str
 
 
-__all__ = ["MAX_COLUMNS", "Block", "FigureBlock", "Heading", "Paragraph", "Table"]
+Block = Heading | Paragraph | Table | FigureBlock | VideoBlock
+
+
+__all__ = ["MAX_COLUMNS", "Block", "FigureBlock", "Heading", "Paragraph", "Table", "VideoBlock"]

@@ -17,7 +17,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
-from redqp.config.schema import OuterConfig, RunConfig
+from redqp.config.build import rebuild_robot
 from redqp.report.canvas import method_color, new_figure
 from redqp.report.figures import tracking_time
 from redqp.report.runs import RunView
@@ -26,14 +26,6 @@ FloatArray = NDArray[np.float64]
 
 #: Arm poses drawn per panel of the stroboscopic figure.
 STROBE_POSES = 9
-
-
-def _robot_of(config: RunConfig) -> Any:
-    """The run's robot rebuilt from its config (the outer loop replaced: only the arm is needed)."""
-    from redqp.config.build import build
-
-    plain = config.model_copy(update={"outer": OuterConfig()})
-    return build(plain).robot
 
 
 def arm_points(robot: Any, q: FloatArray) -> FloatArray:
@@ -94,13 +86,13 @@ def strobe_figure(runs: Sequence[RunView]) -> Figure | None:
         return None
     methods = list(dict.fromkeys(r.method for r in usable))
     alphas = list(dict.fromkeys(r.alpha for r in usable))
-    robot = _robot_of(usable[0].config)  # type: ignore[arg-type]
+    robot = rebuild_robot(usable[0].config)  # type: ignore[arg-type]
     times = strobe_times(usable)
     poses: dict[str, list[FloatArray]] = {}
     for r in usable:
         assert r.trace is not None
         assert r.config is not None
-        arm = robot if r.config.robot == usable[0].config.robot else _robot_of(r.config)  # type: ignore[union-attr]
+        arm = robot if r.config.robot == usable[0].config.robot else rebuild_robot(r.config)  # type: ignore[union-attr]
         t = tracking_time(r.trace)
         q = np.asarray(r.trace["q"], dtype=float)
         picks: list[int] = np.searchsorted(t, times - 1e-9).clip(0, max(len(t) - 1, 0)).tolist() if len(t) else []
