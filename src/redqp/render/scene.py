@@ -12,7 +12,8 @@ distance ``d`` when ``|Y| ≤ t (d + Z) / MARGIN`` and ``|X| ≤ a t (d + Z) / M
 
 **Overlays** (geoms added to the ``MjvScene`` after the model's): a backdrop facing the camera
 behind everything, the reference path (grey), the tool's path up to the frame's time (the
-method's colour), the desired (thin, light) and actual (solid) tool frames for pose tasks, and,
+method's colour), a red sphere on each joint outside its range, the desired (thin, light) and
+actual (solid) tool frames for pose tasks, and,
 for a model with no visible geom on its arm (a mesh-stripped file without collision geoms), a
 skeleton of capsules from body to body with the joint axes marked.
 """
@@ -49,6 +50,8 @@ FLOOR_RGBA = (0.6, 0.62, 0.66, 1.0)
 REFERENCE_RGBA = (0.45, 0.45, 0.48, 1.0)
 SKELETON_RGBA = (0.55, 0.57, 0.62, 1.0)
 JOINT_RGBA = (0.2, 0.2, 0.22, 1.0)
+#: A joint outside its range is marked by a sphere of this colour on its axis.
+VIOLATION_RGBA = (0.9, 0.1, 0.1, 1.0)
 #: x, y, z axes of a drawn tool frame.
 AXIS_RGBA = ((0.85, 0.1, 0.1, 1.0), (0.1, 0.65, 0.1, 1.0), (0.1, 0.25, 0.9, 1.0))
 _EYE = np.eye(3).ravel()
@@ -300,12 +303,26 @@ class Overlay:
         return cls(line_px=max(1.5, height / 160), solid_radius=0.016 * extent, frame_length=0.08 * extent)
 
 
+def add_violations(scene: mujoco.MjvScene, replay: Replay, data: mujoco.MjData, radius: float) -> None:
+    """A red sphere of ``radius`` [m] on the axis of every joint outside its range at the pose of ``data``."""
+    robot = replay.robot
+    q = data.qpos[robot.qpos_adr]
+    for j, outside in zip(robot.joint_ids, (q < robot.lower) | (q > robot.upper), strict=True):
+        if outside and scene.ngeom < scene.maxgeom:
+            rgba = np.asarray(VIOLATION_RGBA, dtype=np.float32)
+            mujoco.mjv_initGeom(
+                scene.geoms[scene.ngeom], mujoco.mjtGeom.mjGEOM_SPHERE, np.full(3, radius), data.xanchor[j], _EYE, rgba
+            )
+            scene.ngeom += 1
+
+
 def add_overlays(scene: mujoco.MjvScene, replay: Replay, data: mujoco.MjData, time: float, sizes: Overlay) -> None:
-    """The reference path, the tool's path up to ``time`` [s] and, for pose tasks, both tool frames.
+    """The paths (the tool's up to ``time`` [s]), joints out of range, and for pose tasks both tool frames.
 
     ``data`` must hold the arm at ``time`` (:meth:`Replay.pose`).
     """
     add_skeleton(scene, replay, data, sizes.solid_radius)
+    add_violations(scene, replay, data, 3.5 * sizes.solid_radius)
     _polyline(scene, replay.reference, 2.0 * sizes.line_px, REFERENCE_RGBA)
     colour = to_rgba(method_color(replay.method))
     site = replay.robot.site_id
@@ -343,6 +360,7 @@ __all__ = [
     "add_floor",
     "add_key_light",
     "add_overlays",
+    "add_violations",
     "bare_bodies",
     "camera_axes",
     "default_view",

@@ -21,6 +21,7 @@ from redqp.report.data import ResultsData
 from redqp.report.figures import REFERENCE_METHOD
 from redqp.report.plotdata import KIND_FIELDS
 from redqp.report.runs import RunView
+from redqp.report.videos import video_blocks
 
 
 def cost_of(runs: Sequence[RunView]) -> str:
@@ -110,7 +111,10 @@ def _has_fields(runs: Sequence[RunView], kind: str) -> bool:
 
 
 def figures_section(data: ResultsData) -> list[Block]:
-    """Per experiment, the figures of ``report.figures`` (error, difference, cost, joints, torques, strobe)."""
+    """Per experiment, its videos (``report.video``) and the figures of ``report.figures``.
+
+    The figures: error, difference, cost, joints, torques, strobe.
+    """
     blocks: list[Block] = []
     missing: list[str] = []
     unstored: list[str] = []
@@ -121,6 +125,7 @@ def figures_section(data: ResultsData) -> list[Block]:
                 missing.append(experiment)
             continue
         blocks.append(Heading(3, experiment))
+        blocks += video_blocks(data, experiment)
         available = _figures(runs)
         for kind in data.settings.figures:
             if kind not in available:

@@ -12,11 +12,15 @@ Rendering is two passes: the sections (:data:`redqp.report.sections.SECTIONS`, i
 in forked workers, see :func:`redqp.report.canvas.draw_pngs`: the same bytes) and written, by
 this process alone and in order, so that an interrupt keeps every figure written before it. A
 figure that cannot be drawn (no plot data for its runs) is never deleted: figures are removed only
-when their experiment was drawn in this pass and no longer produces them.
+when their experiment was drawn in this pass and no longer produces them. Before the figures, the
+videos of ``report.video`` are rendered where the traces are (:mod:`redqp.report.videos`); video
+files are never deleted, and the report links those that exist.
 """
 
 from __future__ import annotations
 
+import sys
+from collections.abc import Callable
 from contextlib import closing
 from fnmatch import fnmatch
 from pathlib import Path
@@ -28,6 +32,7 @@ from redqp.report.data import ResultsData, load_results
 from redqp.report.document import to_html, to_markdown
 from redqp.report.figure_sections import drawn_runs
 from redqp.report.sections import SECTIONS
+from redqp.report.videos import write_videos
 from redqp.results.store import atomic_write
 
 #: File names (patterns) of the figures drawn from the whole comparison rather than one experiment.
@@ -75,8 +80,18 @@ def _remove_stale(data: ResultsData, written: list[Path]) -> None:
             old.unlink()
 
 
-def render_report(root: str | Path, settings: ReportSpec | None = None, jobs: int = 1) -> list[Path]:
-    """Write ``report.md``, ``report.html`` and the figures of a results folder; return the paths.
+def _stderr(line: str) -> None:
+    print(f"warning: {line}", file=sys.stderr)
+
+
+def render_report(
+    root: str | Path,
+    settings: ReportSpec | None = None,
+    jobs: int = 1,
+    videos: bool = True,
+    warn: Callable[[str], None] = _stderr,
+) -> list[Path]:
+    """Write ``report.md``, ``report.html``, the figures and the videos of a results folder; return the paths.
 
     Args:
         root: The results folder.
@@ -84,16 +99,22 @@ def render_report(root: str | Path, settings: ReportSpec | None = None, jobs: in
             given, read from there when not (defaults when there is none).
         jobs: Worker processes drawing the figures (:func:`redqp.report.canvas.draw_pngs`); 1
             draws them in this process. The files do not depend on it.
+        videos: Render the videos of ``report.video`` (:mod:`redqp.report.videos`) where the
+            traces are; ``False`` leaves the video files as they are. Either way the report links
+            every video file that exists.
+        warn: Called with each warning line (a ``report.video`` entry matching no run, no
+            OpenGL backend); default: printed to stderr.
 
     Raises:
         ResultsError: The folder holds no results, or a file is unreadable.
     """
     root = Path(root)
-    if settings is not None:
-        plotdata.write_settings(root, settings.model_dump())
+    if settings is not None:  # without videos, the settings of the files written before report.video existed
+        plotdata.write_settings(root, settings.model_dump(exclude={"video"} if settings.video is None else None))
     data = load_results(root, settings, plots=False)
     plotdata.refresh(data.root, data.rows, drawn_runs(data), plotdata.stored_fields(data.settings.figures))
     data = load_results(root, data.settings)
+    movies = write_videos(data, warn) if videos else []
     blocks, written = _draw(data, build_blocks(data), jobs)
     title = f"redqp report: {data.metadata.get('comparison') or data.root.resolve().name}"
     md = data.root / "report.md"
@@ -102,7 +123,7 @@ def render_report(root: str | Path, settings: ReportSpec | None = None, jobs: in
     atomic_write(md, markdown.encode("utf-8"))
     atomic_write(page, to_html(markdown, title).encode("utf-8"))
     _remove_stale(data, written)
-    return [md, page, *written]
+    return [md, page, *written, *(data.root / m for m in movies)]
 
 
 __all__ = ["WIDE_FIGURES", "build_blocks", "render_report"]
