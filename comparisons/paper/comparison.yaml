@@ -37,3 +37,7 @@ overrides:
   # (the paper gives no ranges there), so the QP must reproduce the pseudoinverse.
   - when: {experiment: [joint_limits, joint_limits_tight], outer.method: [qp, qp_soft, mink]}
     set: {outer.limits: [{type: position}]}
+report:
+  # One video per experiment (figures/<experiment>_video.mp4, its poster .png): the methods side by
+  # side, one row per α; rendered where the traces are, kept as they are in a clone without them.
+  video: auto

@@ -252,7 +252,7 @@ def _write_mp4(frames_: Iterator[Frame], path: Path, fps: float) -> tuple[int, F
     count, last = 0, None
     writer = imageio.get_writer(
         path,
-        format="FFMPEG",  # type: ignore[arg-type]
+        format="FFMPEG",
         mode="I",
         fps=fps,
         codec="libx264",

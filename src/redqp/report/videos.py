@@ -77,7 +77,7 @@ def video_specs(data: ResultsData) -> list[VideoSpec]:
     for pattern in setting:
         runs = [r for r in data.runs if fnmatchcase(r.name, pattern) and r.row.get("trace")]
         if runs:
-            stem = "video_" + UNSAFE.sub("_", pattern.replace("/", "__"))
+            stem = "video_" + UNSAFE.sub("_", pattern.replace("/", "__").replace("*", "all"))
             tiles, columns = _grid(runs)
             specs.append(VideoSpec(stem, runs[0].experiment, tiles, columns, pattern))
     return specs
