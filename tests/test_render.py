@@ -289,3 +289,21 @@ def test_report_without_gl_warns_and_still_writes(results: Path, tmp_path: Path,
     assert not list((folder / "figures").glob("*.mp4"))
     render_report(folder, jobs=1, videos=False, warn=warnings.append)  # --no-video: nothing tried
     assert len(warnings) == 1
+
+
+@pytest.mark.parametrize(
+    ("video", "message"),
+    [
+        ([], "report.video: an empty list; allowed: auto, or run names and glob patterns"),
+        (["a/*", "a/*"], "report.video[1]: 'a/*' is listed twice"),
+        ("all", "report.video"),
+    ],
+)
+def test_report_video_setting_is_checked(tmp_path: Path, video: object, message: str, capsys):
+    config = tmp_path / "c.yaml"
+    comparison = {"name": "c", "experiments": {"e": str(PAPER_JOINT_LIMITS)}, "report": {"video": video}}
+    config.write_text(yaml.safe_dump(comparison), encoding="utf-8")
+    assert main(["validate", str(config)]) == 2
+    err = capsys.readouterr().err
+    assert message in err
+    assert str(config) in err

@@ -388,9 +388,10 @@ def _render(args: argparse.Namespace) -> int:
 
     width, height = args.size
     options = VideoOptions(args.fps, width, height, args.camera, args.start, args.end, args.speed)
+    if args.out is not None:
+        options.check(args.out.suffix.lower())  # before the runs are loaded
     replays = load_replays(args.dir, args.run)
     out = args.out or args.dir / "videos" / f"{UNSAFE.sub('_', replays[0].name.replace('/', '__'))}.mp4"
-    options.check(out.suffix.lower())
     summary = write_video(replays, out, options)
     print(
         f"wrote {summary.path}: {_plural(summary.frames, 'frame')} of {summary.width}x{summary.height} at "

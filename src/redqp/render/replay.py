@@ -31,7 +31,7 @@ from redqp.simulation.trace import Trace
 FloatArray = NDArray[np.float64]
 
 #: Points of the reference and of the tool's path kept for drawing (evenly spaced samples).
-MAX_PATH_POINTS = 400
+MAX_PATH_POINTS = 240
 
 
 def _alpha_text(alpha: float) -> str:

@@ -20,7 +20,6 @@ skeleton of capsules from body to body with the joint axes marked.
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass
 
@@ -55,6 +54,8 @@ VIOLATION_RGBA = (0.9, 0.1, 0.1, 1.0)
 #: x, y, z axes of a drawn tool frame.
 AXIS_RGBA = ((0.85, 0.1, 0.1, 1.0), (0.1, 0.65, 0.1, 1.0), (0.1, 0.25, 0.9, 1.0))
 _EYE = np.eye(3).ravel()
+Rgba = tuple[float, ...]
+_ZERO = np.zeros(3)
 
 
 @dataclass(frozen=True)
@@ -188,12 +189,18 @@ def _add(
     scene.ngeom += 1
 
 
-def _polyline(scene: mujoco.MjvScene, points: FloatArray, width: float, rgba: tuple[float, ...]) -> None:
+def _polyline(scene: mujoco.MjvScene, points: FloatArray, width: float, rgba: Rgba) -> None:
     """Lines ``width`` pixels wide through ``points`` (k, 3) [m] (lines: capsules cost 5× the frame)."""
     line = mujoco.mjtGeom.mjGEOM_LINE
-    for a, b in itertools.pairwise(points):
-        if np.any(a != b):
-            _add(scene, line, width, a, b, rgba)
+    colour = np.asarray(rgba, dtype=np.float32)
+    keep = np.any(points[1:] != points[:-1], axis=1)
+    for a, b in zip(points[:-1][keep], points[1:][keep], strict=True):
+        if scene.ngeom >= scene.maxgeom:
+            return
+        geom = scene.geoms[scene.ngeom]
+        mujoco.mjv_initGeom(geom, line, _ZERO, _ZERO, _EYE, colour)
+        mujoco.mjv_connector(geom, line, width, a, b)
+        scene.ngeom += 1
 
 
 def _frame(scene: mujoco.MjvScene, pos: FloatArray, rot: FloatArray, length: float, width: float, alpha: float) -> None:

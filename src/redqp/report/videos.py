@@ -28,8 +28,8 @@ from redqp.report.runs import RunView
 
 #: Size of one tile [px], frames per second and simulated seconds per second of the report's videos.
 TILE = (320, 240)
-FPS = 15.0
-SPEED = 4.0
+FPS = 12.0
+SPEED = 5.0
 
 
 @dataclass(frozen=True)
