@@ -124,8 +124,8 @@ def _caption(spec: VideoSpec) -> str:
     return (
         f"Video (MP4, {SPEED:g}× real time; the poster is its last frame): the arm replayed from each run's trace on "
         f"its own model, {layout}, each tile labelled with its method and α. The reference path is drawn in grey, "
-        "the tool's path so far in the method's colour (on top of the reference wherever it tracks), pose tasks "
-        "with the desired (faint) and actual tool frames."
+        "the tool's path so far in the method's colour (on top of the reference wherever it tracks), a joint "
+        "outside its range as a red sphere on its axis, pose tasks with the desired (faint) and actual tool frames."
     )
 
 
