@@ -200,21 +200,25 @@ def test_negative_jobs_is_refused(command: str, tiny: Path, capsys: pytest.Captu
 
 
 def test_jobs_given_to_the_report(tiny: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    """`redqp report` draws with one worker per CPU unless --jobs says otherwise; `redqp run` passes its --jobs."""
+    """`redqp report` draws with one worker per CPU unless --jobs says otherwise; `redqp run` passes its --jobs.
+
+    Both render the report's videos unless --no-video.
+    """
     import redqp.report.render as render
 
-    asked: list[int] = []
+    asked: list[tuple[int, bool]] = []
 
-    def spy(root: Path, settings: object = None, jobs: int = 1) -> list[Path]:
-        asked.append(jobs)
+    def spy(root: Path, settings: object = None, jobs: int = 1, videos: bool = True, warn: object = None) -> list[Path]:
+        asked.append((jobs, videos))
         return [root / "report.md", root / "report.html"]
 
     monkeypatch.setattr(render, "render_report", spy)
     assert main(["report", str(tiny)]) == 0
-    assert main(["report", str(tiny), "--jobs", "3"]) == 0
+    assert main(["report", str(tiny), "--jobs", "3", "--no-video"]) == 0
     config = tiny.parent / "tiny.yaml"
     assert main(["run", str(config), "--out", str(tiny), "--jobs", "2"]) == 0  # both runs complete: the report only
-    assert asked == [os.cpu_count() or 1, 3, 2]
+    assert main(["run", str(config), "--out", str(tiny), "--jobs", "2", "--no-video"]) == 0
+    assert asked == [(os.cpu_count() or 1, True), (3, False), (2, True), (2, False)]
 
 
 def _paper_inputs(out: Path) -> Path:
