@@ -6,7 +6,11 @@ MuJoCo is imported); where none can be had they are skipped with the reason prin
 
 from __future__ import annotations
 
+import ctypes.util
+import os
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import imageio.v3 as iio
@@ -307,3 +311,20 @@ def test_report_video_setting_is_checked(tmp_path: Path, video: object, message:
     err = capsys.readouterr().err
     assert message in err
     assert str(config) in err
+
+
+@pytest.mark.skipif(ctypes.util.find_library("OSMesa") is not None, reason="OSMesa is installed here")
+def test_render_without_a_gl_library_says_what_to_install(results: Path, tmp_path: Path):
+    """MUJOCO_GL=osmesa where libOSMesa is missing: exit 2, one line naming both Debian packages, no file."""
+    out = tmp_path / "x.mp4"
+    env = {**os.environ, "MUJOCO_GL": "osmesa"}
+    command = [sys.executable, "-m", "redqp", "render", str(results), "--run", "tight/qp", "--out", str(out)]
+    done = subprocess.run(command, env=env, capture_output=True, text=True, check=False)
+    assert done.returncode == 2
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1
+    assert "no OpenGL backend" in lines[0]
+    assert "libegl1" in lines[0]
+    assert "libosmesa6" in lines[0]
+    assert not out.exists()
+    assert not list(tmp_path.iterdir())

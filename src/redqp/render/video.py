@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from functools import cache
@@ -187,7 +188,9 @@ class TileRenderer:
 def open_renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Renderer:
     """A ``mujoco.Renderer`` of ``width × height`` pixels, or a :class:`RenderError` saying what GL is missing."""
     try:
-        return mujoco.Renderer(model, height, width)
+        with warnings.catch_warnings():  # glfw warns before it fails; the error below says it all
+            warnings.simplefilter("ignore")
+            return mujoco.Renderer(model, height, width)
     except Exception as exc:  # the backends raise ImportError, RuntimeError, mujoco.FatalError, GL errors
         backend = os.environ.get("MUJOCO_GL", "unset (glfw, which needs a display)")
         reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
