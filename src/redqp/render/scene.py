@@ -307,7 +307,7 @@ class Overlay:
     @classmethod
     def of(cls, extent: float, height: int) -> Overlay:
         """Sizes for a tile ``height`` pixels high framing ``extent`` metres."""
-        return cls(line_px=max(1.5, height / 160), solid_radius=0.016 * extent, frame_length=0.08 * extent)
+        return cls(line_px=max(1.5, height / 160), solid_radius=0.016 * extent, frame_length=0.15 * extent)
 
 
 def add_violations(scene: mujoco.MjvScene, replay: Replay, data: mujoco.MjData, radius: float) -> None:
@@ -323,19 +323,28 @@ def add_violations(scene: mujoco.MjvScene, replay: Replay, data: mujoco.MjData, 
             scene.ngeom += 1
 
 
-def add_overlays(scene: mujoco.MjvScene, replay: Replay, data: mujoco.MjData, time: float, sizes: Overlay) -> None:
+def add_overlays(
+    scene: mujoco.MjvScene,
+    replay: Replay,
+    data: mujoco.MjData,
+    time: float,
+    sizes: Overlay,
+    lift: FloatArray | None = None,
+) -> None:
     """The paths (the tool's up to ``time`` [s]), joints out of range, and for pose tasks both tool frames.
 
-    ``data`` must hold the arm at ``time`` (:meth:`Replay.pose`).
+    ``data`` must hold the arm at ``time`` (:meth:`Replay.pose`). ``lift`` [m] moves the tool's
+    path towards the camera, so that where it lies on the reference (tracking) it is drawn in front
+    of it rather than fighting it in the depth buffer.
     """
     add_skeleton(scene, replay, data, sizes.solid_radius)
     add_violations(scene, replay, data, 3.5 * sizes.solid_radius)
-    _polyline(scene, replay.reference, 2.0 * sizes.line_px, REFERENCE_RGBA)
     colour = to_rgba(method_color(replay.method))
     site = replay.robot.site_id
     done = int(np.searchsorted(replay.path_t, time, side="right"))
     trail = np.vstack([replay.tool[:done], data.site_xpos[site][None, :]])
-    _polyline(scene, trail, sizes.line_px, colour)
+    _polyline(scene, replay.reference, 2.0 * sizes.line_px, REFERENCE_RGBA)
+    _polyline(scene, trail if lift is None else trail + lift, sizes.line_px, colour)
     if scene.ngeom < scene.maxgeom:
         geom = scene.geoms[scene.ngeom]
         size = np.full(3, sizes.solid_radius)

@@ -176,7 +176,8 @@ class TileRenderer:
         add_key_light(scene)
         add_floor(scene, self.replay, self.data, self.extent)
         add_backdrop(scene, max(depth, self.view.distance) + 0.6 * self.extent)
-        add_overlays(scene, self.replay, self.data, time, self.sizes)
+        lift = -0.01 * self.extent * np.asarray(cam.forward, dtype=float)
+        add_overlays(scene, self.replay, self.data, time, self.sizes, lift)
         image = Image.fromarray(self.renderer.render())
         _label(image, self.label, "top")
         return image
