@@ -127,13 +127,19 @@ def fit_view(
 
 
 def body_points(replay: Replay, data: mujoco.MjData, times: FloatArray) -> FloatArray:
-    """The arm's body origins and visible geom centres at ``times`` [s], stacked (k, 3) [m]."""
+    """The arm's body origins and geom centres at ``times`` [s], stacked (k, 3) [m].
+
+    The world's own geoms count too (obstacles of the scene), except planes and any larger than
+    half the model's extent (a floor).
+    """
     model = replay.robot.mj_model
+    world = (model.geom_bodyid == 0) & (model.geom_rbound > 0) & (model.geom_rbound < 0.5 * model.stat.extent)
+    keep = (model.geom_bodyid > 0) | world
     out = []
     for t in times:
         replay.pose(data, float(t))
         out.append(data.xpos[1:])
-        out.append(data.geom_xpos[model.geom_bodyid > 0])
+        out.append(data.geom_xpos[keep])
     return np.vstack(out)
 
 
