@@ -1,4 +1,6 @@
-"""What several test modules share: a tiny comparison, the results table of an output folder, the signal harness.
+"""What several test modules share: the OpenGL backend, a tiny comparison, a results table, the signal harness.
+
+The OpenGL backend of the rendering tests is chosen before any test module imports MuJoCo.
 
 The harness starts ``python -m redqp ARGS`` in a session of its own (its own process group, as a
 shell job), waits for something to appear, signals the process alone or its whole group (Ctrl-C
@@ -20,6 +22,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+
+from redqp.render.backend import choose_backend
+
+choose_backend()
 
 #: The packaged paper run configs.
 _CONFIGS = Path(__file__).resolve().parents[1] / "src" / "redqp" / "experiments"

@@ -89,7 +89,8 @@ def test_a_clear_obstacle_leaves_the_run_ok_with_its_distance() -> None:
     data = mujoco.MjData(model)
     data.qpos[:] = setup.q0
     mujoco.mj_forward(model, data)
-    box, geoms = model.geom("far").id, [g for g in range(model.ngeom) if model.geom_bodyid[g] > 0][:3]
+    box = model.geom("far").id
+    geoms = [g for g in range(model.ngeom) if g != box and model.geom_bodyid[g] > 0 and model.geom_contype[g]]  # links
     start = min(mujoco.mj_geomDistance(model, data, box, g, 10.0, None) for g in geoms)
     assert trace["min_distance"][0] == pytest.approx(start, abs=1e-3)
     assert metrics.min_distance <= trace["min_distance"][0]

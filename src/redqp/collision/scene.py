@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from redqp.errors import InputError
+from redqp.robots.planar import DECORATION_GROUP
 
 FloatArray = NDArray[np.float64]
 
@@ -115,8 +116,9 @@ def add_scene(
 
     With obstacles, MuJoCo's contact flag is enabled (a file or built-in arm that disables
     contacts gets them back), and ``links_collide`` gives every geom below the world's direct
-    geoms (the arm's links) ``contype = conaffinity = 1``: the built-in arms carry visual-only
-    geoms, which an obstacle could not touch otherwise.
+    geoms (the arm's links) but the decorations (geom group
+    :data:`~redqp.robots.planar.DECORATION_GROUP`, the joint-axis marks) ``contype = conaffinity = 1``:
+    the built-in arms carry visual-only geoms, which an obstacle could not touch otherwise.
 
     Raises:
         InputError: An obstacle's name is already a body or geom of the model
@@ -127,7 +129,7 @@ def add_scene(
     geoms = [g.name for g in spec.geoms]
     if links_collide and obstacles:
         for geom in spec.geoms:
-            if geom.parent.name != "world":
+            if geom.parent.name != "world" and geom.group != DECORATION_GROUP:
                 geom.contype = 1
                 geom.conaffinity = 1
     for i, obstacle in enumerate(obstacles):

@@ -15,7 +15,14 @@ from redqp.collision.audit import CollisionAudit, length_text
 from redqp.collision.distance import PairDistances
 from redqp.collision.pairs import GeomPair, chain_bodies, resolve_pairs
 from redqp.collision.scene import Obstacle, Scene, add_scene
-from redqp.config.schema import ConstantOrientationConfig, CostConfig, LineConfig, ObstacleConfig, RunConfig
+from redqp.config.schema import (
+    ConstantOrientationConfig,
+    CostConfig,
+    LineConfig,
+    ObstacleConfig,
+    OuterConfig,
+    RunConfig,
+)
 from redqp.controllers.dynamics import DynamicsSource, perturbed_model
 from redqp.controllers.velocity import ModelBasedVelocityController
 from redqp.costs import Cost, cost_from_name
@@ -528,6 +535,16 @@ def build(config: RunConfig, base_dir: Path | None = None, cost: Cost | None = N
         config.seed,
     )
     return RunSetup(config, plant, robot, resolver, inner, trajectory, q0, approach, cost, sensor, scene)
+
+
+def rebuild_robot(config: RunConfig) -> RobotModel:
+    """The arm of a recorded run (its model is the plant's), rebuilt from the run's config.
+
+    The outer loop is left at its default, so that nothing but the robot, its tool frame, the
+    plant and the start is built; the report's stroboscopic figure and the rendered videos draw
+    with it.
+    """
+    return build(config.model_copy(update={"outer": OuterConfig()})).robot
 
 
 def describe_setup(trace: Trace, setup: RunSetup, engine: str = "serial") -> None:
