@@ -19,6 +19,7 @@ from redqp.cli import main
 from redqp.collision.scene import Obstacle, Scene, add_scene
 from redqp.config.build import build
 from redqp.config.schema import FixedConfig
+from redqp.costs.obstacle_distance import ObstacleDistance
 from redqp.errors import InputError
 from redqp.resolvers.mink_peer import MinkResolver
 from redqp.resolvers.qp import QPInputs, QPResolver, VelocityLimit, fallback_velocity
@@ -152,6 +153,26 @@ def test_the_qp_resolver_resolves_the_pairs_when_it_is_built() -> None:
     robot = build(scene_run("qp", duration=1.0)).robot
     with pytest.raises(InputError, match=r"^outer\.limits\[2\]\.pairs\[0\]\[1\]: 'shelf' is not a group"):
         QPResolver(robot, limits=[CollisionLimit(pairs=[["robot", "shelf"]], where="outer.limits[2]")])
+
+
+def test_a_pair_of_plant_exclude_contacts_is_neither_constrained_nor_in_the_cost() -> None:
+    """Excluding link 3 – post (3.1 cm away at NEAR_DEG) leaves only link 2's row and barrier term."""
+    q = np.radians(NEAR_DEG)
+    found = []
+    for exclude in ([], [["link3", "post"]]):
+        setup = build(scene_run("qp", [{"type": "collision"}], duration=1.0, **{"plant.exclude_contacts": exclude}))
+        assert isinstance(setup.resolver, QPResolver)
+        (limit,) = [lim for lim in setup.resolver.limits if isinstance(lim, CollisionLimit)]
+        bounds = limit.evaluate(setup.robot, q, np.zeros(3), DT)
+        assert bounds.G is not None
+        distance = dict(zip([pair.label for pair in limit.geom_pairs(setup.robot)], limit.last_distance, strict=True))
+        found.append((distance, bounds.G.shape[0], ObstacleDistance().value(setup.robot, q)))
+    (every, rows_every, cost_every), (kept, rows_kept, cost_kept) = found
+    assert set(kept) == set(every) - {"link3/#0 – post"}
+    assert (rows_every, rows_kept) == (2, 1)
+    barrier = {label: (1.0 - d / 0.10) ** 3 for label, d in every.items() if d < 0.10}
+    assert cost_kept == pytest.approx(barrier["link2/#0 – post"], rel=1e-12)
+    assert cost_every == pytest.approx(sum(barrier.values()), rel=1e-12)
 
 
 def test_mink_gets_its_own_limit_on_the_same_pairs_distances_and_gain() -> None:

@@ -29,6 +29,11 @@ DEFAULT_PAIRS: tuple[tuple[str, str], ...] = (("robot", "obstacles"),)
 class RobotPairs:
     """The pairs of ``spec`` on ``robot``'s model, with distances up to ``cutoff``.
 
+    The pairs of ``plant.exclude_contacts`` are left out through the model itself: a run's
+    controllers' model is compiled with them as ``<exclude>`` elements (see
+    :func:`~redqp.collision.scene.add_scene`), which
+    :func:`~redqp.collision.pairs.resolve_pairs` drops like the file's own.
+
     Args:
         robot: A :class:`~redqp.robots.model.RobotModel` (its ``mj_model``, joints and dofs).
         spec: Pair groups ``[[A, B], ...]`` (:func:`~redqp.collision.pairs.resolve_pairs`).
