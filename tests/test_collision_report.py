@@ -5,12 +5,17 @@ from __future__ import annotations
 import hashlib
 import shutil
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 import yaml
+from matplotlib.figure import Figure
 
+from collision_scenes import scene_run
 from redqp.cli import main
+from redqp.report.collisions import safety_distances
+from redqp.report.figures import legend_outside
 
 PAPER = Path(__file__).resolve().parents[1] / "src" / "redqp" / "experiments" / "paper_joint_limits.yaml"
 #: A thin post the tool reaches after about 0.5 s of the paper's circle.
@@ -68,3 +73,33 @@ def test_the_plot_data_keeps_the_distance_of_audited_runs_and_redraws_the_same(d
         shutil.copy(done / name, clone / name)
     assert main(["report", str(clone)]) == 0
     assert _digests(clone) == before
+
+
+def test_the_notes_of_an_experiment_are_shown_under_its_heading(done: Path, tmp_path: Path) -> None:
+    """notes.md's ``## post`` section appears in the post subsection only, marked hand-written."""
+    clone = tmp_path / "clone"
+    shutil.copytree(done / "plotdata", clone / "plotdata")
+    for name in ("results.csv", "metadata.json"):
+        shutil.copy(done / name, clone / name)
+    (clone / "notes.md").write_text("# Notes\n\n## post\n\nThe tool reaches the post\nafter half a second.\n")
+    assert main(["report", str(clone)]) == 0
+    md = (clone / "report.md").read_text()
+    section = md[md.index("### post") : md.index("## Figures")]
+    assert "**Why** (hand-written, `notes.md`): The tool reaches the post after half a second." in section
+    assert md.count("The tool reaches the post") == 1
+    assert "The tool reaches the post" not in (done / "report.md").read_text()
+
+
+def test_the_figure_draws_each_limits_safety_distance_and_every_panels_methods() -> None:
+    """A limit without ``distance`` has the default d_s = 2 cm; the legend lists the curves of every panel."""
+    config = scene_run(
+        "qp", [{"type": "collision"}, {"type": "collision", "pairs": [["robot", "robot"]], "distance": 0.01}]
+    )
+    assert safety_distances(SimpleNamespace(config=config)) == [0.02, 0.01]  # type: ignore[arg-type]
+    assert safety_distances(SimpleNamespace(config=scene_run("pseudoinverse"))) == []  # type: ignore[arg-type]
+    axes = Figure().subplots(1, 2)
+    axes[0].plot([0, 1], label="qp")
+    axes[1].plot([0, 1], label="pseudoinverse")
+    axes[1].plot([1, 0], label="qp")
+    legend_outside(axes[1], axes)
+    assert [t.get_text() for t in axes[1].get_legend().get_texts()] == ["qp", "pseudoinverse"]

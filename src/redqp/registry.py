@@ -138,6 +138,8 @@ def _acceleration(lc: LimitConfig, period: float, where: str) -> Limit:
 
 #: The forms of the collision limit (:mod:`redqp.resolvers.qp.collision`).
 COLLISION_FORMS = ("damper", "discrete_cbf", "cbf")
+#: The safety distance d_s [m] of a collision limit whose ``distance`` is not given.
+COLLISION_DISTANCE = 0.02
 
 
 def _collision(lc: LimitConfig, period: float, where: str) -> Limit:

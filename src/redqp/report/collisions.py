@@ -4,7 +4,9 @@ Shown only when some run was audited (a finite ``min_distance``: the run had obs
 collision limit, see :mod:`redqp.collision.audit`). Per experiment, a table of every run's
 smallest signed distance on the plant, its contact time and its status, and a figure of the
 per-period minimum distance against tracking time (from the plot data's ``min_distance``), with
-each collision limit's safety distance ``d_s`` where the runs' configs give one.
+each collision limit's safety distance ``d_s`` where the runs' configs give one. The hand-written
+``## <experiment>`` section of the folder's ``notes.md``, if any, is shown under the experiment's
+heading, marked as such.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from functools import partial
 import numpy as np
 from matplotlib.figure import Figure
 
+from redqp.registry import COLLISION_DISTANCE
 from redqp.report.blocks import Block, FigureBlock, Heading, Paragraph, Table
 from redqp.report.data import ResultsData, num
 from redqp.report.figures import legend_outside, panels_per_alpha
@@ -33,15 +36,14 @@ def audited(runs: Sequence[RunView]) -> list[RunView]:
 
 
 def safety_distances(run: RunView) -> list[float]:
-    """The safety distances ``d_s`` [m] of the run's collision limits (their ``distance`` key), if known."""
+    """The safety distances ``d_s`` [m] of the run's collision limits (``distance``, or its default), if known."""
     if run.config is None:
         return []
-    out = []
-    for limit in run.config.outer.limits:
-        distance = getattr(limit, "distance", None)
-        if limit.type == "collision" and distance is not None:
-            out.append(float(distance))
-    return out
+    return [
+        COLLISION_DISTANCE if limit.distance is None else float(limit.distance)
+        for limit in run.config.outer.limits
+        if limit.type == "collision"
+    ]
 
 
 def distance_figure(runs: Sequence[RunView]) -> Figure | None:
@@ -59,7 +61,7 @@ def distance_figure(runs: Sequence[RunView]) -> Figure | None:
         panel.ax.axhline(0.0, color=_CONTACT_COLOR, lw=0.8, label="contact (0)")
         if panel.column == 0:
             panel.ax.set_ylabel("smallest signed distance [mm]")
-    legend_outside(axes[0, -1])
+    legend_outside(axes[0, -1], axes.ravel())  # every panel's methods: an α may have only some of them
     return fig
 
 
@@ -76,7 +78,7 @@ def _row(r: RunView, swept: Sequence[str]) -> tuple[str, ...]:
 
 
 def collisions_section(data: ResultsData) -> list[Block]:
-    """Per experiment with audited runs: the minimum-distance table and the distance figure."""
+    """Per experiment with audited runs: its notes, the minimum-distance table and the distance figure."""
     if not audited(data.runs):
         return []
     swept = data.swept_columns()
@@ -93,6 +95,8 @@ def collisions_section(data: ResultsData) -> list[Block]:
         if not runs:
             continue
         blocks.append(Heading(3, experiment))
+        if data.notes.get(experiment):
+            blocks.append(Paragraph(f"**Why** (hand-written, `notes.md`): {data.notes[experiment]}"))
         blocks.append(
             Table(
                 ("method", "α", *swept, "min distance [mm]", "contact time [s]", "status"),

@@ -10,7 +10,7 @@ in degrees throughout. The arm itself is drawn by :mod:`redqp.report.strobe`.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -49,9 +49,17 @@ class _Panel:
     curves: list[FloatArray]
 
 
-def legend_outside(ax: Axes) -> None:
-    """The legend of ``ax``, one entry per label, outside on the right (many runs: the curves stay clear)."""
-    handles, labels = ax.get_legend_handles_labels()
+def legend_outside(ax: Axes, sources: Iterable[Axes] = ()) -> None:
+    """The legend of ``ax``, one entry per label, outside on the right (many runs: the curves stay clear).
+
+    With ``sources``, the entries are those of every axes in it (in order), not of ``ax`` alone.
+    """
+    handles: list[Any] = []
+    labels: list[str] = []
+    for source in list(sources) or [ax]:
+        more_handles, more_labels = source.get_legend_handles_labels()
+        handles += more_handles
+        labels += more_labels
     if handles:
         unique = dict(zip(labels, handles, strict=True))
         ax.legend(unique.values(), unique.keys(), loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)

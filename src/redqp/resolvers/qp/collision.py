@@ -53,7 +53,7 @@ import numpy as np
 from redqp.collision.pairs import GeomPair
 from redqp.collision.robot_pairs import DEFAULT_PAIRS, RobotPairs
 from redqp.errors import InputError
-from redqp.registry import COLLISION_FORMS
+from redqp.registry import COLLISION_DISTANCE, COLLISION_FORMS
 from redqp.resolvers.qp.limits import Bounds, FloatArray, Limit, positive_scalar
 from redqp.robots.model import RobotModel
 
@@ -101,7 +101,7 @@ class CollisionLimit(Limit):
     def __init__(
         self,
         pairs: Sequence[Sequence[Any]] = DEFAULT_PAIRS,
-        distance: float = 0.02,
+        distance: float = COLLISION_DISTANCE,
         influence: float = 0.10,
         form: str = "damper",
         gain: float = 1.0,
