@@ -2,17 +2,16 @@
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
-from types import ModuleType
 
 import numpy as np
 import pytest
 
+from redqp.api import run_config
 from redqp.config.build import build
 from redqp.config.comparison import load_plan
+from redqp.config.schema import PluginConfig
 from redqp.experiments import paper_config_path
-from redqp.robots.registry import builtin_robot
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 FILES = sorted(p.name for p in CONFIGS.glob("*.yaml"))
@@ -37,7 +36,8 @@ def test_configs_has_the_paper_the_tight_case_each_shipped_arm_twice_and_a_custo
         "ur5e_pose.yaml",
         "ur5e_position.yaml",
     }
-    assert (CONFIGS / "custom_cost.py").is_file()
+    assert {"custom_cost.yaml", "obstacles.yaml"} <= set(FILES)
+    assert (CONFIGS / "custom_cost.py").is_file()  # the cost custom_cost.yaml imports
     listed = (CONFIGS / "README.md").read_text()
     for name in [*FILES, "custom_cost.py"]:
         assert (CONFIGS / name).read_text().startswith(("#", '"""')), name
@@ -73,24 +73,26 @@ def test_paper_configs_refer_to_the_packaged_definition(experiment: str) -> None
         }
 
 
-def _custom_cost_script() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("custom_cost_example", CONFIGS / "custom_cost.py")
-    assert spec is not None
-    assert spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+def test_the_custom_cost_example_is_a_plugin_that_climbs_its_cost() -> None:
+    """configs/custom_cost.yaml: H = −½ (q₂ − π/2)² of custom_cost.py rises as q2 moves toward 90°.
 
-
-def test_the_custom_cost_example_climbs_its_cost() -> None:
-    """configs/custom_cost.py: H = −½ (q₂ − π/2)² rises as q2 moves toward 90° while the tool tracks."""
-    script = _custom_cost_script()
-    cost, robot = script.elbow_cost(), builtin_robot("paper_arm", None)
+    The cost comes from the module next to the config (``outer.cost: {python: ...}``); its
+    gradient is that of its value.
+    """
+    (run,) = load_plan(CONFIGS / "custom_cost.yaml").runs
+    plugin = run.config.outer.cost
+    assert isinstance(plugin, PluginConfig)
+    assert plugin.python == "custom_cost:elbow_cost"
+    assert plugin.path == CONFIGS
+    setup = build(run.config)
+    cost, robot = setup.cost, setup.robot
+    assert cost is not None
     q = np.array([6.2, 0.3, 2.2])
     numeric = [(cost.value(robot, q + e) - cost.value(robot, q - e)) / 2e-6 for e in 1e-6 * np.eye(3)]
     np.testing.assert_allclose(cost.gradient(robot, q), numeric, atol=1e-8)
-    trace = script.run(1.0)
+    assert cost.value(robot, np.array([6.2, np.pi / 2, 2.2])) == 0.0
+    trace = run_config(run.config, duration=1.0)
     assert trace.status == "ok"
-    assert trace["cost"][-1] > trace["cost"][0] + 0.1  # -0.88 → about -0.6 rad² in one second
+    assert trace["cost"][-1] > trace["cost"][0] + 0.1  # -0.88 → about -0.5 rad² in one second
     assert abs(trace["q"][-1, 1] - np.pi / 2) < abs(trace["q"][0, 1] - np.pi / 2)
     assert trace.meta["cost_unit"] == "rad²"

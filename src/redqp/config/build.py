@@ -488,15 +488,13 @@ def _resolver(config: RunConfig, robot: RobotModel, cost: Cost | None) -> Resolv
     return method_spec(oc.method).factory(robot, oc, cost, config.control_period)  # see redqp.registry
 
 
-def build(config: RunConfig, base_dir: Path | None = None, cost: Cost | None = None) -> RunSetup:
+def build(config: RunConfig, base_dir: Path | None = None) -> RunSetup:
     """Assemble plant, controller model, resolver, inner loop, trajectory and start state.
 
     Args:
-        config: A validated run configuration.
+        config: A validated run configuration (a cost of your own is an ``outer.cost`` plugin,
+            ``{python: "module:attribute", params: {...}}``, see :mod:`redqp.plugins`).
         base_dir: Directory relative MJCF paths are resolved against (the config file's).
-        cost: A secondary cost ``H(q)`` used instead of ``outer.cost`` (e.g. a
-            :class:`~redqp.costs.CustomCost` of your own), weighed by ``outer.alpha`` and recorded
-            in the trace like a named one; ``None``: the one ``outer.cost`` names.
     """
     robot = _robot(config, base_dir)
     plant = _plant(config, robot)
@@ -507,8 +505,7 @@ def build(config: RunConfig, base_dir: Path | None = None, cost: Cost | None = N
     q_start = _ik_seed(config, robot) if q_given is None else q_given
     trajectory = _trajectory(config, robot, q_start)
     q0 = _initial(config, robot, trajectory)
-    if cost is None:
-        cost = _cost(config, robot)
+    cost = _cost(config, robot)
     resolver = _resolver(config, robot, cost)
     kv = positive_gain(config.inner.kv, robot.n, "inner.kv")
     inner = ModelBasedVelocityController(
