@@ -18,6 +18,7 @@ from redqp.bench.rows import Rows, label_of
 from redqp.cli import main
 from redqp.collision.scene import Obstacle, Scene, add_scene
 from redqp.config.build import build
+from redqp.config.comparison import load_plan
 from redqp.config.schema import FixedConfig
 from redqp.costs.obstacle_distance import ObstacleDistance
 from redqp.errors import InputError
@@ -32,6 +33,7 @@ from redqp.trajectories.base import TrajectorySample
 
 #: Where links 2 and 3 are 8.3 and 3.1 cm from the post, inside the default influence distance (0.10 m) [deg].
 NEAR_DEG = (367.38, 18.02, 121.65)
+OBSTACLES = Path(__file__).resolve().parents[1] / "comparisons" / "obstacles" / "comparison.yaml"
 DT = 1e-3
 
 
@@ -279,6 +281,29 @@ def test_every_method_with_the_collision_limit_keeps_the_plant_clear(method: str
     _, flags, min_distance = _judged(scene_run(method, [{"type": "collision", "gain": 0.85}], duration=6.0))
     assert min_distance >= 0.02 - 1e-3
     assert not flags
+
+
+@pytest.mark.slow
+def test_the_gen3_shelf_scene_collides_without_the_limit_and_stays_clear_with_it() -> None:
+    """comparisons/obstacles, scene shelf: eq. (10) touches the box and the ball; `qp` keeps ≥ d_s − 1 mm.
+
+    The self pairs are audited in both runs (``metrics.self_collision``) and constrained in the
+    second (its limit on ``[robot, robot]``).
+    """
+    runs = {run.name: run.config for run in load_plan(OBSTACLES).runs if run.config.experiment == "shelf"}
+    trace, flags, min_distance = _judged(runs["shelf/outer=pseudoinverse"])
+    assert RunStatus.COLLIDED in flags
+    assert min_distance < -5e-4
+    audit = trace.meta["collision"]
+    assert audit["min_pair"] == "half_arm_2_link/#0 – ball"
+    assert "contact forearm_link/#0 – box" in audit["detail"]
+    assert any(" – spherical_wrist_2_link" in pair and "forearm_link" in pair for pair in audit["pairs"])
+    config = runs["shelf/outer=qp_damper"]
+    assert [lim.pairs for lim in config.outer.limits] == [None, [("robot", "robot")]]
+    trace, flags, min_distance = _judged(config)
+    assert min_distance >= 0.02 - 1e-3
+    assert not flags
+    assert trace["failed"].sum() == 0
 
 
 @pytest.mark.slow
