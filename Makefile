@@ -33,7 +33,7 @@ robustness: $(STAMP)
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/redqp run comparisons/robustness/comparison.yaml --out comparisons/robustness --jobs 2 --allow-failures
 
 # 1008 runs (4 methods x 2 alpha x 2 model-error levels x 63 seeds), about 2 min on two cores; judged by 1 cm, 3 runs
-# leave the path for a moment and 66 QP runs overshoot a joint limit, so --allow-failures
+# leave the path for a moment and 67 QP runs overshoot a joint limit, so --allow-failures
 montecarlo: $(STAMP)
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/redqp run comparisons/montecarlo/comparison.yaml --out comparisons/montecarlo --jobs 2 --allow-failures
 
