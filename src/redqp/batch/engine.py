@@ -9,6 +9,13 @@ of them checks and resets them as for a run of its own. What one period computes
 :class:`~redqp.batch.outer.BatchOuterLoop`, and the inner loop's eq. (11) is evaluated on the
 ``(B, n)`` arrays. A simulation that diverges or fails stops (its trace ends there, with the
 per-run engine's status and detail) while the others go on.
+
+Runs with obstacles or a collision limit are audited on their plants as the per-run engine
+audits them (:class:`~redqp.batch.models.PlantBatch`: one ``mj_step`` at a time, each run's own
+:class:`~redqp.collision.audit.CollisionAudit`), and their moving obstacles are placed on each
+run's controller model every period, where its collision limit and ``obstacle_distance`` cost
+read them (the QP with a collision limit takes its steps through the run's own resolver: its
+rows ``G v ≤ h`` are not stackable).
 """
 
 from __future__ import annotations
@@ -71,15 +78,13 @@ def check_batchable(parts: Sequence[LoopParts]) -> None:
     """Refuse runs the lockstep engine cannot step together (the per-run engine runs them).
 
     Raises:
-        InputError: An approach phase, a plant audited for collisions, an inner loop that is not
-            eq. (11) on a MuJoCo model, or runs whose robots, tasks or methods differ.
+        InputError: An approach phase, an inner loop that is not eq. (11) on a MuJoCo model, or
+            runs whose robots, tasks or methods differ.
     """
     first = parts[0]
     for p in parts:
         if p.approach is not None:
             raise InputError("the lockstep engine runs no approach phase; use the per-run engine")
-        if p.plant.audit is not None:
-            raise InputError("the lockstep engine does not audit collisions on its plants; use the per-run engine")
         if not isinstance(p.inner, ModelBasedVelocityController) or not isinstance(p.inner.dynamics, RobotModel):
             raise InputError("the lockstep engine needs eq. (11) on a MuJoCo model (inner.model mujoco or perturbed)")
         same = (
@@ -192,14 +197,20 @@ class _Lockstep:
         #: Whether no simulation has stopped (stops are final).
         self.all_alive = True
         self.lengths = np.zeros(nsim, dtype=int)
+        # the moving obstacles of each distinct controller model (ControlLoop.step places them)
+        robots = {id(p.robot): p.robot for p in parts}.values()
+        self.scenes = [(r.scene, r.data) for r in robots if r.scene is not None and r.scene.moving]
 
     def _shared(self, plant: Plant, robot: RobotModel, models: Sequence[RobotModel]) -> BoolArray:
         """The simulations whose controllers can read the plants' pass (see :class:`ControllerBatch`).
 
         Their sensor is ideal (the measured state is the plant's), their inner loop reads no
         passive torques, and their model gives the plant's frames, ``M`` and bias
-        (:func:`~redqp.batch.models.same_forward`) on the same joints and site.
+        (:func:`~redqp.batch.models.same_forward`) on the same joints and site; and no plant is
+        audited (an audit reads each step's start, the shared pass ends a period at its end).
         """
+        if any(p.plant.audit is not None for p in self.parts):
+            return np.zeros(len(models), dtype=bool)
         layout = (
             np.array_equal(plant.robot.qpos_adr, robot.qpos_adr)
             and np.array_equal(plant.robot.dof_adr, robot.dof_adr)
@@ -248,6 +259,7 @@ class _Lockstep:
         passive = np.flatnonzero(self.passive) if self.controller.has_passive else np.zeros(0, dtype=int)
         unsaturated = np.zeros(nsim, dtype=bool)  # (applied is tau: every command stepped as it is, none clipped)
         everyone = np.arange(nsim)
+        audited, scenes = self.plants.audited, self.scenes
         fields = [rec[name] for name in ("q", "qd", "x", "x_d", "error_norm", "cost", "v_d", "limit_violation",
                                          "tau_cmd", "tau_applied", "saturated", "solve_time", "failed", "slack",
                                          "jacobian_norm")]  # fmt: skip
@@ -278,6 +290,8 @@ class _Lockstep:
                     samples_x[j], samples_xd[j] = sample.x_d, sample.xd_dot
                 np.take(samples_x, self.reference_of, axis=0, out=x_d)
                 np.take(samples_xd, self.reference_of, axis=0, out=xd_dot)
+            for scene, data in scenes:
+                scene.place(data, t)
             x, jac, mass, bias = self.controller.evaluate(q, qd, None if all_alive else alive)
             step = self.outer.resolve(t, q, x, jac, x_d, xd_dot, qd, everyone if all_alive else np.flatnonzero(alive))
             if any(step.errors):
@@ -320,6 +334,9 @@ class _Lockstep:
                     field[r] = value
                 if task.has_orientation:
                     rec["orientation_error"][r] = orientation
+                if audited:  # (the simulations not stepped keep NaN, as the per-run record)
+                    distance = self.plants.period_min()
+                    rec["min_distance"][r] = distance if stepping is None else np.where(stepping, distance, np.nan)
                 self.lengths[recorded] = r + 1
             if size:
                 last = k % size
@@ -391,6 +408,9 @@ class _Lockstep:
             detail = "; ".join(filter(None, [self.detail[i], *self.plants.warnings(i)]))
             trace = Trace(data, length, 0.0, self.status[i], detail=detail, summary=self.tally.as_dict(i))
             trace.meta = trace_meta(part.robot, self.plants.timestep, part.resolver, part.inner, self.period, every)
+            audit = self.plants.audits[i]
+            if audit is not None:
+                trace.meta["collision"] = audit.summary()
             if isinstance(self.outer, BatchQP):  # how the stacked QP solved this run's steps
                 trace.meta["qp_steps"] = {name: int(counts[i]) for name, counts in self.outer.solved_by.items()}
             traces.append(trace)

@@ -140,14 +140,23 @@ class PlantBatch:
     state (a persistent batch, whose next step continues from them: the same integration, bit
     for bit) and :attr:`fields` holds what :class:`ControllerBatch` reads of them.
 
+    A plant that watches for collisions (:meth:`Plant.watch`) is audited as :meth:`Plant.step`
+    audits it: the batch then steps one ``mj_step`` at a time, puts each simulation's moving
+    obstacles at ``p₀ + v t`` of its own time before each, and after each runs the plant's own
+    :class:`~redqp.collision.audit.CollisionAudit` on that simulation's state (the geom frames of
+    the state the step started from, the batch's ``geom_xpos`` and ``geom_xmat``, on a scratch
+    ``MjData``; its whole ``MjData``, contacts included, from the persistent batch when MuJoCo
+    found contacts).
+
     Args:
         plants: One plant per simulation (the runs' own, as built for the per-run engine).
         nthread: Threads of MuJoCo's pool (0: all CPUs).
         frames: The outputs of the stages the controllers read (:meth:`ControllerBatch.fields_read`), to
-            compute and bind (none: the plain integration).
+            compute and bind (none: the plain integration). Not with audited plants.
 
     Raises:
-        InputError: The plants differ in their dynamics, torque ranges or saturation.
+        InputError: The plants differ in their dynamics, torque ranges or saturation, or ``frames``
+            are asked of audited plants.
     """
 
     def __init__(self, plants: Sequence[Plant], nthread: int = 1, frames: Sequence[str] = ()) -> None:
@@ -170,7 +179,15 @@ class PlantBatch:
         # per joint, |τ| up to this is applied unclipped and accepted (negative: a range that excludes 0)
         ranges = np.minimum(-self.lower_torque, self.upper_torque) if self.saturate else np.inf
         self._unclipped = np.minimum(ranges, MAX_TORQUE)
-        self.batch = mujoco.batch.Batch(self.model, self.nsim, nthread=nthread, persistent=bool(frames))
+        #: Each plant's audit and scene (``None``: not audited, no obstacles).
+        self.audits = [plant.audit for plant in plants]
+        self.scenes = [plant.scene for plant in plants]
+        #: Whether some plant is audited (then every :meth:`step` steps one ``mj_step`` at a time).
+        self.audited = any(audit is not None for audit in self.audits)
+        if self.audited and frames:
+            raise InputError("audited plants finish no period with the controllers' stages (frames)")
+        persistent = bool(frames) or self.audited  # (an audited batch reads its contacts from each MjData)
+        self.batch = mujoco.batch.Batch(self.model, self.nsim, nthread=nthread, persistent=persistent)
         self._stage = int(mujoco.mjtStage.mjSTAGE_VEL if frames else mujoco.mjtStage.mjSTAGE_NONE)
         #: The bound ``frames`` (empty without).
         self.fields = {name: self.batch.bind(name) for name in frames}
@@ -184,6 +201,12 @@ class PlantBatch:
         self._state = state[:, qpos : qpos + 2 * n] if whole else None
         self._bad_qacc = self.batch.warning[:, _BAD_QACC, 1]
         self._force = self.batch.bind("qfrc_applied")
+        if self.audited:  # (bound outputs are copied after every call: only for an audit)
+            self._time, self._mocap = self.batch.bind("time"), self.batch.bind("mocap_pos")
+            self._ncon = self.batch.bind("ncon")
+            self._geom_xpos, self._geom_xmat = self.batch.bind("geom_xpos"), self.batch.bind("geom_xmat")
+            self._frames = mujoco.MjData(self.model)  # the geom frames of one simulation (never a contact)
+            self._whole = mujoco.MjData(self.model)  # one simulation's MjData, when it has contacts
         #: Per simulation: why its last :meth:`step` failed (``""``: it did not).
         self.faults = [""] * self.nsim
         self._faulted = False  # some entry of faults is set
@@ -193,6 +216,12 @@ class PlantBatch:
         self.batch.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
         self._qpos[:, self._qpos_adr] = q
         self._qvel[:, self._dof_adr] = 0.0
+        for i, scene in enumerate(self.scenes):
+            if scene is not None and scene.moving:
+                scene.write(self._mocap[i], 0.0)
+        for audit in self.audits:
+            if audit is not None:
+                audit.reset()
         self.batch.forward()
         self.faults = [""] * self.nsim
         self._faulted = False
@@ -240,12 +269,71 @@ class PlantBatch:
 
     def _advance(self, ids: NDArray[np.int_] | None, substeps: int) -> None:
         """``substeps`` integration steps of the simulations ``ids`` (all: ``None``); MuJoCo's errors are faults."""
+        if self.audited:
+            self._audited_steps(np.arange(self.nsim) if ids is None else ids, substeps)
+            return
         try:
             self.batch.step(ids, nstep=substeps, stage=self._stage)
         except mujoco.batch.SimulationError as exc:
-            self._faulted = True
-            for i in exc.ids:
-                self.faults[int(i)] = f"MuJoCo: {self.batch.error(int(i))}"
+            self._fault(exc)
+
+    def _fault(self, exc: mujoco.batch.SimulationError) -> NDArray[np.int_]:
+        """Record MuJoCo's errors of a call as the faults of its simulations; their ids."""
+        self._faulted = True
+        for i in exc.ids:
+            self.faults[int(i)] = f"MuJoCo: {self.batch.error(int(i))}"
+        return np.asarray(exc.ids, dtype=int)
+
+    def _audited_steps(self, ids: NDArray[np.int_], substeps: int) -> None:
+        """``substeps`` single ``mj_step`` calls of ``ids``, as :meth:`Plant.step` takes them on an audited plant.
+
+        Before each, every simulation's moving obstacles are placed at its own time; after each,
+        its audit checks the state the step started from. A simulation MuJoCo fails on steps no
+        further this period.
+        """
+        audits, scenes = self.audits, self.scenes
+        sims = ids.tolist()
+        for i in sims:
+            audit = audits[i]
+            if audit is not None:
+                audit.start_period()
+        every = len(sims) == self.nsim
+        for _ in range(substeps):
+            for i in sims:
+                scene = scenes[i]
+                if scene is not None and scene.moving:
+                    scene.write(self._mocap[i], float(self._time[i]))
+            try:
+                self.batch.step(None if every else np.asarray(sims, dtype=int), nstep=1)
+            except mujoco.batch.SimulationError as exc:
+                failed = set(self._fault(exc).tolist())
+                sims = [i for i in sims if i not in failed]
+                every = False
+            for i in sims:
+                audit = audits[i]
+                if audit is not None:
+                    audit.check(self._state_of(i, bool(audit.pairs)))
+
+    def _state_of(self, sim: int, frames: bool) -> mujoco.MjData:
+        """Simulation ``sim``'s last step as the audit reads it: its time, geom frames (with ``frames``) and contacts.
+
+        Without contacts, a scratch ``MjData`` given the batch's ``time``, ``geom_xpos`` and
+        ``geom_xmat`` of ``sim`` (what ``mj_geomDistance`` reads); with some, its whole ``MjData``.
+        """
+        if self._ncon[sim]:
+            return self.batch.get_data(sim, self._whole)
+        data = self._frames
+        data.time = self._time[sim]
+        if frames:
+            data.geom_xpos[:] = self._geom_xpos[sim]
+            data.geom_xmat[:] = self._geom_xmat[sim]
+        return data
+
+    def period_min(self) -> FloatArray:
+        """(B,) Each audited plant's smallest monitored distance [m] of its last period (NaN: none watched)."""
+        return np.array([
+            audit.period_min if audit is not None and audit.pairs else np.nan for audit in self.audits
+        ])  # fmt: skip
 
     def troubled(self) -> bool:
         """Whether some simulation has a fault or has reported unstable accelerations (see :meth:`unstable`)."""

@@ -177,7 +177,14 @@ class Scene:
     def place(self, data: mujoco.MjData, t: float) -> None:
         """Put the moving obstacles where they are at time ``t`` [s] (``mocap_pos``; kinematics not rerun)."""
         if self.moving:
-            data.mocap_pos[self._mocap] = self._start + t * self._velocity
+            self.write(data.mocap_pos, t)
+
+    def write(self, mocap_pos: FloatArray, t: float) -> None:
+        """Write ``p₀ + v t`` [m] of the moving obstacles at time ``t`` [s] into ``mocap_pos`` (nmocap, 3).
+
+        ``mocap_pos``: an ``MjData``'s, or one simulation's row of a :class:`mujoco.batch.Batch`'s.
+        """
+        mocap_pos[self._mocap] = self._start + t * self._velocity
 
     def body_velocity(self) -> FloatArray:
         """(nbody, 3) linear velocity [m/s] of every body's frame that the scene moves (zero elsewhere)."""

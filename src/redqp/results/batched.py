@@ -7,9 +7,10 @@ the joint ranges (``robot.limits_deg``, the paper arm's ``robot.params.ranges``;
 dynamics must still agree: joints whose limits MuJoCo enforces keep their ranges, see
 :func:`redqp.batch.models.plant_signature`), the inner loop's model
 (exact or perturbed), the sensor, the start configuration, the reference, the transient and the
-metric tolerances. Runs with an approach phase, the analytic inner model, a
-peer method (mink) or a collision audit (obstacles or a collision limit: the plant is checked at
-every integration step, see :mod:`redqp.collision.audit`) run on the per-run engine, alone.
+metric tolerances. Runs with obstacles or a collision limit batch too (their plants are audited
+at every integration step on both engines, see :mod:`redqp.collision.audit`); the scene and
+the limits are part of the method and the plant, and so shared. Runs with an approach phase, the
+analytic inner model or a peer method (mink) run on the per-run engine, alone.
 """
 
 from __future__ import annotations
@@ -53,8 +54,6 @@ MIN_BATCH = 4
 def batch_key(config: RunConfig) -> str | None:
     """What runs of one batch share, as canonical JSON; ``None``: the run cannot be batched."""
     if method_spec(config.outer.method).family == "peer" or config.inner.model == "analytic" or config.approach.enabled:
-        return None
-    if config.audited:
         return None
     shared = config.model_dump(mode="json")
     for key in PER_SIMULATION:
