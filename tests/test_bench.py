@@ -28,6 +28,7 @@ RATIO_KEYS = (
     "batched_pinv_step_over_mj_step",
     "batched_qp_step_over_mj_step",
     "batched_qp_binding_step_over_mj_step",
+    "batched_collision_step_over_mj_step",
     "batched_over_serial_pinv",
 )
 PERSISTENT = [b for b in ("daqp", "osqp", "proxqp") if b in qpsolvers.available_solvers]

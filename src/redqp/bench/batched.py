@@ -11,6 +11,12 @@ On that path the position limit never binds, so the QP steps take the vectorised
 The binding case (:func:`measure_binding`) is the paper's tightened-limit experiment at α = 0 for
 2 s: q1 sits on its bound on about 65 % of the steps, each of which DAQP solves on its row; its
 ratio ``batched_qp_binding_step_over_mj_step`` is reported with that share of DAQP steps.
+
+The collision case (:func:`measure_collision_batch`) is ``qp`` with the collision limit (damper)
+on the paper arm's joint-limit circle beside the post of :mod:`redqp.bench.collision` (one
+obstacle, the links against it: three pairs), audited on the plants at every integration step,
+from 2 s of tracking on (links 2 and 3 within the limit's influence distance); its ratio is
+``batched_collision_step_over_mj_step``.
 """
 
 from __future__ import annotations
@@ -23,6 +29,7 @@ import numpy as np
 
 from redqp.batch import simulate_batch
 from redqp.bench.cases import PERIOD, run_config
+from redqp.bench.collision import FROM_S, scene_config
 from redqp.bench.rows import Rows
 from redqp.bench.timing import Stats
 from redqp.config.build import RunSetup, build
@@ -128,6 +135,49 @@ def binding_ratio(rows: Rows) -> tuple[dict[str, float], dict[str, str]]:
             key: f"paper_arm, q3 ≤ 130°, α = 0: batched_binding_step[qp/daqp, B={size}] per simulation / mj_step "
             f"(same rounds); DAQP solved {share:.0%} of the steps",
             "batched_qp_binding_backend_share": "share of the binding case's QP steps a bound made DAQP solve",
+        },
+    )
+
+
+#: Batch size of the collision case (the target asks for 64 simulations or more).
+COLLISION_BATCH = 64
+#: Control periods of a timed collision run.
+COLLISION_STEPS = 300
+
+
+def collision_batch_config(steps: int) -> RunConfig:
+    """The collision case's run: :func:`~redqp.bench.collision.scene_config` from its 2 s state, ``steps`` periods."""
+    start = build(scene_config(FROM_S)).simulate()
+    data = scene_config(steps * PERIOD).model_dump()
+    data["initial"] = {"q_deg": np.degrees(start["q"][-1]).tolist()}
+    data["name"] = "bench-collision-batched"
+    return RunConfig.model_validate(data)
+
+
+def measure_collision_batch(
+    rows: Rows, *, size: int = COLLISION_BATCH, rounds: int = 3, steps: int = COLLISION_STEPS
+) -> None:
+    """Add ``batched_collision_step`` and ``batched_collision_mj_step`` rows (paper arm, module docstring)."""
+    config = collision_batch_config(steps)
+    setups = [build(config) for _ in range(size)]
+    batched, bare, traces = _time_batch(setups, steps, rounds)
+    n, pairs = setups[0].robot.n, len(traces[0].meta["collision"]["pairs"])
+    rows.add("paper_arm", n, "batched_collision_step", "qp/daqp", Stats.of(np.array(batched)), batch=size, pairs=pairs)
+    rows.add("paper_arm", n, "batched_collision_mj_step", "mj_step", Stats.of(np.array(bare)), batch=size)
+
+
+def collision_batch_ratio(rows: Rows) -> tuple[dict[str, float], dict[str, str]]:
+    """``batched_collision_step_over_mj_step`` from :func:`measure_collision_batch`'s rows."""
+    step = next((r for r in rows.rows if r["kind"] == "batched_collision_step"), None)
+    if step is None:
+        return {}, {}
+    bare = next(r for r in rows.rows if r["kind"] == "batched_collision_mj_step")
+    key = "batched_collision_step_over_mj_step"
+    return (
+        {key: step["median_us"] / bare["median_us"]},
+        {
+            key: f"paper_arm beside a post ({step['pairs']} pairs, audited plants): batched_collision_step[qp/daqp + "
+            f"collision, B={step['batch']}] per simulation / mj_step (same rounds)"
         },
     )
 

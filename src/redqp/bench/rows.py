@@ -102,6 +102,11 @@ TARGETS = (
         "lockstep qp step per simulation / mj_step, paper arm, position limit binding (q3 ≤ 130°, α = 0)",
         4.0,
     ),
+    Target(
+        "batched_collision_step_over_mj_step",
+        "lockstep qp step per simulation / mj_step, paper arm, collision limit beside a post (audited plants)",
+        10.0,
+    ),
     Target("batched_over_serial_pinv", "per-run engine step / lockstep step per simulation, pseudoinverse", 8.0, True),
 )
 

@@ -45,11 +45,15 @@ import qpsolvers
 
 from redqp.bench.batched import (
     BATCH_SIZES,
+    COLLISION_BATCH,
+    COLLISION_STEPS,
     HEADLINE,
     batched_ratios,
     binding_ratio,
+    collision_batch_ratio,
     measure_batched,
     measure_binding,
+    measure_collision_batch,
     scaling,
 )
 from redqp.bench.cases import GAIN, MODELS, PERIOD, mink_problem_resolvers, outer_cases, run_config
@@ -455,14 +459,17 @@ def run_benchmark(opts: BenchOptions) -> dict[str, Any]:
     measure_collision(rows, steps=opts.record_steps, rounds=opts.rounds, block=opts.block)
     _log(f"paper arm: lockstep qp with a binding limit, B = {opts.binding_batch}")
     measure_binding(rows, size=opts.binding_batch, rounds=opts.batch_rounds)
+    _log(f"paper arm: lockstep qp with the collision limit beside a post, B = {COLLISION_BATCH}")
+    measure_collision_batch(rows, rounds=opts.batch_rounds, steps=min(opts.batch_steps, COLLISION_STEPS))
     _log("paper comparison (real-time factor)")
     realtime = _realtime(opts)
     values, what = ratios(rows, realtime)
     lockstep, lockstep_what = batched_ratios(rows, opts.models)
     collision, collision_what = collision_values(rows)
     binding, binding_what = binding_ratio(rows)
-    values = values | lockstep | collision | binding
-    what = what | lockstep_what | collision_what | binding_what
+    collision_batch, collision_batch_what = collision_batch_ratio(rows)
+    values = values | lockstep | collision | binding | collision_batch
+    what = what | lockstep_what | collision_what | binding_what | collision_batch_what
     targets = [
         {
             "name": t.name,
