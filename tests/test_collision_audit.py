@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 import yaml
 
-from redqp.batch.engine import check_batchable
 from redqp.config.build import build, run
 from redqp.config.checks import check_contacts, check_watched
 from redqp.config.loader import load_run_config
@@ -73,9 +72,7 @@ def test_the_same_run_without_a_scene_is_not_audited() -> None:
     assert "collision" not in trace.meta
     assert batch_key(config) is not None
     audited = _paper(scene={"obstacles": [BALL]})
-    assert batch_key(audited) is None  # audited runs go to the per-run engine
-    with pytest.raises(InputError, match="does not audit collisions"):
-        check_batchable([build(audited)])
+    assert batch_key(audited) not in (None, batch_key(config))  # batched, with runs of the same scene
 
 
 def test_a_clear_obstacle_leaves_the_run_ok_with_its_distance() -> None:

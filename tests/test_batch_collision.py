@@ -1,0 +1,123 @@
+"""Collision runs on the lockstep engine against the per-run engine: traces, the plant's audit, the verdict.
+
+The scene is the paper arm's joint-limit circle beside the post that link 3 sweeps into from about
+3 s on under eq. (10) at α = 0 (:mod:`collision_scenes`): 3.5 s reach it.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import pytest
+
+from collision_scenes import POST, post, scene_run
+from redqp.batch import simulate_batch
+from redqp.batch.engine import check_batchable
+from redqp.config.build import build
+from redqp.config.schema import RunConfig
+from redqp.registry import COLLISION_FORMS
+from redqp.results.batched import batch_key
+from redqp.results.metrics import compute_metrics, judge
+from redqp.simulation.trace import Trace
+from redqp.status import RunStatus
+
+#: Tracking time [s]: the unconstrained arm is inside the post from about 3 s on.
+DURATION = 3.5
+#: Each form's gain (as in the comparison of the obstacles).
+GAINS = {"damper": 1.0, "discrete_cbf": 0.02, "cbf": 20.0}
+#: What differs per simulation: α, the seed with sensor noise, a perturbed inner model, the penetration tolerance.
+VARIANTS: tuple[dict[str, Any], ...] = (
+    {},
+    {"outer.alpha": -5.0},
+    {"seed": 2, "plant.sensor": {"position_noise_deg": 0.001, "velocity_noise_deg": 0.05}},
+    {"inner.model": "perturbed", "inner.perturbation": {"mass": 0.2, "inertia": 0.2, "com": 0.2, "random": True},
+     "metrics.penetration_tolerance": 1e-4},
+)  # fmt: skip
+
+
+def _flags(trace: Trace, config: RunConfig) -> frozenset[RunStatus]:
+    metrics = compute_metrics(trace, config.transient)
+    flags, _ = judge(metrics, config, trace.status, trace.detail, trace.meta.get("collision"))
+    return flags
+
+
+def _both_engines(configs: list[RunConfig]) -> list[tuple[Trace, Trace, frozenset[RunStatus]]]:
+    """Each run alone and all in one batch: equal traces, audits and verdicts; per run (per-run, batched, flags)."""
+    assert len({batch_key(c) for c in configs}) == 1  # the plan would batch them together
+    serial = [build(c).simulate() for c in configs]
+    batched = simulate_batch(
+        [build(c) for c in configs], DURATION, configs[0].control_period, transient=[c.transient for c in configs]
+    )
+    out = []
+    for one, many, config in zip(serial, batched, configs, strict=True):
+        assert many.status is one.status
+        assert many.length == one.length
+        # (eq. (10)'s batched J# rounds differently; the barrier's stiff gradient takes it to ~1e-9 rad/s in q̇)
+        np.testing.assert_allclose(many["q"], one["q"], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(many["qd"], one["qd"], rtol=0, atol=1e-8)
+        # the per-period smallest plant distance [m]: both engines' audits, to round-off
+        np.testing.assert_allclose(many["min_distance"], one["min_distance"], rtol=0, atol=1e-12)
+        a, b = one.meta["collision"], many.meta["collision"]
+        assert b["min_distance"] == pytest.approx(a["min_distance"], rel=0, abs=1e-12)
+        assert math.isfinite(a["min_distance"])
+        for key in ("contact_time", "min_pair", "collided", "detail", "pairs"):
+            assert b[key] == a[key], key
+        flags = _flags(one, config)
+        assert _flags(many, config) == flags
+        out.append((one, many, flags))
+    return out
+
+
+def _variants(method: str, limits: list[dict[str, Any]] | None = None, **common: Any) -> list[RunConfig]:
+    return [scene_run(method, limits, duration=DURATION, transient=0.2, **common, **v) for v in VARIANTS]
+
+
+def test_collision_runs_are_batched() -> None:
+    """A scene or a collision limit no longer sends a run to the per-run engine."""
+    config = scene_run("qp", [{"type": "collision"}], duration=0.1)
+    assert batch_key(config) is not None
+    check_batchable([build(config), build(config)])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("form", COLLISION_FORMS)
+def test_each_collision_form_batches_like_the_per_run_engine(form: str) -> None:
+    """`qp` with the collision limit: the rows bind (the plant reaches d_s), the batch equals the runs alone."""
+    limit = {"type": "collision", "form": form, "gain": GAINS[form]}
+    results = _both_engines(_variants("qp", [limit]))
+    closest = min(one.meta["collision"]["min_distance"] for one, _, _ in results)
+    assert 0.02 - 1e-3 <= closest < 0.05  # within the influence distance: the limit acted
+    assert all(RunStatus.COLLIDED not in flags for _, _, flags in results)
+
+
+@pytest.mark.slow
+def test_a_moving_post_and_the_obstacle_cost_batch_like_the_per_run_engine() -> None:
+    """Eq. (10) with `obstacle_distance` beside a post moving at 1 cm/s: placed on the plants and the controllers."""
+    moving = post(*POST, velocity=[-0.01, 0.0, 0.0])
+    configs = [
+        scene_run("pseudoinverse", obstacles=[moving], duration=DURATION, transient=0.2, seed=i,
+                  **{"outer.cost": "obstacle_distance", "outer.alpha": alpha})
+        for i, alpha in enumerate((-1.0, -2.0, -3.0, -4.0))
+    ]  # fmt: skip
+    results = _both_engines(configs)
+    distances = [one.meta["collision"]["min_distance"] for one, _, _ in results]
+    assert len(set(distances)) == len(distances)  # α changes the motion: four different runs
+    # the same runs with the post held still end elsewhere: the batch moved it
+    still = simulate_batch([build(c.model_copy(update={"scene": scene_run("pseudoinverse").scene})) for c in configs],
+                           DURATION, 1e-3, transient=[0.2] * 4)  # fmt: skip
+    assert abs(still[0].meta["collision"]["min_distance"] - distances[0]) > 1e-4
+
+
+@pytest.mark.slow
+def test_the_negative_control_collides_on_both_engines_with_the_same_detail() -> None:
+    """Eq. (10) at α = 0 runs into the post: `collided`, with the pair, depth and time, on either engine."""
+    noisy = {"seed": 3, "plant.sensor": {"position_noise_deg": 0.002, "velocity_noise_deg": 0.1}}
+    variants = [v for v in VARIANTS if "outer.alpha" not in v] + [noisy]
+    configs = [scene_run("pseudoinverse", duration=DURATION, transient=0.2, **v) for v in variants]
+    results = _both_engines(configs)
+    for one, many, flags in results:
+        assert RunStatus.COLLIDED in flags
+        assert one.meta["collision"]["contact_time"] > 0.0
+        assert "link3" in many.meta["collision"]["detail"]
