@@ -48,8 +48,9 @@ def _both_engines(configs: list[RunConfig]) -> list[tuple[Trace, Trace, frozense
     assert len({batch_key(c) for c in configs}) == 1  # the plan would batch them together
     serial = [build(c).simulate() for c in configs]
     batched = simulate_batch(
-        [build(c) for c in configs], DURATION, configs[0].control_period, transient=[c.transient for c in configs]
-    )
+        [build(c) for c in configs], DURATION, configs[0].control_period, transient=[c.transient for c in configs],
+        every=configs[0].trace.every,
+    )  # fmt: skip
     out = []
     for one, many, config in zip(serial, batched, configs, strict=True):
         assert many.status is one.status
@@ -121,3 +122,18 @@ def test_the_negative_control_collides_on_both_engines_with_the_same_detail() ->
         assert RunStatus.COLLIDED in flags
         assert one.meta["collision"]["contact_time"] > 0.0
         assert "link3" in many.meta["collision"]["detail"]
+
+
+@pytest.mark.slow
+def test_a_diverging_run_leaves_an_audited_batch_and_decimation_keeps_each_periods_distance() -> None:
+    """K T = 3 diverges at 14 ms on both engines; the others collide as alone, every 7th period recorded."""
+    common = {"plant.saturate": False, "trace.every": 7}
+    configs = [scene_run("pseudoinverse", duration=DURATION, transient=0.2, **common, **{"outer.K": k})
+               for k in (35.0, 3000.0, 35.0, 30.0)]  # fmt: skip
+    results = _both_engines(configs)
+    one, many, _ = results[1]
+    assert many.status is RunStatus.DIVERGED
+    assert many.length == one.length == 2
+    assert many.meta["collision"]["min_time"] < 0.014  # its audit ends with it
+    assert all(RunStatus.COLLIDED in results[i][2] for i in (0, 2, 3))
+    assert results[0][1].length == math.ceil(3500 / 7)
