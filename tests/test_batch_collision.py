@@ -95,11 +95,14 @@ def test_each_collision_form_batches_like_the_per_run_engine(form: str) -> None:
 
 @pytest.mark.slow
 def test_a_moving_post_and_the_obstacle_cost_batch_like_the_per_run_engine() -> None:
-    """Eq. (10) with `obstacle_distance` beside a post moving at 1 cm/s: placed on the plants and the controllers."""
+    """Eq. (10) with `obstacle_distance` beside a post moving at 1 cm/s: placed on the plants and the controllers.
+
+    Two plant steps per period: the post moves before each.
+    """
     moving = post(*POST, velocity=[-0.01, 0.0, 0.0])
     configs = [
         scene_run("pseudoinverse", obstacles=[moving], duration=DURATION, transient=0.2, seed=i,
-                  **{"outer.cost": "obstacle_distance", "outer.alpha": alpha})
+                  **{"outer.cost": "obstacle_distance", "outer.alpha": alpha, "plant.timestep": 5e-4})
         for i, alpha in enumerate((-1.0, -2.0, -3.0, -4.0))
     ]  # fmt: skip
     results = _both_engines(configs)
@@ -113,10 +116,14 @@ def test_a_moving_post_and_the_obstacle_cost_batch_like_the_per_run_engine() -> 
 
 @pytest.mark.slow
 def test_the_negative_control_collides_on_both_engines_with_the_same_detail() -> None:
-    """Eq. (10) at α = 0 runs into the post: `collided`, with the pair, depth and time, on either engine."""
+    """Eq. (10) at α = 0 runs into the post: `collided`, with the pair, depth and time, on either engine.
+
+    Four plant steps per period, each audited (the contacts read from each simulation's own data).
+    """
     noisy = {"seed": 3, "plant.sensor": {"position_noise_deg": 0.002, "velocity_noise_deg": 0.1}}
     variants = [v for v in VARIANTS if "outer.alpha" not in v] + [noisy]
-    configs = [scene_run("pseudoinverse", duration=DURATION, transient=0.2, **v) for v in variants]
+    configs = [scene_run("pseudoinverse", duration=DURATION, transient=0.2, **{"plant.timestep": 2.5e-4}, **v)
+               for v in variants]  # fmt: skip
     results = _both_engines(configs)
     for one, many, flags in results:
         assert RunStatus.COLLIDED in flags
