@@ -7,6 +7,7 @@ MuJoCo is imported); where none can be had they are skipped with the reason prin
 from __future__ import annotations
 
 import ctypes.util
+import json
 import os
 import shutil
 import subprocess
@@ -168,6 +169,17 @@ def test_render_errors_are_one_line_and_exit_2(results: Path, tmp_path: Path, ca
         assert len(err.strip().splitlines()) == 1
     assert main(["render", str(results), "--run", "tight/qp", "--out", str(tmp_path / "x.avi")]) == 2
     assert "allowed: .mp4, .gif" in capsys.readouterr().err
+
+
+def test_render_without_traces_says_how_to_write_them(results: Path, tmp_path: Path, capsys):
+    """A folder as committed (results.csv, no traces) names the command that writes the traces."""
+    folder = tmp_path / "committed"
+    shutil.copytree(results, folder, ignore=shutil.ignore_patterns("traces"))
+    assert main(["render", str(folder), "--run", "tight/qp", "--out", str(tmp_path / "x.gif")]) == 2
+    err = capsys.readouterr().err.strip()
+    config = json.loads((folder / "metadata.json").read_text())["config"]
+    assert f"`redqp run {config} --out DIR` writes them, then `redqp render DIR --run tight/qp`" in err
+    assert len(err.splitlines()) == 1
 
 
 def test_view_refuses_headless_with_one_line(results: Path, monkeypatch: pytest.MonkeyPatch, capsys):

@@ -185,9 +185,11 @@ def replays_of_rows(store: ResultsStore, rows: Sequence[dict[str, str]]) -> list
         name = row["run"]
         path = store.root / row["trace"] if row.get("trace") else None
         if path is None or not path.is_file():
+            config = store.read_metadata().get("config") or "COMPARISON.yaml"
             raise ResultsError(
                 f"{store.root}: run {name!r} has no trace ({row.get('trace') or 'none recorded'}); traces are "
-                "written by `redqp run` and not committed: run the comparison here first"
+                f"written by `redqp run` and not committed: `redqp run {config} --out DIR` writes them, then "
+                f"`redqp render DIR --run {name}`"
             )
         alpha = float(row["alpha"]) if row.get("alpha") else math.nan
         replays.append(replay_of(name, row["experiment"], row["method"], alpha, Trace.load(path)))
