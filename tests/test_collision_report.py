@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import hashlib
 import shutil
 from pathlib import Path
@@ -52,11 +53,17 @@ def test_the_section_lists_the_audited_runs_only(done: Path) -> None:
     assert "### free" not in section
     rows = [line for line in section.splitlines() if line.startswith("| pseudoinverse")]
     assert len(rows) == 2
+    results = {(r["experiment"], float(r["alpha"])): r for r in csv.DictReader((done / "results.csv").open())}
     for row in rows:
         cells = [c.strip() for c in row.strip("|").split("|")]
+        result = results["post", float(cells[1])]
         assert float(cells[2]) < 0  # min distance [mm]: the tool went into the post
         assert float(cells[3]) > 0  # contact time [s]
-        assert cells[4] == "collided"
+        # what avoiding costs, from the run's results row: max error [mm], fallbacks, outer step [µs]
+        assert float(cells[4]) == pytest.approx(1e3 * float(result["max_error"]), rel=5e-3)
+        assert cells[5] == result["solver_failures"] == "0"
+        assert float(cells[6]) == pytest.approx(float(result["solve_time_median_us"]), rel=5e-3)
+        assert cells[7] == "collided"
     assert (done / "figures" / "post_distance.png").read_bytes()[:4] == b"\x89PNG"
     assert not (done / "figures" / "free_distance.png").exists()
 

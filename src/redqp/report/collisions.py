@@ -2,7 +2,8 @@
 
 Shown only when some run was audited (a finite ``min_distance``: the run had obstacles or a
 collision limit, see :mod:`redqp.collision.audit`). Per experiment, a table of every run's
-smallest signed distance on the plant, its contact time and its status, and a figure of the
+smallest signed distance on the plant, its contact time, what avoiding cost it (largest error,
+fallbacks, time per step) and its status, and a figure of the
 per-period minimum distance against tracking time (from the plot data's ``min_distance``), with
 each collision limit's safety distance ``d_s`` where the runs' configs give one. The hand-written
 ``## <experiment>`` section of the folder's ``notes.md``, if any, is shown under the experiment's
@@ -66,13 +67,18 @@ def distance_figure(runs: Sequence[RunView]) -> Figure | None:
 
 
 def _row(r: RunView, swept: Sequence[str]) -> tuple[str, ...]:
-    contact = float(r.values.get("contact_time", math.nan))
+    def value(column: str) -> float:
+        return float(r.values.get(column, math.nan))
+
     return (
         r.method,
         f"{r.alpha:g}",
         *(r.row.get(c, "") for c in swept),
-        num(1e3 * float(r.values["min_distance"]), ".3g"),
-        num(contact, ".3g"),
+        num(1e3 * value("min_distance"), ".3g"),
+        num(value("contact_time"), ".3g"),
+        num(1e3 * value("max_error"), ".3g"),
+        num(value("solver_failures"), ".0f"),
+        num(value("solve_time_median_us"), ".3g"),
         r.status.value,
     )
 
@@ -99,13 +105,26 @@ def collisions_section(data: ResultsData) -> list[Block]:
             blocks.append(Paragraph(f"**Why** (hand-written, `notes.md`): {data.notes[experiment]}"))
         blocks.append(
             Table(
-                ("method", "α", *swept, "min distance [mm]", "contact time [s]", "status"),
+                (
+                    "method",
+                    "α",
+                    *swept,
+                    "min distance [mm]",
+                    "contact time [s]",
+                    "max error [mm]",
+                    "fallbacks",
+                    "outer step [µs]",
+                    "status",
+                ),
                 tuple(_row(r, swept) for r in runs),
                 "Smallest signed distance of the watched pairs on the plant over the whole run (higher is safer; "
-                "below 0 the geoms interpenetrate) and the simulated time with a contact of the robot (less is "
-                "better, 0 is none).",
+                "below 0 the geoms interpenetrate), the simulated time with a contact of the robot (less is "
+                "better, 0 is none), and what avoiding costs: the largest tracking error after the transient "
+                "(`max_error`), the steps on which the QP fell back (`solver_failures`: infeasible or failed "
+                "solves) and the outer loop's median time per step (`solve_time_median_us`, batch-level on the "
+                "lockstep engine).",
                 key_columns=2 + len(swept),
-                align="ll" + "l" * len(swept) + "rrl",
+                align="ll" + "l" * len(swept) + "rrrrrl",
             )
         )
         figure_runs = [r for r in data.first_samples(runs) if r.trace is not None]
