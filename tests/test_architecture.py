@@ -23,6 +23,8 @@ from __future__ import annotations
 
 import ast
 import re
+import subprocess
+import sys
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,6 +39,8 @@ SRC = ROOT / "src"
 LAYERS: tuple[str, ...] = (
     "status",
     "errors",
+    "version",
+    "interrupts",
     "numerics",
     "identity",
     "registry",
@@ -49,14 +53,14 @@ LAYERS: tuple[str, ...] = (
     "simulation",
     "batch",
     "config",
-    "results",
-    "report",
-    "render",
-    "bench",
-    "experiments",
     "plugins",
+    "compose",
+    "experiments",
+    "results",
+    "render",
+    "report",
+    "bench",
     "api",
-    "interrupts",
     "progress",
     "cli",
 )
@@ -156,7 +160,9 @@ def imports() -> list[Import]:
         text = path.read_text(encoding="utf-8")
         lines = text.splitlines()
         statements = list(_walk(ast.parse(text), False, False))
-        import_lines = {n for node, _, _ in statements for n in range(node.lineno, (node.end_lineno or node.lineno) + 1)}
+        import_lines = {
+            n for node, _, _ in statements for n in range(node.lineno, (node.end_lineno or node.lineno) + 1)
+        }
         for node, local, typing in statements:
             for target in sorted(_targets(node, source, known)):
                 reason = _reason(lines, import_lines, node)
@@ -271,6 +277,17 @@ def test_the_circle_finder_finds_circles() -> None:
     assert circles(pair[:1]) == []
 
 
+def test_an_upward_import_and_an_unexplained_deferral_are_found() -> None:
+    """``status`` importing ``cli`` runs upward; a function-local import needs ``# lazy: …`` above its block."""
+    assert upward([Import("redqp.status", "redqp.cli", 1, False, True, False)])
+    assert not upward([Import("redqp.cli", "redqp.status", 1, False, False, False)])
+    text = "def f():\n    # lazy: a reason\n    import redqp.a\n    import redqp.b\n\n    import redqp.c\n"
+    body = ast.parse(text).body[0]
+    assert isinstance(body, ast.FunctionDef)
+    lines, spans = text.splitlines(), {3, 4, 6}
+    assert [_reason(lines, spans, node) for node in body.body] == [True, True, False]
+
+
 def test_no_run_time_import_circles() -> None:
     """No two redqp modules reach each other through run-time imports, local or module-level."""
     assert circles(_runtime(imports())) == []
@@ -284,6 +301,13 @@ def test_no_upward_imports() -> None:
 def test_function_local_imports_say_why() -> None:
     """An import of a redqp module inside a function says why it is deferred (``# lazy: …``)."""
     assert [_show(edge) for edge in unexplained_local(imports())] == []
+
+
+def test_the_command_line_defers_what_it_says_it_defers() -> None:
+    """``redqp.cli`` loads no MuJoCo at import: its handlers' deferred imports say so (``# lazy: …``)."""
+    code = "import sys, redqp.cli; print(sorted({'mujoco', 'matplotlib'} & set(sys.modules)))"
+    loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert loaded.stdout.strip() == "[]"
 
 
 def _statements(edges: list[Import]) -> dict[tuple[str, int], list[Import]]:
@@ -305,7 +329,10 @@ def main() -> None:
         "function-local imports of redqp modules": _statements([e for e in runtime if e.local]),
         "  of which without a reason": _statements(unexplained_local(edges)),
     }
-    print(f"{len(modules())} modules; {len(_statements(runtime))} run-time and {len(_statements(edges)) - len(_statements(runtime))} typing-only import statements")
+    typing_only = len(_statements(edges)) - len(_statements(runtime))
+    print(
+        f"{len(modules())} modules; {len(_statements(runtime))} run-time, {typing_only} typing-only import statements"
+    )
     print(f"run-time circles: {len(found)}")
     for component in found:
         print("  " + " ".join(component))

@@ -11,7 +11,7 @@ import pytest
 
 from redqp.batch import simulate_batch
 from redqp.batch.tally import BatchTally
-from redqp.config.build import RunSetup, build
+from redqp.compose.build import RunSetup, build
 from redqp.config.comparison import load_plan
 from redqp.config.plan import PlannedRun
 from redqp.config.schema import RunConfig
@@ -273,20 +273,19 @@ def test_plants_that_differ_in_their_dynamics_are_refused() -> None:
 
 def test_a_run_that_cannot_be_built_leaves_its_batch(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """execute_batch: a run whose build raises is an error row; the others run in lockstep and are ok."""
-    import redqp.config.build as build_module
-    from redqp.results.execute import execute_batch
+    import redqp.results.tasks as tasks
 
     configs = [_variant("pseudoinverse", -1.0 * i, 0, False, False, 0.2) for i in range(5)]
     runs = [PlannedRun(f"r{i}", "x", c.model_copy(update={"name": f"r{i}"})) for i, c in enumerate(configs)]
-    real = build_module.build
+    real = tasks.build
 
     def flaky(config: RunConfig, base_dir: Path | None = None) -> object:
         if config.name == "r2":
             raise RuntimeError("boom")
         return real(config, base_dir)
 
-    monkeypatch.setattr(build_module, "build", flaky)
-    rows = execute_batch(runs, [tmp_path / f"{r.name}.npz" for r in runs], [f"{r.name}.npz" for r in runs])
+    monkeypatch.setattr(tasks, "build", flaky)
+    rows = tasks.execute_batch(runs, [tmp_path / f"{r.name}.npz" for r in runs], [f"{r.name}.npz" for r in runs])
     assert [(r["status"], r["engine"]) for r in rows] == [("ok", "batched")] * 2 + [("error", "")] + [
         ("ok", "batched")
     ] * 2

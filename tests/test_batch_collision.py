@@ -15,7 +15,7 @@ import pytest
 from collision_scenes import POST, post, scene_run
 from redqp.batch import simulate_batch
 from redqp.batch.engine import check_batchable
-from redqp.config.build import build
+from redqp.compose.build import build
 from redqp.config.schema import RunConfig
 from redqp.registry import COLLISION_FORMS
 from redqp.results.batched import batch_key

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 import yaml
 
-from redqp.config.build import build
-from redqp.config.checks import (
+from redqp.compose.build import build
+from redqp.compose.checks import (
     TRACE_MEMORY_BUDGET,
     Finding,
     check_budget,

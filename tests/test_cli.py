@@ -17,8 +17,9 @@ import pytest
 import yaml
 
 import redqp.results.execute as execute
+import redqp.results.tasks as tasks
 from redqp.cli import main
-from redqp.config.build import RunSetup
+from redqp.compose.build import RunSetup
 from redqp.config.plan import PlannedRun
 from redqp.config.schema import RunConfig
 from redqp.results.store import COLUMNS, ResultsStore
@@ -225,7 +226,7 @@ def test_failed_run_is_a_row(
 
     (A failing run leaves its lockstep batch the same way: see tests/test_batch.py.)
     """
-    import redqp.config.build as build_module
+    import redqp.compose.build as build_module
 
     real = build_module.build
 
@@ -254,7 +255,7 @@ def test_interrupt_keeps_finished_runs(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
     """SIGTERM after the first run: exit 143, its row and trace kept, nothing torn, the rest resumes (one by one)."""
-    real = execute.execute_run
+    real = tasks.execute_run
     calls: list[str] = []
 
     def interrupted_after_one(run: PlannedRun, trace_path: Path, trace_ref: str, *progress: Any) -> dict[str, Any]:
@@ -263,14 +264,16 @@ def test_interrupt_keeps_finished_runs(
         calls.append(run.name)
         return real(run, trace_path, trace_ref, *progress)
 
-    monkeypatch.setattr(execute, "execute_run", interrupted_after_one)
+    for module in (execute, tasks):  # a run with progress, and a task's runs
+        monkeypatch.setattr(module, "execute_run", interrupted_after_one)
     out = tmp_path / "out"
     assert main(["run", str(_tiny(tmp_path)), "--out", str(out), "--engine", "serial"]) == 143
     assert [r["run"] for r in _rows(out)] == calls
     assert not list(out.rglob("*.tmp"))
     assert not (out / ".redqp.lock").exists()
     assert not (out / "report.md").exists()
-    monkeypatch.setattr(execute, "execute_run", real)
+    for module in (execute, tasks):
+        monkeypatch.setattr(module, "execute_run", real)
     capsys.readouterr()
     assert main(["run", str(_tiny(tmp_path)), "--out", str(out), "--no-report"]) == 0
     assert "1 ran, 1 already complete" in capsys.readouterr().out

@@ -11,7 +11,7 @@ import functools
 import numpy as np
 import pytest
 
-from redqp.config.build import run
+from redqp.compose.build import run
 from redqp.config.schema import RunConfig
 from redqp.experiments.paper import paper_alphas, paper_run
 from redqp.robots.arm7 import ARM7_HOME

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 import yaml
 
-from redqp.config.build import build, run
-from redqp.config.checks import check_contacts, check_watched
+from redqp.compose.build import build, run
+from redqp.compose.checks import check_contacts, check_watched
 from redqp.config.loader import load_run_config
 from redqp.config.schema import RunConfig
 from redqp.errors import ConfigError, InputError

@@ -16,8 +16,7 @@ from collision_scenes import POST, Q0_DEG, post, scene_run
 from redqp.bench.collision import collision_values, measure_collision
 from redqp.bench.rows import Rows, label_of
 from redqp.cli import main
-from redqp.collision.scene import Obstacle, Scene, add_scene
-from redqp.config.build import build
+from redqp.compose.build import build
 from redqp.config.comparison import load_plan
 from redqp.config.schema import FixedConfig
 from redqp.costs.obstacle_distance import ObstacleDistance
@@ -27,6 +26,7 @@ from redqp.resolvers.qp import QPInputs, QPResolver, VelocityLimit, fallback_vel
 from redqp.resolvers.qp.collision import CollisionLimit
 from redqp.results.metrics import compute_metrics, judge
 from redqp.robots.paper_arm import paper_arm
+from redqp.robots.scene import Obstacle, Scene, add_scene
 from redqp.simulation.trace import Trace
 from redqp.status import RunStatus
 from redqp.trajectories.base import TrajectorySample

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from redqp.api import run_config
-from redqp.config.build import build
+from redqp.compose.build import build
 from redqp.config.comparison import load_plan
 from redqp.config.schema import PluginConfig
 from redqp.experiments import paper_config_path

@@ -554,7 +554,7 @@ def test_cost_from_name_checks_the_robot_early() -> None:
 @pytest.mark.parametrize("arm", ["paper_arm", "arm7"])
 def test_stacked_values_and_gradients_equal_the_single_ones(name: str, arm: str) -> None:
     """Cost.values / gradients over a stack of configurations equal value / gradient one by one."""
-    from redqp.config.build import build
+    from redqp.compose.build import build
     from redqp.experiments import paper_run
     from redqp.robots import arm7
 
@@ -613,7 +613,7 @@ def test_the_manipulability_unit_comes_from_the_task_space() -> None:
 )
 def test_a_run_records_the_manipulability_unit_of_its_task(config: str, unit: str) -> None:
     """The trace's cost unit (the report's axis label) is the task's: m² on the paper arm, m³ on the Gen3 pose."""
-    from redqp.config.build import run
+    from redqp.compose.build import run
     from redqp.config.loader import load_run_config
 
     path = Path(__file__).resolve().parents[1] / config

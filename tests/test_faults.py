@@ -18,7 +18,7 @@ import pytest
 import yaml
 
 from redqp.cli import main
-from redqp.config.build import run as run_config
+from redqp.compose.build import run as run_config
 from redqp.config.schema import RunConfig
 from redqp.controllers.velocity import ModelBasedVelocityController
 from redqp.errors import SolverError

@@ -14,7 +14,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from redqp.config.build import build
+from redqp.compose.build import build
 from redqp.config.schema import RunConfig
 from redqp.errors import ModelError
 from redqp.robots.model import RobotModel

@@ -8,7 +8,7 @@ import pytest
 from redqp.batch.costs import BatchCosts
 from redqp.batch.engine import _Lockstep
 from redqp.batch.qp import stackable
-from redqp.config.build import build
+from redqp.compose.build import build
 from redqp.costs import CustomCost, JointLimitDistance, Manipulability, PlanarManipulability3, PotentialEnergy
 from redqp.experiments import paper_run
 from redqp.identity import Identified, freeze

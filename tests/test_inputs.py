@@ -21,7 +21,7 @@ import pytest
 import qpsolvers
 import yaml
 
-from redqp.config.build import build
+from redqp.compose.build import build
 from redqp.config.comparison import load_plan
 from redqp.config.schema import RunConfig
 from redqp.controllers.dynamics import perturbed_model

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import yaml
 
-from redqp.config.build import run as run_config
+from redqp.compose.build import run as run_config
 from redqp.config.schema import RunConfig
 from redqp.results.metrics import compute_metrics
 from redqp.robots import paper_arm

@@ -103,7 +103,7 @@ def test_runs_are_deterministic_for_a_seed() -> None:
     """Random model errors and sensor noise: the same seed gives the same trace, another seed another one."""
     import yaml
 
-    from redqp.config.build import run
+    from redqp.compose.build import run
     from redqp.config.schema import RunConfig
 
     data = yaml.safe_load((CONFIGS / "paper_joint_limits.yaml").read_text()) | {"duration": 0.3, "transient": 0.1}

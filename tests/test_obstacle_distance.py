@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from collision_scenes import scene_run
-from redqp.config.build import build, run
+from redqp.compose.build import build, run
 from redqp.costs import cost_from_name
 from redqp.costs.obstacle_distance import ObstacleDistance
 from redqp.resolvers.qp.collision import CollisionLimit

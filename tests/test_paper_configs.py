@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from redqp.config.build import run
+from redqp.compose.build import run
 from redqp.config.comparison import load_plan
 from redqp.config.loader import load_run_config
 from redqp.config.schema import RunConfig

@@ -10,7 +10,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from redqp.config.build import build, run
+from redqp.compose.build import build, run
 from redqp.config.schema import RunConfig
 from redqp.controllers.velocity import ModelBasedVelocityController
 from redqp.errors import InputError

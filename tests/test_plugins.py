@@ -17,7 +17,7 @@ import pytest
 
 import redqp.plugins as plugins
 from redqp.cli import main
-from redqp.config.build import build
+from redqp.compose.build import build
 from redqp.config.loader import load_run_config
 from redqp.costs import PlanarManipulability3
 

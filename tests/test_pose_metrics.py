@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from redqp.config.build import run as run_config
+from redqp.compose.build import run as run_config
 from redqp.config.loader import load_run_config
 from redqp.config.schema import RunConfig
 from redqp.experiments import paper_config_path

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from redqp.config.build import run
+from redqp.compose.build import run
 from redqp.config.schema import RunConfig
 from redqp.experiments.paper import paper_run
 

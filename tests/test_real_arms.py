@@ -13,7 +13,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from redqp.config.build import build
+from redqp.compose.build import build
 from redqp.config.loader import load_run_config
 from redqp.config.schema import RunConfig
 from redqp.controllers.velocity import ModelBasedVelocityController

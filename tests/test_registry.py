@@ -8,11 +8,13 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from redqp.config.build import build, run
+from redqp.compose.build import build, run
+from redqp.compose.factories import LIMIT_FACTORIES, METHOD_FACTORIES
 from redqp.config.loader import Problem, schema_problem
 from redqp.config.rules import RULES_CONTEXT
 from redqp.config.schema import RunConfig
 from redqp.costs import cost_from_name
+from redqp.costs.factory import BUILDERS
 from redqp.experiments import paper_run
 from redqp.registry import COSTS, LIMITS, METHODS, RANGE_LIMITS, cost_direction
 from redqp.resolvers.pseudoinverse import DampedPseudoinverseResolver, PseudoinverseResolver
@@ -47,6 +49,13 @@ def _broken_rule(method: str, limits: list[str]) -> Problem:
     with pytest.raises(ValidationError) as caught:
         _config(method, limits)
     return schema_problem(RunConfig, caught.value)
+
+
+def test_what_builds_the_entries_names_exactly_the_registry_s_entries() -> None:
+    """The factories are keyed by the registry's names: none missing, none the registry does not name."""
+    assert list(METHOD_FACTORIES) == list(METHODS)
+    assert list(LIMIT_FACTORIES) == list(LIMITS)
+    assert list(BUILDERS) == list(COSTS)
 
 
 @pytest.mark.parametrize("name", list(METHODS))

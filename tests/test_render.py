@@ -22,7 +22,7 @@ import yaml
 from PIL import Image
 
 from redqp.cli import main
-from redqp.config.build import rebuild_robot
+from redqp.compose.build import rebuild_robot
 from redqp.config.schema import RunConfig
 from redqp.errors import RenderError
 from redqp.render.replay import load_replays

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from redqp.config.build import PAPER_ARM_HANGING_DEG, build, run
+from redqp.compose.build import PAPER_ARM_HANGING_DEG, build, run
 from redqp.config.schema import RunConfig
 from redqp.errors import InputError
 from redqp.results.metrics import compute_metrics

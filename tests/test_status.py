@@ -11,7 +11,7 @@ from typing import Any
 import pytest
 import yaml
 
-from redqp.config.build import run as run_config
+from redqp.compose.build import run as run_config
 from redqp.config.schema import RunConfig
 from redqp.results.metrics import RunMetrics, compute_metrics, judge, promises_limits
 from redqp.simulation.trace import Trace

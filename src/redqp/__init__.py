@@ -19,11 +19,12 @@ from redqp.errors import (
     SimulationError,
     SolverError,
 )
+from redqp.version import __version__
 
 if TYPE_CHECKING:
     from redqp.api import load_config, run_config, simulate
     from redqp.batch import simulate_batch
-    from redqp.config.build import RunSetup, build
+    from redqp.compose.build import RunSetup, build
     from redqp.config.comparison import load_plan
     from redqp.config.schema import RunConfig
     from redqp.controllers import ModelBasedVelocityController
@@ -54,7 +55,6 @@ if TYPE_CHECKING:
     from redqp.simulation.sensors import JointSensor
     from redqp.trajectories import Circle, FixedPoint, Line, Trajectory
 
-__version__ = "0.1.0"
 
 #: Where each lazily imported name lives.
 _LAZY = {
@@ -62,8 +62,8 @@ _LAZY = {
     "run_config": "redqp.api",
     "simulate": "redqp.api",
     "simulate_batch": "redqp.batch",
-    "RunSetup": "redqp.config.build",
-    "build": "redqp.config.build",
+    "RunSetup": "redqp.compose.build",
+    "build": "redqp.compose.build",
     "load_plan": "redqp.config.comparison",
     "RunConfig": "redqp.config.schema",
     "ModelBasedVelocityController": "redqp.controllers",

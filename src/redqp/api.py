@@ -6,7 +6,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, overload
 
-from redqp.config.build import RunSetup, build, describe_setup
+from redqp.compose.build import RunSetup, build, describe_setup
 from redqp.config.loader import load_run_config
 from redqp.config.schema import RunConfig
 from redqp.errors import InputError

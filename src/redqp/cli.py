@@ -29,7 +29,9 @@ Usage::
 
 Each subcommand is a handler ``_<name>`` (its docstring is the command's help) and a function
 ``_<name>_arguments`` adding its arguments, named together in :data:`COMMANDS`; a new subcommand
-is one more :class:`Command` there.
+is one more :class:`Command` there. A handler imports what it runs inside itself (each such
+import says ``# lazy:``): nothing may import MuJoCo before :func:`main` has chosen its GL backend
+(:func:`redqp.render.backend.choose_backend`).
 """
 
 from __future__ import annotations
@@ -48,6 +50,10 @@ from typing import TYPE_CHECKING, Any, NoReturn
 from redqp.errors import RedqpError
 from redqp.interrupts import Interrupted, signals_raise
 from redqp.progress import RunProgress
+from redqp.registry import COSTS, METHODS, installed_solvers
+from redqp.render.backend import choose_backend, has_display
+from redqp.status import RunStatus
+from redqp.version import __version__
 
 if TYPE_CHECKING:
     from redqp.robots.inspection import Inspection
@@ -102,6 +108,7 @@ def _run_arguments(p: argparse.ArgumentParser) -> None:
         metavar="ADDRESS",
         help="with --executor dask: a running scheduler, tcp://HOST:PORT (default: a local cluster of --jobs workers)",
     )
+    # lazy: nothing may import MuJoCo before main() has chosen its GL backend
     from redqp.results.batched import ENGINES
 
     p.add_argument(
@@ -140,12 +147,12 @@ def _run(args: argparse.Namespace) -> int:
     results.csv, metadata.json, then report.md, report.html and figures/. Runs already complete
     (same config, trace present) are skipped unless --rerun.
     """
+    # lazy: nothing may import MuJoCo before main() has chosen its GL backend
     from redqp.config.comparison import load_plan
     from redqp.report.metadata import collect_metadata, execution_metadata
     from redqp.results.dask_executor import check_executor
     from redqp.results.execute import preflight, run_plan, select
     from redqp.results.store import ResultsStore
-    from redqp.status import RunStatus
 
     jobs = _workers(args.jobs)
     check_executor(args.executor, args.scheduler)
@@ -197,7 +204,7 @@ def _run(args: argparse.Namespace) -> int:
             record = execution_metadata(ran, time.perf_counter() - started, jobs, args.executor)
             store.write_metadata({**store.read_metadata(), "execution": record})
         if not args.no_report:
-            from redqp.report.render import render_report  # matplotlib: imported only when needed
+            from redqp.report.render import render_report  # lazy: matplotlib loads only when a report is written
 
             render_report(store.root, plan.report, jobs=jobs, videos=not args.no_video, warn=_warn_one)
     counts = ", ".join(f"{status.value} {count}" for status, count in outcome.counts().items())
@@ -233,6 +240,7 @@ def _report(args: argparse.Namespace) -> int:
     Rewrite DIR/report.md, DIR/report.html and DIR/figures/ from DIR/results.csv,
     DIR/metadata.json and DIR/traces/ alone (identical bytes for identical results).
     """
+    # lazy: nothing may import MuJoCo before main() has chosen its GL backend
     from redqp.report.render import render_report
     from redqp.results.store import ResultsStore
 
@@ -260,8 +268,9 @@ def _validate(args: argparse.Namespace) -> int:
     ranges and on the path, unbounded torques), or every problem of each file. Every file is
     checked, past a bad one; exit code 2 if any failed.
     """
-    from redqp.config.build import build
-    from redqp.config.checks import estimate
+    # lazy: nothing may import MuJoCo before main() has chosen its GL backend
+    from redqp.compose.build import build
+    from redqp.compose.checks import estimate
     from redqp.config.comparison import load_plan
     from redqp.results.execute import preflight
 
@@ -315,6 +324,7 @@ def _inspect(args: argparse.Namespace) -> int:
     """
     import json
 
+    # lazy: nothing may import MuJoCo before main() has chosen its GL backend
     from redqp.robots.inspection import inspect_file
     from redqp.robots.toolframe import ToolFrame
 
@@ -348,7 +358,8 @@ def _inspect_config(args: argparse.Namespace) -> Inspection:
     """:func:`_inspect` for a config: its run built, at its start or the one asked for."""
     import numpy as np
 
-    from redqp.config.build import build, tool_frame
+    # lazy: nothing may import MuJoCo before main() has chosen its GL backend
+    from redqp.compose.build import build, tool_frame
     from redqp.config.comparison import load_plan
     from redqp.robots.inspection import inspect_robot
 
@@ -390,8 +401,8 @@ def _list(args: argparse.Namespace) -> int:
 
     List the choices a config can name; --defaults prints every config key with its default.
     """
+    # lazy: nothing may import MuJoCo before main() has chosen its GL backend
     from redqp.config.describe import schema_markdown
-    from redqp.registry import COSTS, METHODS, installed_solvers
     from redqp.robots.registry import builtin_robot_names
 
     if args.defaults:
@@ -434,6 +445,7 @@ def _bench(args: argparse.Namespace) -> int:
     """
     import json
 
+    # lazy: nothing may import MuJoCo before main() has chosen its GL backend
     from redqp.bench import options, run_benchmark
     from redqp.bench.report import write_report
     from redqp.bench.suite import unjudged
@@ -506,6 +518,7 @@ def _render(args: argparse.Namespace) -> int:
     runs are tiles of one video, each labelled with its method and α. The same traces and options
     give the same bytes on one machine. Headless, it needs libEGL or OSMesa (see README).
     """
+    # lazy: nothing may import MuJoCo before main() has chosen its GL backend
     from redqp.config.plan import UNSAFE
     from redqp.render.replay import load_replays
     from redqp.render.video import VideoOptions, write_video
@@ -537,13 +550,12 @@ def _view(args: argparse.Namespace) -> int:
     space plays or pauses, the right and left arrow keys step one second forward or back, Home goes
     to the start. Needs a display; headless, use `redqp render`.
     """
-    from redqp.render.backend import has_display
-
     if not has_display():
         raise _ArgumentError(
             "redqp view needs a display (DISPLAY and WAYLAND_DISPLAY are unset); headless, use `redqp render` "
             "for a video"
         )
+    # lazy: nothing may import MuJoCo before main() has chosen its GL backend
     from redqp.render.replay import load_replays
     from redqp.render.viewer import view
 
@@ -597,8 +609,6 @@ class _ArgumentError(RedqpError):
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand of :data:`COMMANDS`."""
-    from redqp import __version__
-
     parser = argparse.ArgumentParser(
         prog="redqp",
         description="Redundancy resolution compared on a MuJoCo plant: run comparisons and write reports.",
@@ -614,8 +624,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code (see the module docstring)."""
-    from redqp.render.backend import choose_backend
-
     choose_backend()  # before anything imports MuJoCo: its GL backend is fixed at import
     parser = build_parser()
     try:

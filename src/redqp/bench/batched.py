@@ -32,7 +32,7 @@ from redqp.bench.cases import PERIOD, run_config
 from redqp.bench.collision import FROM_S, scene_config
 from redqp.bench.rows import Rows
 from redqp.bench.timing import Stats
-from redqp.config.build import RunSetup, build
+from redqp.compose.build import RunSetup, build
 from redqp.config.schema import RunConfig
 from redqp.simulation.trace import Trace
 

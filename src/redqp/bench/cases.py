@@ -27,6 +27,7 @@ from redqp.costs import Cost, cost_from_name
 from redqp.experiments.paper import paper_run
 from redqp.registry import CLOSED_FORM, METHODS, QP_METHODS
 from redqp.resolvers.base import Resolver
+from redqp.resolvers.mink_peer import MinkResolver
 from redqp.resolvers.pseudoinverse import DampedPseudoinverseResolver, PseudoinverseResolver
 from redqp.resolvers.qp import PositionLimit, QPResolver
 from redqp.robots.model import RobotModel
@@ -126,14 +127,12 @@ def outer_cases(
     return cases, cost
 
 
-def mink_problem_resolvers(robot: RobotModel, backend: str) -> tuple[QPResolver, Any]:
+def mink_problem_resolvers(robot: RobotModel, backend: str) -> tuple[QPResolver, MinkResolver]:
     """Mink's IK problem (position task, configuration limit γ = 0.95, no secondary) both ways.
 
     Returns:
         ``(redqp's qp resolver, mink's MinkResolver)`` on the same robot and backend.
     """
-    from redqp.resolvers.mink_peer import MinkResolver
-
     qp = QPResolver(robot, "qp", gain=GAIN, limits=[PositionLimit(gain=LIMIT_GAIN)], dt=PERIOD, solver=backend)
     peer = MinkResolver(robot, gain=GAIN, dt=PERIOD, solver=backend, configuration_limit_gain=LIMIT_GAIN)
     return qp, peer

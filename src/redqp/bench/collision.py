@@ -23,7 +23,7 @@ import numpy as np
 
 from redqp.bench.rows import Rows
 from redqp.bench.timing import Timed, interleaved
-from redqp.config.build import build
+from redqp.compose.build import build
 from redqp.config.schema import RunConfig
 from redqp.experiments import paper_run
 from redqp.registry import COLLISION_FORMS

@@ -60,10 +60,13 @@ from redqp.bench.cases import GAIN, MODELS, PERIOD, mink_problem_resolvers, oute
 from redqp.bench.collision import collision_values, measure_collision
 from redqp.bench.rows import TARGETS, Rows, ratios
 from redqp.bench.timing import StageClock, Stats, Timed, interleaved, staged
-from redqp.config.build import RunSetup, build
+from redqp.compose.build import RunSetup, build
+from redqp.compose.build import run as run_config_trace
+from redqp.config.comparison import load_plan
 from redqp.config.schema import setting_name
 from redqp.controllers.velocity import ModelBasedVelocityController
 from redqp.registry import CLOSED_FORM, PERSISTENT_BACKENDS, QP_METHODS
+from redqp.report.metadata import collect_metadata
 from redqp.resolvers.pseudoinverse import task_velocity
 from redqp.resolvers.qp import QPResolver
 from redqp.simulation.loop import STAGES, ControlLoop
@@ -390,9 +393,6 @@ def _measure_outer(model: str, opts: BenchOptions, rows: Rows) -> _States:
 
 
 def _realtime(opts: BenchOptions) -> dict[str, Any]:
-    from redqp.config.build import run as run_config_trace
-    from redqp.config.comparison import load_plan
-
     plan = load_plan(opts.comparison)
     runs = list(plan.runs)
     if opts.paper_runs is not None:  # one run per method first: a representative subset
@@ -429,8 +429,6 @@ def _realtime(opts: BenchOptions) -> dict[str, Any]:
 
 
 def _machine() -> dict[str, Any]:
-    from redqp.report.metadata import collect_metadata
-
     meta = collect_metadata()
     meta["cpus"] = os.cpu_count()
     meta["load_average"] = list(os.getloadavg()) if hasattr(os, "getloadavg") else None

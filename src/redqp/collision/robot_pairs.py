@@ -31,7 +31,7 @@ class RobotPairs:
 
     The pairs of ``plant.exclude_contacts`` are left out through the model itself: a run's
     controllers' model is compiled with them as ``<exclude>`` elements (see
-    :func:`~redqp.collision.scene.add_scene`), which
+    :func:`~redqp.robots.scene.add_scene`), which
     :func:`~redqp.collision.pairs.resolve_pairs` drops like the file's own.
 
     Args:
@@ -62,7 +62,7 @@ class RobotPairs:
 
         Moving obstacles are where the robot model's own ``MjData`` has them (its ``mocap_pos``,
         which the control loop sets to ``p₀ + v t`` each period, see
-        :class:`~redqp.collision.scene.Scene`).
+        :class:`~redqp.robots.scene.Scene`).
         """
         model, data = self.robot.mj_model, self.data
         if model.nmocap:

@@ -1,4 +1,4 @@
-"""Run configuration: the schema, and building runs from it."""
+"""Run configuration: the schema and its rules, loading, descriptions, comparisons (runs built: redqp.compose)."""
 
 from redqp.config.schema import METHODS, RunConfig
 

@@ -1,18 +1,53 @@
-"""Building a secondary cost from its configuration name."""
+"""Building a secondary cost from its configuration name.
+
+:data:`redqp.registry.COSTS` names every built-in cost once, with its parameters and what a
+better value means; :data:`BUILDERS` holds, keyed by the same names, what builds each.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
 from redqp.costs.base import Cost, FloatArray
+from redqp.costs.joint_limits import JointLimitDistance
+from redqp.costs.manipulability import Manipulability, PlanarManipulability3
+from redqp.costs.obstacle_distance import ObstacleDistance
+from redqp.costs.potential_energy import PotentialEnergy
 from redqp.errors import InputError
 from redqp.registry import COSTS
 from redqp.robots.model import RobotModel
 
-#: Names accepted by :func:`cost_from_name`, in the paper's order (4), (5), (6).
+#: Names accepted by :func:`cost_from_name`, in the paper's order (4), (5), (6), then the obstacle barrier.
 COST_NAMES = tuple(COSTS)
+
+
+def _joint_limits(**params: Any) -> Cost:
+    return JointLimitDistance(params.get("lower"), params.get("upper"))
+
+
+def _potential_energy(**params: Any) -> Cost:
+    return PotentialEnergy()
+
+
+def _manipulability(**params: Any) -> Cost:
+    return PlanarManipulability3(params["link_lengths"]) if "link_lengths" in params else Manipulability()
+
+
+def _obstacle_distance(**params: Any) -> Cost:
+    return ObstacleDistance(**params)
+
+
+#: What builds each cost of :data:`redqp.registry.COSTS` from its parameters (already checked
+#: against the cost's ``params``).
+BUILDERS: dict[str, Callable[..., Cost]] = {
+    "joint_limits": _joint_limits,
+    "potential_energy": _potential_energy,
+    "manipulability": _manipulability,
+    "obstacle_distance": _obstacle_distance,
+}
 
 
 def cost_from_name(name: str, robot: RobotModel | None = None, **params: Any) -> Cost:
@@ -48,7 +83,7 @@ def cost_from_name(name: str, robot: RobotModel | None = None, **params: Any) ->
     unknown = sorted(set(params) - set(spec.params))
     if unknown:
         raise InputError(f"unknown parameter(s) {unknown} for cost {name!r}; allowed: {list(spec.params)}")
-    cost = spec.factory(**params)
+    cost = BUILDERS[name](**params)
     if robot is not None:
         check_cost(cost, robot)
     return cost

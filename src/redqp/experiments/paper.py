@@ -8,7 +8,7 @@ experiments and the arm's parameters are reconstructed (``docs/reconstruction.md
 
 Example:
     >>> from redqp.experiments.paper import paper_run
-    >>> from redqp.config.build import run
+    >>> from redqp.compose.build import run
     >>> trace = run(paper_run("joint_limits", alpha=-20.0))  # doctest: +SKIP
 """
 

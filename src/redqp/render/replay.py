@@ -3,7 +3,7 @@
 A run's trace (``DIR/traces/<run>.npz``) records the measured joint angles ``q(t)`` [rad] and the
 reference ``x_d(t)`` at the control steps it kept; its metadata holds the run's config, from which
 the arm (with its tool frame and whatever else the run's model holds) is rebuilt
-(:func:`redqp.config.build.rebuild_robot`). Between two samples the joint angles are interpolated
+(:func:`redqp.compose.build.rebuild_robot`). Between two samples the joint angles are interpolated
 linearly; the reference and the tool's actual path are kept as 3-D polylines in the world frame
 [m], decimated to at most :data:`MAX_PATH_POINTS` points.
 """
@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import ValidationError
 
+from redqp.compose.build import rebuild_robot
 from redqp.config.schema import RunConfig
 from redqp.errors import RedqpError, ResultsError
 from redqp.results.store import ResultsStore
@@ -117,8 +118,6 @@ def replay_of(name: str, experiment: str, method: str, alpha: float, trace: Trac
     Raises:
         ResultsError: The trace holds no config, or the config no longer builds (a moved arm file).
     """
-    from redqp.config.build import rebuild_robot
-
     if "config" not in trace.meta:
         raise ResultsError(f"run {name!r}: its trace records no config to rebuild the arm from")
     try:

@@ -28,8 +28,8 @@ import numpy as np
 from matplotlib.colors import to_rgba
 from numpy.typing import NDArray
 
+from redqp.render.palette import method_color
 from redqp.render.replay import Replay
-from redqp.report.canvas import method_color
 
 FloatArray = NDArray[np.float64]
 

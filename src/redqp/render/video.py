@@ -38,6 +38,7 @@ from redqp.render.scene import (
     default_view,
     scene_option,
 )
+from redqp.results.store import atomic_write
 
 FloatArray = NDArray[np.float64]
 Frame = NDArray[np.uint8]
@@ -312,8 +313,6 @@ def write_video(replays: Sequence[Replay], path: str | Path, options: VideoOptio
 def write_png(frame: Frame, path: str | Path) -> None:
     """``frame`` as a PNG file (the poster of a video), written atomically."""
     import io
-
-    from redqp.results.store import atomic_write
 
     buffer = io.BytesIO()
     Image.fromarray(frame).save(buffer, format="PNG", optimize=False)

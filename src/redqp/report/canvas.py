@@ -3,8 +3,9 @@
 Nothing here touches pyplot or the global backend: each figure is a :class:`matplotlib.figure.Figure`
 on its own Agg canvas, drawn under matplotlib's default style (so a user's ``matplotlibrc`` does
 not change the output; the font is the DejaVu Sans matplotlib ships), and saved at :data:`DPI`
-without the ``Software`` PNG chunk. Same inputs, same bytes. Every method has a fixed colour,
-dash pattern and marker (:func:`method_style`) in every figure of every report.
+without the ``Software`` PNG chunk. Same inputs, same bytes. Every method has a fixed colour
+(:func:`redqp.render.palette.method_color`, the videos' too), dash pattern and marker
+(:func:`method_style`) in every figure of every report.
 
 :func:`draw_pngs` draws a report's figures in this process or in forked worker processes: a
 figure spec is a closure over the results in memory, which a forked worker inherits instead of
@@ -27,24 +28,14 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from PIL import Image
 
-from redqp.config.schema import METHODS
 from redqp.interrupts import ignore_stop_signals, kill_workers
+from redqp.render.palette import method_color, method_index
 
 #: Resolution of every figure [dots per inch].
 DPI = 150
 # Okabe–Ito colours (distinguishable with the common colour-vision deficiencies), one per method.
-_PALETTE = ("#000000", "#56B4E9", "#D55E00", "#009E73", "#CC79A7", "#0072B2", "#E69F00", "#F0E442")
 _DASHES: tuple[tuple[float, ...], ...] = ((), (6, 2), (1.5, 1.5), (7, 2, 1.5, 2), (3, 1.5), (9, 3), (1, 3))
 _MARKERS = ("o", "s", "^", "D", "v", "P", "X")
-
-
-def _method_index(method: str) -> int:
-    return METHODS.index(method) if method in METHODS else len(METHODS) + sum(map(ord, method))
-
-
-def method_color(method: str) -> str:
-    """A fixed colour per method, the same in every figure."""
-    return _PALETTE[_method_index(method) % len(_PALETTE)]
 
 
 def method_style(method: str) -> dict[str, Any]:
@@ -53,7 +44,7 @@ def method_style(method: str) -> dict[str, Any]:
     Markers are placed every tenth of the line, each method shifted, so that coinciding curves
     still show every method's markers.
     """
-    k = _method_index(method)
+    k = method_index(method)
     return {
         "color": method_color(method),
         "dashes": _DASHES[k % len(_DASHES)],
@@ -187,7 +178,6 @@ __all__ = [
     "can_fork",
     "draw_png",
     "draw_pngs",
-    "method_color",
     "method_style",
     "new_figure",
     "png_bytes",

@@ -15,7 +15,8 @@ from importlib import metadata as importlib_metadata
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import redqp
+from redqp.compose.checks import control_steps
+from redqp.version import __version__
 
 if TYPE_CHECKING:
     from redqp.config.comparison import PlannedRun
@@ -59,7 +60,7 @@ def git_commit(start: Path | None = None) -> str:
     Reads ``.git`` directly and falls back to ``git rev-parse HEAD``; ``"unknown"`` outside a
     repository. A ``-dirty`` suffix is not attempted (it would need ``git status``).
     """
-    here = (start or Path(redqp.__file__)).resolve()
+    here = (start or Path(__file__)).resolve()
     for folder in (here, *here.parents):
         git = folder / ".git"
         if git.is_dir():
@@ -127,7 +128,7 @@ def collect_metadata() -> dict[str, Any]:
         solvers = []
     backends = {s: package_version(SOLVER_DISTRIBUTIONS.get(s, s)) for s in solvers}
     return {
-        "redqp": redqp.__version__,
+        "redqp": __version__,
         "git_commit": git_commit(),
         "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC"),
         "cpu": cpu_name(),
@@ -152,8 +153,6 @@ def execution_metadata(ran: Sequence[PlannedRun], wall_s: float, jobs: int, exec
         runs simulate to their end, approach included; a run that diverged stopped earlier) and
         ``finished`` (UTC).
     """
-    from redqp.config.checks import control_steps  # mujoco: imported only when runs were run
-
     return {
         "runs": len(ran),
         "wall_s": round(wall_s, 3),

@@ -21,8 +21,9 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from redqp.registry import cost_direction
+from redqp.render.palette import method_color
 from redqp.report.blocks import Block, FigureBlock, Heading, Paragraph, Table
-from redqp.report.canvas import method_color, new_figure
+from redqp.report.canvas import new_figure
 from redqp.report.montecarlo import ALIKE, LIMIT_TOLERANCE_DEG, NOMINAL, Estimate, Group, fmt, status_cell
 from redqp.status import RunStatus
 

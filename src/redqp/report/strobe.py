@@ -19,8 +19,9 @@ import numpy as np
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
-from redqp.config.build import rebuild_robot
-from redqp.report.canvas import method_color, new_figure
+from redqp.compose.build import rebuild_robot
+from redqp.render.palette import method_color
+from redqp.report.canvas import new_figure
 from redqp.report.figures import tracking_time
 from redqp.report.runs import RunView
 

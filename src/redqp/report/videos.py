@@ -22,9 +22,12 @@ from fnmatch import fnmatchcase
 
 from redqp.config.plan import UNSAFE
 from redqp.errors import RenderError
+from redqp.render.replay import replays_of_rows
+from redqp.render.video import VideoOptions, write_png, write_video
 from redqp.report.blocks import VideoBlock
 from redqp.report.data import ResultsData
 from redqp.report.runs import RunView
+from redqp.results.store import ResultsStore
 
 #: Size of one tile [px], frames per second and simulated seconds per second of the report's videos.
 TILE = (320, 240)
@@ -90,10 +93,6 @@ def write_videos(data: ResultsData, warn: Callable[[str], None]) -> list[str]:
     nothing more is tried), are reported through ``warn``; videos whose traces are absent are
     left as they are.
     """
-    from redqp.render.replay import replays_of_rows
-    from redqp.render.video import VideoOptions, write_png, write_video
-    from redqp.results.store import ResultsStore
-
     setting = data.settings.video
     if isinstance(setting, list):
         for pattern in setting:

@@ -25,7 +25,7 @@ from redqp.robots.taskspace import TaskSpace
 from redqp.robots.toolframe import ToolFrame, compile_model
 
 if TYPE_CHECKING:
-    from redqp.collision.scene import Scene
+    from redqp.robots.scene import Scene
 
 FloatArray = NDArray[np.float64]
 
@@ -120,7 +120,7 @@ class RobotModel:
         #: What :meth:`from_xml` compiled (file or text, tool frame, joints, package folders), for :meth:`rebuilt`.
         self.source: tuple[str | Path, ToolFrame, tuple[str, ...] | None, tuple[str | Path, ...]] | None = None
         #: The obstacles compiled into this model (moved by ``scene.place(self.data, t)``), or
-        #: ``None``; set by :func:`redqp.config.build.build`.
+        #: ``None``; set by :func:`redqp.compose.build.build`.
         self.scene: Scene | None = None
         #: Joints of the file frozen by :meth:`from_xml` (see :mod:`redqp.robots.freeze`).
         self.frozen_joints: tuple[str, ...] = ()

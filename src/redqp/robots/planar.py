@@ -40,7 +40,7 @@ _JOINT_MARK_HALF_LENGTH = 1.25
 _JOINT_MARK_RGBA = "0.2 0.2 0.22 1"
 #: The geom group of the built-in arms' decorations (the joint-axis marks; ``arm7.xml`` uses it too):
 #: drawn, never given contacts when a scene makes the links collide (see
-#: :func:`redqp.collision.scene.add_scene`).
+#: :func:`redqp.robots.scene.add_scene`).
 DECORATION_GROUP = 2
 #: Link colours, cycled from the base (a colour-blind-safe set: blue, orange, green, vermilion,
 #: purple, sky blue, yellow), so that neighbouring links are told apart in a rendered video.

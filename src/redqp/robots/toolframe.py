@@ -206,7 +206,7 @@ def compile_model(
     other tool frames add the site :data:`TOOL_SITE` through :class:`mujoco.MjSpec`. When
     ``joints`` is given, every other joint of the file is frozen (see :mod:`redqp.robots.freeze`).
     ``edit``, when given, edits the spec last (a scene's obstacles, see
-    :func:`redqp.collision.scene.add_scene`).
+    :func:`redqp.robots.scene.add_scene`).
 
     Returns:
         The model, the tool site's name, a label (the file's stem, ``robot`` for text) and the

@@ -9,10 +9,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from redqp.collision.audit import CollisionAudit
-from redqp.collision.scene import Scene
 from redqp.errors import InputError
 from redqp.robots.drive import JointDrive, joint_drives
 from redqp.robots.model import RobotModel
+from redqp.robots.scene import Scene
 
 FloatArray = NDArray[np.float64]
 

@@ -1,6 +1,6 @@
 r"""Checks that know control: settings a config accepts but that cannot work as intended.
 
-Each check is a pure function of a built run (:class:`~redqp.config.build.RunSetup`) returning
+Each check is a pure function of a built run (:class:`~redqp.compose.build.RunSetup`) returning
 :class:`Finding` s, each with the key path it is about. ``redqp validate`` and ``redqp run``
 print them as warnings; with ``--strict`` a finding of level ``"refuse"`` stops the command. A
 trace that would not fit in :data:`TRACE_MEMORY_BUDGET` is refused always (see
@@ -29,7 +29,7 @@ from redqp.collision.pairs import chain_bodies
 from redqp.simulation.trace import Trace
 
 if TYPE_CHECKING:
-    from redqp.config.build import RunSetup
+    from redqp.compose.build import RunSetup
     from redqp.config.schema import RunConfig
     from redqp.robots.model import RobotModel
 
@@ -200,7 +200,7 @@ def check_contacts(setup: RunSetup) -> list[Finding]:
     The plant simulates every contact of the file (a stock URDF's base and first link often
     overlap), and a parent–child pair is one no collision constraint watches; each pair in
     contact is a warning with the fix, ``plant.exclude_contacts``. (An obstacle of the scene
-    overlapping the robot is an error of :func:`redqp.config.build.build`.)
+    overlapping the robot is an error of :func:`redqp.compose.build.build`.)
     """
     plant = setup.plant
     model = plant.model

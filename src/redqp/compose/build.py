@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 from redqp.collision.audit import CollisionAudit, length_text
 from redqp.collision.distance import PairDistances
 from redqp.collision.pairs import GeomPair, chain_bodies, resolve_pairs
-from redqp.collision.scene import Obstacle, Scene, add_scene
+from redqp.compose.factories import resolver_factory
 from redqp.config.schema import (
     ConstantOrientationConfig,
     CostConfig,
@@ -29,7 +29,6 @@ from redqp.costs import Cost, cost_from_name
 from redqp.costs.factory import check_cost
 from redqp.errors import InputError, ModelError
 from redqp.plugins import build_cost
-from redqp.registry import method_spec
 from redqp.resolvers.base import Resolver
 from redqp.resolvers.gains import positive_gain
 from redqp.robots.drive import frozen_record
@@ -37,6 +36,7 @@ from redqp.robots.inverse_kinematics import damped_least_squares_ik
 from redqp.robots.model import RobotModel
 from redqp.robots.paper_arm import AnalyticPaperArm, PaperArmParameters, paper_arm
 from redqp.robots.registry import builtin_robot
+from redqp.robots.scene import Obstacle, Scene, add_scene
 from redqp.robots.taskspace import Pose, task_space_from_name
 from redqp.robots.toolframe import ToolFrame, quat_from_rpy
 from redqp.simulation.plant import Plant
@@ -160,7 +160,7 @@ def _robot(config: RunConfig, base_dir: Path | None) -> RobotModel:
 
 
 def obstacle(oc: ObstacleConfig) -> Obstacle:
-    """The :class:`~redqp.collision.scene.Obstacle` of one ``scene.obstacles`` entry."""
+    """The :class:`~redqp.robots.scene.Obstacle` of one ``scene.obstacles`` entry."""
     velocity = tuple(oc.velocity or (0.0, 0.0, 0.0))
     if oc.type in ("capsule", "cylinder"):
         assert oc.fromto is not None  # ObstacleConfig's validator
@@ -485,7 +485,7 @@ def _cost(config: RunConfig, robot: RobotModel) -> Cost | None:
 def _resolver(config: RunConfig, robot: RobotModel, cost: Cost | None) -> Resolver:
     oc = config.outer
     positive_gain(oc.K, robot.m, "outer.K")  # named by its key; the resolvers check it again
-    return method_spec(oc.method).factory(robot, oc, cost, config.control_period)  # see redqp.registry
+    return resolver_factory(oc.method)(robot, oc, cost, config.control_period)  # see redqp.compose.factories
 
 
 def build(config: RunConfig, base_dir: Path | None = None) -> RunSetup:
