@@ -214,11 +214,19 @@ def test_jobs_given_to_the_report(tiny: Path, monkeypatch: pytest.MonkeyPatch) -
 
 
 def _paper_inputs(out: Path) -> Path:
-    """The committed inputs of the paper comparison's report, copied into ``out``: no traces, no outputs."""
+    """The committed inputs of the paper comparison's report, copied into ``out``: no traces, no other outputs.
+
+    The videos and their posters are copied too: they are rendered from traces, so a report
+    without traces keeps (and links) the ones it finds and cannot remake them.
+    """
     out.mkdir()
     for name in ("results.csv", "metadata.json"):
         shutil.copy(PAPER / name, out / name)
     shutil.copytree(PAPER / "plotdata", out / "plotdata")
+    (out / "figures").mkdir()
+    for video in sorted((PAPER / "figures").glob("*_video.mp4")):
+        shutil.copy(video, out / "figures" / video.name)
+        shutil.copy(video.with_suffix(".png"), out / "figures" / video.with_suffix(".png").name)
     return out
 
 
