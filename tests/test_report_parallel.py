@@ -213,16 +213,18 @@ def test_jobs_given_to_the_report(tiny: Path, monkeypatch: pytest.MonkeyPatch) -
     assert asked == [(os.cpu_count() or 1, True), (3, False), (2, True), (2, False)]
 
 
-def _paper_inputs(out: Path) -> Path:
-    """The committed inputs of the paper comparison's report, copied into ``out``: no traces, no other outputs.
+def _paper_inputs(out: Path, videos: bool = False) -> Path:
+    """The committed inputs of the paper comparison's report, copied into ``out``: no traces, no outputs.
 
-    The videos and their posters are copied too: they are rendered from traces, so a report
-    without traces keeps (and links) the ones it finds and cannot remake them.
+    With ``videos``, the committed videos and their posters too: they are rendered from traces, so
+    a report without traces keeps (and links) the ones it finds and cannot remake them.
     """
     out.mkdir()
     for name in ("results.csv", "metadata.json"):
         shutil.copy(PAPER / name, out / name)
     shutil.copytree(PAPER / "plotdata", out / "plotdata")
+    if not videos:
+        return out
     (out / "figures").mkdir()
     for video in sorted((PAPER / "figures").glob("*_video.mp4")):
         shutil.copy(video, out / "figures" / video.name)
@@ -233,7 +235,7 @@ def _paper_inputs(out: Path) -> Path:
 @pytest.mark.slow
 def test_the_committed_paper_report_with_two_workers(tmp_path: Path) -> None:
     """`redqp report --jobs 2` on the committed inputs writes the committed report and its 24 figures byte for byte."""
-    out = _paper_inputs(tmp_path / "paper")
+    out = _paper_inputs(tmp_path / "paper", videos=True)
     done = subprocess.run(
         [sys.executable, "-m", "redqp", "report", str(out), "--jobs", "2"],
         capture_output=True, text=True, check=False, timeout=300,
