@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 import yaml
 
+from collision_scenes import scene_run
 from redqp.compose.build import build, run
 from redqp.compose.checks import check_contacts, check_watched
 from redqp.config.loader import load_run_config
@@ -255,3 +256,40 @@ def test_a_scene_no_robot_geom_can_touch_is_a_warning(tmp_path: Path) -> None:
     assert setup.plant.audit is not None
     assert setup.plant.audit.pairs == ()
     assert [f.key for f in check_watched(setup)] == ["scene.obstacles"]
+
+
+def _inside(distance: np.ndarray, d_i: float) -> tuple[int, int]:
+    """Control periods whose smallest distance is below ``d_i``, and how often the trace crosses it."""
+    inside = distance < d_i
+    return int(inside.sum()), int(np.count_nonzero(np.diff(inside.astype(int))))
+
+
+@pytest.mark.parametrize("influence", [0.10, 0.05])
+def test_influence_time_is_the_time_a_robot_obstacle_pair_spends_within_d_i(influence: float) -> None:
+    """The audit's per-step count against the trace's per-period minima: within one period per crossing."""
+    config = scene_run("qp", [{"type": "collision", "influence": influence}], duration=4.0)
+    trace, metrics, _, _ = _judged(config)
+    period = config.control_period
+    periods, crossings = _inside(trace["min_distance"], influence)
+    assert periods > 0  # the premise: link 3 comes within d_i of the post
+    assert trace.meta["collision"]["influence"] == influence
+    assert period * (periods - crossings) <= metrics.influence_time <= period * periods + 1e-12
+
+
+def test_influence_time_counts_obstacles_only_and_is_nan_without_them(tmp_path: Path) -> None:
+    """The zone's pairs are the robot–obstacle ones (the file's base box among the obstacles), not the arm's own."""
+    ball = {"name": "ball", "type": "sphere", "pos": [2.0, 2.0, 2.0], "radius": 0.02}
+    audit = build(_overlap(tmp_path, scene={"obstacles": [ball]}, metrics={"self_collision": True})).plant.audit
+    assert audit is not None
+    zone = {audit.pairs[k].label for k in audit.obstacle_pairs}
+    assert zone == {
+        "base_link/#0 – link_b/#0", "base_link/#0 – link_c/#0",  # the file's base is an obstacle to the links
+        "link_a/#0 – ball", "link_b/#0 – ball", "link_c/#0 – ball",
+    }  # fmt: skip
+    assert "link_a/#0 – link_c/#0" in {p.label for p in audit.pairs}  # watched, outside the zone
+    # the paper arm holds no geom off its chain: a self-collision limit alone watches no obstacle
+    self_only = [{"type": "position"}, {"type": "collision", "pairs": [["robot", "robot"]]}]
+    alone = build(_paper(duration=0.5, outer={"method": "qp", "limits": self_only}))
+    assert alone.plant.audit is not None
+    assert len(alone.plant.audit.obstacle_pairs) == 0
+    assert math.isnan(alone.plant.audit.influence_time)

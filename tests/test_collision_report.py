@@ -58,12 +58,13 @@ def test_the_section_lists_the_audited_runs_only(done: Path) -> None:
         cells = [c.strip() for c in row.strip("|").split("|")]
         result = results["post", float(cells[1])]
         assert float(cells[2]) < 0  # min distance [mm]: the tool went into the post
-        assert float(cells[3]) > 0  # contact time [s]
+        assert float(cells[3]) == pytest.approx(float(result["influence_time"]), rel=5e-3)  # time within d_i [s]
+        assert float(cells[3]) > float(cells[4]) > 0  # inside d_i before and while in contact [s]
         # what avoiding costs, from the run's results row: max error [mm], fallbacks, outer step [µs]
-        assert float(cells[4]) == pytest.approx(1e3 * float(result["max_error"]), rel=5e-3)
-        assert cells[5] == result["solver_failures"] == "0"
-        assert float(cells[6]) == pytest.approx(float(result["solve_time_median_us"]), rel=5e-3)
-        assert cells[7] == "collided"
+        assert float(cells[5]) == pytest.approx(1e3 * float(result["max_error"]), rel=5e-3)
+        assert cells[6] == result["solver_failures"] == "0"
+        assert float(cells[7]) == pytest.approx(float(result["solve_time_median_us"]), rel=5e-3)
+        assert cells[8] == "collided"
     assert (done / "figures" / "post_distance.png").read_bytes()[:4] == b"\x89PNG"
     assert not (done / "figures" / "free_distance.png").exists()
 

@@ -80,6 +80,9 @@ class CostSpec:
 COLLISION_FORMS = ("damper", "discrete_cbf", "cbf")
 #: The safety distance d_s [m] of a collision limit whose ``distance`` is not given.
 COLLISION_DISTANCE = 0.02
+#: The influence distance d_i [m] of a collision limit whose ``influence`` is not given (and the
+#: audit's for a run without a collision limit: the zone whose time ``influence_time`` counts).
+COLLISION_INFLUENCE = 0.10
 
 LIMITS: dict[str, LimitSpec] = {
     spec.name: spec

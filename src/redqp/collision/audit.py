@@ -7,6 +7,9 @@ plant's ``MjData`` holds the kinematics and the contacts of the state the step s
 - evaluates the signed distance of every monitored pair (``mj_geomDistance``, capped at
   :data:`AUDIT_CUTOFF`) and keeps the smallest one seen, with its pair and time, and the smallest
   of the current control period (:attr:`CollisionAudit.period_min`, for the trace);
+- counts the steps on which some robot–obstacle pair (one geom on the robot's chain, the other
+  not: self pairs are left out) is closer than the influence distance ``d_i``, for the time spent
+  inside the zone where a collision limit acts (:attr:`CollisionAudit.influence_time`);
 - scans MuJoCo's contacts (``data.contact``) for a penetrating one (``dist < 0``; a margin's
   contacts at positive distance do not count) that involves a geom of the robot's chain; a step
   with one adds ``Δt`` to the contact time, and the first and the deepest are kept.
@@ -28,6 +31,7 @@ import numpy as np
 
 from redqp.collision.distance import PairDistances
 from redqp.collision.pairs import GeomPair, adjacent_geoms, geom_label
+from redqp.registry import COLLISION_INFLUENCE
 
 #: Distances are evaluated up to this [m]: a run whose pairs all stay farther reports it.
 AUDIT_CUTOFF = 10.0
@@ -49,20 +53,27 @@ class CollisionAudit:
         robot_bodies: Ids of the bodies of the controlled chain.
         pairs: The monitored pairs.
         tolerance: Penetration [m] a monitored pair may reach before the run collided (≥ 0).
+        influence: The influence distance ``d_i`` [m] whose zone :attr:`influence_time` measures.
     """
 
     def __init__(
         self, model: mujoco.MjModel, robot_bodies: Sequence[int] | frozenset[int], pairs: Sequence[GeomPair],
-        tolerance: float,
+        tolerance: float, influence: float = COLLISION_INFLUENCE,
     ) -> None:  # fmt: skip
         self.model = model
         self.pairs = tuple(pairs)
         self.tolerance = float(tolerance)
+        self.influence = float(influence)
         self.timestep = float(model.opt.timestep)
         self._distances = PairDistances(model, self.pairs, np.zeros(0, dtype=np.intp), AUDIT_CUTOFF)
         chain = np.zeros(model.nbody, dtype=bool)
         chain[list(robot_bodies)] = True
         self._robot_geom = chain[model.geom_bodyid]
+        robot = self._robot_geom
+        #: Indices of the robot–obstacle pairs among :attr:`pairs` (the zone's pairs).
+        self.obstacle_pairs = np.array(
+            [k for k, p in enumerate(self.pairs) if robot[p.geom1] != robot[p.geom2]], dtype=np.intp
+        )
         self.reset()
 
     def reset(self) -> None:
@@ -71,6 +82,7 @@ class CollisionAudit:
         self.min_pair = -1
         self.min_time = math.nan
         self.contact_steps = 0
+        self.influence_steps = 0
         self.first_contact: tuple[str, str, float, float] | None = None  # labels, depth [m], t [s]
         self.deepest_contact: tuple[str, str, float, float] | None = None
         self.period_min = math.inf
@@ -88,6 +100,9 @@ class CollisionAudit:
                 self.period_min = d
             if d < self.min_distance:
                 self.min_distance, self.min_pair, self.min_time = d, self._distances.closest(), t
+            near = d < self.influence and len(self.obstacle_pairs)
+            if near and self._distances.distance[self.obstacle_pairs].min() < self.influence:
+                self.influence_steps += 1
         ncon = data.ncon
         if ncon:
             contacts = data.contact
@@ -110,6 +125,11 @@ class CollisionAudit:
     def contact_time(self) -> float:
         """Simulated time [s] during which the robot had a contact."""
         return self.contact_steps * self.timestep
+
+    @property
+    def influence_time(self) -> float:
+        """Simulated time [s] with a robot–obstacle pair closer than ``d_i`` (NaN: no such pair watched)."""
+        return self.influence_steps * self.timestep if len(self.obstacle_pairs) else math.nan
 
     def collided(self) -> bool:
         """A monitored pair below ``−tolerance``, or a contact of the robot."""
@@ -134,7 +154,11 @@ class CollisionAudit:
         return "collided: " + "; ".join(parts) if parts else ""
 
     def summary(self) -> dict[str, Any]:
-        """What the trace records: the smallest distance [m], its pair and time [s], the contact time [s]."""
+        """What the trace records: the smallest distance, its pair and time, the contact and influence times.
+
+        Distances in m, times in s; ``influence`` is ``d_i``, ``influence_time`` the time a
+        robot–obstacle pair spent closer than it.
+        """
         pair = self.pairs[self.min_pair].label if self.min_pair >= 0 else ""
         min_distance = self.min_distance if math.isfinite(self.min_distance) else math.nan
         return {
@@ -142,6 +166,8 @@ class CollisionAudit:
             "min_pair": pair,
             "min_time": self.min_time,
             "contact_time": self.contact_time,
+            "influence": self.influence,
+            "influence_time": self.influence_time,
             "collided": self.collided(),
             "detail": self.detail(),
             "pairs": [p.label for p in self.pairs],

@@ -29,6 +29,7 @@ from redqp.costs import Cost, cost_from_name
 from redqp.costs.factory import check_cost
 from redqp.errors import InputError, ModelError
 from redqp.plugins import build_cost
+from redqp.registry import COLLISION_INFLUENCE
 from redqp.resolvers.base import Resolver
 from redqp.resolvers.gains import positive_gain
 from redqp.robots.drive import frozen_record
@@ -203,6 +204,22 @@ def monitored_pairs(config: RunConfig, robot: RobotModel) -> tuple[GeomPair, ...
     return tuple(sorted(found, key=lambda p: (p.geom1, p.geom2)))
 
 
+def influence_of(config: RunConfig) -> float:
+    """The influence distance ``d_i`` [m] whose zone the audit times (``influence_time``).
+
+    The largest ``influence`` of the run's collision limits; without one, the ``influence`` of an
+    ``obstacle_distance`` cost given with parameters; else :data:`~redqp.registry.COLLISION_INFLUENCE`
+    (so that the runs of one scene, constrained or not, are timed in the same zone).
+    """
+    limits = [limit.influence or COLLISION_INFLUENCE for limit in config.outer.limits if limit.type == "collision"]
+    if limits:
+        return float(max(limits))
+    cost = config.outer.cost
+    if isinstance(cost, CostConfig) and cost.name == "obstacle_distance" and "influence" in cost.params:
+        return float(cost.params["influence"])
+    return COLLISION_INFLUENCE
+
+
 def _check_clear(config: RunConfig, robot: RobotModel, scene: Scene, starts: list[FloatArray]) -> None:
     """Refuse a scene obstacle that overlaps the robot where the plant starts.
 
@@ -243,7 +260,9 @@ def _audit(config: RunConfig, plant: Plant) -> Scene | None:
     robot = plant.robot
     scene = Scene(plant.model, [obstacle(oc) for oc in config.scene.obstacles]) if config.scene.obstacles else None
     chain = chain_bodies(plant.model, robot.joint_ids)
-    audit = CollisionAudit(plant.model, chain, monitored_pairs(config, robot), config.metrics.penetration_tolerance)
+    audit = CollisionAudit(
+        plant.model, chain, monitored_pairs(config, robot), config.metrics.penetration_tolerance, influence_of(config)
+    )
     plant.watch(audit, scene)
     return scene
 

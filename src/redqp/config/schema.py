@@ -367,9 +367,12 @@ class LimitConfig(_Strict):
     pairs: list[tuple[GeomGroup, GeomGroup]] | None = Field(
         None, description="collision: geom groups [[A, B], ...] (default [[robot, obstacles]])"
     )
-    distance: NonNegativeFloat | None = Field(None, description="collision: safety distance d_s [m] (default 0.02)")
+    distance: NonNegativeFloat | None = Field(
+        None, description=f"collision: safety distance d_s [m] (default {registry.COLLISION_DISTANCE:g})"
+    )
     influence: PositiveFloat | None = Field(
-        None, description="collision: influence distance d_i [m], > distance (default 0.10)"
+        None,
+        description=f"collision: influence distance d_i [m], > distance (default {registry.COLLISION_INFLUENCE:.2f})",
     )
     form: Literal[registry.COLLISION_FORMS] | None = Field(  # type: ignore[valid-type]
         None, description="collision: damper (default), discrete_cbf or cbf"

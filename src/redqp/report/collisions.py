@@ -2,8 +2,8 @@
 
 Shown only when some run was audited (a finite ``min_distance``: the run had obstacles or a
 collision limit, see :mod:`redqp.collision.audit`). Per experiment, a table of every run's
-smallest signed distance on the plant, its contact time, what avoiding cost it (largest error,
-fallbacks, time per step) and its status, and a figure of the
+smallest signed distance on the plant, its time inside the influence distance, its contact time,
+what avoiding cost it (largest error, fallbacks, time per step) and its status, and a figure of the
 per-period minimum distance against tracking time (from the plot data's ``min_distance``), with
 each collision limit's safety distance ``d_s`` where the runs' configs give one. The hand-written
 ``## <experiment>`` section of the folder's ``notes.md``, if any, is shown under the experiment's
@@ -19,7 +19,7 @@ from functools import partial
 import numpy as np
 from matplotlib.figure import Figure
 
-from redqp.registry import COLLISION_DISTANCE
+from redqp.registry import COLLISION_DISTANCE, COLLISION_INFLUENCE
 from redqp.report.blocks import Block, FigureBlock, Heading, Paragraph, Table
 from redqp.report.data import ResultsData, num
 from redqp.report.figures import legend_outside, panels_per_alpha
@@ -75,6 +75,7 @@ def _row(r: RunView, swept: Sequence[str]) -> tuple[str, ...]:
         f"{r.alpha:g}",
         *(r.row.get(c, "") for c in swept),
         num(1e3 * value("min_distance"), ".3g"),
+        num(value("influence_time"), ".3g"),
         num(value("contact_time"), ".3g"),
         num(1e3 * value("max_error"), ".3g"),
         num(value("solver_failures"), ".0f"),
@@ -110,6 +111,7 @@ def collisions_section(data: ResultsData) -> list[Block]:
                     "α",
                     *swept,
                     "min distance [mm]",
+                    "time within d_i [s]",
                     "contact time [s]",
                     "max error [mm]",
                     "fallbacks",
@@ -118,13 +120,16 @@ def collisions_section(data: ResultsData) -> list[Block]:
                 ),
                 tuple(_row(r, swept) for r in runs),
                 "Smallest signed distance of the watched pairs on the plant over the whole run (higher is safer; "
-                "below 0 the geoms interpenetrate), the simulated time with a contact of the robot (less is "
-                "better, 0 is none), and what avoiding costs: the largest tracking error after the transient "
+                "below 0 the geoms interpenetrate), the simulated time with a robot–obstacle pair inside the "
+                "influence distance d_i (`influence_time`: where a collision limit acts; d_i is the run's collision "
+                f"limits' largest, else {1e2 * COLLISION_INFLUENCE:g} cm), the simulated time with a contact of "
+                "the robot (less is better, 0 is none), and what avoiding costs: the largest tracking error after the "
+                "transient "
                 "(`max_error`), the steps on which the QP fell back (`solver_failures`: infeasible or failed "
                 "solves) and the outer loop's median time per step (`solve_time_median_us`, batch-level on the "
                 "lockstep engine).",
                 key_columns=2 + len(swept),
-                align="ll" + "l" * len(swept) + "rrrrrl",
+                align="ll" + "l" * len(swept) + "rrrrrrl",
             )
         )
         figure_runs = [r for r in data.first_samples(runs) if r.trace is not None]

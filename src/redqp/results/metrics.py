@@ -84,6 +84,9 @@ class RunMetrics:
             run, at every integration step [m] (negative: penetration; NaN when nothing is
             audited; see :mod:`redqp.collision.audit`).
         contact_time: Simulated time with a contact of the robot [s] (NaN when not audited).
+        influence_time: Simulated time with a robot–obstacle pair closer than the run's influence
+            distance d_i [s] (the largest of its collision limits', else 0.10 m; NaN when no such
+            pair is audited).
     """
 
     rms_error: float
@@ -107,6 +110,7 @@ class RunMetrics:
     final_orientation_error: float = math.nan
     min_distance: float = math.nan
     contact_time: float = math.nan
+    influence_time: float = math.nan
 
     @classmethod
     def empty(cls) -> RunMetrics:
@@ -177,6 +181,7 @@ def compute_metrics(trace: Trace, transient: float) -> RunMetrics:
     collision = {
         "min_distance": float(audit.get("min_distance", nan)),
         "contact_time": float(audit.get("contact_time", nan)),
+        "influence_time": float(audit.get("influence_time", nan)),
     }
     if steps == 0 or not np.any(tracking):
         return RunMetrics(**{**RunMetrics.empty().as_dict(), **collision})  # type: ignore[arg-type]

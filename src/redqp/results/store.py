@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from redqp.errors import ResultsError
+from redqp.registry import COLLISION_INFLUENCE
 from redqp.status import RunStatus
 
 #: The fixed columns of ``results.csv``, in order, with their meaning (the README table).
@@ -67,6 +68,9 @@ COLUMN_DOCS: dict[str, str] = {
     "min_distance": "smallest signed distance of the audited geom pairs on the plant, every integration step [m] "
     "(negative: penetration; nan when nothing is audited)",
     "contact_time": "simulated time with a contact of the robot on the plant [s] (audited runs; else nan)",
+    "influence_time": "simulated time with a robot–obstacle pair closer than the influence distance d_i on the "
+    f"plant [s] (d_i: the run's collision limits' largest, else an obstacle_distance cost's, else "
+    f"{COLLISION_INFLUENCE:g} m; audited runs with obstacles; else nan)",
     "transient_s": "tracking time skipped by the error metrics [s] (`transient`)",
     "wall_s": "wall-clock time of the run: build, simulate, save [s] (batched: its share of its batch's)",
     "engine": "`batched` (stepped in lockstep with the other runs of its batch) or `serial` (its own loop)",
@@ -75,7 +79,7 @@ COLUMN_DOCS: dict[str, str] = {
 }
 COLUMNS: tuple[str, ...] = tuple(COLUMN_DOCS)
 #: Columns of :data:`COLUMNS` that results written before them lack (read as NaN when absent).
-OPTIONAL_COLUMNS: tuple[str, ...] = ("min_distance", "contact_time")
+OPTIONAL_COLUMNS: tuple[str, ...] = ("min_distance", "contact_time", "influence_time")
 #: Swept keys already covered by a fixed column (not repeated as their own column).
 COVERED_KEYS: dict[str, str] = {"outer.method": "method", "outer.alpha": "alpha", "outer.solver": "solver"}
 

@@ -52,6 +52,7 @@ OPTIONAL_FLOAT_COLUMNS: tuple[str, ...] = (
     "final_orientation_error",
     "min_distance",
     "contact_time",
+    "influence_time",
 )
 #: Columns read as integers.
 INT_COLUMNS: tuple[str, ...] = ("solver_failures",)

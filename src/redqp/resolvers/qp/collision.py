@@ -53,7 +53,7 @@ import numpy as np
 from redqp.collision.pairs import GeomPair
 from redqp.collision.robot_pairs import DEFAULT_PAIRS, RobotPairs
 from redqp.errors import InputError
-from redqp.registry import COLLISION_DISTANCE, COLLISION_FORMS
+from redqp.registry import COLLISION_DISTANCE, COLLISION_FORMS, COLLISION_INFLUENCE
 from redqp.resolvers.qp.limits import Bounds, FloatArray, Limit, positive_scalar
 from redqp.robots.model import RobotModel
 
@@ -102,7 +102,7 @@ class CollisionLimit(Limit):
         self,
         pairs: Sequence[Sequence[Any]] = DEFAULT_PAIRS,
         distance: float = COLLISION_DISTANCE,
-        influence: float = 0.10,
+        influence: float = COLLISION_INFLUENCE,
         form: str = "damper",
         gain: float = 1.0,
         period: float | None = None,
