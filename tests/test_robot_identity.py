@@ -95,7 +95,7 @@ def test_params_reproduce_a_hand_made_mjcf(hand_made: Path) -> None:
     assert a.keys() == b.keys()
     for key in a.keys() - timing:
         # a planar task has no orientation, a run without obstacles no collision audit: NaN in both
-        if key.endswith("orientation_error") or key in ("min_distance", "contact_time"):
+        if key.endswith("orientation_error") or key in ("min_distance", "contact_time", "influence_time"):
             assert math.isnan(a[key]), key
             assert math.isnan(b[key]), key
         else:
