@@ -7,13 +7,17 @@ is, per simulation ``i``,
     v_{d,i} = \arg\min_v \tfrac12 v^T P_i v + q_i^T v \quad\text{s.t.}\quad A_i v = b_i,\ lb_i \le v \le ub_i
 
 with ``P_i, q_i, A_i, b_i`` from ``J_i``, ``u_i = ẋ_{d,i} + K_i x̃_i`` and ``s_i = α_i ∇H_i(q_i)``,
-and the box from the runs' joint limits at ``(q_i, q̇_i)``. :class:`BatchQP` evaluates the limits
-of all simulations at once (:meth:`~redqp.resolvers.qp.limit_set.LimitSet.evaluate_stack`), writes
-the ``B`` problems into one :class:`~redqp.resolvers.qp.workspace.WorkspaceStack` with the
+the box from the runs' joint limits at ``(q_i, q̇_i)``, and the rows ``G_i v ≤ h_i`` of their
+collision limits. :class:`BatchQP` evaluates the limits of all simulations at once (the box by
+:meth:`~redqp.resolvers.qp.limit_set.LimitSet.evaluate_stack`, the rows by
+:class:`~redqp.batch.collision.BatchCollisionRows`: one row per pair, a pair beyond the
+influence distance a row ``0 · v ≤ +∞`` that changes neither the feasible set nor the solution),
+writes the ``B`` problems into one :class:`~redqp.resolvers.qp.workspace.WorkspaceStack` with the
 formulation's own assembler (the same code as a run's, on arrays with a batch axis), validates them
 together, solves DAQP's first iterate for all of them at once (:meth:`BatchQP._first_iterate`: the
-solution wherever it satisfies the box), calls each remaining run's own DAQP on its row (a
-stateless active-set solve, so the result is the run's), and checks the ``B`` solutions'
+solution wherever it satisfies the box and the rows), calls each remaining run's own DAQP on its
+row (a stateless active-set solve, so the result is the run's: rows that cannot bind are never
+added to its working set), and checks the ``B`` solutions'
 feasibility together. A simulation whose
 problem is not plainly valid (pinned variables, non-finite data), whose solve fails or whose
 solution fails the check takes the step through its own resolver instead, which gives it the
@@ -28,11 +32,13 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from redqp.batch.collision import BatchCollisionRows, same_layout
 from redqp.batch.outer import BatchOuterLoop, BatchStep, BatchTaskLaw
 from redqp.errors import RedqpError, SolverError
 from redqp.resolvers.base import Resolver
 from redqp.resolvers.qp.assembly import StructuredAssembler, assembler_for
 from redqp.resolvers.qp.backends import DaqpWorkspace
+from redqp.resolvers.qp.collision import CollisionLimit
 from redqp.resolvers.qp.limits import Bounds
 from redqp.resolvers.qp.resolver import QPResolver
 from redqp.resolvers.qp.solvers import QpsolversSolver
@@ -58,16 +64,21 @@ def stackable(resolvers: Sequence[Resolver]) -> bool:
 
     All must be :class:`QPResolver` with the same built-in single-stage formulation (``qp``,
     ``qp_soft``, ``qp_slack``) and weights, the same built-in limits (equal
-    :meth:`~redqp.identity.Identified.identity` of the weights and of the limit sets) and
-    control period, no stage timing, and a persistent :class:`~redqp.resolvers.qp.solvers.QpsolversSolver` on a
-    :data:`STATELESS_BACKENDS` backend. Gains, ``α``, costs, joint ranges, tolerances and the
-    fallback's damping are each run's own.
+    :meth:`~redqp.identity.Identified.identity` of the weights and of the limit sets: joint
+    limits and collision limits) and control period, no stage timing, and a persistent
+    :class:`~redqp.resolvers.qp.solvers.QpsolversSolver` on a :data:`STATELESS_BACKENDS`
+    backend; with a collision limit, robot models of one layout (:func:`~redqp.batch.collision.same_layout`).
+    Gains, ``α``, costs, joint ranges, tolerances and the fallback's damping are each run's own.
     """
     first = resolvers[0]
     if not isinstance(first, QPResolver):
         return False
     assembler = _assembler(first)
     if assembler is None or not assembler.stackable or not first.limits.stackable:
+        return False
+    if any(limit.rows_only and not isinstance(limit, CollisionLimit) for limit in first.limits):
+        return False
+    if any(limit.rows_only for limit in first.limits) and not same_layout([r.robot.mj_model for r in resolvers]):
         return False
     weights, limits = first.weights.identity(), first.limits.identity()
     for r in resolvers:
@@ -102,8 +113,15 @@ class BatchQP(BatchOuterLoop):
         assert assembler is not None
         self.assembler = assembler
         self.limits, self.dt = first.limits, first.dt
-        self.box = bool(len(self.limits))
-        self.stack: WorkspaceStack = assembler.workspace_stack(0, self.box, self.nsim)
+        self.box = self.limits.has_box
+        #: Per collision limit (in the limit set's order, as a run's rows come), its batched rows.
+        self.collision = [
+            BatchCollisionRows([r.limits.limits[j] for r in resolvers], [r.robot for r in resolvers])  # type: ignore[misc]
+            for j, limit in enumerate(self.limits)
+            if isinstance(limit, CollisionLimit)
+        ]
+        n_in = sum(rows.count for rows in self.collision)
+        self.stack: WorkspaceStack = assembler.workspace_stack(0, self.box, self.nsim, n_in)
         self.lower = np.stack([r.robot.lower for r in resolvers])
         self.upper = np.stack([r.robot.upper for r in resolvers])
         self.tol = np.array([r.feasibility_tol for r in resolvers])
@@ -142,11 +160,15 @@ class BatchQP(BatchOuterLoop):
     ) -> BatchStep:  # fmt: skip
         t0 = time.perf_counter()
         stack, nsim = self.stack, self.nsim
+        finite: NDArray[np.bool_] | None = None
         try:
             bounds = None
             if self.box:
                 self.limits.evaluate_stack(self.lower, self.upper, q, qd, self.dt, stack.head_lb, stack.head_ub)
                 bounds = Bounds(stack.head_lb, stack.head_ub)
+            if self.collision:
+                finite = np.asarray(np.isfinite(q).all(axis=1))
+                bounds = Bounds(stack.head_lb, stack.head_ub, *self._rows(q, active, finite))
             u = self.law.command(x_d, xd_dot, x)
             s = self.law.secondary_velocity(q)
             self.assembler.assemble_stack(stack, jac, u, self._zero_s if s is None else s, bounds)
@@ -156,6 +178,8 @@ class BatchQP(BatchOuterLoop):
         plain = stack.validate() == WorkspaceStack.VALID
         if self.box:  # a run whose box is infinite everywhere solves a problem without one
             plain &= np.isfinite(stack.head_lb).any(axis=1) | np.isfinite(stack.head_ub).any(axis=1)
+        if finite is not None:  # (a non-finite q: the run's own limit makes its problem invalid)
+            plain &= finite
         solved, first = self._solve(active[plain[active]].tolist())
         xs = self._x
         ok = solved & stack.feasible(xs, self.tol)
@@ -181,6 +205,17 @@ class BatchQP(BatchOuterLoop):
                 errors[i] = step.errors[i]
         return BatchStep(v, failed, solve_time, slack, errors)
 
+    def _rows(
+        self, q: FloatArray, active: NDArray[np.int_], finite: NDArray[np.bool_]
+    ) -> tuple[FloatArray, FloatArray]:
+        """The collision limits' rows ``(G (B, n_in, n), h (B, n_in))`` of the finite simulations of ``active``."""
+        sims = active[finite[active]]
+        q = q if finite.all() else np.where(finite[:, None], q, 0.0)  # (stand-ins the rows of which are not used)
+        parts = [rows.evaluate(q, sims, self.dt) for rows in self.collision]
+        if len(parts) == 1:
+            return parts[0]
+        return np.concatenate([g for g, _ in parts], axis=1), np.concatenate([h for _, h in parts], axis=1)
+
     def _first_iterate(self, sims: NDArray[np.int_]) -> NDArray[np.bool_]:
         r"""DAQP's first iterate for the rows ``sims``, vectorised, kept where it is the solution.
 
@@ -192,17 +227,17 @@ class BatchQP(BatchOuterLoop):
             = \begin{bmatrix} -q \\ b \end{bmatrix}
 
         and, ``P`` being positive definite on the null space of ``A``, it is the QP's unique
-        solution whenever it satisfies the box ``lb ≤ x ≤ ub`` (no inequality is active, so no
-        multiplier can be negative): DAQP stops there. When ``P`` is the formulation's constant
-        (``qp``, ``qp_slack``: ``P⁻¹`` computed once) it is solved through the Schur complement,
-        an ``m × m`` system per run:
+        solution whenever it satisfies the box ``lb ≤ x ≤ ub`` and the rows ``G x ≤ h`` (no
+        inequality is active, so no multiplier can be negative): DAQP stops there. When ``P`` is
+        the formulation's constant (``qp``, ``qp_slack``: ``P⁻¹`` computed once) it is solved
+        through the Schur complement, an ``m × m`` system per run:
 
         .. math::
             y = -P^{-1} q, \qquad x = y + P^{-1} A^T (A P^{-1} A^T)^{-1} (b - A y)
 
         else as the whole system (without any constraint, ``P x = −q``: the solution the runs'
-        solvers compute by Cholesky). Those rows are written into ``_x``; the others (a bound would
-        be violated, or the systems are singular) are left to the backend.
+        solvers compute by Cholesky). Those rows are written into ``_x``; the others (a bound or a
+        row would be violated, or the systems are singular) are left to the backend.
         """
         accepted = np.zeros(self.nsim, dtype=bool)
         stack, nx = self.stack, self.stack.nx
@@ -232,6 +267,8 @@ class BatchQP(BatchOuterLoop):
         inside = np.isfinite(x).all(axis=1)
         if stack.lb is not None and stack.ub is not None:
             inside &= ((stack.lb[sims] <= x) & (x <= stack.ub[sims])).all(axis=1)
+        if stack.G is not None and stack.h is not None:
+            inside &= (np.einsum("brn,bn->br", stack.G[sims], x) <= stack.h[sims]).all(axis=1)
         self._x[sims[inside]] = x[inside]
         accepted[sims[inside]] = True
         return accepted

@@ -92,5 +92,6 @@ class RobotPairs:
             return np.zeros(len(rows))
         velocity = scene.body_velocity()
         bodies = self._geom_bodies[rows]
-        relative = velocity[bodies[:, 1]] - velocity[bodies[:, 0]]
-        return np.einsum("ij,ij->i", self.distances.normal[rows], relative)
+        v = velocity[bodies[:, 1]] - velocity[bodies[:, 0]]
+        n = self.distances.normal[rows]
+        return n[:, 0] * v[:, 0] + n[:, 1] * v[:, 1] + n[:, 2] * v[:, 2]  # (by components, as a batch sums it)

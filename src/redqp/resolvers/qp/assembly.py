@@ -105,10 +105,10 @@ class StructuredAssembler(Assembler):
         nx, n_eq = self.size(stage)
         return self._filled(QPWorkspace(nx, n_eq, n_in, box), stage)
 
-    def workspace_stack(self, stage: int, box: bool, nsim: int) -> WorkspaceStack:
-        """:meth:`workspace` for ``nsim`` problems at once (no rows ``G``): each row's constants filled."""
+    def workspace_stack(self, stage: int, box: bool, nsim: int, n_in: int = 0) -> WorkspaceStack:
+        """:meth:`workspace` for ``nsim`` problems at once, with ``n_in`` rows ``G`` each: constants filled."""
         nx, n_eq = self.size(stage)
-        stack = WorkspaceStack(nsim, nx, n_eq, 0, box)
+        stack = WorkspaceStack(nsim, nx, n_eq, n_in, box)
         for ws in stack.workspaces:
             self._filled(ws, stage)
         if box:
@@ -156,7 +156,8 @@ class StructuredAssembler(Assembler):
         """Write the single-stage problems of ``B`` steps into ``stack``: ``J`` (B, m, n), ``u`` (B, m), ``s`` (B, n).
 
         ``bounds`` holds (B, n) boxes (:meth:`~.limit_set.LimitSet.evaluate_stack`), ideally
-        written straight into ``stack.head_lb`` and ``stack.head_ub``. Row ``i`` of ``stack``
+        written straight into ``stack.head_lb`` and ``stack.head_ub``, and, when ``stack`` has
+        rows, ``G`` (B, n_in, n) and ``h`` (B, n_in). Row ``i`` of ``stack``
         then holds what :meth:`start` and :meth:`prepare` with row ``i``'s inputs write.
 
         Raises:
@@ -200,8 +201,8 @@ class StructuredAssembler(Assembler):
             assert bounds.G is not None
             assert ws.G is not None
             assert ws.h is not None
-            ws.G[:, : self.n] = bounds.G
-            ws.h[:] = bounds.h
+            ws.G[..., : self.n] = bounds.G  # (the columns of v, in a stack's rows too)
+            ws.h[...] = bounds.h
 
 
 def problem_of(

@@ -97,6 +97,9 @@ class CollisionLimit(Limit):
     """
 
     never_empty = True  # no box: lb = −inf, ub = +inf
+    rows_only = True
+    #: Equal limits: equal pairs, distances, form, gain and period (``where`` only names it).
+    identity_fields = ("pairs", "distance", "influence", "form", "gain", "period")
 
     def __init__(
         self,
@@ -141,6 +144,10 @@ class CollisionLimit(Limit):
         if pairs is None or pairs.robot is not robot:
             pairs = self._pairs = RobotPairs(robot, self.pairs, self.influence, f"{self.where}.pairs")
         return pairs
+
+    def robot_pairs(self, robot: RobotModel) -> RobotPairs:
+        """The resolved pairs on ``robot`` with their distances (what :meth:`rows` evaluates)."""
+        return self._state(robot)
 
     def geom_pairs(self, robot: RobotModel) -> tuple[GeomPair, ...]:
         """The resolved pairs on ``robot``."""

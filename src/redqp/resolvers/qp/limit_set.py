@@ -98,8 +98,13 @@ class LimitSet(Identified):
 
     @property
     def stackable(self) -> bool:
-        """Whether every limit is :attr:`Limit.stackable` (:meth:`evaluate_stack` can run)."""
-        return all(limit.stackable for limit in self.limits)
+        """Whether every limit is :attr:`Limit.stackable` or :attr:`Limit.rows_only` (:meth:`evaluate_stack` runs)."""
+        return all(limit.stackable or limit.rows_only for limit in self.limits)
+
+    @property
+    def has_box(self) -> bool:
+        """Whether some limit can bound ``v`` by its box (one not :attr:`Limit.rows_only`)."""
+        return any(not limit.rows_only for limit in self.limits)
 
     def evaluate_stack(
         self, lower: FloatArray, upper: FloatArray, q: FloatArray, qd: FloatArray, dt: float, lb: FloatArray,
@@ -110,6 +115,10 @@ class LimitSet(Identified):
         ``lower``, ``upper`` [rad], ``q`` [rad] and ``q̇`` [rad/s] are (B, n); the intersection of
         every row is written into ``lb``, ``ub`` (B, n) by the arithmetic of :meth:`evaluate_into`
         (row ``i`` equals what a robot with ranges ``lower[i]``, ``upper[i]`` gives at ``q[i]``).
+        The :attr:`~.limits.Limit.rows_only` limits are left out: their box ``(−∞, +∞)`` changes
+        no intersection (``max(lb, −∞) = lb``), and their rows are the stacked QP's to evaluate
+        (:class:`~redqp.batch.collision.BatchCollisionRows`); ``q`` must be finite (a run's
+        collision limit makes the box of a non-finite ``q`` NaN).
 
         Raises:
             InputError: A limit is not stackable, or the shapes differ.
@@ -117,18 +126,20 @@ class LimitSet(Identified):
         if not (lower.shape == upper.shape == q.shape == qd.shape == lb.shape == ub.shape and lb.ndim == 2):
             shapes = [a.shape for a in (lower, upper, q, qd, lb, ub)]
             raise InputError(f"stacked limits need (B, n) arrays of one shape, got {shapes}")
-        self._intersect(lambda limit, lo, hi: limit.box_stack(lower, upper, q, qd, dt, lo, hi), lb, ub)
+        boxes = tuple(limit for limit in self.limits if not limit.rows_only)
+        self._intersect(lambda limit, lo, hi: limit.box_stack(lower, upper, q, qd, dt, lo, hi), lb, ub, boxes)
 
     def _intersect(
         self, box: Callable[[Limit, FloatArray, FloatArray], tuple[FloatArray, FloatArray] | None], lb: FloatArray,
-        ub: FloatArray,
+        ub: FloatArray, limits: tuple[Limit, ...] | None = None,
     ) -> bool:  # fmt: skip
-        """Intersect the limits' boxes (``box(limit, lo, hi)`` writes one) into ``lb``, ``ub`` by the module's rule.
+        """Intersect the boxes of ``limits`` (default all; ``box(limit, lo, hi)`` writes one) into ``lb``, ``ub``.
 
-        Element-wise, so for any leading axes; the limits' rows are appended to :attr:`rows`.
-        Returns ``True`` when no limit has rows.
+        By the module's rule, element-wise, so for any leading axes; the limits' rows are
+        appended to :attr:`rows`. Returns ``True`` when no limit has rows.
         """
-        limits = self.limits
+        if limits is None:
+            limits = self.limits
         if not limits:
             lb[...] = -np.inf
             ub[...] = np.inf

@@ -113,6 +113,11 @@ class Limit(Identified, ABC):
     never_empty: ClassVar[bool] = False
     #: True when :meth:`box_stack` evaluates the box of many states at once (the built-in limits).
     stackable: ClassVar[bool] = False
+    #: True when the box is always unbounded (``−∞ ≤ v ≤ +∞``) and the limit constrains ``v``
+    #: through its rows ``G v ≤ h`` alone: a stacked QP evaluates those rows itself
+    #: (:class:`~redqp.batch.collision.BatchCollisionRows`), and
+    #: :meth:`~.limit_set.LimitSet.evaluate_stack` leaves the limit out of the box.
+    rows_only: ClassVar[bool] = False
 
     @abstractmethod
     def evaluate(self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float) -> Bounds:
