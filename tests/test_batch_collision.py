@@ -144,3 +144,129 @@ def test_a_diverging_run_leaves_an_audited_batch_and_decimation_keeps_each_perio
     assert many.meta["collision"]["min_time"] < 0.014  # its audit ends with it
     assert all(RunStatus.COLLIDED in results[i][2] for i in (0, 2, 3))
     assert results[0][1].length == math.ceil(3500 / 7)
+
+
+#: The state of `qp` with the collision limit at 2.2 s on the circle (link 3 3 cm from the post) [deg].
+Q_NEAR_DEG = [368.33740247, 18.92479657, 122.20275424]
+
+
+def _near_post(method: str, *, far: bool = False, box: bool = False, **settings: Any) -> RunConfig:
+    """``method`` with the collision limit (damper) for 0.3 s, from where the circle passes the post at 2.2 s.
+
+    ``far``: from the circle's opposite point instead (IK (15)), the post beyond d_i. ``box``: the
+    joint-speed limit first (a box besides the rows).
+    """
+    start = {"trajectory.start_angle_deg": 180.0} if far else {
+        "initial": {"q_deg": Q_NEAR_DEG}, "trajectory.start_angle_deg": 36.0 * 2.2
+    }  # fmt: skip
+    limits = [{"type": "velocity", "max": 0.5}] * box + [{"type": "collision"}]
+    return scene_run(method, limits, duration=0.3, transient=0.05, **start, **settings)
+
+
+def _spied_batch(configs: list[RunConfig], monkeypatch: pytest.MonkeyPatch) -> tuple[list[Trace], list[Trace], Any]:
+    """Each run alone and all in one batch (equal to 1e-12 rad); and the batch's outer loop."""
+    import redqp.batch.engine as engine_module
+
+    built: list[Any] = []
+    real = engine_module.batch_outer_loop
+    monkeypatch.setattr(engine_module, "batch_outer_loop", lambda rs: built.append(real(rs)) or built[-1])
+    serial = [build(c).simulate() for c in configs]
+    batched = simulate_batch(
+        [build(c) for c in configs], configs[0].duration, configs[0].control_period,
+        transient=[c.transient for c in configs],
+    )  # fmt: skip
+    for one, many in zip(serial, batched, strict=True):
+        assert many.status is one.status
+        assert many.length == one.length
+        np.testing.assert_allclose(many["q"], one["q"], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(many["qd"], one["qd"], rtol=0, atol=1e-10)
+        np.testing.assert_array_equal(many["failed"], one["failed"])
+        np.testing.assert_allclose(many["min_distance"], one["min_distance"], rtol=0, atol=1e-12)
+    return serial, batched, built[0]
+
+
+@pytest.mark.parametrize(("method", "box"), [("qp", False), ("qp_soft", False), ("qp_slack", False), ("qp", True)])
+def test_binding_and_inactive_collision_rows_in_one_stacked_qp(
+    method: str, box: bool, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Beside the post the rows bind on some steps; a run on the far side of the circle has none active.
+
+    The stacked QP then takes the first iterate where no row binds (nor the box, with the speed
+    limit) and each binding run's own DAQP on its row (with its inactive rows ``0 · v ≤ +∞``), and
+    equals each run alone.
+    """
+    from redqp.batch.qp import BatchQP
+
+    configs = [
+        _near_post(method, box=box),
+        _near_post(method, box=box, **{"outer.alpha": -5.0}),
+        _near_post(method, box=box, seed=2,
+                   **{"plant.sensor": {"position_noise_deg": 0.001, "velocity_noise_deg": 0.05}}),
+        _near_post(method, box=box, **{"inner.model": "perturbed",
+                                       "inner.perturbation": {"mass": 0.2, "com": 0.2, "random": True}}),
+        _near_post(method, box=box, far=True),
+    ]  # fmt: skip
+    serial, _, outer = _spied_batch(configs, monkeypatch)
+    assert isinstance(outer, BatchQP)
+    assert outer.stack.n_in == 3
+    assert outer.stack.box is box
+    counts = {name: by_sim.tolist() for name, by_sim in outer.solved_by.items()}
+    assert min(counts["backend"][:4]) > 0, counts  # a row binds beside the post (DAQP on the stack's row)
+    assert min(counts["first_iterate"][:4]) > 0, counts  # and on other steps none does
+    assert counts["first_iterate"][4] == 300, counts  # beyond d_i: no row
+    assert counts["resolver"] == [0] * 5, counts
+    assert np.nanmin(serial[4]["min_distance"]) > 0.10
+    assert np.nanmin(serial[0]["min_distance"]) > 0.02 - 1e-3  # the limit holds the safety distance
+
+
+def test_a_moving_post_drifts_the_stacked_rows_as_each_runs() -> None:
+    """`qp` beside a post moving towards the arm at 5 cm/s: the rows' ḋ_o, batched, as each run's limit has it."""
+    moving = post(*POST, velocity=[-0.05, -0.05, 0.0])
+    configs = [_near_post("qp", obstacles=[moving]), _near_post("qp", obstacles=[moving], **{"outer.alpha": -5.0})]
+    serial = [build(c).simulate() for c in configs]
+    batched = simulate_batch([build(c) for c in configs], 0.3, configs[0].control_period, transient=[0.05, 0.05])
+    for one, many in zip(serial, batched, strict=True):
+        np.testing.assert_allclose(many["q"], one["q"], rtol=0, atol=1e-12)
+    still = build(_near_post("qp")).simulate()
+    assert np.abs(still["q"][-1] - serial[0]["q"][-1]).max() > 1e-4  # the post's motion changed the run
+
+
+def test_the_batched_rows_are_each_runs_limit_rows() -> None:
+    """BatchCollisionRows at B states equals CollisionLimit.rows of each run: its rows where near, inert rows else."""
+    from redqp.batch.collision import BatchCollisionRows
+
+    setups = [build(_near_post("qp")) for _ in range(3)]
+    q = np.array([setups[0].q0, setups[0].q0 + np.radians([0.0, -4.0, 6.0]), build(_near_post("qp", far=True)).q0])
+    limits = [s.resolver.limits.limits[0] for s in setups]
+    rows = BatchCollisionRows(limits, [s.robot for s in setups])  # type: ignore[arg-type]
+    g, h = rows.evaluate(q, np.arange(3), 1e-3)
+    active = 0
+    for i, (limit, setup) in enumerate(zip(limits, setups, strict=True)):
+        own = limit.rows(setup.robot, q[i], 1e-3)  # type: ignore[attr-defined]
+        near = np.isfinite(h[i])
+        assert not near.any() if own is None else near.sum() == len(own[1])
+        assert np.all(g[i][~near] == 0.0)
+        if own is not None:
+            active += len(own[1])
+            np.testing.assert_allclose(g[i][near], own[0], rtol=0, atol=1e-15)
+            np.testing.assert_array_equal(h[i][near], own[1])
+    assert active >= 2  # (the states beside the post have rows)
+    assert not np.isfinite(h[2]).any()  # far from the post
+
+
+def test_runs_stack_their_collision_rows_only_with_equal_limits() -> None:
+    """Equal collision limits (in value) stack; another safety distance, or another kind of rows, does not."""
+    from redqp.batch.qp import stackable
+    from redqp.resolvers.qp.collision import CollisionLimit
+    from redqp.resolvers.qp.limits import VelocityLimit
+    from redqp.resolvers.qp.resolver import QPResolver
+
+    robot = build(_near_post("qp")).robot
+
+    def resolver(*limits: Any) -> QPResolver:
+        return QPResolver(robot, formulation="qp", limits=list(limits), solver="daqp", dt=1e-3)
+
+    assert stackable([resolver(CollisionLimit()), resolver(CollisionLimit(where="outer.limits[0]"))])
+    assert stackable([resolver(VelocityLimit(1.0), CollisionLimit()), resolver(VelocityLimit(1.0), CollisionLimit())])
+    assert not stackable([resolver(CollisionLimit()), resolver(CollisionLimit(distance=0.03))])
+    assert not stackable([resolver(CollisionLimit()), resolver(CollisionLimit(form="cbf", gain=20.0))])

@@ -12,22 +12,153 @@ computed element for element as :meth:`~redqp.resolvers.qp.collision.CollisionLi
 computes it (the same rate gain ``k``, drift ``ḋ_o`` of moving obstacles and rule for rows
 without a gradient), and a pair beyond ``d_i`` the row ``0 · v ≤ +∞``, which no ``v`` violates
 and no solver can make active: a QP with those rows has the run's feasible set and solution.
-The distances and gradients of all simulations come from one
-:class:`~redqp.collision.distance.BatchPairDistances`.
+The distances and gradients of all simulations come from one :class:`BatchPairDistances`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 
+import mujoco
+import mujoco.batch
 import numpy as np
 from numpy.typing import NDArray
 
-from redqp.collision.distance import BatchPairDistances
+from redqp.batch.models import without_contacts
+from redqp.collision.distance import PairDistances, pair_gradients, pair_normals
+from redqp.collision.pairs import GeomPair
 from redqp.resolvers.qp.collision import ZERO_GRADIENT, CollisionLimit, rate_gain
 from redqp.robots.model import RobotModel
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+
+#: How far beyond the cutoff [m] two geoms' bounding spheres must be apart for
+#: :class:`BatchPairDistances` to take the cutoff as their distance without ``mj_geomDistance``
+#: (which returns exactly ``distmax`` for such a pair: no point of the two is within it).
+BOUND_MARGIN = 1e-3
+#: Geom types whose ``geom_rbound`` bounds them (planes and height fields have none).
+_BOUNDED = frozenset(
+    int(t)
+    for t in (
+        mujoco.mjtGeom.mjGEOM_SPHERE, mujoco.mjtGeom.mjGEOM_CAPSULE, mujoco.mjtGeom.mjGEOM_ELLIPSOID,
+        mujoco.mjtGeom.mjGEOM_CYLINDER, mujoco.mjtGeom.mjGEOM_BOX, mujoco.mjtGeom.mjGEOM_MESH,
+    )
+)  # fmt: skip
+
+
+class BatchPairDistances:
+    """:class:`~redqp.collision.distance.PairDistances` of fixed geom pairs for ``B`` simulations.
+
+    The kinematics (``mj_kinematics``, ``mj_comPos``) of every simulation run in one
+    :class:`mujoco.batch.Batch` pass, each simulation on its own model without contacts
+    (:func:`~redqp.batch.models.without_contacts`: the pairs are measured directly); each
+    simulation's geom frames are then copied into one scratch ``MjData`` for its
+    ``mj_geomDistance`` calls on its own model, and the normals and gradients
+    (:func:`~redqp.collision.distance.pair_normals`,
+    :func:`~redqp.collision.distance.pair_gradients`) are computed over the batch: the values a
+    ``PairDistances`` of each simulation's model gives at its ``q`` (the distances and normals
+    to the bit, ``∂d/∂q`` to round-off). A pair whose geoms' bounding spheres (``geom_rbound``
+    about ``geom_xpos``) are more than the cutoff and :data:`BOUND_MARGIN` apart is at the
+    cutoff without a call: ``mj_geomDistance`` returns the cutoff for it.
+
+    Args:
+        models: Each simulation's model, of one ``MjData`` layout (the pairs' geoms the same ids in all).
+        pairs: The pairs (:func:`~redqp.collision.pairs.resolve_pairs`).
+        dof_adr: The robot's dof addresses in ``qvel`` order of ``q`` (n,): the Jacobian's columns.
+        qpos_adr: The robot's joint addresses in ``qpos`` (n,): where ``q`` is written.
+        cutoff: ``distmax`` [m] > 0, as ``PairDistances``.
+
+    Attributes (filled by :meth:`evaluate`, for the simulations it evaluates):
+        distance: (B, p) signed distances [m].
+        normal: (B, p, 3) unit normals (zero beyond the cutoff).
+        jacobian: (B, p, n) ``∂d/∂q`` [m/rad] (zero beyond the cutoff).
+    """
+
+    def __init__(
+        self, models: Sequence[mujoco.MjModel], pairs: Sequence[GeomPair], dof_adr: IntArray, qpos_adr: IntArray,
+        cutoff: float,
+    ) -> None:  # fmt: skip
+        first = models[0]
+        self.shape = PairDistances(first, pairs, dof_adr, cutoff)  # the checks, and the pairs' geoms and chains
+        self.models = list(models)
+        self.cutoff = float(cutoff)
+        nsim, p, n = len(self.models), len(self.shape), len(self.shape.dof_adr)
+        self._qpos_adr = np.asarray(qpos_adr, dtype=np.intp)
+        self._geoms = [(int(g1), int(g2)) for g1, g2 in self.shape.geom_ids]
+        ids = self.shape.geom_ids
+        # per simulation and pair, the centres' distance beyond which the pair is at the cutoff
+        self._reach = np.array([
+            np.where(
+                np.isin(m.geom_type[ids], list(_BOUNDED)).all(axis=1) & (m.geom_rbound[ids] > 0).all(axis=1),
+                m.geom_rbound[ids].sum(axis=1) + self.cutoff + BOUND_MARGIN,
+                np.inf,
+            )
+            for m in self.models
+        ]).reshape(nsim, p)  # fmt: skip
+        copies: dict[int, mujoco.MjModel] = {}
+        for model in self.models:
+            if id(model) not in copies:
+                copies[id(model)] = without_contacts(model)
+        self._copies = copies  # (the batch reads them)
+        self.batch = mujoco.batch.Batch(copies[id(first)], nsim, nthread=1)
+        if len(copies) > 1:
+            self.batch.set_models([copies[id(model)] for model in self.models])
+        self._qpos = self.batch.bind("qpos")
+        self._mocap = self.batch.bind("mocap_pos") if first.nmocap else None
+        self._xpos, self._xmat = self.batch.bind("geom_xpos"), self.batch.bind("geom_xmat")
+        self._frames = list(zip(self._xpos, self._xmat, strict=True))  # each simulation's geom frames (views)
+        self._cdof, self._com = self.batch.bind("cdof"), self.batch.bind("subtree_com")
+        self._scratch = mujoco.MjData(first)
+        self._fromto = np.zeros((nsim, p, 6))
+        self._segments = [list(rows) for rows in self._fromto]
+        self.points = self._fromto.reshape(nsim, p, 2, 3)
+        self.distance = np.full((nsim, p), self.cutoff)
+        self.normal = np.zeros((nsim, p, 3))
+        self.jacobian = np.zeros((nsim, p, n))
+
+    def __len__(self) -> int:
+        return len(self.shape)
+
+    def evaluate(self, q: FloatArray, sims: IntArray, mocap: FloatArray | None = None) -> None:
+        """Fill :attr:`distance`, :attr:`normal` and :attr:`jacobian` of ``sims`` at ``q`` (B, n) [rad].
+
+        ``q`` must be finite in every row (the other simulations' rows are stand-ins, evaluated
+        but not read); ``mocap`` (B, nmocap, 3) [m] places the moving bodies (``None``: where
+        they were). The rows of the simulations not in ``sims`` are left as they were.
+        """
+        self._qpos[:, self._qpos_adr] = q
+        if mocap is not None and self._mocap is not None:
+            self._mocap[:] = mocap
+        self.batch.forward(stage=mujoco.mjtStage.mjSTAGE_POS)
+        geoms, cutoff, distance = self._geoms, self.cutoff, self.distance
+        if not geoms:
+            return
+        pick = slice(None) if sims.size == distance.shape[0] else sims
+        shape = self.shape
+        centres = self._xpos[pick][:, shape.geom_ids]  # (s, p, 2, 3)
+        gap = centres[:, :, 1] - centres[:, :, 0]
+        reached = (np.sqrt(np.einsum("spc,spc->sp", gap, gap)) <= self._reach[pick]).tolist()
+        data, models, frames, segments = self._scratch, self.models, self._frames, self._segments
+        xpos, xmat = data.geom_xpos, data.geom_xmat
+        geom_distance = mujoco.mj_geomDistance
+        found = []
+        for i, close in zip(sims.tolist(), reached, strict=True):
+            if any(close):
+                xpos[:], xmat[:] = frames[i]
+                model = models[i]
+                found.append([
+                    geom_distance(model, data, g1, g2, cutoff, segment) if near else cutoff
+                    for near, (g1, g2), segment in zip(close, geoms, segments[i], strict=True)
+                ])  # fmt: skip
+            else:
+                found.append([cutoff] * len(geoms))
+        distance[pick] = found
+        d, points = distance[pick], self.points[pick]
+        normal = pair_normals(d, points, centres, cutoff)
+        cdof = self._cdof[pick][:, shape.dof_adr]
+        self.normal[pick] = normal
+        self.jacobian[pick] = pair_gradients(normal, points, cdof, self._com[pick][:, shape.roots], shape.moves)
 
 
 def same_layout(models: Sequence[object]) -> bool:

@@ -17,6 +17,7 @@ persistent batch) and the controllers read the plant's fields, with no pass of t
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Sequence
 
 import mujoco
@@ -105,6 +106,25 @@ def same_forward(plant: mujoco.MjModel, model: mujoco.MjModel) -> bool:
         if np.asarray(a).tobytes() != np.asarray(b).tobytes():
             return False
     return True
+
+
+#: What :func:`without_contacts` disables.
+_NO_CONTACT = int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+
+
+def without_contacts(model: mujoco.MjModel) -> mujoco.MjModel:
+    """``model``, or a copy of it that detects no contacts and makes no constraints, for a batch that reads neither.
+
+    The position stage then skips the collision detection (the broad and narrow phases against a
+    scene's obstacles) and the constraint rows; the frames, ``M``, ``C q̇ + g``, the passive
+    torques, ``cdof`` and the subtree centres of mass are those of ``model``. A model that
+    already disables both is returned as it is.
+    """
+    if model.opt.disableflags & _NO_CONTACT == _NO_CONTACT:
+        return model
+    copied = copy.copy(model)
+    copied.opt.disableflags |= _NO_CONTACT
+    return copied
 
 
 def plant_signature(model: mujoco.MjModel) -> bytes:
@@ -379,9 +399,15 @@ class ControllerBatch:
     ) -> None:  # fmt: skip
         self.robot = robot
         self.nsim = len(dynamics)
-        self.batch = mujoco.batch.Batch(robot.mj_model, self.nsim, nthread=nthread)
+        # (on copies without contacts: nothing read here depends on them, :func:`without_contacts`)
+        copies: dict[int, mujoco.MjModel] = {}
+        for model in [robot.mj_model, *(d.mj_model for d in dynamics)]:
+            if id(model) not in copies:
+                copies[id(model)] = without_contacts(model)
+        self._models = copies  # (the batch reads them)
+        self.batch = mujoco.batch.Batch(copies[id(robot.mj_model)], self.nsim, nthread=nthread)
         if any(d.mj_model is not robot.mj_model for d in dynamics):
-            self.batch.set_models([d.mj_model for d in dynamics])
+            self.batch.set_models([copies[id(d.mj_model)] for d in dynamics])
         self._qpos_adr, self._dof_adr = _coordinates(robot)
         self._qpos, self._qvel = self.batch.bind("qpos"), self.batch.bind("qvel")
         self._site = robot.site_id

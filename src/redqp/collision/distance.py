@@ -21,20 +21,17 @@ with ``J_p(p; b)`` the translational Jacobian of the point ``p`` attached to bod
 (``mujoco.mj_jac``), restricted to the robot's dofs ``dof_adr``. A pair beyond the cutoff gets a
 zero row: it is outside every constraint's influence.
 
-:class:`BatchPairDistances` evaluates the same pairs for ``B`` simulations of one model: the
-kinematics of all of them in one :class:`mujoco.batch.Batch` pass, one ``mj_geomDistance`` per
-simulation and pair, and the normals and Jacobians as array operations over the batch, by
-``mj_jac``'s own formula (:func:`point_jacobians`).
+:func:`pair_normals` and :func:`pair_gradients` compute the normals and gradients of pairs for
+any leading axes (:class:`~redqp.batch.collision.BatchPairDistances`: ``B`` simulations at once),
+the gradients from ``mj_jac``'s formula.
 """
 
 from __future__ import annotations
 
-import copy
 import math
 from collections.abc import Sequence
 
 import mujoco
-import mujoco.batch
 import numpy as np
 from numpy.typing import NDArray
 
@@ -46,8 +43,6 @@ IntArray = NDArray[np.intp]
 
 #: Below this |d| [m] the witness segment is too short to give a normal; the centres give it.
 NORMAL_EPS = 1e-9
-#: The flags of :class:`BatchPairDistances`'s kinematic copies: no contacts to detect.
-_NO_CONTACT = int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
 
 
 def dof_chain(model: mujoco.MjModel, body: int) -> IntArray:
@@ -66,52 +61,16 @@ def dof_chain(model: mujoco.MjModel, body: int) -> IntArray:
     return np.array(dofs, dtype=np.intp)
 
 
-def point_jacobians(cdof: FloatArray, com: FloatArray, points: FloatArray, moves: NDArray[np.bool_]) -> FloatArray:
-    r"""Translational Jacobians of points fixed to bodies, by ``mj_jac``'s formula, over leading axes.
-
-    For dof ``j`` with motion axis ``cdof_j = (ω_j, v_j)`` (MuJoCo's ``cdof``: rotation, then the
-    velocity of the point at the root's subtree centre of mass ``c``), a point ``p`` moved by it
-    has the velocity
-
-    .. math::
-        J_j(p) = v_j + \omega_j \times (p - c) \quad [\mathrm{m/rad}\ \text{or}\ \mathrm{m/m}],
-
-    and zero for the dofs that do not move it; the cross product by components as ``mju_cross``
-    (what ``mj_jac`` gives, to the bit).
-
-    Args:
-        cdof: (…, n, 6) the dofs' motion axes (the columns of the Jacobian).
-        com: (…, k, 3) ``c`` of each point's root body [m].
-        points: (…, k, 3) the points, world frame [m].
-        moves: (k, n) which dofs move each point (:func:`dof_chain`).
-
-    Returns:
-        (…, k, n, 3): per point and dof, the point's velocity per unit dof velocity.
-    """
-    offset = (points - com)[..., :, None, :]  # (…, k, 1, 3)
-    rot = cdof[..., None, :, :3]  # (…, 1, n, 3)
-    a0, a1, a2 = rot[..., 0], rot[..., 1], rot[..., 2]
-    b0, b1, b2 = offset[..., 0], offset[..., 1], offset[..., 2]
-    jac = np.empty(np.broadcast_shapes(rot.shape, offset.shape))
-    np.subtract(a1 * b2, a2 * b1, out=jac[..., 0])
-    np.subtract(a2 * b0, a0 * b2, out=jac[..., 1])
-    np.subtract(a0 * b1, a1 * b0, out=jac[..., 2])
-    jac += cdof[..., None, :, 3:]
-    return np.where(moves[..., None], jac, 0.0)
-
-
 def pair_normals(distance: FloatArray, points: FloatArray, centres: FloatArray, cutoff: float) -> FloatArray:
     """The unit normals (…, p, 3) of pairs at ``distance`` (…, p) [m] with witness ``points`` (…, p, 2, 3).
 
     ``(p₂ − p₁)/d``, or the direction between the geoms' ``centres`` (…, p, 2, 3) when
     ``|d| ≤`` :data:`NORMAL_EPS` (module docstring); zero beyond ``cutoff``.
     """
-    with np.errstate(divide="ignore", invalid="ignore"):
-        normal = np.where(
-            (np.abs(distance) <= NORMAL_EPS)[..., None],
-            centres[..., 1, :] - centres[..., 0, :],
-            (points[..., 1, :] - points[..., 0, :]) / distance[..., None],
-        )
+    touching = (np.abs(distance) <= NORMAL_EPS)[..., None]
+    segment = points[..., 1, :] - points[..., 0, :]
+    segment /= np.where(touching, 1.0, distance[..., None])
+    normal = np.where(touching, centres[..., 1, :] - centres[..., 0, :], segment)
     n0, n1, n2 = normal[..., 0], normal[..., 1], normal[..., 2]
     normal /= np.maximum(np.sqrt(n0 * n0 + n1 * n1 + n2 * n2), 1e-300)[..., None]
     return np.where((distance < cutoff)[..., None], normal, 0.0)
@@ -120,7 +79,20 @@ def pair_normals(distance: FloatArray, points: FloatArray, centres: FloatArray, 
 def pair_gradients(
     normal: FloatArray, points: FloatArray, cdof: FloatArray, com: FloatArray, moves: NDArray[np.bool_]
 ) -> FloatArray:
-    r"""``∂d/∂q = n̂ᵀ (J_p(p₂) − J_p(p₁))`` (…, p, n) [m/rad] of pairs (module docstring).
+    r"""``∂d/∂q = n̂ᵀ (J_p(p₂) − J_p(p₁))`` (…, p, n) [m/rad] of pairs (module docstring), over leading axes.
+
+    ``mj_jac``'s translational Jacobian of a point ``p`` fixed to a body has, for each dof ``j``
+    that moves it, the column ``J_j(p) = v_j + ω_j × (p − c)`` (``cdof_j = (ω_j, v_j)``: the
+    dof's rotation, and the velocity of the point at the subtree centre of mass ``c`` of the
+    body's root), and zero for the others. Dotted with ``n̂`` (``n̂ᵀ (ω × o) = ωᵀ (o × n̂)``),
+    per pair and dof
+
+    .. math::
+        \frac{\partial d}{\partial q_j} = (m_{2j} - m_{1j})\, \hat n^T v_j
+        + \omega_j^T \big(m_{2j}\, (p_2 - c_2) \times \hat n - m_{1j}\, (p_1 - c_1) \times \hat n\big),
+
+    ``m_{kj}`` 1 when dof ``j`` moves ``p_k`` and 0 otherwise: the Jacobians' difference dotted
+    with ``n̂``, to round-off, without forming the Jacobians.
 
     Args:
         normal: (…, p, 3) the unit normals (zero beyond the cutoff: a zero row).
@@ -129,13 +101,19 @@ def pair_gradients(
         com: (…, p, 2, 3) the subtree centre of mass of each witness point's root body [m].
         moves: (p, 2, n) which of the robot's dofs move each witness point (:func:`dof_chain`).
     """
-    p, n = moves.shape[0], moves.shape[2]
-    lead = points.shape[:-3]
-    jac = point_jacobians(cdof, com.reshape(*lead, 2 * p, 3), points.reshape(*lead, 2 * p, 3), moves.reshape(2 * p, n))
-    jac = jac.reshape(*lead, p, 2, n, 3)
-    diff = jac[..., 1, :, :] - jac[..., 0, :, :]  # (…, p, n, 3)
-    nx, ny, nz = (normal[..., None, c] for c in range(3))
-    return nx * diff[..., 0] + ny * diff[..., 1] + nz * diff[..., 2]
+    offset = points - com  # (…, p, 2, 3)
+    o0, o1, o2 = (offset[..., c, None] for c in range(3))  # (…, p, 2, 1)
+    n0, n1, n2 = (normal[..., None, c, None] for c in range(3))  # (…, p, 1, 1)
+    w0, w1, w2, v0, v1, v2 = (cdof[..., None, None, :, c] for c in range(6))  # (…, 1, 1, n)
+    # ωⱼᵀ ((p − c) × n̂) per side, (…, p, 2, n), kept where dof j moves the side's point
+    turn = w0 * (o1 * n2 - o2 * n1)
+    turn += w1 * (o2 * n0 - o0 * n2)
+    turn += w2 * (o0 * n1 - o1 * n0)
+    turn *= moves
+    grad = turn[..., 1, :] - turn[..., 0, :]
+    push = v0 * n0 + v1 * n1 + v2 * n2  # n̂ᵀ vⱼ, (…, p, 1, n)
+    grad += push[..., 0, :] * (moves[:, 1].astype(float) - moves[:, 0])
+    return grad
 
 
 class PairDistances:
@@ -234,94 +212,3 @@ class PairDistances:
     def closest(self) -> int:
         """Index of the pair with the smallest distance of the last :meth:`evaluate` (−1 for no pairs)."""
         return int(np.argmin(self.distance)) if len(self.pairs) else -1
-
-
-class BatchPairDistances:
-    """:class:`PairDistances` of fixed geom pairs for ``B`` simulations (module docstring).
-
-    The kinematics (``mj_kinematics``, ``mj_comPos``) of every simulation run in one
-    :class:`mujoco.batch.Batch` pass, each simulation on a copy of its own model without
-    contacts (the position stage's collision detection is not needed: the pairs are measured
-    directly); each simulation's geom frames are then copied into one scratch ``MjData`` for its
-    ``mj_geomDistance`` calls on its own model, and :func:`pair_normals` and
-    :func:`pair_gradients` run over the batch: the values a :class:`PairDistances` of each
-    simulation's model gives at its ``q``, to the bit.
-
-    Args:
-        models: Each simulation's model, of one ``MjData`` layout (the pairs' geoms the same ids in all).
-        pairs: The pairs (:func:`~redqp.collision.pairs.resolve_pairs`).
-        dof_adr: The robot's dof addresses in ``qvel`` order of ``q`` (n,): the Jacobian's columns.
-        qpos_adr: The robot's joint addresses in ``qpos`` (n,): where ``q`` is written.
-        cutoff: ``distmax`` [m] > 0, as :class:`PairDistances`.
-
-    Attributes (filled by :meth:`evaluate`, for the simulations it evaluates):
-        distance: (B, p) signed distances [m].
-        normal: (B, p, 3) unit normals (zero beyond the cutoff).
-        jacobian: (B, p, n) ``∂d/∂q`` [m/rad] (zero beyond the cutoff).
-    """
-
-    def __init__(
-        self, models: Sequence[mujoco.MjModel], pairs: Sequence[GeomPair], dof_adr: IntArray, qpos_adr: IntArray,
-        cutoff: float,
-    ) -> None:  # fmt: skip
-        first = models[0]
-        self.shape = PairDistances(first, pairs, dof_adr, cutoff)  # the checks, and the pairs' geoms and chains
-        self.models = list(models)
-        self.cutoff = float(cutoff)
-        nsim, p, n = len(self.models), len(self.shape), len(self.shape.dof_adr)
-        self._qpos_adr = np.asarray(qpos_adr, dtype=np.intp)
-        self._geoms = [(int(g1), int(g2)) for g1, g2 in self.shape.geom_ids]
-        copies: dict[int, mujoco.MjModel] = {}
-        for model in self.models:
-            if id(model) not in copies:
-                kinematic = copies[id(model)] = copy.copy(model)
-                kinematic.opt.disableflags |= _NO_CONTACT
-        self._copies = copies  # (the batch reads them)
-        self.batch = mujoco.batch.Batch(copies[id(first)], nsim, nthread=1)
-        if len(copies) > 1:
-            self.batch.set_models([copies[id(model)] for model in self.models])
-        self._qpos = self.batch.bind("qpos")
-        self._mocap = self.batch.bind("mocap_pos") if first.nmocap else None
-        self._xpos, self._xmat = self.batch.bind("geom_xpos"), self.batch.bind("geom_xmat")
-        self._cdof, self._com = self.batch.bind("cdof"), self.batch.bind("subtree_com")
-        self._scratch = mujoco.MjData(first)
-        self._fromto = np.zeros((nsim, p, 6))
-        self._segments = [list(rows) for rows in self._fromto]
-        self.points = self._fromto.reshape(nsim, p, 2, 3)
-        self.distance = np.full((nsim, p), self.cutoff)
-        self.normal = np.zeros((nsim, p, 3))
-        self.jacobian = np.zeros((nsim, p, n))
-
-    def __len__(self) -> int:
-        return len(self.shape)
-
-    def evaluate(self, q: FloatArray, sims: IntArray, mocap: FloatArray | None = None) -> None:
-        """Fill :attr:`distance`, :attr:`normal` and :attr:`jacobian` of ``sims`` at ``q`` (B, n) [rad].
-
-        ``q`` must be finite in every row (the other simulations' rows are stand-ins, evaluated
-        but not read); ``mocap`` (B, nmocap, 3) [m] places the moving bodies (``None``: where
-        they were). The rows of the simulations not in ``sims`` are left as they were.
-        """
-        self._qpos[:, self._qpos_adr] = q
-        if mocap is not None and self._mocap is not None:
-            self._mocap[:] = mocap
-        self.batch.forward(stage=mujoco.mjtStage.mjSTAGE_POS)
-        data, models, geoms, cutoff = self._scratch, self.models, self._geoms, self.cutoff
-        xpos, xmat, batch_xpos, batch_xmat = data.geom_xpos, data.geom_xmat, self._xpos, self._xmat
-        distance, segments = self.distance, self._segments
-        for i in sims.tolist():
-            xpos[:] = batch_xpos[i]
-            xmat[:] = batch_xmat[i]
-            model, rows = models[i], segments[i]
-            for k, (g1, g2) in enumerate(geoms):
-                distance[i, k] = mujoco.mj_geomDistance(model, data, g1, g2, cutoff, rows[k])
-        if not geoms:
-            return
-        every = sims.size == distance.shape[0]
-        pick = slice(None) if every else sims
-        shape = self.shape
-        d, points = distance[pick], self.points[pick]
-        normal = pair_normals(d, points, self._xpos[pick][:, shape.geom_ids], cutoff)
-        cdof = self._cdof[pick][:, shape.dof_adr]
-        self.normal[pick] = normal
-        self.jacobian[pick] = pair_gradients(normal, points, cdof, self._com[pick][:, shape.roots], shape.moves)
