@@ -255,3 +255,50 @@ def test_a_scene_no_robot_geom_can_touch_is_a_warning(tmp_path: Path) -> None:
     assert setup.plant.audit is not None
     assert setup.plant.audit.pairs == ()
     assert [f.key for f in check_watched(setup)] == ["scene.obstacles"]
+
+
+_SHAPES = """<mujoco><worldbody>
+  <body><freejoint/><geom type="capsule" size="0.05 0.3"/></body>
+  <body><freejoint/><geom type="cylinder" size="0.04 0.2"/></body>
+  <body><freejoint/><geom type="box" size="0.1 0.05 0.2"/></body>
+  <body><freejoint/><geom type="sphere" size="0.07"/></body>
+  <body><freejoint/><geom type="ellipsoid" size="0.07 0.1 0.2"/></body>
+  <geom type="plane" size="1 1 0.1" pos="0 0 -2"/>
+</worldbody></mujoco>"""
+
+
+def _shuffled(model: mujoco.MjModel, data: mujoco.MjData, rng: np.random.Generator, spread: float) -> None:
+    """Place the free bodies at random within ``spread`` [m] of the origin, randomly turned."""
+    for body in range(5):
+        data.qpos[7 * body : 7 * body + 3] = rng.uniform(-spread, spread, 3)
+        turn = rng.normal(size=4)
+        data.qpos[7 * body + 3 : 7 * body + 7] = turn / np.linalg.norm(turn)
+    mujoco.mj_kinematics(model, data)
+
+
+def test_pair_bounds_are_below_every_distance_and_spare_no_closest_pair() -> None:
+    """PairBounds ≤ mj_geomDistance (penetration too; none with a plane); smallest() is distances()' min and argmin."""
+    from redqp.collision.distance import PairBounds, PairDistances
+    from redqp.collision.pairs import GeomPair
+
+    model = mujoco.MjModel.from_xml_string(_SHAPES)
+    data = mujoco.MjData(model)
+    ids = np.array([(i, j) for i in range(6) for j in range(i + 1, 6)])
+    bounds = PairBounds(model, ids)
+    plane = (model.geom_type[ids] == mujoco.mjtGeom.mjGEOM_PLANE).any(axis=1)
+    assert plane.sum() == 5
+    assert np.isinf(bounds.radius[plane]).all()
+    assert np.isfinite(bounds.radius[~plane]).all()
+    pairs = [GeomPair(int(a), int(b), str(a), str(b)) for a, b in ids]
+    distances = PairDistances(model, pairs, np.zeros(0, dtype=np.intp), 10.0)
+    rng = np.random.default_rng(7)
+    spared = 0
+    for spread in np.repeat([0.3, 1.0, 3.0], 100):
+        _shuffled(model, data, rng, spread)
+        lower = bounds.lower(data.geom_xpos)
+        smallest = distances.distances(data)
+        assert (distances.distance >= lower - 1e-12).all()
+        order = np.argsort(lower, kind="stable").tolist()
+        assert distances.smallest(data, lower.tolist(), order) == (smallest, distances.closest())
+        spared += int((lower > smallest + 1e-3).sum())
+    assert spared > 0  # (pairs a call was spared for)

@@ -25,26 +25,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from redqp.batch.models import without_contacts
-from redqp.collision.distance import PairDistances, pair_gradients, pair_normals
+from redqp.collision.distance import BOUND_MARGIN, PairBounds, PairDistances, pair_gradients, pair_normals
 from redqp.collision.pairs import GeomPair
 from redqp.resolvers.qp.collision import ZERO_GRADIENT, CollisionLimit, rate_gain
 from redqp.robots.model import RobotModel
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
-
-#: How far beyond the cutoff [m] two geoms' bounding spheres must be apart for
-#: :class:`BatchPairDistances` to take the cutoff as their distance without ``mj_geomDistance``
-#: (which returns exactly ``distmax`` for such a pair: no point of the two is within it).
-BOUND_MARGIN = 1e-3
-#: Geom types whose ``geom_rbound`` bounds them (planes and height fields have none).
-_BOUNDED = frozenset(
-    int(t)
-    for t in (
-        mujoco.mjtGeom.mjGEOM_SPHERE, mujoco.mjtGeom.mjGEOM_CAPSULE, mujoco.mjtGeom.mjGEOM_ELLIPSOID,
-        mujoco.mjtGeom.mjGEOM_CYLINDER, mujoco.mjtGeom.mjGEOM_BOX, mujoco.mjtGeom.mjGEOM_MESH,
-    )
-)  # fmt: skip
 
 
 class BatchPairDistances:
@@ -58,9 +45,9 @@ class BatchPairDistances:
     (:func:`~redqp.collision.distance.pair_normals`,
     :func:`~redqp.collision.distance.pair_gradients`) are computed over the batch: the values a
     ``PairDistances`` of each simulation's model gives at its ``q`` (the distances and normals
-    to the bit, ``∂d/∂q`` to round-off). A pair whose geoms' bounding spheres (``geom_rbound``
-    about ``geom_xpos``) are more than the cutoff and :data:`BOUND_MARGIN` apart is at the
-    cutoff without a call: ``mj_geomDistance`` returns the cutoff for it.
+    to round-off). A pair whose lower bound (:class:`~redqp.collision.distance.PairBounds`) is
+    past the cutoff by :data:`~redqp.collision.distance.BOUND_MARGIN` is at the cutoff without a
+    call: ``mj_geomDistance`` returns the cutoff for it.
 
     Args:
         models: Each simulation's model, of one ``MjData`` layout (the pairs' geoms the same ids in all).
@@ -87,15 +74,14 @@ class BatchPairDistances:
         self._qpos_adr = np.asarray(qpos_adr, dtype=np.intp)
         self._geoms = [(int(g1), int(g2)) for g1, g2 in self.shape.geom_ids]
         ids = self.shape.geom_ids
-        # per simulation and pair, the centres' distance beyond which the pair is at the cutoff
-        self._reach = np.array([
-            np.where(
-                np.isin(m.geom_type[ids], list(_BOUNDED)).all(axis=1) & (m.geom_rbound[ids] > 0).all(axis=1),
-                m.geom_rbound[ids].sum(axis=1) + self.cutoff + BOUND_MARGIN,
-                np.inf,
-            )
+        # the pairs' lower bounds: one geometry for all (else no pair is spared a call)
+        ids = self.shape.geom_ids
+        same = all(
+            np.array_equal(m.geom_type[ids], first.geom_type[ids])
+            and np.array_equal(m.geom_rbound[ids], first.geom_rbound[ids])
             for m in self.models
-        ]).reshape(nsim, p)  # fmt: skip
+        )
+        self._bounds = PairBounds(first, ids) if same else None
         copies: dict[int, mujoco.MjModel] = {}
         for model in self.models:
             if id(model) not in copies:
@@ -136,16 +122,19 @@ class BatchPairDistances:
             return
         pick = slice(None) if sims.size == distance.shape[0] else sims
         shape = self.shape
-        centres = self._xpos[pick][:, shape.geom_ids]  # (s, p, 2, 3)
-        gap = centres[:, :, 1] - centres[:, :, 0]
-        reached = (np.sqrt(np.einsum("spc,spc->sp", gap, gap)) <= self._reach[pick]).tolist()
+        xpos = self._xpos[pick]
+        centres = xpos[:, shape.geom_ids]  # (s, p, 2, 3)
+        if self._bounds is None:
+            reached = [[True] * len(geoms)] * len(centres)
+        else:
+            reached = (self._bounds.lower(xpos) <= cutoff + BOUND_MARGIN).tolist()
         data, models, frames, segments = self._scratch, self.models, self._frames, self._segments
-        xpos, xmat = data.geom_xpos, data.geom_xmat
+        scratch_xpos, scratch_xmat = data.geom_xpos, data.geom_xmat
         geom_distance = mujoco.mj_geomDistance
         found = []
         for i, close in zip(sims.tolist(), reached, strict=True):
             if any(close):
-                xpos[:], xmat[:] = frames[i]
+                scratch_xpos[:], scratch_xmat[:] = frames[i]
                 model = models[i]
                 found.append([
                     geom_distance(model, data, g1, g2, cutoff, segment) if near else cutoff

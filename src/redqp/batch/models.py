@@ -25,6 +25,7 @@ import mujoco.batch
 import numpy as np
 from numpy.typing import NDArray
 
+from redqp.collision.distance import PairBounds
 from redqp.errors import InputError
 from redqp.robots.model import RobotModel
 from redqp.simulation.plant import MAX_TORQUE, Plant
@@ -221,6 +222,11 @@ class PlantBatch:
         self._state = state[:, qpos : qpos + 2 * n] if whole else None
         self._bad_qacc = self.batch.warning[:, _BAD_QACC, 1]
         self._force = self.batch.bind("qfrc_applied")
+        #: The audits' pairs' lower bounds, when every audit watches the same pairs (else ``None``).
+        self._bounds: PairBounds | None = None
+        watched = {tuple((p.geom1, p.geom2) for p in a.pairs) for a in self.audits if a is not None and a.pairs}
+        if self.audited and len(watched) == 1:
+            self._bounds = PairBounds(self.model, np.array(next(iter(watched)), dtype=np.intp))
         if self.audited:  # (bound outputs are copied after every call: only for an audit)
             self._time, self._mocap = self.batch.bind("time"), self.batch.bind("mocap_pos")
             self._ncon = self.batch.bind("ncon")
@@ -329,10 +335,18 @@ class PlantBatch:
                 failed = set(self._fault(exc).tolist())
                 sims = [i for i in sims if i not in failed]
                 every = False
+            if self._bounds is None:
+                for i in sims:
+                    audit = audits[i]
+                    if audit is not None:
+                        audit.check(self._state_of(i, bool(audit.pairs)))
+                continue
+            lower = self._bounds.lower(self._geom_xpos)
+            bounds, orders = lower.tolist(), np.argsort(lower, axis=1, kind="stable").tolist()
             for i in sims:
                 audit = audits[i]
                 if audit is not None:
-                    audit.check(self._state_of(i, bool(audit.pairs)))
+                    audit.check(self._state_of(i, bool(audit.pairs)), bounds[i], orders[i])
 
     def _state_of(self, sim: int, frames: bool) -> mujoco.MjData:
         """Simulation ``sim``'s last step as the audit reads it: its time, geom frames (with ``frames``) and contacts.

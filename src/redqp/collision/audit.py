@@ -79,15 +79,28 @@ class CollisionAudit:
         """Start a control period: :attr:`period_min` restarts."""
         self.period_min = math.inf
 
-    def check(self, data: mujoco.MjData) -> None:
-        """Audit the state the last ``mj_step`` started from (its kinematics and contacts)."""
+    def check(
+        self, data: mujoco.MjData, lower: Sequence[float] | None = None, order: Sequence[int] | None = None
+    ) -> None:
+        """Audit the state the last ``mj_step`` started from (its kinematics and contacts).
+
+        With the pairs' lower bounds ``lower`` [m] at that state and their ``order`` (ascending,
+        :class:`~redqp.collision.distance.PairBounds`), the pairs that cannot be the closest
+        are not evaluated (:meth:`~redqp.collision.distance.PairDistances.smallest`): the same
+        smallest distance and pair.
+        """
         t = data.time - self.timestep
         if self.pairs:
-            d = self._distances.distances(data)
+            if lower is None or order is None:
+                d = self._distances.distances(data)
+                closest = -1
+            else:
+                d, closest = self._distances.smallest(data, lower, order)
             if d < self.period_min:
                 self.period_min = d
             if d < self.min_distance:
-                self.min_distance, self.min_pair, self.min_time = d, self._distances.closest(), t
+                pair = self._distances.closest() if closest < 0 else closest
+                self.min_distance, self.min_pair, self.min_time = d, pair, t
         ncon = data.ncon
         if ncon:
             contacts = data.contact

@@ -116,6 +116,51 @@ def pair_gradients(
     return grad
 
 
+#: How far past what a caller needs [m] a pair's lower bound (:class:`PairBounds`) must be for the
+#: pair to be spared its ``mj_geomDistance`` call (far above the bound's round-off and the
+#: accuracy of MuJoCo's convex distances).
+BOUND_MARGIN = 1e-3
+#: Geom types whose bounding sphere (``geom_rbound`` about ``geom_xpos``) contains them (planes
+#: and height fields have none).
+_BOUNDED = (
+    int(mujoco.mjtGeom.mjGEOM_SPHERE), int(mujoco.mjtGeom.mjGEOM_CAPSULE), int(mujoco.mjtGeom.mjGEOM_ELLIPSOID),
+    int(mujoco.mjtGeom.mjGEOM_CYLINDER), int(mujoco.mjtGeom.mjGEOM_BOX), int(mujoco.mjtGeom.mjGEOM_MESH),
+)  # fmt: skip
+
+
+class PairBounds:
+    r"""Lower bounds on the distances of geom pairs, from the geoms' bounding spheres.
+
+    Each geom lies in its bounding sphere (radius ``r = geom_rbound`` about ``geom_xpos``), so
+    every point of a pair is at least
+
+    .. math::
+        \underline d = \lVert c_2 - c_1 \rVert - r_1 - r_2 \quad [\mathrm{m}]
+
+    apart and the pair's signed distance is at least ``d̲`` (``−∞`` for a pair with a plane, a
+    height field or another unbounded type). A few array operations over a whole batch, where
+    ``mj_geomDistance`` is a call per simulation and pair: a pair whose bound is past what a
+    caller needs (a cutoff, the smallest distance found) needs no call.
+
+    Args:
+        model: The geoms' model.
+        geom_ids: (p, 2) the pairs' geoms.
+    """
+
+    def __init__(self, model: mujoco.MjModel, geom_ids: IntArray) -> None:
+        self.geom_ids = np.asarray(geom_ids, dtype=np.intp).reshape(-1, 2)
+        rbound = model.geom_rbound[self.geom_ids]
+        bounded = (np.isin(model.geom_type[self.geom_ids], _BOUNDED) & (rbound > 0)).all(axis=1)
+        #: (p,) ``r₁ + r₂`` [m], ``+inf`` for a pair with an unbounded geom.
+        self.radius = np.where(bounded, rbound.sum(axis=1), np.inf)
+
+    def lower(self, xpos: FloatArray) -> FloatArray:
+        """``d̲`` (…, p) [m] for the geoms' centres ``xpos`` (…, ngeom, 3) [m]."""
+        centre = xpos[..., self.geom_ids, :]  # (…, p, 2, 3)
+        gap = centre[..., 1, :] - centre[..., 0, :]
+        return np.sqrt(np.einsum("...c,...c->...", gap, gap)) - self.radius
+
+
 class PairDistances:
     """Evaluates signed distances (and their Jacobians) of fixed geom pairs on an ``MjData``.
 
@@ -208,6 +253,26 @@ class PairDistances:
             if dist < smallest:
                 smallest = dist
         return smallest
+
+    def smallest(self, data: mujoco.MjData, lower: Sequence[float], order: Sequence[int]) -> tuple[float, int]:
+        """The smallest distance [m] and its pair, as :meth:`distances` and :meth:`closest` give them.
+
+        The pairs are evaluated in ``order`` (their lower bounds ``lower`` [m] ascending,
+        :class:`PairBounds`), and once the next bound is past the smallest distance found by
+        :data:`BOUND_MARGIN`, the remaining pairs cannot come closer and are not evaluated
+        (unless that distance is the cutoff, which a farther pair would tie). :attr:`distance`
+        is left as it was. ``(inf, −1)`` for no pairs.
+        """
+        m, cutoff, geoms = self.model, self.cutoff, self._geoms
+        best, best_k = math.inf, -1
+        for k in order:
+            if best < cutoff and lower[k] > best + BOUND_MARGIN:
+                break
+            g1, g2 = geoms[k]
+            dist = mujoco.mj_geomDistance(m, data, g1, g2, cutoff, None)
+            if dist < best or (dist == best and k < best_k):  # (ties: the first pair, as argmin)
+                best, best_k = dist, k
+        return best, best_k
 
     def closest(self) -> int:
         """Index of the pair with the smallest distance of the last :meth:`evaluate` (−1 for no pairs)."""
