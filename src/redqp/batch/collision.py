@@ -24,7 +24,7 @@ import mujoco.batch
 import numpy as np
 from numpy.typing import NDArray
 
-from redqp.batch.models import without_contacts
+from redqp.batch.models import without_contacts_each
 from redqp.collision.distance import BOUND_MARGIN, PairBounds, PairDistances, pair_gradients, pair_normals
 from redqp.collision.pairs import GeomPair
 from redqp.resolvers.qp.collision import ZERO_GRADIENT, CollisionLimit, rate_gain
@@ -39,7 +39,7 @@ class BatchPairDistances:
 
     The kinematics (``mj_kinematics``, ``mj_comPos``) of every simulation run in one
     :class:`mujoco.batch.Batch` pass, each simulation on its own model without contacts
-    (:func:`~redqp.batch.models.without_contacts`: the pairs are measured directly); each
+    (:func:`~redqp.batch.models.without_contacts_each`: the pairs are measured directly); each
     simulation's geom frames are then copied into one scratch ``MjData`` for its
     ``mj_geomDistance`` calls on its own model, and the normals and gradients
     (:func:`~redqp.collision.distance.pair_normals`,
@@ -82,14 +82,10 @@ class BatchPairDistances:
             for m in self.models
         )
         self._bounds = PairBounds(first, ids) if same else None
-        copies: dict[int, mujoco.MjModel] = {}
-        for model in self.models:
-            if id(model) not in copies:
-                copies[id(model)] = without_contacts(model)
-        self._copies = copies  # (the batch reads them)
-        self.batch = mujoco.batch.Batch(copies[id(first)], nsim, nthread=1)
-        if len(copies) > 1:
-            self.batch.set_models([copies[id(model)] for model in self.models])
+        self._copies = without_contacts_each(self.models)  # (the batch reads them)
+        self.batch = mujoco.batch.Batch(self._copies[0], nsim, nthread=1)
+        if any(model is not self._copies[0] for model in self._copies):
+            self.batch.set_models(self._copies)
         self._qpos = self.batch.bind("qpos")
         self._mocap = self.batch.bind("mocap_pos") if first.nmocap else None
         self._xpos, self._xmat = self.batch.bind("geom_xpos"), self.batch.bind("geom_xmat")

@@ -128,6 +128,33 @@ def without_contacts(model: mujoco.MjModel) -> mujoco.MjModel:
     return copied
 
 
+def model_bytes(model: mujoco.MjModel) -> bytes:
+    """The whole model as MuJoCo saves it (MJB): equal bytes, equal models."""
+    buffer = np.zeros(mujoco.mj_sizeModel(model), dtype=np.uint8)
+    mujoco.mj_saveModel(model, None, buffer)
+    return buffer.tobytes()
+
+
+def without_contacts_each(models: Sequence[mujoco.MjModel]) -> list[mujoco.MjModel]:
+    """:func:`without_contacts` of each model, one copy for all the models of equal content (:func:`model_bytes`).
+
+    (Runs built alone have models of their own, most often equal: one copy serves them all.)
+    """
+    by_object: dict[int, mujoco.MjModel] = {}
+    by_content: dict[bytes, mujoco.MjModel] = {}
+    out = []
+    for model in models:
+        copied = by_object.get(id(model))
+        if copied is None:
+            key = model_bytes(model)
+            copied = by_content.get(key)
+            if copied is None:
+                copied = by_content[key] = without_contacts(model)
+            by_object[id(model)] = copied
+        out.append(copied)
+    return out
+
+
 def plant_signature(model: mujoco.MjModel) -> bytes:
     """The bytes of what decides the dynamics of a plant model: sizes, options and :data:`_PHYSICS_FIELDS`.
 
@@ -414,14 +441,10 @@ class ControllerBatch:
         self.robot = robot
         self.nsim = len(dynamics)
         # (on copies without contacts: nothing read here depends on them, :func:`without_contacts`)
-        copies: dict[int, mujoco.MjModel] = {}
-        for model in [robot.mj_model, *(d.mj_model for d in dynamics)]:
-            if id(model) not in copies:
-                copies[id(model)] = without_contacts(model)
-        self._models = copies  # (the batch reads them)
-        self.batch = mujoco.batch.Batch(copies[id(robot.mj_model)], self.nsim, nthread=nthread)
-        if any(d.mj_model is not robot.mj_model for d in dynamics):
-            self.batch.set_models([copies[id(d.mj_model)] for d in dynamics])
+        self._models = without_contacts_each([robot.mj_model, *(d.mj_model for d in dynamics)])
+        self.batch = mujoco.batch.Batch(self._models[0], self.nsim, nthread=nthread)
+        if any(model is not self._models[0] for model in self._models[1:]):
+            self.batch.set_models(self._models[1:])
         self._qpos_adr, self._dof_adr = _coordinates(robot)
         self._qpos, self._qvel = self.batch.bind("qpos"), self.batch.bind("qvel")
         self._site = robot.site_id
