@@ -202,18 +202,19 @@ class BatchCollisionRows:
         mocap = np.stack([r.data.mocap_pos for r in self.robots]) if self._mocap else None
         distances = self.distances
         distances.evaluate(q, sims, mocap)
-        d = distances.distance[sims]
+        pick = slice(None) if sims.size == len(self.robots) else sims
+        d = distances.distance[pick]
         near = d < limit.influence
         k = rate_gain(limit.form, limit.influence - limit.distance, limit.gain, limit.period or dt)
         h = d - limit.distance
         h *= k
-        grad = distances.jacobian[sims]
+        grad = distances.jacobian[pick]
         if self._relative is not None:
-            n, v = distances.normal[sims], self._relative[sims]
+            n, v = distances.normal[pick], self._relative[pick]
             h += n[..., 0] * v[..., 0] + n[..., 1] * v[..., 1] + n[..., 2] * v[..., 2]  # ḋ_o = n̂ᵀ (v_{o,2} − v_{o,1})
         # separation required of a pair no joint can move apart: the pair must not close instead
         flat = np.einsum("bpn,bpn->bp", grad, grad) < ZERO_GRADIENT * ZERO_GRADIENT
-        h = np.where(flat & (h < 0.0), 0.0, h)
-        self.G[sims] = np.where(near[..., None], -grad, 0.0)
-        self.h[sims] = np.where(near, h, np.inf)
+        h[flat & (h < 0.0)] = 0.0
+        self.G[pick] = np.where(near[..., None], -grad, 0.0)
+        self.h[pick] = np.where(near, h, np.inf)
         return self.G, self.h

@@ -14,8 +14,8 @@ Runs with obstacles or a collision limit are audited on their plants as the per-
 audits them (:class:`~redqp.batch.models.PlantBatch`: one ``mj_step`` at a time, each run's own
 :class:`~redqp.collision.audit.CollisionAudit`), and their moving obstacles are placed on each
 run's controller model every period, where its collision limit and ``obstacle_distance`` cost
-read them (the QP with a collision limit takes its steps through the run's own resolver: its
-rows ``G v ≤ h`` are not stackable).
+read them. The QP with a collision limit stacks the limit's rows ``G v ≤ h`` of every simulation,
+one per monitored pair (:class:`~redqp.batch.collision.BatchCollisionRows`).
 """
 
 from __future__ import annotations

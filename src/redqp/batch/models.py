@@ -194,7 +194,9 @@ class PlantBatch:
     :class:`~redqp.collision.audit.CollisionAudit` on that simulation's state (the geom frames of
     the state the step started from, the batch's ``geom_xpos`` and ``geom_xmat``, on a scratch
     ``MjData``; its whole ``MjData``, contacts included, from the persistent batch when MuJoCo
-    found contacts).
+    found contacts). When every audit watches the same pairs, their lower bounds
+    (:class:`~redqp.collision.distance.PairBounds`) of all simulations at once spare each audit
+    the pairs that cannot be its closest.
 
     Args:
         plants: One plant per simulation (the runs' own, as built for the per-run engine).
