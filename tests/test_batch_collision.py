@@ -215,8 +215,22 @@ def test_binding_and_inactive_collision_rows_in_one_stacked_qp(
     assert min(counts["first_iterate"][:4]) > 0, counts  # and on other steps none does
     assert counts["first_iterate"][4] == 300, counts  # beyond d_i: no row
     assert counts["resolver"] == [0] * 5, counts
+    assert outer.collision[0].distances.batch is not None  # (a perturbed model: the rows' own pass)
     assert np.nanmin(serial[4]["min_distance"]) > 0.10
     assert np.nanmin(serial[0]["min_distance"]) > 0.02 - 1e-3  # the limit holds the safety distance
+
+
+def test_the_rows_read_the_controllers_pass_where_it_is_their_own(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Runs whose controllers' models are their limits' (no perturbed model): the rows reuse that pass, exactly."""
+    configs = [
+        _near_post("qp"),
+        _near_post("qp", **{"outer.alpha": -5.0}),
+        _near_post("qp", seed=2, **{"plant.sensor": {"position_noise_deg": 0.001, "velocity_noise_deg": 0.05}}),
+        _near_post("qp", far=True),
+    ]
+    _, _, outer = _spied_batch(configs, monkeypatch)
+    assert outer.collision[0].distances.batch is None
+    assert min(outer.solved_by["backend"][:3]) > 0
 
 
 def test_a_moving_post_drifts_the_stacked_rows_as_each_runs() -> None:

@@ -24,7 +24,7 @@ import mujoco.batch
 import numpy as np
 from numpy.typing import NDArray
 
-from redqp.batch.models import without_contacts_each
+from redqp.batch.models import model_bytes, without_contacts_each
 from redqp.collision.distance import BOUND_MARGIN, PairBounds, PairDistances, pair_gradients, pair_normals
 from redqp.collision.pairs import GeomPair
 from redqp.resolvers.qp.collision import ZERO_GRADIENT, CollisionLimit, rate_gain
@@ -73,7 +73,6 @@ class BatchPairDistances:
         nsim, p, n = len(self.models), len(self.shape), len(self.shape.dof_adr)
         self._qpos_adr = np.asarray(qpos_adr, dtype=np.intp)
         self._geoms = [(int(g1), int(g2)) for g1, g2 in self.shape.geom_ids]
-        ids = self.shape.geom_ids
         # the pairs' lower bounds: one geometry for all (else no pair is spared a call)
         ids = self.shape.geom_ids
         same = all(
@@ -82,15 +81,16 @@ class BatchPairDistances:
             for m in self.models
         )
         self._bounds = PairBounds(first, ids) if same else None
-        self._copies = without_contacts_each(self.models)  # (the batch reads them)
-        self.batch = mujoco.batch.Batch(self._copies[0], nsim, nthread=1)
-        if any(model is not self._copies[0] for model in self._copies):
-            self.batch.set_models(self._copies)
-        self._qpos = self.batch.bind("qpos")
-        self._mocap = self.batch.bind("mocap_pos") if first.nmocap else None
-        self._xpos, self._xmat = self.batch.bind("geom_xpos"), self.batch.bind("geom_xmat")
-        self._frames = list(zip(self._xpos, self._xmat, strict=True))  # each simulation's geom frames (views)
-        self._cdof, self._com = self.batch.bind("cdof"), self.batch.bind("subtree_com")
+        #: Per simulation, the contact-free model its kinematics run on (:meth:`read_from`: another batch's).
+        self.kinematic_models = without_contacts_each(self.models)
+        batch = mujoco.batch.Batch(self.kinematic_models[0], nsim, nthread=1)
+        if any(model is not self.kinematic_models[0] for model in self.kinematic_models):
+            batch.set_models(self.kinematic_models)
+        self._qpos = batch.bind("qpos")
+        self._mocap = batch.bind("mocap_pos") if first.nmocap else None
+        #: The batch of the kinematics' own pass (``None`` once :meth:`read_from` another).
+        self.batch: mujoco.batch.Batch | None = batch
+        self._bind(batch)
         self._scratch = mujoco.MjData(first)
         self._fromto = np.zeros((nsim, p, 6))
         self._segments = [list(rows) for rows in self._fromto]
@@ -102,6 +102,22 @@ class BatchPairDistances:
     def __len__(self) -> int:
         return len(self.shape)
 
+    def _bind(self, batch: mujoco.batch.Batch) -> None:
+        """Read the geom frames, ``cdof`` and subtree centres of mass from ``batch``'s outputs."""
+        self._xpos, self._xmat = batch.bind("geom_xpos"), batch.bind("geom_xmat")
+        self._frames = list(zip(self._xpos, self._xmat, strict=True))  # each simulation's geom frames (views)
+        self._cdof, self._com = batch.bind("cdof"), batch.bind("subtree_com")
+
+    def read_from(self, batch: mujoco.batch.Batch) -> None:
+        """Take the kinematics from ``batch`` instead of a pass of its own.
+
+        The caller runs ``batch``'s position stage (at least) at the ``q`` of each :meth:`evaluate`
+        before the call, each simulation on a model equal to its :attr:`kinematic_models` in every
+        field the kinematics read, with nothing that moves (no ``mocap`` bodies placed here).
+        """
+        self.batch = None
+        self._bind(batch)
+
     def evaluate(self, q: FloatArray, sims: IntArray, mocap: FloatArray | None = None) -> None:
         """Fill :attr:`distance`, :attr:`normal` and :attr:`jacobian` of ``sims`` at ``q`` (B, n) [rad].
 
@@ -109,10 +125,11 @@ class BatchPairDistances:
         but not read); ``mocap`` (B, nmocap, 3) [m] places the moving bodies (``None``: where
         they were). The rows of the simulations not in ``sims`` are left as they were.
         """
-        self._qpos[:, self._qpos_adr] = q
-        if mocap is not None and self._mocap is not None:
-            self._mocap[:] = mocap
-        self.batch.forward(stage=mujoco.mjtStage.mjSTAGE_POS)
+        if self.batch is not None:
+            self._qpos[:, self._qpos_adr] = q
+            if mocap is not None and self._mocap is not None:
+                self._mocap[:] = mocap
+            self.batch.forward(stage=mujoco.mjtStage.mjSTAGE_POS)
         geoms, cutoff, distance = self._geoms, self.cutoff, self.distance
         if not geoms:
             return
@@ -191,6 +208,27 @@ class BatchCollisionRows:
             self._relative = relative
         self.G = np.zeros((nsim, p, robot.n))
         self.h = np.full((nsim, p), np.inf)
+
+    def read_from(self, batch: mujoco.batch.Batch, models: Sequence[mujoco.MjModel]) -> bool:
+        """Take the kinematics from ``batch``, whose simulation ``i`` runs on ``models[i]``, when that is exact.
+
+        Exact when nothing moves (no ``mocap`` bodies) and each of ``models`` is equal, whole
+        (:func:`~redqp.batch.models.model_bytes`), to its simulation's contact-free limit model:
+        the caller then runs ``batch``'s position stage at the same ``q`` before each
+        :meth:`evaluate` (:meth:`BatchPairDistances.read_from`). Returns whether it does.
+        """
+        distances = self.distances
+        if self._mocap or len(models) != len(distances.kinematic_models):
+            return False
+        known: dict[tuple[int, int], bool] = {}
+        for mine, theirs in zip(distances.kinematic_models, models, strict=True):
+            key = (id(mine), id(theirs))
+            if key not in known:
+                known[key] = mine is theirs or model_bytes(mine) == model_bytes(theirs)
+            if not known[key]:
+                return False
+        distances.read_from(batch)
+        return True
 
     def evaluate(self, q: FloatArray, sims: NDArray[np.intp], dt: float) -> tuple[FloatArray, FloatArray]:
         """``(G (B, p, n), h (B, p))`` at ``q`` (B, n) [rad] for control period ``dt`` [s]; rows of ``sims`` only.

@@ -171,6 +171,8 @@ class _Lockstep:
         self.plants = PlantBatch([p.plant for p in parts], nthread, frames)
         self.controller = ControllerBatch(robot, models, nthread, self.plants.fields, shared)
         self.outer = batch_outer_loop([p.resolver for p in parts])
+        if isinstance(self.outer, BatchQP):  # (the controllers' pass precedes every outer step)
+            self.outer.read_kinematics(self.controller)
         self.kv = np.stack([inner.kv for inner in inners])
         self.implicit = np.stack([
             np.zeros(robot.n) if inner.implicit_damping is None else inner.implicit_damping for inner in inners

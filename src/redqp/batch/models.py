@@ -443,10 +443,12 @@ class ControllerBatch:
         self.robot = robot
         self.nsim = len(dynamics)
         # (on copies without contacts: nothing read here depends on them, :func:`without_contacts`)
-        self._models = without_contacts_each([robot.mj_model, *(d.mj_model for d in dynamics)])
-        self.batch = mujoco.batch.Batch(self._models[0], self.nsim, nthread=nthread)
-        if any(model is not self._models[0] for model in self._models[1:]):
-            self.batch.set_models(self._models[1:])
+        kinematic, *each = without_contacts_each([robot.mj_model, *(d.mj_model for d in dynamics)])
+        #: Per simulation, the (contact-free) model it is evaluated on.
+        self.models = each
+        self.batch = mujoco.batch.Batch(kinematic, self.nsim, nthread=nthread)
+        if any(model is not kinematic for model in each):
+            self.batch.set_models(each)
         self._qpos_adr, self._dof_adr = _coordinates(robot)
         self._qpos, self._qvel = self.batch.bind("qpos"), self.batch.bind("qvel")
         self._site = robot.site_id

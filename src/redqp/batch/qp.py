@@ -33,6 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from redqp.batch.collision import BatchCollisionRows, same_layout
+from redqp.batch.models import ControllerBatch
 from redqp.batch.outer import BatchOuterLoop, BatchStep, BatchTaskLaw
 from redqp.errors import RedqpError, SolverError
 from redqp.resolvers.base import Resolver
@@ -204,6 +205,18 @@ class BatchQP(BatchOuterLoop):
             for i in rest.tolist():
                 errors[i] = step.errors[i]
         return BatchStep(v, failed, solve_time, slack, errors)
+
+    def read_kinematics(self, controller: ControllerBatch) -> bool:
+        """Let the collision rows read the kinematics of ``controller``'s pass, when that is exact; whether they do.
+
+        ``controller`` evaluates every simulation at the measured ``q`` of each :meth:`resolve`
+        before the call (the engine's order), so where its models are the rows' own and no
+        simulation reads the plants' pass (:attr:`ControllerBatch.shared`), the rows need no
+        pass of their own (:meth:`BatchCollisionRows.read_from`).
+        """
+        if not self.collision or controller.shared.any():
+            return False
+        return all([rows.read_from(controller.batch, controller.models) for rows in self.collision])
 
     def _rows(
         self, q: FloatArray, active: NDArray[np.int_], finite: NDArray[np.bool_]
