@@ -260,6 +260,7 @@ class PlantBatch:
             self._time, self._mocap = self.batch.bind("time"), self.batch.bind("mocap_pos")
             self._ncon = self.batch.bind("ncon")
             self._geom_xpos, self._geom_xmat = self.batch.bind("geom_xpos"), self.batch.bind("geom_xmat")
+            self._audit_frames = list(zip(self._geom_xpos, self._geom_xmat, strict=True))  # (views, per simulation)
             self._frames = mujoco.MjData(self.model)  # the geom frames of one simulation (never a contact)
             self._whole = mujoco.MjData(self.model)  # one simulation's MjData, when it has contacts
         #: Per simulation: why its last :meth:`step` failed (``""``: it did not).
@@ -372,10 +373,19 @@ class PlantBatch:
                 continue
             lower = self._bounds.lower(self._geom_xpos)
             bounds, orders = lower.tolist(), np.argsort(lower, axis=1, kind="stable").tolist()
+            # (_state_of, inlined: the step's start on the scratch MjData unless MuJoCo found contacts)
+            data, frames, times, contacts = self._frames, self._audit_frames, self._time.tolist(), self._ncon.tolist()
+            xpos, xmat = data.geom_xpos, data.geom_xmat
             for i in sims:
                 audit = audits[i]
-                if audit is not None:
-                    audit.check(self._state_of(i, bool(audit.pairs)), bounds[i], orders[i])
+                if audit is None:
+                    continue
+                if contacts[i]:
+                    audit.check(self.batch.get_data(i, self._whole), bounds[i], orders[i])
+                    continue
+                data.time = times[i]
+                xpos[:], xmat[:] = frames[i]
+                audit.check(data, bounds[i], orders[i])
 
     def _state_of(self, sim: int, frames: bool) -> mujoco.MjData:
         """Simulation ``sim``'s last step as the audit reads it: its time, geom frames (with ``frames``) and contacts.
