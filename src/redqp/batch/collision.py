@@ -138,24 +138,26 @@ class BatchPairDistances:
         xpos = self._xpos[pick]
         centres = xpos[:, shape.geom_ids]  # (s, p, 2, 3)
         if self._bounds is None:
-            reached = [[True] * len(geoms)] * len(centres)
+            reached = np.ones(centres.shape[:2], dtype=bool)
         else:
-            reached = (self._bounds.lower(xpos) <= cutoff + BOUND_MARGIN).tolist()
+            reached = self._bounds.lower(xpos) <= cutoff + BOUND_MARGIN
+        at, pair = np.nonzero(reached)  # (the calls to make, by simulation)
+        sim_ids = sims[at] if sims.size != distance.shape[0] else at
         data, models, frames, segments = self._scratch, self.models, self._frames, self._segments
         scratch_xpos, scratch_xmat = data.geom_xpos, data.geom_xmat
         geom_distance = mujoco.mj_geomDistance
         found = []
-        for i, close in zip(sims.tolist(), reached, strict=True):
-            if any(close):
+        last, model = -1, models[0]
+        for i, k in zip(sim_ids.tolist(), pair.tolist(), strict=True):
+            if i != last:  # (the simulation's geom frames, once for its calls)
                 scratch_xpos[:], scratch_xmat[:] = frames[i]
-                model = models[i]
-                found.append([
-                    geom_distance(model, data, g1, g2, cutoff, segment) if near else cutoff
-                    for near, (g1, g2), segment in zip(close, geoms, segments[i], strict=True)
-                ])  # fmt: skip
-            else:
-                found.append([cutoff] * len(geoms))
-        distance[pick] = found
+                model, last = models[i], i
+            g1, g2 = geoms[k]
+            found.append(geom_distance(model, data, g1, g2, cutoff, segments[i][k]))
+        rows = distance[pick]
+        rows[:] = cutoff
+        rows[at, pair] = found
+        distance[pick] = rows
         d, points = distance[pick], self.points[pick]
         normal = pair_normals(d, points, centres, cutoff)
         cdof = self._cdof[pick][:, shape.dof_adr]
