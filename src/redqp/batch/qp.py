@@ -254,34 +254,35 @@ class BatchQP(BatchOuterLoop):
         """
         accepted = np.zeros(self.nsim, dtype=bool)
         stack, nx = self.stack, self.stack.nx
+        rows = slice(None) if sims.size == self.nsim else sims  # (every simulation: views, not copies)
         try:
             if self._p_inv is not None and stack.A is not None and stack.b is not None:
-                a = stack.A[sims]
-                y = -(stack.q[sims] @ self._p_inv)  # P⁻¹ is symmetric
+                a = stack.A[rows]
+                y = -(stack.q[rows] @ self._p_inv)  # P⁻¹ is symmetric
                 a_p = a @ self._p_inv
                 lam = np.linalg.solve(
-                    a_p @ np.swapaxes(a, -1, -2), (stack.b[sims] - np.einsum("bmn,bn->bm", a, y))[..., None]
+                    a_p @ np.swapaxes(a, -1, -2), (stack.b[rows] - np.einsum("bmn,bn->bm", a, y))[..., None]
                 )
                 x = y + np.einsum("bmn,bm->bn", a_p, lam[..., 0])
             else:
                 size = nx + stack.n_eq
                 kkt = np.zeros((sims.size, size, size))
-                kkt[:, :nx, :nx] = stack.P[sims]
+                kkt[:, :nx, :nx] = stack.P[rows]
                 rhs = np.empty((sims.size, kkt.shape[1], 1))
-                rhs[:, :nx, 0] = -stack.q[sims]
+                rhs[:, :nx, 0] = -stack.q[rows]
                 if stack.A is not None and stack.b is not None:
-                    a = stack.A[sims]
+                    a = stack.A[rows]
                     kkt[:, :nx, nx:] = np.swapaxes(a, -1, -2)
                     kkt[:, nx:, :nx] = a
-                    rhs[:, nx:, 0] = stack.b[sims]
+                    rhs[:, nx:, 0] = stack.b[rows]
                 x = np.linalg.solve(kkt, rhs)[:, :nx, 0]
         except np.linalg.LinAlgError:
             return accepted
         inside = np.isfinite(x).all(axis=1)
         if stack.lb is not None and stack.ub is not None:
-            inside &= ((stack.lb[sims] <= x) & (x <= stack.ub[sims])).all(axis=1)
+            inside &= ((stack.lb[rows] <= x) & (x <= stack.ub[rows])).all(axis=1)
         if stack.G is not None and stack.h is not None:
-            inside &= (np.einsum("brn,bn->br", stack.G[sims], x) <= stack.h[sims]).all(axis=1)
+            inside &= (np.einsum("brn,bn->br", stack.G[rows], x) <= stack.h[rows]).all(axis=1)
         self._x[sims[inside]] = x[inside]
         accepted[sims[inside]] = True
         return accepted
