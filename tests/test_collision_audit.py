@@ -277,7 +277,7 @@ def _shuffled(model: mujoco.MjModel, data: mujoco.MjData, rng: np.random.Generat
 
 
 def test_pair_bounds_are_below_every_distance_and_spare_no_closest_pair() -> None:
-    """PairBounds ≤ mj_geomDistance (penetration too; none with a plane); smallest() is distances()' min and argmin."""
+    """PairBounds ≤ mj_geomDistance (penetration too; none with a plane); smallest() is distances()' min, argmin."""
     from redqp.collision.distance import PairBounds, PairDistances
     from redqp.collision.pairs import GeomPair
 
@@ -292,13 +292,17 @@ def test_pair_bounds_are_below_every_distance_and_spare_no_closest_pair() -> Non
     pairs = [GeomPair(int(a), int(b), str(a), str(b)) for a, b in ids]
     distances = PairDistances(model, pairs, np.zeros(0, dtype=np.intp), 10.0)
     rng = np.random.default_rng(7)
-    spared = 0
+    spared = tighter = 0
     for spread in np.repeat([0.3, 1.0, 3.0], 100):
         _shuffled(model, data, rng, spread)
-        lower = bounds.lower(data.geom_xpos)
+        spheres, capsules = bounds.lower(data.geom_xpos), bounds.tight(data.geom_xpos, data.geom_xmat)
         smallest = distances.distances(data)
-        assert (distances.distance >= lower - 1e-12).all()
-        order = np.argsort(lower, kind="stable").tolist()
-        assert distances.smallest(data, lower.tolist(), order) == (smallest, distances.closest())
-        spared += int((lower > smallest + 1e-3).sum())
+        assert (distances.distance >= capsules - 1e-12).all()
+        assert (capsules >= spheres - 1e-12).all()
+        for lower in (spheres, capsules):
+            order = np.argsort(lower, kind="stable").tolist()
+            assert distances.smallest(data, lower.tolist(), order) == (smallest, distances.closest())
+        spared += int((spheres > smallest + 1e-3).sum())
+        tighter += int((capsules > spheres + 1e-3).sum())
     assert spared > 0  # (pairs a call was spared for)
+    assert tighter > 0  # (the long geoms' capsules)

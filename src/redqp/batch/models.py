@@ -371,7 +371,7 @@ class PlantBatch:
                     if audit is not None:
                         audit.check(self._state_of(i, bool(audit.pairs)))
                 continue
-            lower = self._bounds.lower(self._geom_xpos)
+            lower = self._bounds.tight(self._geom_xpos, self._geom_xmat)  # (the audit's distances are long calls)
             bounds, orders = lower.tolist(), np.argsort(lower, axis=1, kind="stable").tolist()
             # (_state_of, inlined: the step's start on the scratch MjData unless MuJoCo found contacts)
             data, frames, times, contacts = self._frames, self._audit_frames, self._time.tolist(), self._ncon.tolist()

@@ -120,6 +120,10 @@ def pair_gradients(
 #: pair to be spared its ``mj_geomDistance`` call (far above the bound's round-off and the
 #: accuracy of MuJoCo's convex distances).
 BOUND_MARGIN = 1e-3
+#: Below this squared length [m²] a segment of :meth:`PairBounds.tight` is a point.
+_TINY = 1e-18
+#: Geom types bounded by the capsule of their frame's z axis (half-length ``size[1]``, radius ``size[0]``).
+_AXIAL = (int(mujoco.mjtGeom.mjGEOM_CAPSULE), int(mujoco.mjtGeom.mjGEOM_CYLINDER))
 #: Geom types whose bounding sphere (``geom_rbound`` about ``geom_xpos``) contains them (planes
 #: and height fields have none).
 _BOUNDED = (
@@ -129,7 +133,7 @@ _BOUNDED = (
 
 
 class PairBounds:
-    r"""Lower bounds on the distances of geom pairs, from the geoms' bounding spheres.
+    r"""Lower bounds on the distances of geom pairs: from bounding spheres, or from bounding capsules.
 
     Each geom lies in its bounding sphere (radius ``r = geom_rbound`` about ``geom_xpos``), so
     every point of a pair is at least
@@ -137,10 +141,15 @@ class PairBounds:
     .. math::
         \underline d = \lVert c_2 - c_1 \rVert - r_1 - r_2 \quad [\mathrm{m}]
 
-    apart and the pair's signed distance is at least ``d̲`` (``−∞`` for a pair with a plane, a
-    height field or another unbounded type). A few array operations over a whole batch, where
-    ``mj_geomDistance`` is a call per simulation and pair: a pair whose bound is past what a
-    caller needs (a cutoff, the smallest distance found) needs no call.
+    apart (:meth:`lower`). A capsule or a cylinder also lies in the capsule of its axis segment
+    ``σ`` (``±size[1]`` along its frame's ``z``) and radius ``size[0]`` (the other types: a
+    segment of zero length, their bounding sphere), which is tighter for long links:
+    ``d̲ = dist(σ₁, σ₂) − r₁ − r₂`` (:meth:`tight`: the larger of the two bounds, the segments'
+    distance by clamped closest points, Ericson, *Real-Time Collision Detection* 5.1.9). Either way the pair's signed
+    distance is at least ``d̲`` (``−∞`` for a pair with a plane, a height field or another
+    unbounded type). A few array operations over a whole batch, where ``mj_geomDistance`` is a
+    call per simulation and pair: a pair whose bound is past what a caller needs (a cutoff, the
+    smallest distance found) needs no call.
 
     Args:
         model: The geoms' model.
@@ -148,17 +157,51 @@ class PairBounds:
     """
 
     def __init__(self, model: mujoco.MjModel, geom_ids: IntArray) -> None:
-        self.geom_ids = np.asarray(geom_ids, dtype=np.intp).reshape(-1, 2)
-        rbound = model.geom_rbound[self.geom_ids]
-        bounded = (np.isin(model.geom_type[self.geom_ids], _BOUNDED) & (rbound > 0)).all(axis=1)
-        #: (p,) ``r₁ + r₂`` [m], ``+inf`` for a pair with an unbounded geom.
+        self.geom_ids = ids = np.asarray(geom_ids, dtype=np.intp).reshape(-1, 2)
+        rbound, types, size = model.geom_rbound[ids], model.geom_type[ids], model.geom_size[ids]
+        bounded = (np.isin(types, _BOUNDED) & (rbound > 0)).all(axis=1)
+        #: (p,) ``r₁ + r₂`` [m] of the spheres, ``+inf`` for a pair with an unbounded geom.
         self.radius = np.where(bounded, rbound.sum(axis=1), np.inf)
+        axial = np.isin(types, _AXIAL)
+        self._half = np.where(axial, size[..., 1], 0.0)  # (p, 2) the capsules' half-lengths [m]
+        self._capsule_radius = np.where(bounded, np.where(axial, size[..., 0], rbound).sum(axis=1), np.inf)
 
     def lower(self, xpos: FloatArray) -> FloatArray:
-        """``d̲`` (…, p) [m] for the geoms' centres ``xpos`` (…, ngeom, 3) [m]."""
+        """``d̲`` (…, p) [m] of the bounding spheres for the geoms' centres ``xpos`` (…, ngeom, 3) [m]."""
         centre = xpos[..., self.geom_ids, :]  # (…, p, 2, 3)
         gap = centre[..., 1, :] - centre[..., 0, :]
         return np.sqrt(np.einsum("...c,...c->...", gap, gap)) - self.radius
+
+    def tight(self, xpos: FloatArray, xmat: FloatArray) -> FloatArray:
+        """``d̲`` (…, p) [m] of the bounding capsules for geom frames ``xpos`` (…, ngeom, 3), ``xmat`` (…, ngeom, 9)."""
+        ids = self.geom_ids
+        centre = xpos[..., ids, :]  # (…, p, 2, 3)
+        axis = xmat[..., ids, 2::3] * self._half[..., None]  # the frames' z scaled by the half-lengths
+        # the segments P_k + s d_k, s in [0, 1], and r = P₁ − P₂, stacked (3, …, p, 3)
+        vectors = np.stack((2.0 * axis[..., 0, :], 2.0 * axis[..., 1, :], centre[..., 0, :] - centre[..., 1, :]))
+        vectors[2] -= axis[..., 0, :]
+        vectors[2] += axis[..., 1, :]
+        gram = np.einsum("i...c,j...c->ij...", vectors, vectors)  # their dot products, (3, 3, …, p)
+        a, b, c = gram[0, 0] + _TINY, gram[0, 1], gram[0, 2]  # (a point σ₁: 0/_TINY = 0 below)
+        e, f = gram[1, 1] + _TINY, gram[1, 2]
+        s = _unit((b * f - c * e) / (a * e - b * b + _TINY))
+        t = (b * s + f) / e
+        # t clamped to the segment (to 0 for a point σ₂), s the closest to it
+        point = e <= 2.0 * _TINY
+        s = np.where((t < 0.0) | point, _unit(-c / a), np.where(t > 1.0, _unit((b - c) / a), s))
+        t = _unit(t)
+        t[point] = 0.0
+        # |r + s d₁ − t d₂|² from the dot products
+        square = gram[2, 2] + s * s * gram[0, 0] + t * t * gram[1, 1] + 2.0 * (s * c - t * f - s * t * b)
+        capsules = np.sqrt(np.maximum(square, 0.0)) - self._capsule_radius
+        gap = vectors[2] + axis[..., 0, :] - axis[..., 1, :]  # c₁ − c₂
+        spheres = np.sqrt(np.einsum("...c,...c->...", gap, gap)) - self.radius
+        return np.maximum(capsules, spheres)  # (a cylinder's sphere can be the tighter)
+
+
+def _unit(x: FloatArray) -> FloatArray:
+    """``x`` clamped to ``[0, 1]``."""
+    return np.minimum(np.maximum(x, 0.0), 1.0)
 
 
 class PairDistances:
