@@ -289,6 +289,9 @@ def test_pair_bounds_are_below_every_distance_and_spare_no_closest_pair() -> Non
     assert plane.sum() == 5
     assert np.isinf(bounds.radius[plane]).all()
     assert np.isfinite(bounds.radius[~plane]).all()
+    assert bounds.fits(model)
+    wider = mujoco.MjModel.from_xml_string(_SHAPES.replace('size="0.07"', 'size="0.08"'))
+    assert not bounds.fits(wider)  # (another sphere: the bounds are not its)
     pairs = [GeomPair(int(a), int(b), str(a), str(b)) for a, b in ids]
     distances = PairDistances(model, pairs, np.zeros(0, dtype=np.intp), 10.0)
     rng = np.random.default_rng(7)

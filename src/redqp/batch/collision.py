@@ -45,7 +45,7 @@ class BatchPairDistances:
     (:func:`~redqp.collision.distance.pair_normals`,
     :func:`~redqp.collision.distance.pair_gradients`) are computed over the batch: the values a
     ``PairDistances`` of each simulation's model gives at its ``q`` (the distances and normals
-    to round-off). A pair whose lower bound (:class:`~redqp.collision.distance.PairBounds`) is
+    to the bit, ``∂d/∂q`` to round-off). A pair whose lower bound (:class:`~redqp.collision.distance.PairBounds`) is
     past the cutoff by :data:`~redqp.collision.distance.BOUND_MARGIN` is at the cutoff without a
     call: ``mj_geomDistance`` returns the cutoff for it.
 
@@ -67,20 +67,17 @@ class BatchPairDistances:
         cutoff: float,
     ) -> None:  # fmt: skip
         first = models[0]
-        self.shape = PairDistances(first, pairs, dof_adr, cutoff)  # the checks, and the pairs' geoms and chains
+        #: The pairs on the first model (their checks, geoms and dof chains).
+        self.reference = PairDistances(first, pairs, dof_adr, cutoff)
         self.models = list(models)
         self.cutoff = float(cutoff)
-        nsim, p, n = len(self.models), len(self.shape), len(self.shape.dof_adr)
+        nsim, p, n = len(self.models), len(self.reference), len(self.reference.dof_adr)
         self._qpos_adr = np.asarray(qpos_adr, dtype=np.intp)
-        self._geoms = [(int(g1), int(g2)) for g1, g2 in self.shape.geom_ids]
+        self._geoms = [(int(g1), int(g2)) for g1, g2 in self.reference.geom_ids]
         # the pairs' lower bounds: one geometry for all (else no pair is spared a call)
-        ids = self.shape.geom_ids
-        same = all(
-            np.array_equal(m.geom_type[ids], first.geom_type[ids])
-            and np.array_equal(m.geom_rbound[ids], first.geom_rbound[ids])
-            for m in self.models
-        )
-        self._bounds = PairBounds(first, ids) if same else None
+        ids = self.reference.geom_ids
+        bounds = PairBounds(first, ids)
+        self._bounds = bounds if all(bounds.fits(m) for m in self.models) else None
         #: Per simulation, the contact-free model its kinematics run on (:meth:`read_from`: another batch's).
         self.kinematic_models = without_contacts_each(self.models)
         batch = mujoco.batch.Batch(self.kinematic_models[0], nsim, nthread=1)
@@ -100,7 +97,7 @@ class BatchPairDistances:
         self.jacobian = np.zeros((nsim, p, n))
 
     def __len__(self) -> int:
-        return len(self.shape)
+        return len(self.reference)
 
     def _bind(self, batch: mujoco.batch.Batch) -> None:
         """Read the geom frames, ``cdof`` and subtree centres of mass from ``batch``'s outputs."""
@@ -134,9 +131,9 @@ class BatchPairDistances:
         if not geoms:
             return
         pick = slice(None) if sims.size == distance.shape[0] else sims
-        shape = self.shape
+        reference = self.reference
         xpos = self._xpos[pick]
-        centres = xpos[:, shape.geom_ids]  # (s, p, 2, 3)
+        centres = xpos[:, reference.geom_ids]  # (s, p, 2, 3)
         if self._bounds is None:
             reached = np.ones(centres.shape[:2], dtype=bool)
         else:
@@ -160,9 +157,9 @@ class BatchPairDistances:
         distance[pick] = rows
         d, points = distance[pick], self.points[pick]
         normal = pair_normals(d, points, centres, cutoff)
-        cdof = self._cdof[pick][:, shape.dof_adr]
+        cdof = self._cdof[pick][:, reference.dof_adr]
         self.normal[pick] = normal
-        self.jacobian[pick] = pair_gradients(normal, points, cdof, self._com[pick][:, shape.roots], shape.moves)
+        self.jacobian[pick] = pair_gradients(normal, points, cdof, self._com[pick][:, reference.roots], reference.moves)
 
 
 def same_layout(models: Sequence[object]) -> bool:

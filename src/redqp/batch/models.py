@@ -255,7 +255,9 @@ class PlantBatch:
         self._bounds: PairBounds | None = None
         watched = {tuple((p.geom1, p.geom2) for p in a.pairs) for a in self.audits if a is not None and a.pairs}
         if self.audited and len(watched) == 1:
-            self._bounds = PairBounds(self.model, np.array(next(iter(watched)), dtype=np.intp))
+            bounds = PairBounds(self.model, np.array(next(iter(watched)), dtype=np.intp))
+            if all(bounds.fits(a.model) for a in self.audits if a is not None):  # (each plant's own geoms)
+                self._bounds = bounds
         if self.audited:  # (bound outputs are copied after every call: only for an audit)
             self._time, self._mocap = self.batch.bind("time"), self.batch.bind("mocap_pos")
             self._ncon = self.batch.bind("ncon")

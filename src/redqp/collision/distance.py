@@ -120,6 +120,8 @@ def pair_gradients(
 #: pair to be spared its ``mj_geomDistance`` call (far above the bound's round-off and the
 #: accuracy of MuJoCo's convex distances).
 BOUND_MARGIN = 1e-3
+#: The geom fields :class:`PairBounds` reads.
+_BOUND_FIELDS = ("geom_type", "geom_size", "geom_rbound")
 #: Below this squared length [m²] a segment of :meth:`PairBounds.tight` is a point.
 _TINY = 1e-18
 #: Geom types bounded by the capsule of their frame's z axis (half-length ``size[1]``, radius ``size[0]``).
@@ -158,6 +160,7 @@ class PairBounds:
 
     def __init__(self, model: mujoco.MjModel, geom_ids: IntArray) -> None:
         self.geom_ids = ids = np.asarray(geom_ids, dtype=np.intp).reshape(-1, 2)
+        self._geoms = {f: np.array(getattr(model, f)[ids]) for f in _BOUND_FIELDS}
         rbound, types, size = model.geom_rbound[ids], model.geom_type[ids], model.geom_size[ids]
         bounded = (np.isin(types, _BOUNDED) & (rbound > 0)).all(axis=1)
         #: (p,) ``r₁ + r₂`` [m] of the spheres, ``+inf`` for a pair with an unbounded geom.
@@ -165,6 +168,11 @@ class PairBounds:
         axial = np.isin(types, _AXIAL)
         self._half = np.where(axial, size[..., 1], 0.0)  # (p, 2) the capsules' half-lengths [m]
         self._capsule_radius = np.where(bounded, np.where(axial, size[..., 0], rbound).sum(axis=1), np.inf)
+
+    def fits(self, model: mujoco.MjModel) -> bool:
+        """Whether ``model``'s geoms of the pairs are those the bounds were made from (types, sizes, spheres)."""
+        ids = self.geom_ids
+        return all(np.array_equal(getattr(model, f)[ids], self._geoms[f]) for f in _BOUND_FIELDS)
 
     def lower(self, xpos: FloatArray) -> FloatArray:
         """``d̲`` (…, p) [m] of the bounding spheres for the geoms' centres ``xpos`` (…, ngeom, 3) [m]."""
