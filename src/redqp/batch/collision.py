@@ -247,8 +247,7 @@ class BatchCollisionRows:
         h *= k
         grad = distances.jacobian[pick]
         if self._relative is not None:
-            n, v = distances.normal[pick], self._relative[pick]
-            h += n[..., 0] * v[..., 0] + n[..., 1] * v[..., 1] + n[..., 2] * v[..., 2]  # ḋ_o = n̂ᵀ (v_{o,2} − v_{o,1})
+            h += np.einsum("bpc,bpc->bp", distances.normal[pick], self._relative[pick])  # ḋ_o = n̂ᵀ (v_{o,2} − v_{o,1})
         # separation required of a pair no joint can move apart: the pair must not close instead
         flat = np.einsum("bpn,bpn->bp", grad, grad) < ZERO_GRADIENT * ZERO_GRADIENT
         h[flat & (h < 0.0)] = 0.0

@@ -92,6 +92,5 @@ class RobotPairs:
             return np.zeros(len(rows))
         velocity = scene.body_velocity()
         bodies = self._geom_bodies[rows]
-        v = velocity[bodies[:, 1]] - velocity[bodies[:, 0]]
-        n = self.distances.normal[rows]
-        return n[:, 0] * v[:, 0] + n[:, 1] * v[:, 1] + n[:, 2] * v[:, 2]  # (by components, as a batch sums it)
+        relative = velocity[bodies[:, 1]] - velocity[bodies[:, 0]]
+        return np.einsum("ij,ij->i", self.distances.normal[rows], relative)
