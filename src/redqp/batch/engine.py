@@ -14,8 +14,8 @@ Runs with obstacles or a collision limit are audited on their plants as the per-
 audits them (:class:`~redqp.batch.models.PlantBatch`: one ``mj_step`` at a time, each run's own
 :class:`~redqp.collision.audit.CollisionAudit`), and their moving obstacles are placed on each
 run's controller model every period, where its collision limit and ``obstacle_distance`` cost
-read them (the QP with a collision limit takes its steps through the run's own resolver: its
-rows ``G v ≤ h`` are not stackable).
+read them. The QP with a collision limit stacks the limit's rows ``G v ≤ h`` of every simulation,
+one per monitored pair (:class:`~redqp.batch.collision.BatchCollisionRows`).
 """
 
 from __future__ import annotations
@@ -171,6 +171,8 @@ class _Lockstep:
         self.plants = PlantBatch([p.plant for p in parts], nthread, frames)
         self.controller = ControllerBatch(robot, models, nthread, self.plants.fields, shared)
         self.outer = batch_outer_loop([p.resolver for p in parts])
+        if isinstance(self.outer, BatchQP):  # (the controllers' pass precedes every outer step)
+            self.outer.read_kinematics(self.controller)
         self.kv = np.stack([inner.kv for inner in inners])
         self.implicit = np.stack([
             np.zeros(robot.n) if inner.implicit_damping is None else inner.implicit_damping for inner in inners

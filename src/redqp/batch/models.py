@@ -17,6 +17,7 @@ persistent batch) and the controllers read the plant's fields, with no pass of t
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Sequence
 
 import mujoco
@@ -24,6 +25,7 @@ import mujoco.batch
 import numpy as np
 from numpy.typing import NDArray
 
+from redqp.collision.distance import PairBounds
 from redqp.errors import InputError
 from redqp.robots.model import RobotModel
 from redqp.simulation.plant import MAX_TORQUE, Plant
@@ -107,6 +109,52 @@ def same_forward(plant: mujoco.MjModel, model: mujoco.MjModel) -> bool:
     return True
 
 
+#: What :func:`without_contacts` disables.
+_NO_CONTACT = int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+
+
+def without_contacts(model: mujoco.MjModel) -> mujoco.MjModel:
+    """``model``, or a copy of it that detects no contacts and makes no constraints, for a batch that reads neither.
+
+    The position stage then skips the collision detection (the broad and narrow phases against a
+    scene's obstacles) and the constraint rows; the frames, ``M``, ``C q̇ + g``, the passive
+    torques, ``cdof`` and the subtree centres of mass are those of ``model``. A model that
+    already disables both is returned as it is.
+    """
+    if model.opt.disableflags & _NO_CONTACT == _NO_CONTACT:
+        return model
+    copied = copy.copy(model)
+    copied.opt.disableflags |= _NO_CONTACT
+    return copied
+
+
+def model_bytes(model: mujoco.MjModel) -> bytes:
+    """The whole model as MuJoCo saves it (MJB): equal bytes, equal models."""
+    buffer = np.zeros(mujoco.mj_sizeModel(model), dtype=np.uint8)
+    mujoco.mj_saveModel(model, None, buffer)
+    return buffer.tobytes()
+
+
+def without_contacts_each(models: Sequence[mujoco.MjModel]) -> list[mujoco.MjModel]:
+    """:func:`without_contacts` of each model, one copy for all the models of equal content (:func:`model_bytes`).
+
+    (Runs built alone have models of their own, most often equal: one copy serves them all.)
+    """
+    by_object: dict[int, mujoco.MjModel] = {}
+    by_content: dict[bytes, mujoco.MjModel] = {}
+    out = []
+    for model in models:
+        copied = by_object.get(id(model))
+        if copied is None:
+            key = model_bytes(model)
+            copied = by_content.get(key)
+            if copied is None:
+                copied = by_content[key] = without_contacts(model)
+            by_object[id(model)] = copied
+        out.append(copied)
+    return out
+
+
 def plant_signature(model: mujoco.MjModel) -> bytes:
     """The bytes of what decides the dynamics of a plant model: sizes, options and :data:`_PHYSICS_FIELDS`.
 
@@ -146,7 +194,9 @@ class PlantBatch:
     :class:`~redqp.collision.audit.CollisionAudit` on that simulation's state (the geom frames of
     the state the step started from, the batch's ``geom_xpos`` and ``geom_xmat``, on a scratch
     ``MjData``; its whole ``MjData``, contacts included, from the persistent batch when MuJoCo
-    found contacts).
+    found contacts). When every audit watches the same pairs, their lower bounds
+    (:class:`~redqp.collision.distance.PairBounds`) of all simulations at once spare each audit
+    the pairs that cannot be its closest.
 
     Args:
         plants: One plant per simulation (the runs' own, as built for the per-run engine).
@@ -201,10 +251,18 @@ class PlantBatch:
         self._state = state[:, qpos : qpos + 2 * n] if whole else None
         self._bad_qacc = self.batch.warning[:, _BAD_QACC, 1]
         self._force = self.batch.bind("qfrc_applied")
+        #: The audits' pairs' lower bounds, when every audit watches the same pairs (else ``None``).
+        self._bounds: PairBounds | None = None
+        watched = {tuple((p.geom1, p.geom2) for p in a.pairs) for a in self.audits if a is not None and a.pairs}
+        if self.audited and len(watched) == 1:
+            bounds = PairBounds(self.model, np.array(next(iter(watched)), dtype=np.intp))
+            if all(bounds.fits(a.model) for a in self.audits if a is not None):  # (each plant's own geoms)
+                self._bounds = bounds
         if self.audited:  # (bound outputs are copied after every call: only for an audit)
             self._time, self._mocap = self.batch.bind("time"), self.batch.bind("mocap_pos")
             self._ncon = self.batch.bind("ncon")
             self._geom_xpos, self._geom_xmat = self.batch.bind("geom_xpos"), self.batch.bind("geom_xmat")
+            self._audit_frames = list(zip(self._geom_xpos, self._geom_xmat, strict=True))  # (views, per simulation)
             self._frames = mujoco.MjData(self.model)  # the geom frames of one simulation (never a contact)
             self._whole = mujoco.MjData(self.model)  # one simulation's MjData, when it has contacts
         #: Per simulation: why its last :meth:`step` failed (``""``: it did not).
@@ -309,10 +367,27 @@ class PlantBatch:
                 failed = set(self._fault(exc).tolist())
                 sims = [i for i in sims if i not in failed]
                 every = False
+            if self._bounds is None:
+                for i in sims:
+                    audit = audits[i]
+                    if audit is not None:
+                        audit.check(self._state_of(i, bool(audit.pairs)))
+                continue
+            lower = self._bounds.tight(self._geom_xpos, self._geom_xmat)  # (the audit's distances are long calls)
+            bounds, orders = lower.tolist(), np.argsort(lower, axis=1, kind="stable").tolist()
+            # (_state_of, inlined: the step's start on the scratch MjData unless MuJoCo found contacts)
+            data, frames, times, contacts = self._frames, self._audit_frames, self._time.tolist(), self._ncon.tolist()
+            xpos, xmat = data.geom_xpos, data.geom_xmat
             for i in sims:
                 audit = audits[i]
-                if audit is not None:
-                    audit.check(self._state_of(i, bool(audit.pairs)))
+                if audit is None:
+                    continue
+                if contacts[i]:
+                    audit.check(self.batch.get_data(i, self._whole), bounds[i], orders[i])
+                    continue
+                data.time = times[i]
+                xpos[:], xmat[:] = frames[i]
+                audit.check(data, bounds[i], orders[i])
 
     def _state_of(self, sim: int, frames: bool) -> mujoco.MjData:
         """Simulation ``sim``'s last step as the audit reads it: its time, geom frames (with ``frames``) and contacts.
@@ -379,9 +454,13 @@ class ControllerBatch:
     ) -> None:  # fmt: skip
         self.robot = robot
         self.nsim = len(dynamics)
-        self.batch = mujoco.batch.Batch(robot.mj_model, self.nsim, nthread=nthread)
-        if any(d.mj_model is not robot.mj_model for d in dynamics):
-            self.batch.set_models([d.mj_model for d in dynamics])
+        # (on copies without contacts: nothing read here depends on them, :func:`without_contacts`)
+        kinematic, *each = without_contacts_each([robot.mj_model, *(d.mj_model for d in dynamics)])
+        #: Per simulation, the (contact-free) model it is evaluated on.
+        self.models = each
+        self.batch = mujoco.batch.Batch(kinematic, self.nsim, nthread=nthread)
+        if any(model is not kinematic for model in each):
+            self.batch.set_models(each)
         self._qpos_adr, self._dof_adr = _coordinates(robot)
         self._qpos, self._qvel = self.batch.bind("qpos"), self.batch.bind("qvel")
         self._site = robot.site_id

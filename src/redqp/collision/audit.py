@@ -71,9 +71,8 @@ class CollisionAudit:
         self._robot_geom = chain[model.geom_bodyid]
         robot = self._robot_geom
         #: Indices of the robot–obstacle pairs among :attr:`pairs` (the zone's pairs).
-        self.obstacle_pairs = np.array(
-            [k for k, p in enumerate(self.pairs) if robot[p.geom1] != robot[p.geom2]], dtype=np.intp
-        )
+        self._zone = np.array([robot[p.geom1] != robot[p.geom2] for p in self.pairs], dtype=bool)
+        self.obstacle_pairs = np.flatnonzero(self._zone)
         self.reset()
 
     def reset(self) -> None:
@@ -91,17 +90,29 @@ class CollisionAudit:
         """Start a control period: :attr:`period_min` restarts."""
         self.period_min = math.inf
 
-    def check(self, data: mujoco.MjData) -> None:
-        """Audit the state the last ``mj_step`` started from (its kinematics and contacts)."""
+    def check(
+        self, data: mujoco.MjData, lower: Sequence[float] | None = None, order: Sequence[int] | None = None
+    ) -> None:
+        """Audit the state the last ``mj_step`` started from (its kinematics and contacts).
+
+        With the pairs' lower bounds ``lower`` [m] at that state and their ``order`` (ascending,
+        :class:`~redqp.collision.distance.PairBounds`), the pairs that cannot be the closest
+        are not evaluated (:meth:`~redqp.collision.distance.PairDistances.smallest`): the same
+        smallest distance and pair.
+        """
         t = data.time - self.timestep
         if self.pairs:
-            d = self._distances.distances(data)
+            if lower is None or order is None:
+                d = self._distances.distances(data)
+                closest = -1
+            else:
+                d, closest = self._distances.smallest(data, lower, order)
             if d < self.period_min:
                 self.period_min = d
             if d < self.min_distance:
-                self.min_distance, self.min_pair, self.min_time = d, self._distances.closest(), t
-            near = d < self.influence and len(self.obstacle_pairs)
-            if near and self._distances.distance[self.obstacle_pairs].min() < self.influence:
+                pair = self._distances.closest() if closest < 0 else closest
+                self.min_distance, self.min_pair, self.min_time = d, pair, t
+            if d < self.influence and len(self.obstacle_pairs) and self._in_zone(data, closest):
                 self.influence_steps += 1
         ncon = data.ncon
         if ncon:
@@ -120,6 +131,18 @@ class CollisionAudit:
                     self.first_contact = record
                 if self.deepest_contact is None or record[2] < self.deepest_contact[2]:
                     self.deepest_contact = record
+
+    def _in_zone(self, data: mujoco.MjData, closest: int) -> bool:
+        """Whether a robot–obstacle pair is closer than ``d_i``, once the closest pair is.
+
+        ``closest``: the closest pair found by the bounded pass (−1: every distance was evaluated);
+        when it is a self pair, the pass left the others unevaluated, so they are evaluated now.
+        """
+        if closest >= 0:
+            if self._zone[closest]:
+                return True
+            self._distances.distances(data)
+        return bool(self._distances.distance[self.obstacle_pairs].min() < self.influence)
 
     @property
     def contact_time(self) -> float:

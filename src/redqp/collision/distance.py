@@ -20,6 +20,10 @@ along the surfaces is second order),
 with ``J_p(p; b)`` the translational Jacobian of the point ``p`` attached to body ``b``
 (``mujoco.mj_jac``), restricted to the robot's dofs ``dof_adr``. A pair beyond the cutoff gets a
 zero row: it is outside every constraint's influence.
+
+:func:`pair_normals` and :func:`pair_gradients` compute the normals and gradients of pairs for
+any leading axes (:class:`~redqp.batch.collision.BatchPairDistances`: ``B`` simulations at once),
+the gradients from ``mj_jac``'s formula.
 """
 
 from __future__ import annotations
@@ -39,6 +43,173 @@ IntArray = NDArray[np.intp]
 
 #: Below this |d| [m] the witness segment is too short to give a normal; the centres give it.
 NORMAL_EPS = 1e-9
+
+
+def dof_chain(model: mujoco.MjModel, body: int) -> IntArray:
+    """The dofs whose motion moves a point fixed to ``body``: its own and its ancestors', as ``mj_jac`` walks them.
+
+    Bodies without dofs pass the question to their parent; the world body has none (empty).
+    """
+    while body and not model.body_dofnum[body]:
+        body = int(model.body_parentid[body])
+    dofs: list[int] = []
+    if body:
+        dof = int(model.body_dofadr[body] + model.body_dofnum[body] - 1)
+        while dof >= 0:
+            dofs.append(dof)
+            dof = int(model.dof_parentid[dof])
+    return np.array(dofs, dtype=np.intp)
+
+
+def pair_normals(distance: FloatArray, points: FloatArray, centres: FloatArray, cutoff: float) -> FloatArray:
+    """The unit normals (…, p, 3) of pairs at ``distance`` (…, p) [m] with witness ``points`` (…, p, 2, 3).
+
+    ``(p₂ − p₁)/d``, or the direction between the geoms' ``centres`` (…, p, 2, 3) when
+    ``|d| ≤`` :data:`NORMAL_EPS` (module docstring); zero beyond ``cutoff``.
+    """
+    touching = (np.abs(distance) <= NORMAL_EPS)[..., None]
+    segment = points[..., 1, :] - points[..., 0, :]
+    segment /= np.where(touching, 1.0, distance[..., None])
+    normal = np.where(touching, centres[..., 1, :] - centres[..., 0, :], segment)
+    n0, n1, n2 = normal[..., 0], normal[..., 1], normal[..., 2]
+    normal /= np.maximum(np.sqrt(n0 * n0 + n1 * n1 + n2 * n2), 1e-300)[..., None]
+    return np.where((distance < cutoff)[..., None], normal, 0.0)
+
+
+def pair_gradients(
+    normal: FloatArray, points: FloatArray, cdof: FloatArray, com: FloatArray, moves: NDArray[np.bool_]
+) -> FloatArray:
+    r"""``∂d/∂q = n̂ᵀ (J_p(p₂) − J_p(p₁))`` (…, p, n) [m/rad] of pairs (module docstring), over leading axes.
+
+    ``mj_jac``'s translational Jacobian of a point ``p`` fixed to a body has, for each dof ``j``
+    that moves it, the column ``J_j(p) = v_j + ω_j × (p − c)`` (``cdof_j = (ω_j, v_j)``: the
+    dof's rotation, and the velocity of the point at the subtree centre of mass ``c`` of the
+    body's root), and zero for the others. Dotted with ``n̂`` (``n̂ᵀ (ω × o) = ωᵀ (o × n̂)``),
+    per pair and dof
+
+    .. math::
+        \frac{\partial d}{\partial q_j} = (m_{2j} - m_{1j})\, \hat n^T v_j
+        + \omega_j^T \big(m_{2j}\, (p_2 - c_2) \times \hat n - m_{1j}\, (p_1 - c_1) \times \hat n\big),
+
+    ``m_{kj}`` 1 when dof ``j`` moves ``p_k`` and 0 otherwise: the Jacobians' difference dotted
+    with ``n̂``, to round-off, without forming the Jacobians.
+
+    Args:
+        normal: (…, p, 3) the unit normals (zero beyond the cutoff: a zero row).
+        points: (…, p, 2, 3) the witness points [m].
+        cdof: (…, n, 6) the motion axes of the robot's dofs (MuJoCo's ``cdof``).
+        com: (…, p, 2, 3) the subtree centre of mass of each witness point's root body [m].
+        moves: (p, 2, n) which of the robot's dofs move each witness point (:func:`dof_chain`).
+    """
+    offset = points - com  # (…, p, 2, 3)
+    o0, o1, o2 = (offset[..., c, None] for c in range(3))  # (…, p, 2, 1)
+    n0, n1, n2 = (normal[..., None, c, None] for c in range(3))  # (…, p, 1, 1)
+    w0, w1, w2, v0, v1, v2 = (cdof[..., None, None, :, c] for c in range(6))  # (…, 1, 1, n)
+    # ωⱼᵀ ((p − c) × n̂) per side, (…, p, 2, n), kept where dof j moves the side's point
+    turn = w0 * (o1 * n2 - o2 * n1)
+    turn += w1 * (o2 * n0 - o0 * n2)
+    turn += w2 * (o0 * n1 - o1 * n0)
+    turn *= moves
+    grad = turn[..., 1, :] - turn[..., 0, :]
+    push = v0 * n0 + v1 * n1 + v2 * n2  # n̂ᵀ vⱼ, (…, p, 1, n)
+    grad += push[..., 0, :] * (moves[:, 1].astype(float) - moves[:, 0])
+    return grad
+
+
+#: How far past what a caller needs [m] a pair's lower bound (:class:`PairBounds`) must be for the
+#: pair to be spared its ``mj_geomDistance`` call (far above the bound's round-off and the
+#: accuracy of MuJoCo's convex distances).
+BOUND_MARGIN = 1e-3
+#: The geom fields :class:`PairBounds` reads.
+_BOUND_FIELDS = ("geom_type", "geom_size", "geom_rbound")
+#: Below this squared length [m²] a segment of :meth:`PairBounds.tight` is a point.
+_TINY = 1e-18
+#: Geom types bounded by the capsule of their frame's z axis (half-length ``size[1]``, radius ``size[0]``).
+_AXIAL = (int(mujoco.mjtGeom.mjGEOM_CAPSULE), int(mujoco.mjtGeom.mjGEOM_CYLINDER))
+#: Geom types whose bounding sphere (``geom_rbound`` about ``geom_xpos``) contains them (planes
+#: and height fields have none).
+_BOUNDED = (
+    int(mujoco.mjtGeom.mjGEOM_SPHERE), int(mujoco.mjtGeom.mjGEOM_CAPSULE), int(mujoco.mjtGeom.mjGEOM_ELLIPSOID),
+    int(mujoco.mjtGeom.mjGEOM_CYLINDER), int(mujoco.mjtGeom.mjGEOM_BOX), int(mujoco.mjtGeom.mjGEOM_MESH),
+)  # fmt: skip
+
+
+class PairBounds:
+    r"""Lower bounds on the distances of geom pairs: from bounding spheres, or from bounding capsules.
+
+    Each geom lies in its bounding sphere (radius ``r = geom_rbound`` about ``geom_xpos``), so
+    every point of a pair is at least
+
+    .. math::
+        \underline d = \lVert c_2 - c_1 \rVert - r_1 - r_2 \quad [\mathrm{m}]
+
+    apart (:meth:`lower`). A capsule or a cylinder also lies in the capsule of its axis segment
+    ``σ`` (``±size[1]`` along its frame's ``z``) and radius ``size[0]`` (the other types: a
+    segment of zero length, their bounding sphere), which is tighter for long links:
+    ``d̲ = dist(σ₁, σ₂) − r₁ − r₂`` (:meth:`tight`: the larger of the two bounds, the segments'
+    distance by clamped closest points, Ericson, *Real-Time Collision Detection* 5.1.9). Either way the pair's signed
+    distance is at least ``d̲`` (``−∞`` for a pair with a plane, a height field or another
+    unbounded type). A few array operations over a whole batch, where ``mj_geomDistance`` is a
+    call per simulation and pair: a pair whose bound is past what a caller needs (a cutoff, the
+    smallest distance found) needs no call.
+
+    Args:
+        model: The geoms' model.
+        geom_ids: (p, 2) the pairs' geoms.
+    """
+
+    def __init__(self, model: mujoco.MjModel, geom_ids: IntArray) -> None:
+        self.geom_ids = ids = np.asarray(geom_ids, dtype=np.intp).reshape(-1, 2)
+        self._geoms = {f: np.array(getattr(model, f)[ids]) for f in _BOUND_FIELDS}
+        rbound, types, size = model.geom_rbound[ids], model.geom_type[ids], model.geom_size[ids]
+        bounded = (np.isin(types, _BOUNDED) & (rbound > 0)).all(axis=1)
+        #: (p,) ``r₁ + r₂`` [m] of the spheres, ``+inf`` for a pair with an unbounded geom.
+        self.radius = np.where(bounded, rbound.sum(axis=1), np.inf)
+        axial = np.isin(types, _AXIAL)
+        self._half = np.where(axial, size[..., 1], 0.0)  # (p, 2) the capsules' half-lengths [m]
+        self._capsule_radius = np.where(bounded, np.where(axial, size[..., 0], rbound).sum(axis=1), np.inf)
+
+    def fits(self, model: mujoco.MjModel) -> bool:
+        """Whether ``model``'s geoms of the pairs are those the bounds were made from (types, sizes, spheres)."""
+        ids = self.geom_ids
+        return all(np.array_equal(getattr(model, f)[ids], self._geoms[f]) for f in _BOUND_FIELDS)
+
+    def lower(self, xpos: FloatArray) -> FloatArray:
+        """``d̲`` (…, p) [m] of the bounding spheres for the geoms' centres ``xpos`` (…, ngeom, 3) [m]."""
+        centre = xpos[..., self.geom_ids, :]  # (…, p, 2, 3)
+        gap = centre[..., 1, :] - centre[..., 0, :]
+        return np.sqrt(np.einsum("...c,...c->...", gap, gap)) - self.radius
+
+    def tight(self, xpos: FloatArray, xmat: FloatArray) -> FloatArray:
+        """``d̲`` (…, p) [m] of the bounding capsules for geom frames ``xpos`` (…, ngeom, 3), ``xmat`` (…, ngeom, 9)."""
+        ids = self.geom_ids
+        centre = xpos[..., ids, :]  # (…, p, 2, 3)
+        axis = xmat[..., ids, 2::3] * self._half[..., None]  # the frames' z scaled by the half-lengths
+        # the segments P_k + s d_k, s in [0, 1], and r = P₁ − P₂, stacked (3, …, p, 3)
+        vectors = np.stack((2.0 * axis[..., 0, :], 2.0 * axis[..., 1, :], centre[..., 0, :] - centre[..., 1, :]))
+        vectors[2] -= axis[..., 0, :]
+        vectors[2] += axis[..., 1, :]
+        gram = np.einsum("i...c,j...c->ij...", vectors, vectors)  # their dot products, (3, 3, …, p)
+        a, b, c = gram[0, 0] + _TINY, gram[0, 1], gram[0, 2]  # (a point σ₁: 0/_TINY = 0 below)
+        e, f = gram[1, 1] + _TINY, gram[1, 2]
+        s = _unit((b * f - c * e) / (a * e - b * b + _TINY))
+        t = (b * s + f) / e
+        # t clamped to the segment (to 0 for a point σ₂), s the closest to it
+        point = e <= 2.0 * _TINY
+        s = np.where((t < 0.0) | point, _unit(-c / a), np.where(t > 1.0, _unit((b - c) / a), s))
+        t = _unit(t)
+        t[point] = 0.0
+        # |r + s d₁ − t d₂|² from the dot products
+        square = gram[2, 2] + s * s * gram[0, 0] + t * t * gram[1, 1] + 2.0 * (s * c - t * f - s * t * b)
+        capsules = np.sqrt(np.maximum(square, 0.0)) - self._capsule_radius
+        gap = vectors[2] + axis[..., 0, :] - axis[..., 1, :]  # c₁ − c₂
+        spheres = np.sqrt(np.einsum("...c,...c->...", gap, gap)) - self.radius
+        return np.maximum(capsules, spheres)  # (a cylinder's sphere can be the tighter)
+
+
+def _unit(x: FloatArray) -> FloatArray:
+    """``x`` clamped to ``[0, 1]``."""
+    return np.minimum(np.maximum(x, 0.0), 1.0)
 
 
 class PairDistances:
@@ -70,14 +241,23 @@ class PairDistances:
         self.cutoff = float(cutoff)
         p, n = len(self.pairs), len(self.dof_adr)
         self._geoms = [(pair.geom1, pair.geom2) for pair in self.pairs]
-        self._bodies = [(int(model.geom_bodyid[g1]), int(model.geom_bodyid[g2])) for g1, g2 in self._geoms]
+        #: (p, 2) the pairs' geoms, their bodies' roots, and (p, 2, n) the dofs that move each side
+        self.geom_ids = np.array(self._geoms, dtype=np.intp).reshape(p, 2)
+        self.roots = np.asarray(model.body_rootid[model.geom_bodyid[self.geom_ids]], dtype=np.intp).reshape(p, 2)
+        self.moves = np.zeros((p, 2, n), dtype=bool)
+        for k in range(p):
+            for side in range(2):
+                chain = dof_chain(model, int(model.geom_bodyid[self.geom_ids[k, side]]))
+                self.moves[k, side] = np.isin(self.dof_adr, chain)
         self.distance = np.full(p, self.cutoff)
-        self.points = np.zeros((p, 2, 3))
+        # each pair's witness segment, written in place by mj_geomDistance (points is a view)
+        self._fromto = np.zeros((p, 6))
+        self._segments = list(self._fromto)
+        self.points = self._fromto.reshape(p, 2, 3)
         self.normal = np.zeros((p, 3))
         self.jacobian = np.zeros((p, n))
-        self._fromto = np.zeros(6)
-        self._jac1 = np.zeros((3, model.nv))
-        self._jac2 = np.zeros((3, model.nv))
+        self._bodies = [(int(model.geom_bodyid[g1]), int(model.geom_bodyid[g2])) for g1, g2 in self._geoms]
+        self._jac1, self._jac2 = np.zeros((3, model.nv)), np.zeros((3, model.nv))
 
     def __len__(self) -> int:
         return len(self.pairs)
@@ -88,28 +268,27 @@ class PairDistances:
         ``data`` must hold current kinematics (``mj_kinematics``; for the Jacobian also
         ``mj_comPos``, as ``mj_forward`` or the robot model's position stage leave it).
         """
-        m = self.model
-        fromto = self._fromto
+        m, cutoff, segments, dofs = self.model, self.cutoff, self._segments, self.dof_adr
+        jac1, jac2 = self._jac1, self._jac2
         for k, (g1, g2) in enumerate(self._geoms):
-            dist = mujoco.mj_geomDistance(m, data, g1, g2, self.cutoff, fromto)
+            segment = segments[k]
+            dist = mujoco.mj_geomDistance(m, data, g1, g2, cutoff, segment)
             self.distance[k] = dist
-            p1, p2 = fromto[:3], fromto[3:]
-            self.points[k, 0] = p1
-            self.points[k, 1] = p2
-            if dist >= self.cutoff:
+            if dist >= cutoff:
                 self.normal[k] = 0.0
                 if jacobian:
                     self.jacobian[k] = 0.0
                 continue
+            p1, p2 = segment[:3], segment[3:]
             touching = abs(dist) <= NORMAL_EPS
             normal = data.geom_xpos[g2] - data.geom_xpos[g1] if touching else (p2 - p1) / dist
             normal /= max(math.sqrt(normal.dot(normal)), 1e-300)
             self.normal[k] = normal
             if jacobian:
                 b1, b2 = self._bodies[k]
-                mujoco.mj_jac(m, data, self._jac1, None, self.points[k, 0], b1)
-                mujoco.mj_jac(m, data, self._jac2, None, self.points[k, 1], b2)
-                self.jacobian[k] = normal @ (self._jac2[:, self.dof_adr] - self._jac1[:, self.dof_adr])
+                mujoco.mj_jac(m, data, jac1, None, p1, b1)
+                mujoco.mj_jac(m, data, jac2, None, p2, b2)
+                self.jacobian[k] = normal @ (jac2[:, dofs] - jac1[:, dofs])
 
     def distances(self, data: mujoco.MjData) -> float:
         """Fill :attr:`distance` alone (no witness points, normals or Jacobian); the smallest [m].
@@ -125,6 +304,26 @@ class PairDistances:
             if dist < smallest:
                 smallest = dist
         return smallest
+
+    def smallest(self, data: mujoco.MjData, lower: Sequence[float], order: Sequence[int]) -> tuple[float, int]:
+        """The smallest distance [m] and its pair, as :meth:`distances` and :meth:`closest` give them.
+
+        The pairs are evaluated in ``order`` (their lower bounds ``lower`` [m] ascending,
+        :class:`PairBounds`), and once the next bound is past the smallest distance found by
+        :data:`BOUND_MARGIN`, the remaining pairs cannot come closer and are not evaluated
+        (unless that distance is the cutoff, which a farther pair would tie). :attr:`distance`
+        is left as it was. ``(inf, −1)`` for no pairs.
+        """
+        m, cutoff, geoms = self.model, self.cutoff, self._geoms
+        best, best_k = math.inf, -1
+        for k in order:
+            if best < cutoff and lower[k] > best + BOUND_MARGIN:
+                break
+            g1, g2 = geoms[k]
+            dist = mujoco.mj_geomDistance(m, data, g1, g2, cutoff, None)
+            if dist < best or (dist == best and k < best_k):  # (ties: the first pair, as argmin)
+                best, best_k = dist, k
+        return best, best_k
 
     def closest(self) -> int:
         """Index of the pair with the smallest distance of the last :meth:`evaluate` (−1 for no pairs)."""
