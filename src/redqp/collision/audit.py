@@ -71,8 +71,9 @@ class CollisionAudit:
         self._robot_geom = chain[model.geom_bodyid]
         robot = self._robot_geom
         #: Indices of the robot–obstacle pairs among :attr:`pairs` (the zone's pairs).
-        self._zone = np.array([robot[p.geom1] != robot[p.geom2] for p in self.pairs], dtype=bool)
+        self._zone = [bool(robot[p.geom1] != robot[p.geom2]) for p in self.pairs]  # (a list: read per step)
         self.obstacle_pairs = np.flatnonzero(self._zone)
+        self._has_zone = bool(len(self.obstacle_pairs))
         self.reset()
 
     def reset(self) -> None:
@@ -112,7 +113,7 @@ class CollisionAudit:
             if d < self.min_distance:
                 pair = self._distances.closest() if closest < 0 else closest
                 self.min_distance, self.min_pair, self.min_time = d, pair, t
-            if d < self.influence and len(self.obstacle_pairs) and self._in_zone(data, closest):
+            if d < self.influence and self._has_zone and self._in_zone(data, closest):
                 self.influence_steps += 1
         ncon = data.ncon
         if ncon:
