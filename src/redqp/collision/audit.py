@@ -70,10 +70,9 @@ class CollisionAudit:
         chain[list(robot_bodies)] = True
         self._robot_geom = chain[model.geom_bodyid]
         robot = self._robot_geom
+        self._zone = [bool(robot[p.geom1] != robot[p.geom2]) for p in self.pairs]  # per pair (a list: read per step)
         #: Indices of the robot–obstacle pairs among :attr:`pairs` (the zone's pairs).
-        self._zone = [bool(robot[p.geom1] != robot[p.geom2]) for p in self.pairs]  # (a list: read per step)
         self.obstacle_pairs = np.flatnonzero(self._zone)
-        self._has_zone = bool(len(self.obstacle_pairs))
         self.reset()
 
     def reset(self) -> None:
@@ -113,7 +112,7 @@ class CollisionAudit:
             if d < self.min_distance:
                 pair = self._distances.closest() if closest < 0 else closest
                 self.min_distance, self.min_pair, self.min_time = d, pair, t
-            if d < self.influence and self._has_zone and self._in_zone(data, closest):
+            if d < self.influence and self.obstacle_pairs.size and self._in_zone(data, closest):
                 self.influence_steps += 1
         ncon = data.ncon
         if ncon:
