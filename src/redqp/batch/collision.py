@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 from redqp.batch.models import model_bytes, without_contacts_each
 from redqp.collision.distance import BOUND_MARGIN, PairBounds, PairDistances, pair_gradients, pair_normals
 from redqp.collision.pairs import GeomPair
-from redqp.resolvers.qp.collision import ZERO_GRADIENT, CollisionLimit, rate_gain
+from redqp.resolvers.qp.collision import CollisionLimit
 from redqp.robots.model import RobotModel
 
 FloatArray = NDArray[np.float64]
@@ -242,15 +242,11 @@ class BatchCollisionRows:
         pick = slice(None) if sims.size == len(self.robots) else sims
         d = distances.distance[pick]
         near = d < limit.influence
-        k = rate_gain(limit.form, limit.influence - limit.distance, limit.gain, limit.period or dt)
-        h = d - limit.distance
-        h *= k
         grad = distances.jacobian[pick]
-        if self._relative is not None:
-            h += np.einsum("bpc,bpc->bp", distances.normal[pick], self._relative[pick])  # ḋ_o = n̂ᵀ (v_{o,2} − v_{o,1})
-        # separation required of a pair no joint can move apart: the pair must not close instead
-        flat = np.einsum("bpn,bpn->bp", grad, grad) < ZERO_GRADIENT * ZERO_GRADIENT
-        h[flat & (h < 0.0)] = 0.0
+        drift = (  # ḋ_o = n̂ᵀ (v_{o,2} − v_{o,1})
+            None if self._relative is None else np.einsum("bpc,bpc->bp", distances.normal[pick], self._relative[pick])
+        )
+        h = limit.bound(d, grad, drift, dt)
         self.G[pick] = np.where(near[..., None], -grad, 0.0)
         self.h[pick] = np.where(near, h, np.inf)
         return self.G, self.h

@@ -164,17 +164,29 @@ class CollisionLimit(Limit):
         if not near.size:
             return None
         grad = distances.jacobian[near]
-        k = rate_gain(self.form, self.influence - self.distance, self.gain, self.period or dt)
-        h = d[near]
-        h -= self.distance
-        h *= k
-        if pairs.moving:
-            h += pairs.drift(near)
-        if h.min() < 0.0:  # separation required: not of a pair no joint can move apart
-            flat = np.einsum("ij,ij->i", grad, grad) < ZERO_GRADIENT * ZERO_GRADIENT
-            h[flat] = np.maximum(h[flat], 0.0)
+        h = self.bound(d[near], grad, pairs.drift(near) if pairs.moving else None, dt)
         np.negative(grad, out=grad)
         return grad, h
+
+    def bound(self, d: FloatArray, grad: FloatArray, drift: FloatArray | None, dt: float) -> FloatArray:
+        r"""``h`` (…, p) [m/s] of the rows ``−(∂d/∂q) v ≤ h`` of pairs at ``d`` (…, p) [m], over leading axes.
+
+        ``h = k (d − d_s) + ḋ_o`` (:func:`rate_gain`'s ``k`` for control period ``dt`` [s];
+        ``drift``: ``ḋ_o`` [m/s] of the moving obstacles, ``None`` for none); where ``h < 0``
+        (separation required) of a pair whose gradient ``grad`` (…, p, n) [m/rad] is flat
+        (``‖∂d/∂q‖ <`` :data:`ZERO_GRADIENT`, no joint can move it apart), ``h = 0``: the pair
+        must not close instead. The per-run rows (:meth:`rows`) and the lockstep engine's
+        (:class:`~redqp.batch.collision.BatchCollisionRows`) are this one expression.
+        """
+        k = rate_gain(self.form, self.influence - self.distance, self.gain, self.period or dt)
+        h = d - self.distance
+        h *= k
+        if drift is not None:
+            h += drift
+        if h.min() < 0.0:
+            flat = np.einsum("...n,...n->...", grad, grad) < ZERO_GRADIENT * ZERO_GRADIENT
+            h[flat & (h < 0.0)] = 0.0
+        return h
 
     def box_into(
         self, robot: RobotModel, q: FloatArray, qd: FloatArray, dt: float, lb: FloatArray, ub: FloatArray
