@@ -13,6 +13,7 @@ import pytest
 import yaml
 
 from collision_scenes import scene_run
+from redqp.collision.distance import PairBounds
 from redqp.compose.build import build, run
 from redqp.compose.checks import check_contacts, check_watched
 from redqp.config.loader import load_run_config
@@ -347,3 +348,39 @@ def test_pair_bounds_are_below_every_distance_and_spare_no_closest_pair() -> Non
         tighter += int((capsules > spheres + 1e-3).sum())
     assert spared > 0  # (pairs a call was spared for)
     assert tighter > 0  # (the long geoms' capsules)
+
+
+def test_the_bounded_audit_counts_the_influence_zone_as_the_full_one(tmp_path: Path) -> None:
+    """With pair bounds (the lockstep plants' pass) the zone count is the full pass's, also when a self pair is closest.
+
+    Random states of the overlap arm beside a ball: the closest pair is sometimes the arm's own
+    (outside the zone), and then the zone's pairs must still be evaluated.
+    """
+    ball = {"name": "ball", "type": "sphere", "pos": [0.25, 0.1, 0.35], "radius": 0.03}
+    config = _overlap(tmp_path, scene={"obstacles": [ball]}, metrics={"self_collision": True})
+    full = build(config).plant.audit
+    bounded = build(config).plant.audit
+    assert full is not None
+    assert bounded is not None
+    model = full.model
+    data = mujoco.MjData(model)
+    bounds = PairBounds(model, np.array([(p.geom1, p.geom2) for p in full.pairs]))
+    rng = np.random.default_rng(3)
+    self_closest = 0
+    for _ in range(400):
+        data.qpos[:] = rng.uniform(-2.0, 2.0, model.nq)
+        mujoco.mj_kinematics(model, data)
+        lower = bounds.tight(data.geom_xpos, data.geom_xmat)
+        before = full.influence_steps
+        full.check(data)
+        bounded.check(data, lower.tolist(), np.argsort(lower, kind="stable").tolist())
+        assert bounded.influence_steps == full.influence_steps
+        d = full._distances.distance
+        k = int(np.argmin(d))
+        if d[k] < full.influence and k not in full.obstacle_pairs:
+            self_closest += 1
+            # the zone decided by the obstacle pairs alone
+            inside = d[full.obstacle_pairs].min() < full.influence
+            assert full.influence_steps - before == int(inside)
+    assert self_closest > 0  # the branch where the bounded pass must evaluate the zone's pairs
+    assert 0 < full.influence_steps < 400
