@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 from redqp.batch import simulate_batch
-from redqp.batch.tally import BatchTally
 from redqp.compose.build import RunSetup, build
 from redqp.config.comparison import load_plan
 from redqp.config.plan import PlannedRun
@@ -22,7 +21,7 @@ from redqp.resolvers.qp.solvers import as_solver
 from redqp.results.batched import batch_key, plan_tasks
 from redqp.results.metrics import compute_metrics
 from redqp.simulation.loop import spectral_norm, spectral_norms
-from redqp.simulation.trace import StepTally, Trace
+from redqp.simulation.trace import Trace
 from redqp.status import RunStatus
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -193,30 +192,6 @@ def test_runs_that_cannot_step_together_are_refused() -> None:
         simulate_batch([build(with_approach), build(with_approach)], 0.01, 1e-3, transient=[0.0, 0.0])
 
 
-def test_batch_tally_equals_step_tally() -> None:
-    """The vectorised tally gives StepTally's statistics, with simulations stopping at different steps."""
-    rng = np.random.default_rng(3)
-    steps, nsim = 50, 4
-    data = {name: rng.uniform(0.0, 1.0, (steps, nsim)) for name in ("e", "h", "v", "j", "d", "o")}
-    sat, fail = rng.uniform(size=(steps, nsim)) > 0.5, rng.uniform(size=(steps, nsim)) > 0.8
-    stop = [50, 20, 35, 1]
-    transient = np.array([0.0, 0.01, 0.02, 0.0])
-    batch = BatchTally(nsim, 0.0, transient, True)
-    singles = [StepTally(0.0, transient[i], True) for i in range(nsim)]
-    for k in range(steps):
-        rows = np.array([k < s for s in stop])
-        args = [data[n][k] for n in ("e", "h", "v")] + [sat[k], fail[k], data["j"][k], data["d"][k], data["o"][k]]
-        batch.add(rows, k * 1e-3, *args)
-        for i in np.flatnonzero(rows):
-            singles[i].add(k * 1e-3, *(float(a[i]) for a in args[:3]), bool(sat[k, i]), bool(fail[k, i]),
-                           *(float(a[i]) for a in args[5:]))  # fmt: skip
-    for i in range(nsim):
-        expected, got = singles[i].as_dict(), batch.as_dict(i)
-        assert expected.keys() == got.keys()
-        for name, value in expected.items():
-            assert got[name] == pytest.approx(value, rel=1e-12, nan_ok=True), name
-
-
 @pytest.mark.parametrize(("m", "n"), [(2, 3), (3, 3), (3, 7), (6, 7)])
 def test_spectral_norms_match_the_scalar_closed_forms(m: int, n: int) -> None:
     jac = np.random.default_rng(m * n).normal(size=(20, m, n))
@@ -372,36 +347,6 @@ def test_the_stacked_qp_reproduces_the_per_run_engine_where_limits_bind(
         assert counts["resolver"] == [0, 0, 0, len(batched[3]["failed"])]
     else:
         assert not batched[3]["failed"].any()
-
-
-def test_batch_tally_counts_a_block_as_its_steps() -> None:
-    """add_steps over blocks of steps gives StepTally's statistics step by step (stops, transients)."""
-    rng = np.random.default_rng(5)
-    steps, nsim = 40, 4
-    data = {name: rng.uniform(0.0, 1.0, (steps, nsim)) for name in ("e", "h", "v", "j", "d", "o")}
-    sat, fail = rng.uniform(size=(steps, nsim)) > 0.5, rng.uniform(size=(steps, nsim)) > 0.8
-    counts = np.array([40, 12, 0, 27])
-    transient = np.array([0.0, 0.005, 0.02, 0.03])
-    t = np.arange(steps) * 1e-3
-    block = BatchTally(nsim, 0.0, transient, True)
-    fields = [data["e"], data["h"], data["v"], sat, fail, data["j"], data["d"], data["o"]]
-    cut = 15  # two blocks: the second continues the first's sums, maxima and final values
-    block.add_steps(np.minimum(counts, cut), t[:cut], *(f[:cut] for f in fields))
-    block.add_steps(np.maximum(counts - cut, 0), t[cut:], *(f[cut:] for f in fields))
-    singles = [StepTally(0.0, transient[i], True) for i in range(nsim)]
-    for i in range(nsim):
-        for k in range(counts[i]):
-            singles[i].add(t[k], *(float(f[k, i]) for f in fields[:3]), bool(sat[k, i]), bool(fail[k, i]),
-                           *(float(f[k, i]) for f in fields[5:]))  # fmt: skip
-        expected, got = singles[i].as_dict(), block.as_dict(i)
-        assert expected.keys() == got.keys()
-        for name, value in expected.items():
-            assert got[name] == pytest.approx(value, rel=1e-12, nan_ok=True), name
-    steady = t[: counts[1]] >= transient[1] - 1e-12  # run 1: 12 steps, the last 7 after its transient
-    assert block.as_dict(1)["steady_steps"] == np.count_nonzero(steady) == 7
-    assert block.as_dict(1)["error_max"] == data["e"][: counts[1], 1][steady].max()
-    assert block.as_dict(2)["tracking_steps"] == 0.0
-    assert np.isnan(block.as_dict(2)["error_final"])
 
 
 def test_the_plants_pass_serves_only_the_runs_it_describes() -> None:

@@ -72,7 +72,10 @@ def test_decimated_trace_keeps_exact_metrics() -> None:
     assert np.array_equal(thin["q"], full["q"][::7])
     a, b = compute_metrics(full, 0.1).as_dict(), compute_metrics(thin, 0.1).as_dict()
     estimated = {"solve_time_median_us", "solve_time_p99_us", "lyapunov_rising_fraction"}
-    assert {k: v for k, v in a.items() if k not in estimated} == {k: v for k, v in b.items() if k not in estimated}
+    # (NaN-aware: the metrics a position task leaves undefined are NaN in both)
+    np.testing.assert_equal(
+        {k: v for k, v in a.items() if k not in estimated}, {k: v for k, v in b.items() if k not in estimated}
+    )
     assert a["max_error"] > 0.0
     assert a["max_jacobian_norm"] > 0.0
 

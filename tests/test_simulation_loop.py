@@ -17,7 +17,7 @@ from redqp.robots.paper_arm import AnalyticPaperArm
 from redqp.simulation.loop import STAGES, ApproachPhase, ControlLoop, StepFault, StepRecord
 from redqp.simulation.plant import Plant
 from redqp.simulation.runner import simulate
-from redqp.simulation.trace import StepTally
+from redqp.simulation.tally import TALLIED, Tally
 from redqp.status import RunStatus
 from redqp.trajectories import Circle, TrajectorySample
 
@@ -60,10 +60,14 @@ def test_simulate_records_every_nth_step_of_the_loop_and_tallies_the_tracking_on
                         ("tau_cmd", "tau"), ("tau_applied", "applied"), ("error_norm", "error"),
                         ("jacobian_norm", "jacobian_norm"), ("saturated", "saturated")):  # fmt: skip
         assert np.array_equal(trace[name], np.array([getattr(r, field) for r in kept])), name
-    tally = StepTally(0.05, 0.05)
-    for r in records:
-        if r.tracking:
-            tally.add(r.t, r.error, r.cost, r.violation, r.saturated, r.failed, r.jacobian_norm, r.dv_sq, r.orientation)
+    # the summary counts every tracking step, the 2 of each 3 the trace does not keep included
+    tracked = [r for r in records if r.tracking]
+    field = {"error_norm": "error", "limit_violation": "violation", "orientation_error": "orientation"}
+    tally = Tally(1, 0.05, 0.05, False)
+    tally.count_rows(
+        {name: np.array([getattr(r, field.get(name, name)) for r in tracked])[:, None] for name in TALLIED},
+        [len(tracked)],
+    )
     np.testing.assert_equal(trace.summary, tally.as_dict())  # NaN equals NaN here (no orientation rows)
     assert trace.tracking_start == 0.05
     assert [r.tracking for r in records[49:51]] == [False, True]

@@ -31,7 +31,6 @@ from redqp.batch.costs import BatchCosts
 from redqp.batch.models import ControllerBatch, PlantBatch, same_forward
 from redqp.batch.outer import BatchOuterLoop, BatchPseudoinverse
 from redqp.batch.qp import BatchQP, stackable
-from redqp.batch.tally import BatchTally
 from redqp.controllers.velocity import InnerLoop, ModelBasedVelocityController
 from redqp.costs.base import Cost
 from redqp.errors import InputError
@@ -42,6 +41,7 @@ from redqp.simulation.loop import DIVERGENCE_SPEED, ApproachPhase, ControlLoop, 
 from redqp.simulation.plant import Plant
 from redqp.simulation.runner import mujoco_warnings, trace_meta
 from redqp.simulation.sensors import JointSensor
+from redqp.simulation.tally import TALLIED, Tally
 from redqp.simulation.trace import Trace, allocate_fields
 from redqp.status import RunStatus
 from redqp.trajectories.base import Trajectory
@@ -49,12 +49,6 @@ from redqp.trajectories.base import Trajectory
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int_]
 BoolArray = NDArray[np.bool_]
-
-#: Periods the tally counts at once when not every period is recorded (the rows of its buffer).
-TALLY_BLOCK = 1000
-#: The record's fields the tally reads, in the order the loop writes them to the buffer.
-_TALLIED = ("t", "qd", "error_norm", "cost", "v_d", "limit_violation", "saturated", "failed", "jacobian_norm",
-            "orientation_error")  # fmt: skip
 
 
 class LoopParts(Protocol):
@@ -244,13 +238,11 @@ class _Lockstep:
         # (rows, B, …): a period's row of every simulation contiguous, each trace a (strided) view
         rec = self.rec = allocate_fields(nsim, robot.n, robot.m, task.coord_dim, (rows,))
         rec["t"][:] = (np.arange(rows) * every * period)[:, None]  # = k · T of each recorded period k
-        self.tally = BatchTally(nsim, 0.0, self.transient, task.has_orientation)
-        # the tally counts the record's rows at the end when every period is recorded, else the rows
-        # of a block of periods (the fields it reads, and which simulations recorded each row)
-        size = min(total, TALLY_BLOCK) if every > 1 else 0
-        block = {name: np.zeros((size, *rec[name].shape[1:]), dtype=rec[name].dtype) for name in _TALLIED}
-        block["recorded"] = np.zeros((size, nsim), dtype=bool)
-        block_fields = [block[name] for name in ("recorded", *_TALLIED)]
+        self.tally = tally = Tally(nsim, 0.0, self.transient, task.has_orientation)
+        # the tally counts the record's rows at the end when every period is recorded, else it buffers each period
+        buffered = every > 1
+        if buffered:
+            tally.buffer(n, total)
         references = self.references
         x_d = np.empty((nsim, task.coord_dim))
         xd_dot = np.empty((nsim, robot.m))
@@ -265,7 +257,7 @@ class _Lockstep:
         fields = [rec[name] for name in ("q", "qd", "x", "x_d", "error_norm", "cost", "v_d", "limit_violation",
                                          "tau_cmd", "tau_applied", "saturated", "solve_time", "failed", "slack",
                                          "jacobian_norm")]  # fmt: skip
-        r = last = -1
+        r = -1
         for k in range(total):
             t = k * period
             state = self.plants.measure()
@@ -340,32 +332,15 @@ class _Lockstep:
                     distance = self.plants.period_min()
                     rec["min_distance"][r] = distance if stepping is None else np.where(stepping, distance, np.nan)
                 self.lengths[recorded] = r + 1
-            if size:
-                last = k % size
-                tallied = (recorded, t, qd_true, error, h, v, violation, saturated, step.failed, jnorm, orientation)
-                for field, value in zip(block_fields, tallied, strict=True):
-                    field[last] = value
-                if last == size - 1:
-                    self._count(block, block["recorded"].sum(axis=0))
+            if buffered:  # (TALLIED's order)
+                tally.put(recorded, (t, qd_true, error, h, v, violation, saturated, step.failed, jnorm, orientation))
             self._faults(t, recorded, stepping)
             if progress is not None and k % 100 == 0:
                 progress(k, total)
-        if not size:
-            self._count({name: values[: r + 1] for name, values in rec.items()}, self.lengths)
-        elif last != size - 1:  # the rows of the last block not yet counted
-            part = {name: values[: last + 1] for name, values in block.items()}
-            self._count(part, part["recorded"].sum(axis=0))
-
-    def _count(self, rows: dict[str, FloatArray], counts: IntArray) -> None:
-        """Count the tracking steps of ``rows`` (K, B, …): the first ``counts[i]`` rows of simulation ``i``."""
-        if not len(rows["t"]):
-            return
-        dv = rows["v_d"] - rows["qd"]
-        self.tally.add_steps(
-            counts, rows["t"][:, 0], rows["error_norm"], rows["cost"], rows["limit_violation"],
-            np.asarray(rows["saturated"], dtype=bool), np.asarray(rows["failed"], dtype=bool), rows["jacobian_norm"],
-            np.einsum("kbj,kbj->kb", dv, dv), rows["orientation_error"],
-        )  # fmt: skip
+        if buffered:
+            tally.flush()
+        else:
+            tally.count_rows({name: rec[name][: r + 1] for name in TALLIED}, self.lengths)
 
     def _check_state(self, t: float, q: FloatArray, qd: FloatArray) -> None:
         """Stop the simulations whose state is non-finite or faster than the divergence speed."""

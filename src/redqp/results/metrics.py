@@ -49,7 +49,8 @@ from redqp.collision.audit import length_text
 from redqp.config.schema import RunConfig
 from redqp.errors import ResultsError
 from redqp.registry import method_spec
-from redqp.simulation.trace import TIME_TOLERANCE, StepTally, Trace
+from redqp.simulation.tally import TALLIED, TIME_TOLERANCE, Tally
+from redqp.simulation.trace import Trace
 from redqp.status import RunStatus
 
 
@@ -134,25 +135,11 @@ def _summary(trace: Trace, transient: float) -> dict[str, float]:
         )
     orientation = trace["orientation_error"]
     oriented = not np.isnan(orientation).all()
-    tally = StepTally(trace.tracking_start, transient, oriented)
-    d = {name: trace[name] for name in ("t", "error_norm", "cost", "limit_violation", "saturated", "failed")}
-    jnorm = trace["jacobian_norm"]
-    dv = trace["v_d"] - trace["qd"]
-    dv_sq = np.einsum("ij,ij->i", dv, dv)
-    for k in np.flatnonzero(trace.tracking()):
-        tally.add(
-            float(d["t"][k]),
-            float(d["error_norm"][k]),
-            float(d["cost"][k]),
-            float(d["limit_violation"][k]),
-            bool(d["saturated"][k]),
-            bool(d["failed"][k]),
-            float(jnorm[k]),
-            float(dv_sq[k]),
-            float(orientation[k]),
-        )
+    tally = Tally(1, trace.tracking_start, transient, oriented)
+    tracking = trace.tracking()
+    tally.count_rows({name: trace[name][tracking][:, None] for name in TALLIED}, [np.count_nonzero(tracking)])
     summary = tally.as_dict()
-    if np.isnan(jnorm).any():  # a trace written before the Jacobian norm was recorded
+    if np.isnan(trace["jacobian_norm"]).any():  # a trace written before the Jacobian norm was recorded
         summary["jacobian_norm_max"] = math.nan
     return summary
 

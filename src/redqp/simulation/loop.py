@@ -83,7 +83,6 @@ class StepRecord(NamedTuple):
         v_d: Joint velocity command of the outer loop [rad/s] (zero while approaching).
         violation: Largest joint-limit violation of the true state [rad] (0 within limits).
         jacobian_norm: ``‖J(q_m)‖₂`` of the controller's kinematics.
-        dv_sq: ``‖v_d − q̇‖²`` [rad²/s²].
         tau: Commanded torque [N m].
         applied: Torque the plant applied [N m]; ``None``: the command was non-finite and the
             plant was not stepped.
@@ -106,7 +105,6 @@ class StepRecord(NamedTuple):
     v_d: FloatArray
     violation: float
     jacobian_norm: float
-    dv_sq: float
     tau: FloatArray
     applied: FloatArray | None
     saturated: bool
@@ -354,8 +352,6 @@ class ControlLoop:
         h = np.nan if cost is None else cost.value(self.robot, q_true)
         violation = max(0.0, (self._lower - q_true).max(), (q_true - self._upper).max())  # robot.limit_violation
         jnorm = spectral_norm(state.jacobian)
-        dv = v_d - qd_true
-        dv_sq = dv.dot(dv)
         if mark is not None:
             mark("evaluation")
         if not (math.isfinite(tau.dot(tau)) or np.isfinite(tau).all()):
@@ -363,7 +359,7 @@ class ControlLoop:
             return _record(
                 StepRecord,
                 (t, tracking, q_true, qd_true, x_true, ref.x_d, error, orientation, h, v_d, violation, jnorm,
-                 dv_sq, tau, None, False, solve_time, failed, slack, stop),
+                 tau, None, False, solve_time, failed, slack, stop),
             )  # fmt: skip
         applied = self._plant_step(tau, self.substeps)
         saturated = applied.tolist() != tau.tolist()  # = (applied != tau).any(), a microsecond less
@@ -377,6 +373,6 @@ class ControlLoop:
             fault = StepFault(RunStatus.DIVERGED, f"MuJoCo reported unstable accelerations at t = {t:.3f} s")
         return _record(
             StepRecord,
-            (t, tracking, q_true, qd_true, x_true, ref.x_d, error, orientation, h, v_d, violation, jnorm, dv_sq,
-             tau, applied, saturated, solve_time, failed, slack, fault),
+            (t, tracking, q_true, qd_true, x_true, ref.x_d, error, orientation, h, v_d, violation, jnorm, tau,
+             applied, saturated, solve_time, failed, slack, fault),
         )  # fmt: skip

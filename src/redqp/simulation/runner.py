@@ -19,7 +19,8 @@ from redqp.robots.model import RobotModel
 from redqp.simulation.loop import ApproachPhase, ControlLoop, StepFault, step_count
 from redqp.simulation.plant import Plant
 from redqp.simulation.sensors import JointSensor
-from redqp.simulation.trace import StepTally, Trace
+from redqp.simulation.tally import TALLIED, Tally
+from redqp.simulation.trace import Trace
 from redqp.trajectories.base import Trajectory
 
 __all__ = ["ApproachPhase", "mujoco_warnings", "simulate", "trace_meta"]
@@ -66,7 +67,7 @@ def simulate(
 
     The trace records every ``every``-th step (always the first; the approach phase counts);
     :attr:`Trace.summary` holds the exact statistics over every tracking step
-    (:class:`~redqp.simulation.trace.StepTally`), the errors counted from ``transient`` on.
+    (:class:`~redqp.simulation.tally.Tally`), the errors counted from ``transient`` on.
 
     Args:
         plant: The simulated robot.
@@ -122,7 +123,12 @@ def _record(
     trace.tracking_start = loop.tracking_start
     trace.meta = trace_meta(robot, loop.plant.timestep, loop.resolver, loop.inner, loop.period, every)
     oriented = robot.task.has_orientation
-    tally = StepTally(trace.tracking_start, transient, oriented)
+    tally = Tally(1, trace.tracking_start, transient, oriented)
+    # every step recorded: the tally counts the trace's tracking rows at the end; else it buffers each tracking step
+    buffered = every > 1
+    if buffered:
+        tally.buffer(robot.n, total - loop.approach_steps)
+    put = tally.put
     loop.reset()
     rec = trace.data
     # the per-step fields, bound once: one row of each is written per recorded step
@@ -133,7 +139,7 @@ def _record(
     rec_jnorm, rec_orient = rec["jacobian_norm"], rec["orientation_error"]
     audit = loop.plant.audit
     rec_dist = rec["min_distance"]
-    step, add = loop.step, tally.add
+    step = loop.step
     r = -1  # the row of the last recorded step
     for k in range(total):
         s = step(k)
@@ -141,7 +147,7 @@ def _record(
             trace.status, trace.detail = s
             break
         # unpacked once (StepRecord's field order): cheaper than an attribute read per field
-        (t, tracking, q, qd, x, x_d, error, orientation, h, v_d, violation, jnorm, dv_sq, tau, applied, saturated,
+        (t, tracking, q, qd, x, x_d, error, orientation, h, v_d, violation, jnorm, tau, applied, saturated,
          solve_time, failed, slack, fault) = s  # fmt: skip
         if k % every == 0:
             r += 1
@@ -167,13 +173,20 @@ def _record(
                 if audit is not None and audit.pairs:
                     rec_dist[r] = audit.period_min
             trace.length = r + 1
-        if tracking:
-            add(t, error, h, violation, saturated, failed, jnorm, dv_sq, orientation)
+        if buffered and tracking:  # (TALLIED's order)
+            put(True, (t, qd, error, h, v_d, violation, saturated, failed, jnorm, orientation))
         if fault is not None:
             trace.status, trace.detail = fault
             break
         if progress is not None and k % 100 == 0:
             progress(k, total)
+    if buffered:
+        tally.flush()
+    else:
+        start = loop.approach_steps
+        tally.count_rows(
+            {name: rec[name][start : trace.length, None] for name in TALLIED}, [max(0, trace.length - start)]
+        )
     trace.summary = tally.as_dict()
     if audit is not None:
         trace.meta["collision"] = audit.summary()

@@ -2,7 +2,7 @@
 
 A trace keeps every ``every``-th control step (``trace.every`` of the run config, 1 by default);
 the run's exact statistics over *every* step are kept alongside in :attr:`Trace.summary`, filled
-by a :class:`StepTally` while the run goes, so that metrics do not depend on the decimation.
+by a :class:`~redqp.simulation.tally.Tally` while the run goes, so that metrics do not depend on the decimation.
 """
 
 from __future__ import annotations
@@ -47,120 +47,6 @@ FIELDS: dict[str, tuple[str, str, str]] = {
 #: Per-step fields that stay NaN unless the task writes them (tasks without orientation never do).
 NAN_FIELDS = ("orientation_error", "min_distance")
 
-#: Tolerance on the sample times [s] when splitting a run at the transient.
-TIME_TOLERANCE = 1e-9
-
-
-class StepTally:
-    """Exact statistics of a run over every tracking step, accumulated one step at a time.
-
-    Steps at tracking time ``t − t_track ≥ transient`` are *steady*; the error statistics cover
-    those only, everything else covers the whole tracking phase. The orientation error [rad] of a
-    pose task is counted like the position error; without orientation its statistics stay NaN
-    and :meth:`add` does no work for it. :meth:`as_dict` is the :attr:`Trace.summary` read by
-    :func:`redqp.results.metrics.compute_metrics`.
-
-    Args:
-        tracking_start: Time [s] at which tracking starts.
-        transient: Tracking time [s] excluded from the error statistics.
-        orientation: Whether the task has an orientation error to count.
-    """
-
-    __slots__ = (
-        "cost_final",
-        "cost_initial",
-        "error_final",
-        "error_initial",
-        "error_max",
-        "error_sum_sq",
-        "failed",
-        "jacobian_norm_max",
-        "limit_violation_max",
-        "orientation",
-        "orientation_final",
-        "orientation_initial",
-        "orientation_max",
-        "orientation_sum_sq",
-        "saturated",
-        "steady_from",
-        "steady_steps",
-        "tracking_start",
-        "tracking_steps",
-        "transient",
-        "velocity_error_sq_final",
-        "velocity_error_sq_initial",
-    )
-
-    def __init__(self, tracking_start: float, transient: float, orientation: bool = False) -> None:
-        self.tracking_start = tracking_start
-        self.orientation = orientation
-        self.transient = transient
-        self.steady_from = tracking_start + transient - TIME_TOLERANCE
-        self.tracking_steps = self.steady_steps = self.saturated = self.failed = 0
-        self.error_sum_sq = self.error_max = self.limit_violation_max = self.jacobian_norm_max = 0.0
-        self.error_initial = self.error_final = self.cost_initial = self.cost_final = float("nan")
-        self.velocity_error_sq_initial = self.velocity_error_sq_final = float("nan")
-        self.orientation_initial = self.orientation_final = float("nan")
-        self.orientation_sum_sq = self.orientation_max = 0.0 if orientation else float("nan")
-
-    def add(
-        self,
-        t: float,
-        error: float,
-        cost: float,
-        violation: float,
-        saturated: bool,
-        failed: bool,
-        jnorm: float,
-        velocity_error_sq: float,
-        orientation_error: float = float("nan"),
-    ) -> None:
-        """Count one tracking step at time ``t`` [s] (call for tracking steps only, in order).
-
-        Args:
-            t: Time [s].
-            error: Position error norm ``‖x̃_p‖`` [m].
-            cost: ``H(q)``.
-            violation: Joint-range violation [rad].
-            saturated: Whether a motor saturated.
-            failed: Whether the outer loop fell back.
-            jnorm: ``‖J(q)‖₂``.
-            velocity_error_sq: ``‖v_d − q̇‖²`` [rad²/s²].
-            orientation_error: Orientation error norm ``‖x̃_o‖`` [rad] (read only with ``orientation``).
-        """
-        if self.tracking_steps == 0:
-            self.cost_initial = cost
-            self.error_initial = error
-            self.velocity_error_sq_initial = velocity_error_sq
-        self.tracking_steps += 1
-        self.cost_final = cost
-        self.error_final = error
-        self.velocity_error_sq_final = velocity_error_sq
-        if t >= self.steady_from:
-            self.steady_steps += 1
-            self.error_sum_sq += error * error
-            if error > self.error_max:
-                self.error_max = error
-            if self.orientation:
-                self.orientation_sum_sq += orientation_error * orientation_error
-                if orientation_error > self.orientation_max:
-                    self.orientation_max = orientation_error
-        if self.orientation:
-            if self.tracking_steps == 1:
-                self.orientation_initial = orientation_error
-            self.orientation_final = orientation_error
-        if violation > self.limit_violation_max:
-            self.limit_violation_max = violation
-        if jnorm > self.jacobian_norm_max:
-            self.jacobian_norm_max = jnorm
-        self.saturated += saturated
-        self.failed += failed
-
-    def as_dict(self) -> dict[str, float]:
-        """The statistics by name (counts as floats, for the trace's JSON header)."""
-        settings = ("steady_from", "orientation")
-        return {name: float(getattr(self, name)) for name in self.__slots__ if name not in settings}
-
 
 def allocate_fields(steps: int, n: int, m: int, coord_dim: int, batch: tuple[int, ...] = ()) -> dict[str, FloatArray]:
     """The arrays of :data:`FIELDS` for ``steps`` rows, zeroed (NaN for :data:`NAN_FIELDS`).
@@ -185,7 +71,7 @@ class Trace:
     ``tracking_start`` [s] is when the two-loop controller took over (after any approach phase);
     ``status`` is :attr:`RunStatus.OK`, or :attr:`~RunStatus.DIVERGED` / :attr:`~RunStatus.ERROR`
     when the run ended early, with ``detail`` saying why (rows after ``length`` are dropped);
-    ``summary`` holds the :class:`StepTally` of the run (empty for a trace assembled by hand).
+    ``summary`` holds the :class:`~redqp.simulation.tally.Tally` of the run (empty for a trace assembled by hand).
     """
 
     data: dict[str, FloatArray]
