@@ -48,7 +48,7 @@ def _states(robot, count, seed, min_singular_value=0.05):
 
 
 def _command(robot, state, ref):
-    return task_velocity(robot, state, ref, np.full(robot.m, K))
+    return task_velocity(robot.task, np.full(robot.m, K), ref.x_d, ref.xd_dot, state.x)
 
 
 @pytest.mark.parametrize("name", sorted(ROBOTS))

@@ -77,9 +77,10 @@ def test_decimated_pose_trace_keeps_exact_orientation_metrics() -> None:
     full = compute_metrics(run_config(_gen3_pose()), 0.5).as_dict()
     thin = compute_metrics(run_config(_gen3_pose(trace={"every": 7})), 0.5).as_dict()
     estimated = {"solve_time_median_us", "solve_time_p99_us", "lyapunov_rising_fraction"}
-    assert {k: v for k, v in full.items() if k not in estimated} == {
-        k: v for k, v in thin.items() if k not in estimated
-    }
+    # (NaN-aware: the metrics an unaudited run leaves undefined are NaN in both)
+    np.testing.assert_equal(
+        {k: v for k, v in full.items() if k not in estimated}, {k: v for k, v in thin.items() if k not in estimated}
+    )
     assert full["max_orientation_error"] > 0.0
 
 

@@ -31,7 +31,7 @@ from redqp.batch.costs import BatchCosts
 from redqp.batch.models import ControllerBatch, PlantBatch, same_forward
 from redqp.batch.outer import BatchOuterLoop, BatchPseudoinverse
 from redqp.batch.qp import BatchQP, stackable
-from redqp.controllers.velocity import InnerLoop, ModelBasedVelocityController
+from redqp.controllers.velocity import InnerLoop, ModelBasedVelocityController, computed_torque, tracking_acceleration
 from redqp.costs.base import Cost
 from redqp.errors import InputError
 from redqp.resolvers.base import Resolver
@@ -250,7 +250,7 @@ class _Lockstep:
         previous = np.zeros((nsim, robot.n))
         lower, upper = self.lower, self.upper
         all_ideal, implicit = bool(self.ideal.all()), bool(self.implicit.any())
-        passive = np.flatnonzero(self.passive) if self.controller.has_passive else np.zeros(0, dtype=int)
+        compensated = self.controller.has_passive and bool(self.passive.any())
         unsaturated = np.zeros(nsim, dtype=bool)  # (applied is tau: every command stepped as it is, none clipped)
         everyone = np.arange(nsim)
         audited, scenes = self.plants.audited, self.scenes
@@ -294,19 +294,15 @@ class _Lockstep:
                         self._stop([sim], RunStatus.ERROR, f"{failure[0]} at t = {t:.3f} s: {failure[1]}")
                 all_alive = self.all_alive
             v = step.v
-            acc = self.kv * (v - qd)
-            if k > 0:  # v̇_d by backward difference, zero at the first period (as the inner loop's)
-                acc += (v - previous) / period
+            # eq. (11), the inner loop's law over the batch (v̇_d = 0 at the first period, as the inner loop's)
+            acc = tracking_acceleration(v, previous if k > 0 else None, period, self.kv, qd)
             previous = v
-            tau = np.einsum("bij,bj->bi", mass, acc)
-            tau += bias
-            if passive.size:  # (the simulations that read the plants' pass compensate none)
-                tau[passive] -= self.controller.passive()[passive]
-            if implicit:
-                tau += self.implicit * acc
+            # (the simulations that read the plants' pass compensate no passive torques)
+            tau_p = np.where(self.passive[:, None], self.controller.passive(), 0.0) if compensated else None
+            tau = computed_torque(np.matvec(mass, acc) + bias, acc, tau_p, self.implicit if implicit else None)
             # the true state's task error, cost, limit violation and ‖J‖₂
             x_true = x if all_ideal else np.where(self.ideal[:, None], x, self.controller.positions(q_true))
-            error, orientation = task.error_norms_stack(task.errors(x_d, x_true))
+            error, orientation = task.error_norms_stack(task.error(x_d, x_true))
             h = costs.values(q_true)
             violation = np.maximum(lower - q_true, q_true - upper).max(axis=1, initial=0.0)
             jnorm = spectral_norms(jac)

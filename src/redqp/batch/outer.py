@@ -18,7 +18,14 @@ from numpy.typing import NDArray
 from redqp.batch.costs import BatchCosts
 from redqp.errors import RedqpError
 from redqp.resolvers.base import Resolver
-from redqp.resolvers.pseudoinverse import DampedPseudoinverseResolver, PseudoinverseResolver
+from redqp.resolvers.pseudoinverse import (
+    DampedPseudoinverseResolver,
+    PseudoinverseResolver,
+    adaptive_damping,
+    damped_pseudoinverse,
+    gradient_projection,
+    task_velocity,
+)
 from redqp.robots.model import KinematicState
 from redqp.trajectories.base import TrajectorySample
 
@@ -48,9 +55,9 @@ class BatchTaskLaw:
     r"""The runs' own task law over a batch: ``u = ẋ_d + K x̃`` (B, m) [m/s] and ``s = α ∇H(q)`` (B, n) [rad/s].
 
     ``K`` (B, m), ``α`` (B,) and the costs are each run's (the gradients of equal costs in one
-    call, :class:`~redqp.batch.costs.BatchCosts`), computed element-wise as
-    :func:`~redqp.resolvers.pseudoinverse.task_velocity` and
-    :meth:`~redqp.resolvers.base.Resolver.secondary_velocity` compute them for one run.
+    call, :class:`~redqp.batch.costs.BatchCosts`): ``u`` is
+    :func:`~redqp.resolvers.pseudoinverse.task_velocity` over the batch, ``s`` what
+    :meth:`~redqp.resolvers.base.Resolver.secondary_velocity` is for one run.
 
     Args:
         resolvers: One per simulation.
@@ -66,7 +73,7 @@ class BatchTaskLaw:
 
     def command(self, x_d: FloatArray, xd_dot: FloatArray, x: FloatArray) -> FloatArray:
         """``u = ẋ_d + K (x_d ⊖ x)`` (B, m)."""
-        return xd_dot + self.gain * self.task.errors(x_d, x)
+        return task_velocity(self.task, self.gain, x_d, xd_dot, x)
 
     def secondary_velocity(self, q: FloatArray) -> FloatArray | None:
         """``s = α ∇H(q)`` (B, n), or ``None`` when it is zero for every run."""
@@ -120,8 +127,12 @@ class BatchPseudoinverse(BatchOuterLoop):
 
     with ``λ² = 0`` for :class:`~redqp.resolvers.pseudoinverse.PseudoinverseResolver` and the
     adaptive damping of :class:`~redqp.resolvers.pseudoinverse.DampedPseudoinverseResolver`
-    (``σ_min`` from a batched SVD). ``K`` (B, m), ``α`` (B,) and the costs are the runs' own (the
-    gradients of equal costs in one call, :class:`~redqp.batch.costs.BatchCosts`). When a Gram
+    (``σ_min`` from a batched SVD): the functions each run's resolver calls
+    (:func:`~redqp.resolvers.pseudoinverse.adaptive_damping`,
+    :func:`~redqp.resolvers.pseudoinverse.damped_pseudoinverse`,
+    :func:`~redqp.resolvers.pseudoinverse.gradient_projection`), over the batch axis. ``K`` (B, m),
+    ``α`` (B,) and the costs are the runs' own (the gradients of equal costs in one call,
+    :class:`~redqp.batch.costs.BatchCosts`). When a Gram
     matrix is singular the step is taken per simulation instead, so that the singular one alone
     gets the per-run engine's error.
     """
@@ -134,32 +145,23 @@ class BatchPseudoinverse(BatchOuterLoop):
         self.damped = len(damped) == len(resolvers)
         if self.damped:
             self.epsilon = np.array([r.epsilon for r in damped])
-            self.max_damping_sq = np.array([r.max_damping**2 for r in damped])
-        self._eye = np.eye(self.robot.m)
-
-    def _gram(self, jac: FloatArray) -> FloatArray:
-        gram = jac @ jac.transpose(0, 2, 1)
-        if self.damped:
-            sigma_min = np.linalg.svd(jac, compute_uv=False)[:, -1]
-            lam2 = np.where(
-                sigma_min >= self.epsilon, 0.0, self.max_damping_sq * (1.0 - (sigma_min / self.epsilon) ** 2)
-            )
-            gram = gram + lam2[:, None, None] * self._eye
-        return gram
+            self.max_damping = np.array([r.max_damping for r in damped])
 
     def resolve(
         self, t: float, q: FloatArray, x: FloatArray, jac: FloatArray, x_d: FloatArray, xd_dot: FloatArray,
         qd: FloatArray, active: NDArray[np.int_],
     ) -> BatchStep:  # fmt: skip
         t0 = time.perf_counter()
+        lam2 = (
+            adaptive_damping(np.linalg.svd(jac, compute_uv=False)[:, -1], self.epsilon, self.max_damping)
+            if self.damped
+            else 0.0
+        )
         try:
-            j_pinv = np.linalg.solve(self._gram(jac), jac).transpose(0, 2, 1)
+            j_pinv = damped_pseudoinverse(jac, lam2)
         except np.linalg.LinAlgError:
             return super().resolve(t, q, x, jac, x_d, xd_dot, qd, active)
-        v = np.einsum("bnm,bm->bn", j_pinv, self.law.command(x_d, xd_dot, x))
-        q0 = self.law.secondary_velocity(q)
-        if q0 is not None:
-            v += q0 - np.einsum("bnm,bm->bn", j_pinv, np.einsum("bmn,bn->bm", jac, q0))
+        v = gradient_projection(j_pinv, jac, self.law.command(x_d, xd_dot, x), self.law.secondary_velocity(q))
         share = (time.perf_counter() - t0) / max(1, len(active))
         zeros = np.zeros(self.nsim)
         return BatchStep(v, np.zeros(self.nsim, dtype=bool), np.full(self.nsim, share), zeros, [None] * self.nsim)

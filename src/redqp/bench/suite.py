@@ -354,7 +354,7 @@ def _measure_outer(model: str, opts: BenchOptions, rows: Rows) -> _States:
         bare_replay.advance()
         qpos[robot.qpos_adr] = bare_replay.q
         bare.configuration.update(qpos)
-        u = task_velocity(robot, bare_replay.state, bare_replay.ref, bare.gain)
+        u = task_velocity(robot.task, bare.gain, bare_replay.ref.x_d, bare_replay.ref.xd_dot, bare_replay.state.x)
         bare.frame_task.set_target(bare.frame_target(u))
 
     funcs[f"mink_solve_ik:mink/{mink_backend}"] = (

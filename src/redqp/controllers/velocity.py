@@ -15,6 +15,38 @@ from redqp.resolvers.gains import positive_gain
 FloatArray = NDArray[np.float64]
 
 
+def tracking_acceleration(
+    v_d: FloatArray, previous: FloatArray | None, period: float, kv: FloatArray, qd: FloatArray
+) -> FloatArray:
+    r"""The bracket of eq. (11), over any leading batch axes: ``a = v̇_d + K_v (v_d − q̇)`` [rad/s²] (…, n).
+
+    ``v̇_d = (v_d − v_prev)/T`` is the backward difference of the outer loop's output over the
+    control period ``T`` [s], 0 without a previous command (``previous`` ``None``); ``K_v``
+    (n,) or (…, n) [1/s], ``q̇`` the measured joint velocities [rad/s].
+    """
+    acc = kv * (v_d - qd)
+    if previous is not None:
+        acc += (v_d - previous) / period
+    return acc
+
+
+def computed_torque(
+    rigid: FloatArray, acc: FloatArray, passive: FloatArray | None, implicit: FloatArray | None
+) -> FloatArray:
+    r"""Eq. (11)'s torque from the model's rigid-body terms, over any leading batch axes: (…, n) [N m].
+
+    .. math:: \tau = \underbrace{M(q)\,a + C(q, \dot q)\,\dot q + g(q)}_{\text{rigid}} - \tau_p + h D\,a
+
+    ``rigid`` is the inverse dynamics at ``a`` (``acc`` [rad/s²]), ``τ_p`` the passive torques
+    to compensate and ``h D`` [kg m²] the damping the integrator applies implicitly (either
+    ``None``: not compensated; see :class:`ModelBasedVelocityController`).
+    """
+    tau = rigid if passive is None else rigid - passive
+    if implicit is not None:
+        tau = tau + implicit * acc
+    return tau
+
+
 class InnerLoop(ABC):
     """A joint-torque controller called once per control period, built on a dynamics source."""
 
@@ -89,32 +121,24 @@ class ModelBasedVelocityController(InnerLoop):
         """The ``h D`` [kg m²] (n,) added as ``h D a``, or ``None``: not compensated or absent."""
         return self._implicit_damping
 
-    def desired_acceleration(self, v_d: FloatArray) -> FloatArray:
-        """``v̇_d`` [rad/s²] by backward difference; updates the stored previous command."""
-        acc = np.zeros_like(v_d) if self._previous is None else (v_d - self._previous) / self.period
-        self._previous = np.array(v_d, dtype=float)
-        return acc
-
     def torque(self, q: FloatArray, qd: FloatArray, v_d: FloatArray) -> FloatArray:
         """``τ`` of eq. (11) [N m].
 
         A dynamics source with ``inverse_dynamics(q, q̇, q̈)`` (a MuJoCo
         :class:`~redqp.robots.model.RobotModel`: one Newton-Euler pass) computes
         ``M(q) q̈ + C(q, q̇) q̇ + g(q)`` with ``q̈`` the bracket of eq. (11) directly; any other
-        source through ``mass_matrix`` and ``bias``. ``τ_p(q, q̇)`` is then subtracted and
-        ``h D a`` added.
+        source through ``mass_matrix`` and ``bias``; :func:`tracking_acceleration` and
+        :func:`computed_torque` are the law, as the lockstep engine applies it to a batch.
         """
-        acc = self.desired_acceleration(v_d) + self.kv * (v_d - qd)
+        acc = tracking_acceleration(v_d, self._previous, self.period, self.kv, qd)
+        self._previous = np.array(v_d, dtype=float)
         inverse_dynamics = getattr(self.dynamics, "inverse_dynamics", None)
         if inverse_dynamics is not None:
-            tau: FloatArray = inverse_dynamics(q, qd, acc)
+            rigid: FloatArray = inverse_dynamics(q, qd, acc)
         else:
-            tau = self.dynamics.mass_matrix(q) @ acc + self.dynamics.bias(q, qd)
-        if self._passive_torque is not None:
-            tau -= self._passive_torque(q, qd)
-        if self._implicit_damping is not None:
-            tau += self._implicit_damping * acc
-        return tau
+            rigid = self.dynamics.mass_matrix(q) @ acc + self.dynamics.bias(q, qd)
+        passive = None if self._passive_torque is None else self._passive_torque(q, qd)
+        return computed_torque(rigid, acc, passive, self._implicit_damping)
 
 
 class PDGravityController(InnerLoop):

@@ -318,7 +318,7 @@ class MinkResolver(Resolver):
         q = np.asarray(state.q, dtype=float)
         if q.shape != (robot.n,):
             raise InputError(f"state.q must have shape ({robot.n},) for robot {robot.name!r}, got {q.shape}")
-        u = task_velocity(robot, state, ref, self.gain)
+        u = task_velocity(robot.task, self.gain, ref.x_d, ref.xd_dot, state.x)
         if not (all_finite(q) and all_finite(u)):
             return self._fallback("nonfinite_input", time.perf_counter() - t0)
         self._qpos[robot.qpos_adr] = q

@@ -13,14 +13,18 @@ from redqp.errors import SolverError
 from redqp.resolvers.base import OuterStep, Resolver
 from redqp.resolvers.gains import positive_gain
 from redqp.robots.model import KinematicState, RobotModel
+from redqp.robots.taskspace import TaskSpace
 from redqp.trajectories.base import TrajectorySample
 
 FloatArray = NDArray[np.float64]
 
 
-def task_velocity(robot: RobotModel, state: KinematicState, ref: TrajectorySample, gain: FloatArray) -> FloatArray:
-    """CLIK task-space command ``u = ẋ_d + K x̃`` [m/s], with ``x̃ = x_d ⊖ f(q)`` (m,)."""
-    return ref.xd_dot + gain * robot.task.error(ref.x_d, state.x)
+def task_velocity(task: TaskSpace, gain: FloatArray, x_d: FloatArray, xd_dot: FloatArray, x: FloatArray) -> FloatArray:
+    """CLIK task-space command ``u = ẋ_d + K x̃`` [m/s], ``x̃ = x_d ⊖ x``, over any leading batch axes (…, m).
+
+    ``K`` is (m,) or (…, m) [1/s]; ``x_d`` and ``x`` (…, coord_dim), ``ẋ_d`` (…, m).
+    """
+    return xd_dot + gain * task.error(x_d, x)
 
 
 def null_space_projector(jacobian: FloatArray, j_pinv: FloatArray) -> FloatArray:
@@ -30,15 +34,17 @@ def null_space_projector(jacobian: FloatArray, j_pinv: FloatArray) -> FloatArray
 
 
 def solve_linear(a: FloatArray, b: FloatArray) -> FloatArray:
-    """``a⁻¹ b`` by LU with partial pivoting (LAPACK ``dgesv``), for a square ``a`` and a matrix ``b``.
+    """``a⁻¹ b`` by LU with partial pivoting, for square ``a`` (…, m, m) and matrices ``b`` (…, m, k).
 
-    The factorisation of :func:`numpy.linalg.solve`, called directly: numpy's wrapper spends
-    about 3 µs per call setting up its floating-point error state, more than the solve itself
-    for the small systems of a control step. Equal to numpy's result up to round-off.
+    One system goes to LAPACK's ``dgesv`` directly: numpy's wrapper spends about 3 µs per call
+    setting up its floating-point error state, more than the solve itself for the small systems
+    of a control step; a stack goes to :func:`numpy.linalg.solve` (the same factorisation).
 
     Raises:
-        numpy.linalg.LinAlgError: ``a`` is singular (as :func:`numpy.linalg.solve`).
+        numpy.linalg.LinAlgError: ``a`` (some ``a`` of the stack) is singular.
     """
+    if a.ndim > 2:
+        return np.asarray(np.linalg.solve(a, b), dtype=np.float64)
     _, _, x, info = dgesv(a, b)
     if info > 0:
         raise np.linalg.LinAlgError("Singular matrix")
@@ -47,20 +53,62 @@ def solve_linear(a: FloatArray, b: FloatArray) -> FloatArray:
     return np.asarray(x, dtype=np.float64)
 
 
+def adaptive_damping(sigma_min: ArrayLike, epsilon: ArrayLike, max_damping: ArrayLike) -> FloatArray:
+    r"""The damping ``λ²`` [m²/rad²] of the singularity-robust inverse, element-wise over a batch.
+
+    .. math::
+        \lambda^2 = \begin{cases} 0 & \sigma_{min} \ge \varepsilon \\
+        \lambda_{max}^2 \,(1 - (\sigma_{min}/\varepsilon)^2) & \sigma_{min} < \varepsilon \end{cases}
+
+    with ``σ_min`` the smallest singular value of ``J`` [m/rad], ``ε`` the threshold [m/rad] and
+    ``λ_max`` [m/rad] (Nakamura & Hanafusa's law as modified by Chiaverini).
+    """
+    sigma, eps = np.asarray(sigma_min, dtype=float), np.asarray(epsilon, dtype=float)
+    return np.where(sigma >= eps, 0.0, np.square(max_damping) * (1.0 - np.square(sigma / eps)))
+
+
+def damped_pseudoinverse(jacobian: FloatArray, damping: FloatArray | float = 0.0) -> FloatArray:
+    """``J^# = Jᵀ (J Jᵀ + λ² I)⁻¹`` (…, n, m) of Jacobians (…, m, n) and damping ``λ²`` (…) [m²/rad²].
+
+    With ``λ² = 0`` it is the right pseudoinverse ``J† = Jᵀ (J Jᵀ)⁻¹`` of a full-row-rank ``J``.
+
+    Raises:
+        numpy.linalg.LinAlgError: Some ``J Jᵀ + λ² I`` is singular (``J`` lost rank and ``λ² = 0``).
+    """
+    gram = jacobian @ np.swapaxes(jacobian, -1, -2)
+    lam2 = np.asarray(damping, dtype=float)
+    if lam2.any():
+        gram = gram + lam2[..., None, None] * np.eye(jacobian.shape[-2])
+    return np.swapaxes(solve_linear(gram, jacobian), -1, -2)
+
+
 def right_pseudoinverse(jacobian: FloatArray) -> FloatArray:
-    """``J† = Jᵀ (J Jᵀ)⁻¹`` (n, m) for a full-row-rank ``J``, via an LU solve.
+    """``J† = Jᵀ (J Jᵀ)⁻¹`` (n, m) for a full-row-rank ``J`` (:func:`damped_pseudoinverse` without damping).
 
     Raises:
         SolverError: ``J Jᵀ`` is exactly singular (``J`` lost rank: a singular configuration),
             where eq. (10) is undefined.
     """
     try:
-        return solve_linear(jacobian @ jacobian.T, jacobian).T
+        return damped_pseudoinverse(jacobian)
     except np.linalg.LinAlgError as exc:
         raise SolverError(
             "J Jᵀ is singular (the Jacobian lost rank at a singular configuration); eq. (10) is undefined "
             "there: use damped_pseudoinverse"
         ) from exc
+
+
+def gradient_projection(j_pinv: FloatArray, jacobian: FloatArray, u: FloatArray, q0: FloatArray | None) -> FloatArray:
+    r"""Eq. (10) from its parts, over any leading batch axes: ``v_d = J^\# u + (I − J^\# J) q̇₀`` [rad/s] (…, n).
+
+    ``J^\#`` (…, n, m) is :func:`damped_pseudoinverse` of ``J`` (…, m, n), ``u`` (…, m) the task
+    command (:func:`task_velocity`) and ``q̇₀ = α ∇H`` (…, n) the secondary velocity (``None``:
+    none), projected as ``q̇₀ − J^\# (J q̇₀)`` (no ``n × n`` projector is formed).
+    """
+    v = np.matvec(j_pinv, u)
+    if q0 is not None:
+        v += q0 - np.matvec(j_pinv, np.matvec(jacobian, q0))
+    return v
 
 
 class PseudoinverseResolver(Resolver):
@@ -94,10 +142,8 @@ class PseudoinverseResolver(Resolver):
         """``v_d`` of eq. (10) from the measured state."""
         t0 = time.perf_counter()
         jac = state.jacobian
-        j_pinv = self._pinv(jac)
-        u = task_velocity(self.robot, state, ref, self.gain)
-        q0 = self.secondary_velocity(state.q)
-        v = j_pinv @ u + (q0 - j_pinv @ (jac @ q0))
+        u = task_velocity(self.robot.task, self.gain, ref.x_d, ref.xd_dot, state.x)
+        v = gradient_projection(self._pinv(jac), jac, u, self.secondary_velocity(state.q))
         return OuterStep(v=v, solve_time=time.perf_counter() - t0)
 
 
@@ -135,13 +181,9 @@ class DampedPseudoinverseResolver(PseudoinverseResolver):
         self.max_damping = float(positive_gain(max_damping, 1, "max_damping")[0])
 
     def damping(self, jacobian: FloatArray) -> float:
-        """The damping ``λ²`` [m²/rad²] for this Jacobian, per the law above."""
-        sigma_min = float(np.linalg.svd(jacobian, compute_uv=False)[-1])
-        if sigma_min >= self.epsilon:
-            return 0.0
-        return self.max_damping**2 * (1.0 - (sigma_min / self.epsilon) ** 2)
+        """The damping ``λ²`` [m²/rad²] for this Jacobian (:func:`adaptive_damping` of its ``σ_min``)."""
+        sigma_min = np.linalg.svd(jacobian, compute_uv=False)[-1]
+        return float(adaptive_damping(sigma_min, self.epsilon, self.max_damping))
 
     def _pinv(self, jacobian: FloatArray) -> FloatArray:
-        lam2 = self.damping(jacobian)
-        gram = jacobian @ jacobian.T + lam2 * np.eye(jacobian.shape[0])
-        return solve_linear(gram, jacobian).T
+        return damped_pseudoinverse(jacobian, self.damping(jacobian))

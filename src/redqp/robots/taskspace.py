@@ -49,7 +49,10 @@ class TaskSpace(ABC):
         """Task Jacobian ``J`` (m, n) from the site's positional and rotational Jacobians."""
 
     def error(self, x_d: FloatArray, x: FloatArray) -> FloatArray:
-        """Task error ``x̃ = x_d − x`` (m,); overridden where coordinates are not a vector space."""
+        """Task error ``x̃ = x_d ⊖ x`` (…, m) of coordinates (…, coord_dim): ``x_d − x`` unless overridden.
+
+        Any leading batch axes are kept; overridden where coordinates are not a vector space.
+        """
         return x_d - x
 
     def error_norms(self, err: FloatArray) -> tuple[float, float]:
@@ -65,10 +68,6 @@ class TaskSpace(ABC):
     def coordinates_stack(self, p: FloatArray, rot: FloatArray) -> FloatArray:
         """:meth:`coordinates` of a stack: positions (k, 3) [m] and rotations (k, 9) to (k, coord_dim)."""
         return np.stack([self.coordinates(p[k], rot[k]) for k in range(p.shape[0])])
-
-    def errors(self, x_d: FloatArray, x: FloatArray) -> FloatArray:
-        """:meth:`error` of a stack: (k, coord_dim) references and coordinates to (k, m) errors."""
-        return x_d - x
 
     def error_norms_stack(self, err: FloatArray) -> tuple[FloatArray, FloatArray]:
         """:meth:`error_norms` of a stack of errors (k, m): position [m] and orientation [rad] norms (k,) each."""
@@ -183,6 +182,8 @@ class Pose(TaskSpace):
         return np.concatenate([jac_p, jac_r], axis=1)
 
     def error(self, x_d: FloatArray, x: FloatArray) -> FloatArray:
+        if x.ndim > 1:  # a stack: each pose on its own (MuJoCo's quaternion functions take one)
+            return np.stack([self.error(x_d[k], x[k]) for k in range(x.shape[0])])
         # mju_subQuat gives the rotation vector of qb⁻¹ qa in qb's frame; rotate it to the world.
         omega_local = np.empty(3)
         mujoco.mju_subQuat(omega_local, x_d[3:], x[3:])
@@ -194,9 +195,6 @@ class Pose(TaskSpace):
         """``(‖p_d − p‖ [m], ‖ω‖ [rad])``: the position rows and the rotation vector, apart."""
         p, w = err[:3], err[3:]
         return math.sqrt(p.dot(p)), math.sqrt(w.dot(w))
-
-    def errors(self, x_d: FloatArray, x: FloatArray) -> FloatArray:
-        return np.stack([self.error(x_d[k], x[k]) for k in range(x.shape[0])])
 
     def error_norms_stack(self, err: FloatArray) -> tuple[FloatArray, FloatArray]:
         p, w = err[:, :3], err[:, 3:]

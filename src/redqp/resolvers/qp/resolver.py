@@ -234,7 +234,7 @@ class QPResolver(Resolver):
         bounds: Bounds | None = self.limits.evaluate(self.robot, state.q, qd, self.dt) if len(self.limits) else None
         return QPInputs(
             jacobian=state.jacobian,
-            u=task_velocity(self.robot, state, ref, self.gain),
+            u=task_velocity(self.robot.task, self.gain, ref.x_d, ref.xd_dot, state.x),
             secondary=self.secondary_velocity(state.q),
             bounds=bounds,
             weights=self.weights,
@@ -257,7 +257,7 @@ class QPResolver(Resolver):
                 bounds = Bounds(lb, ub, np.vstack([g for g, _ in rows]), np.concatenate([h for _, h in rows]))
         if mark is not None:
             mark("limits")
-        u = task_velocity(robot, state, ref, self.gain)
+        u = task_velocity(robot.task, self.gain, ref.x_d, ref.xd_dot, state.x)
         s = self.secondary_velocity(state.q)
         n, m = robot.n, robot.m
         if jac.shape != (m, n) or u.shape != (m,) or s.shape != (n,):
