@@ -36,8 +36,8 @@ from redqp.costs.base import Cost
 from redqp.errors import InputError
 from redqp.resolvers.base import Resolver
 from redqp.resolvers.pseudoinverse import DampedPseudoinverseResolver, PseudoinverseResolver
-from redqp.robots.model import RobotModel
-from redqp.simulation.loop import DIVERGENCE_SPEED, ApproachPhase, ControlLoop, spectral_norms, step_count
+from redqp.robots.model import RobotModel, range_violation
+from redqp.simulation.loop import DIVERGENCE_SPEED, ApproachPhase, ControlLoop, StepFault, spectral_norms, step_count
 from redqp.simulation.plant import Plant
 from redqp.simulation.runner import mujoco_warnings, trace_meta
 from redqp.simulation.sensors import JointSensor
@@ -222,10 +222,11 @@ class _Lockstep:
             for ideal, passive, model in zip(self.ideal, self.passive, models, strict=True)
         ])  # fmt: skip
 
-    def _stop(self, sims: IntArray | list[int], status: RunStatus, detail: str) -> None:
+    def _stop(self, sims: IntArray | list[int], fault: StepFault) -> None:
+        """Stop the simulations ``sims`` for ``fault`` (their traces end at their last record)."""
         for i in np.asarray(sims, dtype=int).tolist():
             self.alive[i] = self.all_alive = False
-            self.status[i], self.detail[i] = status, detail
+            self.status[i], self.detail[i] = fault
 
     def run(self, total: int, every: int, progress: Callable[[int, int], None] | None) -> None:
         """Reset every loop and run ``total`` control periods."""
@@ -291,7 +292,7 @@ class _Lockstep:
             if any(step.errors):
                 for sim, failure in enumerate(step.errors):
                     if failure is not None and alive[sim]:
-                        self._stop([sim], RunStatus.ERROR, f"{failure[0]} at t = {t:.3f} s: {failure[1]}")
+                        self._stop([sim], StepFault.controller_error(failure, t))
                 all_alive = self.all_alive
             v = step.v
             # eq. (11), the inner loop's law over the batch (v̇_d = 0 at the first period, as the inner loop's)
@@ -302,9 +303,9 @@ class _Lockstep:
             tau = computed_torque(np.matvec(mass, acc) + bias, acc, tau_p, self.implicit if implicit else None)
             # the true state's task error, cost, limit violation and ‖J‖₂
             x_true = x if all_ideal else np.where(self.ideal[:, None], x, self.controller.positions(q_true))
-            error, orientation = task.error_norms_stack(task.error(x_d, x_true))
+            error, orientation = task.error_norms(task.error(x_d, x_true))
             h = costs.values(q_true)
-            violation = np.maximum(lower - q_true, q_true - upper).max(axis=1, initial=0.0)
+            violation = range_violation(q_true, lower, upper)
             jnorm = spectral_norms(jac)
             recorded = alive.copy()
             # a finite sum proves every command finite (an overflow only sends it to the exact test)
@@ -342,12 +343,8 @@ class _Lockstep:
         """Stop the simulations whose state is non-finite or faster than the divergence speed."""
         finite: BoolArray = np.asarray(np.isfinite(q).all(axis=1) & np.isfinite(qd).all(axis=1))
         fast = finite & (np.abs(np.where(finite[:, None], qd, 0.0)).max(axis=1) > DIVERGENCE_SPEED)
-        self._stop(np.flatnonzero(self.alive & ~finite), RunStatus.DIVERGED, f"non-finite state at t = {t:.3f} s")
-        self._stop(
-            np.flatnonzero(self.alive & fast),
-            RunStatus.DIVERGED,
-            f"joint speed above {DIVERGENCE_SPEED:g} rad/s at t = {t:.3f} s",
-        )
+        self._stop(np.flatnonzero(self.alive & ~finite), StepFault.non_finite_state(t))
+        self._stop(np.flatnonzero(self.alive & fast), StepFault.too_fast(t))
 
     def _faults(self, t: float, recorded: BoolArray, stepping: BoolArray | None) -> None:
         """Stop the simulations whose period ended in a fault (after their record, as the per-run engine).
@@ -355,9 +352,7 @@ class _Lockstep:
         ``stepping``: the simulations the plants stepped (``None``: all).
         """
         if stepping is not None and not stepping.all():
-            self._stop(
-                np.flatnonzero(recorded & ~stepping), RunStatus.DIVERGED, f"non-finite torque command at t = {t:.3f} s"
-            )
+            self._stop(np.flatnonzero(recorded & ~stepping), StepFault.non_finite_torque(t))
         if not self.plants.troubled():
             return
         faults = self.plants.faults
@@ -368,9 +363,9 @@ class _Lockstep:
             stepped = np.ones(self.nsim, dtype=bool) if stepping is None else stepping
             for i in np.flatnonzero(stepped).tolist():
                 if faults[i]:
-                    self._stop([i], RunStatus.DIVERGED, f"{faults[i]} at t = {t:.3f} s")
+                    self._stop([i], StepFault.plant_fault(faults[i], t))
                 elif unstable[i]:
-                    self._stop([i], RunStatus.DIVERGED, f"MuJoCo reported unstable accelerations at t = {t:.3f} s")
+                    self._stop([i], StepFault.unstable(t))
 
     def traces(self, every: int) -> list[Trace]:
         """One :class:`Trace` per simulation, its rows up to where it stopped (views of the batch's record)."""

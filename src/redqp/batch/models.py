@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 from redqp.collision.distance import PairBounds
 from redqp.errors import InputError
 from redqp.robots.model import RobotModel
-from redqp.simulation.plant import MAX_TORQUE, Plant
+from redqp.simulation.plant import MAX_TORQUE, Plant, motor_torque, rejected_torque
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -291,10 +291,8 @@ class PlantBatch:
         return np.concatenate([self._qpos[:, self._qpos_adr], self._qvel[:, self._dof_adr]], axis=1)
 
     def applied_torque(self, tau: FloatArray) -> FloatArray:
-        """The torque the motors deliver for commands ``τ`` (B, n) [N m]: clipped when saturating."""
-        if not self.saturate:
-            return tau
-        return np.minimum(np.maximum(tau, self.lower_torque), self.upper_torque)
+        """The torque [N m] the motors deliver for ``τ`` (B, n): :func:`~redqp.simulation.plant.motor_torque`."""
+        return motor_torque(tau, self.lower_torque, self.upper_torque, self.saturate)
 
     def step(self, tau: FloatArray, substeps: int, stepping: BoolArray | None = None) -> FloatArray:
         """Hold ``τ[i]`` for ``substeps`` integration steps in each simulation ``i`` where ``stepping`` (all: ``None``).
@@ -319,10 +317,7 @@ class PlantBatch:
         for i in np.flatnonzero(rejected & every):
             if not self.faults[i]:
                 self._faulted = True
-                self.faults[i] = (
-                    "the plant rejected the torque command (non-finite or above 1e10 N m in magnitude) at "
-                    f"t = {self.batch.bind('time')[i]:.3f} s and applied none"
-                )
+                self.faults[i] = rejected_torque(float(self.batch.bind("time")[i]))
         return force
 
     def _advance(self, ids: NDArray[np.int_] | None, substeps: int) -> None:

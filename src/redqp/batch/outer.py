@@ -40,15 +40,14 @@ class BatchStep(NamedTuple):
         failed: The outer loop fell back (B,).
         solve_time: Compute time per simulation (B,) [s] (a vectorised step's time shared equally).
         slack: Task slack norm (B,).
-        errors: Per simulation, ``(exception name, message)`` of an error that left it without a
-            command, or ``None``.
+        errors: Per simulation, the error that left it without a command, or ``None``.
     """
 
     v: FloatArray
     failed: NDArray[np.bool_]
     solve_time: FloatArray
     slack: FloatArray
-    errors: list[tuple[str, str] | None]
+    errors: list[Exception | None]
 
 
 class BatchTaskLaw:
@@ -105,14 +104,14 @@ class BatchOuterLoop:
         v = np.zeros((self.nsim, self.n))
         failed = np.zeros(self.nsim, dtype=bool)
         solve_time, slack = np.zeros(self.nsim), np.zeros(self.nsim)
-        errors: list[tuple[str, str] | None] = [None] * self.nsim
+        errors: list[Exception | None] = [None] * self.nsim
         for i in active.tolist():
             try:
                 step = self.resolvers[i].resolve(
                     KinematicState(q[i], x[i], jac[i]), TrajectorySample(t, x_d[i], xd_dot[i]), qd[i]
                 )
             except (RedqpError, np.linalg.LinAlgError) as exc:
-                errors[i] = (type(exc).__name__, " ".join(str(exc).split()))
+                errors[i] = exc
                 continue
             v[i], failed[i], solve_time[i], slack[i] = step.v, step.failed, step.solve_time, step.slack
         return BatchStep(v, failed, solve_time, slack, errors)

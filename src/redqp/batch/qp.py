@@ -194,7 +194,7 @@ class BatchQP(BatchOuterLoop):
         share = (time.perf_counter() - t0) / max(1, int(ok.sum()))
         solve_time = np.where(ok, share, 0.0)
         failed = np.zeros(nsim, dtype=bool)
-        errors: list[tuple[str, str] | None] = [None] * nsim
+        errors: list[Exception | None] = [None] * nsim
         rest = active[~ok[active]]
         if rest.size:
             self.solved_by["resolver"][rest] += 1

@@ -263,7 +263,8 @@ def check_path_start(setup: RunSetup) -> list[Finding]:
     """
     robot = setup.robot
     task = robot.task
-    distance, angle = task.error_norms(task.error(setup.trajectory.sample(0.0).x_d, robot.position(setup.q0)))
+    norms = task.error_norms(task.error(setup.trajectory.sample(0.0).x_d, robot.position(setup.q0)))
+    distance, angle = float(norms[0]), float(norms[1])
     parts = []
     if distance > START_DISTANCE:
         parts.append(f"{distance:.3g} m from the path's start x_d(0) (more than {START_DISTANCE:g} m)")

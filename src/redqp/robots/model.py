@@ -57,6 +57,14 @@ class KinematicState:
     jacobian: FloatArray
 
 
+def range_violation(q: FloatArray, lower: FloatArray, upper: FloatArray) -> FloatArray:
+    """Largest distance [rad] by which ``q`` (…, n) lies outside ``[lower, upper]`` (…, n), over any leading axes (…).
+
+    ``max(0, maxᵢ(lowerᵢ − qᵢ), maxᵢ(qᵢ − upperᵢ))``: 0 inside the ranges (infinite bounds: no range).
+    """
+    return np.maximum(lower - q, q - upper).max(axis=-1, initial=0.0)
+
+
 class RobotModel:
     """A fixed-base serial arm of hinge joints, its end-effector site and a task space.
 
@@ -442,8 +450,8 @@ class RobotModel:
         return bool(np.all(q >= self.lower) and np.all(q <= self.upper))
 
     def limit_violation(self, q: FloatArray) -> float:
-        """Largest distance [rad] by which ``q`` lies outside the joint ranges (0 inside)."""
-        return float(max(0.0, np.max(self.lower - q), np.max(q - self.upper)))
+        """Largest distance [rad] by which ``q`` lies outside the joint ranges (0 inside): :func:`range_violation`."""
+        return float(range_violation(q, self.lower, self.upper))
 
     def __repr__(self) -> str:
         return f"RobotModel(name={self.name!r}, n={self.n}, task={self.task.describe()}, site={self.site!r})"

@@ -7,7 +7,6 @@ site Jacobians ``Jp``, ``Jr`` (3, n), to the task coordinates ``x`` and the task
 
 from __future__ import annotations
 
-import math
 from abc import ABC, abstractmethod
 from typing import ClassVar
 
@@ -55,23 +54,19 @@ class TaskSpace(ABC):
         """
         return x_d - x
 
-    def error_norms(self, err: FloatArray) -> tuple[float, float]:
-        """The task error's size in its own units: ``(‖x̃_p‖ [m], ‖x̃_o‖ [rad])``.
+    def error_norms(self, err: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """The task error's size in its own units, over any leading batch axes: ``(‖x̃_p‖ [m], ‖x̃_o‖ [rad])`` (…).
 
         Position tasks have position rows only: ``‖x̃_p‖ = ‖x̃‖`` and the orientation norm is NaN.
 
         Args:
-            err: A task error ``x̃`` (m,) of :meth:`error`.
+            err: Task errors ``x̃`` (…, m) of :meth:`error`.
         """
-        return math.sqrt(err.dot(err)), math.nan  # = np.linalg.norm(err), which computes sqrt(err·err)
+        return np.sqrt(np.vecdot(err, err)), np.full(err.shape[:-1], np.nan)
 
     def coordinates_stack(self, p: FloatArray, rot: FloatArray) -> FloatArray:
         """:meth:`coordinates` of a stack: positions (k, 3) [m] and rotations (k, 9) to (k, coord_dim)."""
         return np.stack([self.coordinates(p[k], rot[k]) for k in range(p.shape[0])])
-
-    def error_norms_stack(self, err: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """:meth:`error_norms` of a stack of errors (k, m): position [m] and orientation [rad] norms (k,) each."""
-        return np.sqrt(np.einsum("ij,ij->i", err, err)), np.full(err.shape[0], np.nan)
 
     def jacobians(self, jac_p: FloatArray, jac_r: FloatArray) -> FloatArray:
         """:meth:`jacobian` of a stack: ``(k, 3, n)`` site Jacobians to ``(k, m, n)`` task Jacobians."""
@@ -191,14 +186,10 @@ class Pose(TaskSpace):
         mujoco.mju_rotVecQuat(omega, omega_local, x[3:])
         return np.concatenate([x_d[:3] - x[:3], omega])
 
-    def error_norms(self, err: FloatArray) -> tuple[float, float]:
-        """``(‖p_d − p‖ [m], ‖ω‖ [rad])``: the position rows and the rotation vector, apart."""
-        p, w = err[:3], err[3:]
-        return math.sqrt(p.dot(p)), math.sqrt(w.dot(w))
-
-    def error_norms_stack(self, err: FloatArray) -> tuple[FloatArray, FloatArray]:
-        p, w = err[:, :3], err[:, 3:]
-        return np.sqrt(np.einsum("ij,ij->i", p, p)), np.sqrt(np.einsum("ij,ij->i", w, w))
+    def error_norms(self, err: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """``(‖p_d − p‖ [m], ‖ω‖ [rad])`` (…): the position rows and the rotation vector, apart."""
+        p, w = err[..., :3], err[..., 3:]
+        return np.sqrt(np.vecdot(p, p)), np.sqrt(np.vecdot(w, w))
 
 
 def task_space_from_name(name: str, plane: str = "xy") -> TaskSpace:

@@ -22,7 +22,7 @@ from redqp.controllers.velocity import InnerLoop, PDGravityController
 from redqp.costs.base import Cost
 from redqp.errors import InputError, RedqpError
 from redqp.resolvers.base import Resolver
-from redqp.robots.model import RobotModel
+from redqp.robots.model import RobotModel, range_violation
 from redqp.simulation.plant import Plant
 from redqp.simulation.sensors import JointSensor
 from redqp.status import RunStatus
@@ -57,10 +57,44 @@ class ApproachPhase:
 
 
 class StepFault(NamedTuple):
-    """Why the run stops (``status``: :class:`~redqp.status.RunStatus`, ``detail``: one line)."""
+    """Why the run stops (``status``: :class:`~redqp.status.RunStatus`, ``detail``: one line).
+
+    Each way a control period can stop a run has its constructor here, the one place its words
+    are spelled (both engines stop runs through them); ``t`` is the period's time [s].
+    """
 
     status: RunStatus
     detail: str
+
+    @classmethod
+    def non_finite_state(cls, t: float) -> StepFault:
+        """The plant's ``q`` or ``q̇`` is not finite."""
+        return cls(RunStatus.DIVERGED, f"non-finite state at t = {t:.3f} s")
+
+    @classmethod
+    def too_fast(cls, t: float) -> StepFault:
+        """Some joint is faster than :data:`DIVERGENCE_SPEED`."""
+        return cls(RunStatus.DIVERGED, f"joint speed above {DIVERGENCE_SPEED:g} rad/s at t = {t:.3f} s")
+
+    @classmethod
+    def controller_error(cls, exc: BaseException, t: float) -> StepFault:
+        """A controller raised ``exc`` (its message on one line): the period has no command."""
+        return cls(RunStatus.ERROR, f"{type(exc).__name__} at t = {t:.3f} s: {' '.join(str(exc).split())}")
+
+    @classmethod
+    def non_finite_torque(cls, t: float) -> StepFault:
+        """The inner loop commanded a non-finite torque (the plant was not stepped)."""
+        return cls(RunStatus.DIVERGED, f"non-finite torque command at t = {t:.3f} s")
+
+    @classmethod
+    def plant_fault(cls, fault: str, t: float) -> StepFault:
+        """The plant reported ``fault`` (a refused torque, a MuJoCo error)."""
+        return cls(RunStatus.DIVERGED, f"{fault} at t = {t:.3f} s")
+
+    @classmethod
+    def unstable(cls, t: float) -> StepFault:
+        """MuJoCo reported unstable accelerations (``mjWARN_BADQACC``)."""
+        return cls(RunStatus.DIVERGED, f"MuJoCo reported unstable accelerations at t = {t:.3f} s")
 
 
 class StepRecord(NamedTuple):
@@ -295,7 +329,8 @@ class ControlLoop:
 
     def task_error(self, ref: TrajectorySample, x: FloatArray) -> tuple[float, float]:
         """Position [m] and orientation [rad] error norms of task coordinates ``x`` (see ``TaskSpace.error_norms``)."""
-        return self.task.error_norms(self.task.error(ref.x_d, x))
+        position, orientation = self.task.error_norms(self.task.error(ref.x_d, x))
+        return float(position), float(orientation)
 
     def step(self, k: int) -> StepRecord | StepFault:
         """Run control period ``k``; a :class:`StepFault` when it could not produce a command.
@@ -312,9 +347,9 @@ class ControlLoop:
         if not (math.isfinite(q_true.dot(q_true)) and math.isfinite(speed_sq)) and not (
             np.isfinite(q_true).all() and np.isfinite(qd_true).all()
         ):
-            return StepFault(RunStatus.DIVERGED, f"non-finite state at t = {t:.3f} s")
+            return StepFault.non_finite_state(t)
         if speed_sq > _SPEED_SQ and np.abs(qd_true).max() > DIVERGENCE_SPEED:  # ‖q̇‖∞ ≤ ‖q̇‖₂
-            return StepFault(RunStatus.DIVERGED, f"joint speed above {DIVERGENCE_SPEED:g} rad/s at t = {t:.3f} s")
+            return StepFault.too_fast(t)
         q, qd = self._sense(q_true, qd_true)
         if mark is not None:
             mark("measure")
@@ -345,17 +380,17 @@ class ControlLoop:
                 mark("inner")
         except (RedqpError, np.linalg.LinAlgError) as exc:
             # the controller could not produce a command: stop here, keeping every recorded row
-            return StepFault(RunStatus.ERROR, f"{type(exc).__name__} at t = {t:.3f} s: {' '.join(str(exc).split())}")
+            return StepFault.controller_error(exc, t)
         x_true = state.x if self._ideal else self._position(q_true)
         error, orientation = self.task_error(ref, x_true)
         cost = self._cost
         h = np.nan if cost is None else cost.value(self.robot, q_true)
-        violation = max(0.0, (self._lower - q_true).max(), (q_true - self._upper).max())  # robot.limit_violation
+        violation = float(range_violation(q_true, self._lower, self._upper))
         jnorm = spectral_norm(state.jacobian)
         if mark is not None:
             mark("evaluation")
         if not (math.isfinite(tau.dot(tau)) or np.isfinite(tau).all()):
-            stop = StepFault(RunStatus.DIVERGED, f"non-finite torque command at t = {t:.3f} s")
+            stop = StepFault.non_finite_torque(t)
             return _record(
                 StepRecord,
                 (t, tracking, q_true, qd_true, x_true, ref.x_d, error, orientation, h, v_d, violation, jnorm,
@@ -368,9 +403,9 @@ class ControlLoop:
         fault: StepFault | None = None
         plant_fault = self.plant.fault
         if plant_fault is not None:
-            fault = StepFault(RunStatus.DIVERGED, f"{plant_fault} at t = {t:.3f} s")
+            fault = StepFault.plant_fault(plant_fault, t)
         elif self._bad_qacc.number > 0:
-            fault = StepFault(RunStatus.DIVERGED, f"MuJoCo reported unstable accelerations at t = {t:.3f} s")
+            fault = StepFault.unstable(t)
         return _record(
             StepRecord,
             (t, tracking, q_true, qd_true, x_true, ref.x_d, error, orientation, h, v_d, violation, jnorm, tau,

@@ -20,6 +20,25 @@ FloatArray = NDArray[np.float64]
 MAX_TORQUE = 1e10
 
 
+def motor_torque(tau: FloatArray, lower: FloatArray, upper: FloatArray, saturate: bool) -> FloatArray:
+    """The torque [N m] (…, n) the motors deliver for commands ``τ`` (…, n): clipped to the range when saturating.
+
+    ``np.clip(τ, lower, upper)`` written out (without its 1.5 µs of argument handling); any
+    leading batch axes are kept.
+    """
+    if not saturate:
+        return tau
+    return np.minimum(np.maximum(tau, lower), upper)
+
+
+def rejected_torque(t: float) -> str:
+    """What a plant says when it refuses a torque command at time ``t`` [s] (applying none)."""
+    return (
+        "the plant rejected the torque command (non-finite or above 1e10 N m in magnitude) at "
+        f"t = {t:.3f} s and applied none"
+    )
+
+
 class Plant:
     """A MuJoCo arm driven by one joint torque per joint, saturated to each joint's range.
 
@@ -131,11 +150,8 @@ class Plant:
         return self.data.qpos[self._qpos], self.data.qvel[self._dof]  # fancy indexing copies
 
     def applied_torque(self, tau: FloatArray) -> FloatArray:
-        """The torque the motors deliver for command ``τ`` [N m]: clipped when saturating."""
-        if not self.saturate:
-            return tau
-        # = np.clip(tau, lower, upper), without its 1.5 µs of argument handling
-        return np.minimum(np.maximum(tau, self.lower_torque), self.upper_torque)
+        """The torque the motors deliver for command ``τ`` [N m]: :func:`motor_torque`."""
+        return motor_torque(tau, self.lower_torque, self.upper_torque, self.saturate)
 
     def step(self, tau: FloatArray, substeps: int) -> FloatArray:
         """Hold command ``τ`` for ``substeps`` integration steps; return the applied torque.
@@ -163,10 +179,7 @@ class Plant:
         else:
             mujoco.mj_step(self.model, self.data, nstep=substeps)
         if rejected:
-            self.fault = (
-                f"the plant rejected the torque command (non-finite or above 1e10 N m in magnitude) at "
-                f"t = {self.data.time:.3f} s and applied none"
-            )
+            self.fault = rejected_torque(float(self.data.time))
         return force
 
     def _audited_steps(self, audit: CollisionAudit, substeps: int) -> None:
