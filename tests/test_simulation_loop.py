@@ -14,10 +14,11 @@ from redqp.resolvers.pseudoinverse import PseudoinverseResolver
 from redqp.robots import paper_arm
 from redqp.robots.model import KinematicState
 from redqp.robots.paper_arm import AnalyticPaperArm
-from redqp.simulation.loop import STAGES, ApproachPhase, ControlLoop, StepFault, StepRecord
+from redqp.simulation.loop import RECORDED, STAGES, STEPPED, ApproachPhase, ControlLoop, StepFault, StepRecord
 from redqp.simulation.plant import Plant
 from redqp.simulation.runner import simulate
 from redqp.simulation.tally import TALLIED, Tally
+from redqp.simulation.trace import FIELDS
 from redqp.status import RunStatus
 from redqp.trajectories import Circle, TrajectorySample
 
@@ -56,18 +57,14 @@ def test_simulate_records_every_nth_step_of_the_loop_and_tallies_the_tracking_on
     )  # fmt: skip
     kept = records[::3]
     assert trace.length == len(kept) == 84
-    for name, field in (("t", "t"), ("q", "q"), ("qd", "qd"), ("x", "x"), ("x_d", "x_d"), ("v_d", "v_d"),
-                        ("tau_cmd", "tau"), ("tau_applied", "applied"), ("error_norm", "error"),
-                        ("jacobian_norm", "jacobian_norm"), ("saturated", "saturated")):  # fmt: skip
-        assert np.array_equal(trace[name], np.array([getattr(r, field) for r in kept])), name
+    for name in (*RECORDED, *STEPPED):  # the trace's fields, named as the record's (the wall time aside)
+        if name == "solve_time":
+            continue
+        assert np.array_equal(trace[name], np.array([getattr(r, name) for r in kept]), equal_nan=True), name
     # the summary counts every tracking step, the 2 of each 3 the trace does not keep included
     tracked = [r for r in records if r.tracking]
-    field = {"error_norm": "error", "limit_violation": "violation", "orientation_error": "orientation"}
     tally = Tally(1, 0.05, 0.05, False)
-    tally.count_rows(
-        {name: np.array([getattr(r, field.get(name, name)) for r in tracked])[:, None] for name in TALLIED},
-        [len(tracked)],
-    )
+    tally.count_rows({name: np.array([getattr(r, name) for r in tracked])[:, None] for name in TALLIED}, [len(tracked)])
     np.testing.assert_equal(trace.summary, tally.as_dict())  # NaN equals NaN here (no orientation rows)
     assert trace.tracking_start == 0.05
     assert [r.tracking for r in records[49:51]] == [False, True]
@@ -82,7 +79,7 @@ def test_the_approach_mode_is_pd_plus_gravity_towards_q0() -> None:
     assert np.array_equal(records[0].qd, np.zeros(3))
     for r in records:
         expected = kp * (Q0 - r.q) - kd * r.qd + analytic.gravity(r.q)
-        assert r.tau == pytest.approx(expected, rel=1e-9, abs=1e-9)
+        assert r.tau_cmd == pytest.approx(expected, rel=1e-9, abs=1e-9)
         assert not r.tracking
         assert np.array_equal(r.v_d, np.zeros(3))
     # the trajectory's clock starts with tracking: the approach samples it at negative times
@@ -111,9 +108,9 @@ def test_saturation_is_the_clipped_command() -> None:
     assert any(flags)
     assert not all(flags)
     for r in records:
-        assert r.applied is not None
-        assert np.array_equal(r.applied, np.clip(r.tau, -np.array(limits), limits))
-        assert r.saturated == bool(np.any(r.applied != r.tau))
+        assert r.tau_applied is not None
+        assert np.array_equal(r.tau_applied, np.clip(r.tau_cmd, -np.array(limits), limits))
+        assert r.saturated == bool(np.any(r.tau_applied != r.tau_cmd))
 
 
 def test_a_state_too_fast_ends_the_period_before_any_command() -> None:
@@ -147,3 +144,10 @@ def test_the_task_error_is_the_norm_of_the_task_error_vector() -> None:
     assert error == pytest.approx(0.005, rel=1e-12)
     assert math.isnan(orientation)
     assert loop.task_error(ref, ref.x_d)[0] == 0.0
+
+
+def test_the_record_and_the_trace_share_one_field_list() -> None:
+    """Every trace field but the audit's distance is a record field of the same name; the tally reads record fields."""
+    assert set(RECORDED) | set(STEPPED) | {"min_distance"} == set(FIELDS)
+    assert set(TALLIED) <= set(StepRecord._fields)
+    assert StepRecord._fields[: len(RECORDED)] == RECORDED  # the runner writes the record's leading fields

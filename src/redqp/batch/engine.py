@@ -37,7 +37,16 @@ from redqp.errors import InputError
 from redqp.resolvers.base import Resolver
 from redqp.resolvers.pseudoinverse import DampedPseudoinverseResolver, PseudoinverseResolver
 from redqp.robots.model import RobotModel, range_violation
-from redqp.simulation.loop import DIVERGENCE_SPEED, ApproachPhase, ControlLoop, StepFault, spectral_norms, step_count
+from redqp.simulation.loop import (
+    DIVERGENCE_SPEED,
+    RECORDED,
+    STEPPED,
+    ApproachPhase,
+    ControlLoop,
+    StepFault,
+    spectral_norms,
+    step_count,
+)
 from redqp.simulation.plant import Plant
 from redqp.simulation.runner import mujoco_warnings, trace_meta
 from redqp.simulation.sensors import JointSensor
@@ -255,9 +264,7 @@ class _Lockstep:
         unsaturated = np.zeros(nsim, dtype=bool)  # (applied is tau: every command stepped as it is, none clipped)
         everyone = np.arange(nsim)
         audited, scenes = self.plants.audited, self.scenes
-        fields = [rec[name] for name in ("q", "qd", "x", "x_d", "error_norm", "cost", "v_d", "limit_violation",
-                                         "tau_cmd", "tau_applied", "saturated", "solve_time", "failed", "slack",
-                                         "jacobian_norm")]  # fmt: skip
+        fields = [rec[name] for name in (*RECORDED[1:], *STEPPED)]  # (t is written above)
         r = -1
         for k in range(total):
             t = k * period
@@ -319,12 +326,10 @@ class _Lockstep:
                 saturated = saturated & stepping
             if k % every == 0:
                 r += 1
-                values = (q_true, qd_true, x_true, x_d, error, h, v, violation, tau, applied, saturated,
-                          step.solve_time, step.failed, step.slack, jnorm)  # fmt: skip
-                for field, value in zip(fields, values, strict=True):
+                values = (q_true, qd_true, x_true, x_d, error, orientation, h, v, violation, jnorm, tau,
+                          step.solve_time, step.failed, step.slack, applied, saturated)  # fmt: skip
+                for field, value in zip(fields, values, strict=True):  # (RECORDED's and STEPPED's order)
                     field[r] = value
-                if task.has_orientation:
-                    rec["orientation_error"][r] = orientation
                 if audited:  # (the simulations not stepped keep NaN, as the per-run record)
                     distance = self.plants.period_min()
                     rec["min_distance"][r] = distance if stepping is None else np.where(stepping, distance, np.nan)

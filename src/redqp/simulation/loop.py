@@ -100,52 +100,60 @@ class StepFault(NamedTuple):
 class StepRecord(NamedTuple):
     """What one control period measured, commanded and applied (read it before the next step).
 
-    The plant readings are copies; the other arrays may be buffers the controllers reuse.
+    The fields are named as the trace's (:data:`~redqp.simulation.trace.FIELDS`): the first
+    :data:`RECORDED` are written to every recorded row, :data:`STEPPED` only when the plant was
+    stepped. The plant readings are copies; the other arrays may be buffers the controllers reuse.
 
     Attributes:
         t: Time since the start of the run [s] (the approach counts).
-        tracking: The two-loop controller ran (``False``: an approach period, PD + gravity).
         q: True joint positions at the start of the period [rad].
         qd: True joint velocities [rad/s].
         x: True task coordinates.
         x_d: Reference task coordinates.
-        error: Position error norm of the true state [m] (the whole task error for tasks without
-            orientation rows).
-        orientation: Orientation error norm ‖ω‖ of the true state [rad] (``nan`` for tasks
+        error_norm: Position error norm of the true state [m] (the whole task error for tasks
+            without orientation rows).
+        orientation_error: Orientation error norm ‖ω‖ of the true state [rad] (``nan`` for tasks
             without orientation rows).
         cost: Secondary cost ``H(q)`` of the true state (``nan``: none).
         v_d: Joint velocity command of the outer loop [rad/s] (zero while approaching).
-        violation: Largest joint-limit violation of the true state [rad] (0 within limits).
+        limit_violation: Largest joint-limit violation of the true state [rad] (0 within limits).
         jacobian_norm: ``‖J(q_m)‖₂`` of the controller's kinematics.
-        tau: Commanded torque [N m].
-        applied: Torque the plant applied [N m]; ``None``: the command was non-finite and the
-            plant was not stepped.
-        saturated: Some joint's torque was clipped.
+        tau_cmd: Commanded torque [N m].
         solve_time: Outer-loop solve time [s].
         failed: The outer loop fell back.
         slack: The outer loop's slack.
+        tau_applied: Torque the plant applied [N m]; ``None``: the command was non-finite and the
+            plant was not stepped.
+        saturated: Some joint's torque was clipped.
+        tracking: The two-loop controller ran (``False``: an approach period, PD + gravity).
         fault: Why the run stops after this period (``None``: it goes on).
     """
 
     t: float
-    tracking: bool
     q: FloatArray
     qd: FloatArray
     x: FloatArray
     x_d: FloatArray
-    error: float
-    orientation: float
+    error_norm: float
+    orientation_error: float
     cost: float
     v_d: FloatArray
-    violation: float
+    limit_violation: float
     jacobian_norm: float
-    tau: FloatArray
-    applied: FloatArray | None
-    saturated: bool
+    tau_cmd: FloatArray
     solve_time: float
     failed: bool
     slack: float
+    tau_applied: FloatArray | None
+    saturated: bool
+    tracking: bool
     fault: StepFault | None
+
+
+#: The :class:`StepRecord` fields every recorded trace row gets, in the record's order.
+RECORDED = StepRecord._fields[:15]
+#: The fields a row gets when the plant was stepped (``tau_applied`` not ``None``).
+STEPPED = ("tau_applied", "saturated")
 
 
 #: Builds a :class:`StepRecord` from the tuple of its fields without the Python-level
@@ -393,8 +401,8 @@ class ControlLoop:
             stop = StepFault.non_finite_torque(t)
             return _record(
                 StepRecord,
-                (t, tracking, q_true, qd_true, x_true, ref.x_d, error, orientation, h, v_d, violation, jnorm,
-                 tau, None, False, solve_time, failed, slack, stop),
+                (t, q_true, qd_true, x_true, ref.x_d, error, orientation, h, v_d, violation, jnorm, tau, solve_time,
+                 failed, slack, None, False, tracking, stop),
             )  # fmt: skip
         applied = self._plant_step(tau, self.substeps)
         saturated = applied.tolist() != tau.tolist()  # = (applied != tau).any(), a microsecond less
@@ -408,6 +416,6 @@ class ControlLoop:
             fault = StepFault.unstable(t)
         return _record(
             StepRecord,
-            (t, tracking, q_true, qd_true, x_true, ref.x_d, error, orientation, h, v_d, violation, jnorm, tau,
-             applied, saturated, solve_time, failed, slack, fault),
+            (t, q_true, qd_true, x_true, ref.x_d, error, orientation, h, v_d, violation, jnorm, tau, solve_time, failed,
+             slack, applied, saturated, tracking, fault),
         )  # fmt: skip

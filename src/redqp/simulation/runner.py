@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import operator
 from collections.abc import Callable, Iterator
 from typing import Any
 
@@ -16,7 +17,7 @@ from redqp.costs.base import Cost
 from redqp.errors import InputError
 from redqp.resolvers.base import Resolver
 from redqp.robots.model import RobotModel
-from redqp.simulation.loop import ApproachPhase, ControlLoop, StepFault, step_count
+from redqp.simulation.loop import RECORDED, ApproachPhase, ControlLoop, StepFault, step_count
 from redqp.simulation.plant import Plant
 from redqp.simulation.sensors import JointSensor
 from redqp.simulation.tally import TALLIED, Tally
@@ -128,17 +129,14 @@ def _record(
     buffered = every > 1
     if buffered:
         tally.buffer(robot.n, total - loop.approach_steps)
-    put = tally.put
+    put, tallied = tally.put, operator.attrgetter(*TALLIED)  # (the record's fields of TALLIED's names)
     loop.reset()
     rec = trace.data
-    # the per-step fields, bound once: one row of each is written per recorded step
-    rec_t, rec_q, rec_qd, rec_x, rec_xd = rec["t"], rec["q"], rec["qd"], rec["x"], rec["x_d"]
-    rec_err, rec_cost, rec_v, rec_viol = rec["error_norm"], rec["cost"], rec["v_d"], rec["limit_violation"]
-    rec_cmd, rec_applied, rec_sat = rec["tau_cmd"], rec["tau_applied"], rec["saturated"]
-    rec_solve, rec_failed, rec_slack = rec["solve_time"], rec["failed"], rec["slack"]
-    rec_jnorm, rec_orient = rec["jacobian_norm"], rec["orientation_error"]
+    # the recorded fields, bound once: one row of each is written per recorded step
+    recorded = [rec[name] for name in RECORDED]
+    rec_applied, rec_sat, rec_dist = rec["tau_applied"], rec["saturated"], rec["min_distance"]
     audit = loop.plant.audit
-    rec_dist = rec["min_distance"]
+    distances = audit is not None and bool(audit.pairs)
     step = loop.step
     r = -1  # the row of the last recorded step
     for k in range(total):
@@ -146,37 +144,20 @@ def _record(
         if isinstance(s, StepFault):  # nothing of this period is kept
             trace.status, trace.detail = s
             break
-        # unpacked once (StepRecord's field order): cheaper than an attribute read per field
-        (t, tracking, q, qd, x, x_d, error, orientation, h, v_d, violation, jnorm, tau, applied, saturated,
-         solve_time, failed, slack, fault) = s  # fmt: skip
         if k % every == 0:
             r += 1
-            rec_t[r] = t
-            rec_q[r] = q
-            rec_qd[r] = qd
-            rec_x[r] = x
-            rec_xd[r] = x_d
-            rec_err[r] = error
-            if oriented:  # the field is NaN already otherwise
-                rec_orient[r] = orientation
-            rec_cost[r] = h
-            rec_v[r] = v_d
-            rec_viol[r] = violation
-            rec_cmd[r] = tau
-            rec_solve[r] = solve_time
-            rec_failed[r] = failed
-            rec_slack[r] = slack
-            rec_jnorm[r] = jnorm
-            if applied is not None:  # the plant was stepped
-                rec_applied[r] = applied
-                rec_sat[r] = saturated
-                if audit is not None and audit.pairs:
-                    rec_dist[r] = audit.period_min
+            for field, value in zip(recorded, s, strict=False):  # (the record's first fields are RECORDED)
+                field[r] = value
+            if s.tau_applied is not None:  # the plant was stepped
+                rec_applied[r] = s.tau_applied
+                rec_sat[r] = s.saturated
+                if distances:
+                    rec_dist[r] = audit.period_min  # type: ignore[union-attr]
             trace.length = r + 1
-        if buffered and tracking:  # (TALLIED's order)
-            put(True, (t, qd, error, h, v_d, violation, saturated, failed, jnorm, orientation))
-        if fault is not None:
-            trace.status, trace.detail = fault
+        if buffered and s.tracking:
+            put(True, tallied(s))
+        if s.fault is not None:
+            trace.status, trace.detail = s.fault
             break
         if progress is not None and k % 100 == 0:
             progress(k, total)
