@@ -35,10 +35,14 @@ def test_readme_defaults_table_matches_the_schema(capsys):
     assert [row for row in rows if row not in text] == []
 
 
-def test_readme_results_columns_match_the_store():
-    """The README's results.csv table has one row per column, in order, with the store's meaning."""
-    from redqp.results.store import COLUMN_DOCS
+def test_readme_results_columns_match_the_declaration():
+    """The README's results.csv table is the one the columns' declaration makes, row for row.
+
+    A column added to :mod:`redqp.results.columns` without its README row fails here; the
+    expected table is ``redqp.results.columns.markdown_table()``.
+    """
+    from redqp.results.columns import TABLE_HEADER, markdown_table
 
     text = README.read_text(encoding="utf-8")
-    table = text[text.index("| column | meaning |") :].split("\n\n", 1)[0].splitlines()[2:]
-    assert table == [f"| `{name}` | {meaning} |" for name, meaning in COLUMN_DOCS.items()]
+    table = text[text.index(TABLE_HEADER) :].split("\n\n", 1)[0]
+    assert table == markdown_table()

@@ -23,24 +23,14 @@ from redqp.report import plotdata
 from redqp.report.montecarlo import has_seed_axis
 from redqp.report.robustness import read_notes
 from redqp.report.runs import RunView
-from redqp.results.store import COLUMNS, OPTIONAL_COLUMNS, ResultsStore
+from redqp.results.columns import COLUMNS, OPTIONAL
+from redqp.results.store import ResultsStore
 from redqp.results.table import read_table
 
 #: A plant within this much of its joint range [deg] counts as respecting it in the summaries.
 LIMIT_TOLERANCE_DEG = 0.1
-#: Columns of results.csv that are not swept settings (the store's, and the status columns of newer files).
-KNOWN_COLUMNS = frozenset(
-    {
-        *COLUMNS,
-        "flags",
-        "detail",
-        "lyapunov_initial",
-        "lyapunov_final",
-        "lyapunov_rising_fraction",
-        "max_jacobian_norm",
-        "gain_condition_gamma_min",
-    }
-)
+#: Columns of results.csv that are not swept settings: the fixed columns (:data:`~redqp.results.columns.COLUMNS`).
+KNOWN_COLUMNS = frozenset(COLUMNS)
 
 
 #: The violation cell of a run whose arm has no joint range (``max_limit_violation`` NaN).
@@ -156,7 +146,7 @@ def load_results(root: str | Path, settings: ReportSpec | None = None, plots: bo
     if not store.results_csv.is_file():
         raise ResultsError(f"{store.root}: no results.csv; run `redqp run CONFIG --out {store.root}` first")
     rows = store.read_rows()
-    missing = [c for c in COLUMNS if c not in store.columns() and c not in OPTIONAL_COLUMNS]
+    missing = [c for c in COLUMNS if c not in store.columns() and c not in OPTIONAL]
     if missing:
         raise ResultsError(
             f"{store.results_csv}: columns {missing} are missing; allowed: a results.csv written by `redqp run`"

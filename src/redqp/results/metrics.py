@@ -40,7 +40,6 @@ radians, as the analysed ``V`` does for any task whose rows mix units (inherent 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -49,77 +48,9 @@ from redqp.collision.audit import length_text
 from redqp.config.schema import RunConfig
 from redqp.errors import ResultsError
 from redqp.registry import method_spec
+from redqp.results.columns import RunMetrics
 from redqp.simulation.trace import TIME_TOLERANCE, StepTally, Trace
 from redqp.status import RunStatus
-
-
-@dataclass(frozen=True)
-class RunMetrics:
-    """The scalar results of one run (NaN where a quantity does not exist).
-
-    Attributes:
-        rms_error: RMS position error norm after the transient [m].
-        max_error: Largest position error norm after the transient [m].
-        final_error: Position error norm at the last tracking step [m].
-        cost_initial: Secondary cost ``H(q)`` at the start of tracking (cost unit).
-        cost_final: ``H(q)`` at the last recorded step.
-        max_limit_violation: Largest distance of a joint beyond its range on the plant, over
-            tracking [rad]; 0 when the plant stays inside; NaN when no joint has a range.
-        saturation_fraction: Fraction of tracking steps with at least one motor saturated.
-        solver_failures: Number of tracking steps where the outer loop failed and fell back.
-        solve_time_median_us: Median outer-loop compute time per step [µs].
-        solve_time_p99_us: 99th percentile of the outer-loop compute time [µs].
-        tracked_s: Tracking time actually simulated [s] (shorter than the duration if the run
-            diverged).
-        lyapunov_initial: ``V`` at the start of tracking (see the module docstring).
-        lyapunov_final: ``V`` at the last tracking step.
-        lyapunov_rising_fraction: Fraction of steady steps (after the transient) where ``V`` rose.
-        max_jacobian_norm: ``k_J``, the largest ``‖J(q)‖₂`` during tracking [m/rad].
-        gain_condition_gamma_min: ``γ_min = k_J² / (4 λmin(K) λmin(K_v))`` of condition (13).
-        rms_orientation_error: RMS orientation error norm ``‖ω‖`` after the transient [rad]
-            (NaN for tasks without orientation).
-        max_orientation_error: Largest ``‖ω‖`` after the transient [rad].
-        final_orientation_error: ``‖ω‖`` at the last tracking step [rad].
-        min_distance: Smallest signed distance of the audited pairs on the plant over the whole
-            run, at every integration step [m] (negative: penetration; NaN when nothing is
-            audited; see :mod:`redqp.collision.audit`).
-        contact_time: Simulated time with a contact of the robot [s] (NaN when not audited).
-        influence_time: Simulated time with a robot–obstacle pair closer than the run's influence
-            distance d_i [s] (the largest of its collision limits', else 0.10 m; NaN when no such
-            pair is audited).
-    """
-
-    rms_error: float
-    max_error: float
-    final_error: float
-    cost_initial: float
-    cost_final: float
-    max_limit_violation: float
-    saturation_fraction: float
-    solver_failures: int
-    solve_time_median_us: float
-    solve_time_p99_us: float
-    tracked_s: float
-    lyapunov_initial: float = math.nan
-    lyapunov_final: float = math.nan
-    lyapunov_rising_fraction: float = math.nan
-    max_jacobian_norm: float = math.nan
-    gain_condition_gamma_min: float = math.nan
-    rms_orientation_error: float = math.nan
-    max_orientation_error: float = math.nan
-    final_orientation_error: float = math.nan
-    min_distance: float = math.nan
-    contact_time: float = math.nan
-    influence_time: float = math.nan
-
-    @classmethod
-    def empty(cls) -> RunMetrics:
-        """The metrics of a run with no tracking step: NaN, no failure, nothing tracked."""
-        values: dict[str, Any] = {f.name: math.nan for f in fields(cls)}
-        return cls(**{**values, "solver_failures": 0, "tracked_s": 0.0})
-
-    def as_dict(self) -> dict[str, float | int]:
-        return asdict(self)
 
 
 def _summary(trace: Trace, transient: float) -> dict[str, float]:

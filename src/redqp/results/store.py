@@ -2,7 +2,7 @@
 
 Layout of an output folder ``DIR``::
 
-    DIR/results.csv        one row per run, columns :data:`COLUMNS` + swept keys
+    DIR/results.csv        one row per run, columns :data:`~redqp.results.columns.COLUMNS` + swept keys
     DIR/traces/<run>.npz   the per-step trace of each run (file name: PlannedRun.file_stem)
     DIR/metadata.json      versions, commit, date, CPU of the machine that ran the runs
     DIR/report.md, DIR/report.html, DIR/figures/*.png   written by redqp.report
@@ -28,58 +28,9 @@ from pathlib import Path
 from typing import Any
 
 from redqp.errors import ResultsError
-from redqp.registry import COLLISION_INFLUENCE
+from redqp.results.columns import COLUMNS
 from redqp.status import RunStatus
 
-#: The fixed columns of ``results.csv``, in order, with their meaning (the README table).
-COLUMN_DOCS: dict[str, str] = {
-    "run": "unique run name, `<experiment>/<method>/<key>=<value>...`",
-    "experiment": "experiment the run belongs to",
-    "method": "outer-loop method (`outer.method`)",
-    "solver": "qpsolvers backend (`outer.solver`); empty for methods without a QP",
-    "alpha": "gradient-projection gain α (`outer.alpha`)",
-    "cost": "secondary cost (`outer.cost`); empty if none",
-    "status": "primary status: the most severe of `flags` (see `redqp.status.RunStatus`)",
-    "flags": "every status that applies, most severe first, joined by `;` (`ok` when none)",
-    "detail": "why the run is not `ok`, in words (the error message, the divergence, the exceeded tolerance)",
-    "rms_error": "RMS position error norm after the transient [m] (of the position rows of a pose task)",
-    "max_error": "largest position error norm after the transient [m]",
-    "final_error": "position error norm at the last step [m]",
-    "cost_initial": "secondary cost H(q) at the start of tracking",
-    "cost_final": "secondary cost H(q) at the last step",
-    "max_limit_violation": (
-        "largest joint-range violation on the plant during tracking [rad]; 0 when inside; nan when no joint has a range"
-    ),
-    "saturation_fraction": "fraction of tracking steps with a motor at its torque limit",
-    "solver_failures": "tracking steps where the outer loop failed and used its fallback",
-    "solve_time_median_us": (
-        "median outer-loop compute time per step [µs] (batched: the batch's step time shared equally)"
-    ),
-    "solve_time_p99_us": "99th percentile of the outer-loop compute time per step [µs] (batched: likewise shared)",
-    "tracked_s": "tracking time simulated [s] (less than the duration if the run diverged)",
-    "lyapunov_initial": "Lyapunov function V = ½‖x̃‖² + ½γ‖v_d − q̇‖² at the start of tracking (γ = 2 γ_min; whole x̃)",
-    "lyapunov_final": "V at the last tracking step",
-    "lyapunov_rising_fraction": "fraction of steady steps (after the transient) where V increased",
-    "max_jacobian_norm": "k_J: largest spectral norm of the task Jacobian during tracking",
-    "gain_condition_gamma_min": "γ_min = k_J² / (4 λmin(K) λmin(Kv)), the bound of the stability condition (13)",
-    "rms_orientation_error": "RMS orientation error norm ‖ω‖ after the transient [rad] (pose tasks; else nan)",
-    "max_orientation_error": "largest orientation error norm after the transient [rad] (pose tasks; else nan)",
-    "final_orientation_error": "orientation error norm at the last step [rad] (pose tasks; else nan)",
-    "min_distance": "smallest signed distance of the audited geom pairs on the plant, every integration step [m] "
-    "(negative: penetration; nan when nothing is audited)",
-    "contact_time": "simulated time with a contact of the robot on the plant [s] (audited runs; else nan)",
-    "influence_time": "simulated time with a robot–obstacle pair closer than the influence distance d_i on the "
-    f"plant [s] (d_i: the run's collision limits' largest, else an obstacle_distance cost's, else "
-    f"{COLLISION_INFLUENCE:g} m; audited runs with obstacles; else nan)",
-    "transient_s": "tracking time skipped by the error metrics [s] (`transient`)",
-    "wall_s": "wall-clock time of the run: build, simulate, save [s] (batched: its share of its batch's)",
-    "engine": "`batched` (stepped in lockstep with the other runs of its batch) or `serial` (its own loop)",
-    "config_hash": "first 16 hex digits of the SHA-256 of the run's config (resume key)",
-    "trace": "trace file, relative to the results folder",
-}
-COLUMNS: tuple[str, ...] = tuple(COLUMN_DOCS)
-#: Columns of :data:`COLUMNS` that results written before them lack (read as NaN when absent).
-OPTIONAL_COLUMNS: tuple[str, ...] = ("min_distance", "contact_time", "influence_time")
 #: Swept keys already covered by a fixed column (not repeated as their own column).
 COVERED_KEYS: dict[str, str] = {"outer.method": "method", "outer.alpha": "alpha", "outer.solver": "solver"}
 
@@ -230,7 +181,7 @@ class ResultsStore:
             return next(csv.reader(fh), [])
 
     def write_rows(self, rows: Sequence[Mapping[str, Any]], extra_columns: Sequence[str] = ()) -> None:
-        """Write ``results.csv`` atomically: :data:`COLUMNS`, then ``extra_columns``."""
+        """Write ``results.csv`` atomically: :data:`~redqp.results.columns.COLUMNS`, then ``extra_columns``."""
         columns = [*COLUMNS, *[c for c in extra_columns if c not in COLUMNS]]
         buffer = io.StringIO()
         writer = csv.DictWriter(buffer, fieldnames=columns, extrasaction="ignore", lineterminator="\n")

@@ -3,9 +3,10 @@
 The CSV stays the interchange format (:mod:`redqp.results.store` writes it); this module reads it
 into columns of the right type, so that the report never parses a cell twice:
 
-* the metric columns (:data:`FLOAT_COLUMNS`, and the optional :data:`OPTIONAL_FLOAT_COLUMNS` when
-  the CSV has them) as ``float64``, an empty cell as NaN;
-* ``solver_failures`` as ``int64``;
+* the float columns of :data:`~redqp.results.columns.RESULT_COLUMNS` (:data:`FLOAT_COLUMNS`; those
+  older files lack, :data:`OPTIONAL_FLOAT_COLUMNS`, when the CSV has them) as ``float64``, an empty
+  cell as NaN;
+* its integer columns (:data:`INT_COLUMNS`: ``solver_failures``) as ``int64``;
 * ``status`` as :class:`redqp.status.RunStatus` (the primary word; an older CSV that wrote
   ``"diverged: reason"`` gives ``diverged`` with the reason moved to ``detail``);
 * ``flags`` as a ``frozenset`` of :class:`~redqp.status.RunStatus` (:func:`redqp.status.parse_flags`;
@@ -22,40 +23,15 @@ from pathlib import Path
 import pandas as pd
 
 from redqp.errors import ResultsError
+from redqp.results.columns import OPTIONAL, columns_of_kind
 from redqp.status import RunStatus, parse_flags
 
-#: Metric columns every results.csv has, read as floats [their units: see store.COLUMN_DOCS].
-FLOAT_COLUMNS: tuple[str, ...] = (
-    "alpha",
-    "rms_error",
-    "max_error",
-    "final_error",
-    "cost_initial",
-    "cost_final",
-    "max_limit_violation",
-    "saturation_fraction",
-    "solve_time_median_us",
-    "solve_time_p99_us",
-    "tracked_s",
-    "transient_s",
-    "wall_s",
-)
-#: Metric columns of newer results.csv files, read as floats when present.
-OPTIONAL_FLOAT_COLUMNS: tuple[str, ...] = (
-    "lyapunov_initial",
-    "lyapunov_final",
-    "lyapunov_rising_fraction",
-    "max_jacobian_norm",
-    "gain_condition_gamma_min",
-    "rms_orientation_error",
-    "max_orientation_error",
-    "final_orientation_error",
-    "min_distance",
-    "contact_time",
-    "influence_time",
-)
-#: Columns read as integers.
-INT_COLUMNS: tuple[str, ...] = ("solver_failures",)
+#: The columns read as floats (an empty cell is NaN), in column order (units: :mod:`redqp.results.columns`).
+FLOAT_COLUMNS: tuple[str, ...] = columns_of_kind("float")
+#: The columns read as integers (an empty cell is 0).
+INT_COLUMNS: tuple[str, ...] = columns_of_kind("int")
+#: The float columns older results files lack (:data:`~redqp.results.columns.OPTIONAL`), in column order.
+OPTIONAL_FLOAT_COLUMNS: tuple[str, ...] = tuple(c for c in FLOAT_COLUMNS if c in OPTIONAL)
 
 
 def _status(text: str) -> tuple[RunStatus, str]:
@@ -99,7 +75,7 @@ def typed(raw: pd.DataFrame, path: str | Path) -> pd.DataFrame:
             :class:`~redqp.status.RunStatus` (the message names ``path`` and the column).
     """
     table = raw.copy()
-    for column in (*FLOAT_COLUMNS, *OPTIONAL_FLOAT_COLUMNS):
+    for column in FLOAT_COLUMNS:
         if column in raw:
             table[column] = [_float(v, column, path) for v in raw[column]]
     for column in INT_COLUMNS:
