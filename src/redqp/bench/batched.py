@@ -34,6 +34,7 @@ from redqp.bench.rows import Rows
 from redqp.bench.timing import Stats
 from redqp.compose.build import RunSetup, build
 from redqp.config.schema import RunConfig
+from redqp.registry import DEFAULT_BACKEND
 from redqp.simulation.trace import Trace
 
 #: Batch sizes measured (the headline ratios use :data:`HEADLINE`).
@@ -42,7 +43,7 @@ BATCH_SIZES = (1, 4, 16, 64, 256)
 HEADLINE = 256
 #: Models measured only up to a smaller batch (their QP steps are slow enough at 64).
 LARGEST_BATCH = {"planar_30": 64}
-#: The methods measured: the closed form and the QP with the joint-position limit (daqp).
+#: The methods measured: the closed form and the QP with the joint-position limit (the default backend).
 BATCHED_METHODS = ("pseudoinverse", "qp")
 
 
@@ -92,18 +93,18 @@ def measure_batched(
     sizes = tuple(s for s in sizes if s <= LARGEST_BATCH.get(model, s))
     for method in BATCHED_METHODS:
         for size in sizes:
-            setups = [build(run_config(model, method, "daqp", duration=steps * PERIOD)) for _ in range(size)]
+            setups = [build(run_config(model, method, DEFAULT_BACKEND, duration=steps * PERIOD)) for _ in range(size)]
             batched, bare, traces = _time_batch(setups, steps, rounds)
             n = setups[0].robot.n
-            label = f"{method}/daqp" if method == "qp" else method
+            label = f"{method}/{DEFAULT_BACKEND}" if method == "qp" else method
             extra = _backend_share(traces, steps)
             rows.add(model, n, "batched_step", label, Stats.of(np.array(batched)), batch=size, **extra)
             rows.add(model, n, "batched_mj_step", "mj_step", Stats.of(np.array(bare)), batch=size, method_of=method)
 
 
 def binding_config() -> RunConfig:
-    """The binding case's run: the bench's paper-arm ``qp`` (position limit, daqp) at α = 0, q3 ≤ 130°."""
-    data = run_config("paper_arm", "qp", "daqp", duration=BINDING_STEPS * PERIOD).model_dump()
+    """The binding case's run: the bench's paper-arm ``qp`` (position limit, default backend) at α = 0, q3 ≤ 130°."""
+    data = run_config("paper_arm", "qp", DEFAULT_BACKEND, duration=BINDING_STEPS * PERIOD).model_dump()
     data["robot"]["limits_deg"] = BINDING_LIMITS_DEG
     data["outer"]["alpha"] = 0.0
     data["name"] = "bench-paper_arm-qp-binding"
@@ -117,7 +118,15 @@ def measure_binding(rows: Rows, *, size: int = HEADLINE, rounds: int = 3, steps:
     batched, bare, traces = _time_batch(setups, steps, rounds)
     n = setups[0].robot.n
     extra = _backend_share(traces, steps)
-    rows.add("paper_arm", n, "batched_binding_step", "qp/daqp", Stats.of(np.array(batched)), batch=size, **extra)
+    rows.add(
+        "paper_arm",
+        n,
+        "batched_binding_step",
+        f"qp/{DEFAULT_BACKEND}",
+        Stats.of(np.array(batched)),
+        batch=size,
+        **extra,
+    )
     rows.add("paper_arm", n, "batched_binding_mj_step", "mj_step", Stats.of(np.array(bare)), batch=size, method_of="qp")
 
 
@@ -162,7 +171,15 @@ def measure_collision_batch(
     setups = [build(config) for _ in range(size)]
     batched, bare, traces = _time_batch(setups, steps, rounds)
     n, pairs = setups[0].robot.n, len(traces[0].meta["collision"]["pairs"])
-    rows.add("paper_arm", n, "batched_collision_step", "qp/daqp", Stats.of(np.array(batched)), batch=size, pairs=pairs)
+    rows.add(
+        "paper_arm",
+        n,
+        "batched_collision_step",
+        f"qp/{DEFAULT_BACKEND}",
+        Stats.of(np.array(batched)),
+        batch=size,
+        pairs=pairs,
+    )
     rows.add("paper_arm", n, "batched_collision_mj_step", "mj_step", Stats.of(np.array(bare)), batch=size)
 
 

@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 from redqp.config.schema import RunConfig
 from redqp.costs import Cost, cost_from_name
 from redqp.experiments.paper import paper_run
-from redqp.registry import CLOSED_FORM, METHODS, QP_METHODS
+from redqp.registry import CLOSED_FORM, DEFAULT_BACKEND, METHODS, QP_METHODS
 from redqp.resolvers.base import Resolver
 from redqp.resolvers.mink_peer import MinkResolver
 from redqp.resolvers.pseudoinverse import DampedPseudoinverseResolver, PseudoinverseResolver
@@ -51,7 +51,9 @@ def planar_links(name: str) -> int | None:
     return int(name.split("_")[1]) if name.startswith("planar_") else None
 
 
-def run_config(model: str, method: str = "pseudoinverse", solver: str = "daqp", duration: float = 2.0) -> RunConfig:
+def run_config(
+    model: str, method: str = "pseudoinverse", solver: str = DEFAULT_BACKEND, duration: float = 2.0
+) -> RunConfig:
     """The run of ``model`` under ``method`` (and ``solver`` for the QP methods and mink)."""
     outer: dict[str, Any] = {"method": method, "solver": solver}
     if METHODS[method].accepted_limits:

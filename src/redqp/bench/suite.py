@@ -65,7 +65,7 @@ from redqp.compose.build import run as run_config_trace
 from redqp.config.comparison import load_plan
 from redqp.config.schema import setting_name
 from redqp.controllers.velocity import ModelBasedVelocityController
-from redqp.registry import CLOSED_FORM, PERSISTENT_BACKENDS, QP_METHODS
+from redqp.registry import CLOSED_FORM, DEFAULT_BACKEND, PERSISTENT_BACKENDS, QP_METHODS
 from redqp.report.metadata import collect_metadata
 from redqp.resolvers.pseudoinverse import task_velocity
 from redqp.resolvers.qp import QPResolver
@@ -235,9 +235,9 @@ def _stepper(loop: ControlLoop) -> Callable[[], object]:
 
 
 def _full_step_labels(backends: Sequence[str]) -> list[tuple[str, str, str]]:
-    labels = [("pseudoinverse", "pseudoinverse", "daqp")]
+    labels = [("pseudoinverse", "pseudoinverse", DEFAULT_BACKEND)]
     labels += [(f"qp/{b}", "qp", b) for b in backends if b in PERSISTENT_BACKENDS]
-    labels.append(("mink/daqp", "mink", "daqp"))
+    labels.append((f"mink/{DEFAULT_BACKEND}", "mink", DEFAULT_BACKEND))
     return labels
 
 
@@ -276,7 +276,7 @@ def _measure_runner(model: str, opts: BenchOptions, rows: Rows, labels: Sequence
 
 
 def _measure_breakdown(model: str, opts: BenchOptions, rows: Rows, states: _States) -> None:
-    backend = "daqp" if "daqp" in opts.backends else opts.backends[0]
+    backend = DEFAULT_BACKEND if DEFAULT_BACKEND in opts.backends else opts.backends[0]
     for label, method in ((f"qp/{backend}", "qp"), ("pseudoinverse", "pseudoinverse")):
         setup = build(run_config(model, method, backend, duration=100.0))
         loop = _loop(setup)
@@ -325,13 +325,13 @@ def _measure_qp_stages(model: str, opts: BenchOptions, rows: Rows, backend: str,
 
 
 def _measure_outer(model: str, opts: BenchOptions, rows: Rows) -> _States:
-    rec_backend = "daqp" if "daqp" in opts.backends else opts.backends[0]
+    rec_backend = DEFAULT_BACKEND if DEFAULT_BACKEND in opts.backends else opts.backends[0]
     states = _record(build(run_config(model, "qp", rec_backend, duration=1.0)), opts.record_steps)
     setup = build(run_config(model, "qp", rec_backend, duration=1.0))  # a fresh robot, same model
     robot, trajectory = setup.robot, setup.trajectory
     cases, _ = outer_cases(robot, opts.backends, CLOSED_FORM + QP_METHODS)
     inner = ModelBasedVelocityController(robot, robot.n, setup.config.inner.kv, PERIOD)
-    mink_backend = "daqp" if "daqp" in qpsolvers.available_solvers else rec_backend
+    mink_backend = DEFAULT_BACKEND if DEFAULT_BACKEND in qpsolvers.available_solvers else rec_backend
     qp_mink, peer = mink_problem_resolvers(robot, mink_backend)
     _, bare = mink_problem_resolvers(robot, mink_backend)
     import mink
@@ -446,7 +446,9 @@ def run_benchmark(opts: BenchOptions) -> dict[str, Any]:
         states = _measure_outer(model, opts, rows)
         _log(f"{model}: full steps and mj_step")
         _measure_full_steps(model, opts, rows)
-        labels = [lab for lab in _full_step_labels(opts.backends) if lab[0] in ("pseudoinverse", "qp/daqp")]
+        labels = [
+            lab for lab in _full_step_labels(opts.backends) if lab[0] in ("pseudoinverse", f"qp/{DEFAULT_BACKEND}")
+        ]
         _measure_runner(model, opts, rows, labels)
         if model in opts.breakdown_models:
             _measure_breakdown(model, opts, rows, states)

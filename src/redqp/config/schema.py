@@ -431,7 +431,7 @@ class OuterConfig(_Strict):
     )
     limits: list[LimitConfig] = Field([])
     solver: str | PluginConfig = Field(
-        "daqp", description="qpsolvers backend name, or 'module:attribute' of a solver function"
+        registry.DEFAULT_BACKEND, description="qpsolvers backend name, or 'module:attribute' of a solver function"
     )
     solver_settings: dict[str, Any] = Field({})
     weights: dict[str, float] = Field({}, description="formulation weights, e.g. Wt, rho")

@@ -16,34 +16,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from redqp.compose.checks import control_steps
+from redqp.registry import backend_spec, installed_solvers
 from redqp.version import __version__
 
 if TYPE_CHECKING:
     from redqp.config.comparison import PlannedRun
-
-#: qpsolvers backend name → the distribution that provides it.
-SOLVER_DISTRIBUTIONS: dict[str, str] = {
-    "clarabel": "clarabel",
-    "cvxopt": "cvxopt",
-    "daqp": "daqp",
-    "ecos": "ecos",
-    "gurobi": "gurobipy",
-    "highs": "highspy",
-    "hpipm": "hpipm_python",
-    "jaxopt_osqp": "jaxopt",
-    "kvxopt": "kvxopt",
-    "mosek": "mosek",
-    "osqp": "osqp",
-    "piqp": "piqp",
-    "proxqp": "proxsuite",
-    "qpalm": "qpalm",
-    "qpax": "qpax",
-    "qpoases": "qpoases",
-    "qpswift": "qpSWIFT",
-    "quadprog": "quadprog",
-    "scs": "scs",
-    "sip": "sip_python",
-}
 
 
 def package_version(distribution: str) -> str:
@@ -120,13 +97,7 @@ def cpu_name() -> str:
 
 def collect_metadata() -> dict[str, Any]:
     """The metadata table of a report, for results produced now on this machine."""
-    try:
-        import qpsolvers
-
-        solvers = sorted(qpsolvers.available_solvers)
-    except ImportError:
-        solvers = []
-    backends = {s: package_version(SOLVER_DISTRIBUTIONS.get(s, s)) for s in solvers}
+    backends = {s: package_version(backend_spec(s).distribution) for s in installed_solvers()}
     return {
         "redqp": __version__,
         "git_commit": git_commit(),

@@ -29,6 +29,7 @@ from redqp.costs.base import Cost
 from redqp.costs.joint_limits import JointLimitDistance
 from redqp.errors import InputError
 from redqp.numerics import all_finite, finite_scalar
+from redqp.registry import DEFAULT_BACKEND
 from redqp.resolvers.base import OuterStep, Resolver
 from redqp.resolvers.gains import positive_gain
 from redqp.resolvers.pseudoinverse import task_velocity
@@ -190,7 +191,7 @@ class MinkResolver(Resolver):
         alpha: float = 0.0,
         cost: Cost | None = None,
         dt: float = 1e-3,
-        solver: str = "daqp",
+        solver: str = DEFAULT_BACKEND,
         damping: float = 1e-10,
         configuration_limit_gain: float | None = 0.95,
         velocity_limit: ArrayLike | None = None,

@@ -9,6 +9,7 @@ import qpsolvers
 from numpy.typing import NDArray
 
 from redqp.errors import InputError
+from redqp.registry import DEFAULT_BACKEND
 from redqp.robots.model import RobotModel
 from redqp.robots.taskspace import Pose
 
@@ -99,8 +100,8 @@ def damped_least_squares_ik(
         jac = state.jacobian
         lb = np.maximum(robot.lower - q, -max_step)
         ub = np.minimum(robot.upper - q, max_step)
-        step = qpsolvers.solve_qp(jac.T @ jac + lam**2 * eye, -jac.T @ e, lb=lb, ub=ub, solver="daqp")
-        if step is None:  # daqp gave no answer (numerical failure): report the residual reached
+        step = qpsolvers.solve_qp(jac.T @ jac + lam**2 * eye, -jac.T @ e, lb=lb, ub=ub, solver=DEFAULT_BACKEND)
+        if step is None:  # the backend gave no answer (numerical failure): report the residual reached
             break
         trial_q = np.clip(q + step, robot.lower, robot.upper)
         trial = robot.kinematics(trial_q)

@@ -48,9 +48,6 @@ from redqp.resolvers.qp.plugins import (
 )
 from redqp.resolvers.qp.resolver import WEIGHT_ALIASES, QPResolver, fallback_velocity, weights_from_mapping
 from redqp.resolvers.qp.solvers import (
-    BACKEND_PREFERENCE,
-    DEFAULT_SETTINGS,
-    WARM_START_BACKENDS,
     CallableSolver,
     QPSolver,
     QpsolversSolver,
@@ -62,10 +59,7 @@ from redqp.resolvers.qp.solvers import (
 from redqp.resolvers.qp.workspace import QPWorkspace
 
 __all__ = [
-    "BACKEND_PREFERENCE",
-    "DEFAULT_SETTINGS",
     "FORMULATIONS",
-    "WARM_START_BACKENDS",
     "WEIGHT_ALIASES",
     "AccelerationLimit",
     "Bounds",

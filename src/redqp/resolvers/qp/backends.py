@@ -1,10 +1,11 @@
 """Persistent, warm-started backend workspaces for DAQP, OSQP and ProxQP, bound to a QP workspace.
 
 :class:`~.solvers.QpsolversSolver` solves a :class:`~.workspace.QPWorkspace` through one of these
-when its backend has one (:data:`PERSISTENT`), instead of building a :class:`qpsolvers.Problem`
-and letting :mod:`qpsolvers` convert it (and, for OSQP and ProxQP, set the solver up) at every
-step. Each class is created once per workspace from the backend settings qpsolvers would have
-received, and then per step only copies the new values into the backend:
+when its backend has one (the registry's ``BackendSpec.persistent``; the class: :data:`PERSISTENT`),
+instead of building a :class:`qpsolvers.Problem` and letting :mod:`qpsolvers` convert it (and, for
+OSQP and ProxQP, set the solver up) at every step. Each class is created once per workspace from
+the backend settings qpsolvers would have received, and then per step only copies the new values
+into the backend:
 
 - :class:`DaqpWorkspace` calls ``daqp.solve`` on the workspace's own arrays, which are laid
   out as DAQP takes them (rows ``[G; A]``, bounds ``[ub; h; b]`` and ``[lb; −∞; b]``, equality
@@ -234,7 +235,6 @@ class ProxqpWorkspace:
         return np.array(qp.results.x, dtype=float)
 
 
-#: Backends with a persistent workspace, by qpsolvers name.
+#: The workspace class of each backend the registry marks persistent
+#: (:data:`redqp.registry.PERSISTENT_BACKENDS`; which of them carry state: ``BackendSpec.stateful``).
 PERSISTENT: dict[str, type] = {"daqp": DaqpWorkspace, "osqp": OsqpWorkspace, "proxqp": ProxqpWorkspace}
-#: Those whose workspace carries state between solves (rebuilt and retried when a solve fails).
-STATEFUL = frozenset({"osqp", "proxqp"})

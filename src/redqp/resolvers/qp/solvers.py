@@ -25,48 +25,15 @@ from scipy.linalg.lapack import dposv
 
 from redqp.errors import InputError, SolverError
 from redqp.numerics import all_finite
-from redqp.resolvers.qp.backends import PERSISTENT, STATEFUL, UnsupportedSettingsError
+from redqp.registry import BACKEND_PREFERENCE, backend_spec
+from redqp.resolvers.qp.backends import PERSISTENT, UnsupportedSettingsError
 from redqp.resolvers.qp.workspace import QPWorkspace
 
 FloatArray = NDArray[np.float64]
 
-#: Settings applied by :class:`QpsolversSolver` unless overridden, chosen so that a ``qp``
-#: equality solve agrees with the closed-form pseudoinverse of eq. (10) to 1e-7 [rad/s]:
-#:
-#: - ``osqp``: ``eps_abs = eps_rel = 1e-10``, up to 1e5 ADMM iterations, no polishing (OSQP 1.1
-#:   prints a notice to stdout, whatever ``verbose``, each time polishing finds no active
-#:   constraint: once per control step); ``raise_error=False`` so failure is reported through
-#:   the status, not an exception.
-#: - ``proxqp``: ``eps_abs = 1e-10``, ``eps_rel = 0`` (ProxQP's recommended absolute-only stop).
-#: - ``piqp``: ``eps_abs = 1e-10``, ``eps_rel = 1e-12`` and the same on the duality gap
-#:   (``eps_duality_gap_abs/rel``): residuals alone left ~3e-5 rad/s in ``v`` on active bounds.
-#: - ``clarabel``: ``tol_gap_abs = tol_gap_rel = 1e-13``, ``tol_feas = 1e-11``,
-#:   ``tol_ktratio = 1e-9``: the error in ``v`` scales as the square root of the gap, so 1e-10
-#:   left ~2e-6 rad/s on active bounds.
-#: - ``highs``: ``qp_regularization_value = 1e-12`` (its default 1e-7 Hessian regularisation
-#:   biases ``v`` by ~1e-7), ``output_flag = False``, and ``time_limit = 1`` s as a guard:
-#:   tightening its feasibility tolerances to 1e-10 made HiGHS loop for minutes.
-#: - ``daqp``: ``primal_tol = 1e-10`` (its default 1e-6 accepts bound violations of 1e-6).
-#: - ``quadprog``: none (a dual active-set method exact to round-off).
-DEFAULT_SETTINGS: dict[str, dict[str, Any]] = {
-    "osqp": {"eps_abs": 1e-10, "eps_rel": 1e-10, "polishing": False, "max_iter": 100_000, "raise_error": False},
-    "proxqp": {"eps_abs": 1e-10, "eps_rel": 0.0},
-    "piqp": {"eps_abs": 1e-10, "eps_rel": 1e-12, "eps_duality_gap_abs": 1e-10, "eps_duality_gap_rel": 1e-12},
-    "clarabel": {"tol_gap_abs": 1e-13, "tol_gap_rel": 1e-13, "tol_feas": 1e-11, "tol_ktratio": 1e-9},
-    "highs": {"qp_regularization_value": 1e-12, "output_flag": False, "time_limit": 1.0},
-    "daqp": {"primal_tol": 1e-10},
-    "quadprog": {},
-}
-
-#: Backends whose :mod:`qpsolvers` wrapper uses ``initvals`` (others ignore or warn about it).
-WARM_START_BACKENDS = frozenset({"osqp", "proxqp", "daqp"})
-
-#: Order in which :func:`default_backend` picks an installed backend (fastest first, docs/peers.md).
-BACKEND_PREFERENCE = ("daqp", "quadprog", "piqp", "proxqp", "osqp", "clarabel", "highs")
-
 
 def default_backend() -> str:
-    """The first installed backend of :data:`BACKEND_PREFERENCE`."""
+    """The first installed backend of :data:`redqp.registry.BACKEND_PREFERENCE` (else any installed one)."""
     for name in BACKEND_PREFERENCE:
         if name in qpsolvers.available_solvers:
             return name
@@ -119,7 +86,7 @@ class QpsolversSolver:
         eliminate_fixed: Substitute pinned variables out (see above).
         persistent: Keep persistent backend workspaces where available (see above).
         **settings: Backend settings passed through to ``qpsolvers.solve_problem``; they
-            override :data:`DEFAULT_SETTINGS` for this backend.
+            override the backend's tuned ones (:attr:`redqp.registry.BackendSpec.settings`).
 
     Raises:
         InputError: The backend is unknown or not installed (the message lists those that are).
@@ -138,11 +105,13 @@ class QpsolversSolver:
                 f"QP backend {name!r} is not available; installed backends: {sorted(qpsolvers.available_solvers)}"
             )
         self.name = name
-        self.settings: dict[str, Any] = {**DEFAULT_SETTINGS.get(name, {}), **settings}
-        self.warm_start = name in WARM_START_BACKENDS
+        spec = backend_spec(name)
+        self.settings: dict[str, Any] = {**(spec.settings or {}), **settings}
+        self.warm_start = spec.warm_start
         self.closed_form_unconstrained = bool(closed_form_unconstrained)
         self.eliminate_fixed = bool(eliminate_fixed)
-        self.persistent = bool(persistent) and name in PERSISTENT
+        self.persistent = bool(persistent) and spec.persistent
+        self.stateful = spec.stateful
         # identifies this solver's backend workspaces (kept on each QPWorkspace); a new token
         # after reset() orphans them all
         self._token = object()
@@ -180,7 +149,7 @@ class QpsolversSolver:
             ws.backend = (self._token, backend)
         try:
             x = backend.solve(ws, guess)
-            if x is None and self.name in STATEFUL and cached is not None:
+            if x is None and self.stateful and cached is not None:
                 # what the workspace kept from earlier problems may be what failed: a fresh one
                 backend = PERSISTENT[self.name](ws, self.settings)
                 ws.backend = (self._token, backend)
