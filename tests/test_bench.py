@@ -15,6 +15,7 @@ from redqp.bench.suite import options, unjudged
 from redqp.bench.tables import per_method
 from redqp.bench.timing import Stats
 from redqp.cli import main
+from redqp.registry import PERSISTENT_BACKENDS
 from redqp.simulation.loop import STAGES
 
 RATIO_KEYS = (
@@ -31,7 +32,7 @@ RATIO_KEYS = (
     "batched_collision_step_over_mj_step",
     "batched_over_serial_pinv",
 )
-PERSISTENT = [b for b in ("daqp", "osqp", "proxqp") if b in qpsolvers.available_solvers]
+PERSISTENT = [b for b in PERSISTENT_BACKENDS if b in qpsolvers.available_solvers]
 
 
 # -- the benchmark's command line -------------------------------------------------------------------

@@ -15,6 +15,7 @@ import qpsolvers
 
 from qp_helpers import AsProblems, Rows
 from redqp.costs.custom import CustomCost
+from redqp.registry import PERSISTENT_BACKENDS
 from redqp.resolvers.qp import (
     FORMULATIONS,
     AccelerationLimit,
@@ -42,7 +43,7 @@ from redqp.robots.model import KinematicState
 from redqp.robots.paper_arm import paper_arm
 from redqp.trajectories.base import TrajectorySample
 
-PERSISTENT = [b for b in ("daqp", "osqp", "proxqp") if b in qpsolvers.available_solvers]
+PERSISTENT = [b for b in PERSISTENT_BACKENDS if b in qpsolvers.available_solvers]
 
 
 def _ref(state: KinematicState, u: np.ndarray) -> TrajectorySample:

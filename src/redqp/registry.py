@@ -246,9 +246,8 @@ _RANKED = {spec.preference: name for name, spec in BACKENDS.items() if spec.pref
 BACKEND_PREFERENCE = tuple(_RANKED[rank] for rank in sorted(_RANKED))
 #: The default ``outer.solver`` (and mink's, and the start's inverse kinematics'): the most preferred.
 DEFAULT_BACKEND = BACKEND_PREFERENCE[0]
-#: Backends with a persistent, warm-started workspace in redqp (the rest go through qpsolvers), in
-#: the order of preference.
-PERSISTENT_BACKENDS = tuple(name for name in BACKEND_PREFERENCE if BACKENDS[name].persistent)
+#: Backends with a persistent, warm-started workspace in redqp (the rest go through qpsolvers), by name.
+PERSISTENT_BACKENDS = tuple(sorted(name for name, spec in BACKENDS.items() if spec.persistent))
 
 
 def backend_spec(name: str) -> BackendSpec:
