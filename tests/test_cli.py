@@ -22,7 +22,8 @@ from redqp.cli import main
 from redqp.compose.build import RunSetup
 from redqp.config.plan import PlannedRun
 from redqp.config.schema import RunConfig
-from redqp.results.store import COLUMNS, ResultsStore
+from redqp.results.columns import COLUMNS
+from redqp.results.store import ResultsStore
 from redqp.simulation.trace import Trace
 
 CONFIGS = Path(__file__).resolve().parents[1] / "src" / "redqp" / "experiments"

@@ -15,7 +15,7 @@ from redqp.report.montecarlo import Estimate, group_runs, has_seed_axis, t_quant
 from redqp.report.robustness import _pairs as pairs_of
 from redqp.report.robustness import read_notes, scenario_paragraph
 from redqp.report.runs import RunView
-from redqp.results.store import COLUMNS
+from redqp.results.columns import COLUMNS
 from redqp.results.table import typed
 
 CONFIGS = Path(__file__).resolve().parents[1] / "src" / "redqp" / "experiments"

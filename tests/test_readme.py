@@ -45,4 +45,4 @@ def test_readme_results_columns_match_the_declaration():
 
     text = README.read_text(encoding="utf-8")
     table = text[text.index(TABLE_HEADER) :].split("\n\n", 1)[0]
-    assert table == markdown_table()
+    assert table == markdown_table(), "README.md's results.csv table is not the declaration's: paste markdown_table()"

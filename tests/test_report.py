@@ -18,7 +18,7 @@ from redqp.errors import ResultsError
 from redqp.report import plotdata
 from redqp.report.blocks import Block, Heading, Table
 from redqp.report.render import render_report
-from redqp.results.store import COLUMNS
+from redqp.results.columns import COLUMNS
 from redqp.results.table import read_table
 from redqp.robots.drive import FROZEN_ACTION, frozen_record
 from redqp.simulation.trace import Trace

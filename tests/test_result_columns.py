@@ -28,10 +28,16 @@ def _header(path: Path) -> list[str]:
 
 @pytest.mark.parametrize("path", COMPARISONS, ids=lambda p: p.parent.name)
 def test_committed_results_have_the_declared_columns_in_order(path: Path) -> None:
-    """Each committed results.csv starts with the declared columns, in the declared order (then swept keys)."""
+    """Each committed results.csv starts with the declared columns in the declared order, then its swept keys.
+
+    A file may lack only columns added after it was written (:data:`OPTIONAL`, until the
+    comparison is regenerated).
+    """
     header = _header(path)
-    assert tuple(header[: len(COLUMNS)]) == COLUMNS
-    assert not set(header[len(COLUMNS) :]) & set(COLUMNS)
+    present = [c for c in COLUMNS if c in header]
+    assert header[: len(present)] == present
+    assert not set(header[len(present) :]) & set(COLUMNS)
+    assert set(COLUMNS) - set(present) <= OPTIONAL
 
 
 def test_there_are_committed_results_to_compare() -> None:

@@ -212,20 +212,23 @@ def installed_solvers() -> list[str]:
 BACKENDS: dict[str, BackendSpec] = {
     spec.name: spec
     for spec in (
-        BackendSpec("daqp", "daqp", {"primal_tol": 1e-10}, 0, warm_start=True, persistent=True),
-        BackendSpec("quadprog", "quadprog", {}, 1),
-        BackendSpec("piqp", "piqp",
-                    {"eps_abs": 1e-10, "eps_rel": 1e-12, "eps_duality_gap_abs": 1e-10, "eps_duality_gap_rel": 1e-12},
-                    2),
-        BackendSpec("proxqp", "proxsuite", {"eps_abs": 1e-10, "eps_rel": 0.0}, 3,
-                    warm_start=True, persistent=True, stateful=True),
-        BackendSpec("osqp", "osqp",
-                    {"eps_abs": 1e-10, "eps_rel": 1e-10, "polishing": False, "max_iter": 100_000, "raise_error": False},
-                    4, warm_start=True, persistent=True, stateful=True),
-        BackendSpec("clarabel", "clarabel",
-                    {"tol_gap_abs": 1e-13, "tol_gap_rel": 1e-13, "tol_feas": 1e-11, "tol_ktratio": 1e-9}, 5),
-        BackendSpec("highs", "highspy", {"qp_regularization_value": 1e-12, "output_flag": False, "time_limit": 1.0},
-                    6),
+        # the tuned ones, in the order of preference (fastest first, docs/peers.md)
+        BackendSpec("daqp", "daqp", preference=0, warm_start=True, persistent=True,
+                    settings={"primal_tol": 1e-10}),
+        BackendSpec("quadprog", "quadprog", preference=1, settings={}),
+        BackendSpec("piqp", "piqp", preference=2,
+                    settings={"eps_abs": 1e-10, "eps_rel": 1e-12, "eps_duality_gap_abs": 1e-10,
+                              "eps_duality_gap_rel": 1e-12}),
+        BackendSpec("proxqp", "proxsuite", preference=3, warm_start=True, persistent=True, stateful=True,
+                    settings={"eps_abs": 1e-10, "eps_rel": 0.0}),
+        BackendSpec("osqp", "osqp", preference=4, warm_start=True, persistent=True, stateful=True,
+                    settings={"eps_abs": 1e-10, "eps_rel": 1e-10, "polishing": False, "max_iter": 100_000,
+                              "raise_error": False}),
+        BackendSpec("clarabel", "clarabel", preference=5,
+                    settings={"tol_gap_abs": 1e-13, "tol_gap_rel": 1e-13, "tol_feas": 1e-11, "tol_ktratio": 1e-9}),
+        BackendSpec("highs", "highspy", preference=6,
+                    settings={"qp_regularization_value": 1e-12, "output_flag": False, "time_limit": 1.0}),
+        # known by their package only
         BackendSpec("cvxopt", "cvxopt"),
         BackendSpec("ecos", "ecos"),
         BackendSpec("gurobi", "gurobipy"),
@@ -241,8 +244,8 @@ BACKENDS: dict[str, BackendSpec] = {
         BackendSpec("sip", "sip_python"),
     )
 }  # fmt: skip
-#: The backends redqp picks from itself, most preferred first (:func:`redqp.resolvers.qp.default_backend`).
 _RANKED = {spec.preference: name for name, spec in BACKENDS.items() if spec.preference is not None}
+#: The backends redqp picks from itself, most preferred first (:func:`redqp.resolvers.qp.default_backend`).
 BACKEND_PREFERENCE = tuple(_RANKED[rank] for rank in sorted(_RANKED))
 #: The default ``outer.solver`` (and mink's, and the start's inverse kinematics'): the most preferred.
 DEFAULT_BACKEND = BACKEND_PREFERENCE[0]
