@@ -170,3 +170,21 @@ def test_a_baseline_in_the_folder_gives_a_before_after_table() -> None:
     assert "## Before and after" in text
     assert "an earlier `bench.json` of this benchmark" in text
     assert "## Before and after" not in render(doc)
+
+
+def test_the_benchmark_builds_every_registered_method_as_a_config_would() -> None:
+    """The outer loops come from the composition root's factories: one per method, per backend where it takes one."""
+    from redqp.bench.cases import LIMIT_GAIN, outer_cases
+    from redqp.registry import CLOSED_FORM, QP_METHODS
+    from redqp.robots import paper_arm
+
+    cases, _ = outer_cases(paper_arm(), ["daqp", "quadprog"], (*CLOSED_FORM, *QP_METHODS))
+    expected = {"pseudoinverse": "PseudoinverseResolver", "damped_pseudoinverse": "DampedPseudoinverseResolver"}
+    expected |= {f"{m}/{b}": "QPResolver" for m in QP_METHODS for b in ("daqp", "quadprog")}
+    assert {c.label: type(c.resolver).__name__ for c in cases} == expected
+    for case in cases:
+        assert case.resolver.method == case.method
+        if case.backend is not None:  # the QPs: the benchmark's constraint, on the case's backend
+            assert case.resolver.solver.name == case.backend
+            (limit,) = case.resolver.limits
+            assert (type(limit).__name__, limit.gain) == ("PositionLimit", LIMIT_GAIN)

@@ -22,13 +22,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from redqp.config.schema import RunConfig
+from redqp.compose.factories import resolver_factory
+from redqp.config.schema import OuterConfig, RunConfig
 from redqp.costs import Cost, cost_from_name
 from redqp.experiments.paper import paper_run
 from redqp.registry import CLOSED_FORM, DEFAULT_BACKEND, METHODS, QP_METHODS
 from redqp.resolvers.base import Resolver
 from redqp.resolvers.mink_peer import MinkResolver
-from redqp.resolvers.pseudoinverse import DampedPseudoinverseResolver, PseudoinverseResolver
 from redqp.resolvers.qp import PositionLimit, QPResolver
 from redqp.robots.model import RobotModel
 
@@ -104,28 +104,23 @@ def outer_cases(
 ) -> tuple[list[OuterCase], Cost]:
     """Every outer loop of the benchmark on one shared robot model, and the cost they use.
 
-    Labels are ``method`` for the closed-form loops and ``method/backend`` for the QPs.
+    Each method is built as a run config builds it (:func:`~redqp.compose.factories.resolver_factory`
+    on the ``outer`` section of :func:`run_config`'s settings: ``K``, ``α``, the cost, a position
+    limit for the methods that take limits), so a registered method needs nothing here. Labels
+    are ``method`` for the methods without a backend and ``method/backend`` for the others.
     """
     cost = cost_from_name(COST, robot)
     cases: list[OuterCase] = []
     for method in methods:
-        if method == "pseudoinverse":
-            cases.append(OuterCase(method, method, None, PseudoinverseResolver(robot, GAIN, ALPHA, cost)))
-        elif method == "damped_pseudoinverse":
-            cases.append(OuterCase(method, method, None, DampedPseudoinverseResolver(robot, GAIN, ALPHA, cost)))
-        else:
-            for backend in backends:
-                res = QPResolver(
-                    robot,
-                    method,
-                    gain=GAIN,
-                    alpha=ALPHA,
-                    cost=cost,
-                    limits=[PositionLimit(gain=LIMIT_GAIN)],
-                    dt=PERIOD,
-                    solver=backend,
-                )
-                cases.append(OuterCase(f"{method}/{backend}", method, backend, res))
+        spec = METHODS[method]
+        for backend in backends if spec.takes_solver else [None]:
+            outer: dict[str, Any] = {"method": method, "K": GAIN, "alpha": ALPHA, "cost": COST}
+            if backend is not None:
+                outer["solver"] = backend
+            if spec.accepted_limits:
+                outer["limits"] = [{"type": "position", "gain": LIMIT_GAIN}]
+            resolver = resolver_factory(method)(robot, OuterConfig.model_validate(outer), cost, PERIOD)
+            cases.append(OuterCase(method if backend is None else f"{method}/{backend}", method, backend, resolver))
     return cases, cost
 
 
