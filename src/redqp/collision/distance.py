@@ -262,6 +262,10 @@ class PairDistances:
     def __len__(self) -> int:
         return len(self.pairs)
 
+    # Kept twin (3 of 3): the normals here are pair_normals' for one simulation, in scalar
+    # arithmetic per pair: a run's collision limit evaluates 3-10 pairs per step, where numpy's
+    # per-call cost would exceed the arithmetic (collision_limit_us is a bench key).
+    # tests/test_batch_collision.py (the batched rows are each run's limit rows) holds them equal.
     def evaluate(self, data: mujoco.MjData, jacobian: bool = True) -> None:
         """Fill :attr:`distance`, :attr:`points`, :attr:`normal` (and :attr:`jacobian`) at ``data``.
 

@@ -24,6 +24,7 @@ from redqp.errors import RedqpError
 from redqp.registry import method_spec
 from redqp.results.metrics import RunMetrics, compute_metrics, judge
 from redqp.results.store import COVERED_KEYS
+from redqp.simulation.trace import Trace
 from redqp.status import RunStatus, format_flags, parse_flags, primary
 
 __all__ = ["Task", "base_row", "error_row", "execute_batch", "execute_run", "execute_task", "finished_row", "row_flags"]
@@ -87,12 +88,26 @@ def execute_run(
     start = time.perf_counter()
     try:
         trace = simulate_config(run.config, progress=progress)
-        trace.save(trace_path)
-        metrics = compute_metrics(trace, run.config.transient)
     except Exception as exc:  # a failed run is a row, not a crash
         return error_row(run, exc, time.perf_counter() - start)
+    return measured_row(run, trace, trace_path, trace_ref, "serial", lambda: time.perf_counter() - start)
+
+
+def measured_row(
+    run: PlannedRun, trace: Trace, path: Path, ref: str, engine: str, wall_s: Callable[[], float]
+) -> dict[str, Any]:
+    """Save the simulated ``trace`` of ``run`` to ``path``, measure and judge it: its row (an error row if that fails).
+
+    ``wall_s()`` gives the row's wall time [s] once the row is measured; ``engine`` names the
+    engine that stepped the run (``serial``, ``batched``).
+    """
+    try:
+        trace.save(path)
+        metrics = compute_metrics(trace, run.config.transient)
+    except Exception as exc:  # a failed run is a row, not a crash
+        return error_row(run, exc, wall_s())
     flags, detail = judge(metrics, run.config, trace.status, trace.detail, trace.meta.get("collision"))
-    return finished_row(run, metrics, flags, detail, time.perf_counter() - start, trace_ref, "serial")
+    return finished_row(run, metrics, flags, detail, wall_s(), ref, engine)
 
 
 def finished_row(
@@ -152,12 +167,5 @@ def execute_batch(
     share = (time.perf_counter() - start) / len(runs)
     for (run, path, ref, setup), trace in zip(built, traces, strict=True):
         describe_setup(trace, setup, engine="batched")
-        try:
-            trace.save(path)
-            metrics = compute_metrics(trace, run.config.transient)
-        except Exception as exc:
-            rows[run.name] = error_row(run, exc, share)
-            continue
-        flags, detail = judge(metrics, run.config, trace.status, trace.detail, trace.meta.get("collision"))
-        rows[run.name] = finished_row(run, metrics, flags, detail, share, ref, "batched")
+        rows[run.name] = measured_row(run, trace, path, ref, "batched", lambda: share)
     return [rows[run.name] for run in runs]

@@ -161,6 +161,10 @@ STEPPED = ("tau_applied", "saturated")
 _record = tuple.__new__
 
 
+# Kept twin (1 of 3): spectral_norm and spectral_norms are one closed form, for one Jacobian in
+# scalar arithmetic and for a stack in numpy. A run's control period calls it on one Jacobian,
+# where the stack version costs 8 µs (m = 2) to 41 µs (m = 3) against 2-4 µs: the per-run step
+# keeps its own. tests/test_batch.py holds them equal (1e-12) and to np.linalg.norm(J, 2).
 def spectral_norm(jacobian: FloatArray) -> float:
     """``‖J‖₂ = √λmax(J Jᵀ)``: closed forms for two and three task rows, an eigensolve otherwise.
 

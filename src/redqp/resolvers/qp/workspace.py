@@ -166,6 +166,10 @@ class QPWorkspace:
             fields = tuple(None if f is None else f.copy() for f in fields)  # type: ignore[assignment]
         return qpsolvers.Problem(*fields)
 
+    # Kept twin (2 of 3): validate and residual are WorkspaceStack.validate and .feasible for one
+    # workspace, in scalar arithmetic on its buffers: on a stack of one those cost 32 + 11 µs
+    # against 7 + 5 µs here, per QP step of a run. tests/test_qp_workspace.py holds each stack
+    # verdict equal to its workspace's.
     def validate(self) -> str:
         """Cheap check of the values: ``""`` when valid, ``"pinned"`` or ``"invalid"`` otherwise.
 
