@@ -75,6 +75,11 @@ def damped_pseudoinverse(jacobian: FloatArray, damping: FloatArray | float = 0.0
     Raises:
         numpy.linalg.LinAlgError: Some ``J Jᵀ + λ² I`` is singular (``J`` lost rank and ``λ² = 0``).
     """
+    if jacobian.ndim == 2:  # one Jacobian: plain transposes (numpy's axis handling costs more than the algebra)
+        gram = jacobian @ jacobian.T
+        if damping:
+            gram += float(damping) * np.eye(jacobian.shape[0])
+        return solve_linear(gram, jacobian).T
     gram = jacobian @ np.swapaxes(jacobian, -1, -2)
     lam2 = np.asarray(damping, dtype=float)
     if lam2.any():
@@ -105,6 +110,11 @@ def gradient_projection(j_pinv: FloatArray, jacobian: FloatArray, u: FloatArray,
     command (:func:`task_velocity`) and ``q̇₀ = α ∇H`` (…, n) the secondary velocity (``None``:
     none), projected as ``q̇₀ − J^\# (J q̇₀)`` (no ``n × n`` projector is formed).
     """
+    if j_pinv.ndim == 2:  # one run: matrix-vector products
+        v = j_pinv @ u
+        if q0 is not None:
+            v += q0 - j_pinv @ (jacobian @ q0)
+        return v
     v = np.matvec(j_pinv, u)
     if q0 is not None:
         v += q0 - np.matvec(j_pinv, np.matvec(jacobian, q0))

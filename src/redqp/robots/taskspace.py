@@ -19,6 +19,9 @@ from redqp.errors import InputError
 FloatArray = NDArray[np.float64]
 
 _AXES = {"x": 0, "y": 1, "z": 2}
+#: The orientation norm of one position task's error (NaN: it has no orientation rows).
+_NAN: FloatArray = np.array(np.nan)
+_NAN.setflags(write=False)
 
 
 class TaskSpace(ABC):
@@ -62,7 +65,7 @@ class TaskSpace(ABC):
         Args:
             err: Task errors ``x̃`` (…, m) of :meth:`error`.
         """
-        return np.sqrt(np.vecdot(err, err)), np.full(err.shape[:-1], np.nan)
+        return np.sqrt(np.vecdot(err, err)), _NAN if err.ndim == 1 else np.full(err.shape[:-1], np.nan)
 
     def coordinates_stack(self, p: FloatArray, rot: FloatArray) -> FloatArray:
         """:meth:`coordinates` of a stack: positions (k, 3) [m] and rotations (k, 9) to (k, coord_dim)."""
