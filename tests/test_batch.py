@@ -17,6 +17,7 @@ from redqp.config.schema import RunConfig
 from redqp.costs import CustomCost
 from redqp.errors import InputError
 from redqp.experiments import paper_run
+from redqp.registry import CLOSED_FORM, QP_METHODS
 from redqp.resolvers.qp.solvers import as_solver
 from redqp.results.batched import batch_key, plan_tasks
 from redqp.results.metrics import compute_metrics
@@ -77,9 +78,7 @@ def _compare(
     return serial, batched
 
 
-@pytest.mark.parametrize(
-    "method", ["pseudoinverse", "damped_pseudoinverse", "qp", "qp_soft", "qp_slack", "qp_hierarchy"]
-)
+@pytest.mark.parametrize("method", CLOSED_FORM + QP_METHODS)
 def test_a_batch_reproduces_the_per_run_engine(method: str) -> None:
     """Every batchable method, with α, seeds, perturbed inner models and sensor noise differing per simulation."""
     configs = [

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 
+from redqp import registry
 from redqp.cli import main
 from redqp.config.comparison import load_plan
 from redqp.config.schema import OuterConfig, PlantConfig
@@ -20,10 +21,10 @@ duration: 2
 RUN_WITHOUT_START = RUN.replace("initial: {q_deg: [350, 20, 120]}\n", "")
 OUTER_KEYS = ", ".join(OuterConfig.model_fields)  # the schema may grow; the message lists what it has
 PLANT_KEYS = ", ".join(PlantConfig.model_fields)
-METHODS = "pseudoinverse, damped_pseudoinverse, qp, qp_soft, qp_slack, qp_hierarchy, mink"
+METHODS = ", ".join(registry.METHODS)
 #: What outer.method allows: a built-in name or a plugin mapping.
 METHOD_ALLOWED = METHODS + " or a mapping with keys python, params, path"
-COSTS = "['joint_limits', 'potential_energy', 'manipulability', 'obstacle_distance']"
+COSTS = str(list(registry.COSTS))
 
 MENAGERIE = Path(__file__).resolve().parents[1] / "robots" / "menagerie"
 GEN3 = MENAGERIE / "gen3_nomesh.xml"

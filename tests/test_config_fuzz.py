@@ -26,6 +26,7 @@ import yaml
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
+from redqp import registry
 from redqp.config.comparison import load_plan
 from redqp.config.describe import schema_rows
 from redqp.config.loader import dotted, validate_run
@@ -45,9 +46,10 @@ FUZZ = settings(
 #: Every key path of a run config (``outer.limits[].type`` → ``outer.limits``), for realistic keys.
 KEY_PATHS = sorted({row[0].split(" ")[0].replace("[]", "") for row in schema_rows()})
 WORDS = [
-    *("pseudoinverse", "damped_pseudoinverse", "qp", "qp_soft", "qp_slack", "qp_hierarchy", "mink"),
+    *registry.METHODS,
     *("circle", "line", "fixed", "position", "velocity", "velocity_damper", "acceleration", "initial"),
-    *("joint_limits", "potential_energy", "manipulability", "perturbed", "analytic", "mujoco"),
+    *registry.COSTS,
+    *("perturbed", "analytic", "mujoco"),
     *("paper_arm", "arm7", "planar_3", "planar_1", "q1", "q3", "xy", "xx", "pose", "planar", "daqp", "osqp"),
     *("exp.yaml", "missing.yaml", "arm.xml", "comparison.yaml"),
 ]
@@ -214,10 +216,10 @@ PLAUSIBLE: dict[str, st.SearchStrategy[Any]] = {
     ),
     "approach.enabled": st.booleans(),
     "approach.start_deg": vectors,
-    "outer.method": st.sampled_from(["pseudoinverse", "damped_pseudoinverse", "qp", "qp_soft", "qp_slack", "mink"]),
+    "outer.method": st.sampled_from(list(registry.METHODS)),
     "outer.K": small | vectors,
     "outer.alpha": small,
-    "outer.cost": st.sampled_from(["joint_limits", "potential_energy", "manipulability", None]),
+    "outer.cost": st.sampled_from([*registry.COSTS, None]),
     "outer.limits": st.lists(limits, max_size=3),
     "outer.solver": st.sampled_from(["daqp", "osqp", "quadprog", "proxqp"]),
     "outer.solver_settings": st.dictionaries(st.sampled_from(["eps_abs", "max_iter", "foo"]), small, max_size=2),

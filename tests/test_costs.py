@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable
 from pathlib import Path
 
@@ -517,7 +518,6 @@ def test_custom_cost_rejects_bad_gradients(gradient_fn: Callable[[np.ndarray], o
 
 def test_cost_from_name_builds_each_cost() -> None:
     robot = paper_arm()
-    assert COST_NAMES == ("joint_limits", "potential_energy", "manipulability", "obstacle_distance")
     assert isinstance(cost_from_name("joint_limits", robot), JointLimitDistance)
     assert isinstance(cost_from_name("potential_energy", robot), PotentialEnergy)
     assert isinstance(cost_from_name("manipulability", robot), Manipulability)
@@ -532,10 +532,7 @@ def test_cost_from_name_builds_each_cost() -> None:
 def test_cost_from_name_rejects_unknown_names() -> None:
     with pytest.raises(InputError) as info:
         cost_from_name("manipulabilty")
-    assert str(info.value) == (
-        "unknown cost 'manipulabilty'; allowed: 'joint_limits', 'potential_energy', 'manipulability', "
-        "'obstacle_distance'"
-    )
+    assert str(info.value) == "unknown cost 'manipulabilty'; allowed: " + ", ".join(map(repr, COST_NAMES))
 
 
 def test_cost_from_name_rejects_unknown_parameters() -> None:
@@ -550,15 +547,20 @@ def test_cost_from_name_checks_the_robot_early() -> None:
         cost_from_name("joint_limits", paper_arm(), lower=[0.0, 0.0], upper=[1.0, 1.0])
 
 
-@pytest.mark.parametrize("name", ["joint_limits", "potential_energy", "manipulability"])
+@pytest.mark.parametrize("name", COST_NAMES)
 @pytest.mark.parametrize("arm", ["paper_arm", "arm7"])
 def test_stacked_values_and_gradients_equal_the_single_ones(name: str, arm: str) -> None:
-    """Cost.values / gradients over a stack of configurations equal value / gradient one by one."""
+    """Every registered cost: Cost.values / gradients over a stack of configurations equal value / gradient one by one.
+
+    (On the paper arm beside the post of the collision scenes, so that a cost of obstacles has some.)
+    """
+    from collision_scenes import scene_run
     from redqp.compose.build import build
-    from redqp.experiments import paper_run
     from redqp.robots import arm7
 
-    robot = build(paper_run("joint_limits")).robot if arm == "paper_arm" else arm7()
+    robot = build(scene_run("pseudoinverse")).robot if arm == "paper_arm" else arm7()
+    if name == "obstacle_distance" and arm == "arm7":
+        pytest.skip("the built-in arm7 has no obstacles")
     cost = cost_from_name(name, robot)
     rng = np.random.default_rng(7)
     q = rng.uniform(0.5 * robot.lower, 0.5 * robot.upper, (5, robot.n))
@@ -619,3 +621,18 @@ def test_a_run_records_the_manipulability_unit_of_its_task(config: str, unit: st
     path = Path(__file__).resolve().parents[1] / config
     settings = load_run_config(path).model_copy(update={"duration": 0.01, "transient": 0.0})
     assert run(settings, base_dir=path.parent).meta["cost_unit"] == unit
+
+
+@pytest.mark.parametrize("name", COST_NAMES)
+def test_every_registered_cost_is_what_its_spec_says(name: str) -> None:
+    """The registry's facts of each cost hold for what the factory builds: its name and its parameters."""
+    from collision_scenes import scene_run
+    from redqp.compose.build import build
+    from redqp.registry import COSTS
+
+    spec, robot = COSTS[name], build(scene_run("pseudoinverse")).robot
+    cost = cost_from_name(name, robot)
+    assert cost.name == name
+    assert np.isfinite(cost.value(robot, np.zeros(robot.n)))
+    with pytest.raises(InputError, match=re.escape(f"allowed: {list(spec.params)}")):
+        cost_from_name(name, robot, no_such_parameter=1.0)

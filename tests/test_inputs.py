@@ -26,7 +26,7 @@ from redqp.config.comparison import load_plan
 from redqp.config.schema import RunConfig
 from redqp.controllers.dynamics import perturbed_model
 from redqp.controllers.velocity import ModelBasedVelocityController, PDGravityController
-from redqp.costs import CustomCost, JointLimitDistance, PlanarManipulability3, cost_from_name
+from redqp.costs import COST_NAMES, CustomCost, JointLimitDistance, PlanarManipulability3, cost_from_name
 from redqp.errors import ConfigError, InputError, ModelError, RedqpError, ResultsError
 from redqp.report.render import render_report
 from redqp.resolvers.mink_peer import MinkResolver
@@ -342,7 +342,7 @@ CASES: dict[str, tuple[Callable[[], object], type[RedqpError], str]] = {
     "cost_unknown": (
         lambda: cost_from_name("effort"),
         InputError,
-        "unknown cost 'effort'; allowed: 'joint_limits', 'potential_energy', 'manipulability', 'obstacle_distance'",
+        "unknown cost 'effort'; allowed: " + ", ".join(map(repr, COST_NAMES)),
     ),
     "cost_parameter_unknown": (
         lambda: cost_from_name("potential_energy", scale=2.0),
