@@ -67,14 +67,19 @@ class StepFault(NamedTuple):
     detail: str
 
     @classmethod
+    def at(cls, status: RunStatus, what: str, t: float) -> StepFault:
+        """``what`` happened in the period at time ``t`` [s]: the detail ``"<what> at t = <t> s"``."""
+        return cls(status, f"{what} at t = {t:.3f} s")
+
+    @classmethod
     def non_finite_state(cls, t: float) -> StepFault:
         """The plant's ``q`` or ``q̇`` is not finite."""
-        return cls(RunStatus.DIVERGED, f"non-finite state at t = {t:.3f} s")
+        return cls.at(RunStatus.DIVERGED, "non-finite state", t)
 
     @classmethod
     def too_fast(cls, t: float) -> StepFault:
         """Some joint is faster than :data:`DIVERGENCE_SPEED`."""
-        return cls(RunStatus.DIVERGED, f"joint speed above {DIVERGENCE_SPEED:g} rad/s at t = {t:.3f} s")
+        return cls.at(RunStatus.DIVERGED, f"joint speed above {DIVERGENCE_SPEED:g} rad/s", t)
 
     @classmethod
     def controller_error(cls, exc: BaseException, t: float) -> StepFault:
@@ -84,17 +89,17 @@ class StepFault(NamedTuple):
     @classmethod
     def non_finite_torque(cls, t: float) -> StepFault:
         """The inner loop commanded a non-finite torque (the plant was not stepped)."""
-        return cls(RunStatus.DIVERGED, f"non-finite torque command at t = {t:.3f} s")
+        return cls.at(RunStatus.DIVERGED, "non-finite torque command", t)
 
     @classmethod
     def plant_fault(cls, fault: str, t: float) -> StepFault:
         """The plant reported ``fault`` (a refused torque, a MuJoCo error)."""
-        return cls(RunStatus.DIVERGED, f"{fault} at t = {t:.3f} s")
+        return cls.at(RunStatus.DIVERGED, fault, t)
 
     @classmethod
     def unstable(cls, t: float) -> StepFault:
         """MuJoCo reported unstable accelerations (``mjWARN_BADQACC``)."""
-        return cls(RunStatus.DIVERGED, f"MuJoCo reported unstable accelerations at t = {t:.3f} s")
+        return cls.at(RunStatus.DIVERGED, "MuJoCo reported unstable accelerations", t)
 
 
 class StepRecord(NamedTuple):
