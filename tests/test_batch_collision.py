@@ -278,7 +278,7 @@ def test_runs_stack_their_collision_rows_only_with_equal_limits() -> None:
     robot = build(_near_post("qp")).robot
 
     def resolver(*limits: Any) -> QPResolver:
-        return QPResolver(robot, formulation="qp", limits=list(limits), solver="daqp", dt=1e-3)
+        return QPResolver(robot, formulation="qp", limits=list(limits), solver="daqp", control_period=1e-3)
 
     assert stackable([resolver(CollisionLimit()), resolver(CollisionLimit(where="outer.limits[0]"))])
     assert stackable([resolver(VelocityLimit(1.0), CollisionLimit()), resolver(VelocityLimit(1.0), CollisionLimit())])

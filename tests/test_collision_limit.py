@@ -408,7 +408,7 @@ def test_the_strict_qp_falls_back_under_the_collision_rows() -> None:
     The plain fallback (damped least squares clipped to the box) would cross a row here.
     """
     robot, q = _near(CollisionLimit())
-    resolver = QPResolver(robot, "qp", limits=[VelocityLimit(0.5), CollisionLimit(distance=0.02)], dt=DT)
+    resolver = QPResolver(robot, "qp", limits=[VelocityLimit(0.5), CollisionLimit(distance=0.02)], control_period=DT)
     state = robot.kinematics(q)
     u = np.array([3.0, 3.0])
     step = resolver.resolve(state, TrajectorySample(0.0, state.x, u), np.zeros(3))

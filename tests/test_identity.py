@@ -119,7 +119,7 @@ def test_stacked_qp_needs_equal_limits_and_weights() -> None:
     robot = paper_arm()
 
     def resolver(limits: list[PositionLimit], weights: QPWeights | None = None) -> QPResolver:
-        return QPResolver(robot, formulation="qp", limits=limits, solver="daqp", weights=weights, dt=1e-3)
+        return QPResolver(robot, formulation="qp", limits=limits, solver="daqp", weights=weights, control_period=1e-3)
 
     assert stackable([resolver([PositionLimit()]), resolver([PositionLimit()])])
     assert not stackable([resolver([PositionLimit()]), resolver([PositionLimit(0.5)])])

@@ -437,9 +437,9 @@ CASES: dict[str, tuple[Callable[[], object], type[RedqpError], str]] = {
         "LimitSet entries must be Limit instances, got float",
     ),
     "qp_period": (
-        lambda: QPResolver(ARM, dt=0.0),
+        lambda: QPResolver(ARM, control_period=0.0),
         InputError,
-        "control period dt must be finite and > 0, got [0.0]",
+        "control period must be finite and > 0, got [0.0]",
     ),
     "position_limit_gain": (
         lambda: PositionLimit(gain=1.5),
@@ -478,7 +478,7 @@ CASES: dict[str, tuple[Callable[[], object], type[RedqpError], str]] = {
         "inner-loop gain Kv must be a scalar or have 3 entries, got shape (2,)",
     ),
     "inner_period": (
-        lambda: ModelBasedVelocityController(ARM, 3, 20.0, period=0.0),
+        lambda: ModelBasedVelocityController(ARM, 3, 20.0, control_period=0.0),
         InputError,
         "control period must be finite and > 0, got [0.0]",
     ),

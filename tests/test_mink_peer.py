@@ -158,13 +158,13 @@ def test_configuration_limit_keeps_the_next_step_inside_the_range():
     u = state.jacobian[:, 2] * 1.0  # the task velocity of joint 3 moving up at 1 rad/s
     ref = TrajectorySample(0.0, state.x, u)
     unconstrained = PseudoinverseResolver(robot, K).resolve(state, ref, np.zeros(3)).v
-    assert q[2] + unconstrained[2] * peer.dt > robot.upper[2]
+    assert q[2] + unconstrained[2] * peer.control_period > robot.upper[2]
     step = peer.resolve(state, ref, np.zeros(3))
     assert step.status == "ok"
-    q_next = q + step.v * peer.dt
+    q_next = q + step.v * peer.control_period
     assert np.all(q_next <= robot.upper + 1e-12)
     assert np.all(q_next >= robot.lower - 1e-12)
-    assert step.v[2] * peer.dt == pytest.approx(0.95e-4, abs=1e-9)
+    assert step.v[2] * peer.control_period == pytest.approx(0.95e-4, abs=1e-9)
     assert not robot.mj_model.jnt_limited.any()  # mink got a private copy
 
 
@@ -222,12 +222,12 @@ def test_closed_kinematic_loop_tracks_like_the_pseudoinverse():
     centre, radius, omega = np.array([0.30, 0.25]), 0.10, 2 * np.pi / 10.0
     q_peer, q_ref = q0.copy(), q0.copy()
     for k in range(500):
-        t = k * peer.dt
+        t = k * peer.control_period
         x_d = centre + radius * np.array([np.cos(omega * t), np.sin(omega * t)])
         xd_dot = radius * omega * np.array([-np.sin(omega * t), np.cos(omega * t)])
         ref = TrajectorySample(t, x_d, xd_dot)
-        q_peer = q_peer + peer.resolve(robot.kinematics(q_peer), ref, np.zeros(3)).v * peer.dt
-        q_ref = q_ref + reference.resolve(robot.kinematics(q_ref), ref, np.zeros(3)).v * peer.dt
+        q_peer = q_peer + peer.resolve(robot.kinematics(q_peer), ref, np.zeros(3)).v * peer.control_period
+        q_ref = q_ref + reference.resolve(robot.kinematics(q_ref), ref, np.zeros(3)).v * peer.control_period
     assert np.abs(q_peer - q_ref).max() < 1e-6
 
 

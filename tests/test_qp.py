@@ -547,7 +547,7 @@ def test_limits_inside_resolver_hold_at_solution(formulation):
             qd = rng.normal(scale=0.3, size=7)
             state = rob.kinematics(q)
             step = res.resolve(state, ref_for(state, 5 * u), qd)
-            b = limits.evaluate(rob, q, qd, res.dt)
+            b = limits.evaluate(rob, q, qd, res.control_period)
             assert not step.failed, f"{backend}: {res.last_error}"
             assert step.status == "ok" or (formulation == "qp_hierarchy" and step.status.startswith("partial:"))
             tol = constrained_tol(backend)

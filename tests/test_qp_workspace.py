@@ -231,7 +231,7 @@ def _persistent_against_fresh(name, formulation, backend, steps=40):
             worst_fresh = max(worst_fresh, float(np.abs(a.v - b.v).max()))
         if a.status == c.status == "ok":
             worst_exact = max(worst_exact, float(np.abs(a.v - c.v).max()))
-        box = limits.evaluate(robot, q, qd, persistent.dt)
+        box = limits.evaluate(robot, q, qd, persistent.control_period)
         if a.status == "ok":
             active += int(np.any(np.isclose(a.v, box.lb, atol=1e-8) | np.isclose(a.v, box.ub, atol=1e-8)))
     assert solved >= steps // 2

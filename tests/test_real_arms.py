@@ -221,11 +221,11 @@ def test_pose_circle_runs_with_the_qp_and_mink_outer_loops(method: str) -> None:
     reference = PoseTrajectory(circle, ConstantOrientation(robot.position(seed)[3:]))
     q0 = damped_least_squares_ik(robot, reference.sample(0.0).x_d, seed)
     if method == "qp":
-        resolver = QPResolver(robot, formulation="qp", gain=35.0, limits=[PositionLimit()], dt=1e-3)
+        resolver = QPResolver(robot, formulation="qp", gain=35.0, limits=[PositionLimit()], control_period=1e-3)
     else:
         from redqp.resolvers.mink_peer import MinkResolver
 
-        resolver = MinkResolver(robot, gain=35.0, dt=1e-3, configuration_limit_gain=0.95)
+        resolver = MinkResolver(robot, gain=35.0, control_period=1e-3, configuration_limit_gain=0.95)
     inner = ModelBasedVelocityController(robot, robot.n, 20.0)
     trace = simulate(
         Plant(_published(GEN3, ToolFrame(site="pinch_site")), timestep=1e-3), robot, resolver, inner, reference, q0, 1.0

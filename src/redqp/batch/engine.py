@@ -153,15 +153,19 @@ def simulate_batch(
 class _Lockstep:
     """The state of a lockstep run: the batches, the per-simulation parameters, the records."""
 
-    def __init__(self, parts: Sequence[LoopParts], period: float, transient: Sequence[float], nthread: int) -> None:
+    def __init__(
+        self, parts: Sequence[LoopParts], control_period: float, transient: Sequence[float], nthread: int
+    ) -> None:
         self.parts = parts
         self.loops = [
-            ControlLoop(p.plant, p.robot, p.resolver, p.inner, p.trajectory, p.q0, period, None, p.cost, p.sensor)
+            ControlLoop(
+                p.plant, p.robot, p.resolver, p.inner, p.trajectory, p.q0, control_period, None, p.cost, p.sensor
+            )
             for p in parts
         ]
         self.nsim = nsim = len(parts)
         self.robot = robot = parts[0].robot
-        self.period = period
+        self.control_period = control_period
         self.substeps = self.loops[0].substeps
         inners: list[ModelBasedVelocityController] = [p.inner for p in parts]  # type: ignore[misc]
         own = all(inner.dynamics is p.robot for inner, p in zip(inners, parts, strict=True))
@@ -239,7 +243,7 @@ class _Lockstep:
 
     def run(self, total: int, every: int, progress: Callable[[int, int], None] | None) -> None:
         """Reset every loop and run ``total`` control periods."""
-        robot, nsim, period, n = self.robot, self.nsim, self.period, self.robot.n
+        robot, nsim, period, n = self.robot, self.nsim, self.control_period, self.robot.n
         for loop in self.loops:
             loop.reset(plant=False)  # (the plants are the batch's)
         self.plants.reset(self.q0)
@@ -380,7 +384,9 @@ class _Lockstep:
             data = {name: values[:length, i] for name, values in self.rec.items()}
             detail = "; ".join(filter(None, [self.detail[i], *self.plants.warnings(i)]))
             trace = Trace(data, length, 0.0, self.status[i], detail=detail, summary=self.tally.as_dict(i))
-            trace.meta = trace_meta(part.robot, self.plants.timestep, part.resolver, part.inner, self.period, every)
+            trace.meta = trace_meta(
+                part.robot, self.plants.timestep, part.resolver, part.inner, self.control_period, every
+            )
             audit = self.plants.audits[i]
             if audit is not None:
                 trace.meta["collision"] = audit.summary()

@@ -87,7 +87,7 @@ def stackable(resolvers: Sequence[Resolver]) -> bool:
             isinstance(r, QPResolver)
             and r.formulation is first.formulation
             and r.on_stage is None
-            and r.dt == first.dt
+            and r.control_period == first.control_period
             and r.limits.identity() == limits
             and r.weights.identity() == weights
             and isinstance(r.solver, QpsolversSolver)
@@ -113,7 +113,7 @@ class BatchQP(BatchOuterLoop):
         assembler = _assembler(first)
         assert assembler is not None
         self.assembler = assembler
-        self.limits, self.dt = first.limits, first.dt
+        self.limits, self.control_period = first.limits, first.control_period
         self.box = self.limits.has_box
         #: Per collision limit (in the limit set's order, as a run's rows come), its batched rows.
         self.collision = [
@@ -165,7 +165,9 @@ class BatchQP(BatchOuterLoop):
         try:
             bounds = None
             if self.box:
-                self.limits.evaluate_stack(self.lower, self.upper, q, qd, self.dt, stack.head_lb, stack.head_ub)
+                self.limits.evaluate_stack(
+                    self.lower, self.upper, q, qd, self.control_period, stack.head_lb, stack.head_ub
+                )
                 bounds = Bounds(stack.head_lb, stack.head_ub)
             if self.collision:
                 finite = np.asarray(np.isfinite(q).all(axis=1))
@@ -224,7 +226,7 @@ class BatchQP(BatchOuterLoop):
         """The collision limits' rows ``(G (B, n_in, n), h (B, n_in))`` of the finite simulations of ``active``."""
         sims = active[finite[active]]
         q = q if finite.all() else np.where(finite[:, None], q, 0.0)  # (stand-ins the rows of which are not used)
-        parts = [rows.evaluate(q, sims, self.dt) for rows in self.collision]
+        parts = [rows.evaluate(q, sims, self.control_period) for rows in self.collision]
         if len(parts) == 1:
             return parts[0]
         return np.concatenate([g for g, _ in parts], axis=1), np.concatenate([h for _, h in parts], axis=1)

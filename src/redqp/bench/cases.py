@@ -130,8 +130,10 @@ def mink_problem_resolvers(robot: RobotModel, backend: str) -> tuple[QPResolver,
     Returns:
         ``(redqp's qp resolver, mink's MinkResolver)`` on the same robot and backend.
     """
-    qp = QPResolver(robot, "qp", gain=GAIN, limits=[PositionLimit(gain=LIMIT_GAIN)], dt=PERIOD, solver=backend)
-    peer = MinkResolver(robot, gain=GAIN, dt=PERIOD, solver=backend, configuration_limit_gain=LIMIT_GAIN)
+    qp = QPResolver(
+        robot, "qp", gain=GAIN, limits=[PositionLimit(gain=LIMIT_GAIN)], control_period=PERIOD, solver=backend
+    )
+    peer = MinkResolver(robot, gain=GAIN, control_period=PERIOD, solver=backend, configuration_limit_gain=LIMIT_GAIN)
     return qp, peer
 
 

@@ -360,7 +360,7 @@ def _measure_outer(model: str, opts: BenchOptions, rows: Rows) -> _States:
     funcs[f"mink_solve_ik:mink/{mink_backend}"] = (
         prepare_bare,
         lambda: mink.solve_ik(
-            bare.configuration, bare.tasks, bare.dt, bare.solver, damping=bare.damping, limits=bare.limits
+            bare.configuration, bare.tasks, bare.control_period, bare.solver, damping=bare.damping, limits=bare.limits
         ),
     )
     inner_replay = _Replay(robot, trajectory, states)

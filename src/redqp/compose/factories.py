@@ -101,7 +101,7 @@ def _qp(robot: RobotModel, oc: OuterConfig, cost: Cost | None, dt: float) -> Res
         alpha=oc.alpha,
         cost=cost,
         limits=limits,
-        dt=dt,
+        control_period=dt,
         solver=oc.solver if isinstance(oc.solver, str) else load_solver(oc.solver),
         solver_settings=oc.solver_settings,
         weights=oc.weights,
@@ -127,7 +127,7 @@ def _mink(robot: RobotModel, oc: OuterConfig, cost: Cost | None, dt: float) -> R
         gain=oc.K,
         alpha=oc.alpha,
         cost=cost,
-        dt=dt,
+        control_period=dt,
         solver=str(oc.solver),  # the rules allow mink a backend name only
         configuration_limit_gain=(position[0].gain or 0.95) if position else None,
         velocity_limit=velocity[0].max if velocity else None,

@@ -16,7 +16,7 @@ FloatArray = NDArray[np.float64]
 
 
 def tracking_acceleration(
-    v_d: FloatArray, previous: FloatArray | None, period: float, kv: FloatArray, qd: FloatArray
+    v_d: FloatArray, previous: FloatArray | None, control_period: float, kv: FloatArray, qd: FloatArray
 ) -> FloatArray:
     r"""The bracket of eq. (11), over any leading batch axes: ``a = v̇_d + K_v (v_d − q̇)`` [rad/s²] (…, n).
 
@@ -26,7 +26,7 @@ def tracking_acceleration(
     """
     acc = kv * (v_d - qd)
     if previous is not None:
-        acc += (v_d - previous) / period
+        acc += (v_d - previous) / control_period
     return acc
 
 
@@ -89,17 +89,17 @@ class ModelBasedVelocityController(InnerLoop):
             or perturbed MuJoCo).
         n: Number of joints.
         kv: ``K_v``, scalar or (n,) [1/s].
-        period: Control period ``T`` [s].
+        control_period: Control period ``T`` [s].
         passive: Compensate the source's passive torques ``τ_p`` (read once, here: whether the
             source has any).
     """
 
     def __init__(
-        self, dynamics: DynamicsSource, n: int, kv: ArrayLike, period: float = 1e-3, passive: bool = True
+        self, dynamics: DynamicsSource, n: int, kv: ArrayLike, control_period: float = 1e-3, passive: bool = True
     ) -> None:
         super().__init__(dynamics)
         self.kv = positive_gain(kv, n, "inner-loop gain Kv")
-        self.period = float(positive_gain(period, 1, "control period")[0])
+        self.control_period = float(positive_gain(control_period, 1, "control period")[0])
         self.passive = passive
         source_passive = getattr(dynamics, "passive_torque", None)
         active = passive and source_passive is not None and getattr(dynamics, "has_passive_torque", True)
@@ -130,7 +130,7 @@ class ModelBasedVelocityController(InnerLoop):
         source through ``mass_matrix`` and ``bias``; :func:`tracking_acceleration` and
         :func:`computed_torque` are the law, as the lockstep engine applies it to a batch.
         """
-        acc = tracking_acceleration(v_d, self._previous, self.period, self.kv, qd)
+        acc = tracking_acceleration(v_d, self._previous, self.control_period, self.kv, qd)
         self._previous = np.array(v_d, dtype=float)
         inverse_dynamics = getattr(self.dynamics, "inverse_dynamics", None)
         if inverse_dynamics is not None:

@@ -163,7 +163,7 @@ class MinkResolver(Resolver):
         gain: ``K``, scalar or (m,) [1/s].
         alpha: Gradient gain ``α``; ``α ∇H`` is a joint velocity [rad/s].
         cost: Secondary cost ``H``; ``None`` (or ``α = 0``) for none.
-        dt: Control period ``Δt`` [s]; mink's step is ``Δq = v Δt``.
+        control_period: ``T`` [s]; mink's step is ``Δq = v T``.
         solver: qpsolvers backend name.
         damping: mink's Levenberg-Marquardt damping ``ε`` [m²/rad²] on ``‖Δq‖²``. Default
             ``1e-10`` rather than mink's ``1e-12``: with ``1e-12`` the Hessian of a redundant arm's
@@ -190,7 +190,7 @@ class MinkResolver(Resolver):
         gain: ArrayLike = 35.0,
         alpha: float = 0.0,
         cost: Cost | None = None,
-        dt: float = 1e-3,
+        control_period: float = 1e-3,
         solver: str = DEFAULT_BACKEND,
         damping: float = 1e-10,
         configuration_limit_gain: float | None = 0.95,
@@ -203,7 +203,7 @@ class MinkResolver(Resolver):
     ) -> None:
         super().__init__(robot)
         self._set_task_law(gain, alpha, cost)
-        self.dt = float(positive_gain(dt, 1, "control period dt")[0])
+        self.control_period = float(positive_gain(control_period, 1, "control period")[0])
         if solver not in qpsolvers.available_solvers:
             raise InputError(f"QP solver {solver!r} is not available; available: {qpsolvers.available_solvers}")
         self.solver = solver
@@ -277,11 +277,11 @@ class MinkResolver(Resolver):
         lower, upper = cost.limits(robot)
         ranged = np.isfinite(lower) & np.isfinite(upper)  # a continuous joint has no mid-range
         span = upper[ranged] - lower[ranged]
-        posture_gain = -self.alpha * self.dt * float(np.mean(1.0 / (span.size * span * span)))
+        posture_gain = -self.alpha * self.control_period * float(np.mean(1.0 / (span.size * span * span)))
         if posture_gain > 1.0:
             raise InputError(
-                f"secondary='posture' needs a posture gain -alpha*dt*mean(1/(n*range²)) <= 1 (mink's bound), "
-                f"got {posture_gain:.3g}; reduce |alpha| or dt"
+                f"secondary='posture' needs a posture gain -alpha*T*mean(1/(n*range²)) <= 1 (mink's bound), "
+                f"got {posture_gain:.3g}; reduce |alpha| or control_period"
             )
         weights = np.zeros(model.nv)
         weights[robot.dof_adr[ranged]] = self.secondary_weight
@@ -297,13 +297,13 @@ class MinkResolver(Resolver):
         current = self.configuration.get_transform_frame_to_world(self.robot.site, "site")
         if self._pose:
             rot_t = current.rotation().as_matrix().T
-            xi = np.concatenate([rot_t @ u[:3], rot_t @ u[3:]]) * self.dt
+            xi = np.concatenate([rot_t @ u[:3], rot_t @ u[3:]]) * self.control_period
             return current @ mink.SE3.exp(xi)
         step = np.zeros(3)
         if self._plane_rows is not None:
-            step[self._plane_rows] = u * self.dt
+            step[self._plane_rows] = u * self.control_period
         else:
-            step[:] = u * self.dt
+            step[:] = u * self.control_period
         wxyz_xyz = current.wxyz_xyz.copy()
         wxyz_xyz[4:] += step
         return mink.SE3(wxyz_xyz=wxyz_xyz)
@@ -330,7 +330,7 @@ class MinkResolver(Resolver):
         if self._gradient_task is not None:
             step = np.zeros(self.configuration.nv)
             grad = self.cost.gradient(robot, q)  # type: ignore[union-attr]
-            step[robot.dof_adr] = self._step_scale * self.alpha * self.dt * grad
+            step[robot.dof_adr] = self._step_scale * self.alpha * self.control_period * grad
             if not all_finite(step):
                 return self._fallback("nonfinite_gradient", time.perf_counter() - t0)
             self._gradient_task.set_step(step)
@@ -338,7 +338,7 @@ class MinkResolver(Resolver):
             v_full = mink.solve_ik(
                 self.configuration,
                 self.tasks,
-                self.dt,
+                self.control_period,
                 self.solver,
                 damping=self.damping,
                 limits=self.limits,
@@ -364,7 +364,7 @@ class MinkResolver(Resolver):
         self._last_v = np.zeros(self.robot.n)
 
     def __repr__(self) -> str:
-        parts = [f"robot={self.robot.name!r}", f"solver={self.solver!r}", f"dt={self.dt}"]
+        parts = [f"robot={self.robot.name!r}", f"solver={self.solver!r}", f"control_period={self.control_period}"]
         if self.cost is not None and self.alpha != 0.0:
             parts += [f"alpha={self.alpha}", f"cost={self.cost.name!r}", f"secondary={self.secondary!r}"]
         if self.configuration_limit_gain is not None:

@@ -221,11 +221,11 @@ def spectral_norms(jacobians: FloatArray) -> FloatArray:
     return np.sqrt(np.maximum(0.0, np.linalg.eigvalsh(gram)[:, -1]))
 
 
-def step_count(duration: float, period: float, what: str) -> int:
+def step_count(duration: float, control_period: float, what: str) -> int:
     """Whole control periods in ``duration`` [s] (``what`` names it in the error)."""
     if not np.isfinite(duration) or duration < 0:
         raise InputError(f"{what} must be finite and >= 0 [s], got {duration}")
-    return round(duration / period)
+    return round(duration / control_period)
 
 
 class ControlLoop:
@@ -245,7 +245,7 @@ class ControlLoop:
         resolver: The outer loop.
         inner: The inner loop used while tracking.
         q0: The initial configuration [rad] (the approach's target).
-        period: The control period ``T`` [s].
+        control_period: The control period ``T`` [s].
         substeps: Plant integration steps per period, ``T/Δt``.
         approach: The approach phase, or ``None``.
         approach_steps: Periods of the approach (0 without one).
@@ -258,7 +258,7 @@ class ControlLoop:
     __slots__ = (
         "_bad_qacc", "_cost", "_ideal", "_kinematics", "_lower", "_measure", "_pd", "_plant_step", "_position",
         "_resolve", "_sample", "_scene", "_sense", "_sensor", "_torque", "_upper", "_zero_v", "approach",
-        "approach_steps", "inner", "on_stage", "period", "plant", "q0", "resolver", "robot", "substeps", "task",
+        "approach_steps", "control_period", "inner", "on_stage", "plant", "q0", "resolver", "robot", "substeps", "task",
         "tracking_start",
     )  # fmt: skip
 
@@ -270,7 +270,7 @@ class ControlLoop:
         inner: InnerLoop,
         trajectory: Trajectory,
         q0: ArrayLike,
-        period: float = 1e-3,
+        control_period: float = 1e-3,
         approach: ApproachPhase | None = None,
         cost: Cost | None = None,
         sensor: JointSensor | None = None,
@@ -284,7 +284,7 @@ class ControlLoop:
             inner: Inner loop used while tracking.
             trajectory: Reference ``x_d(t)`` with ``t`` measured from the start of tracking.
             q0: Initial configuration [rad]: where the plant starts, or the approach's target.
-            period: Control period ``T`` [s]; a whole multiple of the plant timestep.
+            control_period: ``T`` [s]; a whole multiple of the plant timestep.
             approach: Optional approach phase run before tracking.
             cost: Secondary cost evaluated each step (``H(q)``).
             sensor: What the controllers measure (default: the exact plant state).
@@ -299,17 +299,19 @@ class ControlLoop:
                 f"the trajectory has {trajectory.dim} coordinates and {trajectory.velocity_dim} velocities but the "
                 f"task {robot.task.describe()} has {robot.task.coord_dim} and {robot.m}"
             )
-        ratio = period / plant.timestep
+        ratio = control_period / plant.timestep
         substeps = round(ratio)
         if substeps < 1 or abs(ratio - substeps) > 1e-9:
             raise InputError(
-                f"control period {period} s must be a whole multiple of the plant timestep {plant.timestep} s"
+                f"control period {control_period} s must be a whole multiple of the plant timestep {plant.timestep} s"
             )
-        self.period = period
+        self.control_period = control_period
         self.substeps = substeps
         self.approach = approach
-        self.approach_steps = 0 if approach is None else step_count(approach.duration, period, "approach duration")
-        self.tracking_start = self.approach_steps * period
+        self.approach_steps = (
+            0 if approach is None else step_count(approach.duration, control_period, "approach duration")
+        )
+        self.tracking_start = self.approach_steps * control_period
         self.plant, self.robot, self.resolver, self.inner = plant, robot, resolver, inner
         self._cost = cost
         self._sensor = sensor = sensor or JointSensor()
@@ -357,7 +359,7 @@ class ControlLoop:
         unstable accelerations) is the record's :attr:`StepRecord.fault`.
         """
         mark = self.on_stage
-        t = k * self.period
+        t = k * self.control_period
         q_true, qd_true = self._measure()
         # finite sums of squares prove the state finite; only then is the (rarer) exact test needed
         speed_sq = qd_true.dot(qd_true)

@@ -122,7 +122,7 @@ def _record(
     robot = loop.robot
     trace = Trace.allocate(-(-total // every), robot.n, robot.m, robot.task.coord_dim)
     trace.tracking_start = loop.tracking_start
-    trace.meta = trace_meta(robot, loop.plant.timestep, loop.resolver, loop.inner, loop.period, every)
+    trace.meta = trace_meta(robot, loop.plant.timestep, loop.resolver, loop.inner, loop.control_period, every)
     oriented = robot.task.has_orientation
     tally = Tally(1, trace.tracking_start, transient, oriented)
     # every step recorded: the tally counts the trace's tracking rows at the end; else it buffers each tracking step

@@ -96,7 +96,7 @@ class QPResolver(Resolver):
 
     Each step, from the measured ``q`` (through ``state``) and ``q̇``:
 
-    1. the limits' velocity bounds at ``(q, q̇)`` for control period ``dt``
+    1. the limits' velocity bounds at ``(q, q̇)`` for the control period ``T``
        (:meth:`~.limits.LimitSet.evaluate_into`, written into the workspace's box);
     2. ``u = ẋ_d + K x̃`` (:func:`redqp.resolvers.pseudoinverse.task_velocity`) and
        ``s = α ∇H(q)`` [rad/s];
@@ -142,7 +142,7 @@ class QPResolver(Resolver):
         alpha: Gradient-projection gain ``α`` (``s = α ∇H``).
         cost: Secondary cost ``H``; ``None`` (or ``α = 0``) for ``s = 0``.
         limits: A :class:`~.limits.LimitSet`, a limit, a list of limits, or ``None``.
-        dt: Control period [s] (the default horizon of position and acceleration limits).
+        control_period: ``T`` [s] (the default horizon of position and acceleration limits).
         solver: A backend name (default :func:`~.solvers.default_backend`), a
             :class:`~.solvers.QPSolver`, or a callable ``f(problem, initvals) -> x | None``.
         solver_settings: Backend settings, only with a backend name.
@@ -166,7 +166,7 @@ class QPResolver(Resolver):
         alpha: float = 0.0,
         cost: Cost | None = None,
         limits: LimitSet | Limit | Iterable[Limit] | None = None,
-        dt: float = 1e-3,
+        control_period: float = 1e-3,
         solver: SolverSpec = None,
         solver_settings: Mapping[str, Any] | None = None,
         weights: QPWeights | Mapping[str, Any] | None = None,
@@ -181,7 +181,7 @@ class QPResolver(Resolver):
         self.limits = as_limit_set(limits)
         for limit in self.limits:
             limit.bind(robot)
-        self.dt = float(positive_gain(dt, 1, "control period dt")[0])
+        self.control_period = float(positive_gain(control_period, 1, "control period")[0])
         self.solver: QPSolver = as_solver(solver, dict(solver_settings) if solver_settings else None)
         if weights is None:
             weights = QPWeights()
@@ -231,7 +231,9 @@ class QPResolver(Resolver):
 
     def inputs(self, state: KinematicState, ref: TrajectorySample, qd: FloatArray) -> QPInputs:
         """The formulation inputs at this step (task command, secondary velocity, limits)."""
-        bounds: Bounds | None = self.limits.evaluate(self.robot, state.q, qd, self.dt) if len(self.limits) else None
+        bounds: Bounds | None = (
+            self.limits.evaluate(self.robot, state.q, qd, self.control_period) if len(self.limits) else None
+        )
         return QPInputs(
             jacobian=state.jacobian,
             u=task_velocity(self.robot.task, self.gain, ref.x_d, ref.xd_dot, state.x),
@@ -250,7 +252,7 @@ class QPResolver(Resolver):
         bounds: Bounds | None = None
         if self.limits.limits:
             lb, ub = buffers
-            if self.limits.evaluate_into(robot, state.q, qd, self.dt, lb, ub):
+            if self.limits.evaluate_into(robot, state.q, qd, self.control_period, lb, ub):
                 bounds = Bounds(lb, ub)
             else:
                 rows = self.limits.rows
