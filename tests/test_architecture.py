@@ -41,6 +41,7 @@ LAYERS: tuple[str, ...] = (
     "errors",
     "version",
     "interrupts",
+    "atomic",
     "numerics",
     "identity",
     "registry",

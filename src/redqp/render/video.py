@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 from PIL import Image, ImageDraw, ImageFont
 
+from redqp.atomic import atomic_path, atomic_write
 from redqp.errors import RenderError
 from redqp.render.backend import INSTALL_HINT
 from redqp.render.replay import Replay
@@ -38,7 +39,6 @@ from redqp.render.scene import (
     default_view,
     scene_option,
 )
-from redqp.results.store import atomic_write
 
 FloatArray = NDArray[np.float64]
 Frame = NDArray[np.uint8]
@@ -297,15 +297,9 @@ def write_video(replays: Sequence[Replay], path: str | Path, options: VideoOptio
     path = Path(path)
     suffix = path.suffix.lower()
     options.check(suffix)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp{suffix}")
     write = _write_mp4 if suffix == ".mp4" else _write_gif
-    try:
+    with atomic_path(path) as tmp:
         count, last = write(frames(replays, options), tmp, options.fps)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
     assert last is not None  # frame_times gives at least one frame
     return VideoSummary(path, count, last.shape[1], last.shape[0], last)
 

@@ -34,9 +34,9 @@ from typing import Any
 
 import numpy as np
 
+from redqp.atomic import atomic_write
 from redqp.config.report_spec import FIGURE_KINDS
 from redqp.errors import ResultsError
-from redqp.results.store import atomic_write
 from redqp.simulation.trace import Trace
 
 #: The per-step fields of a trace the figures draw, with the type they are stored as: float16

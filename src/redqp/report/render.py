@@ -25,6 +25,7 @@ from contextlib import closing
 from fnmatch import fnmatch
 from pathlib import Path
 
+from redqp.atomic import atomic_write
 from redqp.config.report_spec import FIGURE_KINDS, ReportSpec
 from redqp.report import canvas, plotdata
 from redqp.report.blocks import Block, FigureBlock
@@ -33,7 +34,6 @@ from redqp.report.document import to_html, to_markdown
 from redqp.report.figure_sections import drawn_runs
 from redqp.report.sections import SECTIONS
 from redqp.report.videos import write_videos
-from redqp.results.store import atomic_write
 
 #: File names (patterns) of the figures drawn from the whole comparison rather than one experiment.
 WIDE_FIGURES = ("robustness_rms.png", "distribution_*.png")

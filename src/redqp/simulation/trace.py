@@ -8,8 +8,6 @@ by a :class:`~redqp.simulation.tally.Tally` while the run goes, so that metrics 
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -17,6 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from redqp.atomic import atomic_path
 from redqp.errors import ResultsError
 from redqp.status import RunStatus
 
@@ -111,16 +110,8 @@ class Trace:
         }
         arrays: dict[str, np.ndarray] = {name: self[name] for name in self.data}
         arrays["__header__"] = np.array(json.dumps(header))
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                np.savez_compressed(fh, allow_pickle=False, **arrays)
-            os.chmod(tmp, 0o644)  # mkstemp creates 0600; traces are ordinary result files
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        with atomic_path(path) as tmp, tmp.open("wb") as fh:
+            np.savez_compressed(fh, allow_pickle=False, **arrays)
 
     @classmethod
     def load(cls, path: Path) -> Trace:
