@@ -58,6 +58,7 @@ LAYERS: tuple[str, ...] = (
     "compose",
     "experiments",
     "results",
+    "execution",
     "render",
     "report",
     "bench",
@@ -265,7 +266,7 @@ def test_the_graph_sees_every_kind_of_import() -> None:
     """The reader finds module-level, package and typing-only imports (a blind reader would pass)."""
     edges = imports()
     seen = {(edge.source, edge.target, edge.typing) for edge in edges}
-    assert ("redqp.results.execute", "redqp.results.batched", False) in seen
+    assert ("redqp.execution.execute", "redqp.execution.batched", False) in seen
     assert ("redqp.robots", "redqp.robots.model", False) in seen
     assert ("redqp.cli", "redqp.results", False) in seen  # redqp/results/__init__.py runs first
     assert any(edge.source == "redqp" and edge.typing for edge in edges)

@@ -18,7 +18,7 @@ import pytest
 from redqp.compose.build import RunSetup, build
 from redqp.config.comparison import load_plan
 from redqp.config.plan import PlannedRun
-from redqp.results.execute import preflight
+from redqp.execution.execute import preflight
 from redqp.robots.taskspace import Pose
 from redqp.simulation.trace import Trace
 

@@ -16,10 +16,10 @@ from redqp.config.plan import PlannedRun
 from redqp.config.schema import RunConfig
 from redqp.costs import CustomCost
 from redqp.errors import InputError
+from redqp.execution.batched import batch_key, plan_tasks
 from redqp.experiments import paper_run
 from redqp.registry import CLOSED_FORM, QP_METHODS
 from redqp.resolvers.qp.solvers import as_solver
-from redqp.results.batched import batch_key, plan_tasks
 from redqp.results.metrics import compute_metrics
 from redqp.simulation.loop import spectral_norm, spectral_norms
 from redqp.simulation.trace import Trace
@@ -247,7 +247,7 @@ def test_plants_that_differ_in_their_dynamics_are_refused() -> None:
 
 def test_a_run_that_cannot_be_built_leaves_its_batch(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """execute_batch: a run whose build raises is an error row; the others run in lockstep and are ok."""
-    import redqp.results.tasks as tasks
+    import redqp.execution.tasks as tasks
 
     configs = [_variant("pseudoinverse", -1.0 * i, 0, False, False, 0.2) for i in range(5)]
     runs = [PlannedRun(f"r{i}", "x", c.model_copy(update={"name": f"r{i}"})) for i, c in enumerate(configs)]
@@ -285,7 +285,7 @@ def test_a_run_does_not_depend_on_the_batch_it_is_in(method: str) -> None:
 
 def test_estimated_cost_counts_steps_and_the_lockstep_share() -> None:
     """Longer runs cost more; a batch of B runs costs less than B runs alone; mink more than the pseudoinverse."""
-    from redqp.results.batched import estimated_cost
+    from redqp.execution.batched import estimated_cost
 
     plan = load_plan(ROOT / "comparisons" / "paper" / "comparison.yaml")
     by_method = {m: [r for r in plan.runs if r.config.outer.method == m] for m in ("pseudoinverse", "mink")}

@@ -17,8 +17,8 @@ from redqp.batch import simulate_batch
 from redqp.batch.engine import check_batchable
 from redqp.compose.build import build
 from redqp.config.schema import RunConfig
+from redqp.execution.batched import batch_key
 from redqp.registry import COLLISION_FORMS
-from redqp.results.batched import batch_key
 from redqp.results.metrics import compute_metrics, judge
 from redqp.simulation.trace import Trace
 from redqp.status import RunStatus

@@ -16,8 +16,8 @@ from typing import Any
 import pytest
 import yaml
 
-import redqp.results.execute as execute
-import redqp.results.tasks as tasks
+import redqp.execution.execute as execute
+import redqp.execution.tasks as tasks
 from redqp.cli import main
 from redqp.compose.build import RunSetup
 from redqp.config.plan import PlannedRun

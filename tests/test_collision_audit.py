@@ -19,7 +19,7 @@ from redqp.compose.checks import check_contacts, check_watched
 from redqp.config.loader import load_run_config
 from redqp.config.schema import RunConfig
 from redqp.errors import ConfigError, InputError
-from redqp.results.batched import batch_key
+from redqp.execution.batched import batch_key
 from redqp.results.metrics import compute_metrics, judge
 from redqp.status import RunStatus
 

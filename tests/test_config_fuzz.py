@@ -6,7 +6,7 @@ Five sources of configs, each written to a file and read by :func:`redqp.config.
 mutations (values replaced by wrong types, out-of-range, huge or non-finite numbers, keys deleted,
 unknown keys added, values wrapped in lists); and random comparisons built from real key paths.
 A config that loads is then built and probed like ``redqp run`` does before running
-(:func:`redqp.results.execute.preflight`), which must again give either nothing or a ConfigError.
+(:func:`redqp.execution.execute.preflight`), which must again give either nothing or a ConfigError.
 Raw Python mappings (with keys and values YAML cannot produce) go through the validator directly.
 
 The examples are derandomised, so the suite is reproducible; ``REDQP_FUZZ_EXAMPLES=5000`` explores
@@ -33,7 +33,7 @@ from redqp.config.loader import dotted, validate_run
 from redqp.config.plan import Plan
 from redqp.config.schema import RunConfig
 from redqp.errors import ConfigError
-from redqp.results.execute import preflight
+from redqp.execution.execute import preflight
 
 CONFIGS = Path(__file__).resolve().parents[1] / "src" / "redqp" / "experiments"
 VALID = yaml.safe_load((CONFIGS / "paper_joint_limits.yaml").read_text()) | {"duration": 2.0}

@@ -25,8 +25,8 @@ import numpy as np
 import pytest
 
 from redqp.cli import main
-from redqp.results import dask_executor
-from redqp.results.dask_executor import MISSING_DASK
+from redqp.execution import dask_executor
+from redqp.execution.dask_executor import MISSING_DASK
 from redqp.simulation.trace import Trace
 
 if TYPE_CHECKING:
@@ -132,8 +132,8 @@ def test_lost_worker_loses_and_duplicates_no_run(tmp_path: Path, capsys: pytest.
     assert [r["run"] for r in rows] == runs
     # the tasks (runs, or the lockstep engine's batches) are keyed by their runs' configs
     from redqp.config.comparison import load_plan
-    from redqp.results.batched import plan_tasks
-    from redqp.results.dask_executor import task_key
+    from redqp.execution.batched import plan_tasks
+    from redqp.execution.dask_executor import task_key
 
     tasks = plan_tasks(load_plan(config).runs, "batched")
     assert {task_key(t) for t in tasks} >= set(killed)

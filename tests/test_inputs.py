@@ -28,6 +28,7 @@ from redqp.controllers.dynamics import perturbed_model
 from redqp.controllers.velocity import ModelBasedVelocityController, PDGravityController
 from redqp.costs import COST_NAMES, CustomCost, JointLimitDistance, PlanarManipulability3, cost_from_name
 from redqp.errors import ConfigError, InputError, ModelError, RedqpError, ResultsError
+from redqp.execution.execute import preflight
 from redqp.report.render import render_report
 from redqp.resolvers.mink_peer import MinkResolver
 from redqp.resolvers.pseudoinverse import DampedPseudoinverseResolver, PseudoinverseResolver
@@ -39,7 +40,6 @@ from redqp.resolvers.qp import (
     VelocityDamper,
     VelocityLimit,
 )
-from redqp.results.execute import preflight
 from redqp.results.store import ResultsStore
 from redqp.robots import (
     AnalyticPaperArm,

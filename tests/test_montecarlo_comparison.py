@@ -11,7 +11,7 @@ import itertools
 from pathlib import Path
 
 from redqp.config.comparison import load_plan
-from redqp.results.execute import preflight
+from redqp.execution.execute import preflight
 
 COMPARISON = Path(__file__).resolve().parents[1] / "comparisons" / "montecarlo" / "comparison.yaml"
 METHODS = ("pseudoinverse", "damped_pseudoinverse", "qp", "qp_soft")

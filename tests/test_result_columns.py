@@ -10,12 +10,12 @@ import pytest
 
 from redqp.config.comparison import load_plan
 from redqp.config.distributions import DISTRIBUTION_METRICS
+from redqp.execution.tasks import base_row, error_row
 from redqp.report import distributions, montecarlo, robustness, sections
 from redqp.report.data import KNOWN_COLUMNS, load_results
 from redqp.results.columns import COLUMNS, OPTIONAL, RESULT_COLUMNS, RunMetrics, columns_of_kind
 from redqp.results.store import ResultsStore
 from redqp.results.table import FLOAT_COLUMNS, INT_COLUMNS, OPTIONAL_FLOAT_COLUMNS
-from redqp.results.tasks import base_row, error_row
 
 ROOT = Path(__file__).resolve().parents[1]
 COMPARISONS = sorted((ROOT / "comparisons").glob("*/results.csv"))

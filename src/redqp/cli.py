@@ -109,7 +109,7 @@ def _run_arguments(p: argparse.ArgumentParser) -> None:
         help="with --executor dask: a running scheduler, tcp://HOST:PORT (default: a local cluster of --jobs workers)",
     )
     # lazy: nothing may import MuJoCo before main() has chosen its GL backend
-    from redqp.results.batched import ENGINES
+    from redqp.execution.batched import ENGINES
 
     p.add_argument(
         "--engine",
@@ -149,9 +149,9 @@ def _run(args: argparse.Namespace) -> int:
     """
     # lazy: nothing may import MuJoCo before main() has chosen its GL backend
     from redqp.config.comparison import load_plan
+    from redqp.execution.dask_executor import check_executor
+    from redqp.execution.execute import preflight, run_plan, select
     from redqp.report.metadata import collect_metadata, execution_metadata
-    from redqp.results.dask_executor import check_executor
-    from redqp.results.execute import preflight, run_plan, select
     from redqp.results.store import ResultsStore
 
     jobs = _workers(args.jobs)
@@ -272,7 +272,7 @@ def _validate(args: argparse.Namespace) -> int:
     from redqp.compose.build import build
     from redqp.compose.checks import estimate
     from redqp.config.comparison import load_plan
-    from redqp.results.execute import preflight
+    from redqp.execution.execute import preflight
 
     failed = 0
     for path in args.config:

@@ -1,4 +1,4 @@
-"""Results of runs: metrics of a trace, the results folder, and executing a plan into it."""
+"""Results of runs: the results row, metrics of a trace, the results folder and its typed table."""
 
 from redqp.results.columns import COLUMNS, RESULT_COLUMNS
 from redqp.results.metrics import RunMetrics, compute_metrics

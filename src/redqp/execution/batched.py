@@ -1,4 +1,4 @@
-"""Which runs of a plan step together on the lockstep engine (:func:`redqp.results.tasks.execute_batch` runs them).
+"""Which runs of a plan step together on the lockstep engine (:func:`redqp.execution.tasks.execute_batch` runs them).
 
 Runs share a batch when everything but what the lockstep engine varies per simulation is equal:
 their robot, plant, method (with its limits, solver and settings), control period, duration and

@@ -1,6 +1,6 @@
 """Run the runs of a plan, serially, in worker processes or on Dask, keeping results as they complete.
 
-Each task of runs is executed where it is sent (:mod:`redqp.results.tasks`: built, simulated,
+Each task of runs is executed where it is sent (:mod:`redqp.execution.tasks`: built, simulated,
 its traces saved atomically and its metrics computed, a run that raises an ``error`` row); the
 parent rewrites ``results.csv`` after every completed run, so an interrupt keeps everything
 finished so far (the run it interrupted is not recorded and reruns on resume).
@@ -22,12 +22,12 @@ from redqp.compose.build import RunSetup, build
 from redqp.compose.checks import check_budget, check_run
 from redqp.config.comparison import Plan, PlannedRun
 from redqp.errors import ConfigError, RedqpError
+from redqp.execution.batched import Engine, estimated_cost, plan_tasks
+from redqp.execution.dask_executor import run_with_dask
+from redqp.execution.tasks import Task, error_row, execute_run, execute_task, row_flags
 from redqp.interrupts import Interrupted, ignore_stop_signals, kill_workers, signals_raise
 from redqp.resolvers.qp import QPResolver
-from redqp.results.batched import Engine, estimated_cost, plan_tasks
-from redqp.results.dask_executor import run_with_dask
 from redqp.results.store import COVERED_KEYS, ResultsStore
-from redqp.results.tasks import Task, error_row, execute_run, execute_task, row_flags
 from redqp.status import SEVERITY, RunStatus, primary
 
 __all__ = ["Interrupted", "Outcome", "preflight", "run_plan", "select"]
@@ -193,11 +193,11 @@ def run_plan(
         jobs: Worker processes; 1 runs in this process.
         rerun: Recompute complete runs too.
         executor: ``"local"`` (worker processes here) or ``"dask"`` (see
-            :func:`redqp.results.dask_executor.run_with_dask`; ``jobs`` is then the number of
+            :func:`redqp.execution.dask_executor.run_with_dask`; ``jobs`` is then the number of
             workers of the ``LocalCluster`` it starts when no ``scheduler`` is given).
         scheduler: The Dask scheduler's address, for ``executor="dask"``.
         engine: ``"batched"``: runs that can step together do, on the lockstep engine (see
-            :mod:`redqp.results.batched`; tasks of a worker pool are then batches); ``"serial"``:
+            :mod:`redqp.execution.batched`; tasks of a worker pool are then batches); ``"serial"``:
             every run on its own loop. The Dask executor's tasks are the same batches.
         on_start: Called with the numbers of runs to run and skipped, before the first run.
         progress: Called with the number of runs finished so far, after each one.

@@ -3,7 +3,7 @@
 One task is one run, keyed ``redqp-run-<config hash>``, or a batch of runs for the lockstep
 engine, keyed by the hash of its runs' config hashes: runs with the same config are computed once,
 and a task computed twice (a retry) gives the same result. The worker simulates and measures the
-runs (:func:`redqp.results.tasks.execute_task`, into a temporary folder of its own) and returns
+runs (:func:`redqp.execution.tasks.execute_task`, into a temporary folder of its own) and returns
 the rows together with the bytes of the trace files; only this process, the driver,
 writes into the results folder, so the workers need no access to its filesystem. A worker that
 is lost (killed, out of memory, its machine gone) loses nothing: the scheduler reschedules its
@@ -27,8 +27,8 @@ from typing import TYPE_CHECKING, Any
 
 from redqp.config.plan import PlannedRun
 from redqp.errors import ExecutorError
+from redqp.execution.tasks import base_row, error_row, execute_task
 from redqp.results.store import atomic_write
-from redqp.results.tasks import base_row, error_row, execute_task
 
 if TYPE_CHECKING:
     from distributed import Client
@@ -101,7 +101,7 @@ def run_with_dask(
     """Run ``tasks`` on Dask, saving each trace and calling ``record`` with its row as it finishes.
 
     A task is one run or a batch of runs for the lockstep engine (see
-    :func:`redqp.results.batched.plan_tasks`); runs of one task with equal configs are computed
+    :func:`redqp.execution.batched.plan_tasks`); runs of one task with equal configs are computed
     once, and tasks with equal keys once.
 
     Args:

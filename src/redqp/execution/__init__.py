@@ -1,0 +1,1 @@
+"""Executing a plan of runs into a results folder (batching, tasks, local processes or Dask)."""
