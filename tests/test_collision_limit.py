@@ -25,6 +25,7 @@ from redqp.resolvers.mink_peer import MinkResolver
 from redqp.resolvers.qp import QPInputs, QPResolver, VelocityLimit, fallback_velocity
 from redqp.resolvers.qp.collision import CollisionLimit
 from redqp.results.metrics import compute_metrics, judge
+from redqp.results.traces import load_trace
 from redqp.robots.paper_arm import paper_arm
 from redqp.robots.scene import Obstacle, Scene, add_scene
 from redqp.simulation.trace import Trace
@@ -383,7 +384,7 @@ def test_collision_runs_give_the_same_traces_on_either_engine(tmp_path: Path) ->
     for engine in ("batched", "serial"):
         out = tmp_path / engine
         assert main(["run", str(tmp_path / "c.yaml"), "--out", str(out), "--engine", engine, "--no-report"]) == 0
-        traces[engine] = {p.name: Trace.load(p) for p in sorted((out / "traces").glob("*.npz"))}
+        traces[engine] = {p.name: load_trace(p) for p in sorted((out / "traces").glob("*.npz"))}
     assert len(traces["serial"]) == 6
     assert traces["serial"].keys() == traces["batched"].keys()
     for name, one in traces["serial"].items():

@@ -27,7 +27,7 @@ import pytest
 from redqp.cli import main
 from redqp.execution import dask_executor
 from redqp.execution.dask_executor import MISSING_DASK
-from redqp.simulation.trace import Trace
+from redqp.results.traces import load_trace
 
 if TYPE_CHECKING:
     from conftest import RedqpProcess
@@ -85,7 +85,7 @@ def test_dask_gives_the_local_results(tmp_path: Path) -> None:
     for a, b in zip(local, dask, strict=True):
         assert {k: v for k, v in b.items() if k not in TIMINGS} == {k: v for k, v in a.items() if k not in TIMINGS}
         assert a["status"] == "ok"
-        ta, tb = Trace.load(tmp_path / "local" / a["trace"]), Trace.load(tmp_path / "dask" / b["trace"])
+        ta, tb = load_trace(tmp_path / "local" / a["trace"]), load_trace(tmp_path / "dask" / b["trace"])
         assert (tb.length, tb.status, tb.tracking_start, tb.meta) == (ta.length, ta.status, ta.tracking_start, ta.meta)
         for name in ta.data:
             if name != "solve_time":
@@ -138,7 +138,7 @@ def test_lost_worker_loses_and_duplicates_no_run(tmp_path: Path, capsys: pytest.
     tasks = plan_tasks(load_plan(config).runs, "batched")
     assert {task_key(t) for t in tasks} >= set(killed)
     for row in rows:
-        trace = Trace.load(tmp_path / "out" / row["trace"])
+        trace = load_trace(tmp_path / "out" / row["trace"])
         assert (row["status"], trace.status, trace.length) == ("ok", "ok", round(duration / 1e-3))
         assert math.isclose(float(row["tracked_s"]), duration)
     assert sorted(p.name for p in (tmp_path / "out" / "traces").iterdir()) == sorted(
@@ -164,7 +164,7 @@ def test_ctrl_c_keeps_finished_runs_and_closes_the_cluster(
     kept = results_rows(out)
     assert 1 <= len(kept) < 2 * len(alphas)
     for row in kept:
-        trace = Trace.load(out / row["trace"])
+        trace = load_trace(out / row["trace"])
         assert (row["status"], trace.length) == ("ok", round(duration / 1e-3))
     assert sorted(p.name for p in out.rglob("*") if p.is_file()) == sorted(
         ["metadata.json", "results.csv"] + [r["trace"].removeprefix("traces/") for r in kept]

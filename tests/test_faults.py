@@ -26,6 +26,7 @@ from redqp.resolvers.base import OuterStep
 from redqp.resolvers.pseudoinverse import DampedPseudoinverseResolver, PseudoinverseResolver
 from redqp.resolvers.qp import PositionLimit, QPResolver
 from redqp.results.metrics import compute_metrics
+from redqp.results.traces import load_trace, save_trace
 from redqp.robots import paper_arm
 from redqp.robots.model import KinematicState
 from redqp.simulation.plant import Plant
@@ -65,8 +66,8 @@ def test_diverging_plant_stops_and_keeps_its_trace(tmp_path: Path) -> None:
     assert _finite_rows(trace, "q")
     assert _finite_rows(trace, "tau_cmd")
     assert np.max(np.abs(trace["qd"][-1])) > 10.0  # the last row kept already shows the blow-up
-    trace.save(tmp_path / "t.npz")
-    again = Trace.load(tmp_path / "t.npz")
+    save_trace(trace, tmp_path / "t.npz")
+    again = load_trace(tmp_path / "t.npz")
     assert (again.status, again.detail, again.length) == (trace.status, trace.detail, 7)
     metrics = compute_metrics(again, 0.1)
     assert metrics.tracked_s == pytest.approx(0.007)
@@ -162,7 +163,7 @@ def test_a_diverging_run_does_not_stop_the_others(tmp_path: Path) -> None:
     assert (bad["status"], bad["flags"]) == ("diverged", "diverged")
     assert bad["detail"] == "joint speed above 1000 rad/s at t = 0.007 s"
     assert float(bad["tracked_s"]) == pytest.approx(0.007)
-    assert Trace.load(out / bad["trace"]).length == 7
+    assert load_trace(out / bad["trace"]).length == 7
     assert "2 runs in 1 experiment: 1 ok, 1 diverged, 0 failed." in (out / "report.md").read_text()
 
 

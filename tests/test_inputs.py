@@ -41,6 +41,7 @@ from redqp.resolvers.qp import (
     VelocityLimit,
 )
 from redqp.results.store import ResultsStore
+from redqp.results.traces import load_trace
 from redqp.robots import (
     AnalyticPaperArm,
     LinkParameters,
@@ -60,7 +61,6 @@ from redqp.robots.toolframe import ToolFrame
 from redqp.simulation.plant import Plant
 from redqp.simulation.runner import ApproachPhase, simulate
 from redqp.simulation.sensors import JointSensor
-from redqp.simulation.trace import Trace
 from redqp.trajectories import Circle, FixedPoint, Line
 from redqp.trajectories.pose import ConstantOrientation, PoseTrajectory, SlerpOrientation
 
@@ -816,12 +816,12 @@ def _results_cases(tmp: Path) -> dict[str, tuple[Callable[[], object], type[Redq
 
     return {
         "trace_unreadable": (
-            lambda: Trace.load(garbage),
+            lambda: load_trace(garbage),
             ResultsError,
             f"trace {str(garbage)!r} cannot be read: …",
         ),
         "trace_unknown_status": (
-            lambda: Trace.load(unknown_status),
+            lambda: load_trace(unknown_status),
             ResultsError,
             f"trace {str(unknown_status)!r} has an unknown status 'fine'",
         ),

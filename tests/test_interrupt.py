@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING
 import pytest
 
 from redqp.cli import main
-from redqp.simulation.trace import Trace
+from redqp.results.traces import load_trace
 
 if TYPE_CHECKING:
     from conftest import RedqpProcess
@@ -87,7 +87,7 @@ def test_interrupt_keeps_finished_runs_and_rerun_resumes(
     for row in rows:  # every recorded run is complete: ok, full length, trace readable
         assert row["status"] == "ok"
         assert float(row["tracked_s"]) == pytest.approx(DURATION)
-        trace = Trace.load(out / row["trace"])
+        trace = load_trace(out / row["trace"])
         assert (trace.status, trace.length) == ("ok", STEPS)
     assert not list(out.rglob("*.tmp"))
     assert not (out / ".redqp.lock").exists()

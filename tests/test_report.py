@@ -20,6 +20,7 @@ from redqp.report.blocks import Block, Heading, Table
 from redqp.report.render import render_report
 from redqp.results.columns import COLUMNS
 from redqp.results.table import read_table
+from redqp.results.traces import load_trace
 from redqp.robots.drive import FROZEN_ACTION, frozen_record
 from redqp.simulation.trace import Trace
 from redqp.status import RunStatus
@@ -152,8 +153,8 @@ def test_difference_figure_for_coinciding_methods(tiny: Path) -> None:
     assert (tiny / "figures" / "joint_limits_difference.png").read_bytes()[:4] == b"\x89PNG"
     stored = plotdata.load(tiny, list(csv.DictReader((tiny / "results.csv").open())))
     qp = stored.traces["joint_limits/qp"]
-    full = Trace.load(tiny / "traces" / "joint_limits__qp.npz")
-    pinv = Trace.load(tiny / "traces" / "joint_limits__pseudoinverse.npz")
+    full = load_trace(tiny / "traces" / "joint_limits__qp.npz")
+    pinv = load_trace(tiny / "traces" / "joint_limits__pseudoinverse.npz")
     expected = np.linalg.norm(full["q"] - pinv["q"], axis=1)[:: plotdata.stride(full.length)]
     np.testing.assert_allclose(qp["q_diff"], expected.astype(np.float32), rtol=1e-6, atol=1e-12)
     assert np.all(np.isnan(stored.traces["joint_limits/pseudoinverse"]["q_diff"]))
@@ -237,13 +238,12 @@ def test_refresh_reads_each_trace_once(tiny: Path, tmp_path: Path, monkeypatch: 
     shutil.copytree(tiny, work)
     before = {p.name: p.read_bytes() for p in sorted((work / "plotdata").iterdir())}
     read: list[str] = []
-    real = Trace.load
 
     def counted(path: Path) -> Trace:
         read.append(Path(path).name)
-        return real(path)
+        return load_trace(path)
 
-    monkeypatch.setattr(plotdata.Trace, "load", counted)
+    monkeypatch.setattr(plotdata, "load_trace", counted)
     render_report(work)
     assert sorted(read) == ["joint_limits__pseudoinverse.npz", "joint_limits__qp.npz"]
     assert {p.name: p.read_bytes() for p in sorted((work / "plotdata").iterdir())} == before

@@ -14,7 +14,7 @@ import yaml
 from redqp.compose.build import run as run_config
 from redqp.config.schema import RunConfig
 from redqp.results.metrics import RunMetrics, compute_metrics, judge, promises_limits
-from redqp.simulation.trace import Trace
+from redqp.results.traces import load_trace, save_trace
 from redqp.status import RunStatus, format_flags, primary
 
 CONFIGS = Path(__file__).resolve().parents[1] / "src" / "redqp" / "experiments"
@@ -104,7 +104,7 @@ def test_mujoco_warning_becomes_the_detail_not_stderr(capfd: pytest.CaptureFixtu
 def test_old_trace_status_strings_load(tmp_path: Path) -> None:
     """A trace saved with the former one-string status ("diverged: why") loads as status + detail."""
     trace = run_config(_config(duration=0.05))
-    trace.save(tmp_path / "t.npz")
+    save_trace(trace, tmp_path / "t.npz")
     import json
 
     import numpy as np
@@ -116,7 +116,7 @@ def test_old_trace_status_strings_load(tmp_path: Path) -> None:
     arrays["__header__"] = np.array(json.dumps(header))
     del arrays["jacobian_norm"]
     np.savez(tmp_path / "old.npz", **arrays)
-    old = Trace.load(tmp_path / "old.npz")
+    old = load_trace(tmp_path / "old.npz")
     assert (old.status, old.detail, old.summary) == (RunStatus.DIVERGED, "joint speed at t = 1 s", {})
     assert math.isnan(compute_metrics(old, 0.01).max_jacobian_norm)
     assert compute_metrics(old, 0.01).max_error == compute_metrics(trace, 0.01).max_error

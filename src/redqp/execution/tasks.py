@@ -24,6 +24,7 @@ from redqp.errors import RedqpError
 from redqp.registry import method_spec
 from redqp.results.metrics import RunMetrics, compute_metrics, judge
 from redqp.results.store import COVERED_KEYS
+from redqp.results.traces import save_trace
 from redqp.simulation.trace import Trace
 from redqp.status import RunStatus, format_flags, parse_flags, primary
 
@@ -102,7 +103,7 @@ def measured_row(
     engine that stepped the run (``serial``, ``batched``).
     """
     try:
-        trace.save(path)
+        save_trace(trace, path)
         metrics = compute_metrics(trace, run.config.transient)
     except Exception as exc:  # a failed run is a row, not a crash
         return error_row(run, exc, wall_s())

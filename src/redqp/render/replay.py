@@ -25,6 +25,7 @@ from redqp.compose.build import rebuild_robot
 from redqp.config.schema import RunConfig
 from redqp.errors import RedqpError, ResultsError
 from redqp.results.store import ResultsStore
+from redqp.results.traces import load_trace
 from redqp.robots.model import RobotModel
 from redqp.robots.taskspace import PlanarPosition, Pose
 from redqp.simulation.trace import Trace
@@ -191,7 +192,7 @@ def replays_of_rows(store: ResultsStore, rows: Sequence[dict[str, str]]) -> list
                 f"`redqp render DIR --run {name}`"
             )
         alpha = float(row["alpha"]) if row.get("alpha") else math.nan
-        replays.append(replay_of(name, row["experiment"], row["method"], alpha, Trace.load(path)))
+        replays.append(replay_of(name, row["experiment"], row["method"], alpha, load_trace(path)))
     return replays
 
 

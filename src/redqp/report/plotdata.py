@@ -37,6 +37,7 @@ import numpy as np
 from redqp.atomic import atomic_write
 from redqp.config.report_spec import FIGURE_KINDS
 from redqp.errors import ResultsError
+from redqp.results.traces import load_trace
 from redqp.simulation.trace import Trace
 
 #: The per-step fields of a trace the figures draw, with the type they are stored as: float16
@@ -290,7 +291,7 @@ def refresh(
     kept: dict[str, Trace] = {}  # traces read and still to be read again
 
     def load(name: str) -> Trace:
-        trace = kept.pop(name) if name in kept else Trace.load(traces[name])
+        trace = kept.pop(name) if name in kept else load_trace(traces[name])
         reads[name] -= 1
         if reads[name]:
             kept[name] = trace

@@ -7,16 +7,12 @@ by a :class:`~redqp.simulation.tally.Tally` while the run goes, so that metrics 
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from redqp.atomic import atomic_path
-from redqp.errors import ResultsError
 from redqp.status import RunStatus
 
 FloatArray = NDArray[np.float64]
@@ -98,40 +94,3 @@ class Trace:
     def tracking(self) -> NDArray[np.bool_]:
         """Mask of the rows recorded while the two-loop controller was tracking."""
         return self["t"] >= self.tracking_start - 1e-12
-
-    def save(self, path: Path) -> None:
-        """Write atomically (temporary file + rename) to ``path`` (``.npz``)."""
-        header = {
-            "tracking_start": self.tracking_start,
-            "status": self.status.value,
-            "detail": self.detail,
-            "summary": self.summary,
-            "meta": self.meta,
-        }
-        arrays: dict[str, np.ndarray] = {name: self[name] for name in self.data}
-        arrays["__header__"] = np.array(json.dumps(header))
-        with atomic_path(path) as tmp, tmp.open("wb") as fh:
-            np.savez_compressed(fh, allow_pickle=False, **arrays)
-
-    @classmethod
-    def load(cls, path: Path) -> Trace:
-        """Read a trace written by :meth:`save`."""
-        try:
-            with np.load(path, allow_pickle=False) as npz:
-                header = json.loads(str(npz["__header__"]))
-                data = {name: npz[name] for name in npz.files if name != "__header__"}
-        except (OSError, ValueError, KeyError) as exc:
-            raise ResultsError(f"trace {str(path)!r} cannot be read: {exc}") from exc
-        length = len(data["t"])
-        # traces written before the status vocabulary hold "<status>: <detail>" in one string
-        word, _, detail = str(header["status"]).partition(": ")
-        try:
-            status = RunStatus(word)
-        except ValueError:
-            raise ResultsError(f"trace {str(path)!r} has an unknown status {word!r}") from None
-        detail = header.get("detail", detail)
-        if "jacobian_norm" not in data:
-            data["jacobian_norm"] = np.full(length, np.nan)
-        for name in NAN_FIELDS:  # traces written before the orientation error or the distance was recorded
-            data.setdefault(name, np.full(length, np.nan))
-        return cls(data, length, header["tracking_start"], status, header["meta"], detail, header.get("summary", {}))
