@@ -8,12 +8,13 @@ from pathlib import Path
 from typing import Any
 
 import mujoco
+import mujoco.batch
 import numpy as np
 import pytest
 import yaml
 
 from collision_scenes import scene_run
-from redqp.collision.distance import PairBounds
+from redqp.collision.audit import BatchAudit
 from redqp.compose.build import build, run
 from redqp.compose.checks import check_contacts, check_watched
 from redqp.config.loader import load_run_config
@@ -315,8 +316,8 @@ def _shuffled(model: mujoco.MjModel, data: mujoco.MjData, rng: np.random.Generat
     mujoco.mj_kinematics(model, data)
 
 
-def test_pair_bounds_are_below_every_distance_and_spare_no_closest_pair() -> None:
-    """PairBounds ≤ mj_geomDistance (penetration too; none with a plane); smallest() is distances()' min, argmin."""
+def test_pair_bounds_are_below_every_distance_and_moves_bound_the_change() -> None:
+    """Spheres ≤ mj_geomDistance (penetration too; none with a plane); no pair comes closer than its geoms moved."""
     from redqp.collision.distance import PairBounds, PairDistances
     from redqp.collision.pairs import GeomPair
 
@@ -334,53 +335,79 @@ def test_pair_bounds_are_below_every_distance_and_spare_no_closest_pair() -> Non
     pairs = [GeomPair(int(a), int(b), str(a), str(b)) for a, b in ids]
     distances = PairDistances(model, pairs, np.zeros(0, dtype=np.intp), 10.0)
     rng = np.random.default_rng(7)
-    spared = tighter = 0
+    _shuffled(model, data, rng, 1.0)
+    distances.distances(data)
+    before, frames = distances.distance.copy(), (data.geom_xpos.copy(), data.geom_xmat.copy())
+    assert (bounds.motion(data.geom_xpos, data.geom_xmat, *frames)[~plane] == 0.0).all()  # (not moved)
+    spared = 0
     for spread in np.repeat([0.3, 1.0, 3.0], 100):
         _shuffled(model, data, rng, spread)
-        spheres, capsules = bounds.lower(data.geom_xpos), bounds.tight(data.geom_xpos, data.geom_xmat)
-        smallest = distances.distances(data)
-        assert (distances.distance >= capsules - 1e-12).all()
-        assert (capsules >= spheres - 1e-12).all()
-        for lower in (spheres, capsules):
-            order = np.argsort(lower, kind="stable").tolist()
-            assert distances.smallest(data, lower.tolist(), order) == (smallest, distances.closest())
-        spared += int((spheres > smallest + 1e-3).sum())
-        tighter += int((capsules > spheres + 1e-3).sum())
+        smallest, closest = distances.distances(data)
+        assert (smallest, closest) == (distances.distance.min(), distances.closest())
+        assert (distances.distance >= bounds.lower(data.geom_xpos) - 1e-12).all()
+        moved = bounds.motion(data.geom_xpos, data.geom_xmat, *frames)
+        assert np.isinf(moved[plane]).all()
+        assert (distances.distance >= before - moved - 1e-12).all()
+        spared += int((bounds.lower(data.geom_xpos) > smallest + 1e-3).sum())
+        before, frames = distances.distance.copy(), (data.geom_xpos.copy(), data.geom_xmat.copy())
     assert spared > 0  # (pairs a call was spared for)
-    assert tighter > 0  # (the long geoms' capsules)
 
 
-def test_the_bounded_audit_counts_the_influence_zone_as_the_full_one(tmp_path: Path) -> None:
-    """With pair bounds (the lockstep plants' pass) the zone count is the full pass's, also when a self pair is closest.
+def test_the_batch_audit_counts_as_each_run_alone(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The audits of a batch checked together (BatchAudit) count what each counts on its own, step for step.
 
-    Random states of the overlap arm beside a ball: the closest pair is sometimes the arm's own
-    (outside the zone), and then the zone's pairs must still be evaluated.
+    Random walks of the overlap arm beside a ball (moves of up to 0.02 rad, now and then a jump):
+    the closest pair is sometimes the arm's own (outside the zone), and then the zone's pairs
+    must still be evaluated; the bounds carried from step to step spare most calls.
     """
     ball = {"name": "ball", "type": "sphere", "pos": [0.25, 0.1, 0.35], "radius": 0.03}
     config = _overlap(tmp_path, scene={"obstacles": [ball]}, metrics={"self_collision": True})
-    full = build(config).plant.audit
-    bounded = build(config).plant.audit
-    assert full is not None
-    assert bounded is not None
-    model = full.model
-    data = mujoco.MjData(model)
-    bounds = PairBounds(model, np.array([(p.geom1, p.geom2) for p in full.pairs]))
+    nsim, steps = 6, 300
+    alone = [build(config).plant.audit for _ in range(nsim)]
+    together = [build(config).plant.audit for _ in range(nsim)]
+    model = build(config).plant.model
+    batch = mujoco.batch.Batch(model, nsim, nthread=1, persistent=True)
+    audit = BatchAudit.of(together, batch)
+    assert audit is not None
+    calls = 0
+    distance = mujoco.mj_geomDistance
+
+    def counted(*args: Any) -> float:
+        nonlocal calls
+        calls += 1
+        return float(distance(*args))
+
+    qpos = batch.bind("qpos")
     rng = np.random.default_rng(3)
-    self_closest = 0
-    for _ in range(400):
-        data.qpos[:] = rng.uniform(-2.0, 2.0, model.nq)
-        mujoco.mj_kinematics(model, data)
-        lower = bounds.tight(data.geom_xpos, data.geom_xmat)
-        before = full.influence_steps
-        full.check(data)
-        bounded.check(data, lower.tolist(), np.argsort(lower, kind="stable").tolist())
-        assert bounded.influence_steps == full.influence_steps
-        d = full._distances.distance
-        k = int(np.argmin(d))
-        if d[k] < full.influence and k not in full.obstacle_pairs:
-            self_closest += 1
-            # the zone decided by the obstacle pairs alone
-            inside = d[full.obstacle_pairs].min() < full.influence
-            assert full.influence_steps - before == int(inside)
-    assert self_closest > 0  # the branch where the bounded pass must evaluate the zone's pairs
-    assert 0 < full.influence_steps < 400
+    q = rng.uniform(-2.0, 2.0, (nsim, model.nq))
+    data = mujoco.MjData(model)
+    self_closest = checks = 0
+    for step in range(steps):
+        jump = rng.random(nsim) < 0.05
+        q += np.where(jump[:, None], rng.uniform(-2.0, 2.0, q.shape), rng.uniform(-0.02, 0.02, q.shape))
+        qpos[:] = q
+        batch.forward()
+        sims = list(range(nsim)) if step % 7 else [0, 2, 3]  # (now and then some simulations alone)
+        with monkeypatch.context() as patch:
+            patch.setattr(mujoco, "mj_geomDistance", counted)
+            audit.check(sims)
+        checks += len(sims)
+        for i in sims:
+            one = alone[i]
+            assert one is not None
+            one.check(batch.get_data(i, data))
+            d = one._distances.distance
+            k = int(np.argmin(d))
+            self_closest += int(d[k] < one.influence and k not in one.obstacle_pairs)
+        for one, many in zip(alone, together, strict=True):
+            assert one is not None
+            assert many is not None
+            assert many.period_min == one.period_min
+            assert many.influence_steps == one.influence_steps
+            assert many.summary() == one.summary()
+    assert self_closest > 0  # the branch where the zone's pairs must be evaluated
+    first = together[0]
+    assert first is not None
+    assert 0 < first.influence_steps < steps
+    assert any(a is not None and a.first_contact is not None for a in together)  # (contacts read too)
+    assert calls < 0.5 * checks * len(first.pairs)  # (the bounds spared most calls)

@@ -133,7 +133,7 @@ def test_tip_distance_matches_the_closed_form(arm: mujoco.MjModel, obstacle: str
     expected = _closed_form(arm, data, obstacle)
     assert expected == pytest.approx(gap, abs=1e-9)
     assert dist.distance[0] == pytest.approx(expected, abs=1e-9)
-    assert dist.distances(data) == dist.distance[0]  # the audit's lean call: the same number
+    assert dist.distances(data) == (dist.distance[0], 0)  # the audit's lean call: the same number
     # witness points: p₂ − p₁ = d n̂, p₂ on the tip sphere's surface
     p1, p2 = dist.points[0]
     assert np.allclose(p2 - p1, dist.distance[0] * dist.normal[0], atol=1e-9)

@@ -25,7 +25,7 @@ import mujoco.batch
 import numpy as np
 from numpy.typing import NDArray
 
-from redqp.collision.distance import PairBounds
+from redqp.collision.audit import BatchAudit
 from redqp.errors import InputError
 from redqp.robots.model import RobotModel
 from redqp.simulation.plant import MAX_TORQUE, Plant
@@ -251,18 +251,12 @@ class PlantBatch:
         self._state = state[:, qpos : qpos + 2 * n] if whole else None
         self._bad_qacc = self.batch.warning[:, _BAD_QACC, 1]
         self._force = self.batch.bind("qfrc_applied")
-        #: The audits' pairs' lower bounds, when every audit watches the same pairs (else ``None``).
-        self._bounds: PairBounds | None = None
-        watched = {tuple((p.geom1, p.geom2) for p in a.pairs) for a in self.audits if a is not None and a.pairs}
-        if self.audited and len(watched) == 1:
-            bounds = PairBounds(self.model, np.array(next(iter(watched)), dtype=np.intp))
-            if all(bounds.fits(a.model) for a in self.audits if a is not None):  # (each plant's own geoms)
-                self._bounds = bounds
+        #: The audits checked together, when every audit watches the same pairs (else ``None``: one by one).
+        self._audit = BatchAudit.of(self.audits, self.batch) if self.audited else None
         if self.audited:  # (bound outputs are copied after every call: only for an audit)
             self._time, self._mocap = self.batch.bind("time"), self.batch.bind("mocap_pos")
             self._ncon = self.batch.bind("ncon")
             self._geom_xpos, self._geom_xmat = self.batch.bind("geom_xpos"), self.batch.bind("geom_xmat")
-            self._audit_frames = list(zip(self._geom_xpos, self._geom_xmat, strict=True))  # (views, per simulation)
             self._frames = mujoco.MjData(self.model)  # the geom frames of one simulation (never a contact)
             self._whole = mujoco.MjData(self.model)  # one simulation's MjData, when it has contacts
         #: Per simulation: why its last :meth:`step` failed (``""``: it did not).
@@ -367,27 +361,13 @@ class PlantBatch:
                 failed = set(self._fault(exc).tolist())
                 sims = [i for i in sims if i not in failed]
                 every = False
-            if self._bounds is None:
-                for i in sims:
-                    audit = audits[i]
-                    if audit is not None:
-                        audit.check(self._state_of(i, bool(audit.pairs)))
+            if self._audit is not None:
+                self._audit.check(sims)
                 continue
-            lower = self._bounds.tight(self._geom_xpos, self._geom_xmat)  # (the audit's distances are long calls)
-            bounds, orders = lower.tolist(), np.argsort(lower, axis=1, kind="stable").tolist()
-            # (_state_of, inlined: the step's start on the scratch MjData unless MuJoCo found contacts)
-            data, frames, times, contacts = self._frames, self._audit_frames, self._time.tolist(), self._ncon.tolist()
-            xpos, xmat = data.geom_xpos, data.geom_xmat
-            for i in sims:
+            for i in sims:  # (audits of different pairs: each on its own)
                 audit = audits[i]
-                if audit is None:
-                    continue
-                if contacts[i]:
-                    audit.check(self.batch.get_data(i, self._whole), bounds[i], orders[i])
-                    continue
-                data.time = times[i]
-                xpos[:], xmat[:] = frames[i]
-                audit.check(data, bounds[i], orders[i])
+                if audit is not None:
+                    audit.check(self._state_of(i, bool(audit.pairs)))
 
     def _state_of(self, sim: int, frames: bool) -> mujoco.MjData:
         """Simulation ``sim``'s last step as the audit reads it: its time, geom frames (with ``frames``) and contacts.

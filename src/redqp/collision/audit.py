@@ -27,11 +27,15 @@ from dataclasses import dataclass
 from typing import Any
 
 import mujoco
+import mujoco.batch
 import numpy as np
+from numpy.typing import NDArray
 
-from redqp.collision.distance import PairDistances
+from redqp.collision.distance import BOUND_MARGIN, PairBounds, PairDistances
 from redqp.collision.pairs import GeomPair, adjacent_geoms, geom_label
 from redqp.registry import COLLISION_INFLUENCE
+
+IntArray = NDArray[np.intp]
 
 #: Distances are evaluated up to this [m]: a run whose pairs all stay farther reports it.
 AUDIT_CUTOFF = 10.0
@@ -90,59 +94,50 @@ class CollisionAudit:
         """Start a control period: :attr:`period_min` restarts."""
         self.period_min = math.inf
 
-    def check(
-        self, data: mujoco.MjData, lower: Sequence[float] | None = None, order: Sequence[int] | None = None
-    ) -> None:
-        """Audit the state the last ``mj_step`` started from (its kinematics and contacts).
-
-        With the pairs' lower bounds ``lower`` [m] at that state and their ``order`` (ascending,
-        :class:`~redqp.collision.distance.PairBounds`), the pairs that cannot be the closest
-        are not evaluated (:meth:`~redqp.collision.distance.PairDistances.smallest`): the same
-        smallest distance and pair.
-        """
+    def check(self, data: mujoco.MjData) -> None:
+        """Audit the state the last ``mj_step`` started from (its kinematics and contacts), every pair evaluated."""
         t = data.time - self.timestep
         if self.pairs:
-            if lower is None or order is None:
-                d = self._distances.distances(data)
-                closest = -1
-            else:
-                d, closest = self._distances.smallest(data, lower, order)
-            if d < self.period_min:
-                self.period_min = d
-            if d < self.min_distance:
-                pair = self._distances.closest() if closest < 0 else closest
-                self.min_distance, self.min_pair, self.min_time = d, pair, t
-            if d < self.influence and self.obstacle_pairs.size and self._in_zone(data, closest):
-                self.influence_steps += 1
-        ncon = data.ncon
-        if ncon:
-            contacts = data.contact
-            geoms = contacts.geom[:ncon]
-            depths = contacts.dist[:ncon]
-            robot = self._robot_geom[geoms].any(axis=1) & (depths < 0)
-            if robot.any():
-                self.contact_steps += 1
-                hits = np.flatnonzero(robot)
-                depths = depths[hits]
-                j = int(np.argmin(depths))
-                g1, g2 = (int(g) for g in geoms[hits[j]])
-                record = (geom_label(self.model, g1), geom_label(self.model, g2), float(depths[j]), t)
-                if self.first_contact is None:
-                    self.first_contact = record
-                if self.deepest_contact is None or record[2] < self.deepest_contact[2]:
-                    self.deepest_contact = record
+            d, closest = self._distances.distances(data)
+            inside = (
+                d < self.influence
+                and self.obstacle_pairs.size > 0
+                and (self._zone[closest] or bool(self._distances.distance[self.obstacle_pairs].min() < self.influence))
+            )
+            self._record(t, d, closest, inside)
+        if data.ncon:
+            self._contacts(data, t)
 
-    def _in_zone(self, data: mujoco.MjData, closest: int) -> bool:
-        """Whether a robot–obstacle pair is closer than ``d_i``, once the closest pair is.
+    def _record(self, t: float, d: float, closest: int, inside: bool) -> None:
+        """Count a step at ``t`` [s] whose smallest distance is ``d`` [m], of pair ``closest``.
 
-        ``closest``: the closest pair found by the bounded pass (−1: every distance was evaluated);
-        when it is a self pair, the pass left the others unevaluated, so they are evaluated now.
+        ``inside``: whether some robot–obstacle pair is closer than ``d_i`` (the influence zone).
         """
-        if closest >= 0:
-            if self._zone[closest]:
-                return True
-            self._distances.distances(data)
-        return bool(self._distances.distance[self.obstacle_pairs].min() < self.influence)
+        if d < self.period_min:
+            self.period_min = d
+        if d < self.min_distance:
+            self.min_distance, self.min_pair, self.min_time = d, closest, t
+        if inside:
+            self.influence_steps += 1
+
+    def _contacts(self, data: mujoco.MjData, t: float) -> None:
+        """Count a step at ``t`` [s] with a penetrating contact of the robot in ``data``; keep the first and deepest."""
+        ncon = data.ncon
+        contacts = data.contact
+        geoms = contacts.geom[:ncon]
+        depths = contacts.dist[:ncon]
+        robot = self._robot_geom[geoms].any(axis=1) & (depths < 0)
+        if robot.any():
+            self.contact_steps += 1
+            hits = np.flatnonzero(robot)
+            depths = depths[hits]
+            j = int(np.argmin(depths))
+            g1, g2 = (int(g) for g in geoms[hits[j]])
+            record = (geom_label(self.model, g1), geom_label(self.model, g2), float(depths[j]), t)
+            if self.first_contact is None:
+                self.first_contact = record
+            if self.deepest_contact is None or record[2] < self.deepest_contact[2]:
+                self.deepest_contact = record
 
     @property
     def contact_time(self) -> float:
@@ -195,6 +190,148 @@ class CollisionAudit:
             "detail": self.detail(),
             "pairs": [p.label for p in self.pairs],
         }
+
+
+class BatchAudit:
+    r"""The audits of the simulations of a persistent :class:`mujoco.batch.Batch`, checked together after each step.
+
+    Each simulation's :class:`CollisionAudit` counts what :meth:`CollisionAudit.check` counts, from
+    the same numbers: its smallest distance, that pair, whether a robot–obstacle pair is within
+    ``d_i``, and its contacts. Which distances need an ``mj_geomDistance`` call (on a scratch
+    ``MjData`` given the simulation's geom frames, on its audit's model) is decided over the whole
+    batch by lower bounds ``d̲ᵢₖ ≤ dᵢₖ`` [m] of each simulation ``i`` and pair ``k``, carried from
+    check to check: a distance evaluated becomes the pair's bound, and between checks every bound
+    falls by how far the pair's geoms moved
+    (:meth:`~redqp.collision.distance.PairBounds.motion`; ``−∞`` before the first check). With
+    ``m`` = :data:`~redqp.collision.distance.BOUND_MARGIN` (far above the bounds' round-off and
+    MuJoCo's accuracy), in rounds:
+
+    1. the pair of the smallest bound ``k₀ = argminₖ d̲ᵢₖ``, whose distance ``δᵢ = dᵢₖ₀`` bounds the
+       smallest from above;
+    2. every other pair unless ``d̲ᵢₖ > δᵢ + m`` (it is farther than ``δᵢ``), all of them when
+       ``δᵢ`` is the cutoff (a farther pair would tie): the smallest distance and its pair (the
+       first of ties) are those of every pair's distance;
+    3. when that pair is within ``d_i`` but not a robot–obstacle pair, the robot–obstacle pairs not
+       yet evaluated unless ``d̲ᵢₖ > d_i + m``: the zone as all of them decide it.
+
+    The audits must all watch the same pairs (or none), on models of their pairs' geoms
+    (:meth:`of`).
+
+    Args:
+        audits: Per simulation of ``batch``, its audit (``None``: not audited).
+        batch: The simulations, persistent (their contacts are read from each one's ``MjData``).
+        bounds: The watched pairs' bounds.
+    """
+
+    def __init__(self, audits: Sequence[CollisionAudit | None], batch: mujoco.batch.Batch, bounds: PairBounds) -> None:
+        self.audits = list(audits)
+        self.batch = batch
+        self.bounds = bounds
+        watching = [a for a in self.audits if a is not None and a.pairs]
+        pairs = watching[0].pairs if watching else ()
+        self._geoms = [(p.geom1, p.geom2) for p in pairs]
+        self._models = [a.model if a is not None else batch.model for a in self.audits]
+        self._zone = np.array(watching[0]._zone if watching else [], dtype=bool)  # (p,) the robot–obstacle pairs
+        self._influence = np.array([a.influence if a is not None else np.inf for a in self.audits])
+        #: (B,) whether each simulation's audit watches the pairs.
+        self.watching = np.array([a is not None and bool(a.pairs) for a in self.audits])
+        self._time, self._ncon = batch.bind("time"), batch.bind("ncon")
+        self._xpos, self._xmat = batch.bind("geom_xpos"), batch.bind("geom_xmat")
+        self._frames = list(zip(self._xpos, self._xmat, strict=True))  # (views, per simulation)
+        self._scratch = mujoco.MjData(batch.model)  # one simulation's geom frames (never a contact)
+        self._whole = mujoco.MjData(batch.model)  # one simulation's MjData, when it has contacts
+        #: (B, p) each pair's lower bound [m] at the frames of the last check (:attr:`_last`).
+        self.lower = np.full((len(self.audits), len(pairs)), -np.inf)
+        self._last = (np.array(self._xpos), np.array(self._xmat))
+        self._all = np.arange(len(self.audits))
+
+    @classmethod
+    def of(cls, audits: Sequence[CollisionAudit | None], batch: mujoco.batch.Batch) -> BatchAudit | None:
+        """The audits checked together, when those with pairs watch the same ones on their geoms (else ``None``)."""
+        watched = {tuple((p.geom1, p.geom2) for p in a.pairs) for a in audits if a is not None and a.pairs}
+        if len(watched) != 1:
+            return None
+        bounds = PairBounds(batch.model, np.array(next(iter(watched)), dtype=np.intp))
+        if not all(bounds.fits(a.model) for a in audits if a is not None):  # (each plant's own geoms)
+            return None
+        return cls(audits, batch, bounds)
+
+    def check(self, sims: Sequence[int]) -> None:
+        """Audit each simulation of ``sims`` on the state its last ``mj_step`` started from (class docstring)."""
+        audits, times = self.audits, self._time.tolist()
+        watching = self.watching
+        xpos, xmat = self._xpos, self._xmat
+        last_xpos, last_xmat = self._last
+        self.lower -= self.bounds.motion(xpos, xmat, last_xpos, last_xmat)  # (every simulation: its frames')
+        np.copyto(last_xpos, xpos)
+        np.copyto(last_xmat, xmat)
+        if len(sims) == len(audits) and watching.all():
+            watched, rows = list(sims), self._all
+        else:
+            watched = [i for i in sims if watching[i]]
+            rows = np.array(watched, dtype=np.intp)
+        if watched:
+            found = self._smallest(watched, rows)
+            for i, d, closest, inside in zip(watched, *found, strict=True):
+                audit = audits[i]
+                if audit is not None:  # (always: a watching simulation's)
+                    audit._record(times[i] - audit.timestep, d, closest, inside)
+        contacts = self._ncon
+        for i in sims:
+            audit = audits[i]
+            if audit is not None and contacts[i]:
+                audit._contacts(self.batch.get_data(i, self._whole), times[i] - audit.timestep)
+
+    def _smallest(self, sims: list[int], rows: IntArray) -> tuple[list[float], list[int], list[bool]]:
+        """Per simulation of ``sims`` (``rows`` of the batch): its smallest distance [m], that pair, if in the zone.
+
+        The distances evaluated become their pairs' bounds (:attr:`lower`).
+        """
+        bound = self.lower
+        lower = bound[rows]  # (s, p)
+        index = np.arange(len(sims))
+        first = lower.argmin(axis=1)
+        upper = np.array(self._evaluate(sims, first.tolist()))
+        bound[rows, first] = upper
+        more = ~(lower > (upper + BOUND_MARGIN)[:, None]) | (upper >= AUDIT_CUTOFF)[:, None]
+        more[index, first] = False
+        distance = None  # (s, p) the distances evaluated (inf: not), once more than the first are
+        smallest, closest = upper, first
+        if more.any():
+            distance = np.full(lower.shape, np.inf)
+            distance[index, first] = upper
+            at, pair = np.nonzero(more)
+            distance[at, pair] = bound[rows[at], pair] = self._evaluate([sims[j] for j in at.tolist()], pair.tolist())
+            smallest, closest = distance.min(axis=1), distance.argmin(axis=1)
+        influence = self._influence[rows]
+        near = smallest < influence
+        inside = near & self._zone[closest]
+        undecided = near & ~inside  # (closest: a pair outside the zone)
+        if undecided.any() and self._zone.any():
+            if distance is None:
+                distance = np.full(lower.shape, np.inf)
+                distance[index, first] = upper
+            unknown = undecided[:, None] & self._zone & np.isinf(distance)
+            unknown &= ~(lower > influence[:, None] + BOUND_MARGIN)
+            at, pair = np.nonzero(unknown)
+            distance[at, pair] = bound[rows[at], pair] = self._evaluate([sims[j] for j in at.tolist()], pair.tolist())
+            inside |= undecided & (distance[:, self._zone] < influence[:, None]).any(axis=1)
+        return smallest.tolist(), closest.tolist(), inside.tolist()
+
+    def _evaluate(self, sims: list[int], pairs: list[int]) -> list[float]:
+        """``mj_geomDistance`` of pair ``pairs[j]`` in simulation ``sims[j]`` [m] (grouped by simulation)."""
+        data, frames, models, geoms = self._scratch, self._frames, self._models, self._geoms
+        xpos, xmat = data.geom_xpos, data.geom_xmat
+        geom_distance = mujoco.mj_geomDistance
+        out = []
+        last, model = -1, models[0]
+        for i, k in zip(sims, pairs, strict=True):
+            if i != last:  # (the simulation's geom frames, once for its calls)
+                xpos[:], xmat[:] = frames[i]
+                model, last = models[i], i
+            g1, g2 = geoms[k]
+            out.append(geom_distance(model, data, g1, g2, AUDIT_CUTOFF, None))
+        return out
 
 
 @dataclass(frozen=True)

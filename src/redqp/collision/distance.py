@@ -122,10 +122,6 @@ def pair_gradients(
 BOUND_MARGIN = 1e-3
 #: The geom fields :class:`PairBounds` reads.
 _BOUND_FIELDS = ("geom_type", "geom_size", "geom_rbound")
-#: Below this squared length [m²] a segment of :meth:`PairBounds.tight` is a point.
-_TINY = 1e-18
-#: Geom types bounded by the capsule of their frame's z axis (half-length ``size[1]``, radius ``size[0]``).
-_AXIAL = (int(mujoco.mjtGeom.mjGEOM_CAPSULE), int(mujoco.mjtGeom.mjGEOM_CYLINDER))
 #: Geom types whose bounding sphere (``geom_rbound`` about ``geom_xpos``) contains them (planes
 #: and height fields have none).
 _BOUNDED = (
@@ -135,7 +131,7 @@ _BOUNDED = (
 
 
 class PairBounds:
-    r"""Lower bounds on the distances of geom pairs: from bounding spheres, or from bounding capsules.
+    r"""Lower bounds on the distances of geom pairs from bounding spheres, and how far a move can bring pairs closer.
 
     Each geom lies in its bounding sphere (radius ``r = geom_rbound`` about ``geom_xpos``), so
     every point of a pair is at least
@@ -143,15 +139,19 @@ class PairBounds:
     .. math::
         \underline d = \lVert c_2 - c_1 \rVert - r_1 - r_2 \quad [\mathrm{m}]
 
-    apart (:meth:`lower`). A capsule or a cylinder also lies in the capsule of its axis segment
-    ``σ`` (``±size[1]`` along its frame's ``z``) and radius ``size[0]`` (the other types: a
-    segment of zero length, their bounding sphere), which is tighter for long links:
-    ``d̲ = dist(σ₁, σ₂) − r₁ − r₂`` (:meth:`tight`: the larger of the two bounds, the segments'
-    distance by clamped closest points, Ericson, *Real-Time Collision Detection* 5.1.9). Either way the pair's signed
-    distance is at least ``d̲`` (``−∞`` for a pair with a plane, a height field or another
-    unbounded type). A few array operations over a whole batch, where ``mj_geomDistance`` is a
-    call per simulation and pair: a pair whose bound is past what a caller needs (a cutoff, the
-    smallest distance found) needs no call.
+    apart (:meth:`lower`): the pair's signed distance is at least ``d̲`` (``−∞`` for a pair with a
+    plane, a height field or another unbounded type). When a geom's frame moves from
+    ``(c₀, R₀)`` to ``(c, R)``, each of its points ``c₀ + R₀ x`` (``|x| ≤ r``) goes to
+    ``c + R x``, at most
+
+    .. math::
+        \delta = \lVert c - c_0 \rVert + r\, \lVert R - R_0 \rVert_F \quad [\mathrm{m}]
+
+    away (``‖·‖₂ ≤ ‖·‖_F``), and a signed distance (the gap, or the depth of a penetration) changes
+    by at most the sum ``δ₁ + δ₂`` of its two geoms' (:meth:`motion`): a distance known at one
+    frame bounds it from below at the next. A few array operations over a whole batch, where
+    ``mj_geomDistance`` is a call per simulation and pair: a pair whose bound is past what a
+    caller needs (a cutoff, the smallest distance found) needs no call.
 
     Args:
         model: The geoms' model.
@@ -161,13 +161,16 @@ class PairBounds:
     def __init__(self, model: mujoco.MjModel, geom_ids: IntArray) -> None:
         self.geom_ids = ids = np.asarray(geom_ids, dtype=np.intp).reshape(-1, 2)
         self._geoms = {f: np.array(getattr(model, f)[ids]) for f in _BOUND_FIELDS}
-        rbound, types, size = model.geom_rbound[ids], model.geom_type[ids], model.geom_size[ids]
+        rbound, types = model.geom_rbound[ids], model.geom_type[ids]
         bounded = (np.isin(types, _BOUNDED) & (rbound > 0)).all(axis=1)
         #: (p,) ``r₁ + r₂`` [m] of the spheres, ``+inf`` for a pair with an unbounded geom.
         self.radius = np.where(bounded, rbound.sum(axis=1), np.inf)
-        axial = np.isin(types, _AXIAL)
-        self._half = np.where(axial, size[..., 1], 0.0)  # (p, 2) the capsules' half-lengths [m]
-        self._capsule_radius = np.where(bounded, np.where(axial, size[..., 0], rbound).sum(axis=1), np.inf)
+        self._rbound = np.array(model.geom_rbound)  # (ngeom,) [m]
+        # (ngeom, p): the sum of a pair's geoms' moves; (p,) +inf for a pair with an unbounded geom
+        self._sides = np.zeros((model.ngeom, len(ids)))
+        self._sides[ids[:, 0], np.arange(len(ids))] = 1.0
+        self._sides[ids[:, 1], np.arange(len(ids))] = 1.0
+        self._unbounded = np.where(bounded, 0.0, np.inf)
 
     def fits(self, model: mujoco.MjModel) -> bool:
         """Whether ``model``'s geoms of the pairs are those the bounds were made from (types, sizes, spheres)."""
@@ -180,36 +183,16 @@ class PairBounds:
         gap = centre[..., 1, :] - centre[..., 0, :]
         return np.sqrt(np.einsum("...c,...c->...", gap, gap)) - self.radius
 
-    def tight(self, xpos: FloatArray, xmat: FloatArray) -> FloatArray:
-        """``d̲`` (…, p) [m] of the bounding capsules for geom frames ``xpos`` (…, ngeom, 3), ``xmat`` (…, ngeom, 9)."""
-        ids = self.geom_ids
-        centre = xpos[..., ids, :]  # (…, p, 2, 3)
-        axis = xmat[..., ids, 2::3] * self._half[..., None]  # the frames' z scaled by the half-lengths
-        # the segments P_k + s d_k, s in [0, 1], and r = P₁ − P₂, stacked (3, …, p, 3)
-        vectors = np.stack((2.0 * axis[..., 0, :], 2.0 * axis[..., 1, :], centre[..., 0, :] - centre[..., 1, :]))
-        vectors[2] -= axis[..., 0, :]
-        vectors[2] += axis[..., 1, :]
-        gram = np.einsum("i...c,j...c->ij...", vectors, vectors)  # their dot products, (3, 3, …, p)
-        a, b, c = gram[0, 0] + _TINY, gram[0, 1], gram[0, 2]  # (a point σ₁: 0/_TINY = 0 below)
-        e, f = gram[1, 1] + _TINY, gram[1, 2]
-        s = _unit((b * f - c * e) / (a * e - b * b + _TINY))
-        t = (b * s + f) / e
-        # t clamped to the segment (to 0 for a point σ₂), s the closest to it
-        point = e <= 2.0 * _TINY
-        s = np.where((t < 0.0) | point, _unit(-c / a), np.where(t > 1.0, _unit((b - c) / a), s))
-        t = _unit(t)
-        t[point] = 0.0
-        # |r + s d₁ − t d₂|² from the dot products
-        square = gram[2, 2] + s * s * gram[0, 0] + t * t * gram[1, 1] + 2.0 * (s * c - t * f - s * t * b)
-        capsules = np.sqrt(np.maximum(square, 0.0)) - self._capsule_radius
-        gap = vectors[2] + axis[..., 0, :] - axis[..., 1, :]  # c₁ − c₂
-        spheres = np.sqrt(np.einsum("...c,...c->...", gap, gap)) - self.radius
-        return np.maximum(capsules, spheres)  # (a cylinder's sphere can be the tighter)
+    def motion(self, xpos: FloatArray, xmat: FloatArray, xpos0: FloatArray, xmat0: FloatArray) -> FloatArray:
+        """``δ₁ + δ₂`` (…, p) [m]: how much closer the pairs can be at ``xpos``, ``xmat`` than at ``xpos0``, ``xmat0``.
 
-
-def _unit(x: FloatArray) -> FloatArray:
-    """``x`` clamped to ``[0, 1]``."""
-    return np.minimum(np.maximum(x, 0.0), 1.0)
+        The geom frames (…, ngeom, 3) [m] and (…, ngeom, 9); ``+inf`` for a pair with an unbounded
+        geom.
+        """
+        shift, turn = xpos - xpos0, xmat - xmat0
+        moved = np.sqrt(np.einsum("...c,...c->...", shift, shift))
+        moved += self._rbound * np.sqrt(np.einsum("...c,...c->...", turn, turn))
+        return moved @ self._sides + self._unbounded
 
 
 class PairDistances:
@@ -290,40 +273,20 @@ class PairDistances:
                 mujoco.mj_jac(m, data, jac2, None, p2, b2)
                 self.jacobian[k] = normal @ (jac2[:, dofs] - jac1[:, dofs])
 
-    def distances(self, data: mujoco.MjData) -> float:
-        """Fill :attr:`distance` alone (no witness points, normals or Jacobian); the smallest [m].
+    def distances(self, data: mujoco.MjData) -> tuple[float, int]:
+        """Fill :attr:`distance` alone (no witness points, normals or Jacobian); the smallest [m] and its pair.
 
-        The audit's per-step call: one ``mj_geomDistance`` per pair and nothing else (``inf`` for
-        no pairs).
+        The audit's per-step call: one ``mj_geomDistance`` per pair and nothing else. The pair is
+        the first of equal smallest distances, as :meth:`closest` (``(inf, −1)`` for no pairs).
         """
         m, cutoff, out = self.model, self.cutoff, self.distance
-        smallest = math.inf
+        smallest, closest = math.inf, -1
         for k, (g1, g2) in enumerate(self._geoms):
             dist = mujoco.mj_geomDistance(m, data, g1, g2, cutoff, None)
             out[k] = dist
             if dist < smallest:
-                smallest = dist
-        return smallest
-
-    def smallest(self, data: mujoco.MjData, lower: Sequence[float], order: Sequence[int]) -> tuple[float, int]:
-        """The smallest distance [m] and its pair, as :meth:`distances` and :meth:`closest` give them.
-
-        The pairs are evaluated in ``order`` (their lower bounds ``lower`` [m] ascending,
-        :class:`PairBounds`), and once the next bound is past the smallest distance found by
-        :data:`BOUND_MARGIN`, the remaining pairs cannot come closer and are not evaluated
-        (unless that distance is the cutoff, which a farther pair would tie). :attr:`distance`
-        is left as it was. ``(inf, −1)`` for no pairs.
-        """
-        m, cutoff, geoms = self.model, self.cutoff, self._geoms
-        best, best_k = math.inf, -1
-        for k in order:
-            if best < cutoff and lower[k] > best + BOUND_MARGIN:
-                break
-            g1, g2 = geoms[k]
-            dist = mujoco.mj_geomDistance(m, data, g1, g2, cutoff, None)
-            if dist < best or (dist == best and k < best_k):  # (ties: the first pair, as argmin)
-                best, best_k = dist, k
-        return best, best_k
+                smallest, closest = dist, k
+        return smallest, closest
 
     def closest(self) -> int:
         """Index of the pair with the smallest distance of the last :meth:`evaluate` (−1 for no pairs)."""
