@@ -233,6 +233,8 @@ class BatchAudit:
         self._models = [a.model if a is not None else batch.model for a in self.audits]
         self._zone = np.array(watching[0]._zone if watching else [], dtype=bool)  # (p,) the robot–obstacle pairs
         self._influence = np.array([a.influence if a is not None else np.inf for a in self.audits])
+        influences = {a.influence for a in watching}
+        self._one_influence = influences.pop() if len(influences) == 1 else None  # (a number: the usual batch)
         #: (B,) whether each simulation's audit watches the pairs.
         self.watching = np.array([a is not None and bool(a.pairs) for a in self.audits])
         self._time, self._ncon = batch.bind("time"), batch.bind("ncon")
@@ -253,6 +255,8 @@ class BatchAudit:
             return None
         bounds = PairBounds(batch.model, np.array(next(iter(watched)), dtype=np.intp))
         if not all(bounds.fits(a.model) for a in audits if a is not None):  # (each plant's own geoms)
+            return None
+        if len({tuple(a._zone) for a in audits if a is not None and a.pairs}) != 1:  # (one robot: one zone)
             return None
         return cls(audits, batch, bounds)
 
@@ -276,10 +280,12 @@ class BatchAudit:
                 audit = audits[i]
                 if audit is not None:  # (always: a watching simulation's)
                     audit._record(times[i] - audit.timestep, d, closest, inside)
-        contacts = self._ncon
-        for i in sims:
+        touching = np.flatnonzero(self._ncon).tolist()  # (the simulations MuJoCo found contacts in)
+        if touching and len(sims) != len(audits):
+            touching = sorted(set(touching).intersection(sims))
+        for i in touching:
             audit = audits[i]
-            if audit is not None and contacts[i]:
+            if audit is not None:
                 audit._contacts(self.batch.get_data(i, self._whole), times[i] - audit.timestep)
 
     def _smallest(self, sims: list[int], rows: IntArray) -> tuple[list[float], list[int], list[bool]]:
@@ -289,7 +295,7 @@ class BatchAudit:
         """
         bound = self.lower
         lower = bound[rows]  # (s, p)
-        index = np.arange(len(sims))
+        index = self._all if len(sims) == len(self.audits) else np.arange(len(sims))
         first = lower.argmin(axis=1)
         upper = np.array(self._evaluate(sims, first.tolist()))
         bound[rows, first] = upper
@@ -303,14 +309,16 @@ class BatchAudit:
             at, pair = np.nonzero(more)
             distance[at, pair] = bound[rows[at], pair] = self._evaluate([sims[j] for j in at.tolist()], pair.tolist())
             smallest, closest = distance.min(axis=1), distance.argmin(axis=1)
-        influence = self._influence[rows]
-        near = smallest < influence
+        near = smallest < (self._influence[rows] if self._one_influence is None else self._one_influence)
+        if self._zone.all():
+            return smallest.tolist(), closest.tolist(), near.tolist()
         inside = near & self._zone[closest]
         undecided = near & ~inside  # (closest: a pair outside the zone)
         if undecided.any() and self._zone.any():
             if distance is None:
                 distance = np.full(lower.shape, np.inf)
                 distance[index, first] = upper
+            influence = self._influence[rows]
             unknown = undecided[:, None] & self._zone & np.isinf(distance)
             unknown &= ~(lower > influence[:, None] + BOUND_MARGIN)
             at, pair = np.nonzero(unknown)
