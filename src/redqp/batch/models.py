@@ -194,9 +194,9 @@ class PlantBatch:
     :class:`~redqp.collision.audit.CollisionAudit` on that simulation's state (the geom frames of
     the state the step started from, the batch's ``geom_xpos`` and ``geom_xmat``, on a scratch
     ``MjData``; its whole ``MjData``, contacts included, from the persistent batch when MuJoCo
-    found contacts). When every audit watches the same pairs, their lower bounds
-    (:class:`~redqp.collision.distance.PairBounds`) of all simulations at once spare each audit
-    the pairs that cannot be its closest.
+    found contacts). When every audit watches the same pairs, the audits are checked together
+    (:class:`~redqp.collision.audit.BatchAudit`): the same counts, with the pairs that cannot be
+    a simulation's closest decided for all simulations at once and spared their distance calls.
 
     Args:
         plants: One plant per simulation (the runs' own, as built for the per-run engine).

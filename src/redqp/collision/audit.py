@@ -14,6 +14,10 @@ plant's ``MjData`` holds the kinematics and the contacts of the state the step s
   contacts at positive distance do not count) that involves a geom of the robot's chain; a step
   with one adds ``Δt`` to the contact time, and the first and the deepest are kept.
 
+The lockstep engine checks the audits of its plants together (:class:`BatchAudit`), counting with
+the same rule (:meth:`CollisionAudit._record`, :meth:`CollisionAudit._contacts`) from the same
+numbers.
+
 A run *collided* when a monitored pair went below ``−tolerance`` (the penetration tolerance) or
 when the robot touched an obstacle or itself (any contact of the robot: contacts MuJoCo filters,
 parent–child and ``<exclude>``, never occur).
@@ -232,6 +236,7 @@ class BatchAudit:
         self._geoms = [(p.geom1, p.geom2) for p in pairs]
         self._models = [a.model if a is not None else batch.model for a in self.audits]
         self._zone = np.array(watching[0]._zone if watching else [], dtype=bool)  # (p,) the robot–obstacle pairs
+        self._zone_all, self._zone_any = bool(self._zone.all()), bool(self._zone.any())
         self._influence = np.array([a.influence if a is not None else np.inf for a in self.audits])
         influences = {a.influence for a in watching}
         self._one_influence = influences.pop() if len(influences) == 1 else None  # (a number: the usual batch)
@@ -242,9 +247,9 @@ class BatchAudit:
         self._frames = list(zip(self._xpos, self._xmat, strict=True))  # (views, per simulation)
         self._scratch = mujoco.MjData(batch.model)  # one simulation's geom frames (never a contact)
         self._whole = mujoco.MjData(batch.model)  # one simulation's MjData, when it has contacts
-        #: (B, p) each pair's lower bound [m] at the frames of the last check (:attr:`_last`).
+        #: (B, p) each pair's lower bound [m] at the geom frames of the last check.
         self.lower = np.full((len(self.audits), len(pairs)), -np.inf)
-        self._last = (np.array(self._xpos), np.array(self._xmat))
+        self._last = (np.array(self._xpos), np.array(self._xmat))  # those frames
         self._all = np.arange(len(self.audits))
 
     @classmethod
@@ -310,11 +315,11 @@ class BatchAudit:
             distance[at, pair] = bound[rows[at], pair] = self._evaluate([sims[j] for j in at.tolist()], pair.tolist())
             smallest, closest = distance.min(axis=1), distance.argmin(axis=1)
         near = smallest < (self._influence[rows] if self._one_influence is None else self._one_influence)
-        if self._zone.all():
-            return smallest.tolist(), closest.tolist(), near.tolist()
+        if self._zone_all or not self._zone_any:  # (the zone: the closest pair's, or none)
+            return smallest.tolist(), closest.tolist(), (near if self._zone_all else np.zeros_like(near)).tolist()
         inside = near & self._zone[closest]
         undecided = near & ~inside  # (closest: a pair outside the zone)
-        if undecided.any() and self._zone.any():
+        if undecided.any():
             if distance is None:
                 distance = np.full(lower.shape, np.inf)
                 distance[index, first] = upper
