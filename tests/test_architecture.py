@@ -52,7 +52,7 @@ LAYERS: tuple[str, ...] = (
     "resolvers",
     "controllers",
     "simulation",
-    "batch",
+    "batched",
     "config",
     "plugins",
     "compose",

@@ -1,4 +1,4 @@
-"""The lockstep engine against the per-run engine: traces, metrics, faults, and how runs are grouped."""
+"""The batched engine against the per-run engine: traces, metrics, faults, and how runs are grouped."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from redqp.batch import simulate_batch
+from redqp.batched import simulate_batch
 from redqp.compose.build import RunSetup, build
 from redqp.config.comparison import load_plan
 from redqp.config.plan import PlannedRun
@@ -50,7 +50,7 @@ def _variant(method: str, alpha: float, seed: int, perturbed: bool, noise: bool,
 def _compare(
     configs: list[RunConfig], adjust: Callable[[int, RunSetup], None] | None = None
 ) -> tuple[list[Trace], list[Trace]]:
-    """Each run alone and all in one lockstep batch: equal statuses, lengths, states and metrics.
+    """Each run alone and all in one batch: equal statuses, lengths, states and metrics.
 
     ``adjust(i, setup)``, when given, changes run ``i``'s built components (the same way for both engines).
     """
@@ -184,7 +184,7 @@ def test_a_diverging_run_leaves_its_batch() -> None:
 
 
 def test_runs_that_cannot_step_together_are_refused() -> None:
-    """An approach phase is the per-run engine's: the lockstep engine says so."""
+    """An approach phase is the per-run engine's: the batched engine says so."""
     config = paper_run("joint_limits")
     with_approach = config.model_copy(update={"approach": config.approach.model_copy(update={"enabled": True})})
     with pytest.raises(InputError, match="approach phase"):
@@ -283,7 +283,7 @@ def test_a_run_does_not_depend_on_the_batch_it_is_in(method: str) -> None:
             assert other.summary[key] == value or (np.isnan(value) and np.isnan(other.summary[key])), key
 
 
-def test_estimated_cost_counts_steps_and_the_lockstep_share() -> None:
+def test_estimated_cost_counts_steps_and_the_batched_share() -> None:
     """Longer runs cost more; a batch of B runs costs less than B runs alone; mink more than the pseudoinverse."""
     from redqp.execution.batched import estimated_cost
 
@@ -313,8 +313,8 @@ def test_the_stacked_qp_reproduces_the_per_run_engine_where_limits_bind(
     fourth, q2 and q3 are held within ±0.001° of their start, so the strict task J v = u cannot be
     met under the box and that run takes its own resolver's fallback at every step.
     """
-    import redqp.batch.engine as engine_module
-    from redqp.batch.qp import BatchQP
+    import redqp.batched.engine as engine_module
+    from redqp.batched.qp import BatchQP
 
     built: list[object] = []
     real = engine_module.batch_outer_loop
@@ -350,10 +350,10 @@ def test_the_stacked_qp_reproduces_the_per_run_engine_where_limits_bind(
 
 def test_the_plants_pass_serves_only_the_runs_it_describes() -> None:
     """Ideal sensors on the plant's own model read the plants' stages; perturbed or noisy runs evaluate their own."""
-    from redqp.batch.engine import _Lockstep
+    from redqp.batched.engine import _Batched
 
     configs = [_variant("pseudoinverse", -20.0 * (i % 2), i, i == 2, i == 3, 0.3) for i in range(4)]
-    engine = _Lockstep([build(c) for c in configs], 1e-3, [0.0] * 4, 1)
+    engine = _Batched([build(c) for c in configs], 1e-3, [0.0] * 4, 1)
     assert engine.controller.shared.tolist() == [True, True, False, False]
     assert engine.plants.batch.persistent
 
@@ -361,7 +361,7 @@ def test_the_plants_pass_serves_only_the_runs_it_describes() -> None:
 @pytest.mark.parametrize("method", ["pseudoinverse", "qp"])
 def test_reading_the_plants_pass_changes_nothing(method: str, monkeypatch: pytest.MonkeyPatch) -> None:
     """Controllers that read the plants' stages give the traces and tallies of their own pass, bit for bit."""
-    import redqp.batch.engine as engine_module
+    import redqp.batched.engine as engine_module
 
     configs = [_variant(method, -5.0 * i, i, i == 2, False, 0.4) for i in range(4)]
     shared = simulate_batch([build(c) for c in configs], 0.4, 1e-3, transient=[0.1] * 4)
@@ -377,7 +377,7 @@ def test_reading_the_plants_pass_changes_nothing(method: str, monkeypatch: pytes
 
 def test_same_forward_compares_what_the_stages_read() -> None:
     """The plant's model (damping, friction loss, no actuation) matches its controller's; other inertias do not."""
-    from redqp.batch.models import same_forward
+    from redqp.batched.models import same_forward
 
     data = paper_run("joint_limits").model_dump()
     data["plant"]["friction"] = {"viscous": 0.5, "coulomb": 0.2}

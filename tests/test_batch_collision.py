@@ -1,4 +1,4 @@
-"""Collision runs on the lockstep engine against the per-run engine: traces, the plant's audit, the verdict.
+"""Collision runs on the batched engine against the per-run engine: traces, the plant's audit, the verdict.
 
 The scene is the paper arm's joint-limit circle beside the post that link 3 sweeps into from about
 3 s on under eq. (10) at α = 0 (:mod:`collision_scenes`): 3.5 s reach it.
@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from collision_scenes import POST, post, scene_run
-from redqp.batch import simulate_batch
-from redqp.batch.engine import check_batchable
+from redqp.batched import simulate_batch
+from redqp.batched.engine import check_batchable
 from redqp.compose.build import build
 from redqp.config.schema import RunConfig
 from redqp.execution.batched import batch_key
@@ -165,7 +165,7 @@ def _near_post(method: str, *, far: bool = False, box: bool = False, **settings:
 
 def _spied_batch(configs: list[RunConfig], monkeypatch: pytest.MonkeyPatch) -> tuple[list[Trace], list[Trace], Any]:
     """Each run alone and all in one batch (equal to 1e-12 rad); and the batch's outer loop."""
-    import redqp.batch.engine as engine_module
+    import redqp.batched.engine as engine_module
 
     built: list[Any] = []
     real = engine_module.batch_outer_loop
@@ -195,7 +195,7 @@ def test_binding_and_inactive_collision_rows_in_one_stacked_qp(
     limit) and each binding run's own DAQP on its row (with its inactive rows ``0 · v ≤ +∞``), and
     equals each run alone.
     """
-    from redqp.batch.qp import BatchQP
+    from redqp.batched.qp import BatchQP
 
     configs = [
         _near_post(method, box=box),
@@ -247,7 +247,7 @@ def test_a_moving_post_drifts_the_stacked_rows_as_each_runs() -> None:
 
 def test_the_batched_rows_are_each_runs_limit_rows() -> None:
     """BatchCollisionRows at B states equals CollisionLimit.rows of each run: its rows where near, inert rows else."""
-    from redqp.batch.collision import BatchCollisionRows
+    from redqp.batched.collision import BatchCollisionRows
 
     setups = [build(_near_post("qp")) for _ in range(3)]
     q = np.array([setups[0].q0, setups[0].q0 + np.radians([0.0, -4.0, 6.0]), build(_near_post("qp", far=True)).q0])
@@ -270,7 +270,7 @@ def test_the_batched_rows_are_each_runs_limit_rows() -> None:
 
 def test_runs_stack_their_collision_rows_only_with_equal_limits() -> None:
     """Equal collision limits (in value) stack; another safety distance, or another kind of rows, does not."""
-    from redqp.batch.qp import stackable
+    from redqp.batched.qp import stackable
     from redqp.resolvers.qp.collision import CollisionLimit
     from redqp.resolvers.qp.limits import VelocityLimit
     from redqp.resolvers.qp.resolver import QPResolver

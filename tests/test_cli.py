@@ -225,7 +225,7 @@ def test_failed_run_is_a_row(
 ) -> None:
     """An exception inside one run becomes an `error` row with the message, the others run, and the exit code is 3.
 
-    (A failing run leaves its lockstep batch the same way: see tests/test_batch.py.)
+    (A failing run leaves its batch the same way: see tests/test_batch.py.)
     """
     import redqp.compose.build as build_module
 

@@ -130,7 +130,7 @@ def test_lost_worker_loses_and_duplicates_no_run(tmp_path: Path, capsys: pytest.
     assert f"{len(runs)} runs: {len(runs)} ran, 0 already complete; ok {len(runs)};" in capsys.readouterr().out
     rows = _rows(tmp_path / "out")
     assert [r["run"] for r in rows] == runs
-    # the tasks (runs, or the lockstep engine's batches) are keyed by their runs' configs
+    # the tasks (runs, or the batched engine's batches) are keyed by their runs' configs
     from redqp.config.comparison import load_plan
     from redqp.execution.batched import plan_tasks
     from redqp.execution.dask_executor import task_key

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from redqp.batch.costs import BatchCosts
-from redqp.batch.engine import _Lockstep
-from redqp.batch.qp import stackable
+from redqp.batched.costs import BatchCosts
+from redqp.batched.engine import _Batched
+from redqp.batched.qp import stackable
 from redqp.compose.build import build
 from redqp.costs import CustomCost, JointLimitDistance, Manipulability, PlanarManipulability3, PotentialEnergy
 from redqp.experiments import paper_run
@@ -128,10 +128,10 @@ def test_stacked_qp_needs_equal_limits_and_weights() -> None:
     )
 
 
-def test_the_lockstep_engine_samples_each_distinct_reference_once() -> None:
+def test_the_batched_engine_samples_each_distinct_reference_once() -> None:
     """Runs with equal circles share a sample; a circle of another radius is sampled for itself."""
     configs = [paper_run("joint_limits", alpha=a) for a in (0.0, -20.0, 0.0, 0.0)]
     setups = [build(c) for c in configs]
     setups[3].trajectory = Circle(np.zeros(2) + 0.3, 0.05, 2.0)
-    engine = _Lockstep(setups, 1e-3, [0.0] * 4, 1)
+    engine = _Batched(setups, 1e-3, [0.0] * 4, 1)
     assert engine.reference_of.tolist() == [0, 0, 0, 1]

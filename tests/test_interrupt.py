@@ -109,7 +109,7 @@ def test_interrupting_a_batch_keeps_nothing_of_it_and_rerun_completes(
     tmp_path: Path, signum: signal.Signals, redqp_process: Callable[..., RedqpProcess],
     results_rows: Callable[[Path], list[dict[str, str]]],
 ) -> None:  # fmt: skip
-    """Signal while one lockstep batch (every run) steps: prompt exit 128 + signum, no row, no temporaries."""
+    """Signal while one batch (every run) steps: prompt exit 128 + signum, no row, no temporaries."""
     config, out = _comparison(tmp_path), tmp_path / "out"
     process = redqp_process(*_run_args(config, out, jobs=1, engine="batched"))
     process.wait_for(lambda: (out / "results.csv").is_file(), "the results file")

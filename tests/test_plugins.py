@@ -113,7 +113,7 @@ def _rows(out: Path) -> list[dict[str, str]]:
 
 
 def test_a_plugin_method_and_cost_run_on_both_engines_and_reach_the_report(tmp_path: Path) -> None:
-    """Eq. (10) and a plugin method, four runs each (two lockstep batches), with a plugin cost.
+    """Eq. (10) and a plugin method, four runs each (two batches), with a plugin cost.
 
     Both engines give the same numbers; results.csv names the plugins; the report compares the
     plugin method with eq. (10).

@@ -23,7 +23,7 @@ from redqp.version import __version__
 
 if TYPE_CHECKING:
     from redqp.api import load_config, run_config, simulate
-    from redqp.batch import simulate_batch
+    from redqp.batched import simulate_batch
     from redqp.compose.build import RunSetup, build
     from redqp.config.comparison import load_plan
     from redqp.config.schema import RunConfig
@@ -61,7 +61,7 @@ _LAZY = {
     "load_config": "redqp.api",
     "run_config": "redqp.api",
     "simulate": "redqp.api",
-    "simulate_batch": "redqp.batch",
+    "simulate_batch": "redqp.batched",
     "RunSetup": "redqp.compose.build",
     "build": "redqp.compose.build",
     "load_plan": "redqp.config.comparison",

@@ -1,6 +1,6 @@
 """Explicit identities: when two parts of different runs may be shared or evaluated together.
 
-The lockstep engine evaluates equal parts of its simulations once (the secondary costs of a group
+The batched engine evaluates equal parts of its simulations once (the secondary costs of a group
 of runs in one vectorised call, one reference sample per distinct trajectory, one stacked QP when
 every run has the same limits and weights). Whether two parts are equal is decided by their
 :meth:`Identified.identity`, never by ``repr`` or ``pickle`` (a ``repr`` may leave out what

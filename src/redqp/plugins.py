@@ -24,7 +24,7 @@ What the attribute must be:
   :class:`~redqp.resolvers.qp.QPResolver` takes them (with ``params``: a factory returning one,
   called as ``factory(**params)``).
 
-A plugin method runs on the lockstep engine through its own ``resolve`` per simulation; a
+A plugin method runs on the batched engine through its own ``resolve`` per simulation; a
 plugin cost is evaluated for its own runs (it declares no identity of parameters, see
 :mod:`redqp.identity`). A module that cannot be imported, a missing attribute, an object of the
 wrong kind or parameters it refuses are each one :class:`~redqp.errors.InputError` naming the key.

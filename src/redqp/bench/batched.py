@@ -1,7 +1,7 @@
-"""The lockstep engine's cost per simulation-step, against bare ``mj_step`` and the per-run engine.
+"""The batched engine's cost per simulation-step, against bare ``mj_step`` and the per-run engine.
 
 For each model, method (``pseudoinverse``, ``qp`` with the position limit) and batch size ``B``,
-a whole :func:`~redqp.batch.simulate_batch` run of ``steps`` control periods is timed and divided
+a whole :func:`~redqp.batched.simulate_batch` run of ``steps`` control periods is timed and divided
 by ``steps · B`` (as ``runner_step`` divides a whole :func:`~redqp.simulation.simulate` run by its
 steps: trace recording and tally included). Each round times, back to back, that batch run and a
 block of bare ``mj_step`` calls of the same plant model from the same start, so the two are
@@ -27,7 +27,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from redqp.batch import simulate_batch
+from redqp.batched import simulate_batch
 from redqp.bench.cases import PERIOD, run_config
 from redqp.bench.collision import FROM_S, scene_config
 from redqp.bench.rows import Rows
@@ -58,7 +58,7 @@ _BARE_BLOCK = 500
 
 
 def _time_batch(setups: list[RunSetup], steps: int, rounds: int) -> tuple[list[float], list[float], list[Trace]]:
-    """Per round, a whole lockstep run [ns per simulation-step] and bare ``mj_step`` [ns] back to back."""
+    """Per round, a whole batched run [ns per simulation-step] and bare ``mj_step`` [ns] back to back."""
     size, plant = len(setups), setups[0].plant
     data = mujoco.MjData(plant.model)
     batched, bare = [], []

@@ -49,7 +49,7 @@ def step_time_figure(doc: Document) -> Figure:
 
 
 def batch_scaling_figure(doc: Document) -> Figure:
-    """µs per simulation-step of the lockstep engine against the batch size, per model; bare ``mj_step`` dashed."""
+    """µs per simulation-step of the batched engine against the batch size, per model; bare ``mj_step`` dashed."""
     points = doc.get("batch_scaling", [])
     rows = Rows(doc["results"])
     names = [m for m in models(doc) if any(p["model"] == m for p in points)]
@@ -67,7 +67,7 @@ def batch_scaling_figure(doc: Document) -> Figure:
                 if not mine:
                     continue
                 sizes, times, bare = zip(*mine, strict=True)
-                ax.plot(sizes, times, "-", marker=marker, ms=4, lw=1.2, label=f"{method} (lockstep)")
+                ax.plot(sizes, times, "-", marker=marker, ms=4, lw=1.2, label=f"{method} (batched)")
                 ax.plot(sizes, bare, "k--", lw=0.8, label="bare mj_step" if method == "pseudoinverse" else None)
             serial = rows.median(model, "runner_step", "pseudoinverse")
             if math.isfinite(serial):

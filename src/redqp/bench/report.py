@@ -83,15 +83,15 @@ def render(doc: Document, baseline: Document | None = None) -> str:
         "",
         *tables.outer(doc),
         "",
-        "## The lockstep engine",
+        "## The batched engine",
         "",
-        "`redqp.batch.simulate_batch` runs B copies of one run (here all alike) in lockstep: the plants are "
+        "`redqp.batched.simulate_batch` runs B copies of one run (here all alike) in lockstep: the plants are "
         "one `mujoco.batch.Batch` (one thread) whose step also serves the controllers (exact model, ideal "
         "sensor), the pseudoinverse outer loop and the inner loop (11) are numpy over the batch; the QP outer "
         "loop evaluates the limits, assembles and checks the B problems together and solves DAQP's first "
         "iterate (the minimiser under the task equality) for all of them, calling DAQP per simulation only "
         "where that point leaves the box (the last column: on this trajectory the position limit does not "
-        "bind). A whole lockstep run of the model is timed and divided by its steps and B (trace recording "
+        "bind). A whole batched run of the model is timed and divided by its steps and B (trace recording "
         "and tally included, as the runner step); each round also times a block of bare `mj_step` of the "
         "same plant, so the ratio is of two times measured side by side.",
         "",

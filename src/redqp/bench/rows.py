@@ -93,21 +93,19 @@ TARGETS = (
     Target("proxsuite_over_daqp_outer", "qp outer loop, proxqp (persistent) / daqp", 3.0),
     Target("full_step_over_mj_step_n30", "full step (qp, joint limits, fastest backend) / mj_step, planar_30", 10.0),
     Target("realtime_factor_paper", "paper comparison: simulated s per wall s per core", 30.0, True),
-    Target("batched_pinv_step_over_mj_step", "lockstep pseudoinverse step per simulation / mj_step, paper arm", 3.0),
-    Target(
-        "batched_qp_step_over_mj_step", "lockstep qp step (position limit) per simulation / mj_step, paper arm", 6.0
-    ),
+    Target("batched_pinv_step_over_mj_step", "batched pseudoinverse step per simulation / mj_step, paper arm", 3.0),
+    Target("batched_qp_step_over_mj_step", "batched qp step (position limit) per simulation / mj_step, paper arm", 6.0),
     Target(
         "batched_qp_binding_step_over_mj_step",
-        "lockstep qp step per simulation / mj_step, paper arm, position limit binding (q3 ≤ 130°, α = 0)",
+        "batched qp step per simulation / mj_step, paper arm, position limit binding (q3 ≤ 130°, α = 0)",
         4.0,
     ),
     Target(
         "batched_collision_step_over_mj_step",
-        "lockstep qp step per simulation / mj_step, paper arm, collision limit beside a post (audited plants)",
+        "batched qp step per simulation / mj_step, paper arm, collision limit beside a post (audited plants)",
         10.0,
     ),
-    Target("batched_over_serial_pinv", "per-run engine step / lockstep step per simulation, pseudoinverse", 8.0, True),
+    Target("batched_over_serial_pinv", "per-run engine step / batched step per simulation, pseudoinverse", 8.0, True),
 )
 
 

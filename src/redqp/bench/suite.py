@@ -92,9 +92,9 @@ class BenchOptions:
         paper_runs: At most this many paper runs (``None``: all).
         comparison: The paper comparison's plan file.
         breakdown_models: Models whose full step is timed stage by stage.
-        batch_sizes: Batch sizes of the lockstep engine measured (see :data:`~redqp.bench.batched.LARGEST_BATCH`).
-        batch_steps: Control periods of each timed lockstep run.
-        batch_rounds: Timed lockstep runs per model, method and batch size.
+        batch_sizes: Batch sizes of the batched engine measured (see :data:`~redqp.bench.batched.LARGEST_BATCH`).
+        batch_steps: Control periods of each timed batched run.
+        batch_rounds: Timed batched runs per model, method and batch size.
         binding_batch: Batch size of the binding case (:func:`~redqp.bench.batched.measure_binding`).
     """
 
@@ -154,8 +154,8 @@ def unjudged(opts: BenchOptions) -> dict[str, str]:
 
     A target is set on the full benchmark's conditions: the real-time factor on the whole paper
     comparison (a few runs of a fraction of a second are dominated by building them), the
-    lockstep ratios at B = :data:`~redqp.bench.batched.HEADLINE` (smaller batches spread the
-    lockstep period's fixed cost over fewer simulations). Empty for the full benchmark.
+    batched ratios at B = :data:`~redqp.bench.batched.HEADLINE` (smaller batches spread the
+    batched period's fixed cost over fewer simulations). Empty for the full benchmark.
     """
     out: dict[str, str] = {}
     if opts.paper_duration is not None or opts.paper_runs is not None:
@@ -453,23 +453,23 @@ def run_benchmark(opts: BenchOptions) -> dict[str, Any]:
         if model in opts.breakdown_models:
             _measure_breakdown(model, opts, rows, states)
     for model in opts.models:
-        _log(f"{model}: lockstep engine by batch size")
+        _log(f"{model}: batched engine by batch size")
         measure_batched(model, rows, steps=opts.batch_steps, rounds=opts.batch_rounds, sizes=opts.batch_sizes)
     _log("paper_arm: the collision limit and mink's")
     measure_collision(rows, steps=opts.record_steps, rounds=opts.rounds, block=opts.block)
-    _log(f"paper arm: lockstep qp with a binding limit, B = {opts.binding_batch}")
+    _log(f"paper arm: batched qp with a binding limit, B = {opts.binding_batch}")
     measure_binding(rows, size=opts.binding_batch, rounds=opts.batch_rounds)
-    _log(f"paper arm: lockstep qp with the collision limit beside a post, B = {COLLISION_BATCH}")
+    _log(f"paper arm: batched qp with the collision limit beside a post, B = {COLLISION_BATCH}")
     measure_collision_batch(rows, rounds=opts.batch_rounds, steps=min(opts.batch_steps, COLLISION_STEPS))
     _log("paper comparison (real-time factor)")
     realtime = _realtime(opts)
     values, what = ratios(rows, realtime)
-    lockstep, lockstep_what = batched_ratios(rows, opts.models)
+    engine, engine_what = batched_ratios(rows, opts.models)
     collision, collision_what = collision_values(rows)
     binding, binding_what = binding_ratio(rows)
     collision_batch, collision_batch_what = collision_batch_ratio(rows)
-    values = values | lockstep | collision | binding | collision_batch
-    what = what | lockstep_what | collision_what | binding_what | collision_batch_what
+    values = values | engine | collision | binding | collision_batch
+    what = what | engine_what | collision_what | binding_what | collision_batch_what
     targets = [
         {
             "name": t.name,

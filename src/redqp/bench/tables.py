@@ -242,7 +242,7 @@ _BEFORE_AFTER = (
 
 
 def batch_scaling(doc: Document) -> list[str]:
-    """The lockstep engine per simulation-step by batch size, and its ratio to ``mj_step`` timed in the same rounds."""
+    """The batched engine per simulation-step by batch size, and its ratio to ``mj_step`` timed in the same rounds."""
     points = doc.get("batch_scaling", [])
     if not points:
         return ["(not measured)"]

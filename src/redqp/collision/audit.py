@@ -14,7 +14,7 @@ plant's ``MjData`` holds the kinematics and the contacts of the state the step s
   contacts at positive distance do not count) that involves a geom of the robot's chain; a step
   with one adds ``Δt`` to the contact time, and the first and the deepest are kept.
 
-The lockstep engine checks the audits of its plants together (:class:`BatchAudit`), counting with
+The batched engine checks the audits of its plants together (:class:`BatchAudit`), counting with
 the same rule (:meth:`CollisionAudit._record`, :meth:`CollisionAudit._contacts`) from the same
 numbers.
 

@@ -22,7 +22,7 @@ with ``J_p(p; b)`` the translational Jacobian of the point ``p`` attached to bod
 zero row: it is outside every constraint's influence.
 
 :func:`pair_normals` and :func:`pair_gradients` compute the normals and gradients of pairs for
-any leading axes (:class:`~redqp.batch.collision.BatchPairDistances`: ``B`` simulations at once),
+any leading axes (:class:`~redqp.batched.collision.BatchPairDistances`: ``B`` simulations at once),
 the gradients from ``mj_jac``'s formula.
 """
 

@@ -128,7 +128,7 @@ class ModelBasedVelocityController(InnerLoop):
         :class:`~redqp.robots.model.RobotModel`: one Newton-Euler pass) computes
         ``M(q) q̈ + C(q, q̇) q̇ + g(q)`` with ``q̈`` the bracket of eq. (11) directly; any other
         source through ``mass_matrix`` and ``bias``; :func:`tracking_acceleration` and
-        :func:`computed_torque` are the law, as the lockstep engine applies it to a batch.
+        :func:`computed_torque` are the law, as the batched engine applies it to a batch.
         """
         acc = tracking_acceleration(v_d, self._previous, self.control_period, self.kv, qd)
         self._previous = np.array(v_d, dtype=float)

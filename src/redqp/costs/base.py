@@ -21,7 +21,7 @@ class Cost(Identified, ABC):
     ``H`` and ``α < 0`` decreases it. Costs never change the robot's state beyond its own
     scratch ``MjData``.
 
-    The lockstep engine evaluates costs of equal :meth:`~redqp.identity.Identified.identity` in
+    The batched engine evaluates costs of equal :meth:`~redqp.identity.Identified.identity` in
     one call: a cost class with parameters declares them in ``identity_fields``; one that does not
     is evaluated on its own rows (object identity).
     """

@@ -1,11 +1,11 @@
-"""Which runs of a plan step together on the lockstep engine (:func:`redqp.execution.tasks.execute_batch` runs them).
+"""Which runs of a plan step together on the batched engine (:func:`redqp.execution.tasks.execute_batch` runs them).
 
-Runs share a batch when everything but what the lockstep engine varies per simulation is equal:
+Runs share a batch when everything but what the batched engine varies per simulation is equal:
 their robot, plant, method (with its limits, solver and settings), control period, duration and
 trace decimation. Per simulation may differ: the seed, ``α``, ``K``, ``K_v``, the secondary cost,
 the joint ranges (``robot.limits_deg``, the paper arm's ``robot.params.ranges``; the plants'
 dynamics must still agree: joints whose limits MuJoCo enforces keep their ranges, see
-:func:`redqp.batch.models.plant_signature`), the inner loop's model
+:func:`redqp.batched.models.plant_signature`), the inner loop's model
 (exact or perturbed), the sensor, the start configuration, the reference, the transient and the
 metric tolerances. Runs with obstacles or a collision limit batch too (their plants are audited
 at every integration step on both engines, see :mod:`redqp.collision.audit`); the scene and
@@ -29,7 +29,7 @@ from redqp.simulation.trace import Trace
 Engine = Literal["batched", "serial"]
 ENGINES: tuple[str, ...] = ("batched", "serial")
 
-#: Config keys the lockstep engine lets differ between the simulations of one batch.
+#: Config keys the batched engine lets differ between the simulations of one batch.
 PER_SIMULATION = (
     "name", "experiment", "seed", "transient", "metrics", "initial", "trajectory", "robot.limits_deg", "outer.alpha",
     "outer.K", "outer.cost", "inner.kv", "inner.model", "inner.perturbation", "plant.sensor",
@@ -43,7 +43,7 @@ BATCH_MEMORY = 4 << 30
 _JOINTS_BOUND = 32
 #: Largest batch.
 MAX_BATCH = 512
-#: Smallest batch: smaller groups run on the per-run engine. The lockstep engine's fixed cost per
+#: Smallest batch: smaller groups run on the per-run engine. The batched engine's fixed cost per
 #: step (~0.1 ms of numpy calls) equals the per-run loop's at between 2 and 3 simulations of the
 #: paper arm (pseudoinverse: 47 µs per step alone; per simulation-step 58 µs at B = 2, 37 at
 #: B = 3, 29 at B = 4, 16.5 at B = 8). 4 rather than 3: a batch of runs with different costs and
@@ -111,16 +111,16 @@ def plan_tasks(runs: Sequence[PlannedRun], engine: Engine, jobs: int = 1) -> lis
 
 
 #: Relative cost of a control step by method family on the per-run engine (measured on the paper
-#: arm: pseudoinverse about 50 µs, the QP loops about 80, mink about 170), and the lockstep
+#: arm: pseudoinverse about 50 µs, the QP loops about 80, mink about 170), and the batched
 #: engine's share of it per simulation.
 _STEP_COST = {"closed_form": 1.0, "qp": 1.6, "peer": 3.4, "plugin": 1.6}
-_LOCKSTEP_SHARE = {"closed_form": 0.4, "qp": 0.8, "peer": 1.0, "plugin": 1.0}
+_BATCHED_SHARE = {"closed_form": 0.4, "qp": 0.8, "peer": 1.0, "plugin": 1.0}
 
 
 def estimated_cost(task: Sequence[PlannedRun]) -> float:
     """A task's expected compute time, in per-run pseudoinverse steps (for scheduling the longest first)."""
     family = method_spec(task[0].config.outer.method).family
-    share = 1.0 if len(task) == 1 else _LOCKSTEP_SHARE[family]
+    share = 1.0 if len(task) == 1 else _BATCHED_SHARE[family]
     steps = sum(round(r.config.duration / r.config.control_period) for r in task)
     return steps * _STEP_COST[family] * share
 

@@ -1,6 +1,6 @@
 """Run the runs of a plan as Dask tasks: on a running cluster, or on a ``LocalCluster`` here.
 
-One task is one run, keyed ``redqp-run-<config hash>``, or a batch of runs for the lockstep
+One task is one run, keyed ``redqp-run-<config hash>``, or a batch of runs for the batched
 engine, keyed by the hash of its runs' config hashes: runs with the same config are computed once,
 and a task computed twice (a retry) gives the same result. The worker simulates and measures the
 runs (:func:`redqp.execution.tasks.execute_task`, into a temporary folder of its own) and returns
@@ -100,7 +100,7 @@ def run_with_dask(
 ) -> None:
     """Run ``tasks`` on Dask, saving each trace and calling ``record`` with its row as it finishes.
 
-    A task is one run or a batch of runs for the lockstep engine (see
+    A task is one run or a batch of runs for the batched engine (see
     :func:`redqp.execution.batched.plan_tasks`); runs of one task with equal configs are computed
     once, and tasks with equal keys once.
 

@@ -196,7 +196,7 @@ def run_plan(
             :func:`redqp.execution.dask_executor.run_with_dask`; ``jobs`` is then the number of
             workers of the ``LocalCluster`` it starts when no ``scheduler`` is given).
         scheduler: The Dask scheduler's address, for ``executor="dask"``.
-        engine: ``"batched"``: runs that can step together do, on the lockstep engine (see
+        engine: ``"batched"``: runs that can step together do, on the batched engine (see
             :mod:`redqp.execution.batched`; tasks of a worker pool are then batches); ``"serial"``:
             every run on its own loop. The Dask executor's tasks are the same batches.
         on_start: Called with the numbers of runs to run and skipped, before the first run.

@@ -1,6 +1,6 @@
 """One task of a plan run where it is sent (this process, a worker process, a Dask worker): its rows.
 
-A task is one run on the per-run engine or a batch on the lockstep engine. Each run is built
+A task is one run on the per-run engine or a batch on the batched engine. Each run is built
 from its config, simulated, its trace saved atomically and its metrics computed; a run that
 raises becomes a row with status ``error`` and the message as its detail instead of stopping the
 others; every other row carries the statuses its metrics earn
@@ -15,7 +15,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from redqp.batch import simulate_batch
+from redqp.batched import simulate_batch
 from redqp.compose.build import build, describe_setup
 from redqp.compose.build import run as simulate_config
 from redqp.config.plan import PlannedRun
@@ -127,7 +127,7 @@ Task = list[tuple[PlannedRun, str, str]]
 
 
 def execute_task(task: Task) -> list[dict[str, Any]]:
-    """The rows of a task: one run on the per-run engine, or a batch on the lockstep engine."""
+    """The rows of a task: one run on the per-run engine, or a batch on the batched engine."""
     return execute_batch([t[0] for t in task], [Path(t[1]) for t in task], [t[2] for t in task])
 
 
@@ -137,7 +137,7 @@ def execute_batch(
     """Build the runs of one task, simulate them in lockstep, save their traces and measure them.
 
     A run that cannot be built is an error row and leaves the batch; a batch of one, or one the
-    lockstep engine refuses or fails on, runs on the per-run engine, run by run (so that a run
+    batched engine refuses or fails on, runs on the per-run engine, run by run (so that a run
     that raises is an error row of its own). Each row's ``wall_s`` is its share of the
     batch's wall time.
 

@@ -127,7 +127,7 @@ def collisions_section(data: ResultsData) -> list[Block]:
                 "transient "
                 "(`max_error`), the steps on which the QP fell back (`solver_failures`: infeasible or failed "
                 "solves) and the outer loop's median time per step (`solve_time_median_us`, batch-level on the "
-                "lockstep engine).",
+                "batched engine).",
                 key_columns=2 + len(swept),
                 align="ll" + "l" * len(swept) + "rrrrrrl",
             )

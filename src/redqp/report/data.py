@@ -56,7 +56,7 @@ def violation_cell(run: RunView, spec: str = ".3g") -> str:
 
 #: What the timing columns of a batched run measure (``engine`` = ``batched``).
 BATCH_TIMING = (
-    "Runs of the lockstep engine (`engine` = `batched`) were stepped together with the others of their batch: "
+    "Runs of the batched engine (`engine` = `batched`) were stepped together with the others of their batch: "
     "their solve times are the batch's vectorised step time shared equally among its runs (plus the run's own "
     "solver on the steps it solved alone) and their wall time is their share of the batch's, batch-level figures "
     "rather than measurements of the run alone."

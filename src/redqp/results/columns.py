@@ -73,7 +73,7 @@ class Column:
 _AUDIT = "the collision audit"
 _LYAPUNOV = "the Lyapunov estimate"
 _POSE = "pose-task errors in their own units"
-_BATCHED = "the lockstep engine"
+_BATCHED = "the batched engine"
 _STATUSES = "the run statuses"
 _NO_POSE = "tasks without orientation"
 

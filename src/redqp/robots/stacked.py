@@ -4,7 +4,7 @@
 :class:`~redqp.robots.model.RobotModel` answers for one: the task Jacobian, its exact partial
 derivatives, the gravity torques and the potential energy. The position stage (and, for the
 gravity torques, the velocity stage at rest) runs for all of them in C; the formulas are the
-single-configuration ones on stacked arrays. The vectorised costs and the lockstep engine use it.
+single-configuration ones on stacked arrays. The vectorised costs and the batched engine use it.
 
 Each stack size keeps its last configurations (by their bytes): a query at the same ``q`` (a
 cost's gradient and then its value within one control period) reuses the stages already run

@@ -333,7 +333,7 @@ class ControlLoop:
 
         Args:
             plant: Reset the plant too (``False``: the controllers alone, for a loop whose plant is
-                simulated elsewhere, as the lockstep engine's).
+                simulated elsewhere, as the batched engine's).
         """
         robot, approach = self.robot, self.approach
         if approach is None:

@@ -3,7 +3,7 @@
 A trace keeps every ``every``-th control step; the statistics the metrics read
 (:attr:`~redqp.simulation.trace.Trace.summary`) cover *every* tracking step, so that they do not
 depend on the decimation. Both engines hand the tally the rows of the tracking steps, in order, a
-block at a time: the per-run engine one run's, the lockstep engine ``B`` runs' side by side, and
+block at a time: the per-run engine one run's, the batched engine ``B`` runs' side by side, and
 the metrics the recorded rows of a trace whose summary is absent or for another transient.
 
 Steps at tracking time ``t − t_track ≥ transient`` are *steady*; the error statistics (sums of

@@ -47,7 +47,7 @@ def allocate_fields(steps: int, n: int, m: int, coord_dim: int, batch: tuple[int
     """The arrays of :data:`FIELDS` for ``steps`` rows, zeroed (NaN for :data:`NAN_FIELDS`).
 
     Each field is ``(*batch, steps, *shape)``: ``batch = (B,)`` holds the rows of ``B`` runs, one
-    run's rows contiguous (the lockstep engine's traces, split per run afterwards).
+    run's rows contiguous (the batched engine's traces, split per run afterwards).
     """
     sizes = {"": (), "n": (n,), "m": (m,), "c": (coord_dim,)}
     data = {

@@ -36,7 +36,7 @@ class Trajectory(Identified, ABC):
 
     Before ``start_time`` the reference holds its initial value with zero velocity.
 
-    The lockstep engine samples references of equal :meth:`~redqp.identity.Identified.identity`
+    The batched engine samples references of equal :meth:`~redqp.identity.Identified.identity`
     once per period (a trajectory class declares its parameters in ``identity_fields``; one that
     does not is sampled for its own runs).
     """

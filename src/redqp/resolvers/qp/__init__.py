@@ -6,7 +6,7 @@
 - :mod:`.formulations` writes the built-in QPs into workspaces (and derives their
   :class:`qpsolvers.Problem`); :mod:`.plugins` is the interface for users' own;
 - :mod:`.workspace` holds one QP's preallocated arrays (or a stack of them, one per run of a
-  lockstep batch); :mod:`.assembly` brings any formulation's problem into one;
+  batch); :mod:`.assembly` brings any formulation's problem into one;
 - :mod:`.checks` validates problems and checks answers; :mod:`.solvers` and :mod:`.backends`
   call a backend;
 - :mod:`.resolver` runs them as :class:`QPResolver`, with a documented fallback.

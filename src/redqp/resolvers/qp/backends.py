@@ -68,7 +68,7 @@ class DaqpWorkspace:
         self.sense[ws.hi.size - ws.n_eq :] = 5  # equality rows
         #: ``daqp.solve`` bound to the workspace's arrays: called, it solves their current values and
         #: returns ``(x, f, exitflag, info)``, a solution when ``exitflag > 0`` (loops over many
-        #: workspaces, :class:`~redqp.batch.qp.BatchQP`, call it directly).
+        #: workspaces, :class:`~redqp.batched.qp.BatchQP`, call it directly).
         self.call: Callable[[], tuple[FloatArray, float, int, dict[str, Any]]] = partial(
             daqp.solve, ws.P, ws.q, ws.rows, ws.hi, ws.lo, self.sense, **self.settings
         )

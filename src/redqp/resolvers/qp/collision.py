@@ -175,8 +175,8 @@ class CollisionLimit(Limit):
         ``drift``: ``ḋ_o`` [m/s] of the moving obstacles, ``None`` for none); where ``h < 0``
         (separation required) of a pair whose gradient ``grad`` (…, p, n) [m/rad] is flat
         (``‖∂d/∂q‖ <`` :data:`ZERO_GRADIENT`, no joint can move it apart), ``h = 0``: the pair
-        must not close instead. The per-run rows (:meth:`rows`) and the lockstep engine's
-        (:class:`~redqp.batch.collision.BatchCollisionRows`) are this one expression.
+        must not close instead. The per-run rows (:meth:`rows`) and the batched engine's
+        (:class:`~redqp.batched.collision.BatchCollisionRows`) are this one expression.
         """
         k = rate_gain(self.form, self.influence - self.distance, self.gain, self.period or dt)
         h = d - self.distance

@@ -117,7 +117,7 @@ class LimitSet(Identified):
         (row ``i`` equals what a robot with ranges ``lower[i]``, ``upper[i]`` gives at ``q[i]``).
         The :attr:`~.limits.Limit.rows_only` limits are left out: their box ``(−∞, +∞)`` changes
         no intersection (``max(lb, −∞) = lb``), and their rows are the stacked QP's to evaluate
-        (:class:`~redqp.batch.collision.BatchCollisionRows`); ``q`` must be finite (a run's
+        (:class:`~redqp.batched.collision.BatchCollisionRows`); ``q`` must be finite (a run's
         collision limit makes the box of a non-finite ``q`` NaN).
 
         Raises:

@@ -115,7 +115,7 @@ class Limit(Identified, ABC):
     stackable: ClassVar[bool] = False
     #: True when the box is always unbounded (``−∞ ≤ v ≤ +∞``) and the limit constrains ``v``
     #: through its rows ``G v ≤ h`` alone: a stacked QP evaluates those rows itself
-    #: (:class:`~redqp.batch.collision.BatchCollisionRows`), and
+    #: (:class:`~redqp.batched.collision.BatchCollisionRows`), and
     #: :meth:`~.limit_set.LimitSet.evaluate_stack` leaves the limit out of the box.
     rows_only: ClassVar[bool] = False
 

@@ -1,21 +1,21 @@
-"""The lockstep engine: ``B`` runs of one robot, method and period, one control period at a time for all.
+"""The batched engine: ``B`` runs of one robot, method and period, one control period at a time for all.
 
 Each run keeps the components its config builds for the per-run engine (plant, controller model,
 resolver, inner loop, trajectory, sensor, cost), and a :class:`~redqp.simulation.loop.ControlLoop`
 of them checks and resets them as for a run of its own. What one period computes is
 :meth:`ControlLoop.step`'s, for every simulation together: the plants are one
-:class:`~redqp.batch.models.PlantBatch`, the controllers' models one
-:class:`~redqp.batch.models.ControllerBatch`, the outer loop a
-:class:`~redqp.batch.outer.BatchOuterLoop`, and the inner loop's eq. (11) is evaluated on the
+:class:`~redqp.batched.models.PlantBatch`, the controllers' models one
+:class:`~redqp.batched.models.ControllerBatch`, the outer loop a
+:class:`~redqp.batched.outer.BatchOuterLoop`, and the inner loop's eq. (11) is evaluated on the
 ``(B, n)`` arrays. A simulation that diverges or fails stops (its trace ends there, with the
 per-run engine's status and detail) while the others go on.
 
 Runs with obstacles or a collision limit are audited on their plants as the per-run engine
-audits them (:class:`~redqp.batch.models.PlantBatch`: one ``mj_step`` at a time, each run's own
+audits them (:class:`~redqp.batched.models.PlantBatch`: one ``mj_step`` at a time, each run's own
 :class:`~redqp.collision.audit.CollisionAudit`), and their moving obstacles are placed on each
 run's controller model every period, where its collision limit and ``obstacle_distance`` cost
 read them. The QP with a collision limit stacks the limit's rows ``G v ≤ h`` of every simulation,
-one per monitored pair (:class:`~redqp.batch.collision.BatchCollisionRows`).
+one per monitored pair (:class:`~redqp.batched.collision.BatchCollisionRows`).
 """
 
 from __future__ import annotations
@@ -27,10 +27,10 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from redqp.batch.costs import BatchCosts
-from redqp.batch.models import ControllerBatch, PlantBatch, same_forward
-from redqp.batch.outer import BatchOuterLoop, BatchPseudoinverse
-from redqp.batch.qp import BatchQP, stackable
+from redqp.batched.costs import BatchCosts
+from redqp.batched.models import ControllerBatch, PlantBatch, same_forward
+from redqp.batched.outer import BatchOuterLoop, BatchPseudoinverse
+from redqp.batched.qp import BatchQP, stackable
 from redqp.controllers.velocity import InnerLoop, ModelBasedVelocityController, computed_torque, tracking_acceleration
 from redqp.costs.base import Cost
 from redqp.errors import InputError
@@ -74,11 +74,11 @@ class LoopParts(Protocol):
 
     @property
     def inner(self) -> InnerLoop:
-        """The inner loop (eq. (11) for the lockstep engine)."""
+        """The inner loop (eq. (11) for the batched engine)."""
 
 
 def check_batchable(parts: Sequence[LoopParts]) -> None:
-    """Refuse runs the lockstep engine cannot step together (the per-run engine runs them).
+    """Refuse runs the batched engine cannot step together (the per-run engine runs them).
 
     Raises:
         InputError: An approach phase, an inner loop that is not eq. (11) on a MuJoCo model, or
@@ -87,9 +87,9 @@ def check_batchable(parts: Sequence[LoopParts]) -> None:
     first = parts[0]
     for p in parts:
         if p.approach is not None:
-            raise InputError("the lockstep engine runs no approach phase; use the per-run engine")
+            raise InputError("the batched engine runs no approach phase; use the per-run engine")
         if not isinstance(p.inner, ModelBasedVelocityController) or not isinstance(p.inner.dynamics, RobotModel):
-            raise InputError("the lockstep engine needs eq. (11) on a MuJoCo model (inner.model mujoco or perturbed)")
+            raise InputError("the batched engine needs eq. (11) on a MuJoCo model (inner.model mujoco or perturbed)")
         same = (
             p.robot.n == first.robot.n
             and p.robot.task.describe() == first.robot.task.describe()
@@ -103,7 +103,7 @@ def batch_outer_loop(resolvers: Sequence[Resolver]) -> BatchOuterLoop:
     """The batched outer loop of these resolvers.
 
     Eq. (10) vectorised when all are pseudoinverse (damped or not), the stacked QP
-    (:class:`~redqp.batch.qp.BatchQP`) when they are :func:`~redqp.batch.qp.stackable`, else each
+    (:class:`~redqp.batched.qp.BatchQP`) when they are :func:`~redqp.batched.qp.stackable`, else each
     run's own resolver.
     """
     kinds = {type(r) for r in resolvers}
@@ -142,16 +142,16 @@ def simulate_batch(
     if every < 1:
         raise InputError(f"trace decimation must be a whole number >= 1, got {every}")
     check_batchable(parts)
-    engine = _Lockstep(parts, control_period, transient, nthread)
+    engine = _Batched(parts, control_period, transient, nthread)
     total = step_count(duration, control_period, "duration")
     warnings: list[str] = []
-    with mujoco_warnings(warnings):  # the counters name them per simulation (see _Lockstep.traces)
+    with mujoco_warnings(warnings):  # the counters name them per simulation (see _Batched.traces)
         engine.run(total, every, progress)
     return engine.traces(every)
 
 
-class _Lockstep:
-    """The state of a lockstep run: the batches, the per-simulation parameters, the records."""
+class _Batched:
+    """The state of a batched run: the batches, the per-simulation parameters, the records."""
 
     def __init__(
         self, parts: Sequence[LoopParts], control_period: float, transient: Sequence[float], nthread: int
@@ -215,7 +215,7 @@ class _Lockstep:
 
         Their sensor is ideal (the measured state is the plant's), their inner loop reads no
         passive torques, and their model gives the plant's frames, ``M`` and bias
-        (:func:`~redqp.batch.models.same_forward`) on the same joints and site; and no plant is
+        (:func:`~redqp.batched.models.same_forward`) on the same joints and site; and no plant is
         audited (an audit reads each step's start, the shared pass ends a period at its end).
         """
         if any(p.plant.audit is not None for p in self.parts):

@@ -24,7 +24,7 @@ import mujoco.batch
 import numpy as np
 from numpy.typing import NDArray
 
-from redqp.batch.models import model_bytes, without_contacts_each
+from redqp.batched.models import model_bytes, without_contacts_each
 from redqp.collision.distance import BOUND_MARGIN, PairBounds, PairDistances, pair_gradients, pair_normals
 from redqp.collision.pairs import GeomPair
 from redqp.resolvers.qp.collision import CollisionLimit
@@ -39,7 +39,7 @@ class BatchPairDistances:
 
     The kinematics (``mj_kinematics``, ``mj_comPos``) of every simulation run in one
     :class:`mujoco.batch.Batch` pass, each simulation on its own model without contacts
-    (:func:`~redqp.batch.models.without_contacts_each`: the pairs are measured directly); each
+    (:func:`~redqp.batched.models.without_contacts_each`: the pairs are measured directly); each
     simulation's geom frames are then copied into one scratch ``MjData`` for its
     ``mj_geomDistance`` calls on its own model, and the normals and gradients
     (:func:`~redqp.collision.distance.pair_normals`,
@@ -212,7 +212,7 @@ class BatchCollisionRows:
         """Take the kinematics from ``batch``, whose simulation ``i`` runs on ``models[i]``, when that is exact.
 
         Exact when nothing moves (no ``mocap`` bodies) and each of ``models`` is equal, whole
-        (:func:`~redqp.batch.models.model_bytes`), to its simulation's contact-free limit model:
+        (:func:`~redqp.batched.models.model_bytes`), to its simulation's contact-free limit model:
         the caller then runs ``batch``'s position stage at the same ``q`` before each
         :meth:`evaluate` (:meth:`BatchPairDistances.read_from`). Returns whether it does.
         """

@@ -10,7 +10,7 @@ with ``P_i, q_i, A_i, b_i`` from ``J_i``, ``u_i = ẋ_{d,i} + K_i x̃_i`` and ``
 the box from the runs' joint limits at ``(q_i, q̇_i)``, and the rows ``G_i v ≤ h_i`` of their
 collision limits. :class:`BatchQP` evaluates the limits of all simulations at once (the box by
 :meth:`~redqp.resolvers.qp.limit_set.LimitSet.evaluate_stack`, the rows by
-:class:`~redqp.batch.collision.BatchCollisionRows`: one row per pair, a pair beyond the
+:class:`~redqp.batched.collision.BatchCollisionRows`: one row per pair, a pair beyond the
 influence distance a row ``0 · v ≤ +∞`` that changes neither the feasible set nor the solution),
 writes the ``B`` problems into one :class:`~redqp.resolvers.qp.workspace.WorkspaceStack` with the
 formulation's own assembler (the same code as a run's, on arrays with a batch axis), validates them
@@ -32,9 +32,9 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from redqp.batch.collision import BatchCollisionRows, same_layout
-from redqp.batch.models import ControllerBatch
-from redqp.batch.outer import BatchOuterLoop, BatchStep, BatchTaskLaw
+from redqp.batched.collision import BatchCollisionRows, same_layout
+from redqp.batched.models import ControllerBatch
+from redqp.batched.outer import BatchOuterLoop, BatchStep, BatchTaskLaw
 from redqp.errors import RedqpError, SolverError
 from redqp.resolvers.base import Resolver
 from redqp.resolvers.qp.assembly import StructuredAssembler, assembler_for
@@ -68,7 +68,7 @@ def stackable(resolvers: Sequence[Resolver]) -> bool:
     :meth:`~redqp.identity.Identified.identity` of the weights and of the limit sets: joint
     limits and collision limits) and control period, no stage timing, and a persistent
     :class:`~redqp.resolvers.qp.solvers.QpsolversSolver` on a :data:`STATELESS_BACKENDS`
-    backend; with a collision limit, robot models of one layout (:func:`~redqp.batch.collision.same_layout`).
+    backend; with a collision limit, robot models of one layout (:func:`~redqp.batched.collision.same_layout`).
     Gains, ``α``, costs, joint ranges, tolerances and the fallback's damping are each run's own.
     """
     first = resolvers[0]

@@ -15,7 +15,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from redqp.batch.costs import BatchCosts
+from redqp.batched.costs import BatchCosts
 from redqp.errors import RedqpError
 from redqp.resolvers.base import Resolver
 from redqp.resolvers.pseudoinverse import (
@@ -54,7 +54,7 @@ class BatchTaskLaw:
     r"""The runs' own task law over a batch: ``u = ẋ_d + K x̃`` (B, m) [m/s] and ``s = α ∇H(q)`` (B, n) [rad/s].
 
     ``K`` (B, m), ``α`` (B,) and the costs are each run's (the gradients of equal costs in one
-    call, :class:`~redqp.batch.costs.BatchCosts`): ``u`` is
+    call, :class:`~redqp.batched.costs.BatchCosts`): ``u`` is
     :func:`~redqp.resolvers.pseudoinverse.task_velocity` over the batch, ``s`` what
     :meth:`~redqp.resolvers.base.Resolver.secondary_velocity` is for one run.
 
@@ -131,7 +131,7 @@ class BatchPseudoinverse(BatchOuterLoop):
     :func:`~redqp.resolvers.pseudoinverse.damped_pseudoinverse`,
     :func:`~redqp.resolvers.pseudoinverse.gradient_projection`), over the batch axis. ``K`` (B, m),
     ``α`` (B,) and the costs are the runs' own (the gradients of equal costs in one call,
-    :class:`~redqp.batch.costs.BatchCosts`). When a Gram
+    :class:`~redqp.batched.costs.BatchCosts`). When a Gram
     matrix is singular the step is taken per simulation instead, so that the singular one alone
     gets the per-run engine's error.
     """

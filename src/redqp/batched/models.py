@@ -1,4 +1,4 @@
-"""The two MuJoCo batches of a lockstep batch: the plants, and the controllers' models.
+"""The two MuJoCo batches of a batch: the plants, and the controllers' models.
 
 Both wrap :class:`mujoco.batch.Batch`, which steps or evaluates ``B`` simulations of one model
 in C (on a thread pool) and exposes their fields as live ``(B, …)`` arrays. :class:`PlantBatch`

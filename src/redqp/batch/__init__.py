@@ -1,5 +1,0 @@
-"""The lockstep engine: many runs of one robot and method stepped together on ``mujoco.batch``."""
-
-from redqp.batch.engine import check_batchable, simulate_batch
-
-__all__ = ["check_batchable", "simulate_batch"]
