@@ -18,7 +18,7 @@ from redqp.costs import CustomCost
 from redqp.errors import InputError
 from redqp.execution.batched import batch_key, plan_tasks
 from redqp.experiments import paper_run
-from redqp.registry import CLOSED_FORM, QP_METHODS
+from redqp.resolvers.methods import CLOSED_FORM, QP_METHODS
 from redqp.resolvers.qp.solvers import as_solver
 from redqp.results.metrics import compute_metrics
 from redqp.simulation.loop import spectral_norm, spectral_norms

@@ -175,7 +175,7 @@ def test_a_baseline_in_the_folder_gives_a_before_after_table() -> None:
 def test_the_benchmark_builds_every_registered_method_as_a_config_would() -> None:
     """The outer loops come from the composition root's factories: one per method, per backend where it takes one."""
     from redqp.bench.cases import LIMIT_GAIN, outer_cases
-    from redqp.registry import CLOSED_FORM, QP_METHODS
+    from redqp.resolvers.methods import CLOSED_FORM, QP_METHODS
     from redqp.robots import paper_arm
 
     cases, _ = outer_cases(paper_arm(), ["daqp", "quadprog"], (*CLOSED_FORM, *QP_METHODS))

@@ -12,6 +12,7 @@ from redqp.config.comparison import load_plan
 from redqp.config.schema import OuterConfig, PlantConfig
 from redqp.errors import ConfigError
 from redqp.registry import installed_solvers
+from redqp.resolvers import methods
 
 RUN = """\
 trajectory: {type: circle, center: [0.3, 0.25], radius: 0.1, period: 10}
@@ -21,7 +22,7 @@ duration: 2
 RUN_WITHOUT_START = RUN.replace("initial: {q_deg: [350, 20, 120]}\n", "")
 OUTER_KEYS = ", ".join(OuterConfig.model_fields)  # the schema may grow; the message lists what it has
 PLANT_KEYS = ", ".join(PlantConfig.model_fields)
-METHODS = ", ".join(registry.METHODS)
+METHODS = ", ".join(methods.METHODS)
 #: What outer.method allows: a built-in name or a plugin mapping.
 METHOD_ALLOWED = METHODS + " or a mapping with keys python, params, path"
 COSTS = str(list(registry.COSTS))

@@ -34,6 +34,7 @@ from redqp.config.plan import Plan
 from redqp.config.schema import RunConfig
 from redqp.errors import ConfigError
 from redqp.execution.execute import preflight
+from redqp.resolvers import methods
 
 CONFIGS = Path(__file__).resolve().parents[1] / "src" / "redqp" / "experiments"
 VALID = yaml.safe_load((CONFIGS / "paper_joint_limits.yaml").read_text()) | {"duration": 2.0}
@@ -46,7 +47,7 @@ FUZZ = settings(
 #: Every key path of a run config (``outer.limits[].type`` → ``outer.limits``), for realistic keys.
 KEY_PATHS = sorted({row[0].split(" ")[0].replace("[]", "") for row in schema_rows()})
 WORDS = [
-    *registry.METHODS,
+    *methods.METHODS,
     *("circle", "line", "fixed", "position", "velocity", "velocity_damper", "acceleration", "initial"),
     *registry.COSTS,
     *("perturbed", "analytic", "mujoco"),
@@ -216,7 +217,7 @@ PLAUSIBLE: dict[str, st.SearchStrategy[Any]] = {
     ),
     "approach.enabled": st.booleans(),
     "approach.start_deg": vectors,
-    "outer.method": st.sampled_from(list(registry.METHODS)),
+    "outer.method": st.sampled_from(list(methods.METHODS)),
     "outer.K": small | vectors,
     "outer.alpha": small,
     "outer.cost": st.sampled_from([*registry.COSTS, None]),

@@ -3,20 +3,22 @@
 from __future__ import annotations
 
 import functools
+from typing import Any
 
 import numpy as np
 import pytest
 from pydantic import ValidationError
 
 from redqp.compose.build import build, run
-from redqp.compose.factories import LIMIT_FACTORIES, METHOD_FACTORIES
+from redqp.compose.factories import LIMIT_FACTORIES, resolver_factory
 from redqp.config.loader import Problem, schema_problem
 from redqp.config.rules import RULES_CONTEXT
-from redqp.config.schema import RunConfig
+from redqp.config.schema import OuterConfig, RunConfig
 from redqp.costs import cost_from_name
 from redqp.costs.factory import BUILDERS
 from redqp.experiments import paper_run
-from redqp.registry import COSTS, LIMITS, METHODS, RANGE_LIMITS, cost_direction
+from redqp.registry import COSTS, LIMITS, RANGE_LIMITS, cost_direction
+from redqp.resolvers.methods import METHODS
 from redqp.resolvers.pseudoinverse import DampedPseudoinverseResolver, PseudoinverseResolver
 from redqp.resolvers.qp import QPResolver
 from redqp.results.metrics import promises_limits
@@ -53,9 +55,27 @@ def _broken_rule(method: str, limits: list[str]) -> Problem:
 
 def test_what_builds_the_entries_names_exactly_the_registry_s_entries() -> None:
     """The factories are keyed by the registry's names: none missing, none the registry does not name."""
-    assert list(METHOD_FACTORIES) == list(METHODS)
     assert list(LIMIT_FACTORIES) == list(LIMITS)
     assert list(BUILDERS) == list(COSTS)
+
+
+@pytest.mark.parametrize("name", list(METHODS))
+def test_every_method_builds_the_resolver_its_spec_names(name: str) -> None:
+    """A run of each registered method gets an instance of its spec's resolver class, named as the method."""
+    from redqp.robots import paper_arm
+
+    spec = METHODS[name]
+    outer: dict[str, Any] = {"method": name, "K": 12.0}
+    if spec.accepted_limits:
+        outer["limits"] = [{"type": "position"}]
+    # a closed-form method's own settings, each given a value other than its default
+    given = {key: 1.5 * OuterConfig.model_fields[key].default for key in spec.settings.values()}
+    resolver = resolver_factory(name)(paper_arm(), OuterConfig.model_validate(outer | given), None, 1e-3)
+    assert type(resolver) is spec.resolver
+    assert resolver.method == name
+    assert np.all(resolver.gain == 12.0)
+    for keyword, key in spec.settings.items():
+        assert getattr(resolver, keyword) == given[key]
 
 
 @pytest.mark.parametrize("name", list(METHODS))
@@ -163,3 +183,52 @@ def test_cost_directions_in_words() -> None:
     }
     assert cost_direction(None) == ""
     assert cost_direction("custom") == ""
+
+
+_NEW_METHOD = """
+import sys
+from redqp.resolvers import methods
+from redqp.resolvers.pseudoinverse import PseudoinverseResolver
+
+
+class Copy(PseudoinverseResolver):
+    '''Eq. (10) under another name: a closed-form method added from outside.'''
+
+    method = "pinv_copy"
+
+
+# the one registration line (in redqp/resolvers/methods.py for a built-in), before anything reads the table
+methods.METHODS["pinv_copy"] = methods.closed_form(Copy, "eq. (10) again")
+
+from redqp.api import load_config, run_config
+from redqp.results.metrics import compute_metrics
+
+config = load_config(sys.argv[1])
+copy = config.model_copy(update={"outer": config.outer.model_copy(update={"method": "pinv_copy"})})
+copy = type(config).model_validate(copy.model_dump())  # validated by the schema, as a YAML file would be
+a, b = compute_metrics(run_config(config), 0.0), compute_metrics(run_config(copy), 0.0)
+print(type(config).model_fields["outer"].annotation.model_fields["method"].annotation)
+print(a.max_error == b.max_error and a.cost_final == b.cost_final)
+"""
+
+
+def test_a_closed_form_method_is_one_class_and_one_registration_line(tmp_path) -> None:
+    """Registered with closed_form, a new Resolver class runs from a config: the schema, factory and run take it."""
+    import subprocess
+    import sys
+
+    import yaml
+
+    from redqp.experiments import paper_run
+
+    data = paper_run("joint_limits", -20.0, "pseudoinverse").model_dump(mode="json")
+    data |= {"duration": 0.3, "transient": 0.0}
+    config = tmp_path / "run.yaml"
+    config.write_text(yaml.safe_dump(data))
+    script = tmp_path / "new_method.py"
+    script.write_text(_NEW_METHOD)
+    done = subprocess.run([sys.executable, str(script), str(config)], capture_output=True, text=True, check=False)
+    assert done.returncode == 0, done.stderr
+    allowed, same = done.stdout.strip().splitlines()[-2:]
+    assert "'pinv_copy'" in allowed  # the schema's allowed methods include it
+    assert same == "True"  # and it runs eq. (10): the pseudoinverse's metrics

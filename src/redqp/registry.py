@@ -1,13 +1,13 @@
-"""The one list of outer-loop methods, joint-limit constraints, QP backends and secondary costs.
+"""The one list of joint-limit constraints, QP backends and secondary costs.
 
-Each method, limit type, backend and cost is named here once, with what it promises; the config
-schema's allowed values and defaults, the loader's cross-field rules, the solvers, the metrics, the
-reports and their metadata, the benchmark and ``redqp list`` all read these tables. What builds
-each entry lives with what it builds, keyed by the same names: the costs in
-:mod:`redqp.costs.factory`, the limits and methods in :mod:`redqp.compose.factories` (they are
-built from config sections), the persistent backend workspaces in
-:mod:`redqp.resolvers.qp.backends`. This module imports no other part of redqp, so any layer may
-read it.
+Each limit type, backend and cost is named here once, with what it promises; the config schema's
+allowed values and defaults, the loader's cross-field rules, the solvers, the metrics, the reports
+and their metadata, the benchmark and ``redqp list`` all read these tables. What builds each entry
+lives with what it builds, keyed by the same names: the costs in :mod:`redqp.costs.factory`, the
+limits in :mod:`redqp.compose.factories` (they are built from config sections), the persistent
+backend workspaces in :mod:`redqp.resolvers.qp.backends`. The outer-loop methods, each with the
+resolver it builds, are :data:`redqp.resolvers.methods.METHODS`. This module imports no other
+part of redqp, so any layer may read it.
 """
 
 from __future__ import annotations
@@ -30,28 +30,6 @@ class LimitSpec:
 
     name: str
     keeps_ranges: bool
-    description: str
-
-
-@dataclass(frozen=True)
-class MethodSpec:
-    """An outer-loop method (``outer.method``).
-
-    Attributes:
-        name: Its name in a config.
-        family: ``closed_form`` (no constraint, no backend), ``qp`` (a QP per step), ``peer``
-            (another library's solver) or ``plugin`` (named by import path, :mod:`redqp.plugins`).
-        takes_solver: Whether it calls a qpsolvers backend (``outer.solver``).
-        accepted_limits: The ``outer.limits`` types it can express (empty: it takes none).
-        promises_limits: Those of them with which it promises to keep the joint ranges.
-        description: One line for humans.
-    """
-
-    name: str
-    family: Literal["closed_form", "qp", "peer", "plugin"]
-    takes_solver: bool
-    accepted_limits: tuple[str, ...]
-    promises_limits: tuple[str, ...]
     description: str
 
 
@@ -126,55 +104,6 @@ LIMITS: dict[str, LimitSpec] = {
     )
 }
 RANGE_LIMITS = tuple(name for name, spec in LIMITS.items() if spec.keeps_ranges)
-
-# ---------------------------------------------------------------------------------------------
-# Methods
-
-
-def _qp_method(name: str, description: str) -> MethodSpec:
-    return MethodSpec(name, "qp", True, tuple(LIMITS), RANGE_LIMITS, description)
-
-
-def _closed_form(name: str, description: str) -> MethodSpec:
-    return MethodSpec(name, "closed_form", False, (), (), description)
-
-
-METHODS: dict[str, MethodSpec] = {
-    spec.name: spec
-    for spec in (
-        _closed_form("pseudoinverse", "pseudoinverse with gradient projection, eq. (10)"),
-        _closed_form("damped_pseudoinverse", "eq. (10), damped near singularities"),
-        _qp_method("qp", "QP per step: the task as an equality, under the limits"),
-        _qp_method("qp_soft", "QP per step: the task residual as a weighted cost, under the limits"),
-        _qp_method("qp_slack", "QP per step: the task as an equality relaxed by a penalised slack"),
-        _qp_method("qp_hierarchy", "two QPs per step: the task as well as the limits allow, then the secondary"),
-        MethodSpec(
-            name="mink",
-            family="peer",
-            takes_solver=True,
-            accepted_limits=("position", "velocity", "collision"),
-            promises_limits=("position",),
-            description="mink's differential IK, as a peer",
-        ),
-    )
-}
-#: The QP outer loops, in order.
-QP_METHODS = tuple(name for name, spec in METHODS.items() if spec.family == "qp")
-#: The closed-form outer loops (no constraint, no backend), in order.
-CLOSED_FORM = tuple(name for name, spec in METHODS.items() if spec.family == "closed_form")
-#: Methods that call a qpsolvers backend (``outer.solver``).
-SOLVER_METHODS = tuple(name for name, spec in METHODS.items() if spec.takes_solver)
-
-
-def method_spec(method: str | Any) -> MethodSpec:
-    """The spec of ``outer.method``: a built-in's, or for a ``python:`` plugin its own.
-
-    A plugin method is built by :func:`redqp.plugins.build_resolver`, takes no ``outer.limits``
-    (its own parameters say what it keeps), no ``outer.solver``, and promises nothing.
-    """
-    if isinstance(method, str):
-        return METHODS[method]
-    return MethodSpec(method.label, "plugin", False, (), (), f"the plugin {method.label}")
 
 
 def installed_solvers() -> list[str]:
@@ -295,22 +224,16 @@ def cost_direction(name: str | None) -> str:
 __all__ = [
     "BACKENDS",
     "BACKEND_PREFERENCE",
-    "CLOSED_FORM",
     "COLLISION_FORMS",
     "COSTS",
     "DEFAULT_BACKEND",
     "LIMITS",
-    "METHODS",
     "PERSISTENT_BACKENDS",
-    "QP_METHODS",
     "RANGE_LIMITS",
-    "SOLVER_METHODS",
     "BackendSpec",
     "CostSpec",
     "LimitSpec",
-    "MethodSpec",
     "backend_spec",
     "cost_direction",
     "installed_solvers",
-    "method_spec",
 ]

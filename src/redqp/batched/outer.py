@@ -1,6 +1,6 @@
 """Outer loops over a batch: eq. (10) and its damped variant vectorised, any other resolver per simulation.
 
-Each simulation keeps the resolver its run built (:data:`redqp.registry.METHODS`), so gains,
+Each simulation keeps the resolver its run built (:data:`redqp.resolvers.methods.METHODS`), so gains,
 ``α``, costs, limits and solver settings are the run's own; a batched outer loop reads them once
 and computes ``v_d`` for all simulations together where the law is closed-form, or calls each
 simulation's resolver on its own preallocated workspace otherwise (the QP methods).

@@ -26,8 +26,9 @@ from redqp.compose.factories import resolver_factory
 from redqp.config.schema import OuterConfig, RunConfig
 from redqp.costs import Cost, cost_from_name
 from redqp.experiments.paper import paper_run
-from redqp.registry import CLOSED_FORM, DEFAULT_BACKEND, METHODS, QP_METHODS
+from redqp.registry import DEFAULT_BACKEND
 from redqp.resolvers.base import Resolver
+from redqp.resolvers.methods import CLOSED_FORM, METHODS, QP_METHODS
 from redqp.resolvers.mink_peer import MinkResolver
 from redqp.resolvers.qp import PositionLimit, QPResolver
 from redqp.robots.model import RobotModel

@@ -9,8 +9,8 @@ from matplotlib.figure import Figure
 from redqp.bench.cases import planar_links
 from redqp.bench.rows import Rows
 from redqp.bench.tables import Document, models
-from redqp.registry import CLOSED_FORM, QP_METHODS
 from redqp.report.canvas import new_figure, style
+from redqp.resolvers.methods import CLOSED_FORM, QP_METHODS
 
 
 def step_time_figure(doc: Document) -> Figure:

@@ -65,8 +65,9 @@ from redqp.compose.build import run as run_config_trace
 from redqp.config.comparison import load_plan
 from redqp.config.schema import setting_name
 from redqp.controllers.velocity import ModelBasedVelocityController
-from redqp.registry import CLOSED_FORM, DEFAULT_BACKEND, PERSISTENT_BACKENDS, QP_METHODS
+from redqp.registry import DEFAULT_BACKEND, PERSISTENT_BACKENDS
 from redqp.report.metadata import collect_metadata
+from redqp.resolvers.methods import CLOSED_FORM, QP_METHODS
 from redqp.resolvers.pseudoinverse import task_velocity
 from redqp.resolvers.qp import QPResolver
 from redqp.simulation.loop import STAGES, ControlLoop

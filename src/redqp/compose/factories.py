@@ -1,9 +1,10 @@
-"""What builds each joint-limit constraint and outer-loop method of :mod:`redqp.registry`.
+"""What builds each joint-limit constraint and outer-loop method from its config section.
 
-The registry names every limit type and method once, with what it promises; this module holds,
-keyed by the same names, what builds each from its config section: :data:`LIMIT_FACTORIES` and
-:data:`METHOD_FACTORIES`, and :func:`resolver_factory` for any ``outer.method`` (a ``python:``
-plugin is built by :func:`redqp.plugins.build_resolver`).
+The registry names every limit type once, and :data:`redqp.resolvers.methods.METHODS` every
+method with the resolver it builds; this module holds what builds each from its config section:
+:data:`LIMIT_FACTORIES` by limit type, and :func:`resolver_factory` for any ``outer.method``
+(a closed-form method from its spec alone, the QP family and each peer by
+:data:`FAMILY_FACTORIES`, a ``python:`` plugin by :func:`redqp.plugins.build_resolver`).
 """
 
 from __future__ import annotations
@@ -17,8 +18,8 @@ from redqp.costs.base import Cost
 from redqp.errors import InputError
 from redqp.plugins import build_resolver, load_solver
 from redqp.resolvers.base import Resolver
+from redqp.resolvers.methods import METHODS, MethodSpec
 from redqp.resolvers.mink_peer import MinkResolver
-from redqp.resolvers.pseudoinverse import DampedPseudoinverseResolver, PseudoinverseResolver
 from redqp.resolvers.qp import QPResolver
 from redqp.resolvers.qp.collision import CollisionLimit
 from redqp.resolvers.qp.limits import AccelerationLimit, Limit, PositionLimit, VelocityDamper, VelocityLimit
@@ -84,12 +85,16 @@ LIMIT_FACTORIES: dict[str, LimitFactory] = {
 # Methods
 
 
-def _pseudoinverse(robot: RobotModel, oc: OuterConfig, cost: Cost | None, dt: float) -> Resolver:
-    return PseudoinverseResolver(robot, oc.K, oc.alpha, cost)
+def _closed_form(spec: MethodSpec) -> MethodFactory:
+    """A closed-form method's factory: ``resolver(robot, K, α, cost, **settings)`` (:mod:`redqp.resolvers.methods`)."""
+    resolver = spec.resolver
+    assert resolver is not None, "a closed-form spec names its resolver"
 
+    def factory(robot: RobotModel, oc: OuterConfig, cost: Cost | None, dt: float) -> Resolver:
+        settings = {keyword: getattr(oc, key) for keyword, key in spec.settings.items()}
+        return resolver(robot, oc.K, oc.alpha, cost, **settings)  # type: ignore[call-arg]
 
-def _damped(robot: RobotModel, oc: OuterConfig, cost: Cost | None, dt: float) -> Resolver:
-    return DampedPseudoinverseResolver(robot, oc.K, oc.alpha, cost, oc.damping_epsilon, oc.damping_max)
+    return factory
 
 
 def _qp(robot: RobotModel, oc: OuterConfig, cost: Cost | None, dt: float) -> Resolver:
@@ -135,16 +140,8 @@ def _mink(robot: RobotModel, oc: OuterConfig, cost: Cost | None, dt: float) -> R
     )
 
 
-#: The factory of each method of :data:`redqp.registry.METHODS`.
-METHOD_FACTORIES: dict[str, MethodFactory] = {
-    "pseudoinverse": _pseudoinverse,
-    "damped_pseudoinverse": _damped,
-    "qp": _qp,
-    "qp_soft": _qp,
-    "qp_slack": _qp,
-    "qp_hierarchy": _qp,
-    "mink": _mink,
-}
+#: The factories of the methods that are not closed-form: the QP family's, and each peer's by name.
+FAMILY_FACTORIES: dict[str, MethodFactory] = {"qp": _qp, "mink": _mink}
 
 
 def resolver_factory(method: str | PluginConfig) -> MethodFactory:
@@ -154,7 +151,10 @@ def resolver_factory(method: str | PluginConfig) -> MethodFactory:
     :func:`redqp.plugins.build_resolver`.
     """
     if isinstance(method, str):
-        return METHOD_FACTORIES[method]
+        spec = METHODS[method]
+        if spec.family == "closed_form":
+            return _closed_form(spec)
+        return FAMILY_FACTORIES["qp" if spec.family == "qp" else spec.name]
 
     def factory(robot: RobotModel, oc: OuterConfig, cost: Cost | None, dt: float) -> Resolver:
         return build_resolver(method, robot, oc, cost, dt)
@@ -162,4 +162,4 @@ def resolver_factory(method: str | PluginConfig) -> MethodFactory:
     return factory
 
 
-__all__ = ["LIMIT_FACTORIES", "METHOD_FACTORIES", "LimitFactory", "MethodFactory", "resolver_factory"]
+__all__ = ["FAMILY_FACTORIES", "LIMIT_FACTORIES", "LimitFactory", "MethodFactory", "resolver_factory"]

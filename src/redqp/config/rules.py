@@ -17,7 +17,8 @@ from typing import TYPE_CHECKING, Any
 
 from pydantic_core import PydanticCustomError
 
-from redqp.registry import METHODS, installed_solvers, method_spec
+from redqp.registry import installed_solvers
+from redqp.resolvers.methods import METHODS, method_spec
 
 if TYPE_CHECKING:
     from redqp.config.schema import RunConfig

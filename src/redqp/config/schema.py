@@ -25,10 +25,11 @@ from pydantic import (
 
 from redqp import registry
 from redqp.config import rules
+from redqp.resolvers import methods
 from redqp.robots.paper_arm import PaperArmParameters
 
 #: The outer-loop methods and secondary costs a config can name (see :mod:`redqp.registry`).
-METHODS = tuple(registry.METHODS)
+METHODS = tuple(methods.METHODS)
 COSTS = tuple(registry.COSTS)
 LIMIT_TYPES = tuple(registry.LIMITS)
 

@@ -22,7 +22,7 @@ from typing import Literal
 
 from redqp.config.comparison import PlannedRun
 from redqp.config.schema import PaperArmParamsConfig, RunConfig
-from redqp.registry import method_spec
+from redqp.resolvers.methods import method_spec
 from redqp.simulation.trace import Trace
 
 #: The engines ``redqp run --engine`` chooses from.

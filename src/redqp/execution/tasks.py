@@ -21,7 +21,7 @@ from redqp.compose.build import run as simulate_config
 from redqp.config.plan import PlannedRun
 from redqp.config.schema import setting_name
 from redqp.errors import RedqpError
-from redqp.registry import method_spec
+from redqp.resolvers.methods import method_spec
 from redqp.results.metrics import RunMetrics, compute_metrics, judge
 from redqp.results.store import COVERED_KEYS
 from redqp.results.traces import save_trace

@@ -6,7 +6,7 @@ fixed by its name, after them.
 
 from __future__ import annotations
 
-from redqp.registry import METHODS
+from redqp.resolvers.methods import METHODS
 
 #: The colours, in the methods' order: black, then the Okabe–Ito colour-blind-safe set.
 PALETTE = ("#000000", "#56B4E9", "#D55E00", "#009E73", "#CC79A7", "#0072B2", "#E69F00", "#F0E442")

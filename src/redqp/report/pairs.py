@@ -9,12 +9,13 @@ from __future__ import annotations
 import json
 import math
 
-from redqp.registry import QP_METHODS, cost_direction
+from redqp.registry import cost_direction
 from redqp.report.blocks import Block, Heading, Paragraph, Table
 from redqp.report.claims import PAPER_METHOD
 from redqp.report.data import LIMIT_TOLERANCE_DEG, ResultsData, has_ranges, num, timing_note, violation_cell
 from redqp.report.figure_sections import cost_of
 from redqp.report.runs import RunView
+from redqp.resolvers.methods import QP_METHODS
 from redqp.robots.drive import FROZEN_ACTION
 from redqp.status import RunStatus
 

@@ -47,7 +47,7 @@ import numpy as np
 from redqp.collision.audit import length_text
 from redqp.config.schema import RunConfig
 from redqp.errors import ResultsError
-from redqp.registry import method_spec
+from redqp.resolvers.methods import method_spec
 from redqp.results.columns import RunMetrics
 from redqp.simulation.tally import TALLIED, TIME_TOLERANCE, Tally
 from redqp.simulation.trace import Trace
@@ -159,7 +159,7 @@ def promises_limits(config: RunConfig) -> bool:
     acceleration bounds alone do not (mink takes only the ``position`` one).
     """
     oc = config.outer
-    promised = method_spec(oc.method).promises_limits  # see redqp.registry
+    promised = method_spec(oc.method).promises_limits  # see redqp.resolvers.methods
     return any(lc.type in promised for lc in oc.limits)
 
 
