@@ -6,10 +6,10 @@ from pathlib import Path
 
 import pytest
 
-from redqp import registry
 from redqp.cli import main
 from redqp.config.comparison import load_plan
 from redqp.config.schema import OuterConfig, PlantConfig
+from redqp.costs import factory as cost_factory
 from redqp.errors import ConfigError
 from redqp.registry import installed_solvers
 from redqp.resolvers import methods
@@ -25,7 +25,7 @@ PLANT_KEYS = ", ".join(PlantConfig.model_fields)
 METHODS = ", ".join(methods.METHODS)
 #: What outer.method allows: a built-in name or a plugin mapping.
 METHOD_ALLOWED = METHODS + " or a mapping with keys python, params, path"
-COSTS = str(list(registry.COSTS))
+COSTS = str(list(cost_factory.COSTS))
 
 MENAGERIE = Path(__file__).resolve().parents[1] / "robots" / "menagerie"
 GEN3 = MENAGERIE / "gen3_nomesh.xml"

@@ -26,12 +26,12 @@ import yaml
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from redqp import registry
 from redqp.config.comparison import load_plan
 from redqp.config.describe import schema_rows
 from redqp.config.loader import dotted, validate_run
 from redqp.config.plan import Plan
 from redqp.config.schema import RunConfig
+from redqp.costs import factory as cost_factory
 from redqp.errors import ConfigError
 from redqp.execution.execute import preflight
 from redqp.resolvers import methods
@@ -49,7 +49,7 @@ KEY_PATHS = sorted({row[0].split(" ")[0].replace("[]", "") for row in schema_row
 WORDS = [
     *methods.METHODS,
     *("circle", "line", "fixed", "position", "velocity", "velocity_damper", "acceleration", "initial"),
-    *registry.COSTS,
+    *cost_factory.COSTS,
     *("perturbed", "analytic", "mujoco"),
     *("paper_arm", "arm7", "planar_3", "planar_1", "q1", "q3", "xy", "xx", "pose", "planar", "daqp", "osqp"),
     *("exp.yaml", "missing.yaml", "arm.xml", "comparison.yaml"),
@@ -220,7 +220,7 @@ PLAUSIBLE: dict[str, st.SearchStrategy[Any]] = {
     "outer.method": st.sampled_from(list(methods.METHODS)),
     "outer.K": small | vectors,
     "outer.alpha": small,
-    "outer.cost": st.sampled_from([*registry.COSTS, None]),
+    "outer.cost": st.sampled_from([*cost_factory.COSTS, None]),
     "outer.limits": st.lists(limits, max_size=3),
     "outer.solver": st.sampled_from(["daqp", "osqp", "quadprog", "proxqp"]),
     "outer.solver_settings": st.dictionaries(st.sampled_from(["eps_abs", "max_iter", "foo"]), small, max_size=2),

@@ -628,7 +628,7 @@ def test_every_registered_cost_is_what_its_spec_says(name: str) -> None:
     """The registry's facts of each cost hold for what the factory builds: its name and its parameters."""
     from collision_scenes import scene_run
     from redqp.compose.build import build
-    from redqp.registry import COSTS
+    from redqp.costs.factory import COSTS
 
     spec, robot = COSTS[name], build(scene_run("pseudoinverse")).robot
     cost = cost_from_name(name, robot)

@@ -15,9 +15,9 @@ from redqp.config.loader import Problem, schema_problem
 from redqp.config.rules import RULES_CONTEXT
 from redqp.config.schema import OuterConfig, RunConfig
 from redqp.costs import cost_from_name
-from redqp.costs.factory import BUILDERS
+from redqp.costs.factory import COSTS, cost_direction
 from redqp.experiments import paper_run
-from redqp.registry import COSTS, LIMITS, RANGE_LIMITS, cost_direction
+from redqp.registry import LIMITS, RANGE_LIMITS
 from redqp.resolvers.methods import METHODS
 from redqp.resolvers.pseudoinverse import DampedPseudoinverseResolver, PseudoinverseResolver
 from redqp.resolvers.qp import QPResolver
@@ -56,7 +56,6 @@ def _broken_rule(method: str, limits: list[str]) -> Problem:
 def test_what_builds_the_entries_names_exactly_the_registry_s_entries() -> None:
     """The factories are keyed by the registry's names: none missing, none the registry does not name."""
     assert list(LIMIT_FACTORIES) == list(LIMITS)
-    assert list(BUILDERS) == list(COSTS)
 
 
 @pytest.mark.parametrize("name", list(METHODS))

@@ -50,7 +50,7 @@ from typing import TYPE_CHECKING, Any, NoReturn
 from redqp.errors import RedqpError
 from redqp.interrupts import Interrupted, signals_raise
 from redqp.progress import RunProgress
-from redqp.registry import COSTS, installed_solvers
+from redqp.registry import installed_solvers
 from redqp.render.backend import choose_backend, has_display
 from redqp.status import RunStatus
 from redqp.version import __version__
@@ -403,6 +403,7 @@ def _list(args: argparse.Namespace) -> int:
     """
     # lazy: nothing may import MuJoCo before main() has chosen its GL backend
     from redqp.config.describe import schema_markdown
+    from redqp.costs.factory import COSTS
     from redqp.resolvers.methods import METHODS
     from redqp.robots.registry import builtin_robot_names
 

@@ -1,20 +1,21 @@
-"""The one list of joint-limit constraints, QP backends and secondary costs.
+"""The one list of joint-limit constraints and QP backends, and the collision limit's defaults.
 
-Each limit type, backend and cost is named here once, with what it promises; the config schema's
+Each limit type and backend is named here once, with what it promises; the config schema's
 allowed values and defaults, the loader's cross-field rules, the solvers, the metrics, the reports
 and their metadata, the benchmark and ``redqp list`` all read these tables. What builds each entry
-lives with what it builds, keyed by the same names: the costs in :mod:`redqp.costs.factory`, the
-limits in :mod:`redqp.compose.factories` (they are built from config sections), the persistent
-backend workspaces in :mod:`redqp.resolvers.qp.backends`. The outer-loop methods, each with the
-resolver it builds, are :data:`redqp.resolvers.methods.METHODS`. This module imports no other
-part of redqp, so any layer may read it.
+lives with what it builds, keyed by the same names: the limits in :mod:`redqp.compose.factories`
+(they are built from config sections), the persistent backend workspaces in
+:mod:`redqp.resolvers.qp.backends`. The secondary costs and the outer-loop methods are each one
+table of self-describing specs beside what they build (:data:`redqp.costs.factory.COSTS`,
+:data:`redqp.resolvers.methods.METHODS`). This module imports no other part of redqp, so any
+layer may read it.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any
 
 
 @dataclass(frozen=True)
@@ -30,27 +31,6 @@ class LimitSpec:
 
     name: str
     keeps_ranges: bool
-    description: str
-
-
-@dataclass(frozen=True)
-class CostSpec:
-    """A secondary cost ``H(q)`` (``outer.cost``).
-
-    Attributes:
-        name: Its name in a config.
-        params: The parameter names :func:`redqp.costs.cost_from_name` accepts for it.
-        better: Which values of ``H`` are better (``None``: neither; the sign of ``α`` chooses).
-        unit: The unit of ``H``.
-        meaning: What a better ``H`` means, e.g. ``farther from the joint limits``.
-        description: One line for humans.
-    """
-
-    name: str
-    params: tuple[str, ...]
-    better: Literal["lower", "higher"] | None
-    unit: str
-    meaning: str
     description: str
 
 
@@ -190,50 +170,16 @@ def backend_spec(name: str) -> BackendSpec:
 # ---------------------------------------------------------------------------------------------
 # Costs
 
-#: In the paper's order (4), (5), (6), then the obstacle barrier.
-COSTS: dict[str, CostSpec] = {
-    spec.name: spec
-    for spec in (
-        # name, params, better, unit, meaning (of a better H), description
-        CostSpec("joint_limits", ("lower", "upper"), "lower", "1", "farther from the joint limits",
-                 "distance from the joint limits (4)"),
-        CostSpec("potential_energy", (), None, "J", "the sign of α chooses the direction",
-                 "gravitational potential energy (5)"),
-        CostSpec("manipulability", ("link_lengths",), "higher", "m^k", "farther from singularities",
-                 "Yoshikawa's manipulability sqrt(det(J Jᵀ)) (6)"),
-        CostSpec("obstacle_distance", ("pairs", "influence"), "lower", "1",
-                 "farther from the obstacles", "smooth barrier of the monitored pairs' distances"),
-    )
-}  # fmt: skip
-
-
-def cost_direction(name: str | None) -> str:
-    """Which way ``H`` is better, in words (``''`` for no or an unknown cost).
-
-    ``joint_limits`` → ``lower is farther from the joint limits (better)``; a cost without a
-    better direction → ``neither way is better: the sign of α chooses the direction``.
-    """
-    spec = COSTS.get(name or "")
-    if spec is None:
-        return ""
-    if spec.better is None:
-        return f"neither way is better: {spec.meaning}"
-    return f"{spec.better} is {spec.meaning} (better)"
-
-
 __all__ = [
     "BACKENDS",
     "BACKEND_PREFERENCE",
     "COLLISION_FORMS",
-    "COSTS",
     "DEFAULT_BACKEND",
     "LIMITS",
     "PERSISTENT_BACKENDS",
     "RANGE_LIMITS",
     "BackendSpec",
-    "CostSpec",
     "LimitSpec",
     "backend_spec",
-    "cost_direction",
     "installed_solvers",
 ]

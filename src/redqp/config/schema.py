@@ -25,12 +25,13 @@ from pydantic import (
 
 from redqp import registry
 from redqp.config import rules
+from redqp.costs import factory as cost_factory
 from redqp.resolvers import methods
 from redqp.robots.paper_arm import PaperArmParameters
 
 #: The outer-loop methods and secondary costs a config can name (see :mod:`redqp.registry`).
 METHODS = tuple(methods.METHODS)
-COSTS = tuple(registry.COSTS)
+COSTS = tuple(cost_factory.COSTS)
 LIMIT_TYPES = tuple(registry.LIMITS)
 
 NonNegativeOrList = NonNegativeFloat | list[NonNegativeFloat]

@@ -1,13 +1,17 @@
-"""Building a secondary cost from its configuration name.
+"""The built-in secondary costs, each one object: its facts and what builds it by name.
 
-:data:`redqp.registry.COSTS` names every built-in cost once, with its parameters and what a
-better value means; :data:`BUILDERS` holds, keyed by the same names, what builds each.
+A :class:`CostSpec` names a cost (``outer.cost``), its parameters, which values are better, its
+unit, and the builder that makes it from its parameters; :data:`COSTS` holds them all, read by
+the config schema, the reports (:func:`cost_direction`), ``redqp list`` and
+:func:`cost_from_name`. Adding a cost is its :class:`~redqp.costs.base.Cost` file and one
+:class:`CostSpec` line here.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, Literal
 
 import numpy as np
 
@@ -17,11 +21,30 @@ from redqp.costs.manipulability import Manipulability, PlanarManipulability3
 from redqp.costs.obstacle_distance import ObstacleDistance
 from redqp.costs.potential_energy import PotentialEnergy
 from redqp.errors import InputError
-from redqp.registry import COSTS
 from redqp.robots.model import RobotModel
 
-#: Names accepted by :func:`cost_from_name`, in the paper's order (4), (5), (6), then the obstacle barrier.
-COST_NAMES = tuple(COSTS)
+
+@dataclass(frozen=True)
+class CostSpec:
+    """A secondary cost ``H(q)`` (``outer.cost``).
+
+    Attributes:
+        name: Its name in a config.
+        params: The parameter names :func:`cost_from_name` accepts for it.
+        better: Which values of ``H`` are better (``None``: neither; the sign of ``α`` chooses).
+        unit: The unit of ``H``.
+        meaning: What a better ``H`` means, e.g. ``farther from the joint limits``.
+        description: One line for humans.
+        build: What makes the cost from its parameters (already checked against :attr:`params`).
+    """
+
+    name: str
+    params: tuple[str, ...]
+    better: Literal["lower", "higher"] | None
+    unit: str
+    meaning: str
+    description: str
+    build: Callable[..., Cost]
 
 
 def _joint_limits(**params: Any) -> Cost:
@@ -40,14 +63,37 @@ def _obstacle_distance(**params: Any) -> Cost:
     return ObstacleDistance(**params)
 
 
-#: What builds each cost of :data:`redqp.registry.COSTS` from its parameters (already checked
-#: against the cost's ``params``).
-BUILDERS: dict[str, Callable[..., Cost]] = {
-    "joint_limits": _joint_limits,
-    "potential_energy": _potential_energy,
-    "manipulability": _manipulability,
-    "obstacle_distance": _obstacle_distance,
-}
+#: Every built-in cost, in the paper's order (4), (5), (6), then the obstacle barrier.
+COSTS: dict[str, CostSpec] = {
+    spec.name: spec
+    for spec in (
+        # name, params, better, unit, meaning (of a better H), description, builder
+        CostSpec("joint_limits", ("lower", "upper"), "lower", "1", "farther from the joint limits",
+                 "distance from the joint limits (4)", _joint_limits),
+        CostSpec("potential_energy", (), None, "J", "the sign of α chooses the direction",
+                 "gravitational potential energy (5)", _potential_energy),
+        CostSpec("manipulability", ("link_lengths",), "higher", "m^k", "farther from singularities",
+                 "Yoshikawa's manipulability sqrt(det(J Jᵀ)) (6)", _manipulability),
+        CostSpec("obstacle_distance", ("pairs", "influence"), "lower", "1",
+                 "farther from the obstacles", "smooth barrier of the monitored pairs' distances", _obstacle_distance),
+    )
+}  # fmt: skip
+#: Names accepted by :func:`cost_from_name`, in :data:`COSTS`' order.
+COST_NAMES = tuple(COSTS)
+
+
+def cost_direction(name: str | None) -> str:
+    """Which way ``H`` is better, in words (``''`` for no or an unknown cost).
+
+    ``joint_limits`` → ``lower is farther from the joint limits (better)``; a cost without a
+    better direction → ``neither way is better: the sign of α chooses the direction``.
+    """
+    spec = COSTS.get(name or "")
+    if spec is None:
+        return ""
+    if spec.better is None:
+        return f"neither way is better: {spec.meaning}"
+    return f"{spec.better} is {spec.meaning} (better)"
 
 
 def cost_from_name(name: str, robot: RobotModel | None = None, **params: Any) -> Cost:
@@ -83,7 +129,7 @@ def cost_from_name(name: str, robot: RobotModel | None = None, **params: Any) ->
     unknown = sorted(set(params) - set(spec.params))
     if unknown:
         raise InputError(f"unknown parameter(s) {unknown} for cost {name!r}; allowed: {list(spec.params)}")
-    cost = BUILDERS[name](**params)
+    cost = spec.build(**params)
     if robot is not None:
         check_cost(cost, robot)
     return cost

@@ -14,7 +14,7 @@ from functools import partial
 
 from matplotlib.figure import Figure
 
-from redqp.registry import cost_direction
+from redqp.costs.factory import cost_direction
 from redqp.report import figures, strobe
 from redqp.report.blocks import Block, FigureBlock, Heading, Paragraph
 from redqp.report.data import ResultsData

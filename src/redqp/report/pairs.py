@@ -9,7 +9,7 @@ from __future__ import annotations
 import json
 import math
 
-from redqp.registry import cost_direction
+from redqp.costs.factory import cost_direction
 from redqp.report.blocks import Block, Heading, Paragraph, Table
 from redqp.report.claims import PAPER_METHOD
 from redqp.report.data import LIMIT_TOLERANCE_DEG, ResultsData, has_ranges, num, timing_note, violation_cell

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from redqp.registry import cost_direction
+from redqp.costs.factory import cost_direction
 from redqp.render.palette import method_color
 from redqp.report.blocks import Block, FigureBlock, Heading, Paragraph, Table
 from redqp.report.canvas import new_figure

@@ -13,7 +13,7 @@ import math
 from collections.abc import Callable, Sequence
 
 from redqp.config.report_spec import REPORT_SECTIONS
-from redqp.registry import cost_direction
+from redqp.costs.factory import cost_direction
 from redqp.report.blocks import Block, Heading, Paragraph, Table
 from redqp.report.claims import PAPER_COSTS, PAPER_METHOD, paper_claims
 from redqp.report.collisions import collisions_section
