@@ -111,14 +111,14 @@ class Tally:
         """Count the tracking steps of ``rows``: the fields of :data:`TALLIED`, (K, B, …) each, in step order.
 
         Run ``i`` counts its first ``counts[i]`` rows (the others are stand-ins of a run that
-        stopped). ``‖v_d − q̇‖²`` [rad²/s²] is formed here from the rows' ``v_d`` and ``qd``.
+        stopped); every run's rows share their times (``t`` (K, B), its first column read).
+        ``‖v_d − q̇‖²`` [rad²/s²] is formed here from the rows' ``v_d`` and ``qd``.
         """
         if not len(rows["t"]):
             return
-        t = np.asarray(rows["t"], dtype=float)
         dv = rows["v_d"] - rows["qd"]
         self.add_steps(
-            np.asarray(counts, dtype=int), t[:, 0] if t.ndim == 2 else t, rows["error_norm"], rows["cost"],
+            np.asarray(counts, dtype=int), np.asarray(rows["t"][:, 0], dtype=float), rows["error_norm"], rows["cost"],
             rows["limit_violation"], np.asarray(rows["saturated"], dtype=bool), np.asarray(rows["failed"], dtype=bool),
             rows["jacobian_norm"], np.einsum("kbj,kbj->kb", dv, dv), rows["orientation_error"],
         )  # fmt: skip
