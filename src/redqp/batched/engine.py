@@ -268,7 +268,7 @@ class _Batched:
         unsaturated = np.zeros(nsim, dtype=bool)  # (applied is tau: every command stepped as it is, none clipped)
         everyone = np.arange(nsim)
         audited, scenes = self.plants.audited, self.scenes
-        fields = [rec[name] for name in (*RECORDED[1:], *STEPPED)]  # (t is written above)
+        fields = [(name, rec[name]) for name in (*RECORDED[1:], *STEPPED)]  # (t is written above)
         r = -1
         for k in range(total):
             t = k * period
@@ -328,18 +328,23 @@ class _Batched:
             saturated = unsaturated if applied is tau else (applied != tau).any(axis=1)
             if stepping is not None:
                 saturated = saturated & stepping
+            # the period's values by the trace's field names (what the record and the tally read)
+            values = {
+                "t": t, "q": q_true, "qd": qd_true, "x": x_true, "x_d": x_d, "error_norm": error,
+                "orientation_error": orientation, "cost": h, "v_d": v, "limit_violation": violation,
+                "jacobian_norm": jnorm, "tau_cmd": tau, "solve_time": step.solve_time, "failed": step.failed,
+                "slack": step.slack, "tau_applied": applied, "saturated": saturated,
+            }  # fmt: skip
             if k % every == 0:
                 r += 1
-                values = (q_true, qd_true, x_true, x_d, error, orientation, h, v, violation, jnorm, tau,
-                          step.solve_time, step.failed, step.slack, applied, saturated)  # fmt: skip
-                for field, value in zip(fields, values, strict=True):  # (RECORDED's and STEPPED's order)
-                    field[r] = value
+                for name, field in fields:
+                    field[r] = values[name]
                 if audited:  # (the simulations not stepped keep NaN, as the per-run record)
                     distance = self.plants.period_min()
                     rec["min_distance"][r] = distance if stepping is None else np.where(stepping, distance, np.nan)
                 self.lengths[recorded] = r + 1
-            if buffered:  # (TALLIED's order)
-                tally.put(recorded, (t, qd_true, error, h, v, violation, saturated, step.failed, jnorm, orientation))
+            if buffered:
+                tally.put(recorded, tuple(values[name] for name in TALLIED))
             self._faults(t, recorded, stepping)
             if progress is not None and k % 100 == 0:
                 progress(k, total)
