@@ -255,6 +255,7 @@ class PlantBatch:
         self._audit = BatchAudit.of(self.audits, self.batch) if self.audited else None
         if self.audited:  # (bound outputs are copied after every call: only for an audit)
             self._time, self._mocap = self.batch.bind("time"), self.batch.bind("mocap_pos")
+        if self.audited and self._audit is None:  # (the audits one by one: what each reads of its simulation)
             self._ncon = self.batch.bind("ncon")
             self._geom_xpos, self._geom_xmat = self.batch.bind("geom_xpos"), self.batch.bind("geom_xmat")
             self._frames = mujoco.MjData(self.model)  # the geom frames of one simulation (never a contact)
