@@ -22,6 +22,7 @@ from 2 s of tracking on (links 2 and 3 within the limit's influence distance); i
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from typing import Any
 
 import mujoco
@@ -111,31 +112,42 @@ def binding_config() -> RunConfig:
     return RunConfig.model_validate(data)
 
 
-def measure_binding(rows: Rows, *, size: int = HEADLINE, rounds: int = 3, steps: int = BINDING_STEPS) -> None:
-    """Add ``batched_binding_step`` (with its ``backend_share``) and ``batched_binding_mj_step`` rows (paper arm)."""
-    config = binding_config().model_copy(update={"duration": steps * PERIOD})
+def _measure_case(
+    rows: Rows, config: RunConfig, case: str, size: int, rounds: int, steps: int,
+    extra: Callable[[list[Trace]], dict[str, Any]],
+) -> None:  # fmt: skip
+    """Time ``size`` copies of the paper-arm ``qp`` run ``config``: rows ``batched_<case>_step`` and ``…_mj_step``.
+
+    ``extra(traces)`` (the traces of the timed runs) adds its entries to the step's row.
+    """
     setups = [build(config) for _ in range(size)]
     batched, bare, traces = _time_batch(setups, steps, rounds)
     n = setups[0].robot.n
-    extra = _backend_share(traces, steps)
-    rows.add(
-        "paper_arm",
-        n,
-        "batched_binding_step",
-        f"qp/{DEFAULT_BACKEND}",
-        Stats.of(np.array(batched)),
-        batch=size,
-        **extra,
-    )
-    rows.add("paper_arm", n, "batched_binding_mj_step", "mj_step", Stats.of(np.array(bare)), batch=size, method_of="qp")
+    step = Stats.of(np.array(batched))
+    rows.add("paper_arm", n, f"batched_{case}_step", f"qp/{DEFAULT_BACKEND}", step, batch=size, **extra(traces))
+    rows.add("paper_arm", n, f"batched_{case}_mj_step", "mj_step", Stats.of(np.array(bare)), batch=size, method_of="qp")
+
+
+def _case_rows(rows: Rows, case: str) -> tuple[dict[str, Any], dict[str, Any]] | None:
+    """The step and ``mj_step`` rows :func:`_measure_case` added for ``case`` (``None``: not measured)."""
+    step = next((r for r in rows.rows if r["kind"] == f"batched_{case}_step"), None)
+    if step is None:
+        return None
+    return step, next(r for r in rows.rows if r["kind"] == f"batched_{case}_mj_step")
+
+
+def measure_binding(rows: Rows, *, size: int = HEADLINE, rounds: int = 3, steps: int = BINDING_STEPS) -> None:
+    """Add ``batched_binding_step`` (with its ``backend_share``) and ``batched_binding_mj_step`` rows (paper arm)."""
+    config = binding_config().model_copy(update={"duration": steps * PERIOD})
+    _measure_case(rows, config, "binding", size, rounds, steps, lambda traces: _backend_share(traces, steps))
 
 
 def binding_ratio(rows: Rows) -> tuple[dict[str, float], dict[str, str]]:
     """``batched_qp_binding_step_over_mj_step`` and ``…_backend_share`` from :func:`measure_binding`'s rows."""
-    step = next((r for r in rows.rows if r["kind"] == "batched_binding_step"), None)
-    if step is None:
+    found = _case_rows(rows, "binding")
+    if found is None:
         return {}, {}
-    bare = next(r for r in rows.rows if r["kind"] == "batched_binding_mj_step")
+    step, bare = found
     size, share = step["batch"], step.get("backend_share", float("nan"))
     key = "batched_qp_binding_step_over_mj_step"
     return (
@@ -167,28 +179,19 @@ def measure_collision_batch(
     rows: Rows, *, size: int = COLLISION_BATCH, rounds: int = 3, steps: int = COLLISION_STEPS
 ) -> None:
     """Add ``batched_collision_step`` and ``batched_collision_mj_step`` rows (paper arm, module docstring)."""
-    config = collision_batch_config(steps)
-    setups = [build(config) for _ in range(size)]
-    batched, bare, traces = _time_batch(setups, steps, rounds)
-    n, pairs = setups[0].robot.n, len(traces[0].meta["collision"]["pairs"])
-    rows.add(
-        "paper_arm",
-        n,
-        "batched_collision_step",
-        f"qp/{DEFAULT_BACKEND}",
-        Stats.of(np.array(batched)),
-        batch=size,
-        pairs=pairs,
-    )
-    rows.add("paper_arm", n, "batched_collision_mj_step", "mj_step", Stats.of(np.array(bare)), batch=size)
+
+    def pairs(traces: list[Trace]) -> dict[str, Any]:
+        return {"pairs": len(traces[0].meta["collision"]["pairs"])}
+
+    _measure_case(rows, collision_batch_config(steps), "collision", size, rounds, steps, pairs)
 
 
 def collision_batch_ratio(rows: Rows) -> tuple[dict[str, float], dict[str, str]]:
     """``batched_collision_step_over_mj_step`` from :func:`measure_collision_batch`'s rows."""
-    step = next((r for r in rows.rows if r["kind"] == "batched_collision_step"), None)
-    if step is None:
+    found = _case_rows(rows, "collision")
+    if found is None:
         return {}, {}
-    bare = next(r for r in rows.rows if r["kind"] == "batched_collision_mj_step")
+    step, bare = found
     key = "batched_collision_step_over_mj_step"
     return (
         {key: step["median_us"] / bare["median_us"]},
